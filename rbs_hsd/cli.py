@@ -1,0 +1,83 @@
+"""The ``rbs-hsd`` command line.
+
+Each sub-command lives in ``rbs_hsd/commands/<name>.py`` and exposes
+``register(subparsers) -> argparse.ArgumentParser`` (which sets ``func`` on its
+parser: ``func(args) -> int``). Only the module of the command being run is imported,
+so ``rbs-hsd profile step`` does not pay for importing Pinocchio or CasADi.
+
+Errors a user can cause (:class:`rbs_hsd.errors.RbsHsdError`) print as one line on
+stderr and exit with code 2; no partial output file is left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from rbs_hsd import __version__
+from rbs_hsd.errors import RbsHsdError
+
+# name -> (module, one-line help). Order is the order of ``rbs-hsd --help``.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("rbs_hsd.commands.demo", "run the main job on the embedded defaults"),
+    "basewrench": ("rbs_hsd.commands.basewrench", "robot base reaction wrench over a trajectory"),
+    "legloads": ("rbs_hsd.commands.legloads", "leg cylinder forces from a trajectory"),
+    "profile": ("rbs_hsd.commands.profile", "generate load profiles (robot or synthetic shocks)"),
+    "params": ("rbs_hsd.commands.params", "dump or check hydraulic parameters"),
+    "frequency": ("rbs_hsd.commands.frequency", "HAC impedance and damping index D(omega)"),
+    "simulate": ("rbs_hsd.commands.simulate", "nonlinear actuator + damper time simulation"),
+    "lqg": ("rbs_hsd.commands.lqg", "LQG design, closed-loop simulation, comparison"),
+    "sweep": ("rbs_hsd.commands.sweep", "parameter sweeps and sensitivity"),
+    "plot": ("rbs_hsd.commands.plot", "plot any CSV file the project writes"),
+}
+
+
+def _available() -> dict[str, tuple[str, str]]:
+    out = {}
+    for name, (mod, hlp) in COMMANDS.items():
+        if importlib.util.find_spec(mod) is not None:
+            out[name] = (mod, hlp)
+    return out
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser; with ``only`` just that sub-command is built (imported)."""
+    parser = argparse.ArgumentParser(
+        prog="rbs-hsd",
+        description=(
+            "Hydraulic lifting-and-leveling legs of a robotic bricklaying system. "
+            "SI units in every file (s, m, rad, kg, N, N m, Pa, m^3/s) unless a flag says otherwise."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"rbs-hsd {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (mod, hlp) in _available().items():
+        if only is None or name == only:
+            importlib.import_module(mod).register(sub)
+        else:
+            sub.add_parser(name, help=hlp, add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    cmd = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(cmd if cmd in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0 if not argv else 2
+    try:
+        return int(args.func(args) or 0)
+    except RbsHsdError as exc:
+        print(f"rbs-hsd {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

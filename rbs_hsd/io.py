@@ -1,0 +1,202 @@
+"""CSV files with JSON sidecars.
+
+Every file the project writes gets a sidecar ``<name>.json`` (so ``L.csv`` ->
+``L.csv.json``) recording the units of each column, the package version, the git
+commit when run from a checkout, and every parameter used, so a run can be repeated.
+CSV floats are written in full round-trip precision (``%.17g``).
+
+Writes are atomic: the data go to a temporary file in the same folder that is renamed
+into place only when complete, so a failing run leaves no partial output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import json
+import math
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+from rbs_hsd import __version__
+from rbs_hsd.errors import InputFileError
+
+FLOAT_FORMAT = "%.17g"
+
+
+def sidecar_path(path: str | os.PathLike) -> Path:
+    """Path of the JSON sidecar that belongs to ``path`` (``X.csv`` -> ``X.csv.json``)."""
+    p = Path(path)
+    return p.with_name(p.name + ".json")
+
+
+def git_commit() -> str | None:
+    """The git commit of the source tree this package runs from, or None."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if out.returncode != 0:
+        return None
+    sha = out.stdout.strip()
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no"],
+        cwd=here, capture_output=True, text=True, timeout=5,
+    )
+    return sha + ("-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else "")
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert dataclasses, NumPy values, paths and mappings to plain JSON types.
+
+    Non-finite floats become strings ("nan", "inf") because JSON has no such numbers.
+    """
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else str(f)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    if obj is None or isinstance(obj, (str, int, bool)):
+        return obj
+    return repr(obj)
+
+
+def make_sidecar(
+    *, kind: str, units: Mapping[str, str], parameters: Mapping[str, Any] | None = None,
+    **extra: Any,
+) -> dict:
+    """Build the sidecar dictionary.
+
+    Parameters
+    ----------
+    kind : str
+        What the file holds (``"trajectory"``, ``"basewrench"``, ``"legloads"``,
+        ``"profile"``, ``"frequency"``, ``"simulation"``, ``"lqg_run"``, ``"compare"`` ...);
+        ``rbs-hsd plot`` uses it to pick a plot.
+    units : mapping
+        Column name -> unit string (SI).
+    parameters : mapping, optional
+        Every parameter used to make the file (dataclasses are expanded).
+    **extra
+        Further top-level entries (e.g. ``robot``, ``platform``, ``derived``).
+    """
+    side = {
+        "kind": kind,
+        "units": dict(units),
+        "package": "rbs-hsd",
+        "version": __version__,
+        "git_commit": git_commit(),
+        "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "parameters": to_jsonable(parameters or {}),
+    }
+    side.update({k: to_jsonable(v) for k, v in extra.items()})
+    return side
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name, dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_csv(
+    path: str | os.PathLike, frame: pd.DataFrame, *, sidecar: Mapping[str, Any]
+) -> Path:
+    """Write ``frame`` to ``path`` in round-trip precision, plus its JSON sidecar.
+
+    Both files are written atomically; the CSV first, then the sidecar.
+    Returns the CSV path.
+    """
+    path = Path(path)
+    if frame.select_dtypes(include="number").isna().any().any():
+        bad = frame.columns[frame.isna().any()].tolist()
+        raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
+    text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
+    _atomic_write_text(path, text)
+    _atomic_write_text(sidecar_path(path), json.dumps(to_jsonable(sidecar), indent=2) + "\n")
+    return path
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> Path:
+    """Write a JSON document atomically."""
+    path = Path(path)
+    _atomic_write_text(path, json.dumps(to_jsonable(obj), indent=2) + "\n")
+    return path
+
+
+def read_sidecar(path: str | os.PathLike) -> dict | None:
+    """The sidecar of ``path`` as a dict, or None when there is none."""
+    sp = sidecar_path(path)
+    if not sp.exists():
+        return None
+    try:
+        return json.loads(sp.read_text())
+    except json.JSONDecodeError as exc:
+        raise InputFileError(f"{sp}: sidecar is not valid JSON ({exc})") from exc
+
+
+def read_csv_checked(
+    path: str | os.PathLike, *, required: list[str] | tuple[str, ...] = (),
+    time_column: str | None = "t",
+) -> pd.DataFrame:
+    """Read a numeric CSV and check it: file exists, required columns, no NaN,
+    strictly increasing time. Raises :class:`InputFileError` naming file and problem.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputFileError(f"{path}: file not found")
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: not a readable CSV ({exc})") from exc
+    missing = [c for c in required if c not in df.columns]
+    if missing:
+        raise InputFileError(f"{path}: missing column(s) {', '.join(missing)}")
+    if len(df) == 0:
+        raise InputFileError(f"{path}: no data rows")
+    nonnum = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
+    if nonnum:
+        raise InputFileError(f"{path}: non-numeric values in column(s) {', '.join(nonnum)}")
+    if df.isna().any().any():
+        cols = df.columns[df.isna().any()].tolist()
+        row = int(np.argmax(df.isna().any(axis=1).to_numpy()))
+        raise InputFileError(f"{path}: NaN or empty value in column(s) {cols} (first at data row {row + 1})")
+    if not np.isfinite(df.to_numpy(dtype=float)).all():
+        raise InputFileError(f"{path}: infinite value")
+    if time_column is not None and time_column in df.columns and len(df) > 1:
+        dt = np.diff(df[time_column].to_numpy(dtype=float))
+        if (dt <= 0).any():
+            i = int(np.argmax(dt <= 0))
+            raise InputFileError(
+                f"{path}: time column '{time_column}' is not strictly increasing "
+                f"(row {i + 2}: {df[time_column].iloc[i + 1]!r} after {df[time_column].iloc[i]!r})"
+            )
+    return df
