@@ -1,0 +1,896 @@
+"""Parameters of the servo-hydraulic actuator (SHA) with its hydraulic shock damper (HSD).
+
+Frozen dataclasses, SI units inside (m, kg, s, N, Pa gauge unless a name says ``_abs``,
+m^3, m^3/s, V). Every field carries its unit and its source in the dataclass field
+metadata (``unit``, ``source``); :func:`dump_params` writes them as TOML comments.
+
+Derived quantities (line inertance, resistance, accumulator capacitance, natural
+frequency, valve gains, chamber volumes ...) are computed by :class:`HSDParams`, never
+stored twice. The paper's three meanings of "alpha" get three names here:
+
+* :attr:`HSDParams.area_ratio` - A_B / A_A, the paper's Sec. 2.3 alpha (0.686);
+* :attr:`HSDParams.alpha_hac` - 1 / (C_a omega_n), the impedance scale of Eq. (12);
+* :attr:`MechLoad.inclination` - the cylinder's inclination from vertical, Eq. (44).
+
+Sign convention (MODEL-NOTES section 3): ``y`` is the shock displacement, positive when
+the load pushes the piston in; ``y_s`` is the lift (extension) position, so
+V_A = V_A0 + A_A (y_s - y) and V_B = V_B0 + A_B (h - y_s + y).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from rbs_hsd.errors import InputFileError, LimitError, ParameterError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+#: Upper end of the pressure transducer's range, Pa (paper Sec. 6: 0-350 bar).
+P_TRANSDUCER_MAX = 35e6
+
+INDUCTANCE_CHOICES = ("physical", "printed")
+
+
+def _p(default: Any, unit: str, source: str) -> Any:
+    """A dataclass field with its unit and source recorded as metadata."""
+    return field(default=default, metadata={"unit": unit, "source": source})
+
+
+def _check_finite(obj: Any, section: str) -> None:
+    """Every numeric field of ``obj`` is a finite real number (not a bool)."""
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if f.type in ("str", str):
+            if not isinstance(v, str):
+                raise ParameterError(f"{section}.{f.name} = {v!r} must be a string")
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+            raise ParameterError(
+                f"{section}.{f.name} = {v!r} must be a real number ({f.metadata.get('unit', '')})"
+            )
+        if not math.isfinite(float(v)):
+            raise ParameterError(f"{section}.{f.name} = {v!r} must be finite")
+
+
+def _require(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ParameterError(msg)
+
+
+def _scalar_or_array(x: np.ndarray) -> float | np.ndarray:
+    """Plain float for 0-d results, the array otherwise."""
+    return float(x) if np.ndim(x) == 0 else x
+
+
+# --------------------------------------------------------------------------------------
+# Components
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Oil:
+    """Hydraulic oil (ISO VG 32 mineral oil).
+
+    Attributes
+    ----------
+    rho : float
+        Density, kg/m^3 (paper Sec. 3.1, at 16 degC).
+    K : float
+        Bulk modulus, Pa (paper Sec. 3.1).
+    nu : float
+        Kinematic viscosity, m^2/s (paper Sec. 3.1, at 40 degC).
+    p_atm : float
+        Atmospheric pressure, Pa absolute; converts gauge to absolute pressure
+        (assumption: standard atmosphere).
+    p_vapour_abs : float
+        Pressure below which the oil cavitates, Pa absolute (assumption: 2 kPa, the
+        order of the vapour pressure of mineral oil plus margin; dissolved air is
+        released earlier, at about 10-30 kPa absolute).
+    """
+
+    rho: float = _p(866.0, "kg/m^3", "paper Sec. 3.1 (ISO 32 at 16 degC)")
+    K: float = _p(1.8e9, "Pa", "paper Sec. 3.1")
+    nu: float = _p(32e-6, "m^2/s", "paper Sec. 3.1 (ISO 32 at 40 degC)")
+    p_atm: float = _p(101325.0, "Pa absolute", "assumption: standard atmosphere")
+    p_vapour_abs: float = _p(
+        2000.0, "Pa absolute", "assumption: vapour pressure of mineral oil plus margin"
+    )
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "oil")
+        _require(self.rho > 0, f"oil.rho = {self.rho!r} kg/m^3 must be > 0")
+        _require(self.K > 0, f"oil.K = {self.K!r} Pa must be > 0")
+        _require(self.nu > 0, f"oil.nu = {self.nu!r} m^2/s must be > 0")
+        _require(self.p_atm > 0, f"oil.p_atm = {self.p_atm!r} Pa must be > 0 (absolute)")
+        _require(
+            0 <= self.p_vapour_abs < self.p_atm,
+            f"oil.p_vapour_abs = {self.p_vapour_abs!r} Pa must be in [0, p_atm = {self.p_atm!r}) (absolute)",
+        )
+
+    @property
+    def a(self) -> float:
+        """Speed of sound in the oil, m/s: sqrt(K / rho), paper Eq. (4)."""
+        return math.sqrt(self.K / self.rho)
+
+    @property
+    def mu(self) -> float:
+        """Dynamic viscosity, Pa s: nu rho."""
+        return self.nu * self.rho
+
+
+@dataclass(frozen=True)
+class Tube:
+    """Connecting tube between the damping valve and the accumulator.
+
+    Attributes
+    ----------
+    r : float
+        Inner radius, m (paper Sec. 3.1).
+    l : float
+        Length, m (paper Sec. 3.1).
+    inductance : {"physical", "printed"}
+        Which line inertance :attr:`HSDParams.L_h` uses: ``"physical"`` is
+        rho l / (pi r^2) (Pa s^2/m^3); ``"printed"`` is the paper's Eq. (3),
+        rho a / (pi r^2), which is dimensionally the line's characteristic impedance
+        (Pa s/m^3), kept to reproduce the paper (MODEL-NOTES section 1).
+    """
+
+    r: float = _p(0.0025, "m", "paper Sec. 3.1")
+    l: float = _p(0.01, "m", "paper Sec. 3.1")
+    inductance: str = _p(
+        "physical", "-",
+        "MODEL-NOTES 1: 'physical' = rho l/(pi r^2); 'printed' = paper Eq. (3) rho a/(pi r^2)",
+    )
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "tube")
+        _require(self.r > 0, f"tube.r = {self.r!r} m must be > 0")
+        _require(self.l > 0, f"tube.l = {self.l!r} m must be > 0")
+        _require(
+            self.inductance in INDUCTANCE_CHOICES,
+            f"tube.inductance = {self.inductance!r} must be one of {INDUCTANCE_CHOICES}",
+        )
+
+    @property
+    def area(self) -> float:
+        """Flow cross-section pi r^2, m^2."""
+        return math.pi * self.r**2
+
+
+@dataclass(frozen=True)
+class Accumulator:
+    """Hydro-pneumatic (diaphragm) accumulator, nitrogen filled.
+
+    Attributes
+    ----------
+    V0 : float
+        Gas volume at precharge, m^3 (paper Sec. 3.1).
+    p0 : float
+        Gas precharge pressure, Pa gauge (paper Sec. 3.1; Eq. 6 uses it as printed).
+    kappa : float
+        Polytropic (adiabatic) exponent of nitrogen, - (paper Sec. 3.1).
+    V_oil_seat : float
+        Oil volume left on the oil side when the diaphragm rests on its seat (gas
+        pressure below p0), m^3; gives the residual capacitance V_oil_seat / K there
+        (assumption: 10 mL).
+    """
+
+    V0: float = _p(1e-3, "m^3", "paper Sec. 3.1")
+    p0: float = _p(10e6, "Pa gauge", "paper Sec. 3.1 (precharge)")
+    kappa: float = _p(1.4, "-", "paper Sec. 3.1 (adiabatic nitrogen)")
+    V_oil_seat: float = _p(1e-5, "m^3", "assumption: oil left under the seated diaphragm")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "accumulator")
+        _require(self.V0 > 0, f"accumulator.V0 = {self.V0!r} m^3 must be > 0")
+        _require(self.p0 > 0, f"accumulator.p0 = {self.p0!r} Pa must be > 0 (gauge precharge)")
+        _require(
+            1.0 <= self.kappa <= 5.0 / 3.0,
+            f"accumulator.kappa = {self.kappa!r} must be in [1 (isothermal), 5/3 (monatomic adiabatic)]",
+        )
+        _require(
+            0 <= self.V_oil_seat < self.V0,
+            f"accumulator.V_oil_seat = {self.V_oil_seat!r} m^3 must be in [0, V0 = {self.V0!r})",
+        )
+
+
+@dataclass(frozen=True)
+class DampingValve:
+    """Proportional throttle (damping) valve, Eqs. (21)-(29).
+
+    The nominal spool shift z_n of Eq. (22) is taken equal to ``z_max``: the nominal
+    flow ``q_vn`` flows at full command.
+
+    Attributes
+    ----------
+    q_vn : float
+        Nominal flow at ``dp_n`` and full opening, m^3/s (paper Sec. 2.3 gives the
+        throttle valve's 38 L/min maximum flow; assumption: it is the nominal flow at
+        dp_n; the 35 L/min at 1 MPa belongs to the 4WRE directional valve, MODEL-NOTES 2).
+    dp_n : float
+        Pressure drop at which ``q_vn`` is rated, Pa (paper Sec. 3.3).
+    u_max : float
+        Command voltage at full opening, V (paper Sec. 3.3, 0-10 V).
+    z_max : float
+        Maximum spool stroke, normalised, - (assumption: z in 0..1).
+    tau : float
+        Time constant of the spool's first-order response to the command, s
+        (assumption: a few ms for a valve of this size; 0 = ideal valve).
+    dp_laminar : float
+        Pressure drop below which the regularised orifice law is laminar (linear in
+        dp), Pa (assumption: 0.2 bar, MODEL-NOTES 2).
+    p_rating : float
+        Maximum operating pressure of the valve, Pa (paper Sec. 2.3: 31.5 MPa).
+    """
+
+    q_vn: float = _p(38.0 / 60000.0, "m^3/s", "paper Sec. 2.3 (throttle valve 38 L/min max); assumption: it is q_vn at dp_n (MODEL-NOTES 2)")
+    dp_n: float = _p(1e6, "Pa", "paper Sec. 3.3 (nominal drop 1 MPa)")
+    u_max: float = _p(10.0, "V", "paper Sec. 3.3 (command 0-10 V)")
+    z_max: float = _p(1.0, "-", "assumption: normalised spool stroke, z_n = z_max")
+    tau: float = _p(0.005, "s", "assumption: spool command lag of a few ms; 0 = ideal")
+    dp_laminar: float = _p(2e4, "Pa", "assumption: laminar/turbulent transition of the orifice law")
+    p_rating: float = _p(31.5e6, "Pa", "paper Sec. 2.3 (valve max operating pressure 31.5 MPa)")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "valve")
+        _require(self.q_vn > 0, f"valve.q_vn = {self.q_vn!r} m^3/s must be > 0")
+        _require(self.dp_n > 0, f"valve.dp_n = {self.dp_n!r} Pa must be > 0")
+        _require(self.u_max > 0, f"valve.u_max = {self.u_max!r} V must be > 0")
+        _require(self.z_max > 0, f"valve.z_max = {self.z_max!r} must be > 0")
+        _require(self.tau >= 0, f"valve.tau = {self.tau!r} s must be >= 0")
+        _require(
+            0 < self.dp_laminar < self.dp_n,
+            f"valve.dp_laminar = {self.dp_laminar!r} Pa must be in (0, dp_n = {self.dp_n!r})",
+        )
+        _require(
+            0 < self.p_rating <= P_TRANSDUCER_MAX,
+            f"valve.p_rating = {self.p_rating!r} Pa must be in (0, {P_TRANSDUCER_MAX:g}] "
+            "(transducer range)",
+        )
+
+    @property
+    def K_q(self) -> float:
+        """Flow gain q_vn / (z_n sqrt(dp_n)), m^3/(s Pa^0.5), Eq. (22), with z_n = z_max."""
+        return self.q_vn / (self.z_max * math.sqrt(self.dp_n))
+
+    @property
+    def K_z(self) -> float:
+        """Spool gain z_max / u_max, 1/V, Eq. (23)."""
+        return self.z_max / self.u_max
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """Differential lifting cylinder of one leg (paper Sec. 4).
+
+    Attributes
+    ----------
+    D : float
+        Piston diameter, m (paper Sec. 2.3).
+    d : float
+        Rod diameter, m (paper Sec. 2.3).
+    h : float
+        Stroke, m (paper Sec. 2.3).
+    y_s : float
+        Lift (extension) position of the piston, m (paper Figs. 11-16).
+    V_A0, V_B0 : float
+        Dead volumes of the piston-side and rod-side chambers incl. hoses, m^3
+        (assumption: 0.1 L each).
+    b : float
+        Viscous friction coefficient, N s/m (assumption).
+    p_rating : float
+        Working pressure of the cylinder, Pa (paper Sec. 2.3: 25 MPa).
+    """
+
+    D: float = _p(0.05, "m", "paper Sec. 2.3")
+    d: float = _p(0.028, "m", "paper Sec. 2.3")
+    h: float = _p(1.25, "m", "paper Sec. 2.3")
+    y_s: float = _p(0.6, "m", "paper Figs. 11-16")
+    V_A0: float = _p(1e-4, "m^3", "assumption: piston-side dead volume 0.1 L")
+    V_B0: float = _p(1e-4, "m^3", "assumption: rod-side dead volume 0.1 L")
+    b: float = _p(2000.0, "N s/m", "assumption: viscous friction")
+    p_rating: float = _p(25e6, "Pa", "paper Sec. 2.3 (working pressure)")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "actuator")
+        _require(self.D > 0, f"actuator.D = {self.D!r} m must be > 0")
+        _require(self.d > 0, f"actuator.d = {self.d!r} m must be > 0")
+        _require(
+            self.d < self.D,
+            f"actuator.d = {self.d!r} m (rod) must be smaller than actuator.D = {self.D!r} m (piston)",
+        )
+        _require(self.h > 0, f"actuator.h = {self.h!r} m must be > 0")
+        _require(
+            0 <= self.y_s <= self.h,
+            f"actuator.y_s = {self.y_s!r} m must be within the stroke 0..h = {self.h!r} m",
+        )
+        _require(self.V_A0 > 0, f"actuator.V_A0 = {self.V_A0!r} m^3 must be > 0")
+        _require(self.V_B0 > 0, f"actuator.V_B0 = {self.V_B0!r} m^3 must be > 0")
+        _require(self.b >= 0, f"actuator.b = {self.b!r} N s/m must be >= 0")
+        _require(
+            0 < self.p_rating <= P_TRANSDUCER_MAX,
+            f"actuator.p_rating = {self.p_rating!r} Pa must be in (0, {P_TRANSDUCER_MAX:g}]",
+        )
+
+    @property
+    def A_A(self) -> float:
+        """Piston-side area pi D^2 / 4, m^2."""
+        return math.pi * self.D**2 / 4.0
+
+    @property
+    def A_B(self) -> float:
+        """Rod-side (annulus) area pi (D^2 - d^2) / 4, m^2."""
+        return math.pi * (self.D**2 - self.d**2) / 4.0
+
+
+@dataclass(frozen=True)
+class MechLoad:
+    """Mechanical load carried by one actuator.
+
+    Attributes
+    ----------
+    m : float
+        Moving mass per actuator, kg (assumption; use the platform model's share).
+    W : float
+        Static weight load on the actuator, N, positive pushing the piston in
+        (assumption when run on its own; from ``loads/`` otherwise).
+    inclination : float
+        Inclination of the cylinder from vertical, rad, the paper's Eq. (44) alpha
+        (assumption: vertical).
+    """
+
+    m: float = _p(750.0, "kg", "assumption: moving mass per actuator")
+    W: float = _p(7500.0, "N", "assumption: static load of the most loaded leg")
+    inclination: float = _p(0.0, "rad", "assumption: vertical cylinder (paper Eq. 44 alpha)")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "load")
+        _require(self.m > 0, f"load.m = {self.m!r} kg must be > 0")
+        _require(
+            0 <= self.inclination < math.pi / 2,
+            f"load.inclination = {self.inclination!r} rad must be in [0, pi/2)",
+        )
+
+
+SECTIONS: dict[str, type] = {
+    "oil": Oil,
+    "tube": Tube,
+    "accumulator": Accumulator,
+    "valve": DampingValve,
+    "actuator": Actuator,
+    "load": MechLoad,
+}
+
+_OPERATING_META = {
+    "p_B0": {
+        "unit": "Pa gauge",
+        "source": "assumption: rod-side static pressure chosen so p_A0 ~ 1.1 p0 (damper active)",
+    }
+}
+
+
+# --------------------------------------------------------------------------------------
+# The whole system
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HSDParams:
+    """All parameters of one leg's actuator with its shock damper.
+
+    Attributes
+    ----------
+    oil, tube, accumulator, valve, actuator, load
+        The component parameter sets.
+    p_B0 : float
+        Static rod-side pressure, Pa gauge (assumption: 9.5 MPa, chosen so that the
+        static piston-side pressure p_A0 = (W + A_B p_B0) / A_A is about 10 % above the
+        10 MPa precharge and the accumulator works; MODEL-NOTES 3).
+
+    Notes
+    -----
+    Construction validates everything (:meth:`validate`) and raises
+    :class:`~rbs_hsd.errors.ParameterError` naming the field and its limits.
+    """
+
+    oil: Oil = field(default_factory=Oil)
+    tube: Tube = field(default_factory=Tube)
+    accumulator: Accumulator = field(default_factory=Accumulator)
+    valve: DampingValve = field(default_factory=DampingValve)
+    actuator: Actuator = field(default_factory=Actuator)
+    load: MechLoad = field(default_factory=MechLoad)
+    p_B0: float = field(default=9.5e6, metadata=_OPERATING_META["p_B0"])
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    # ---- validation ----------------------------------------------------------------
+    def validate(self) -> None:
+        """Check cross-component consistency; raise ParameterError if non-physical.
+
+        Checks: component types; p_B0 finite; the static pressures p_A0 and p_B0 above
+        the oil's cavitation pressure and not above the actuator rating, the valve
+        rating or the transducer range; the precharge p0 not above the valve rating or
+        the transducer range.
+        """
+        for name, cls in SECTIONS.items():
+            v = getattr(self, name)
+            if not isinstance(v, cls):
+                raise ParameterError(f"{name} must be a {cls.__name__}, got {type(v).__name__}")
+        pb = self.p_B0
+        if isinstance(pb, bool) or not isinstance(pb, (int, float, np.floating, np.integer)) \
+                or not math.isfinite(float(pb)):
+            raise ParameterError(f"operating.p_B0 = {pb!r} Pa must be a finite real number")
+        p_max = min(self.actuator.p_rating, self.valve.p_rating, P_TRANSDUCER_MAX)
+        p_min = self.oil.p_vapour_abs - self.oil.p_atm
+        for label, p in (("operating.p_B0", self.p_B0), ("static p_A0 = (W + A_B p_B0)/A_A", self.p_A0)):
+            _require(
+                p_min < p <= p_max,
+                f"{label} = {p:.6g} Pa gauge must be in ({p_min:.6g}, {p_max:.6g}] "
+                "(above cavitation, at most the actuator/valve rating and transducer range)",
+            )
+        p0_max = min(self.valve.p_rating, P_TRANSDUCER_MAX)
+        _require(
+            self.accumulator.p0 <= p0_max,
+            f"accumulator.p0 = {self.accumulator.p0:.6g} Pa must be <= {p0_max:.6g} Pa "
+            "(valve rating / transducer range)",
+        )
+
+    def precharge_warning(self, p_work: float | None = None) -> str | None:
+        """Warn when the accumulator precharge is above the working pressure.
+
+        Parameters
+        ----------
+        p_work : float, optional
+            Working (lowest operating) pressure at the damper, Pa gauge; default the
+            static piston-side pressure :attr:`p_A0`.
+
+        Returns
+        -------
+        str or None
+            A message when p0 > p_work (the diaphragm stays on its seat, the
+            accumulator takes no oil and the damper does nothing), else None.
+        """
+        pw = self.p_A0 if p_work is None else float(p_work)
+        p0 = self.accumulator.p0
+        if p0 > pw:
+            return (
+                f"accumulator precharge p0 = {p0 / 1e6:.3g} MPa is above the working pressure "
+                f"{pw / 1e6:.3g} MPa: the accumulator takes no oil and the damper is inactive "
+                f"(practice: p0 ~ 0.9 x the minimum working pressure = {0.9 * pw / 1e6:.3g} MPa)"
+            )
+        return None
+
+    # ---- hydraulic accumulator circuit (Sec. 3.1) -----------------------------------
+    @property
+    def a(self) -> float:
+        """Speed of sound in the oil, m/s, Eq. (4)."""
+        return self.oil.a
+
+    @property
+    def L_h_physical(self) -> float:
+        """Line inertance rho l / (pi r^2), Pa s^2/m^3 (= kg/m^4)."""
+        return self.oil.rho * self.tube.l / self.tube.area
+
+    @property
+    def L_h_printed(self) -> float:
+        """The paper's Eq. (3) rho a / (pi r^2), Pa s/m^3 - NOT an inertance (MODEL-NOTES 1)."""
+        return self.oil.rho * self.oil.a / self.tube.area
+
+    @property
+    def L_h(self) -> float:
+        """Line "inductance" used by the model, per ``tube.inductance``, Pa s^2/m^3.
+
+        ``"physical"``: rho l / (pi r^2) (default); ``"printed"``: Eq. (3), used
+        numerically as if it were in Pa s^2/m^3 to reproduce the paper.
+        """
+        return self.L_h_physical if self.tube.inductance == "physical" else self.L_h_printed
+
+    @property
+    def R_h(self) -> float:
+        """Laminar (Hagen-Poiseuille) tube resistance 8 l nu rho / (pi r^4), Pa s/m^3, Eq. (5)."""
+        return 8.0 * self.tube.l * self.oil.nu * self.oil.rho / (math.pi * self.tube.r**4)
+
+    @property
+    def C_a(self) -> float:
+        """Accumulator gas capacitance V0 / (kappa p0), m^3/Pa, Eq. (6) approximation.
+
+        Uses the printed p0 (gauge) as the paper does; :meth:`C_a_polytropic` uses
+        absolute pressures.
+        """
+        return self.accumulator.V0 / (self.accumulator.kappa * self.accumulator.p0)
+
+    def V_gas(self, p_gauge: float | np.ndarray) -> float | np.ndarray:
+        """Gas volume of the accumulator at gas pressure ``p_gauge`` (Pa gauge), m^3.
+
+        Polytropic law p_abs V^kappa = const from the precharge state (p0, V0); below
+        p0 the diaphragm rests on its seat and the gas volume stays V0.
+        """
+        acc = self.accumulator
+        p_abs = np.asarray(p_gauge, dtype=float) + self.oil.p_atm
+        p0_abs = acc.p0 + self.oil.p_atm
+        ratio = np.maximum(p0_abs / np.maximum(p_abs, 1e-300), 0.0)
+        return _scalar_or_array(np.where(p_abs >= p0_abs, acc.V0 * ratio ** (1.0 / acc.kappa), acc.V0))
+
+    def C_a_polytropic(self, p_gauge: float | np.ndarray) -> float | np.ndarray:
+        """Accumulator capacitance -dV_gas/dp at gas pressure ``p_gauge``, m^3/Pa.
+
+        For p >= p0: V0 p0_abs^(1/kappa) / (kappa p_abs^(1 + 1/kappa)) (MODEL-NOTES 1,
+        absolute pressures). Below p0 the diaphragm is seated and only the oil left
+        under it is compressible: V_oil_seat / K. Vectorised over ``p_gauge``.
+        """
+        acc = self.accumulator
+        p_abs = np.asarray(p_gauge, dtype=float) + self.oil.p_atm
+        p0_abs = acc.p0 + self.oil.p_atm
+        safe = np.maximum(p_abs, p0_abs)
+        c_gas = acc.V0 * p0_abs ** (1.0 / acc.kappa) / (acc.kappa * safe ** (1.0 + 1.0 / acc.kappa))
+        return _scalar_or_array(np.where(p_abs >= p0_abs, c_gas, acc.V_oil_seat / self.oil.K))
+
+    @property
+    def omega_n(self) -> float:
+        """HAC natural frequency 1 / sqrt(C_a L_h), rad/s, Eq. (9)."""
+        return 1.0 / math.sqrt(self.C_a * self.L_h)
+
+    @property
+    def zeta(self) -> float:
+        """HAC damping ratio C_a R_h omega_n / 2, -, Eq. (10)."""
+        return 0.5 * self.C_a * self.R_h * self.omega_n
+
+    @property
+    def alpha_hac(self) -> float:
+        """HAC impedance scale 1 / (C_a omega_n), Pa s/m^3, Eq. (12) (paper's alpha)."""
+        return 1.0 / (self.C_a * self.omega_n)
+
+    @property
+    def beta(self) -> float:
+        """2 zeta, -, Eq. (13)."""
+        return 2.0 * self.zeta
+
+    # ---- actuator -----------------------------------------------------------------
+    @property
+    def A_A(self) -> float:
+        """Piston-side area, m^2."""
+        return self.actuator.A_A
+
+    @property
+    def A_B(self) -> float:
+        """Rod-side (annulus) area, m^2."""
+        return self.actuator.A_B
+
+    @property
+    def area_ratio(self) -> float:
+        """A_B / A_A, -, the paper's Sec. 2.3 alpha (0.686; printed 0.69)."""
+        return self.A_B / self.A_A
+
+    def _piston_position(self, y: float | np.ndarray) -> np.ndarray:
+        """Piston position y_s - y (m), checked to lie within the stroke 0..h."""
+        y = np.asarray(y, dtype=float)
+        pos = self.actuator.y_s - y
+        if not np.all(np.isfinite(pos)):
+            raise LimitError("shock displacement y must be finite")
+        h = self.actuator.h
+        if np.any(pos < 0) or np.any(pos > h):
+            bad = float(np.asarray(y).flat[int(np.argmax((pos < 0) | (pos > h)))])
+            raise LimitError(
+                f"shock displacement y = {bad:.6g} m puts the piston at y_s - y = "
+                f"{self.actuator.y_s - bad:.6g} m, outside the stroke 0..h = {h:.6g} m"
+            )
+        return pos
+
+    def V_A(self, y: float | np.ndarray = 0.0) -> float | np.ndarray:
+        """Piston-side volume V_A0 + A_A (y_s - y), m^3 (Eq. 39 with the shock displacement y, m)."""
+        pos = self._piston_position(y)
+        return _scalar_or_array(self.actuator.V_A0 + self.A_A * pos)
+
+    def V_B(self, y: float | np.ndarray = 0.0) -> float | np.ndarray:
+        """Rod-side volume V_B0 + A_B (h - y_s + y), m^3 (Eq. 40 with the shock displacement y, m)."""
+        pos = self._piston_position(y)
+        return _scalar_or_array(self.actuator.V_B0 + self.A_B * (self.actuator.h - pos))
+
+    def C_A(self, y: float | np.ndarray = 0.0) -> float | np.ndarray:
+        """Piston-side capacitance V_A(y) / K, m^3/Pa, Eq. (37)."""
+        return _scalar_or_array(np.asarray(self.V_A(y)) / self.oil.K)
+
+    def C_B(self, y: float | np.ndarray = 0.0) -> float | np.ndarray:
+        """Rod-side capacitance V_B(y) / K, m^3/Pa, Eq. (38)."""
+        return _scalar_or_array(np.asarray(self.V_B(y)) / self.oil.K)
+
+    @property
+    def p_A0(self) -> float:
+        """Static piston-side pressure (W + A_B p_B0) / A_A, Pa gauge (force balance at rest)."""
+        return (self.load.W + self.A_B * self.p_B0) / self.A_A
+
+    @property
+    def k_B(self) -> float:
+        """Rod-side oil spring A_B^2 / C_B at y = 0, N/m (MODEL-NOTES 3)."""
+        return self.A_B**2 / self.C_B(0.0)
+
+    @property
+    def k_acc(self) -> float:
+        """Accumulator spring A_A^2 / C_a seen at the piston, N/m (MODEL-NOTES 3)."""
+        return self.A_A**2 / self.C_a
+
+    # ---- damping valve (Sec. 3.3) --------------------------------------------------
+    @property
+    def K_q(self) -> float:
+        """Valve flow gain, m^3/(s Pa^0.5), Eq. (22)."""
+        return self.valve.K_q
+
+    @property
+    def K_z(self) -> float:
+        """Valve spool gain, 1/V, Eq. (23)."""
+        return self.valve.K_z
+
+    def check_u(self, u: float | np.ndarray) -> np.ndarray:
+        """Return ``u`` (V) as an array; raise LimitError outside 0..u_max or non-finite."""
+        u = np.asarray(u, dtype=float)
+        umax = self.valve.u_max
+        if not np.all(np.isfinite(u)):
+            raise LimitError("valve command u must be finite (V)")
+        if np.any(u < 0) or np.any(u > umax):
+            bad = float(u.flat[int(np.argmax((u < 0) | (u > umax)))])
+            raise LimitError(f"valve command u = {bad:.6g} V is outside 0..{umax:.6g} V")
+        return u
+
+    def R(self, u: float | np.ndarray, dp0: float | np.ndarray | None = None) -> float | np.ndarray:
+        """Small-signal valve resistance, Pa s/m^3.
+
+        Parameters
+        ----------
+        u : float or array
+            Valve command, V, in 0..u_max; u = 0 (closed valve) gives ``inf``.
+        dp0 : float or array, optional
+            Operating pressure drop across the valve, Pa (>= 0). None: the paper's
+            Eq. (25), linearised at dp_n: R = 2 sqrt(dp_n) / (K_q K_z u). Otherwise the
+            general R = 2 sqrt(dp0) / (K_q K_z u) (MODEL-NOTES 2); dp0 = 0 gives 0
+            (the orifice law has no small-signal resistance at zero flow), except at
+            u = 0 where the valve is closed (inf).
+
+        Returns
+        -------
+        float or ndarray
+            Broadcast of ``u`` and ``dp0``.
+        """
+        u = self.check_u(u)
+        dp = np.asarray(self.valve.dp_n if dp0 is None else dp0, dtype=float)
+        if not np.all(np.isfinite(dp)) or np.any(dp < 0):
+            raise ParameterError("valve operating pressure drop dp0 must be finite and >= 0 Pa")
+        u, dp = np.broadcast_arrays(u, dp)
+        gain = self.K_q * self.K_z * u
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(u > 0, 2.0 * np.sqrt(dp) / np.where(u > 0, gain, 1.0), np.inf)
+        return _scalar_or_array(r)
+
+    # ---- conversions ---------------------------------------------------------------
+    def replace(self, **changes: Any) -> "HSDParams":
+        """A new, validated HSDParams with dotted-key changes.
+
+        Examples
+        --------
+        ``p.replace(**{"valve.q_vn": 35 / 60000, "load.m": 500.0, "p_B0": 9e6})``;
+        ``"operating.p_B0"`` is accepted for ``p_B0``; a whole component may be given
+        by its section name (``tube=Tube(...)``).
+        """
+        per_section: dict[str, dict[str, Any]] = {}
+        top: dict[str, Any] = {}
+        for key, value in changes.items():
+            if key in ("p_B0", "operating.p_B0"):
+                top["p_B0"] = value
+                continue
+            if key in SECTIONS:
+                top[key] = value
+                continue
+            section, _, name = key.partition(".")
+            if section not in SECTIONS or not name:
+                raise ParameterError(
+                    f"unknown parameter {key!r}; use 'section.field' with section in "
+                    f"{sorted(SECTIONS)} or 'p_B0'"
+                )
+            names = {f.name for f in dataclasses.fields(SECTIONS[section])}
+            if name not in names:
+                raise ParameterError(
+                    f"unknown parameter {key!r}; fields of [{section}]: {sorted(names)}"
+                )
+            per_section.setdefault(section, {})[name] = value
+        for section, kw in per_section.items():
+            base = top.get(section, getattr(self, section))
+            top[section] = dataclasses.replace(base, **kw)
+        return dataclasses.replace(self, **top)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Parameters as nested plain dicts in the TOML layout (sections + ``operating``)."""
+        out = {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+        out["operating"] = {"p_B0": float(self.p_B0)}
+        return out
+
+    def derived(self) -> dict[str, float]:
+        """Derived scalars under the paper's symbols (SI).
+
+        Keys: a, L_h (per tube.inductance), L_h_physical, L_h_printed, R_h, C_a,
+        omega_n, zeta, alpha (Eq. 12, = alpha_hac), beta, area_ratio (Sec. 2.3 alpha),
+        A_A, A_B, K_q, K_z, R_n (Eq. 25 at u_max), V_A, V_B, C_A, C_B (at y = 0), p_A0,
+        k_B, k_acc.
+        """
+        return {
+            "a": self.a,
+            "L_h": self.L_h,
+            "L_h_physical": self.L_h_physical,
+            "L_h_printed": self.L_h_printed,
+            "R_h": self.R_h,
+            "C_a": self.C_a,
+            "omega_n": self.omega_n,
+            "zeta": self.zeta,
+            "alpha": self.alpha_hac,
+            "beta": self.beta,
+            "area_ratio": self.area_ratio,
+            "A_A": self.A_A,
+            "A_B": self.A_B,
+            "K_q": self.K_q,
+            "K_z": self.K_z,
+            "R_n": float(self.R(self.valve.u_max)),
+            "V_A": float(self.V_A(0.0)),
+            "V_B": float(self.V_B(0.0)),
+            "C_A": float(self.C_A(0.0)),
+            "C_B": float(self.C_B(0.0)),
+            "p_A0": self.p_A0,
+            "k_B": self.k_B,
+            "k_acc": self.k_acc,
+        }
+
+
+# --------------------------------------------------------------------------------------
+# TOML files
+# --------------------------------------------------------------------------------------
+
+DERIVED_UNITS: dict[str, str] = {
+    "a": "m/s", "L_h": "Pa s^2/m^3", "L_h_physical": "Pa s^2/m^3", "L_h_printed": "Pa s/m^3",
+    "R_h": "Pa s/m^3", "C_a": "m^3/Pa", "omega_n": "rad/s", "zeta": "-", "alpha": "Pa s/m^3",
+    "beta": "-", "area_ratio": "-", "A_A": "m^2", "A_B": "m^2", "K_q": "m^3/(s Pa^0.5)",
+    "K_z": "1/V", "R_n": "Pa s/m^3", "V_A": "m^3", "V_B": "m^3", "C_A": "m^3/Pa",
+    "C_B": "m^3/Pa", "p_A0": "Pa gauge", "k_B": "N/m", "k_acc": "N/m",
+}
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(float(v))
+
+
+def dumps_params(params: HSDParams | None = None) -> str:
+    """TOML text of ``params`` (default: the defaults), every value with unit and source."""
+    params = HSDParams() if params is None else params
+    lines = [
+        "# rbs-hsd hydraulic parameters (one leg: actuator + shock damper).",
+        "# SI units; pressures are gauge unless the unit says absolute.",
+        "# Any key may be left out: it keeps its default. Unknown keys are an error.",
+        "",
+    ]
+    for name, cls in SECTIONS.items():
+        comp = getattr(params, name)
+        lines.append(f"[{name}]")
+        for f in dataclasses.fields(cls):
+            lines.append(
+                f"{f.name} = {_toml_value(getattr(comp, f.name))}"
+                f"  # [{f.metadata['unit']}] {f.metadata['source']}"
+            )
+        lines.append("")
+    lines.append("[operating]")
+    m = _OPERATING_META["p_B0"]
+    lines.append(f"p_B0 = {_toml_value(params.p_B0)}  # [{m['unit']}] {m['source']}")
+    return "\n".join(lines) + "\n"
+
+
+def dump_params(params: HSDParams | None, path: str | os.PathLike) -> Path:
+    """Write ``params`` (None: the defaults) to a TOML file at ``path``; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name("." + path.name + ".tmp")
+    tmp.write_text(dumps_params(params))
+    os.replace(tmp, path)
+    return path
+
+
+def params_from_mapping(data: Mapping[str, Any], *, source: str = "parameters") -> HSDParams:
+    """Build HSDParams from a TOML-layout mapping; missing keys keep their defaults.
+
+    Raises
+    ------
+    InputFileError
+        Unknown section or key, or a value of the wrong type (message names ``source``).
+    ParameterError
+        A non-physical value (message names ``source`` and the field).
+    """
+    changes: dict[str, Any] = {}
+    known = set(SECTIONS) | {"operating"}
+    for section, body in data.items():
+        if section not in known:
+            raise InputFileError(
+                f"{source}: unknown section [{section}]; allowed: {sorted(known)}"
+            )
+        if not isinstance(body, Mapping):
+            raise InputFileError(f"{source}: '{section}' must be a table [{section}]")
+        if section == "operating":
+            names = {"p_B0"}
+        else:
+            names = {f.name for f in dataclasses.fields(SECTIONS[section])}
+        for key, value in body.items():
+            if key not in names:
+                raise InputFileError(
+                    f"{source}: unknown key '{key}' in [{section}]; allowed: {sorted(names)}"
+                )
+            if key == "inductance":
+                if not isinstance(value, str):
+                    raise InputFileError(f"{source}: [{section}] {key} must be a string")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputFileError(
+                    f"{source}: [{section}] {key} = {value!r} must be a number"
+                )
+            else:
+                value = float(value)
+            changes[f"{section}.{key}"] = value
+    try:
+        return HSDParams().replace(**changes)
+    except ParameterError as exc:
+        raise ParameterError(f"{source}: {exc}") from exc
+
+
+def load_params(path: str | os.PathLike) -> HSDParams:
+    """Read a parameter TOML file (layout of :func:`dump_params`); validated.
+
+    Raises
+    ------
+    InputFileError
+        Missing file, invalid TOML, unknown section/key (naming the file and key).
+    ParameterError
+        Non-physical values (naming the file and field).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputFileError(f"{path}: parameter file not found")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: not valid TOML ({exc})") from exc
+    return params_from_mapping(data, source=str(path))
+
+
+# --------------------------------------------------------------------------------------
+# CLI helpers shared by the frequency, simulate and lqg commands
+# --------------------------------------------------------------------------------------
+
+
+def add_params_argument(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add ``--params P.toml`` to ``parser`` (read with :func:`params_from_args`)."""
+    parser.add_argument(
+        "--params", metavar="P.toml", default=None,
+        help="hydraulic parameter file (TOML, SI units; write a template with "
+             "'rbs-hsd params --dump -o P.toml'); keys left out keep their defaults",
+    )
+    return parser
+
+
+def params_from_args(args: argparse.Namespace) -> HSDParams:
+    """HSDParams from ``args.params`` (a TOML path) or the defaults when not given."""
+    path = getattr(args, "params", None)
+    return HSDParams() if path is None else load_params(path)
+
+
+__all__ = [
+    "Oil", "Tube", "Accumulator", "DampingValve", "Actuator", "MechLoad", "HSDParams",
+    "SECTIONS", "DERIVED_UNITS", "P_TRANSDUCER_MAX", "INDUCTANCE_CHOICES",
+    "load_params", "dump_params", "dumps_params", "params_from_mapping",
+    "add_params_argument", "params_from_args",
+]
