@@ -1,0 +1,334 @@
+"""The sweep engine: run a function over a :class:`ParameterSpace`, one row per point.
+
+:func:`run_sweep` runs ``run(point) -> metrics`` for every point on a chosen executor
+(:mod:`rbs_hsd.sweep.executors`) and returns a DataFrame with the columns
+
+``point`` (int, position in the space), ``run_id`` (str, hash of the inputs), the inputs
+in space order, then the metrics in the order the run function returns them.
+
+Rows are ordered by ``point`` whatever the executor, and serial, process and Dask runs of
+the same space give identical rows (the run function only has to be deterministic).
+
+Resume. With an output file, every finished row is appended at once to a journal beside
+it, ``<out>.partial.jsonl`` (JSON keeps ints, floats bit-exact, strings). A restarted
+sweep reads the journal and, if present, the finished output file, skips the run_ids
+already there and runs the rest. When every point is done the output (CSV or Parquet, by
+suffix) and its JSON sidecar are written atomically and the journal is removed. Files
+made by another run function, or holding points that are not in the space, are refused
+rather than mixed (use ``resume=False`` or another file).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import numbers
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from rbs_hsd.errors import InputFileError, ParameterError, SolverError
+from rbs_hsd.io import make_sidecar, read_sidecar, sidecar_path, write_csv, write_json
+from rbs_hsd.sweep.executors import check_picklable, run_tasks, usable_cores
+from rbs_hsd.sweep.space import POINT_COLUMN, RESERVED, RUN_ID_COLUMN, ParameterSpace
+
+JOURNAL_SUFFIX = ".partial.jsonl"
+JOURNAL_FORMAT = "rbs-hsd-sweep-journal-1"
+OUTPUT_SUFFIXES = (".csv", ".parquet")
+
+
+@dataclass(frozen=True)
+class SweepFiles:
+    """Where a sweep writes.
+
+    Attributes
+    ----------
+    out : Path
+        The final table (``.csv`` or ``.parquet``).
+    journal : Path
+        Rows appended as they finish, removed once ``out`` is complete.
+    sidecar : Path
+        JSON sidecar of ``out`` (``<out>.json``).
+    """
+
+    out: Path
+    journal: Path
+    sidecar: Path
+
+    @classmethod
+    def for_output(cls, out: str | os.PathLike) -> "SweepFiles":
+        """Files of a sweep written to ``out``; raises ParameterError for a bad suffix."""
+        p = Path(out)
+        if p.suffix.lower() not in OUTPUT_SUFFIXES:
+            raise ParameterError(
+                f"sweep output {p} must end in .csv or .parquet (got '{p.suffix or 'no suffix'}')"
+            )
+        return cls(out=p, journal=p.with_name(p.name + JOURNAL_SUFFIX), sidecar=sidecar_path(p))
+
+
+def describe_run(run: Callable) -> str:
+    """A stable text naming a run function (module.qualname, plus partial arguments).
+
+    Used to refuse resuming a file that another run function made.
+    """
+    if isinstance(run, functools.partial):
+        args = ", ".join([repr(a) for a in run.args]
+                         + [f"{k}={v!r}" for k, v in sorted(run.keywords.items())])
+        return f"partial({describe_run(run.func)}{', ' if args else ''}{args})"
+    mod = getattr(run, "__module__", None) or type(run).__module__
+    name = getattr(run, "__qualname__", None) or type(run).__qualname__
+    return f"{mod}.{name}"
+
+
+def _clean_metrics(index: int, point: Mapping, metrics: Any, names: tuple[str, ...]) -> dict:
+    """Validate one run's metrics; numbers become float (so dtypes do not depend on values)."""
+    if not isinstance(metrics, Mapping):
+        raise SolverError(f"sweep point {index} {dict(point)}: the run function returned "
+                          f"{type(metrics).__name__}, expected a dict of metrics")
+    out = {}
+    for k, v in metrics.items():
+        if not isinstance(k, str) or k in RESERVED or k in names:
+            raise SolverError(f"sweep point {index}: metric name {k!r} is not a string, or "
+                              f"clashes with an input or with {RESERVED}")
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(v, (bool, str)):
+            out[k] = v
+        elif isinstance(v, numbers.Real):
+            v = float(v)
+            if math.isnan(v):
+                raise SolverError(f"sweep point {index} {dict(point)}: metric '{k}' is NaN; "
+                                  "the run function must return a number or raise")
+            out[k] = v
+        else:
+            raise SolverError(f"sweep point {index}: metric '{k}' = {v!r} is not a scalar")
+    return out
+
+
+def _read_journal(path: Path, run_text: str) -> dict[str, dict]:
+    """Finished rows in a journal: run_id -> metrics. A torn last line is ignored."""
+    done: dict[str, dict] = {}
+    lines = path.read_text().splitlines()
+    if not lines:
+        return done
+    try:
+        head = json.loads(lines[0])
+    except json.JSONDecodeError:
+        head = {}
+    if head.get("format") != JOURNAL_FORMAT:
+        raise InputFileError(f"{path}: not a sweep journal (first line is not its header)")
+    if head.get("run") != run_text:
+        raise ParameterError(
+            f"{path} was made by run {head.get('run')!r}, this sweep runs {run_text!r}; "
+            "resume with the same run, or start afresh (resume=False / --no-resume)"
+        )
+    for i, line in enumerate(lines[1:], start=2):
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            if i == len(lines):  # killed while writing the last row: that row is not done
+                break
+            raise InputFileError(f"{path}: line {i} is not valid JSON") from None
+        done[rec[RUN_ID_COLUMN]] = rec["metrics"]
+    return done
+
+
+def _read_output(files: SweepFiles, run_text: str, names: tuple[str, ...]) -> dict[str, dict]:
+    """Rows of a finished output file: run_id -> metrics."""
+    side = read_sidecar(files.out) or {}
+    if side.get("run") not in (None, run_text):
+        raise ParameterError(
+            f"{files.out} was made by run {side.get('run')!r}, this sweep runs {run_text!r}; "
+            "use another output file or start afresh (resume=False / --no-resume)"
+        )
+    try:
+        if files.out.suffix.lower() == ".parquet":
+            df = pd.read_parquet(files.out)
+        else:
+            df = pd.read_csv(files.out, dtype={RUN_ID_COLUMN: str})
+    except Exception as exc:
+        raise InputFileError(f"{files.out}: cannot read the existing sweep table ({exc})") from exc
+    inputs = tuple(side.get("inputs", names))
+    if RUN_ID_COLUMN not in df.columns or tuple(inputs) != names:
+        raise ParameterError(
+            f"{files.out} holds a sweep over {list(inputs)}, this one is over {list(names)}; "
+            "use another output file or start afresh (resume=False / --no-resume)"
+        )
+    metric_cols = [c for c in df.columns if c not in RESERVED and c not in names]
+    done = {}
+    for rec in df[[RUN_ID_COLUMN, *metric_cols]].to_dict(orient="records"):
+        rid = rec.pop(RUN_ID_COLUMN)
+        done[rid] = {k: (float(v) if isinstance(v, (numbers.Real, np.number))
+                         and not isinstance(v, (bool, np.bool_)) else v)
+                     for k, v in rec.items()}
+    return done
+
+
+def _write_output(files: SweepFiles, df: pd.DataFrame, sidecar: dict) -> None:
+    if files.out.suffix.lower() == ".csv":
+        write_csv(files.out, df, sidecar=sidecar)
+        return
+    files.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = files.out.with_name("." + files.out.name + ".tmp")
+    try:
+        df.to_parquet(tmp, index=False)
+        os.replace(tmp, files.out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    write_json(files.sidecar, sidecar)
+
+
+def _chunks(items: list, n_workers: int, executor: str) -> list[list]:
+    if executor == "serial":
+        return [[it] for it in items]
+    # ~8 tasks per worker balance the load; capping the size keeps the journal (and the
+    # progress bar) current when a single run takes long.
+    size = max(1, min(16, len(items) // (8 * n_workers)))
+    return [items[i:i + size] for i in range(0, len(items), size)]
+
+
+def run_sweep(
+    *, run: Callable[[dict], dict], space: ParameterSpace, executor: str = "serial",
+    scheduler: Any = None, n_workers: int | None = None, out: str | os.PathLike | None = None,
+    resume: bool = True, progress: bool = True, units: Mapping[str, str] | None = None,
+    parameters: Mapping[str, Any] | None = None,
+) -> pd.DataFrame:
+    """Run ``run`` at every point of ``space``; one row per point.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(point: dict) -> dict``: inputs (SI) -> scalar metrics (SI; numbers, strings
+        or bools; numbers are stored as float64, NaN is refused). Must be deterministic
+        for identical rows across executors, and picklable (top-level function or
+        ``functools.partial``) for "processes" and "dask".
+    space : ParameterSpace
+        The points.
+    executor : {"serial", "processes", "dask"}
+        Where the points run; see :mod:`rbs_hsd.sweep.executors`.
+    scheduler : str or distributed.Client, optional
+        Existing Dask scheduler (address ``tcp://HOST:PORT`` or client); "dask" only.
+    n_workers : int, optional
+        Worker processes; default all usable cores.
+    out : path, optional
+        ``.csv`` or ``.parquet`` output; its sidecar ``<out>.json`` records the run, the
+        space, units and ``parameters``. Without it nothing is written and nothing resumes.
+    resume : bool
+        Keep and skip the rows of an earlier, interrupted or finished, run into ``out``.
+        False starts afresh (the old journal is deleted, ``out`` is overwritten at the end).
+    progress : bool
+        Show a tqdm progress bar (on stderr).
+    units : mapping, optional
+        Column -> unit for the sidecar.
+    parameters : mapping, optional
+        Everything else needed to repeat the sweep, for the sidecar.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``point``, ``run_id``, inputs, metrics; ordered by ``point``.
+
+    Raises
+    ------
+    ParameterError
+        Bad executor, output suffix, or an output/journal from another sweep.
+    SolverError
+        A run returned no dict, a non-scalar or NaN metric, or other metric names than the
+        rest. Exceptions raised by ``run`` itself propagate unchanged; finished rows are
+        kept in the journal.
+    """
+    if not isinstance(space, ParameterSpace):
+        raise ParameterError(f"space must be a ParameterSpace, got {type(space).__name__}")
+    if executor != "serial":
+        check_picklable(run)
+    files = SweepFiles.for_output(out) if out is not None else None
+    run_text = describe_run(run)
+    ids = space.run_ids
+    known = set(ids)
+
+    done: dict[str, dict] = {}
+    if files is not None:
+        if not resume:
+            files.journal.unlink(missing_ok=True)
+        else:
+            if files.out.exists():
+                done.update(_read_output(files, run_text, space.names))
+            if files.journal.exists():
+                done.update(_read_journal(files.journal, run_text))
+            stray = [r for r in done if r not in known]
+            if stray:
+                raise ParameterError(
+                    f"{files.out} (or its journal) holds {len(stray)} row(s) that are not points "
+                    "of this sweep; use another output file or start afresh "
+                    "(resume=False / --no-resume)"
+                )
+
+    todo = [(i, space.point(i)) for i, rid in enumerate(ids) if rid not in done]
+    metrics_by_index: dict[int, dict] = {i: done[rid] for i, rid in enumerate(ids) if rid in done}
+    expected: tuple[str, ...] | None = None
+    if metrics_by_index:
+        expected = tuple(metrics_by_index[min(metrics_by_index)])
+
+    journal = None
+    if files is not None and todo:
+        fresh = not files.journal.exists()
+        files.journal.parent.mkdir(parents=True, exist_ok=True)
+        journal = open(files.journal, "a", encoding="utf-8")
+        if fresh:
+            journal.write(json.dumps({"format": JOURNAL_FORMAT, "run": run_text,
+                                      "inputs": list(space.names)}) + "\n")
+            journal.flush()
+    workers = int(n_workers or usable_cores())
+    bar = tqdm(total=len(space), initial=len(space) - len(todo), unit="run",
+               desc=f"sweep ({executor})", disable=not progress, leave=False)
+    try:
+        if todo:
+            tasks = _chunks(todo, workers, executor)
+            for result in run_tasks(run=run, tasks=tasks, executor=executor,
+                                    scheduler=scheduler, n_workers=n_workers):
+                for index, metrics in result:
+                    m = _clean_metrics(index, space.point(index), metrics, space.names)
+                    if expected is None:
+                        expected = tuple(m)
+                    elif set(m) != set(expected):
+                        raise SolverError(
+                            f"sweep point {index} returned metrics {sorted(m)}, other points "
+                            f"returned {sorted(expected)}"
+                        )
+                    metrics_by_index[index] = m
+                    if journal is not None:
+                        journal.write(json.dumps({POINT_COLUMN: index, RUN_ID_COLUMN: ids[index],
+                                                  "metrics": m}) + "\n")
+                        journal.flush()
+                    bar.update(1)
+    finally:
+        bar.close()
+        if journal is not None:
+            journal.close()
+
+    df = space.frame()
+    for name in expected or ():
+        df[name] = [metrics_by_index[i][name] for i in range(len(space))]
+    # Earlier rows (read from CSV) and new ones must give one dtype per column.
+    for name in expected or ():
+        if all(isinstance(v, float) for v in df[name]):
+            df[name] = df[name].astype(np.float64)
+
+    if files is not None:
+        side_units = {POINT_COLUMN: "1", RUN_ID_COLUMN: "hash of the inputs"}
+        side_units.update(units or {})
+        sidecar = make_sidecar(
+            kind="sweep", units=side_units, parameters=parameters or {}, run=run_text,
+            inputs=list(space.names), metrics=list(expected or ()), space=space.spec,
+            executor=executor, n_points=len(space),
+        )
+        _write_output(files, df, sidecar)
+        files.journal.unlink(missing_ok=True)
+    return df

@@ -1,0 +1,223 @@
+"""Executors: where the points of a sweep run.
+
+All three share one contract, so the engine (and its rows) cannot tell them apart:
+:func:`run_tasks` takes a run function and a list of *tasks* (a task is a chunk of
+``(point_index, point)`` pairs) and yields, as each task finishes, the list of
+``(point_index, metrics)`` it produced. Completion order is the executor's business;
+the engine re-orders rows by point index.
+
+- ``"serial"``: in this process, one point per task, in order.
+- ``"processes"``: :class:`concurrent.futures.ProcessPoolExecutor` on this machine, all
+  usable cores by default. Workers start with ``forkserver`` (``spawn`` where there is
+  no forkserver), never ``fork``: forking a process that holds threads (tqdm, Dask,
+  BLAS) can deadlock. The run function must therefore be picklable: a top-level
+  function or a :func:`functools.partial` of one.
+- ``"dask"``: Dask distributed. With ``scheduler`` (an address such as
+  ``"tcp://10.0.0.5:8786"``, or a ``distributed.Client``) the sweep runs on that
+  existing cluster, whose workers must be able to import the run function's module;
+  without it, a private ``LocalCluster`` (one thread per worker process) is started and
+  closed again. Needs the optional extra ``rbs-hsd[dask]``.
+
+A point that raises stops the sweep: the exception propagates (with a note naming the
+point), tasks not yet started are cancelled, and the rows finished before stay in the
+engine's journal for a resume.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any, Callable, Iterator, Sequence
+
+from rbs_hsd.errors import ParameterError
+
+EXECUTORS = ("serial", "processes", "dask")
+
+Task = Sequence[tuple[int, dict]]
+TaskResult = list[tuple[int, dict]]
+
+
+def usable_cores() -> int:
+    """Number of CPUs this process may run on (affinity mask where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return os.cpu_count() or 1
+
+
+def physical_cores() -> int:
+    """Number of physical cores, from /proc/cpuinfo (physical id, core id) pairs.
+
+    Falls back to :func:`os.cpu_count` where /proc/cpuinfo is missing or has no core ids
+    (psutil is not a dependency).
+    """
+    try:
+        text = open("/proc/cpuinfo").read()
+    except OSError:
+        return os.cpu_count() or 1
+    cores = set()
+    phys = core = None
+    for line in text.splitlines() + [""]:
+        if not line.strip():
+            if core is not None:
+                cores.add((phys, core))
+            phys = core = None
+            continue
+        key, _, val = line.partition(":")
+        key = key.strip()
+        if key == "physical id":
+            phys = val.strip()
+        elif key == "core id":
+            core = val.strip()
+    return len(cores) or (os.cpu_count() or 1)
+
+
+def run_task(run: Callable[[dict], dict], task: Task) -> TaskResult:
+    """Run every point of one task; top-level so process and Dask workers can unpickle it.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(point) -> metrics``.
+    task : sequence of (int, dict)
+        ``(point_index, point)`` pairs.
+
+    Returns
+    -------
+    list of (int, dict)
+        ``(point_index, metrics)`` in task order.
+    """
+    out = []
+    for index, point in task:
+        try:
+            metrics = run(dict(point))
+        except Exception as exc:
+            if hasattr(exc, "add_note"):
+                exc.add_note(f"raised by sweep point {index}: {point}")
+            raise
+        out.append((index, metrics))
+    return out
+
+
+def check_picklable(run: Callable) -> None:
+    """Raise TypeError (with the fix) if ``run`` cannot be sent to worker processes."""
+    try:
+        pickle.dumps(run)
+    except Exception as exc:
+        raise TypeError(
+            f"the run function {run!r} cannot be pickled ({exc}); process and Dask "
+            "executors need a top-level function or a functools.partial of one "
+            "(no lambdas, closures or local functions)"
+        ) from exc
+
+
+def _mp_context():
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def _serial(run: Callable, tasks: Sequence[Task]) -> Iterator[TaskResult]:
+    for task in tasks:
+        yield run_task(run, task)
+
+
+def _processes(run: Callable, tasks: Sequence[Task], n_workers: int) -> Iterator[TaskResult]:
+    check_picklable(run)
+    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=_mp_context())
+    try:
+        pending = {pool.submit(run_task, run, t) for t in tasks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError as exc:  # pragma: no cover - the dev environment has it
+        raise ParameterError(
+            "executor 'dask' needs Dask distributed: pip install 'rbs-hsd[dask]'"
+        ) from exc
+    return distributed
+
+
+def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int | None
+          ) -> Iterator[TaskResult]:
+    check_picklable(run)
+    distributed = _import_distributed()
+    cluster = None
+    own_client = True
+    if isinstance(scheduler, distributed.Client):
+        client, own_client = scheduler, False
+    elif scheduler is None:
+        cluster = distributed.LocalCluster(
+            n_workers=n_workers or usable_cores(), threads_per_worker=1, processes=True,
+            dashboard_address=None,
+        )
+        client = distributed.Client(cluster)
+    else:
+        try:
+            client = distributed.Client(str(scheduler), timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ParameterError(
+                f"cannot reach the Dask scheduler at {scheduler!r} ({exc}); give its address "
+                "as tcp://HOST:PORT"
+            ) from exc
+    try:
+        # pure=False: a task is a side-effect-free computation, but two sweeps of the same
+        # points must really run, not share a cached key on a long-lived cluster.
+        futures = client.map(run_task, [run] * len(tasks), list(tasks), pure=False)
+        try:
+            for fut in distributed.as_completed(futures):
+                yield fut.result()
+        finally:
+            client.cancel(futures)
+    finally:
+        if own_client:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_tasks(
+    *, run: Callable[[dict], dict], tasks: Sequence[Task], executor: str = "serial",
+    scheduler: Any = None, n_workers: int | None = None,
+) -> Iterator[TaskResult]:
+    """Run tasks on an executor; yield each task's results as it finishes.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(point: dict) -> dict`` of metrics; picklable for "processes" and "dask".
+    tasks : sequence of tasks
+        Each a sequence of ``(point_index, point)``.
+    executor : {"serial", "processes", "dask"}
+        Where to run (module docstring).
+    scheduler : str or distributed.Client, optional
+        Dask scheduler address or client ("dask" only).
+    n_workers : int, optional
+        Worker processes ("processes", and a private Dask cluster); default: all usable
+        cores.
+
+    Yields
+    ------
+    list of (int, dict)
+        ``(point_index, metrics)`` of one task.
+    """
+    if executor not in EXECUTORS:
+        raise ParameterError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
+    if n_workers is not None and (isinstance(n_workers, bool) or int(n_workers) != n_workers
+                                  or n_workers < 1):
+        raise ParameterError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    if scheduler is not None and executor != "dask":
+        raise ParameterError(f"a scheduler address is only used by executor 'dask', not {executor!r}")
+    if executor == "serial":
+        return _serial(run, tasks)
+    if executor == "processes":
+        return _processes(run, tasks, int(n_workers or usable_cores()))
+    return _dask(run, tasks, scheduler, n_workers)
