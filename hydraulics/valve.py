@@ -1,0 +1,93 @@
+"""Laws of the damping (throttle) valve as CasADi expressions (paper Sec. 3.3).
+
+Two laws, each with its inverse, written so that they work on CasADi ``SX``/``MX``
+symbols and on plain floats:
+
+* ``"orifice"``: the turbulent law of Eq. (21), q = G sqrt(|dp|) sign(dp), with the
+  opening conductance G = K_q K_z u (m^3/s per Pa^0.5). It has zero small-signal
+  resistance at q = 0 and is singular at u = 0, so it is regularised (MODEL-NOTES 2)
+  with a laminar region: dp = q sqrt(q^2 + q_l^2) / G^2, q_l = G sqrt(dp_laminar).
+  Below dp_laminar the drop is linear in q (resistance sqrt(dp_laminar)/G), above it
+  the law tends to the turbulent dp = q |q| / G^2; the joint is C-infinity smooth and
+  the inverse is closed-form (a quadratic in q^2), so it never returns NaN.
+* ``"linear"``: the linearised resistance of Eqs. (24)-(25), dp = R(u) q,
+  R(u) = 2 sqrt(dp_n) / (K_q K_z u).
+
+Closed valve: the command enters through u_c = sqrt(u^2 + u_leak^2), so u = 0 leaves
+a stated leakage (default ``u_leak`` = 1e-3 V, i.e. 1e-4 of full opening: about
+4 mL/min at 1 MPa with the default 38 L/min valve) instead of a division by zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+VALVE_LAWS = ("orifice", "linear")
+
+
+@dataclass(frozen=True)
+class ValveLaw:
+    """Constants of one valve law.
+
+    Attributes
+    ----------
+    law : str
+        ``"orifice"`` (regularised Eq. 21) or ``"linear"`` (Eqs. 24-25).
+    K : float
+        K_q K_z, opening conductance per volt, m^3/(s V Pa^0.5) (Eqs. 22-23).
+    dp_n : float
+        Nominal drop of the linearisation, Pa (Eq. 25).
+    dp_laminar : float
+        Laminar/turbulent transition drop of the regularised orifice, Pa.
+    u_leak : float
+        Leakage-equivalent command, V (assumption, see module docstring).
+    """
+
+    law: str
+    K: float
+    dp_n: float
+    dp_laminar: float
+    u_leak: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if self.law not in VALVE_LAWS:
+            raise ValueError(f"valve law {self.law!r} is not one of {VALVE_LAWS}")
+
+    def conductance(self, u):
+        """Opening conductance G = K u_c, m^3/(s Pa^0.5), with the leakage floor."""
+        return self.K * ca.sqrt(u * u + self.u_leak**2)
+
+    def dp(self, q, u):
+        """Pressure drop across the valve (Pa) for the flow ``q`` (m^3/s) at command ``u`` (V).
+
+        The drop has the sign of the flow (a passive valve only dissipates).
+        """
+        G = self.conductance(u)
+        if self.law == "linear":
+            return 2.0 * ca.sqrt(self.dp_n) / G * q
+        q_l2 = G * G * self.dp_laminar
+        return q * ca.sqrt(q * q + q_l2) / (G * G)
+
+    def flow(self, dp, u):
+        """Flow through the valve (m^3/s) for the drop ``dp`` (Pa) at command ``u`` (V).
+
+        Exact inverse of :meth:`dp`.
+        """
+        G = self.conductance(u)
+        if self.law == "linear":
+            return dp * G / (2.0 * ca.sqrt(self.dp_n))
+        G2 = G * G
+        q_l2 = G2 * self.dp_laminar
+        # q^2 (q^2 + q_l^2) = dp^2 G^4, solved for q^2 in the cancellation-free form.
+        disc = ca.sqrt(q_l2 * q_l2 + 4.0 * dp * dp * G2 * G2)
+        return dp * G2 * ca.sqrt(2.0 / (q_l2 + disc))
+
+
+def valve_law_from_params(params, law: str, *, u_leak: float = 1e-3) -> ValveLaw:
+    """The :class:`ValveLaw` of ``params`` (an ``HSDParams``) for ``law``."""
+    v = params.valve
+    return ValveLaw(
+        law=law, K=params.K_q * params.K_z, dp_n=v.dp_n, dp_laminar=v.dp_laminar, u_leak=u_leak,
+    )
