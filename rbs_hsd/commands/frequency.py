@@ -1,0 +1,112 @@
+"""``rbs-hsd frequency``: HAC impedance and damping index D(omega), paper Sec. 3."""
+
+from __future__ import annotations
+
+import argparse
+
+from hydraulics.params import INDUCTANCE_CHOICES, add_params_argument, params_from_args
+from rbs_hsd.errors import LimitError
+
+DESCRIPTION = """\
+The paper's linear frequency analysis of the shock damper (Eqs. 11-34): HAC impedance
+Z_a(j omega), the HSD pressure ratio Z_p = p_A/p_c = 1 + Z_v/Z_a and the damping index
+D = 20 log10 |Z_p| (dB), on the grid (omega/omega_n) x (u) x (p_A).
+
+Defaults reproduce the paper's analysis: C_a = V0/(kappa p0) (Eq. 6), the valve as a
+pure resistance (Eq. 29) R = R(u, dp0 = p_A) as Figure 8 is printed, the physical line
+inertance rho l/(pi r^2) (the printed Eq. 3 with --inductance printed).
+
+Output CSV columns (SI): omega_rad_s [rad/s], ratio [-] (omega/omega_n), u_V [V],
+pA_Pa [Pa gauge], Za_abs [Pa s/m^3], Za_arg_rad [rad], Zp_abs [-], D_dB [dB]. A row at
+ratio = 1 exactly is always included for every (u, p_A). The JSON sidecar records every
+parameter and, under "derived", omega_n, zeta, alpha, beta, L_h, R_h, C_a and R (valve
+resistance at the first --u and --pA).
+
+Note: D grows without bound as the valve closes; a higher D is not better damping
+in the time domain (MODEL-NOTES section 1).
+"""
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "frequency", help="HAC impedance and damping index D(omega)", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--u", type=float, nargs="+", default=[1.0, 2.0, 5.0, 10.0], metavar="V",
+                   help="valve command(s), V, in (0, u_max = 10] (default: 1 2 5 10, Fig. 7)")
+    p.add_argument("--pA", type=float, nargs="+", default=[1e6], metavar="PA",
+                   help="upstream pressure(s) p_A, Pa gauge (default: 1e6 = 1 MPa, Fig. 7)")
+    p.add_argument("--inductance", choices=INDUCTANCE_CHOICES, default=None,
+                   help="line inductance: physical rho l/(pi r^2) in Pa s^2/m^3, or the "
+                        "paper's printed Eq. (3) rho a/(pi r^2) (default: the parameter "
+                        "file's tube.inductance, 'physical' by default)")
+    p.add_argument("--linearisation", choices=("pA", "nominal"), default="pA",
+                   help="operating pressure drop of the valve resistance: 'pA' = R(u, dp0 = p_A) "
+                        "as Fig. 8 is printed (default), 'nominal' = Eq. (25) at dp_n")
+    p.add_argument("--valve-T", type=float, default=0.0, metavar="S",
+                   help="valve PT1 time constant T = R C, s (Eqs. 27-28); 0 = pure "
+                        "resistance, Eq. (29) (default)")
+    p.add_argument("--ratio-min", type=float, default=0.1, help="lowest omega/omega_n, - (default 0.1)")
+    p.add_argument("--ratio-max", type=float, default=10.0, help="highest omega/omega_n, - (default 10)")
+    p.add_argument("--points", type=int, default=401,
+                   help="log-spaced frequency points (default 401; ratio = 1 is added if missing)")
+    add_params_argument(p)
+    p.add_argument("-o", "--output", required=True, metavar="D.csv", help="output CSV file")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hydraulics.frequency import FREQUENCY_UNITS, frequency_response, ratio_grid
+    from rbs_hsd.io import make_sidecar, write_csv
+
+    params = params_from_args(args)
+    if args.inductance is not None:
+        params = params.replace(**{"tube.inductance": args.inductance})
+    u = np.asarray(args.u, dtype=float)
+    if np.any(u <= 0):
+        raise LimitError(
+            f"--u {u[u <= 0][0]:g} V: u must be in (0, {params.valve.u_max:g}] V; u = 0 closes "
+            "the valve and makes |Z_p| infinite"
+        )
+    ratio = ratio_grid(args.ratio_min, args.ratio_max, args.points)
+    res = frequency_response(
+        params, u=u, pA=args.pA, ratio=ratio, T=args.valve_T, linearisation=args.linearisation,
+    )
+    derived = params.derived()
+    derived["R"] = float(res.R[0, 0])
+    sidecar = make_sidecar(
+        kind="frequency",
+        units=FREQUENCY_UNITS,
+        parameters=params.to_dict(),
+        derived=derived,
+        derived_units={**_derived_units(), "R": "Pa s/m^3"},
+        options={
+            "inductance": params.tube.inductance,
+            "accumulator_capacitance": "Eq. 6: V0/(kappa p0)",
+            "valve": "resistance (Eq. 29)" if args.valve_T == 0 else "PT1 (Eq. 28)",
+            "valve_T_s": args.valve_T,
+            "linearisation": args.linearisation,
+            "u_V": u.tolist(),
+            "pA_Pa": list(args.pA),
+            "ratio_min": args.ratio_min,
+            "ratio_max": args.ratio_max,
+            "points": args.points,
+        },
+        note="D = 20 log10|p_A/p_c| grows without bound as the valve closes; higher D is "
+             "not better damping in the time domain (MODEL-NOTES 1).",
+    )
+    path = write_csv(args.output, res.to_frame(), sidecar=sidecar)
+    print(
+        f"wrote {path}: omega_n = {params.omega_n:.6g} rad/s ({params.tube.inductance} L_h), "
+        f"zeta = {params.zeta:.3g}, R(u={u[0]:g} V, pA={args.pA[0]:g} Pa) = {derived['R']:.4g} Pa s/m^3"
+    )
+    return 0
+
+
+def _derived_units() -> dict[str, str]:
+    from hydraulics.params import DERIVED_UNITS
+
+    return dict(DERIVED_UNITS)

@@ -1,0 +1,53 @@
+"""``rbs-hsd params``: write the default hydraulic parameters, or check a parameter file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from hydraulics.params import DERIVED_UNITS, dump_params, dumps_params, load_params
+
+DESCRIPTION = """\
+Hydraulic parameters of one leg (actuator + shock damper), in SI units (m, kg, s, N,
+Pa gauge, m^3, m^3/s, V).
+
+  rbs-hsd params --dump -o P.toml   write every default with its unit and source
+  rbs-hsd params --check P.toml     validate a file, print the derived quantities
+
+Edit P.toml and pass it with --params P.toml to 'frequency', 'simulate' and 'lqg';
+keys left out keep their defaults, unknown keys and non-physical values are errors.
+"""
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "params", help="dump or check hydraulic parameters", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--dump", action="store_true",
+                   help="write the default parameters as TOML (to -o, or stdout)")
+    g.add_argument("--check", metavar="P.toml",
+                   help="validate P.toml and print the derived quantities (SI units)")
+    p.add_argument("-o", "--output", metavar="P.toml", default=None,
+                   help="output file for --dump (default: print to stdout)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.dump:
+        if args.output:
+            path = dump_params(None, args.output)
+            print(f"wrote {path}")
+        else:
+            sys.stdout.write(dumps_params())
+        return 0
+    params = load_params(args.check)
+    print(f"{args.check}: parameters are valid (L_h: {params.tube.inductance} inductance)")
+    for key, value in params.derived().items():
+        print(f"  {key:13s} = {value:.6g} {DERIVED_UNITS.get(key, '')}")
+    warning = params.precharge_warning()
+    if warning:
+        print(f"warning: {warning} (time-domain runs)")
+    return 0
