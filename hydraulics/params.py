@@ -816,6 +816,12 @@ def params_from_mapping(data: Mapping[str, Any], *, source: str = "parameters") 
     changes: dict[str, Any] = {}
     known = set(SECTIONS) | {"operating"}
     for section, body in data.items():
+        if section not in known and not isinstance(body, Mapping):
+            hint = " (p_B0 goes under [operating])" if section == "p_B0" else ""
+            raise InputFileError(
+                f"{source}: unknown top-level key '{section}'; every key belongs in a "
+                f"section {sorted(known)}{hint}"
+            )
         if section not in known:
             raise InputFileError(
                 f"{source}: unknown section [{section}]; allowed: {sorted(known)}"
