@@ -1,0 +1,240 @@
+"""One-at-a-time sensitivity of the metrics to the assumed parameters (tornado data).
+
+For each parameter with a plausible range (low, high), the run is evaluated at low and
+at high with every other parameter at its default, and compared with the baseline (all
+at defaults). This is a local, one-at-a-time study: it ranks which unknowns matter and
+in which direction, it does not capture interactions (use a random sweep for those).
+The points run through :func:`rbs_hsd.sweep.engine.run_sweep`, so they use any executor
+and resume like a sweep.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from rbs_hsd.errors import ParameterError
+from rbs_hsd.sweep.engine import run_sweep
+from rbs_hsd.sweep.space import ParameterSpace, run_id
+
+#: Columns of :attr:`SensitivityResult.table` and their units.
+TABLE_UNITS = {
+    "parameter": "-", "unit": "-", "low": "parameter unit", "high": "parameter unit",
+    "default": "parameter unit", "metric": "-", "metric_unit": "-",
+    "baseline": "metric unit", "value_low": "metric unit", "value_high": "metric unit",
+    "change_low": "1 (relative to baseline)", "change_high": "1 (relative to baseline)",
+    "swing": "1 (|change_high - change_low|)",
+}
+
+
+@dataclass(frozen=True)
+class SensitivityResult:
+    """Outcome of :func:`sensitivity`.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per (metric, parameter), sorted by metric then by decreasing ``swing``:
+        parameter, unit, low, high, default, metric, metric_unit, baseline, value_low,
+        value_high, change_low/high ((value - baseline) / |baseline|, 1), swing
+        (|change_high - change_low|, 1).
+    runs : pandas.DataFrame
+        The sweep rows (baseline first, then low/high of each parameter).
+    baseline : dict
+        Metric -> value at the defaults.
+    """
+
+    table: pd.DataFrame
+    runs: pd.DataFrame
+    baseline: dict
+
+
+def _relative(value: float, base: float) -> float:
+    if base != 0:
+        return (value - base) / abs(base)
+    # A zero baseline has no relative scale; report "no change" or an unbounded one.
+    return 0.0 if value == base else math.copysign(math.inf, value - base)
+
+
+def sensitivity(
+    *, run: Callable[[dict], dict], ranges: Mapping[str, tuple[float, float]],
+    defaults: Mapping[str, Any], metrics: Sequence[str], units: Mapping[str, str] | None = None,
+    executor: str = "serial", scheduler: Any = None, n_workers: int | None = None,
+    out: str | os.PathLike | None = None, resume: bool = True, progress: bool = True,
+) -> SensitivityResult:
+    """Low/high one-at-a-time sensitivity of ``metrics`` to the parameters in ``ranges``.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(point) -> metrics`` (see :func:`run_sweep`).
+    ranges : mapping
+        Parameter -> (low, high), SI, low < high.
+    defaults : mapping
+        Value of every parameter in ``ranges`` when it is not the one varied.
+    metrics : sequence of str
+        Metrics to report (each must be returned by ``run``).
+    units : mapping, optional
+        Parameter and metric units for the table.
+    executor, scheduler, n_workers, progress
+        As for :func:`run_sweep`.
+    out : path, optional
+        Table of the raw runs (.csv/.parquet), written and resumed by :func:`run_sweep`.
+    resume : bool
+        As for :func:`run_sweep`.
+
+    Returns
+    -------
+    SensitivityResult
+
+    Raises
+    ------
+    ParameterError
+        No parameter, a bad range, a parameter without default, or a metric the run
+        does not return.
+    """
+    if not ranges:
+        raise ParameterError("sensitivity needs at least one parameter with a (low, high) range")
+    if not metrics:
+        raise ParameterError("sensitivity needs at least one metric")
+    units = dict(units or {})
+    names = list(ranges)
+    for n in names:
+        lo, hi = ranges[n]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"sensitivity range of '{n}' must be finite with low < high, "
+                                 f"got ({lo!r}, {hi!r})")
+        if n not in defaults:
+            raise ParameterError(f"sensitivity parameter '{n}' has no default value")
+    base = {n: defaults[n] for n in names}
+    wanted = [dict(base)]
+    for n in names:
+        for v in ranges[n]:
+            wanted.append({**base, n: v})
+    # A range end equal to the default is the baseline point: run it once.
+    unique: dict[str, dict] = {}
+    for p in wanted:
+        unique.setdefault(run_id(p), p)
+    space = ParameterSpace.from_points(list(unique.values()), purpose="sensitivity",
+                                       ranges={k: list(v) for k, v in ranges.items()})
+    rows = run_sweep(run=run, space=space, executor=executor, scheduler=scheduler,
+                     n_workers=n_workers, out=out, resume=resume, progress=progress,
+                     units=units, parameters={"ranges": ranges, "defaults": base})
+    missing = [m for m in metrics if m not in rows.columns]
+    if missing:
+        raise ParameterError(f"the run does not return metric(s) {missing}; it returns "
+                             f"{[c for c in rows.columns if c not in ('point', 'run_id', *names)]}")
+    by_id = rows.set_index("run_id")
+    baseline = {m: float(by_id.loc[run_id(base), m]) for m in metrics}
+    recs = []
+    for m in metrics:
+        for n in names:
+            lo, hi = ranges[n]
+            v_lo = float(by_id.loc[run_id({**base, n: lo}), m])
+            v_hi = float(by_id.loc[run_id({**base, n: hi}), m])
+            c_lo, c_hi = _relative(v_lo, baseline[m]), _relative(v_hi, baseline[m])
+            recs.append({
+                "parameter": n, "unit": units.get(n, ""), "low": float(lo), "high": float(hi),
+                "default": float(base[n]), "metric": m, "metric_unit": units.get(m, ""),
+                "baseline": baseline[m], "value_low": v_lo, "value_high": v_hi,
+                "change_low": c_lo, "change_high": c_hi, "swing": abs(c_hi - c_lo),
+            })
+    table = pd.DataFrame(recs)
+    order = {m: i for i, m in enumerate(metrics)}
+    table = (table.assign(_m=table["metric"].map(order))
+             .sort_values(["_m", "swing", "parameter"], ascending=[True, False, True],
+                          kind="stable")
+             .drop(columns="_m").reset_index(drop=True))
+    return SensitivityResult(table=table, runs=rows, baseline=baseline)
+
+
+def tornado_png(result: SensitivityResult, path: str | os.PathLike, *,
+                title: str | None = None) -> Path:
+    """Tornado chart of a sensitivity table, one panel per metric, as a PNG.
+
+    Bars show the relative change of the metric (percent of its baseline) when the
+    parameter is at the low (blue) and high (orange) end of its range, largest swing on
+    top.
+
+    Parameters
+    ----------
+    result : SensitivityResult
+        From :func:`sensitivity`.
+    path : path-like
+        PNG file to write.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    table = result.table
+    metrics = list(dict.fromkeys(table["metric"]))
+    n_par = table["parameter"].nunique()
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 0.45 * n_par + 1.6),
+                             squeeze=False)
+    for ax, m in zip(axes[0], metrics, strict=True):
+        t = table[table["metric"] == m].iloc[::-1]  # largest swing at the top
+        y = np.arange(len(t))
+        lo = 100 * np.clip(t["change_low"].to_numpy(), -1e3, 1e3)
+        hi = 100 * np.clip(t["change_high"].to_numpy(), -1e3, 1e3)
+        ax.barh(y, lo, color="tab:blue", label="low end")
+        ax.barh(y, hi, color="tab:orange", alpha=0.8, label="high end")
+        ax.axvline(0, color="k", lw=0.8)
+        labels = [f"{r.parameter} [{r.low:.3g}, {r.high:.3g}] {r.unit}".rstrip()
+                  for r in t.itertuples()]
+        ax.set_yticks(y, labels, fontsize=8)
+        unit = t["metric_unit"].iloc[0] if len(t) else ""
+        ax.set_title(f"{m} (baseline {result.baseline[m]:.4g} {unit})".replace(" )", ")"),
+                     fontsize=9)
+        ax.set_xlabel("change from baseline, %")
+        ax.grid(axis="x", alpha=0.3)
+    axes[0][0].legend(fontsize=8, loc="lower right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def sensitivity_for_run(spec, *, names: Sequence[str] | None = None, **kwargs: Any
+                        ) -> SensitivityResult:
+    """:func:`sensitivity` of a registered run over its assumed parameters.
+
+    Parameters
+    ----------
+    spec : rbs_hsd.sweep.runs.RunSpec
+        The run (its ``assumed`` plausible ranges, ``defaults()``, ``sensitivity_metrics``
+        and units are used).
+    names : sequence of str, optional
+        Subset of the assumed parameters; default all.
+    **kwargs
+        executor, scheduler, n_workers, out, resume, progress (see :func:`sensitivity`).
+    """
+    assumed = spec.assumed
+    names = list(assumed) if names is None else list(names)
+    bad = [n for n in names if n not in assumed]
+    if bad:
+        raise ParameterError(f"no plausible range for {bad} in run '{spec.name}'; assumed "
+                             f"parameters: {', '.join(assumed)}")
+    defaults = spec.defaults()
+    return sensitivity(run=spec.func, ranges={n: assumed[n] for n in names},
+                       defaults={n: defaults[n] for n in names},
+                       metrics=list(spec.sensitivity_metrics),
+                       units=spec.units(tuple(names)), **kwargs)
