@@ -204,9 +204,13 @@ class JointSchedule:
     ----------
     segments : tuple of Segment
         In time order; each starts where the previous one ends.
+    arrival_times : tuple of float
+        Time at which each waypoint is reached (before its dwell), s; empty when the
+        schedule was not built from waypoints.
     """
 
     segments: tuple[Segment, ...]
+    arrival_times: tuple[float, ...] = ()
 
     @property
     def duration(self) -> float:
@@ -409,6 +413,7 @@ def plan_schedule(
                                     label=f"dwell at {names[i]}"))
             _advance(T)
 
+    arrivals = [0.0]
     _dwell(0)
     for i in range(1, k_pts):
         timing = segment_timing(q_start=wp[i - 1], q_end=wp[i], v_max=v, a_max=a, profile=profile)
@@ -420,7 +425,8 @@ def plan_schedule(
                                     q_end=wp[i].copy(), profile=profile, accel_time=ta,
                                     label=f"{names[i - 1]} -> {names[i]}"))
             _advance(T)
+        arrivals.append(t)
         _dwell(i)
     if not segments:
         raise ParameterError("the waypoints are all equal and no dwell is given: nothing to time")
-    return JointSchedule(segments=tuple(segments))
+    return JointSchedule(segments=tuple(segments), arrival_times=tuple(arrivals))
