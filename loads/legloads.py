@@ -1,0 +1,307 @@
+"""Leg cylinder forces from the robot base wrench and the platform's own weight.
+
+Chain: the wrench the platform exerts on the robot base (``robot.wrench.base_wrench``,
+robot root frame at its origin, parallel to the platform frame) is reversed (the robot
+loads the platform with minus it), moved from the base origin p to the leg-pivot-plane
+centre (m_c = m + p x f, so the horizontal forces acting at the base height tilt the
+platform), the platform's own weight is added at its centre of mass, and the result
+(F_z, M_x, M_y) is split over the four legs (:mod:`loads.split`).
+
+Stated assumption (issue 2): the legs carry only vertical components, along their
+axes; the horizontal forces and the yaw moment go to the anchoring.
+
+W_i is the static part: platform + robot at rest in the initial pose with the initial
+payload. F_i(t) is the rest (robot dynamics and payload changes). Both are along each
+cylinder axis, N, compression positive; leg_i = W_i + F_i.
+
+Every step is linear in the wrench, so the whole chain is one (6 -> 4) matrix applied
+to the wrench samples: no per-sample Python work.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from loads.platform import Platform, default_platform
+from loads.profiles import LoadProfile
+from loads.split import split_matrix
+from rbs_hsd.errors import ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from robot.model import RobotModel
+    from robot.trajectory import Trajectory
+
+G = 9.81
+"""Gravity, m/s^2 (Pinocchio's default, used by the base wrench too)."""
+
+LEG_COLUMNS = (["t"] + [f"W{i}" for i in range(1, 5)] + [f"F{i}" for i in range(1, 5)]
+               + [f"leg{i}" for i in range(1, 5)])
+UNITS = {c: ("s" if c == "t" else "N") for c in LEG_COLUMNS}
+
+DEFAULT_CHUNK = 65536
+"""Samples per chunk in :func:`leg_loads_from_trajectory` (bounds the working memory)."""
+
+
+@dataclass(frozen=True)
+class LegLoads:
+    """Forces along the four cylinder axes, N, compression positive.
+
+    Legs in columns: 1 left front, 2 right front, 3 left rear, 4 right rear.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time, s.
+    W : ndarray, shape (4,)
+        Static weight load of each leg (platform + robot at rest in the initial pose,
+        initial payload), N.
+    F : ndarray, shape (N, 4)
+        Shock force of each leg (the rest), N.
+    meta : dict
+        Platform, robot, gravity and method, for sidecars.
+    """
+
+    t: np.ndarray
+    W: np.ndarray
+    F: np.ndarray
+    meta: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def leg(self) -> np.ndarray:
+        """Total force of each leg, W + F, N, shape (N, 4)."""
+        return self.W + self.F
+
+    @property
+    def most_loaded_leg(self) -> int:
+        """Number (1-4) of the leg with the largest peak compression max_t leg_i(t)."""
+        return int(np.argmax((self.F.max(axis=0) + self.W))) + 1
+
+    def profile(self, leg: int) -> LoadProfile:
+        """Load profile (t, W, F) of one actuator for the hydraulic model.
+
+        Parameters
+        ----------
+        leg : int
+            Leg number 1..4 (1 left front, 2 right front, 3 left rear, 4 right rear).
+        """
+        if leg not in (1, 2, 3, 4) or isinstance(leg, bool):
+            raise ParameterError(f"leg = {leg!r} must be 1, 2, 3 or 4")
+        return LoadProfile(t=self.t, W=float(self.W[leg - 1]), F=self.F[:, leg - 1],
+                           meta={"kind": "legloads", "leg": leg, **self.meta})
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """Columns t (s), W1..W4, F1..F4, leg1..leg4 (N)."""
+        n = self.t.shape[0]
+        data = {"t": self.t}
+        data.update({f"W{i + 1}": np.full(n, self.W[i]) for i in range(4)})
+        data.update({f"F{i + 1}": self.F[:, i] for i in range(4)})
+        leg = self.leg
+        data.update({f"leg{i + 1}": leg[:, i] for i in range(4)})
+        return pd.DataFrame(data)
+
+
+@dataclass(frozen=True)
+class LegLoadMap:
+    """The affine map from base wrench samples to axial leg forces.
+
+    ``axial = wrench @ gain.T + offset``.
+
+    Attributes
+    ----------
+    gain : ndarray, shape (4, 6)
+        N per (N, N, N, N m, N m, N m) of the platform-on-robot wrench.
+    offset : ndarray, shape (4,)
+        Axial leg forces from the platform's own weight, N.
+    reduce : ndarray, shape (3, 6)
+        Wrench -> (F_z, M_x, M_y) at the leg-plane centre, robot part.
+    reduce_offset : ndarray, shape (3,)
+        (F_z, M_x, M_y) of the platform's own weight, N and N m.
+    """
+
+    gain: np.ndarray
+    offset: np.ndarray
+    reduce: np.ndarray
+    reduce_offset: np.ndarray
+
+
+def leg_load_map(*, platform: Platform, g: float = G) -> LegLoadMap:
+    """Build the affine map wrench -> axial leg forces for a platform.
+
+    Parameters
+    ----------
+    platform : Platform
+        Leg geometry, robot base position, own masses.
+    g : float
+        Gravity, m/s^2.
+    """
+    if not (np.isfinite(g) and g >= 0):
+        raise ParameterError(f"g = {g!r} m/s^2 must be >= 0")
+    px, py, pz = platform.base_position
+    # Rows: F_z (downward), M_x, M_y of the robot's load on the platform about the centre;
+    # columns: fx, fy, fz, mx, my, mz of the platform-on-robot wrench (the robot pushes
+    # with minus it, at p): M = -(m + p x f).
+    reduce = np.array([
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, pz, -py, -1.0, 0.0, 0.0],
+        [-pz, 0.0, px, 0.0, -1.0, 0.0],
+    ])
+    m, c = platform.mass, platform.com
+    # Own weight (0, 0, -m g) at c: moment c x f = (-c_y m g, c_x m g, 0).
+    reduce_offset = np.array([m * g, -c[1] * m * g, c[0] * m * g])
+    S = split_matrix(leg_xy=platform.leg_xy, inclination=platform.inclination_array,
+                     weights=platform.weights_array)
+    return LegLoadMap(gain=S @ reduce, offset=S @ reduce_offset, reduce=reduce,
+                      reduce_offset=reduce_offset)
+
+
+def platform_loads(*, wrench, platform: Platform, g: float = G) -> np.ndarray:
+    """Total load on the platform at the leg-plane centre: robot + own weight.
+
+    Parameters
+    ----------
+    wrench : array_like, shape (N, 6) or (6,)
+        Platform-on-robot base wrench fx, fy, fz (N), mx, my, mz (N m), robot root
+        frame at its origin.
+    platform : Platform
+    g : float
+        Gravity, m/s^2.
+
+    Returns
+    -------
+    ndarray, shape (N, 3) or (3,)
+        F_z (downward, N), M_x, M_y (N m), the input of :func:`loads.split.split_loads`.
+    """
+    w = _as_wrench(wrench)
+    lm = leg_load_map(platform=platform, g=g)
+    return w @ lm.reduce.T + lm.reduce_offset
+
+
+def _as_wrench(wrench) -> np.ndarray:
+    w = np.asarray(wrench, dtype=float)
+    if w.shape[-1:] != (6,) or w.ndim > 2:
+        raise ParameterError(f"wrench must have shape (N, 6) or (6,), got {w.shape}")
+    if not np.isfinite(w).all():
+        raise ParameterError("wrench contains NaN or infinite values")
+    return w
+
+
+def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench=None,
+              g: float = G, meta: dict | None = None) -> LegLoads:
+    """Leg loads from base wrench samples.
+
+    Parameters
+    ----------
+    wrench : array_like, shape (N, 6), or BaseWrench
+        Platform-on-robot base wrench (fx, fy, fz N; mx, my, mz N m) in the robot root
+        frame at its origin; a ``robot.wrench.BaseWrench`` supplies ``t`` as well.
+    platform : Platform, optional
+        Default :func:`loads.platform.default_platform`.
+    t : array_like, shape (N,), optional
+        Time, s; required unless ``wrench`` is a BaseWrench.
+    static_wrench : array_like, shape (6,), optional
+        The base wrench with the robot at rest in its initial pose (initial payload),
+        which defines W. Default: the first sample, exact when the motion starts at
+        rest (as the project's trajectories do); otherwise pass it.
+    g : float
+        Gravity for the platform's own weight, m/s^2.
+    meta : dict, optional
+        Extra entries for :attr:`LegLoads.meta`.
+
+    Returns
+    -------
+    LegLoads
+    """
+    if hasattr(wrench, "wrench") and hasattr(wrench, "t"):
+        t = wrench.t if t is None else t
+        wrench = wrench.wrench
+    w = _as_wrench(wrench)
+    if w.ndim == 1:
+        w = w[None, :]
+    if t is None:
+        raise ParameterError("t (s) is required with a plain wrench array")
+    t = np.asarray(t, dtype=float)
+    if t.shape != (w.shape[0],):
+        raise ParameterError(f"t has shape {t.shape}, the wrench has {w.shape[0]} samples")
+    platform = default_platform() if platform is None else platform
+    w0 = w[0] if static_wrench is None else _as_wrench(static_wrench)
+    if w0.shape != (6,):
+        raise ParameterError(f"static_wrench must have shape (6,), got {w0.shape}")
+    lm = leg_load_map(platform=platform, g=g)
+    W = lm.gain @ w0 + lm.offset
+    F = (w - w0) @ lm.gain.T
+    info = {"platform": platform.to_dict(), "g": g}
+    info.update(meta or {})
+    return LegLoads(t=t, W=W, F=F, meta=info)
+
+
+def _rest_trajectory(trajectory: "Trajectory") -> "Trajectory":
+    from robot.trajectory import Trajectory
+
+    zero = np.zeros_like(trajectory.q[:1])
+    pay = None if trajectory.payload_kg is None else trajectory.payload_kg[:1]
+    return Trajectory(t=trajectory.t[:1], q=trajectory.q[:1], dq=zero, ddq=zero.copy(),
+                      payload_kg=pay, joint_names=trajectory.joint_names,
+                      meta={"generator": "rest in the initial pose"})
+
+
+def _slice(trajectory: "Trajectory", lo: int, hi: int) -> "Trajectory":
+    from robot.trajectory import Trajectory
+
+    pay = None if trajectory.payload_kg is None else trajectory.payload_kg[lo:hi]
+    return Trajectory(t=trajectory.t[lo:hi], q=trajectory.q[lo:hi], dq=trajectory.dq[lo:hi],
+                      ddq=trajectory.ddq[lo:hi], payload_kg=pay,
+                      joint_names=trajectory.joint_names, meta=trajectory.meta)
+
+
+def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
+                              platform: Platform | None = None, payload: Any = None,
+                              chunk: int = DEFAULT_CHUNK, method: str = "fixed") -> LegLoads:
+    """Leg loads over a joint trajectory, computed in chunks.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        From ``robot.model.load_robot``.
+    trajectory : Trajectory
+        Joint trajectory (rad, rad/s, rad/s^2), optional ``payload_kg`` per sample.
+    platform : Platform, optional
+        Default :func:`loads.platform.default_platform`.
+    payload : optional
+        Passed to ``robot.wrench.base_wrench`` (payload held at the tool frame).
+    chunk : int
+        Samples per base-wrench call (memory bound: about 100 bytes per sample of
+        working memory besides the result's 32 bytes per sample).
+    method : str
+        Base-wrench method, ``"fixed"`` or ``"freeflyer"`` (see ``robot.wrench``).
+
+    Returns
+    -------
+    LegLoads
+        W from the robot at rest in ``trajectory``'s initial pose with the initial payload.
+    """
+    from robot.wrench import base_wrench
+
+    if not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+        raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1")
+    platform = default_platform() if platform is None else platform
+    g = float(np.linalg.norm(robot.model.gravity.linear))
+    lm = leg_load_map(platform=platform, g=g)
+    w0 = np.asarray(base_wrench(robot, _rest_trajectory(trajectory), payload=payload,
+                                method=method).wrench, dtype=float)[0]
+    n = trajectory.n_samples
+    F = np.empty((n, 4))
+    gain_t = lm.gain.T
+    for lo in range(0, n, int(chunk)):
+        hi = min(n, lo + int(chunk))
+        w = np.asarray(base_wrench(robot, _slice(trajectory, lo, hi), payload=payload,
+                                   method=method).wrench, dtype=float)
+        np.matmul(w - w0, gain_t, out=F[lo:hi])
+    meta = {"platform": platform.to_dict(), "g": g, "method": method,
+            "robot": robot.describe() if hasattr(robot, "describe") else str(robot),
+            "static_wrench": w0.tolist()}
+    return LegLoads(t=np.asarray(trajectory.t, dtype=float), W=lm.gain @ w0 + lm.offset,
+                    F=F, meta=meta)

@@ -1,0 +1,348 @@
+"""The platform that carries the robot: leg geometry, robot base position, own mass.
+
+A :class:`Platform` is read from a TOML file (:func:`load_platform`); the default file
+``loads/data/platform.toml`` ships with the package and documents each default as an
+assumption (the paper gives no platform dimensions or masses).
+
+Platform frame: x forward, y left, z up, origin at the centre of the rectangle of the
+four leg pivots, in the plane of the pivots. Legs are numbered as in the paper:
+1 left front, 2 right front, 3 left rear, 4 right rear.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rbs_hsd.errors import InputFileError, ParameterError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+LEG_NAMES = ("left front", "right front", "left rear", "right rear")
+
+# Sign of (x, y) of each leg pivot relative to the centre, legs 1..4.
+LEG_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
+
+
+@dataclass(frozen=True)
+class MassItem:
+    """A named lumped mass of the platform.
+
+    Attributes
+    ----------
+    name : str
+        What it is (``"undercarriage"``, ``"brick_load"``, ...).
+    mass : float
+        Mass, kg (>= 0).
+    com : tuple of 3 float
+        Centre of mass in the platform frame, m.
+    """
+
+    name: str
+    mass: float
+    com: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Platform:
+    """Rigid robot platform on four hydraulic legs.
+
+    Attributes
+    ----------
+    transverse_spacing : float
+        d_t, distance between left and right leg pivots, m (paper Eq. 42).
+    longitudinal_spacing : float
+        d_l, distance between front and rear leg pivots, m (paper Eq. 42).
+    inclination : tuple of 4 float
+        alpha_i, inclination of each cylinder axis from vertical, rad, in [0, pi/2)
+        (paper Eq. 44).
+    lean_azimuth : tuple of 4 float
+        Azimuth (from +x towards +y) of the horizontal projection of each cylinder
+        axis from its lower to its upper end, rad (the cross system of paper Fig. 3).
+    stiffness_weights : tuple of 4 float
+        Relative vertical stiffness of each leg support (> 0), the weights of the
+        least-squares split.
+    base_position : tuple of 3 float
+        Origin of the robot root frame in the platform frame, m: (x, y, height above
+        the leg-pivot plane). The root frame is parallel to the platform frame.
+    masses : tuple of MassItem
+        The platform's own masses (robot and payload excluded).
+    name : str
+        Description.
+    source : str
+        File it was read from (or ``"<code>"``).
+    """
+
+    transverse_spacing: float
+    longitudinal_spacing: float
+    inclination: tuple[float, float, float, float]
+    lean_azimuth: tuple[float, float, float, float]
+    stiffness_weights: tuple[float, float, float, float]
+    base_position: tuple[float, float, float]
+    masses: tuple[MassItem, ...]
+    name: str = ""
+    source: str = "<code>"
+
+    def __post_init__(self) -> None:
+        # Messages use the TOML key names so that load_platform can prefix the file.
+        _check_positive("legs.transverse_spacing_m", self.transverse_spacing, "m")
+        _check_positive("legs.longitudinal_spacing_m", self.longitudinal_spacing, "m")
+        _check_four("legs.inclination_deg", self.inclination)
+        for i, a in enumerate(self.inclination):
+            if not (0.0 <= a < math.pi / 2):
+                raise ParameterError(
+                    f"legs.inclination_deg: leg {i + 1} inclination {math.degrees(a):g} deg "
+                    "must be >= 0 and < 90 deg from vertical"
+                )
+        _check_four("legs.lean_azimuth_deg", self.lean_azimuth)
+        _check_four("legs.stiffness_weights", self.stiffness_weights)
+        for i, w in enumerate(self.stiffness_weights):
+            if not w > 0.0:
+                raise ParameterError(
+                    f"legs.stiffness_weights: leg {i + 1} weight {w:g} must be > 0"
+                )
+        if len(self.base_position) != 3 or not all(math.isfinite(v) for v in self.base_position):
+            raise ParameterError(
+                f"robot_base: position {self.base_position!r} must be 3 finite numbers (m)"
+            )
+        if not self.masses:
+            raise ParameterError("mass: at least one [[mass]] item is required")
+        names = [m.name for m in self.masses]
+        if len(set(names)) != len(names):
+            raise ParameterError(f"mass: duplicate names in {names}")
+        for m in self.masses:
+            if not (math.isfinite(m.mass) and m.mass >= 0.0):
+                raise ParameterError(f"mass '{m.name}': mass_kg = {m.mass:g} must be >= 0 kg")
+            if len(m.com) != 3 or not all(math.isfinite(v) for v in m.com):
+                raise ParameterError(f"mass '{m.name}': com_m must be 3 finite numbers (m)")
+
+    @property
+    def leg_xy(self) -> np.ndarray:
+        """Leg pivot positions (x, y) in the platform frame, m, shape (4, 2)."""
+        half = np.array([self.longitudinal_spacing, self.transverse_spacing]) / 2.0
+        return LEG_SIGNS * half
+
+    @property
+    def inclination_array(self) -> np.ndarray:
+        """alpha_i, rad, shape (4,)."""
+        return np.asarray(self.inclination, dtype=float)
+
+    @property
+    def weights_array(self) -> np.ndarray:
+        """Stiffness weights, shape (4,)."""
+        return np.asarray(self.stiffness_weights, dtype=float)
+
+    @property
+    def axis_directions(self) -> np.ndarray:
+        """Unit vector of each cylinder axis from lower to upper end, shape (4, 3)."""
+        a = self.inclination_array
+        z = np.asarray(self.lean_azimuth, dtype=float)
+        return np.column_stack([np.sin(a) * np.cos(z), np.sin(a) * np.sin(z), np.cos(a)])
+
+    @property
+    def mass(self) -> float:
+        """Total own mass of the platform, kg."""
+        return float(sum(m.mass for m in self.masses))
+
+    @property
+    def com(self) -> np.ndarray:
+        """Centre of mass of the platform's own masses in the platform frame, m, (3,).
+
+        The origin when the total mass is zero.
+        """
+        total = self.mass
+        if total == 0.0:
+            return np.zeros(3)
+        return sum(m.mass * np.asarray(m.com, dtype=float) for m in self.masses) / total
+
+    def to_dict(self) -> dict:
+        """Every field in file units and SI, for sidecars."""
+        return {
+            "name": self.name,
+            "source": self.source,
+            "transverse_spacing_m": self.transverse_spacing,
+            "longitudinal_spacing_m": self.longitudinal_spacing,
+            "inclination_deg": [math.degrees(a) for a in self.inclination],
+            "lean_azimuth_deg": [math.degrees(a) for a in self.lean_azimuth],
+            "stiffness_weights": list(self.stiffness_weights),
+            "robot_base_m": list(self.base_position),
+            "masses": [{"name": m.name, "mass_kg": m.mass, "com_m": list(m.com)}
+                       for m in self.masses],
+            "total_mass_kg": self.mass,
+            "com_m": self.com.tolist(),
+            "leg_xy_m": self.leg_xy.tolist(),
+        }
+
+
+def _check_positive(key: str, value: float, unit: str) -> None:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(f"{key} = {value:g} must be > 0 {unit}")
+
+
+def _check_four(key: str, values: tuple) -> None:
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        raise ParameterError(f"{key}: needs 4 finite numbers (one per leg), got {values!r}")
+
+
+# --- TOML reading ---------------------------------------------------------------
+
+_TOP_KEYS = {"name", "legs", "robot_base", "mass"}
+_LEG_KEYS = {"transverse_spacing_m", "longitudinal_spacing_m", "inclination_deg",
+             "lean_azimuth_deg", "stiffness_weights"}
+_BASE_KEYS = {"x_m", "y_m", "height_m"}
+_MASS_KEYS = {"name", "mass_kg", "com_m"}
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _number(table: dict, key: str, where: str) -> float:
+    if key not in table:
+        raise ParameterError(f"missing key '{where}.{key}'")
+    v = table[key]
+    if not _is_number(v):
+        raise ParameterError(f"{where}.{key} = {v!r} must be a number")
+    return float(v)
+
+
+def _numbers(table: dict, key: str, where: str, n: int, *, scalar_ok: bool) -> tuple:
+    if key not in table:
+        raise ParameterError(f"missing key '{where}.{key}'")
+    v = table[key]
+    if scalar_ok and _is_number(v):
+        return (float(v),) * n
+    if not (isinstance(v, list) and len(v) == n and all(_is_number(x) for x in v)):
+        what = f"a number or a list of {n} numbers" if scalar_ok else f"a list of {n} numbers"
+        raise ParameterError(f"{where}.{key} = {v!r} must be {what}")
+    return tuple(float(x) for x in v)
+
+
+def _unknown(table: dict, allowed: set, where: str) -> None:
+    extra = sorted(set(table) - allowed)
+    if extra:
+        prefix = f"{where}." if where else ""
+        raise ParameterError(
+            f"unknown key '{prefix}{extra[0]}' (allowed: {', '.join(sorted(allowed))})"
+        )
+
+
+def _table(doc: dict, key: str) -> dict:
+    if key not in doc:
+        raise ParameterError(f"missing table [{key}]")
+    if not isinstance(doc[key], dict):
+        raise ParameterError(f"'{key}' must be a table [{key}]")
+    return doc[key]
+
+
+def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
+    """Build a :class:`Platform` from the parsed TOML document (file units: m, deg, kg).
+
+    Raises
+    ------
+    ParameterError
+        Missing, unknown or non-physical entries; the message names the key.
+    """
+    _unknown(doc, _TOP_KEYS, "")
+    legs = _table(doc, "legs")
+    _unknown(legs, _LEG_KEYS, "legs")
+    base = _table(doc, "robot_base")
+    _unknown(base, _BASE_KEYS, "robot_base")
+    if "mass" not in doc:
+        raise ParameterError("missing [[mass]] items (the platform's own masses)")
+    items = doc["mass"]
+    if not isinstance(items, list) or not all(isinstance(m, dict) for m in items):
+        raise ParameterError("'mass' must be an array of tables [[mass]]")
+    masses = []
+    for k, m in enumerate(items):
+        where = f"mass[{k}]"
+        _unknown(m, _MASS_KEYS, where)
+        if not isinstance(m.get("name"), str) or not m["name"]:
+            raise ParameterError(f"missing key '{where}.name' (a non-empty string)")
+        where = f"mass '{m['name']}'"
+        masses.append(MassItem(
+            name=m["name"],
+            mass=_number(m, "mass_kg", where),
+            com=_numbers(m, "com_m", where, 3, scalar_ok=False),
+        ))
+    stiff = legs.get("stiffness_weights", [1.0, 1.0, 1.0, 1.0])
+    legs = {**legs, "stiffness_weights": stiff}
+    name = doc.get("name", "")
+    if not isinstance(name, str):
+        raise ParameterError(f"name = {name!r} must be a string")
+    return Platform(
+        transverse_spacing=_number(legs, "transverse_spacing_m", "legs"),
+        longitudinal_spacing=_number(legs, "longitudinal_spacing_m", "legs"),
+        inclination=tuple(math.radians(a) for a in
+                          _numbers(legs, "inclination_deg", "legs", 4, scalar_ok=True)),
+        lean_azimuth=tuple(math.radians(a) for a in
+                           _numbers(legs, "lean_azimuth_deg", "legs", 4, scalar_ok=True)),
+        stiffness_weights=_numbers(legs, "stiffness_weights", "legs", 4, scalar_ok=True),
+        base_position=(_number(base, "x_m", "robot_base"), _number(base, "y_m", "robot_base"),
+                       _number(base, "height_m", "robot_base")),
+        masses=tuple(masses),
+        name=name,
+        source=source,
+    )
+
+
+def load_platform(path: str | os.PathLike | None = None) -> Platform:
+    """Read a platform description from a TOML file.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        TOML file; None reads the default shipped as ``loads/data/platform.toml``
+        (documented estimates for the paper's machine). ``legs.stiffness_weights`` is
+        optional (default equal); every other key is required; unknown keys are errors.
+
+    Returns
+    -------
+    Platform
+
+    Raises
+    ------
+    InputFileError
+        The file is missing or not TOML, or an entry is missing, unknown or
+        non-physical (negative mass, zero spacing, inclination >= 90 deg, weight <= 0);
+        the message names the file and the key.
+    """
+    if path is None:
+        return default_platform()
+    p = Path(path)
+    if not p.is_file():
+        raise InputFileError(f"{p}: platform file not found")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{p}: cannot read platform file ({exc})") from exc
+    return _parse(text, str(p))
+
+
+def _parse(text: str, source: str) -> Platform:
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputFileError(f"{source}: not valid TOML ({exc})") from exc
+    try:
+        return platform_from_dict(doc, source=source)
+    except ParameterError as exc:
+        raise InputFileError(f"{source}: {exc}") from exc
+
+
+@lru_cache(maxsize=1)
+def default_platform() -> Platform:
+    """The default platform, read from the package data ``loads/data/platform.toml``."""
+    ref = resources.files("loads").joinpath("data/platform.toml")
+    return _parse(ref.read_text(), "loads/data/platform.toml (package default)")
