@@ -21,7 +21,7 @@ to the wrench samples: no per-sample Python work.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -33,6 +33,7 @@ from rbs_hsd.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from robot.model import RobotModel
+    from robot.payload import Payload
     from robot.trajectory import Trajectory
 
 G = 9.81
@@ -248,60 +249,57 @@ def _rest_trajectory(trajectory: "Trajectory") -> "Trajectory":
                       meta={"generator": "rest in the initial pose"})
 
 
-def _slice(trajectory: "Trajectory", lo: int, hi: int) -> "Trajectory":
-    from robot.trajectory import Trajectory
-
-    pay = None if trajectory.payload_kg is None else trajectory.payload_kg[lo:hi]
-    return Trajectory(t=trajectory.t[lo:hi], q=trajectory.q[lo:hi], dq=trajectory.dq[lo:hi],
-                      ddq=trajectory.ddq[lo:hi], payload_kg=pay,
-                      joint_names=trajectory.joint_names, meta=trajectory.meta)
-
-
 def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
-                              platform: Platform | None = None, payload: Any = None,
-                              chunk: int = DEFAULT_CHUNK, method: str = "fixed") -> LegLoads:
-    """Leg loads over a joint trajectory, computed in chunks.
+                              platform: Platform | None = None, payload: "Payload | None" = None,
+                              chunk: int = DEFAULT_CHUNK, method: str = "fixed",
+                              gravity: float = G) -> LegLoads:
+    """Leg loads over a joint trajectory, computed chunk by chunk.
 
     Parameters
     ----------
     robot : RobotModel
         From ``robot.model.load_robot``.
     trajectory : Trajectory
-        Joint trajectory (rad, rad/s, rad/s^2), optional ``payload_kg`` per sample.
+        Joint trajectory (rad, rad/s, rad/s^2), optional ``payload_kg`` per sample (kg).
     platform : Platform, optional
         Default :func:`loads.platform.default_platform`.
-    payload : optional
-        Passed to ``robot.wrench.base_wrench`` (payload held at the tool frame).
+    payload : robot.payload.Payload, optional
+        As in ``robot.wrench.base_wrench``: held throughout, or the shape used for the
+        trajectory's ``payload_kg`` masses.
     chunk : int
-        Samples per base-wrench call (memory bound: about 100 bytes per sample of
-        working memory besides the result's 32 bytes per sample).
-    method : str
-        Base-wrench method, ``"fixed"`` or ``"freeflyer"`` (see ``robot.wrench``).
+        Samples per base-wrench chunk; the working memory is a few hundred bytes per
+        chunk sample besides the result (40 bytes per sample).
+    method : {"fixed", "freeflyer"}
+        Base-wrench method (``robot.wrench``).
+    gravity : float
+        m/s^2, for the robot and the platform's own weight.
 
     Returns
     -------
     LegLoads
-        W from the robot at rest in ``trajectory``'s initial pose with the initial payload.
+        W from the robot at rest in the trajectory's initial pose with the initial
+        payload (its ``payload_kg[0]``, or ``payload``), F the rest.
     """
-    from robot.wrench import base_wrench
+    from robot.wrench import base_wrench, iter_base_wrench
 
-    if not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+    if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
         raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1")
     platform = default_platform() if platform is None else platform
-    g = float(np.linalg.norm(robot.model.gravity.linear))
-    lm = leg_load_map(platform=platform, g=g)
-    w0 = np.asarray(base_wrench(robot, _rest_trajectory(trajectory), payload=payload,
-                                method=method).wrench, dtype=float)[0]
-    n = trajectory.n_samples
-    F = np.empty((n, 4))
+    lm = leg_load_map(platform=platform, g=gravity)
+    w0 = base_wrench(robot, _rest_trajectory(trajectory), payload=payload, method=method,
+                     gravity=gravity).wrench[0]
+    F = np.empty((trajectory.n_samples, 4))
     gain_t = lm.gain.T
-    for lo in range(0, n, int(chunk)):
-        hi = min(n, lo + int(chunk))
-        w = np.asarray(base_wrench(robot, _slice(trajectory, lo, hi), payload=payload,
-                                   method=method).wrench, dtype=float)
-        np.matmul(w - w0, gain_t, out=F[lo:hi])
-    meta = {"platform": platform.to_dict(), "g": g, "method": method,
-            "robot": robot.describe() if hasattr(robot, "describe") else str(robot),
-            "static_wrench": w0.tolist()}
+    lo = 0
+    for part in iter_base_wrench(robot, trajectory, payload=payload, method=method,
+                                 gravity=gravity, chunk=int(chunk)):
+        hi = lo + part.wrench.shape[0]
+        dw = part.wrench
+        dw -= w0  # the chunk array is ours alone: reuse its memory
+        np.matmul(dw, gain_t, out=F[lo:hi])
+        lo = hi
+    meta = {"platform": platform.to_dict(), "g": gravity, "method": method,
+            "robot": robot.describe(), "static_wrench": w0.tolist(),
+            "payload": None if payload is None else payload.describe()}
     return LegLoads(t=np.asarray(trajectory.t, dtype=float), W=lm.gain @ w0 + lm.offset,
                     F=F, meta=meta)

@@ -151,3 +151,63 @@ def test_stiffness_weights_optional_and_scalar_inclination_list(tmp_path):
     p = load_platform(f)
     assert p.stiffness_weights == (1.0, 1.0, 1.0, 1.0)
     np.testing.assert_allclose(np.degrees(p.inclination), [5, 10, 15, 20])
+
+
+def _rest(q, n=3, payload_kg=None):
+    from robot.trajectory import Trajectory
+
+    q = np.tile(np.asarray(q, dtype=float), (n, 1))
+    z = np.zeros_like(q)
+    pk = None if payload_kg is None else np.asarray(payload_kg, dtype=float)
+    return Trajectory(t=np.arange(n) * 1e-3, q=q, dq=z, ddq=z.copy(), payload_kg=pk)
+
+
+def _robot_com(robot, q):
+    """Mass and COM of robot (+ attached payload) from the kinematics alone."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    com = pin.centerOfMass(robot.model, data, np.asarray(q, dtype=float))
+    m_moving = pin.computeTotalMass(robot.model)
+    mb = robot.base_inertia.mass
+    return m_moving + mb, (m_moving * com + mb * robot.base_inertia.lever) / (m_moving + mb)
+
+
+@pytest.mark.parametrize("with_payload", [False, True])
+def test_static_pose_of_the_irb4600_on_the_default_platform(with_payload):
+    from loads.legloads import leg_loads_from_trajectory
+    from robot.model import load_robot
+    from robot.payload import Payload, attach_payload
+
+    robot = load_robot("irb4600")
+    plat = default_platform()
+    q = [0.4, 0.3, -0.5, 0.7, 0.6, -0.2]
+    payload = Payload.box(20.0, size=(0.3, 0.2, 0.1), com=(0.0, 0.0, 0.05)) if with_payload else None
+    ll = leg_loads_from_trajectory(robot, _rest(q), platform=plat, payload=payload, chunk=2)
+    ref = attach_payload(robot, payload) if with_payload else robot
+    m_robot, c_robot = _robot_com(ref, q)
+    assert m_robot == pytest.approx(450.0 + (20.0 if with_payload else 0.0), rel=1e-9)
+    R = ll.W * np.cos(plat.inclination_array)
+    assert R.sum() == pytest.approx((plat.mass + m_robot) * G, rel=1e-9)
+    # Moments about the leg-plane centre: robot COM at base position + c_robot.
+    p = np.array(plat.base_position)
+    mx_ref = G * (plat.mass * plat.com[1] + m_robot * (p[1] + c_robot[1]))
+    my_ref = G * (plat.mass * plat.com[0] + m_robot * (p[0] + c_robot[0]))
+    assert R @ plat.leg_xy[:, 1] == pytest.approx(mx_ref, rel=1e-9)
+    assert R @ plat.leg_xy[:, 0] == pytest.approx(my_ref, rel=1e-9)
+    np.testing.assert_allclose(ll.F, 0.0, atol=1e-7)
+
+
+def test_payload_step_appears_in_f_not_in_w():
+    from loads.legloads import leg_loads_from_trajectory
+    from robot.model import load_robot
+
+    robot = load_robot("irb4600")
+    plat = default_platform()
+    tr = _rest([0.0, 0.3, -0.3, 0.0, 0.5, 0.0], n=4, payload_kg=[0.0, 0.0, 10.0, 10.0])
+    ll = leg_loads_from_trajectory(robot, tr, platform=plat)
+    np.testing.assert_allclose(ll.F[:2], 0.0, atol=1e-7)
+    # The 10 kg grasped at sample 2 adds 10 g in total to the vertical leg reactions.
+    assert (ll.F[2] * np.cos(plat.inclination_array)).sum() == pytest.approx(10 * G, rel=1e-9)
+    assert ll.W.sum() * np.cos(plat.inclination[0]) == pytest.approx(
+        (plat.mass + robot.total_mass) * G, rel=1e-9)
