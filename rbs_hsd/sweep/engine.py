@@ -170,19 +170,26 @@ def _read_output(files: SweepFiles, run_text: str, names: tuple[str, ...]) -> di
     return done
 
 
-def _write_output(files: SweepFiles, df: pd.DataFrame, sidecar: dict) -> None:
-    if files.out.suffix.lower() == ".csv":
-        write_csv(files.out, df, sidecar=sidecar)
-        return
-    files.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = files.out.with_name("." + files.out.name + ".tmp")
+def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[str, Any]) -> Path:
+    """Write ``df`` as CSV (round-trip precision) or Parquet, by suffix, plus its sidecar.
+
+    Both files are replaced atomically; the sidecar is ``<path>.json`` in both cases.
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        return write_csv(path, df, sidecar=sidecar)
+    if path.suffix.lower() != ".parquet":
+        raise ParameterError(f"{path}: a table must end in .csv or .parquet")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name("." + path.name + ".tmp")
     try:
         df.to_parquet(tmp, index=False)
-        os.replace(tmp, files.out)
+        os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
-    write_json(files.sidecar, sidecar)
+    write_json(sidecar_path(path), sidecar)
+    return path
 
 
 def _chunks(items: list, n_workers: int, executor: str) -> list[list]:
@@ -329,6 +336,6 @@ def run_sweep(
             inputs=list(space.names), metrics=list(expected or ()), space=space.spec,
             executor=executor, n_points=len(space),
         )
-        _write_output(files, df, sidecar)
+        write_table(files.out, df, sidecar=sidecar)
         files.journal.unlink(missing_ok=True)
     return df
