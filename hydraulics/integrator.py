@@ -1,0 +1,186 @@
+"""Implicit fixed-step integrator for the stiff hydraulic model, as CasADi functions.
+
+Scheme: Alexander's 3-stage, order-3, L-stable, stiffly accurate SDIRK. Every stage
+solves Y_i = x + h sum_j a_ij K_j with a simplified Newton method whose matrix
+I - h gamma J (J the CasADi Jacobian at the start of the substep) is the same for
+all three stages, so one 6x6 inverse per substep serves nine Newton corrections.
+L-stability matters here: the tube-flow eigenvalue -(R_h + R)/L_h reaches
+-7e4 s^-1 at 1 V (and -7e8 s^-1 at the leakage of a closed valve); an A-stable
+but not L-stable scheme (trapezoidal, implicit midpoint) would let it ring.
+
+Everything runs in scaled states x / state_scale (mm, 10 mm/s, MPa, 6 L/min ...),
+so that one convergence test fits all states. The load is linear between output
+samples; the valve command is constant over one output interval.
+
+One output interval is a single CasADi function; the horizon is its ``mapaccum``.
+For speed the interval function can be compiled to C with the system compiler
+(gcc/cc) and cached in ``$XDG_CACHE_HOME/rbs-hsd/casadi`` (``~/.cache``) under a
+hash of the generated source; if compilation fails the CasADi VM is used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from hydraulics.model import HSDModel
+from rbs_hsd.errors import ParameterError
+
+_GAMMA = 0.4358665215084590
+_B1 = -(6 * _GAMMA**2 - 16 * _GAMMA + 1) / 4
+_B2 = (6 * _GAMMA**2 - 20 * _GAMMA + 5) / 4
+SDIRK_A = ((_GAMMA, 0.0, 0.0), ((1 - _GAMMA) / 2, _GAMMA, 0.0), (_B1, _B2, _GAMMA))
+SDIRK_C = (_GAMMA, (1 + _GAMMA) / 2, 1.0)
+
+
+def _check_steps(dt: float, substeps: int, newton: int) -> None:
+    if not (np.isfinite(dt) and dt > 0):
+        raise ParameterError(f"time step dt = {dt!r} s must be > 0")
+    if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+        raise ParameterError(f"substeps = {substeps!r} must be an integer >= 1")
+    if not (isinstance(newton, (int, np.integer)) and newton >= 1):
+        raise ParameterError(f"newton = {newton!r} iterations must be an integer >= 1")
+
+
+def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
+                      newton: int = 3) -> ca.Function:
+    """One output interval of length ``dt`` as a CasADi function.
+
+    Parameters
+    ----------
+    model : HSDModel
+    dt : float
+        Output interval, s.
+    substeps : int
+        SDIRK steps per interval (step h = dt / substeps).
+    newton : int
+        Simplified-Newton iterations per stage.
+
+    Returns
+    -------
+    casadi.Function
+        ``(x0, u, F0, F1) -> (x1, corr)``: states (SI) at the start and end of the
+        interval, the command u (V, constant), the load at both ends (N, linear in
+        between); ``corr`` is the largest last Newton correction of the interval in
+        scaled units (a convergence measure: small when the iteration converged).
+    """
+    _check_steps(dt, substeps, newton)
+    key = ("interval", float(dt), int(substeps), int(newton))
+    if key in model.cache:
+        return model.cache[key]
+    nx = model.nx
+    s = ca.DM(model.state_scale)
+    x0 = ca.SX.sym("x0", nx)
+    u = ca.SX.sym("u")
+    F0 = ca.SX.sym("F0")
+    F1 = ca.SX.sym("F1")
+    h = dt / substeps
+    I = ca.SX.eye(nx)
+
+    def fs(xi, F):
+        return model.f(xi * s, u, F) / s
+
+    xi = x0 / s
+    corr = ca.SX(0.0)
+    for k in range(substeps):
+        Fa = F0 + (F1 - F0) * (k / substeps)
+        J = model.jac_x(xi * s, u, Fa)
+        Js = ca.diag(1.0 / s) @ J @ ca.diag(s)
+        Minv = ca.inv(I - h * _GAMMA * Js)
+        Ks = []
+        Y = xi
+        for i in range(3):
+            Fi = F0 + (F1 - F0) * ((k + SDIRK_C[i]) / substeps)
+            base = xi
+            for j in range(i):
+                base = base + h * SDIRK_A[i][j] * Ks[j]
+            for _ in range(newton):
+                G = Y - base - h * _GAMMA * fs(Y, Fi)
+                dY = Minv @ G
+                Y = Y - dY
+            corr = ca.fmax(corr, ca.norm_inf(dY))
+            # Stage slope from the stage equation, not a new f call: stabler when stiff.
+            Ks.append((Y - base) / (h * _GAMMA))
+        xi = Y
+    fun = ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
+                      ["x0", "u", "F0", "F1"], ["x1", "corr"])
+    model.cache[key] = fun
+    return fun
+
+
+def step_function(model: HSDModel, dt: float, substeps: int = 2, *, newton: int = 3,
+                  compile: bool = False) -> ca.Function:
+    """One sample step for closed loops: ``(x, u, F_L) -> x_next``.
+
+    Parameters
+    ----------
+    model : HSDModel
+    dt : float
+        Sample time, s.
+    substeps : int
+        SDIRK steps per sample.
+    newton : int
+        Simplified-Newton iterations per stage.
+    compile : bool
+        Compile to C (cached) when a compiler is available.
+
+    Returns
+    -------
+    casadi.Function
+        ``(x, u, F_L) -> x_next``, SI; u (V) and F_L (N) held over the sample.
+    """
+    f = interval_function(model, dt=dt, substeps=substeps, newton=newton)
+    x, u, F = ca.SX.sym("x", model.nx), ca.SX.sym("u"), ca.SX.sym("F_L")
+    step = ca.Function("hsd_step", [x, u, F], [f(x, u, F, F)[0]], ["x", "u", "F_L"], ["x_next"])
+    return compiled(step) if compile else step
+
+
+def cache_dir() -> Path:
+    """Folder of the compiled-function cache (``$XDG_CACHE_HOME/rbs-hsd/casadi``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "rbs-hsd" / "casadi"
+
+
+def _compiler() -> str | None:
+    for name in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if name and shutil.which(name):
+            return name
+    return None
+
+
+def compiled(fun: ca.Function) -> ca.Function:
+    """``fun`` compiled to C and loaded as a CasADi external, or ``fun`` itself on failure.
+
+    The shared object is cached under a hash of the generated C source, written
+    atomically (parallel test workers may compile the same function).
+    """
+    cc = _compiler()
+    if cc is None:
+        return fun
+    try:
+        name = fun.name()
+        cg = ca.CodeGenerator(name + ".c", {"with_header": False})
+        cg.add(fun)
+        src = cg.dump()
+        digest = hashlib.sha1((src + ca.__version__).encode()).hexdigest()[:20]
+        d = cache_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        so = d / f"{name}_{digest}.so"
+        if not so.exists():
+            with tempfile.TemporaryDirectory(dir=d) as tmp:
+                c_file = Path(tmp) / f"{name}.c"
+                c_file.write_text(src)
+                out = Path(tmp) / "f.so"
+                subprocess.run([cc, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
+                               check=True, capture_output=True, timeout=300)
+                os.replace(out, so)
+        return ca.external(name, str(so))
+    except (OSError, subprocess.SubprocessError, RuntimeError):
+        return fun
