@@ -1,0 +1,237 @@
+"""LQR weights: Bryson's rule (Eqs. 57-58) and the paper's Q, R (Eq. 59).
+
+Weights are held in SI on the **physical** states of the 6-state model
+(y m, v m/s, pA Pa, pB Pa, qc m^3/s, pa Pa) and on the virtual input dp_v (Pa), so
+they do not depend on how the design model is reduced or scaled. The design uses
+``Q_z = T^T Q T`` and ``R_z = s_u^2 R`` (:mod:`lqg.design_model`), with x = x0 + T z and
+dp_v = s_u w.
+
+The paper's Eq. (59), Q = diag(1, 0.1, 0.01, 0.01, 1, 0.01), R = 1, gives no units; in
+raw SI it is meaningless (a pressure in Pa would dominate by 1e12). This project reads
+it in the engineering units of :data:`ENGINEERING_UNITS`: y in mm, v in mm/s, pA, pB
+and pa in MPa, qc in L/min, and R per MPa^2 of the valve pressure drop dp_v. Read
+that way it says: 1 mm of position is as bad as 3.2 mm/s of speed, 10 MPa of pressure
+deviation, 1 L/min of damper flow and 1 MPa of valve pressure drop (a plausible
+ranking for a leveling leg, where position matters most).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Iterable, Mapping
+
+import numpy as np
+
+from rbs_hsd.errors import DesignError
+
+#: Engineering unit of each physical quantity: name -> (unit label, SI value of 1 unit).
+ENGINEERING_UNITS: dict[str, tuple[str, float]] = {
+    "y": ("mm", 1e-3),
+    "v": ("mm/s", 1e-3),
+    "pA": ("MPa", 1e6),
+    "pB": ("MPa", 1e6),
+    "qc": ("L/min", 1e-3 / 60.0),
+    "pa": ("MPa", 1e6),
+    "u_eff": ("V", 1.0),
+    "dp_v": ("MPa", 1e6),
+    "F": ("kN", 1e3),
+    "y_m": ("mm", 1e-3),
+    "p_m": ("MPa", 1e6),
+}
+
+#: The paper's Eq. (59), read in ENGINEERING_UNITS (see module docstring).
+PAPER_Q_DIAG: dict[str, float] = {"y": 1.0, "v": 0.1, "pA": 0.01, "pB": 0.01,
+                                  "qc": 1.0, "pa": 0.01}
+PAPER_R: float = 1.0
+
+
+def unit_of(name: str) -> float:
+    """SI value of one engineering unit of quantity ``name`` (e.g. 1e-3 for y in mm)."""
+    try:
+        return ENGINEERING_UNITS[name][1]
+    except KeyError:
+        raise DesignError(f"no engineering unit known for {name!r}; known: "
+                          f"{', '.join(ENGINEERING_UNITS)}") from None
+
+
+@dataclass(frozen=True)
+class Weights:
+    """LQR weights in SI on the physical states and the virtual input.
+
+    Attributes
+    ----------
+    Q : ndarray, shape (nx, nx)
+        State weight, 1/(SI unit of the states)^2, order ``state_names``.
+    R : ndarray, shape (1, 1)
+        Weight of dp_v, 1/Pa^2.
+    state_names : tuple of str
+        Physical states the rows of Q refer to.
+    source : str
+        How the weights were chosen (for reports and sidecars).
+    """
+
+    Q: np.ndarray
+    R: np.ndarray
+    state_names: tuple[str, ...]
+    source: str
+
+    def to_dict(self) -> dict:
+        """JSON-able summary: diagonal of Q and R in SI and in engineering units."""
+        return {
+            "source": self.source,
+            "Q_diag_SI": dict(zip(self.state_names, np.diag(self.Q).tolist(), strict=True)),
+            "R_SI": float(self.R[0, 0]),
+            "Q_diag_engineering": {
+                n: float(q) * unit_of(n) ** 2 for n, q in zip(self.state_names, np.diag(self.Q), strict=True)
+            },
+            "R_per_MPa2": float(self.R[0, 0]) * unit_of("dp_v") ** 2,
+        }
+
+
+@dataclass(frozen=True)
+class BrysonLimits:
+    """Maximum acceptable deviations for Bryson's rule (Eqs. 57-58), SI.
+
+    ``math.inf`` leaves a quantity unweighted. Defaults are assumptions for a
+    leveling leg under brick-laying shocks (the paper gives none).
+
+    Attributes
+    ----------
+    y : float
+        Position deviation, m (default 1 mm: the leveling error that matters).
+    v : float
+        Speed, m/s (default 10 mm/s).
+    pA : float
+        Piston-side pressure deviation, Pa (default 1 MPa).
+    pB : float
+        Rod-side pressure deviation, Pa (default inf: set by pA and y through the
+        closed chamber, not weighted twice).
+    qc : float
+        Damper flow, m^3/s (default 2 L/min, about A_A x 17 mm/s).
+    pa : float
+        Accumulator gas pressure deviation, Pa (default inf, as pB).
+    dp_v : float
+        Valve pressure drop (virtual input), Pa (default 1 MPa, the valve's nominal drop).
+    """
+
+    y: float = 1e-3
+    v: float = 1e-2
+    pA: float = 1e6
+    pB: float = math.inf
+    qc: float = 2.0e-3 / 60.0
+    pa: float = math.inf
+    dp_v: float = 1e6
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if not isinstance(val, (int, float)) or math.isnan(val) or val <= 0:
+                raise DesignError(f"Bryson limit {f.name} = {val!r} must be > 0 (SI) "
+                                  "or inf (unweighted)")
+        if math.isinf(self.dp_v):
+            raise DesignError("Bryson limit dp_v must be finite: the input weight R must be > 0")
+
+    @classmethod
+    def from_engineering(cls, items: Iterable[str] | Mapping[str, float]) -> "BrysonLimits":
+        """Parse ``KEY=VALUE`` pairs in engineering units (CLI ``--bryson``).
+
+        Keys: ``y_mm``, ``v_mm_s``, ``pA_MPa``, ``pB_MPa``, ``qc_L_min``, ``pa_MPa``,
+        ``dp_MPa`` (``inf`` leaves a state unweighted). Unnamed keys keep their default.
+
+        Raises
+        ------
+        DesignError
+            Unknown key, non-numeric or non-positive value.
+        """
+        keys = {"y_mm": "y", "v_mm_s": "v", "pA_MPa": "pA", "pB_MPa": "pB",
+                "qc_L_min": "qc", "pa_MPa": "pa", "dp_MPa": "dp_v"}
+        if isinstance(items, Mapping):
+            pairs = list(items.items())
+        else:
+            pairs = []
+            for it in items:
+                if "=" not in it:
+                    raise DesignError(f"--bryson entry {it!r} must be KEY=VALUE, keys "
+                                      f"{', '.join(keys)}")
+                k, v = it.split("=", 1)
+                pairs.append((k.strip(), v.strip()))
+        kw: dict[str, float] = {}
+        for k, v in pairs:
+            if k not in keys:
+                raise DesignError(f"unknown Bryson key {k!r}; known: {', '.join(keys)}")
+            try:
+                val = float(v)
+            except (TypeError, ValueError):
+                raise DesignError(f"Bryson value {k}={v!r} is not a number") from None
+            if math.isnan(val) or val <= 0:
+                raise DesignError(f"Bryson value {k}={v!r} must be > 0 (or inf)")
+            name = keys[k]
+            kw[name] = val * unit_of(name)
+        return cls(**kw)
+
+
+def bryson(limits: BrysonLimits | None = None, *,
+           state_names: tuple[str, ...] = ("y", "v", "pA", "pB", "qc", "pa")) -> Weights:
+    """Bryson's rule: Q_ii = 1/x_i,max^2 (Eq. 57), R = 1/dp_v,max^2 (Eq. 58), in SI.
+
+    Parameters
+    ----------
+    limits : BrysonLimits, optional
+        Maximum acceptable deviations (SI); defaults of :class:`BrysonLimits`.
+    state_names : tuple of str
+        Physical states (rows of Q); each must be a field of :class:`BrysonLimits`.
+
+    Returns
+    -------
+    Weights
+    """
+    lim = BrysonLimits() if limits is None else limits
+    q = []
+    for n in state_names:
+        if not hasattr(lim, n):
+            raise DesignError(f"Bryson's rule has no limit for state {n!r}")
+        xm = getattr(lim, n)
+        q.append(0.0 if math.isinf(xm) else 1.0 / xm**2)
+    src = "Bryson's rule (Eqs. 57-58), max deviations " + ", ".join(
+        f"{n}={getattr(lim, n) / unit_of(n):.4g} {ENGINEERING_UNITS[n][0]}"
+        for n in (*state_names, "dp_v"))
+    return Weights(Q=np.diag(q), R=np.array([[1.0 / lim.dp_v**2]]),
+                   state_names=tuple(state_names), source=src)
+
+
+def paper_weights(*, state_names: tuple[str, ...] = ("y", "v", "pA", "pB", "qc", "pa")
+                  ) -> Weights:
+    """The paper's Q and R (Eq. 59) read in :data:`ENGINEERING_UNITS`, converted to SI.
+
+    Q_SI,ii = Q_eng,ii / unit_i^2 (e.g. y: 1 per mm^2 = 1e6 per m^2); R_SI = 1 / (1 MPa)^2.
+    States not in Eq. (59) (a valve-lag state) get weight 0.
+    """
+    q = [PAPER_Q_DIAG.get(n, 0.0) / unit_of(n) ** 2 for n in state_names]
+    return Weights(Q=np.diag(q), R=np.array([[PAPER_R / unit_of("dp_v") ** 2]]),
+                   state_names=tuple(state_names),
+                   source="paper Eq. (59), Q = diag(1, 0.1, 0.01, 0.01, 1, 0.01) read in "
+                          "mm, mm/s, MPa, MPa, L/min, MPa; R = 1 per MPa^2 of dp_v")
+
+
+def custom_weights(*, Q, R, state_names: tuple[str, ...], source: str = "user") -> Weights:
+    """Weights given directly in SI (checked for symmetry and definiteness).
+
+    Parameters
+    ----------
+    Q : array_like, shape (nx, nx)
+        State weight, 1/(SI state unit)^2, symmetric >= 0.
+    R : array_like, shape (1, 1) or scalar
+        Input weight, 1/Pa^2, > 0.
+    state_names : tuple of str
+        Physical states of Q's rows.
+    source : str
+        Description.
+    """
+    from lqg.riccati import check_symmetric_psd
+
+    Q = check_symmetric_psd("Q", Q, definite=False)
+    R = check_symmetric_psd("R", np.atleast_2d(np.asarray(R, dtype=float)), definite=True)
+    if Q.shape[0] != len(state_names):
+        raise DesignError(f"Q is {Q.shape[0]}x{Q.shape[0]} but {len(state_names)} state names")
+    return Weights(Q=Q, R=R, state_names=tuple(state_names), source=source)
