@@ -307,11 +307,113 @@ STIFFNESS = RunSpec(
 
 
 # ---------------------------------------------------------------------------------------
+# Passive damper, rectangular shock pulse (nonlinear time simulation)
+# ---------------------------------------------------------------------------------------
+
+PASSIVE_DEFAULTS = {"u": 5.0, "F": 1000.0, "t_end": 2.0, "pulse_s": 0.2}
+"""Run inputs of :func:`passive_shock_run` when not swept: u = 5 V and F = 1000 N as in
+paper Figs. 11-13; pulse 0.2 s from t = 0.1 s, horizon 2 s (``loads.profiles`` defaults)."""
+PASSIVE_SHOCK_START = 0.1  # s, loads.profiles.DEFAULT_START: a rest before the shock sets p_set
+# Integrator settings: 2 SDIRK substeps per 1 ms with 5 Newton iterations. The default
+# (1 substep, 3 iterations) fails to converge at u <= 1 V with light masses (stiff line
+# mode, MODEL-NOTES 3); these settings converged over u 0.5-10 V, m 300-750 kg, and
+# change delta_p by < 1e-4 relative where both converge.
+PASSIVE_SUBSTEPS = 2
+PASSIVE_NEWTON = 5
+
+PASSIVE_PARAMETERS: dict[str, ParamInfo] = {
+    "u": _U,
+    "F": ParamInfo("N", "shock force amplitude (rectangular pulse)", None, (-1e5, 1e5)),
+    "t_end": ParamInfo("s", "simulated horizon", None, (0.2, 60.0)),
+    "pulse_s": ParamInfo("s", "duration of the shock pulse", None, (1e-3, 60.0)),
+    **_HYDRAULIC,
+    "tau": ParamInfo("s", "valve spool lag (assumed; no effect at a fixed command)",
+                     "valve.tau", (0.0, 0.1), (0.0, 0.02)),
+}
+PASSIVE_METRICS = {
+    "delta_p": "1", "peak_pA": "Pa", "p_set": "Pa", "peak_dy_m": "m", "settling_s": "s",
+    "min_pA": "Pa", "min_pB": "Pa", "energy_J": "J", "accumulator_active": "bool",
+}
+
+
+def passive_shock_run(point: dict) -> dict:
+    """Passive damper at a fixed valve command, hit by a rectangular force pulse.
+
+    Builds :class:`hydraulics.params.HSDParams` from the point (module table), makes
+    ``loads.profiles.pulse(amplitude=F, start=0.1 s, duration=pulse_s, W=W,
+    t_end=t_end)`` and runs :func:`hydraulics.simulate.simulate` (default model options:
+    orifice valve, polytropic accumulator, varying volumes; :data:`PASSIVE_SUBSTEPS`,
+    :data:`PASSIVE_NEWTON`; CasADi VM, since every point has other constants and
+    compiling each to C would cost more than it saves).
+
+    Parameters
+    ----------
+    point : dict
+        Any of u (V), F (N), t_end (s), pulse_s (s) (defaults :data:`PASSIVE_DEFAULTS`),
+        the hydraulic names of the module table, or ``section.field``.
+
+    Returns
+    -------
+    dict
+        delta_p (1, Eq. 79 on p_A), peak_pA and p_set (Pa gauge), peak_dy_m (largest
+        |y - y(0)|, m: the leveling error), settling_s (s), min_pA, min_pB (Pa gauge),
+        energy_J (dissipated, J), accumulator_active (bool: precharge not above the
+        static p_A).
+
+    Raises
+    ------
+    ParameterError, LimitError
+        Bad parameters; SolverError when the simulation fails (e.g. cavitation).
+    """
+    import warnings
+
+    from hydraulics.model import AccumulatorInactiveWarning
+    from hydraulics.simulate import simulate
+    from loads.profiles import pulse
+
+    point = dict(point)
+    inputs = {k: float(point.pop(k, v)) for k, v in PASSIVE_DEFAULTS.items()}
+    params = hsd_params(point, PASSIVE_PARAMETERS)
+    profile = pulse(amplitude=inputs["F"], start=PASSIVE_SHOCK_START,
+                    duration=inputs["pulse_s"], W=params.load.W, t_end=inputs["t_end"])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccumulatorInactiveWarning)
+        res = simulate(params, profile=profile, u=inputs["u"], compile=False,
+                       substeps=PASSIVE_SUBSTEPS, newton=PASSIVE_NEWTON)
+    inactive = any(issubclass(w.category, AccumulatorInactiveWarning) for w in caught)
+    y = res.state("y")
+    m = res.metrics
+    return {
+        "delta_p": m.delta_p, "peak_pA": m.peak_pA, "p_set": m.p_set,
+        "peak_dy_m": float(abs(y - y[0]).max()), "settling_s": m.settling_s,
+        "min_pA": m.min_pA, "min_pB": m.min_pB, "energy_J": m.energy_J,
+        "accumulator_active": not inactive,
+    }
+
+
+def _passive_defaults() -> dict:
+    from hydraulics.params import HSDParams
+
+    d = _hsd_defaults(HSDParams())
+    return {**PASSIVE_DEFAULTS, **d}
+
+
+PASSIVE = RunSpec(
+    name="passive", func=passive_shock_run, parameters=PASSIVE_PARAMETERS,
+    metrics=PASSIVE_METRICS, defaults=_passive_defaults,
+    # J (the LQR cost) belongs to the LQG run; here the dissipated energy stands in.
+    sensitivity_metrics=("delta_p", "energy_J", "peak_dy_m"),
+    description="passive damper at a fixed command, rectangular shock pulse (simulation)",
+)
+
+
+# ---------------------------------------------------------------------------------------
 # Registry
 # ---------------------------------------------------------------------------------------
 
 #: name -> RunSpec, or "module:attribute" of a RunSpec imported on first use.
 RUNS: dict[str, RunSpec | str] = {
+    "passive": PASSIVE,
     "stiffness": STIFFNESS,
     "lqg": "lqg.sweep_run:RUN_SPEC",
 }
