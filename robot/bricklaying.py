@@ -43,8 +43,9 @@ from robot.trajectory import Trajectory, check_limits
 #: torque about z (quintic 1.31x, trapezoid 1.62x the 1610 N m, from axis 1 accelerating
 #: the stretched arm at 10 rad/s^2). The inertial wrench scales with f^2, so 0.6 gives
 #: 0.47x (quintic) and 0.59x (trapezoid) of the limits, leaving margin for the uncertain
-#: link-mass split (reference/irb4600.md, section 3), at about 6.7 s per brick
-#: (about 540 bricks per hour).
+#: link-mass split (reference/irb4600.md, section 3): with link_2..link_4 masses and
+#: inertias +30 % (link_1 compensating, 435 kg kept) the worst use is 0.58 (quintic) and
+#: 0.70 (trapezoid). About 6.7 s per brick (about 540 bricks per hour) with the quintic.
 DEFAULT_SPEED_FRACTION = 0.6
 
 #: Rated handling capacity of the IRB 4600-40 [ABB], kg; gripper (15 kg, urdf) + brick stay under it.
