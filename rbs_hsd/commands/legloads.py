@@ -1,0 +1,128 @@
+"""``rbs-hsd legloads``: forces of the four leg cylinders over a joint trajectory."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DESCRIPTION = """\
+Leg cylinder forces from a joint trajectory: robot base wrench (Pinocchio RNEA,
+g = 9.81 m/s^2) -> moved to the centre of the leg-pivot plane (robot base offset and
+height from the platform file) -> plus the platform's own weight -> least-squares split
+over the four legs (equal stiffness reproduces the paper's Eqs. 41-43) -> along each
+cylinder axis (divided by cos of its inclination).
+
+Assumption: the legs carry only vertical components, along their axes; horizontal forces
+and the yaw moment go to the anchoring (their moments about the leg plane are included).
+
+Trajectory CSV: t [s], q1..qn [rad], optional dq1..dqn [rad/s], ddq1..ddqn [rad/s^2],
+optional payload_kg [kg]. Output CSV columns: t [s], W1..W4 [N] (static: platform and
+robot at rest in the initial pose with the initial payload), F1..F4 [N] (the rest),
+leg1..leg4 = W + F [N]; along each cylinder axis, compression positive; legs
+1 left front, 2 right front, 3 left rear, 4 right rear. A JSON sidecar records units,
+robot, platform (every field) and every parameter.
+"""
+
+
+def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    """--urdf / --robot (mutually exclusive), --platform, --payload-kg."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--urdf", metavar="PATH", help="robot URDF file (default: the embedded IRB-4600)")
+    g.add_argument("--robot", metavar="NAME", default=None,
+                   help="'irb4600' (default) or an example-robot-data robot name (e.g. ur10)")
+    p.add_argument("--platform", metavar="P.toml", default=None,
+                   help="platform TOML (leg spacings m, inclinations deg, robot base position m, "
+                        "masses kg; default: the shipped loads/data/platform.toml)")
+    p.add_argument("--payload-kg", type=float, default=None, metavar="M",
+                   help="payload held at the tool frame during the whole trajectory, kg "
+                        "(default brick shape scaled to M; replaces a payload_kg column). "
+                        "Default: none, or the trajectory's payload_kg column")
+
+
+def robot_from_args(args: argparse.Namespace):
+    """The RobotModel named by --urdf / --robot."""
+    from robot.model import load_robot
+
+    return load_robot(args.urdf if args.urdf else (args.robot or "irb4600"))
+
+
+def platform_from_args(args: argparse.Namespace):
+    """The Platform of --platform (or the default)."""
+    from loads.platform import load_platform
+
+    return load_platform(args.platform)
+
+
+def with_payload(trajectory, payload_kg: float | None):
+    """The trajectory with a constant payload_kg column when --payload-kg is given."""
+    import dataclasses
+    import math
+
+    import numpy as np
+
+    from rbs_hsd.errors import ParameterError
+
+    if payload_kg is None:
+        return trajectory
+    if not (math.isfinite(payload_kg) and payload_kg >= 0):
+        raise ParameterError(f"--payload-kg {payload_kg:g}: must be >= 0 kg")
+    return dataclasses.replace(trajectory,
+                               payload_kg=np.full(trajectory.n_samples, float(payload_kg)))
+
+
+def legloads_sidecar(*, loads, robot, platform, parameters: dict) -> dict:
+    """Sidecar of a leg-loads CSV."""
+    from loads.legloads import UNITS
+    from rbs_hsd.io import make_sidecar
+
+    return make_sidecar(
+        kind="legloads", units=UNITS, parameters=parameters, robot=robot.describe(),
+        platform=platform.to_dict(), gravity_m_s2=loads.meta["g"],
+        static_wrench=loads.meta["static_wrench"],
+        static_wrench_units="fx, fy, fz N; mx, my, mz N m (platform on robot, root frame)",
+        most_loaded_leg=loads.most_loaded_leg,
+        assumption="legs carry only vertical components along their axes; horizontal "
+                   "forces and yaw moment go to the anchoring",
+        legs="1 left front, 2 right front, 3 left rear, 4 right rear; compression positive",
+    )
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "legloads", help="leg cylinder forces from a trajectory", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--trajectory", required=True, metavar="T.csv",
+                   help="joint trajectory CSV (t s, q rad, dq rad/s, ddq rad/s^2, payload_kg kg)")
+    add_robot_arguments(p)
+    p.add_argument("--method", choices=("fixed", "freeflyer"), default="fixed",
+                   help="base-wrench method: fixed-base RNEA through joint 1 + base weight "
+                        "(default) or free-flyer root held still")
+    p.add_argument("-o", "--output", required=True, metavar="L.csv", help="output CSV file")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from loads.legloads import leg_loads_from_trajectory
+    from rbs_hsd.io import write_csv
+    from robot.trajectory import check_limits, trajectory_from_csv
+
+    robot = robot_from_args(args)
+    platform = platform_from_args(args)
+    traj = trajectory_from_csv(args.trajectory, n_joints=robot.n_joints,
+                               joint_names=robot.joint_names)
+    check_limits(traj, robot.limits)
+    traj = with_payload(traj, args.payload_kg)
+    loads = leg_loads_from_trajectory(robot, traj, platform=platform, method=args.method)
+    params = {"trajectory": str(Path(args.trajectory)), "payload_kg": args.payload_kg,
+              "method": args.method, "platform_file": args.platform,
+              "robot_source": robot.source}
+    path = write_csv(args.output, loads.to_dataframe(),
+                     sidecar=legloads_sidecar(loads=loads, robot=robot, platform=platform,
+                                              parameters=params))
+    leg = loads.leg
+    print(f"wrote {path}: {traj.n_samples} samples; W = "
+          + ", ".join(f"{w:.1f}" for w in loads.W)
+          + f" N; peak leg force {leg.max():.1f} N on leg {loads.most_loaded_leg}")
+    return 0
