@@ -35,11 +35,12 @@ KNOWN_METRICS = (
     "energy_J", "leveling_error_m", "peak_leg_force_N",
 )
 #: Sweep columns that are neither inputs nor metrics.
-BOOKKEEPING = ("run", "run_id", "index", "row", "id", "seed", "status", "error", "wall_s",
+BOOKKEEPING = ("point", "run", "run_id", "index", "row", "id", "seed", "status", "error", "wall_s",
                "solver_wall_s")
 
 _LEG_NAMES = {1: "left front", 2: "right front", 3: "left rear", 4: "right rear"}
 _FORCE_SCENARIO = re.compile(r"^force_(\d+(?:\.\d+)?)$")
+_UNIT_SUFFIX = re.compile(r"_(N|V|Pa|m|s|J|kg|W|Hz)$")
 
 
 def _as_frame(data: Any, kind: str) -> pd.DataFrame:
@@ -97,6 +98,9 @@ def _decorate(fig: Figure, *, title: str | None, sidecar: Mapping | None) -> Non
             bits.append(f"commit {str(commit)[:12]}")
         if sidecar.get("created_utc"):
             bits.append(str(sidecar["created_utc"]))
+        # A strip at the bottom is kept free of axes so the footer never covers a label.
+        strip = (9.0 / 72.0) / fig.get_figheight()
+        fig.get_layout_engine().set(rect=(0.0, strip, 1.0, 1.0 - strip))
         fig.text(0.995, 0.002, " ".join(b for b in bits if b), ha="right", va="bottom",
                  fontsize=6, color="0.5")
 
@@ -634,7 +638,11 @@ def sweep_axes_names(frame: pd.DataFrame, *, sidecar: Mapping | None = None,
 
 def _display(name: str, units: Mapping[str, str]) -> tuple[float, str]:
     """Display factor and axis label of a column from its SI unit."""
-    unit = units.get(name, COLUMN_UNITS.get(name, ""))
+    unit = units.get(name, COLUMN_UNITS.get(name))
+    if unit is None:
+        # Column names like shock_force_N or u_V carry their SI unit as a suffix.
+        m = _UNIT_SUFFIX.search(name)
+        unit = m.group(1) if m else ""
     if name == "delta_p":
         return PERCENT, "delta_p [%]"
     table = {"Pa": (MPA_PER_PA, "MPa"), "m": (MM_PER_M, "mm"), "m^3/s": (LPM_PER_M3S, "L/min"),
