@@ -47,6 +47,7 @@ FREQUENCY_UNITS: dict[str, str] = {
 }
 
 LINEARISATIONS = ("pA", "nominal")
+CAPACITANCES = ("eq6", "polytropic")
 
 
 def _omega_checked(omega) -> np.ndarray:
@@ -103,6 +104,31 @@ def Z_a(
         raise ParameterError("Z_a needs alpha > 0 Pa s/m^3, beta >= 0 and omega_n > 0 rad/s")
     x = w / omega_n - omega_n / w
     return alpha * (beta + 1j * x)
+
+
+def Z_a_circuit(omega, *, R_h, L_h, C_a) -> np.ndarray:
+    """HAC impedance as the series circuit R_h + j omega L_h + 1/(j omega C_a), Pa s/m^3.
+
+    Equal to Eq. (15); this form broadcasts over grids of C_a (e.g. the polytropic
+    capacitance at several gas pressures). omega in rad/s, R_h in Pa s/m^3, L_h in
+    Pa s^2/m^3, C_a in m^3/Pa (> 0).
+    """
+    w = _omega_checked(omega)
+    C = np.asarray(C_a, dtype=float)
+    if np.any(C <= 0) or np.any(np.asarray(L_h) <= 0) or np.any(np.asarray(R_h) < 0):
+        raise ParameterError("Z_a_circuit needs C_a > 0 m^3/Pa, L_h > 0 and R_h >= 0")
+    return R_h + 1j * w * L_h + 1.0 / (1j * w * C)
+
+
+def _hac_impedance(omega, params: HSDParams, pA, capacitance: str) -> np.ndarray:
+    """Z_a with C_a from Eq. (6) ("eq6") or polytropic at the gas pressure p_A."""
+    if capacitance not in CAPACITANCES:
+        raise ParameterError(f"capacitance = {capacitance!r} must be one of {CAPACITANCES}")
+    if capacitance == "eq6":
+        return Z_a(omega, params)
+    return Z_a_circuit(
+        omega, R_h=params.R_h, L_h=params.L_h, C_a=params.C_a_polytropic(np.asarray(pA, dtype=float))
+    )
 
 
 def G_a(params: HSDParams):
@@ -182,7 +208,10 @@ def valve_resistance(params: HSDParams, u, pA, *, linearisation: str = "pA"):
     return np.asarray(params.R(u, dp0=pA))
 
 
-def Z_p(omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str = "pA") -> np.ndarray:
+def Z_p(
+    omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str = "pA",
+    capacitance: str = "eq6",
+) -> np.ndarray:
     """HSD impedance function p_A / p_c = 1 + Z_v / Z_a, Eqs. (31)-(32).
 
     Parameters
@@ -200,6 +229,11 @@ def Z_p(omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str = "pA") ->
         Valve PT1 time constant, s (0: pure resistance, Eq. 29, the paper's choice).
     linearisation : {"pA", "nominal"}
         Operating drop used for R, see :func:`valve_resistance`.
+    capacitance : {"eq6", "polytropic"}
+        ``"eq6"`` (default, the paper): C_a = V0/(kappa p0) whatever p_A;
+        ``"polytropic"``: C_a at the gas pressure p_A at rest
+        (:meth:`HSDParams.C_a_polytropic`; below the precharge the diaphragm is
+        seated and the accumulator is practically cut off).
 
     Returns
     -------
@@ -208,13 +242,16 @@ def Z_p(omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str = "pA") ->
         ``omega[:, None, None]``, ``u[None, :, None]``, ``pA[None, None, :]`` for a grid).
     """
     R = valve_resistance(params, u, pA, linearisation=linearisation)
-    za = Z_a(omega, params)
+    za = _hac_impedance(omega, params, pA, capacitance)
     zv = Z_v(omega, R, T)
     with np.errstate(invalid="ignore"):
         return np.where(np.isinf(zv.real), complex(np.inf, 0.0), 1.0 + zv / za)
 
 
-def damping_index(omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str = "pA"):
+def damping_index(
+    omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str = "pA",
+    capacitance: str = "eq6",
+):
     """Damping efficiency index D(omega) = 20 log10 |Z_p(j omega)|, dB, Eq. (34).
 
     R = R(u, dp0 = p_A), as the paper's Figure 8 is reproduced (as printed;
@@ -226,7 +263,7 @@ def damping_index(omega, params: HSDParams, u, pA, *, T=0.0, linearisation: str 
     Parameters and broadcasting as :func:`Z_p`. Returns D in dB (float ndarray;
     ``inf`` for u = 0).
     """
-    zp = Z_p(omega, params, u, pA, T=T, linearisation=linearisation)
+    zp = Z_p(omega, params, u, pA, T=T, linearisation=linearisation, capacitance=capacitance)
     return 20.0 * np.log10(np.abs(zp))
 
 
@@ -267,8 +304,8 @@ class FrequencyResult:
         Valve commands, V.
     pA : ndarray (P,)
         Upstream pressures, Pa gauge.
-    Za : ndarray (N,) complex
-        HAC impedance, Pa s/m^3.
+    Za : ndarray (N, P) complex
+        HAC impedance, Pa s/m^3 (depends on p_A only with the polytropic capacitance).
     R : ndarray (U, P)
         Valve resistance used, Pa s/m^3.
     Zp : ndarray (N, U, P) complex
@@ -276,13 +313,15 @@ class FrequencyResult:
     D_dB : ndarray (N, U, P)
         Damping index, dB.
     omega_n : float
-        HAC natural frequency, rad/s.
+        HAC natural frequency with C_a of Eq. (6), rad/s: the reference of ``ratio``.
     inductance : str
         Which L_h was used ("physical" or "printed").
     T : float
         Valve PT1 time constant, s (0 = pure resistance).
     linearisation : str
         Operating drop of R ("pA" as printed, or "nominal").
+    capacitance : str
+        "eq6" (the paper) or "polytropic" (C_a at p_A).
     params : HSDParams
     """
 
@@ -298,6 +337,7 @@ class FrequencyResult:
     inductance: str
     T: float
     linearisation: str
+    capacitance: str
     params: HSDParams = field(repr=False)
 
     def to_frame(self) -> pd.DataFrame:
@@ -312,8 +352,8 @@ class FrequencyResult:
                 "ratio": self.ratio[iw],
                 "u_V": self.u[iu],
                 "pA_Pa": self.pA[ip],
-                "Za_abs": np.abs(self.Za)[iw],
-                "Za_arg_rad": np.angle(self.Za)[iw],
+                "Za_abs": np.abs(self.Za)[iw, ip],
+                "Za_arg_rad": np.angle(self.Za)[iw, ip],
                 "Zp_abs": np.abs(self.Zp)[iw, iu, ip],
                 "D_dB": self.D_dB[iw, iu, ip],
             }
@@ -329,6 +369,7 @@ def frequency_response(
     T: float = 0.0,
     linearisation: str = "pA",
     inductance: str | None = None,
+    capacitance: str = "eq6",
 ) -> FrequencyResult:
     """Z_a, Z_p and D on the outer grid ratio x u x p_A.
 
@@ -347,6 +388,9 @@ def frequency_response(
         See :func:`valve_resistance`.
     inductance : {"physical", "printed"}, optional
         Overrides ``params.tube.inductance``.
+    capacitance : {"eq6", "polytropic"}
+        Accumulator capacitance, see :func:`Z_p`; ``ratio`` is always relative to
+        the Eq. (6) omega_n.
     """
     if inductance is not None:
         params = params.replace(**{"tube.inductance": inductance})
@@ -358,12 +402,14 @@ def frequency_response(
     w = r * params.omega_n
     R = valve_resistance(params, u[:, None], pA[None, :], linearisation=linearisation)
     Zp_grid = Z_p(w[:, None, None], params, u[None, :, None], pA[None, None, :],
-                  T=T, linearisation=linearisation)
+                  T=T, linearisation=linearisation, capacitance=capacitance)
+    Za = np.broadcast_to(_hac_impedance(w[:, None], params, pA[None, :], capacitance),
+                         (w.size, pA.size))
     return FrequencyResult(
-        ratio=r, omega=w, u=u, pA=pA, Za=Z_a(w, params), R=np.asarray(R, dtype=float),
+        ratio=r, omega=w, u=u, pA=pA, Za=np.array(Za), R=np.asarray(R, dtype=float),
         Zp=Zp_grid, D_dB=20.0 * np.log10(np.abs(Zp_grid)), omega_n=params.omega_n,
         inductance=params.tube.inductance, T=float(T), linearisation=linearisation,
-        params=params,
+        capacitance=capacitance, params=params,
     )
 
 
@@ -450,7 +496,7 @@ def figure8_data(
 
 
 __all__ = [
-    "Z_a", "G_a", "Z_v", "Z_p", "damping_index", "valve_resistance", "ratio_grid",
+    "Z_a", "Z_a_circuit", "G_a", "Z_v", "Z_p", "damping_index", "valve_resistance", "ratio_grid",
     "FrequencyResult", "frequency_response", "figure5_6_data", "figure7_data",
-    "figure8_data", "FREQUENCY_UNITS", "LINEARISATIONS",
+    "figure8_data", "FREQUENCY_UNITS", "LINEARISATIONS", "CAPACITANCES",
 ]

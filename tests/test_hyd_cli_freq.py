@@ -141,3 +141,14 @@ def test_help_explains_units(capsys, cmd, words):
     text = capsys.readouterr().out
     for w in words:
         assert w in text
+
+
+def test_frequency_polytropic_option_recorded(tmp_path):
+    out = tmp_path / "D.csv"
+    assert main(["frequency", "--capacitance", "polytropic", "--u", "5", "--pA", "12e6",
+                 "--points", "5", "-o", str(out)]) == 0
+    side = json.loads((tmp_path / "D.csv.json").read_text())
+    assert "polytropic" in side["options"]["accumulator_capacitance"]
+    C = 1e-3 * (10e6 + 101325.0) ** (1 / 1.4) / (1.4 * (12e6 + 101325.0) ** (1 + 1 / 1.4))
+    assert side["derived"]["C_a_at_pA"] == pytest.approx(C, rel=1e-12)
+    assert side["derived"]["C_a"] == pytest.approx(C_A, rel=1e-12)  # Eq. 6 stays the reference

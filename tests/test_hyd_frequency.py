@@ -235,3 +235,35 @@ def test_figure8_uses_R_at_dp0_equal_pA():
     assert res.R[0, 1] / res.R[0, 0] == pytest.approx(2.0, rel=1e-12)  # sqrt(4)
     i1 = int(np.flatnonzero(res.ratio == 1.0)[0])
     assert res.D_dB[i1, 0, 1] == pytest.approx(20 * math.log10(1 + R_hand(5.0, 4e6) / R_H), rel=1e-10)
+
+
+def test_polytropic_capacitance_option_against_hand_formula():
+    p = HSDParams()
+    p_atm, kappa, V0 = 101325.0, 1.4, 1e-3
+    w = p.omega_n * np.array([0.5, 1.0, 2.0])
+    for pA in (12e6, 15e6):
+        C = V0 * (10e6 + p_atm) ** (1 / kappa) / (kappa * (pA + p_atm) ** (1 + 1 / kappa))
+        za = R_H + 1j * w * L_PHYS + 1 / (1j * w * C)
+        ref = 20 * np.log10(np.abs(1 + R_hand(5.0, pA) / za))
+        D = damping_index(w, p, 5.0, pA, capacitance="polytropic")
+        assert np.allclose(D, ref, rtol=1e-10)
+    # below the 10 MPa precharge the accumulator is seated: only the oil under the
+    # diaphragm (10 mL) is compliant, so |Z_a| is huge and D small at omega_n(Eq. 6)
+    C_seat = 1e-5 / K
+    za = R_H + 1j * p.omega_n * L_PHYS + 1 / (1j * p.omega_n * C_seat)
+    D = damping_index(p.omega_n, p, 5.0, 1e6, capacitance="polytropic")
+    assert D == pytest.approx(20 * math.log10(abs(1 + R_hand(5.0, 1e6) / za)), rel=1e-10)
+    assert D < 0.1 * damping_index(p.omega_n, p, 5.0, 1e6)
+
+
+def test_frequency_response_polytropic_Za_depends_on_pA():
+    p = HSDParams()
+    res = frequency_response(p, u=[5.0], pA=[1e6, 12e6], ratio=[0.5, 1.0, 2.0],
+                             capacitance="polytropic")
+    assert res.Za.shape == (3, 2) and res.capacitance == "polytropic"
+    df = res.to_frame()
+    a = df[(df.ratio == 1.0) & (df.pA_Pa == 1e6)].Za_abs.item()
+    b = df[(df.ratio == 1.0) & (df.pA_Pa == 12e6)].Za_abs.item()
+    assert a > 100 * b
+    with pytest.raises(ParameterError, match="capacitance"):
+        damping_index(1.0, p, 5.0, 1e6, capacitance="isothermal")

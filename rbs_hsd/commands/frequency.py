@@ -12,8 +12,9 @@ The paper's linear frequency analysis of the shock damper (Eqs. 11-34): HAC impe
 Z_a(j omega), the HSD pressure ratio Z_p = p_A/p_c = 1 + Z_v/Z_a and the damping index
 D = 20 log10 |Z_p| (dB), on the grid (omega/omega_n) x (u) x (p_A).
 
-Defaults reproduce the paper's analysis: C_a = V0/(kappa p0) (Eq. 6), the valve as a
-pure resistance (Eq. 29) R = R(u, dp0 = p_A) as Figure 8 is printed, the physical line
+Defaults reproduce the paper's analysis: C_a = V0/(kappa p0) (Eq. 6; --capacitance
+polytropic evaluates it at the gas pressure p_A instead), the valve as a pure resistance
+(Eq. 29; --valve-T for the PT1 of Eq. 28) R = R(u, dp0 = p_A) as Figure 8 is printed, the physical line
 inertance rho l/(pi r^2) (the printed Eq. 3 with --inductance printed).
 
 Output CSV columns (SI): omega_rad_s [rad/s], ratio [-] (omega/omega_n), u_V [V],
@@ -43,6 +44,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--linearisation", choices=("pA", "nominal"), default="pA",
                    help="operating pressure drop of the valve resistance: 'pA' = R(u, dp0 = p_A) "
                         "as Fig. 8 is printed (default), 'nominal' = Eq. (25) at dp_n")
+    p.add_argument("--capacitance", choices=("eq6", "polytropic"), default="eq6",
+                   help="accumulator capacitance: 'eq6' = V0/(kappa p0) in m^3/Pa, the paper "
+                        "(default); 'polytropic' = at the gas pressure p_A (below the precharge "
+                        "p0 the accumulator is seated and practically cut off)")
     p.add_argument("--valve-T", type=float, default=0.0, metavar="S",
                    help="valve PT1 time constant T = R C, s (Eqs. 27-28); 0 = pure "
                         "resistance, Eq. (29) (default)")
@@ -74,18 +79,24 @@ def run(args: argparse.Namespace) -> int:
     ratio = ratio_grid(args.ratio_min, args.ratio_max, args.points)
     res = frequency_response(
         params, u=u, pA=args.pA, ratio=ratio, T=args.valve_T, linearisation=args.linearisation,
+        capacitance=args.capacitance,
     )
     derived = params.derived()
     derived["R"] = float(res.R[0, 0])
+    if args.capacitance == "polytropic":
+        derived["C_a_at_pA"] = float(params.C_a_polytropic(args.pA[0]))
     sidecar = make_sidecar(
         kind="frequency",
         units=FREQUENCY_UNITS,
         parameters=params.to_dict(),
         derived=derived,
-        derived_units={**_derived_units(), "R": "Pa s/m^3"},
+        derived_units={**_derived_units(), "R": "Pa s/m^3", "C_a_at_pA": "m^3/Pa"},
         options={
             "inductance": params.tube.inductance,
-            "accumulator_capacitance": "Eq. 6: V0/(kappa p0)",
+            "accumulator_capacitance": (
+                "Eq. 6: V0/(kappa p0)" if args.capacitance == "eq6"
+                else "polytropic at the gas pressure p_A"
+            ),
             "valve": "resistance (Eq. 29)" if args.valve_T == 0 else "PT1 (Eq. 28)",
             "valve_T_s": args.valve_T,
             "linearisation": args.linearisation,
