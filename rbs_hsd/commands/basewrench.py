@@ -83,9 +83,10 @@ def run(args: argparse.Namespace) -> int:
         traj = type(traj)(t=traj.t, q=traj.q, dq=traj.dq, ddq=traj.ddq,
                           payload_kg=np.full(traj.n_samples, args.payload_kg),
                           joint_names=traj.joint_names, meta=traj.meta)
-    w = base_wrench(robot, traj, payload=shape, method=args.method, gravity=args.gravity,
-                    n_threads=args.threads)
     pk = traj.payload_kg
+    # The brick shape is used only for the per-sample masses; no column, no payload.
+    w = base_wrench(robot, traj, payload=shape if pk is not None else None,
+                    method=args.method, gravity=args.gravity, n_threads=args.threads)
     payload_info = None if pk is None else {
         "source": "--payload-kg" if args.payload_kg is not None else "payload_kg column",
         "masses_kg": np.unique(pk).tolist(), "shape": shape.describe(),
