@@ -115,7 +115,7 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
     return fun
 
 
-def step_function(model: HSDModel, dt: float, substeps: int = 2, *, newton: int = 3,
+def step_function(model: HSDModel, dt: float, substeps: int = 2, *, newton: int = 2,
                   compile: bool = False) -> ca.Function:
     """One sample step for closed loops: ``(x, u, F_L) -> x_next``.
 

@@ -246,7 +246,7 @@ def check_cavitation(model: HSDModel, t: np.ndarray, x: np.ndarray) -> None:
 def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
              u: float | np.ndarray | Callable[[float], float] = 5.0,
              t_end: float | None = None, dt: float = 1e-3, method: str = "sdirk3",
-             substeps: int = 1, newton: int = 3, compile: bool = True,
+             substeps: int = 2, newton: int = 2, compile: bool = True, fallback: bool = True,
              options: ModelOptions | None = None, x0: np.ndarray | None = None) -> SimResult:
     """Simulate the actuator + damper over a load profile.
 
@@ -275,6 +275,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         Simplified-Newton iterations per SDIRK stage.
     compile : bool
         Compile the interval function to C (cached); falls back to the CasADi VM.
+    fallback : bool
+        When the Newton iteration fails to converge, rerun once with 4 x the substeps
+        and one more iteration before raising SolverError.
     options : ModelOptions, optional
         Only with ``HSDParams``.
     x0 : ndarray, optional
@@ -310,34 +313,19 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         if x0.shape != (model.nx,):
             raise ParameterError(f"x0 must have {model.nx} entries {model.state_names}")
     precharge_check(model, p_work=float(x0[2]))
-    N = t.size - 1
     if method == "sdirk3":
-        fun = interval_function(model, dt=dt, substeps=substeps, newton=newton)
-        if compile:
-            ckey = ("compiled", float(dt), int(substeps), int(newton))
-            if ckey not in model.cache:
-                model.cache[ckey] = compiled(fun)
-            fun = model.cache[ckey]
-        sim = fun.mapaccum("hsd_horizon", N)
-        t_wall = time.perf_counter()
-        X, C = sim(x0, uu[:-1].reshape(1, -1), F_L[:-1].reshape(1, -1), F_L[1:].reshape(1, -1))
-        wall = time.perf_counter() - t_wall
-        X = np.asarray(X, dtype=float).T
-        corr = np.asarray(C, dtype=float).ravel()
-        finite = np.isfinite(X).all(axis=1)
-        bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
-        if bad.size:
-            k = bad[0]
-            why = "NaN/inf state" if not finite[k] else (
-                f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
-            raise SolverError(
-                f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
-                f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s): {why}; "
-                "try more substeps or newton iterations")
-        x = np.vstack([x0, X])
-        solver = dict(method="sdirk3 (Alexander, order 3, L-stable)", dt=dt, substeps=substeps,
-                      newton=newton, newton_tol=NEWTON_TOL, compiled=compile,
-                      max_newton_correction=float(corr.max()) if corr.size else 0.0)
+        attempts = [(int(substeps), int(newton))]
+        if fallback:
+            attempts.append((4 * int(substeps), int(newton) + 1))
+        for i, (sub, nw) in enumerate(attempts):
+            try:
+                x, wall, solver = _sdirk_run(model, t, x0, uu, F_L, substeps=sub, newton=nw,
+                                             compile=compile)
+                solver["fallback_used"] = i > 0
+                break
+            except SolverError:
+                if i == len(attempts) - 1:
+                    raise
     elif method in ("bdf", "radau"):
         x, wall, solver = _scipy_run(model, t, x0, uu, F_L, method=method.upper())
     else:
@@ -349,6 +337,39 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
     return SimResult(t=t, x=x, outputs=outs, u=uu, F_L=F_L, F=F, state_names=model.state_names,
                      output_names=model.output_names, metrics=metrics, solver_wall_s=wall,
                      solver=solver, options=model.options, params=model.params)
+
+
+def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
+               compile: bool) -> tuple[np.ndarray, float, dict]:
+    """The SDIRK horizon as one mapaccum; SolverError on NaN or unconverged Newton."""
+    dt = float(t[1] - t[0])
+    fun = interval_function(model, dt=dt, substeps=substeps, newton=newton)
+    if compile:
+        ckey = ("compiled", dt, int(substeps), int(newton))
+        if ckey not in model.cache:
+            model.cache[ckey] = compiled(fun)
+        fun = model.cache[ckey]
+    N = t.size - 1
+    sim = fun.mapaccum("hsd_horizon", N)
+    t_wall = time.perf_counter()
+    X, C = sim(x0, uu[:-1].reshape(1, -1), F_L[:-1].reshape(1, -1), F_L[1:].reshape(1, -1))
+    wall = time.perf_counter() - t_wall
+    X = np.asarray(X, dtype=float).T
+    corr = np.asarray(C, dtype=float).ravel()
+    finite = np.isfinite(X).all(axis=1)
+    bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
+    if bad.size:
+        k = bad[0]
+        why = "NaN/inf state" if not finite[k] else (
+            f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
+        raise SolverError(
+            f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
+            f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with {substeps} substeps and "
+            f"{newton} Newton iterations: {why}")
+    solver = dict(method="sdirk3 (Alexander, order 3, L-stable)", dt=dt, substeps=substeps,
+                  newton=newton, newton_tol=NEWTON_TOL, compiled=compile,
+                  max_newton_correction=float(corr.max()) if corr.size else 0.0)
+    return np.vstack([x0, X]), wall, solver
 
 
 def _scipy_run(model: HSDModel, t, x0, uu, F_L, *, method: str, rtol: float = 1e-8,
