@@ -1,0 +1,105 @@
+"""``rbs-hsd simulate``: nonlinear actuator + shock damper time simulation (paper Eq. 47)."""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = """\
+Simulate one leg's servo-hydraulic actuator with its shock damper over a load history.
+
+Input: --loads L.csv (leg-loads file, columns t [s], W1..W4, F1..F4, leg1..leg4 [N];
+--leg N picks W_N and F_N) or --profile X.csv (columns t [s], W [N, constant], F [N]).
+The load along the cylinder axis is F_L = W + F (compression positive), linear between
+samples. The run starts at the rest state of the first row's load (stroke y_s, pressures
+from the force balance with the rod-side pressure p_B0).
+
+Output CSV (SI): t [s], y [m, positive when the load pushes the piston in], v [m/s],
+pA, pB [Pa gauge], qc [m^3/s, tube flow towards the accumulator], pacc [Pa gauge,
+accumulator gas pressure], pL = pA - (A_B/A_A) pB [Pa], F [N, shock force]. The JSON
+sidecar records every parameter, the model options, the solver settings, solver_wall_s
+(integration wall time, s) and the metrics (peak p_A, delta_p, settling time, minimum
+pressures, dissipated energy). Defaults are the most physical model choices.
+"""
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from hydraulics.params import add_params_argument
+
+    p = subparsers.add_parser(
+        "simulate", help="nonlinear actuator + damper time simulation", description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4, leg1..leg4; s, N)")
+    src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
+    p.add_argument("--leg", type=int, default=None, metavar="N", help="leg 1..4 (required with --loads)")
+    p.add_argument("--damper", choices=("passive", "none"), default="passive",
+                   help="with the shock damper (default) or chamber A closed")
+    p.add_argument("--u", type=float, default=5.0, metavar="V",
+                   help="valve command, V, 0..10 (default 5; ignored with --damper none)")
+    p.add_argument("--valve", choices=("orifice", "linear"), default="orifice",
+                   help="valve law: regularised orifice Eq. 21 (default) or linear R(u) Eq. 25")
+    p.add_argument("--accumulator", choices=("polytropic", "constant"), default="polytropic",
+                   help="polytropic gas with precharge (default) or constant C_a, Eq. 6")
+    p.add_argument("--volumes", choices=("varying", "constant"), default="varying",
+                   help="chamber volumes varying with position (default) or fixed at y_s")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="end time, s (default: the last row)")
+    p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="output step, s (default 1e-3)")
+    p.add_argument("--substeps", type=int, default=2, help="implicit steps per output step (default 2)")
+    add_params_argument(p)
+    p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
+    p.set_defaults(func=run)
+    return p
+
+
+def _read_profile(args):
+    from loads.profiles import LoadProfile
+    from rbs_hsd.errors import InputFileError
+    from rbs_hsd.io import read_csv_checked
+
+    if args.profile is not None:
+        if args.leg is not None:
+            raise InputFileError("--leg applies to --loads only, not to --profile")
+        return LoadProfile.from_csv(args.profile)
+    if args.leg is None or args.leg not in (1, 2, 3, 4):
+        raise InputFileError(f"--leg must be 1, 2, 3 or 4 with --loads (got {args.leg!r})")
+    n = args.leg
+    df = read_csv_checked(args.loads, required=["t", f"W{n}", f"F{n}"])
+    W = df[f"W{n}"].to_numpy(dtype=float)
+    if (W != W[0]).any():
+        raise InputFileError(f"{args.loads}: column W{n} (static load, N) must be constant")
+    return LoadProfile(t=df["t"].to_numpy(dtype=float), W=float(W[0]),
+                       F=df[f"F{n}"].to_numpy(dtype=float),
+                       meta={"source": str(args.loads), "leg": n})
+
+
+def run(args: argparse.Namespace) -> int:
+    from hydraulics.model import ModelOptions, build_model
+    from hydraulics.params import params_from_args
+    from hydraulics.simulate import UNITS, simulate
+    from rbs_hsd.io import make_sidecar, write_csv
+
+    params = params_from_args(args)
+    prof = _read_profile(args)
+    opts = ModelOptions(damper=args.damper, valve=args.valve, accumulator=args.accumulator,
+                        volumes=args.volumes)
+    if args.damper == "passive":
+        params.check_u(args.u)
+    model = build_model(params, opts)
+    res = simulate(model, profile=prof, u=args.u, t_end=args.t_end, dt=args.dt,
+                   substeps=args.substeps)
+    met = res.metrics
+    side = make_sidecar(
+        kind="simulation", units=UNITS, parameters=params.to_dict(),
+        options=opts, solver=res.solver, solver_wall_s=res.solver_wall_s,
+        metrics=met.to_dict(), derived=params.derived(),
+        input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W,
+               "u_V": args.u if args.damper == "passive" else None},
+    )
+    write_csv(args.output, res.to_dataframe(), sidecar=side)
+    print(f"peak pA = {met.peak_pA / 1e6:.4f} MPa, delta_p = {met.delta_p * 100:.3f} %, "
+          f"min pA = {met.min_pA / 1e6:.4f} MPa, min pB = {met.min_pB / 1e6:.4f} MPa, "
+          f"settling = {met.settling_s:.3f} s, dissipated = {met.energy_J:.4g} J "
+          f"(solver {res.solver_wall_s * 1e3:.1f} ms) -> {args.output}")
+    return 0
