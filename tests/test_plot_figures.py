@@ -143,12 +143,12 @@ FRAMES = {
 # Axes and lines each figure must have for the frames above, and the default size
 # (inches) that fixes the PNG's pixel size at 120 dpi.
 EXPECTED_AXES = {"trajectory": 4, "basewrench": 2, "legloads": 4, "profile": 2,
-                 "frequency": 3, "simulation": 5, "lqg_run": 6,
+                 "frequency": 3, "simulation": 6, "lqg_run": 7,
                  "compare": 4,  # force panel, bars, trade-off + colour bar
                  "sweep": 9}  # 3 metrics x 3 inputs
 FIGSIZE = {"trajectory": (9.0, 8.0), "basewrench": (9.0, 6.0), "legloads": (10.0, 6.5),
-           "profile": (9.0, 5.5), "frequency": (9.0, 8.5), "simulation": (9.0, 10.0),
-           "lqg_run": (9.0, 11.5), "compare": (9.0, 10.8), "sweep": (9.4, 7.6)}
+           "profile": (9.0, 5.5), "frequency": (9.0, 8.5), "simulation": (9.0, 11.5),
+           "lqg_run": (9.0, 13.0), "compare": (9.0, 10.8), "sweep": (9.4, 7.6)}
 
 
 def write(path, kind, frame, *, sidecar=True, **extra):
@@ -368,12 +368,13 @@ def test_frequency_figure_one_d_curve_per_setting_and_za_drawn_once_per_distinct
 def test_simulation_figure_units():
     frame = simulation_frame()
     fig = F.simulation_figure(frame)
-    y_ax, v_ax, p_ax, q_ax, f_ax = fig.axes
-    assert [len(a.get_lines()) for a in fig.axes] == [1, 1, 4, 1, 1]
+    y_ax, v_ax, p_ax, pb_ax, q_ax, f_ax = fig.axes
+    assert [len(a.get_lines()) for a in fig.axes] == [1, 1, 2, 2, 1, 1]
     np.testing.assert_allclose(ydata(y_ax), (frame["y"] - 0.6) * 1000, atol=1e-12)
     assert "y(0) = 600 mm" in y_ax.get_ylabel()
     assert ydata(v_ax)[0] == pytest.approx(2.0)  # 2e-3 m/s -> 2 mm/s
     assert ydata(p_ax, 0)[0] == pytest.approx(10.3)  # MPa
+    assert ydata(pb_ax, 0)[0] == pytest.approx(9.5) and ydata(pb_ax, 1)[0] == pytest.approx(3.8)
     assert ydata(q_ax)[0] == pytest.approx(6.0)  # 1e-4 m^3/s = 6 L/min
     assert ydata(f_ax)[-1] == pytest.approx(1.0)  # kN
 
@@ -381,11 +382,11 @@ def test_simulation_figure_units():
 def test_lqg_run_figure_overlays_estimates_and_shows_the_command():
     frame = simulation_frame(lqg=True)
     fig = F.lqg_run_figure(frame)
-    assert [len(a.get_lines()) for a in fig.axes] == [2, 1, 5, 1, 1, 1]
+    assert [len(a.get_lines()) for a in fig.axes] == [2, 1, 3, 2, 1, 1, 1]
     np.testing.assert_allclose(ydata(fig.axes[0], 1), (frame["yhat"] - 0.6) * 1000, atol=1e-12)
     np.testing.assert_allclose(ydata(fig.axes[2], 1), frame["pAhat"] / 1e6)
-    np.testing.assert_allclose(ydata(fig.axes[5]), frame["u"])
-    assert "[V]" in fig.axes[5].get_ylabel()
+    np.testing.assert_allclose(ydata(fig.axes[6]), frame["u"])
+    assert "[V]" in fig.axes[6].get_ylabel()
 
 
 def test_compare_figure_panels_and_least_j_passive_line():
@@ -478,3 +479,30 @@ def test_read_plot_input_reads_a_parquet_sweep(tmp_path):
     assert data.kind == "sweep" and len(data.frame) == 24
     assert main(["plot", str(path)]) == 0
     png_size(tmp_path / "S.png")
+
+
+# ----------------------------------------------------------------- long series
+
+def test_envelope_keeps_every_sample_of_a_short_line():
+    np.testing.assert_array_equal(F.envelope_indices(np.zeros(F.MAX_LINE_POINTS)),
+                                  np.arange(F.MAX_LINE_POINTS))
+
+
+def test_long_line_is_thinned_but_keeps_its_peaks_and_ends():
+    n = 200_001
+    t = np.linspace(0.0, 200.0, n)
+    f = 50.0 * np.sin(2 * np.pi * 0.37 * t)
+    f[123_457] = 4000.0  # a one-sample shock a plain stride would miss
+    f[54_321] = -2500.0
+    frame = pd.DataFrame({"t": t, "W": 7500.0, "F": f})
+    line = F.profile_figure(frame).axes[0].get_lines()[0]
+    x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+    assert len(y) <= F.MAX_LINE_POINTS + 2
+    assert y.max() == pytest.approx(4.0) and y.min() == pytest.approx(-2.5)  # kN
+    assert x[0] == 0.0 and x[-1] == 200.0 and np.all(np.diff(x) > 0)
+    # the envelope is kept everywhere: in every 10 s window (several periods, many
+    # buckets) the thinned line reaches the highest and lowest sample of the data
+    for k in range(20):
+        win, full = ((a >= 10 * k) & (a < 10 * (k + 1)) for a in (x, t))
+        assert y[win].max() == pytest.approx(f[full].max() / 1000, rel=1e-3)
+        assert y[win].min() == pytest.approx(f[full].min() / 1000, rel=1e-3)

@@ -121,6 +121,47 @@ def _col(frame: pd.DataFrame, name: str) -> np.ndarray:
     return frame[name].to_numpy(dtype=float)
 
 
+#: Most points drawn per time-series line. About four per pixel column of a 9 inch
+#: figure at 120 dpi: more cannot be seen, and a one-hour cycle at 1 kHz (3.6 million
+#: samples) would otherwise take minutes to render.
+MAX_LINE_POINTS = 8000
+
+
+def envelope_indices(values: np.ndarray, *, max_points: int = MAX_LINE_POINTS) -> np.ndarray:
+    """Indices of the samples to draw so that a long line keeps its envelope.
+
+    The samples are cut into ``max_points // 2`` equal buckets and each bucket keeps
+    its minimum and its maximum (and the first and last samples are kept), so peaks
+    survive, unlike plain striding.
+
+    Parameters
+    ----------
+    values : ndarray, shape (N,)
+        The line's values.
+    max_points : int
+        Upper bound on the returned length, plus the two end points.
+
+    Returns
+    -------
+    ndarray of int
+        Increasing indices into ``values``; all of them when N <= ``max_points``.
+    """
+    n = len(values)
+    if n <= max_points:
+        return np.arange(n)
+    size = -(-n // (max_points // 2))  # samples per bucket, rounded up
+    padded = np.concatenate([values, np.full(-n % size, values[-1])]).reshape(-1, size)
+    base = np.arange(padded.shape[0]) * size
+    idx = np.concatenate([[0, n - 1], base + padded.argmin(axis=1), base + padded.argmax(axis=1)])
+    return np.unique(np.minimum(idx, n - 1))
+
+
+def _trace(ax, t: np.ndarray, values: np.ndarray, *fmt, **kwargs):
+    """``ax.plot`` of one time series, thinned to its envelope when it is long."""
+    keep = envelope_indices(np.asarray(values))
+    return ax.plot(np.asarray(t)[keep], np.asarray(values)[keep], *fmt, **kwargs)
+
+
 # --------------------------------------------------------------------------- trajectory
 
 def trajectory_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
@@ -171,7 +212,7 @@ def trajectory_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
     for ax, name in zip(axes[:, 0], ("q", "dq", "ddq"), strict=True):
         values, note = series[name]
         for j in range(n):
-            ax.plot(t, values[:, j] * DEG_PER_RAD, label=f"joint {j + 1}", lw=1.0)
+            _trace(ax, t, values[:, j] * DEG_PER_RAD, label=f"joint {j + 1}", lw=1.0)
         ax.set_ylabel(labels[name])
         if note:
             ax.set_title(note.strip(" ()"), fontsize=8, loc="right")
@@ -179,7 +220,7 @@ def trajectory_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
     axes[0, 0].legend(loc="upper left", ncol=min(n, 6), fontsize=7)
     if "payload_kg" in frame.columns:
         twin = axes[0, 0].twinx()
-        twin.plot(t, _col(frame, "payload_kg"), color="0.3", ls=":", lw=1.2,
+        _trace(twin, t, _col(frame, "payload_kg"), color="0.3", ls=":", lw=1.2,
                   drawstyle="steps-post", label="payload")
         twin.set_ylabel("payload [kg]")
         twin.legend(loc="upper right", fontsize=7)
@@ -213,7 +254,7 @@ def basewrench_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
     for ax, names, unit in ((axes[0, 0], ("fx", "fy", "fz"), "N"),
                             (axes[1, 0], ("mx", "my", "mz"), "N m")):
         for c in names:
-            ax.plot(t, _col(frame, c), label=c, lw=1.0)
+            _trace(ax, t, _col(frame, c), label=c, lw=1.0)
         ax.set_ylabel(f"{'force' if unit == 'N' else 'moment'} [{unit}]")
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(True, alpha=0.3)
@@ -250,8 +291,8 @@ def legloads_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     fig, axes = _figure(2, 2, figsize=figsize, default=(10.0, 6.5), sharex=True, sharey=True)
     for i in range(1, 5):
         ax = axes[(i - 1) // 2, (i - 1) % 2]
-        ax.plot(t, _col(frame, f"leg{i}") * KN_PER_N, lw=1.0, label=f"leg {i} = W{i} + F{i}")
-        ax.plot(t, _col(frame, f"W{i}") * KN_PER_N, "--", color="0.4", lw=1.0,
+        _trace(ax, t, _col(frame, f"leg{i}") * KN_PER_N, lw=1.0, label=f"leg {i} = W{i} + F{i}")
+        _trace(ax, t, _col(frame, f"W{i}") * KN_PER_N, "--", color="0.4", lw=1.0,
                 label=f"W{i} (static)")
         ax.set_title(f"leg {i} ({_LEG_NAMES[i]})", fontsize=9)
         ax.grid(True, alpha=0.3)
@@ -286,10 +327,10 @@ def profile_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     frame = _as_frame(data, "profile")
     t, w, f = _col(frame, "t"), _col(frame, "W"), _col(frame, "F")
     fig, axes = _figure(2, figsize=figsize, default=(9.0, 5.5))
-    axes[0, 0].plot(t, f * KN_PER_N, lw=1.0, label="F (shock)")
+    _trace(axes[0, 0], t, f * KN_PER_N, lw=1.0, label="F (shock)")
     axes[0, 0].set_ylabel("F [kN]")
-    axes[1, 0].plot(t, (w + f) * KN_PER_N, lw=1.0, label="F_L = W + F")
-    axes[1, 0].plot(t, w * KN_PER_N, "--", color="0.4", lw=1.0, label="W (static)")
+    _trace(axes[1, 0], t, (w + f) * KN_PER_N, lw=1.0, label="F_L = W + F")
+    _trace(axes[1, 0], t, w * KN_PER_N, "--", color="0.4", lw=1.0, label="W (static)")
     axes[1, 0].set_ylabel("load [kN]")
     for ax in axes[:, 0]:
         ax.legend(loc="best", fontsize=8)
@@ -368,25 +409,31 @@ def _draw_time_domain(axes: Sequence, frame: pd.DataFrame, *, estimates: bool) -
     t = _col(frame, "t")
     y = _col(frame, "y")
     y0 = y[0]
-    ax_y, ax_v, ax_p, ax_q, ax_f = axes[:5]
-    ax_y.plot(t, (y - y0) * MM_PER_M, lw=1.0, label="y")
+    ax_y, ax_v, ax_pa, ax_pb, ax_q, ax_f = axes[:6]
+    _trace(ax_y, t, (y - y0) * MM_PER_M, lw=1.0, label="y")
     if estimates:
-        ax_y.plot(t, (_col(frame, "yhat") - y0) * MM_PER_M, "--", lw=1.0, label="ŷ (estimate)")
+        _trace(ax_y, t, (_col(frame, "yhat") - y0) * MM_PER_M, "--", lw=1.0, label="ŷ (estimate)")
         ax_y.legend(loc="best", fontsize=7)
     ax_y.set_ylabel(f"y − y(0) [mm]\ny(0) = {y0 * MM_PER_M:.4g} mm")
-    ax_v.plot(t, _col(frame, "v") * MM_PER_M, lw=1.0)
+    _trace(ax_v, t, _col(frame, "v") * MM_PER_M, lw=1.0)
     ax_v.set_ylabel("dy/dt [mm/s]")
-    ax_p.plot(t, _col(frame, "pA") * MPA_PER_PA, lw=1.0, label="p_A")
+    # The damper side (p_A, gas) and the rod side (p_B, p_L) get their own axes: p_A
+    # moves by a few % of ~10 MPa (delta_p), invisible on a scale that also holds p_L.
+    _trace(ax_pa, t, _col(frame, "pA") * MPA_PER_PA, lw=1.0, label="p_A")
     if estimates:
-        ax_p.plot(t, _col(frame, "pAhat") * MPA_PER_PA, "--", lw=1.0, label="p̂_A (estimate)")
-    ax_p.plot(t, _col(frame, "pB") * MPA_PER_PA, lw=1.0, label="p_B")
-    ax_p.plot(t, _col(frame, "pacc") * MPA_PER_PA, "-.", lw=0.9, label="p_acc (gas)")
-    ax_p.plot(t, _col(frame, "pL") * MPA_PER_PA, ":", lw=0.9, label="p_L")
-    ax_p.set_ylabel("pressure [MPa]")
-    ax_p.legend(loc="best", fontsize=7, ncol=2)
-    ax_q.plot(t, _col(frame, "qc") * LPM_PER_M3S, lw=1.0)
+        _trace(ax_pa, t, _col(frame, "pAhat") * MPA_PER_PA, "--", lw=1.0,
+               label="p̂_A (estimate)")
+    _trace(ax_pa, t, _col(frame, "pacc") * MPA_PER_PA, "-.", lw=0.9, label="p_acc (gas)")
+    ax_pa.set_ylabel("p_A, p_acc [MPa]")
+    ax_pa.legend(loc="best", fontsize=7)
+    _trace(ax_pb, t, _col(frame, "pB") * MPA_PER_PA, lw=1.0, label="p_B")
+    _trace(ax_pb, t, _col(frame, "pL") * MPA_PER_PA, ":", lw=1.0,
+           label="p_L = p_A − (A_B/A_A) p_B")
+    ax_pb.set_ylabel("p_B, p_L [MPa]")
+    ax_pb.legend(loc="best", fontsize=7)
+    _trace(ax_q, t, _col(frame, "qc") * LPM_PER_M3S, lw=1.0)
     ax_q.set_ylabel("q_c (damper) [L/min]")
-    ax_f.plot(t, _col(frame, "F") * KN_PER_N, lw=1.0)
+    _trace(ax_f, t, _col(frame, "F") * KN_PER_N, lw=1.0)
     ax_f.set_ylabel("F [kN]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
@@ -409,11 +456,11 @@ def simulation_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
     Returns
     -------
     Figure
-        Five axes: y − y(0) (mm), dy/dt (mm/s), pressures (MPa: p_A, p_B, p_acc, p_L),
-        q_c (L/min), F (kN).
+        Six axes: y − y(0) (mm), dy/dt (mm/s), p_A and p_acc (MPa), p_B and p_L
+        (MPa), q_c (L/min), F (kN). Pressures are gauge.
     """
     frame = _as_frame(data, "simulation")
-    fig, axes = _figure(5, figsize=figsize, default=(9.0, 10.0))
+    fig, axes = _figure(6, figsize=figsize, default=(9.0, 11.5))
     _draw_time_domain(axes[:, 0], frame, estimates=False)
     _decorate(fig, title=title, sidecar=sidecar)
     return fig
@@ -434,19 +481,19 @@ def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     Returns
     -------
     Figure
-        Six axes: those of :func:`simulation_figure` with ŷ and p̂_A dashed over
+        Seven axes: those of :func:`simulation_figure` with ŷ and p̂_A dashed over
         the true y and p_A, and the valve command u (V, 0-10 V range shaded).
     """
     frame = _as_frame(data, "lqg_run")
-    fig, axes = _figure(6, figsize=figsize, default=(9.0, 11.5))
-    _draw_time_domain(axes[:5, 0], frame, estimates=True)
-    ax_u = axes[5, 0]
+    fig, axes = _figure(7, figsize=figsize, default=(9.0, 13.0))
+    _draw_time_domain(axes[:6, 0], frame, estimates=True)
+    ax_u = axes[6, 0]
     t = _col(frame, "t")
-    ax_u.plot(t, _col(frame, "u"), lw=1.0, drawstyle="steps-post")
+    _trace(ax_u, t, _col(frame, "u"), lw=1.0, drawstyle="steps-post")
     ax_u.axhspan(0.0, 10.0, color="0.9", zorder=0)
     ax_u.set_ylabel("valve command u [V]")
     ax_u.grid(True, alpha=0.3)
-    axes[4, 0].set_xlabel("")
+    axes[5, 0].set_xlabel("")
     ax_u.set_xlabel("t [s]")
     _decorate(fig, title=title, sidecar=sidecar)
     return fig
@@ -493,6 +540,7 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     force = frame["scenario"].map(
         lambda s: float(m.group(1)) if (m := _FORCE_SCENARIO.match(s)) else np.nan)
     frame["force_N"] = force
+    frame["u_V"] = pd.to_numeric(frame["u_V"], errors="coerce")  # empty for none / lqg
     shocks = frame[force.notna()]
     others = frame[force.isna()]
     panels = int(len(shocks) > 0) + int(len(others) > 0) + 1
@@ -506,12 +554,12 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
         if len(passive):
             import matplotlib as mpl
 
-            u_values = np.sort(passive["u_V"].astype(float).unique())
+            u_values = np.sort(passive["u_V"].unique())
             norm = mpl.colors.Normalize(vmin=u_values.min(), vmax=max(u_values.max(),
                                                                       u_values.min() + 1e-9))
             cmap = mpl.colormaps["viridis"]
             for u in u_values:
-                g = passive[passive["u_V"].astype(float) == u].sort_values("force_N")
+                g = passive[passive["u_V"] == u].sort_values("force_N")
                 ax.plot(g["force_N"], g["delta_p"] * PERCENT, color=cmap(norm(u)), lw=0.7,
                         alpha=0.8)
             fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
