@@ -229,3 +229,48 @@ def match_eigenvalues(a, b) -> float:
     D = np.abs(a[:, None] - b[None, :])
     r, c = linear_sum_assignment(D)
     return float(D[r, c].max()) if a.size else 0.0
+
+
+def output_feedback_controller(*, A, B, H, K, gain, form: Form = "filter", K_m=None,
+                               dt: float = True):
+    """The LQG controller as a discrete system y_m -> u (python-control StateSpace).
+
+    Controller state: the prior estimate x(k|k-1). Filter form:
+    ``Ac = (A - B K)(I - K_F H)``, ``Bc = (A - B K) K_F + B K_m``,
+    ``Cc = -K (I - K_F H)``, ``Dc = K_m - K K_F``. Predictor form:
+    ``Ac = A - B K - L H``, ``Bc = L + B K_m``, ``Cc = -K``, ``Dc = K_m``. With the plant
+    (A, B, H, 0) the positive-feedback interconnection is the loop of
+    :func:`assemble_loop`.
+
+    Parameters
+    ----------
+    A, B, H, K, gain, form, K_m
+        As :func:`assemble_loop`.
+    dt : float or True
+        Sampling time of the returned system, s.
+    """
+    import control
+
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.atleast_2d(np.asarray(B, dtype=float))
+    H = np.atleast_2d(np.asarray(H, dtype=float))
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    Lg = np.atleast_2d(np.asarray(gain, dtype=float))
+    n, m = B.shape
+    p = H.shape[0]
+    Km = np.zeros((m, p)) if K_m is None else np.atleast_2d(np.asarray(K_m, dtype=float))
+    if form == "filter":
+        F = np.eye(n) - Lg @ H
+        Ac = (A - B @ K) @ F
+        Bc = (A - B @ K) @ Lg + B @ Km
+        Cc = -K @ F
+        Dc = Km - K @ Lg
+    elif form == "predictor":
+        # xe+ = A xe + B u + L (y - H xe), u = -K xe + Km y
+        Ac = A - B @ K - Lg @ H
+        Bc = Lg + B @ Km
+        Cc = -K
+        Dc = Km
+    else:
+        raise DesignError(f"form must be 'predictor' or 'filter', got {form!r}")
+    return control.ss(Ac, Bc, Cc, Dc, dt)

@@ -1,0 +1,232 @@
+"""Semi-active realisation: requested valve pressure drop -> valve command (0-10 V).
+
+Clipped-optimal control (Dyke, Spencer, Sain, Carlson 1996, for MR dampers): the LQG
+asks for a valve drop dp_req = R_nom q_c + w_v (the nominal valve plus the designed
+excess, :mod:`lqg.design_model`). A throttle valve only dissipates, so it can realise a
+drop only **in the direction of the flow** and only between the fully open valve
+(``u_max``) and the most closed command allowed (``u_min``):
+
+* dp_req q_c > 0 and |q_c| >= q_deadband: the command whose valve law gives exactly
+  dp_req at the (estimated) flow q_c, clipped to [u_min, u_max] (the closed-form
+  inverse of the regularised orifice law or of the linear law, :mod:`hydraulics.valve`);
+* dp_req of the wrong sign (the controller asks the valve to push): the fall-back
+  command, by default fully open (``fallback="open"``, the realisable drop nearest the
+  request, as in Dyke et al.), or the nominal command (``fallback="nominal"``);
+* |q_c| < q_deadband (no flow to act on; an estimated flow that small is noise, and
+  switching on its sign would chatter): the nominal command u_nom.
+
+The spool's command lag (tau, MODEL-NOTES 2) stays in the plant; :meth:`ClippedOptimal.
+lag_step` propagates the spool position the controller expects, and with
+``compensate_lag=True`` the command is pre-distorted so that the spool reaches the
+target at the end of the sample, always clipped to 0..u_max.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rbs_hsd.errors import DesignError
+
+#: Mode codes of :class:`ValveCommand`.
+REALISED, OPEN_LIMIT, CLOSED_LIMIT, WRONG_SIGN, DEADBAND = 0, 1, 2, 3, 4
+
+
+@dataclass(frozen=True)
+class ValveCommand:
+    """Result of the mapping (arrays broadcast over the inputs).
+
+    Attributes
+    ----------
+    u : ndarray
+        Command to send, V, in [0, u_max].
+    u_target : ndarray
+        Command whose steady spool position realises the request (before lag
+        compensation), V.
+    mode : ndarray of int
+        REALISED (0), OPEN_LIMIT (1: request below the open valve's drop),
+        CLOSED_LIMIT (2: above the u_min drop), WRONG_SIGN (3), DEADBAND (4).
+    """
+
+    u: np.ndarray
+    u_target: np.ndarray
+    mode: np.ndarray
+
+
+@dataclass(frozen=True)
+class ClippedOptimal:
+    """Clipped-optimal mapping of a requested valve drop to a command.
+
+    Attributes
+    ----------
+    law : str
+        "orifice" (regularised, Eq. 21) or "linear" (Eqs. 24-25), as the plant model.
+    K : float
+        K_q K_z, m^3/(s V Pa^0.5).
+    dp_n : float
+        Nominal drop of the linear law, Pa.
+    dp_laminar : float
+        Laminar/turbulent transition of the orifice law, Pa.
+    u_leak : float
+        Leakage-equivalent command of the closed valve, V.
+    u_min : float
+        Most closed command used, V (default 0: any drop in the flow direction above
+        the open valve's is realisable).
+    u_max : float
+        Fully open command, V (10 V).
+    u_nom : float
+        Nominal command (dead band, ``fallback="nominal"``), V.
+    fallback : str
+        "open" or "nominal" for wrong-sign requests.
+    q_deadband : float
+        |q_c| below which the nominal command is sent, m^3/s (assumption: 0.05 L/min,
+        about the flow of a 25 um/s piston speed).
+    tau : float
+        Spool lag time constant, s (0: ideal valve).
+    Tp : float
+        Sampling time, s (for the lag).
+    compensate_lag : bool
+        Pre-distort the command for the lag (default False).
+    """
+
+    law: str
+    K: float
+    dp_n: float
+    dp_laminar: float
+    u_leak: float = 1e-3
+    u_min: float = 0.0
+    u_max: float = 10.0
+    u_nom: float = 5.0
+    fallback: str = "open"
+    q_deadband: float = 0.05e-3 / 60.0
+    tau: float = 0.0
+    Tp: float = 1e-3
+    compensate_lag: bool = False
+
+    def __post_init__(self) -> None:
+        if self.law not in ("orifice", "linear"):
+            raise DesignError(f"valve law {self.law!r} must be 'orifice' or 'linear'")
+        for name in ("K", "dp_n", "dp_laminar", "u_leak", "u_max", "Tp"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise DesignError(f"ClippedOptimal.{name} = {v!r} must be finite and > 0")
+        if not (0.0 <= self.u_min < self.u_max):
+            raise DesignError(f"ClippedOptimal: need 0 <= u_min < u_max, got u_min = "
+                              f"{self.u_min!r} V, u_max = {self.u_max!r} V")
+        if not (self.u_min <= self.u_nom <= self.u_max):
+            raise DesignError(f"nominal command u_nom = {self.u_nom!r} V must be in "
+                              f"[{self.u_min}, {self.u_max}] V")
+        if self.fallback not in ("open", "nominal"):
+            raise DesignError(f"fallback = {self.fallback!r} must be 'open' or 'nominal'")
+        if not (math.isfinite(self.q_deadband) and self.q_deadband >= 0):
+            raise DesignError(f"q_deadband = {self.q_deadband!r} m^3/s must be >= 0")
+        if not (math.isfinite(self.tau) and self.tau >= 0):
+            raise DesignError(f"tau = {self.tau!r} s must be >= 0")
+
+    @classmethod
+    def from_model(cls, model, **kw) -> "ClippedOptimal":
+        """Mapping matched to a :class:`hydraulics.model.HSDModel`'s valve law and lag.
+
+        Keyword arguments override the fields (u_nom, fallback, q_deadband, Tp, ...).
+        """
+        law = model.valve_law
+        v = model.params.valve
+        base = dict(law=law.law, K=float(law.K), dp_n=float(law.dp_n),
+                    dp_laminar=float(law.dp_laminar), u_leak=float(law.u_leak),
+                    u_max=float(v.u_max), tau=float(v.tau))
+        base.update(kw)
+        return cls(**base)
+
+    # -- the valve law (NumPy; the same formulas as hydraulics.valve) ---------------
+    def dp_of(self, q, u) -> np.ndarray:
+        """Valve drop (Pa) at flow q (m^3/s) and command u (V) (forward law)."""
+        q = np.asarray(q, dtype=float)
+        G = self.K * np.sqrt(np.asarray(u, dtype=float) ** 2 + self.u_leak**2)
+        if self.law == "linear":
+            return 2.0 * math.sqrt(self.dp_n) / G * q
+        return q * np.sqrt(q * q + G * G * self.dp_laminar) / (G * G)
+
+    def command_for(self, dp, q) -> np.ndarray:
+        """Unclipped command (V) whose law gives drop dp (Pa) at flow q (same sign).
+
+        Orifice: G^2 = q^2 (dp_l + sqrt(dp_l^2 + 4 dp^2)) / (2 dp^2) solves
+        dp G^2 = q sqrt(q^2 + G^2 dp_l); linear: G = 2 sqrt(dp_n) q / dp; then
+        u = sqrt(max(G^2/K^2 - u_leak^2, 0)). Returns +inf where dp = 0.
+        """
+        dp = np.abs(np.asarray(dp, dtype=float))
+        q = np.abs(np.asarray(q, dtype=float))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.law == "linear":
+                G2 = (2.0 * math.sqrt(self.dp_n) * q / dp) ** 2
+            else:
+                dl = self.dp_laminar
+                G2 = q * q * (dl + np.sqrt(dl * dl + 4.0 * dp * dp)) / (2.0 * dp * dp)
+            uc2 = G2 / self.K**2
+        return np.where(dp > 0, np.sqrt(np.maximum(uc2 - self.u_leak**2, 0.0)), np.inf)
+
+    # -- the mapping ---------------------------------------------------------------
+    def target(self, dp_request, q_c) -> tuple[np.ndarray, np.ndarray]:
+        """Steady command realising the request, and the mode code (see module doc).
+
+        Parameters
+        ----------
+        dp_request : array_like
+            Requested drop across the valve in the direction of q_c, Pa.
+        q_c : array_like
+            Measured or estimated damper flow, m^3/s.
+        """
+        dp = np.asarray(dp_request, dtype=float)
+        q = np.asarray(q_c, dtype=float)
+        if not (np.all(np.isfinite(dp)) and np.all(np.isfinite(q))):
+            raise DesignError("ClippedOptimal: requested drop and flow must be finite")
+        dp, q = np.broadcast_arrays(dp, q)
+        u_raw = self.command_for(dp, q)
+        u = np.clip(u_raw, self.u_min, self.u_max)
+        mode = np.full(dp.shape, REALISED, dtype=int)
+        mode = np.where(u_raw > self.u_max, OPEN_LIMIT, mode)
+        mode = np.where(u_raw < self.u_min, CLOSED_LIMIT, mode)
+        wrong = dp * q <= 0.0
+        u_fb = self.u_max if self.fallback == "open" else self.u_nom
+        u = np.where(wrong, u_fb, u)
+        mode = np.where(wrong, WRONG_SIGN, mode)
+        dead = np.abs(q) < self.q_deadband
+        u = np.where(dead, self.u_nom, u)
+        mode = np.where(dead, DEADBAND, mode)
+        return u, mode
+
+    def lag_step(self, u_eff, u_cmd) -> np.ndarray:
+        """Spool position after one sample of first-order lag with command u_cmd held (V)."""
+        u_eff = np.asarray(u_eff, dtype=float)
+        if self.tau == 0.0:
+            return np.asarray(u_cmd, dtype=float) + 0.0 * u_eff
+        a = math.exp(-self.Tp / self.tau)
+        return u_cmd + (u_eff - u_cmd) * a
+
+    def command(self, dp_request, q_c, *, u_eff=None) -> ValveCommand:
+        """Map a requested drop to the command to send this sample.
+
+        Parameters
+        ----------
+        dp_request : array_like
+            Requested valve drop, Pa (sign: direction of q_c).
+        q_c : array_like
+            Damper flow (estimate), m^3/s.
+        u_eff : array_like, optional
+            Current spool position, V (needed with ``compensate_lag``).
+
+        Returns
+        -------
+        ValveCommand
+            ``u`` always within [0, u_max].
+        """
+        u_t, mode = self.target(dp_request, q_c)
+        u = u_t
+        if self.compensate_lag and self.tau > 0.0:
+            if u_eff is None:
+                raise DesignError("ClippedOptimal.command: compensate_lag needs u_eff")
+            a = math.exp(-self.Tp / self.tau)
+            u = (u_t - a * np.asarray(u_eff, dtype=float)) / (1.0 - a)
+        u = np.clip(u, 0.0, self.u_max)
+        return ValveCommand(u=u, u_target=u_t, mode=mode)
