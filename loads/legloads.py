@@ -43,8 +43,9 @@ LEG_COLUMNS = (["t"] + [f"W{i}" for i in range(1, 5)] + [f"F{i}" for i in range(
                + [f"leg{i}" for i in range(1, 5)])
 UNITS = {c: ("s" if c == "t" else "N") for c in LEG_COLUMNS}
 
-DEFAULT_CHUNK = 65536
-"""Samples per chunk in :func:`leg_loads_from_trajectory` (bounds the working memory)."""
+DEFAULT_CHUNK = 100_000
+"""Samples per chunk in :func:`leg_loads_from_trajectory` (bounds the working memory:
+about 20 MB of work arrays per chunk for a 6-joint robot)."""
 
 
 @dataclass(frozen=True)
@@ -251,8 +252,8 @@ def _rest_trajectory(trajectory: "Trajectory") -> "Trajectory":
 
 def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
                               platform: Platform | None = None, payload: "Payload | None" = None,
-                              chunk: int = DEFAULT_CHUNK, method: str = "fixed",
-                              gravity: float = G) -> LegLoads:
+                              chunk: int = DEFAULT_CHUNK, method: str = "freeflyer",
+                              gravity: float = G, n_threads: int = 1) -> LegLoads:
     """Leg loads over a joint trajectory, computed chunk by chunk.
 
     Parameters
@@ -268,11 +269,14 @@ def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
         trajectory's ``payload_kg`` masses.
     chunk : int
         Samples per base-wrench chunk; the working memory is a few hundred bytes per
-        chunk sample besides the result (40 bytes per sample).
-    method : {"fixed", "freeflyer"}
-        Base-wrench method (``robot.wrench``).
+        chunk sample besides the result (32 bytes per sample for F).
+    method : {"freeflyer", "fixed"}
+        Base-wrench method (``robot.wrench``; they agree to 1e-9). Default "freeflyer":
+        its RNEA loop runs in C++ (``pinocchio.rneaInParallel``), the fastest here.
     gravity : float
         m/s^2, for the robot and the platform's own weight.
+    n_threads : int
+        Threads of the free-flyer RNEA.
 
     Returns
     -------
@@ -292,7 +296,7 @@ def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
     gain_t = lm.gain.T
     lo = 0
     for part in iter_base_wrench(robot, trajectory, payload=payload, method=method,
-                                 gravity=gravity, chunk=int(chunk)):
+                                 gravity=gravity, chunk=int(chunk), n_threads=n_threads):
         hi = lo + part.wrench.shape[0]
         dw = part.wrench
         dw -= w0  # the chunk array is ours alone: reuse its memory

@@ -95,9 +95,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--trajectory", required=True, metavar="T.csv",
                    help="joint trajectory CSV (t s, q rad, dq rad/s, ddq rad/s^2, payload_kg kg)")
     add_robot_arguments(p)
-    p.add_argument("--method", choices=("fixed", "freeflyer"), default="fixed",
-                   help="base-wrench method: fixed-base RNEA through joint 1 + base weight "
-                        "(default) or free-flyer root held still")
+    p.add_argument("--method", choices=("freeflyer", "fixed"), default="freeflyer",
+                   help="base-wrench method: free-flyer root held still (default, batched "
+                        "in C++) or fixed-base RNEA through joint 1 + base weight")
     p.add_argument("-o", "--output", required=True, metavar="L.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p
