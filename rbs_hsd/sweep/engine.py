@@ -20,6 +20,7 @@ rather than mixed (use ``resume=False`` or another file).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -31,7 +32,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from rbs_hsd.errors import InputFileError, ParameterError, SolverError
 from rbs_hsd.io import make_sidecar, read_sidecar, sidecar_path, write_csv, write_json
@@ -298,23 +299,26 @@ def run_sweep(
     try:
         if todo:
             tasks = _chunks(todo, workers, executor)
-            for result in run_tasks(run=run, tasks=tasks, executor=executor,
-                                    scheduler=scheduler, n_workers=n_workers):
-                for index, metrics in result:
-                    m = _clean_metrics(index, space.point(index), metrics, space.names)
-                    if expected is None:
-                        expected = tuple(m)
-                    elif set(m) != set(expected):
-                        raise SolverError(
-                            f"sweep point {index} returned metrics {sorted(m)}, other points "
-                            f"returned {sorted(expected)}"
-                        )
-                    metrics_by_index[index] = m
-                    if journal is not None:
-                        journal.write(json.dumps({POINT_COLUMN: index, RUN_ID_COLUMN: ids[index],
-                                                  "metrics": m}) + "\n")
-                        journal.flush()
-                    bar.update(1)
+            results = run_tasks(run=run, tasks=tasks, executor=executor,
+                                scheduler=scheduler, n_workers=n_workers)
+            # closing(): a failing row shuts the pool / cancels Dask futures at once
+            with contextlib.closing(results):
+                for result in results:
+                    for index, metrics in result:
+                        m = _clean_metrics(index, space.point(index), metrics, space.names)
+                        if expected is None:
+                            expected = tuple(m)
+                        elif set(m) != set(expected):
+                            raise SolverError(
+                                f"sweep point {index} returned metrics {sorted(m)}, other points "
+                                f"returned {sorted(expected)}"
+                            )
+                        metrics_by_index[index] = m
+                        if journal is not None:
+                            journal.write(json.dumps({POINT_COLUMN: index, RUN_ID_COLUMN: ids[index],
+                                                      "metrics": m}) + "\n")
+                            journal.flush()
+                        bar.update(1)
     finally:
         bar.close()
         if journal is not None:
