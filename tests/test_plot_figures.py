@@ -506,3 +506,14 @@ def test_long_line_is_thinned_but_keeps_its_peaks_and_ends():
         win, full = ((a >= 10 * k) & (a < 10 * (k + 1)) for a in (x, t))
         assert y[win].max() == pytest.approx(f[full].max() / 1000, rel=1e-3)
         assert y[win].min() == pytest.approx(f[full].min() / 1000, rel=1e-3)
+
+
+def test_figures_show_themselves_in_jupyter_without_pyplot():
+    from matplotlib.figure import Figure
+
+    fig = F.profile_figure(profile_frame())
+    assert isinstance(fig, Figure)
+    png = fig._repr_png_()  # what IPython calls when no pyplot display hook is installed
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    w, h = struct.unpack(">II", png[16:24])
+    assert (w, h) == (round(9.0 * fig.dpi), round(5.5 * fig.dpi))

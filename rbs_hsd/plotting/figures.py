@@ -9,6 +9,7 @@ display only (mm, MPa, L/min, kN, deg); each axis label names its unit.
 
 from __future__ import annotations
 
+import io
 import math
 import re
 from typing import Any, Callable, Mapping, Sequence
@@ -79,10 +80,20 @@ def _trajectory_to_frame(traj: Any) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
+class NotebookFigure(Figure):
+    """A :class:`~matplotlib.figure.Figure` that Jupyter shows as a PNG even when
+    ``pyplot`` (which installs IPython's figure display hook) was never imported."""
+
+    def _repr_png_(self) -> bytes:
+        buf = io.BytesIO()
+        self.savefig(buf, format="png")
+        return buf.getvalue()
+
+
 def _figure(nrows: int, ncols: int = 1, *, figsize: tuple[float, float] | None,
             default: tuple[float, float], sharex: bool | str = True,
             sharey: bool | str = False) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=figsize or default, layout="constrained")
+    fig = NotebookFigure(figsize=figsize or default, layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=sharex, sharey=sharey, squeeze=False)
     return fig, axes
 
