@@ -211,3 +211,43 @@ def test_payload_step_appears_in_f_not_in_w():
     assert (ll.F[2] * np.cos(plat.inclination_array)).sum() == pytest.approx(10 * G, rel=1e-9)
     assert ll.W.sum() * np.cos(plat.inclination[0]) == pytest.approx(
         (plat.mass + robot.total_mass) * G, rel=1e-9)
+
+
+def test_moving_robot_leg_loads_match_the_wrench_statics():
+    # A motion that starts at rest: leg_loads on the BaseWrench (W from its first sample)
+    # equals leg_loads_from_trajectory (W from a separate rest evaluation), and the
+    # vertical leg reactions balance fz and the moments of the wrench about the centre.
+    from loads.legloads import leg_loads_from_trajectory
+    from robot.model import load_robot
+    from robot.trajectory import Trajectory
+    from robot.wrench import base_wrench
+
+    robot = load_robot("irb4600")
+    plat = default_platform()
+    t = np.linspace(0.0, 1.0, 201)
+    s = (1 - np.cos(np.pi * t)) / 2  # rest at t = 0
+    amp = np.array([0.8, 0.4, -0.5, 1.0, 0.7, 1.5])
+    q = s[:, None] * amp
+    dq = (np.pi / 2 * np.sin(np.pi * t))[:, None] * amp
+    ddq = (np.pi**2 / 2 * np.cos(np.pi * t))[:, None] * amp
+    ddq[0] = 0.0  # held at rest before the start
+    tr = Trajectory(t=t, q=q, dq=dq, ddq=ddq)
+    a = leg_loads_from_trajectory(robot, tr, platform=plat, chunk=50)
+    bw = base_wrench(robot, tr, method="freeflyer")
+    b = leg_loads(wrench=bw, platform=plat)
+    np.testing.assert_allclose(a.W, b.W, rtol=1e-12)
+    np.testing.assert_allclose(a.F, b.F, atol=1e-7)
+    R = a.leg * np.cos(plat.inclination_array)
+    f, m = bw.wrench[:, :3], bw.wrench[:, 3:]
+    px, py, pz = plat.base_position
+    M = plat.mass * G
+    assert np.abs(bw.wrench[1:, :2]).max() > 50.0  # horizontal forces are present
+    np.testing.assert_allclose(R.sum(axis=1), f[:, 2] + M, rtol=1e-10)
+    # Equilibrium of the platform about the centre, legs at (x_i, y_i, 0) pushing up:
+    # sum x_i R_i = -m_y - (p x f)_y + c_x M g, sum y_i R_i = m_x + (p x f)_x + c_y M g.
+    np.testing.assert_allclose(R @ plat.leg_xy[:, 0],
+                               -m[:, 1] - pz * f[:, 0] + px * f[:, 2] + M * plat.com[0],
+                               rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(R @ plat.leg_xy[:, 1],
+                               m[:, 0] - pz * f[:, 1] + py * f[:, 2] + M * plat.com[1],
+                               rtol=1e-9, atol=1e-6)
