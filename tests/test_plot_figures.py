@@ -517,3 +517,14 @@ def test_figures_show_themselves_in_jupyter_without_pyplot():
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     w, h = struct.unpack(">II", png[16:24])
     assert (w, h) == (round(9.0 * fig.dpi), round(5.5 * fig.dpi))
+
+
+def test_compare_least_j_ignores_runs_without_a_cost(tmp_path):
+    frame = compare_frame()
+    five = (frame["controller"] == "passive") & (frame["u_V"] == 5.0)
+    frame.loc[five & (frame["scenario"] == "force_1000"), "J"] = np.nan
+    csv = write(tmp_path / "C.csv", "compare", frame.assign(J=frame["J"].astype(object)))
+    data = read_plot_input(csv)
+    best = F.compare_figure(data.frame).axes[0].get_lines()[len(COMPARE_U)]
+    # at 1000 N the 5 V run has no J; of 1 V (J = 5000) and 10 V (J = 6000), 1 V wins
+    np.testing.assert_allclose(best.get_ydata()[1], 100 * 3e-5 * 1000.0 / 1.0**0.3)

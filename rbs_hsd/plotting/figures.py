@@ -514,8 +514,9 @@ def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
 
 def _passive_best(passive: pd.DataFrame) -> pd.DataFrame:
     """Per scenario, the passive row with the least J (the 'best fixed command')."""
-    idx = passive.groupby("scenario", sort=False)["J"].idxmin()
-    return passive.loc[idx.dropna()]
+    scored = passive[np.isfinite(passive["J"].to_numpy(float))]
+    idx = scored.groupby("scenario", sort=False)["J"].idxmin()
+    return scored.loc[idx]
 
 
 def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
