@@ -7,6 +7,13 @@ assumption (the paper gives no platform dimensions or masses).
 Platform frame: x forward, y left, z up, origin at the centre of the rectangle of the
 four leg pivots, in the plane of the pivots. Legs are numbered as in the paper:
 1 left front, 2 right front, 3 left rear, 4 right rear.
+
+Defaults (all assumptions, see the TOML file's comments): d_t = 2.2 m, d_l = 2.8 m, every
+cylinder inclined 10 deg from vertical, leaning in the cross system (left cylinders
+towards -y, right towards +y), equal stiffness; robot base at x = -0.4 m (a = 0.4 m behind
+the centre, the sign Eq. 42 implies), y = 0, 0.4 m above the leg-pivot plane; own mass
+3100 kg (undercarriage 1600, platform frame and HLL modules 600, brick warehouse 250,
+bricks 400, mortar applicator 100, control cabinet 150 kg).
 """
 
 from __future__ import annotations
@@ -123,9 +130,9 @@ class Platform:
             raise ParameterError(f"mass: duplicate names in {names}")
         for m in self.masses:
             if not (math.isfinite(m.mass) and m.mass >= 0.0):
-                raise ParameterError(f"mass '{m.name}': mass_kg = {m.mass:g} must be >= 0 kg")
+                raise ParameterError(f"mass.{m.name}.mass_kg = {m.mass:g} must be >= 0 kg")
             if len(m.com) != 3 or not all(math.isfinite(v) for v in m.com):
-                raise ParameterError(f"mass '{m.name}': com_m must be 3 finite numbers (m)")
+                raise ParameterError(f"mass.{m.name}.com_m must be 3 finite numbers (m)")
 
     @property
     def leg_xy(self) -> np.ndarray:
@@ -270,7 +277,7 @@ def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
         _unknown(m, _MASS_KEYS, where)
         if not isinstance(m.get("name"), str) or not m["name"]:
             raise ParameterError(f"missing key '{where}.name' (a non-empty string)")
-        where = f"mass '{m['name']}'"
+        where = f"mass.{m['name']}"
         masses.append(MassItem(
             name=m["name"],
             mass=_number(m, "mass_kg", where),
