@@ -214,3 +214,10 @@ def test_capacity_irb4600():
     with pytest.raises(LimitError, match="exceeds the capacity"):
         attach_payload(r, Payload.point(25.01))
     assert payload_capacity(load_robot("ur10")) == float("inf")
+
+
+def test_continuous_joint_refused(tmp_path):
+    p = _urdf(tmp_path)
+    p.write_text(p.read_text().replace('type="revolute"', 'type="continuous"'))
+    with pytest.raises(ModelError, match="joint 'j1' has 2 coordinates"):
+        load_robot(p)
