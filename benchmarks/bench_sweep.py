@@ -28,6 +28,15 @@ def with_horizon(point: dict, *, t_end: float) -> dict:
     return passive_shock_run({**point, "t_end": t_end})
 
 
+def load_average() -> str:
+    """1-minute load average from /proc/loadavg ("n/a" elsewhere): other processes on the
+    machine take cores from the parallel run, and the ratio means little when it is high."""
+    try:
+        return open("/proc/loadavg").read().split()[0]
+    except OSError:
+        return "n/a"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=1000, help="number of sweep points (default 1000)")
@@ -42,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     run = functools.partial(with_horizon, t_end=args.t_end)
     workers = args.workers or usable_cores()
 
+    load_before = load_average()
     t0 = time.perf_counter()
     serial = run_sweep(run=run, space=space, executor="serial", progress=False)
     t_serial = time.perf_counter() - t0
@@ -58,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  processes  : {n / t_par:8.1f} runs/s")
     print(f"  speed-up   : {t_serial / t_par:.2f}x on {workers} workers "
           f"(target >= 1.7x on 2 cores); rows identical")
+    print(f"  load average before/after: {load_before}/{load_average()} "
+          f"(well above 1 means other processes shared the cores)")
     return 0
 
 
