@@ -9,11 +9,18 @@
   metrics (passive damper shock, static stiffness, and the hook for LQG).
 """
 
-from rbs_hsd.sweep.engine import SweepFiles, describe_run, run_sweep
+from rbs_hsd.sweep.engine import SweepFiles, describe_run, run_sweep, write_table
 from rbs_hsd.sweep.executors import EXECUTORS, physical_cores, usable_cores
+from rbs_hsd.sweep.sensitivity import (
+    SensitivityResult,
+    sensitivity,
+    sensitivity_for_run,
+    tornado_png,
+)
 from rbs_hsd.sweep.space import Choice, ParameterSpace, Uniform, run_id
 
 __all__ = [
-    "EXECUTORS", "Choice", "ParameterSpace", "SweepFiles", "Uniform", "describe_run",
-    "physical_cores", "run_id", "run_sweep", "usable_cores",
+    "EXECUTORS", "Choice", "ParameterSpace", "SensitivityResult", "SweepFiles", "Uniform",
+    "describe_run", "physical_cores", "run_id", "run_sweep", "sensitivity",
+    "sensitivity_for_run", "tornado_png", "usable_cores", "write_table",
 ]
