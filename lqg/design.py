@@ -244,7 +244,10 @@ def loop_margins(L, Tp: float, n: int = 20000) -> dict:
     w = np.concatenate([[0.0], np.logspace(-3, np.log10(np.pi / Tp), n)])
     z = np.exp(1j * w * Tp)
     z[-1] = -1.0
-    Ls = np.array([complex(np.squeeze(L(zi))) for zi in z])
+    A, B = np.asarray(L.A, dtype=float), np.asarray(L.B, dtype=float)
+    C, D = np.asarray(L.C, dtype=float), np.asarray(L.D, dtype=float)
+    M = z[:, None, None] * np.eye(A.shape[0]) - A
+    Ls = (C @ np.linalg.solve(M, np.broadcast_to(B, (z.size, *B.shape))))[:, 0, 0] + D[0, 0]
     mag = np.abs(Ls)
     vm = float(np.min(np.abs(1.0 + Ls)))
     # gain crossovers: |L| passes 1

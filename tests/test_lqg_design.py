@@ -1,0 +1,122 @@
+"""The assembled LQG design on the hydraulic model, and the ``rbs-hsd lqg design`` CLI."""
+
+import json
+
+import control
+import numpy as np
+import pytest
+
+from lqg.controller import match_eigenvalues
+from lqg.design import design_lqg
+from lqg.kalman import KalmanFilter, SensorNoise
+from lqg.weights import BrysonLimits, Weights, bryson, paper_weights
+from rbs_hsd.cli import main
+from rbs_hsd.errors import DesignError
+
+
+@pytest.fixture(scope="module")
+def design():
+    return design_lqg()
+
+
+def test_separation_on_the_hydraulic_design(design):
+    d = design
+    reg = np.linalg.eigvals(d.A - d.B @ d.K)
+    est = np.linalg.eigvals((np.eye(4) - d.kalman.K_F @ d.H) @ d.A)
+    assert match_eigenvalues(d.loop.eigenvalues, np.concatenate([reg, est])) < 1e-9
+    assert np.abs(d.loop.eigenvalues).max() < 1.0
+
+
+def test_weights_mapped_by_T(design):
+    """z^T Q_z z equals the SI cost of the physical deviation x - x0 = T z."""
+    d = design
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=(5, 4))
+    x = d.physical_state(z)
+    dx = x - d.x0
+    cost_si = np.einsum("ki,ij,kj->k", dx, d.weights.Q, dx)
+    dp = np.zeros(5)
+    w = d.virtual_input(dp, x[:, d.model.index("qc")])
+    np.testing.assert_allclose(d.stage_cost(x, dp), cost_si + d.weights.R[0, 0] * (w * 1e6) ** 2,
+                               rtol=1e-10)
+    np.testing.assert_allclose(d.design_state(x), z, rtol=1e-10, atol=1e-12)
+    # the paper's y weight is 1 per mm^2 = 1e6 per m^2
+    assert paper_weights().Q[0, 0] == pytest.approx(1e6)
+    assert paper_weights().R[0, 0] == pytest.approx(1e-12)
+
+
+def test_bryson_rule_by_hand():
+    w = bryson(BrysonLimits(y=2e-3, v=0.05, pA=5e5, qc=1e-5, dp_v=2e6))
+    np.testing.assert_allclose(np.diag(w.Q), [1 / 4e-6, 1 / 0.0025, 1 / 2.5e11, 0, 1e10, 0])
+    assert w.R[0, 0] == pytest.approx(1 / 4e12)
+    lim = BrysonLimits.from_engineering(["y_mm=0.5", "dp_MPa=2", "pB_MPa=inf"])
+    assert lim.y == pytest.approx(5e-4) and lim.dp_v == pytest.approx(2e6)
+    for bad, msg in ((["y_mm=-1"], "> 0"), (["y_mm"], "KEY=VALUE"), (["zz=1"], "unknown"),
+                     (["y_mm=abc"], "not a number")):
+        with pytest.raises(DesignError, match=msg):
+            BrysonLimits.from_engineering(bad)
+
+
+def test_margins_agree_with_gain_scan(design):
+    d = design
+    m = d.margins()
+    g = m["lqr"]["gain_margin"]
+    rho = [np.abs(np.linalg.eigvals(d.A - k * d.B @ d.K)).max() for k in (0.98 * g, 1.02 * g)]
+    assert rho[0] < 1.0 < rho[1]
+    P = control.ss(d.A, d.B, d.H, np.zeros((2, 1)), d.Tp)
+    g = m["lqg"]["gain_margin"]
+    rho = [np.abs(control.feedback(P, k * d.controller(), sign=1).poles()).max()
+           for k in (0.98 * g, 1.02 * g)]
+    assert rho[0] < 1.0 < rho[1]
+
+
+def test_time_varying_filter_on_design_model_converges(design):
+    d = design
+    kf = KalmanFilter.design(A=d.A, B=d.B, G=d.G, H=d.H, Qn=d.Qn, Rn=d.Rn)
+    est = kf.initial(P0=np.diag([1.0, 100.0, 1.0, 10.0]))
+    for _ in range(2000):
+        post, K_F = kf.correct(est, [0.0, 0.0])
+        est = kf.predict(post, [0.0])
+    np.testing.assert_allclose(K_F, d.kalman.K_F, rtol=1e-6, atol=1e-9)
+
+
+def test_noise_from_datasheets(design):
+    d = design
+    # 30 um and 70 kPa read as 3 sigma, in mm^2 and MPa^2
+    np.testing.assert_allclose(np.diag(d.Rn), [(0.03 / 3) ** 2, (0.07 / 3) ** 2], rtol=1e-12)
+    assert d.Qn[0, 0] == pytest.approx(1.0)  # (1 kN)^2
+    with pytest.raises(DesignError, match="sigmas"):
+        SensorNoise(sigmas=0.0)
+
+
+def test_bad_design_inputs():
+    names = ("y", "v", "pA", "pB", "qc", "pa")
+    with pytest.raises(DesignError, match="semidefinite"):
+        design_lqg(weights=Weights(Q=-np.eye(6), R=np.eye(1), state_names=names, source="x"))
+    with pytest.raises(DesignError, match="positive definite"):
+        design_lqg(weights=Weights(Q=np.eye(6), R=np.zeros((1, 1)), state_names=names,
+                                   source="x"))
+    with pytest.raises(DesignError, match="weights are for states"):
+        design_lqg(weights=Weights(Q=np.eye(4), R=np.eye(1), state_names=names[:4], source="x"))
+    with pytest.raises(DesignError, match="too long"):
+        design_lqg(Tp=0.01)
+    with pytest.raises(DesignError, match="form"):
+        design_lqg(form="current")
+
+
+def test_cli_design_json(capsys):
+    assert main(["lqg", "design", "--json", "--paper-weights"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["K"][0]) == 4 and len(out["K_F"]) == 4
+    assert out["estimator_form"] == "filter"
+    assert max(abs(complex(*e)) for e in out["closed_loop_eigenvalues_z"]) < 1.0
+
+
+def test_cli_design_text_and_errors(capsys):
+    assert main(["lqg", "design", "--bryson", "y_mm=0.5", "dp_MPa=2"]) == 0
+    out = capsys.readouterr().out
+    assert "K_F" in out and "margins" in out
+    assert main(["lqg", "design", "--Tp", "0.01"]) == 2
+    assert "too long" in capsys.readouterr().err
+    assert main(["lqg", "design", "--bryson", "y_mm=0"]) == 2
+    assert "must be > 0" in capsys.readouterr().err
