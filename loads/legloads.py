@@ -235,7 +235,7 @@ def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench
     lm = leg_load_map(platform=platform, g=g)
     W = lm.gain @ w0 + lm.offset
     F = (w - w0) @ lm.gain.T
-    info = {"platform": platform.to_dict(), "g": g}
+    info = {"platform": platform.to_dict(), "g": g, "static_wrench": w0.tolist()}
     info.update(meta or {})
     return LegLoads(t=t, W=W, F=F, meta=info)
 
