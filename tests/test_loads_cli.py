@@ -127,8 +127,8 @@ def test_bricklaying_profile_writes_payload(tmp_path, capsys):
     tr = pd.read_csv(tmp_path / "B.trajectory.csv")
     assert tr.payload_kg.max() > 0 and tr.payload_kg.iloc[0] == 0
     df = pd.read_csv(out)
-    # A brick is held in mid-cycle: the vertical leg total rises by its weight there
-    # (dynamic parts average out only approximately, so check the held samples at rest).
+    # At rest (dwell) samples with a brick held, the vertical leg total exceeds the
+    # initial (empty-gripper) static load by exactly the brick's weight.
     cos_a = math.cos(default_platform().inclination[0])
     rest = (tr[[f"dq{j}" for j in range(1, 7)]].abs().max(axis=1) == 0) & \
            (tr[[f"ddq{j}" for j in range(1, 7)]].abs().max(axis=1) == 0)
