@@ -1,0 +1,330 @@
+"""The main job end to end, on the embedded defaults.
+
+bricklaying cycle (IRB-4600-like robot, default wall plan) -> base wrench -> leg loads
+on the default platform -> for the most loaded leg, the nonlinear actuator simulated
+with no damper, with the passive damper at the best fixed command (least J, the LQR
+cost of the LQG design evaluated on the run; MODEL-NOTES section 4) and with LQG ->
+a summary table and an output folder with CSVs, JSON sidecars and PNG figures.
+
+:func:`run_demo` is the library entry point (``rbs-hsd demo`` calls it); it returns a
+:class:`DemoResult` so a notebook can use the pieces.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+G = 9.81
+"""Gravity, m/s^2 (Pinocchio's default, as in the base wrench)."""
+
+DEFAULT_OUT = "rbs-hsd-out"
+"""Default output folder, under the current directory."""
+
+PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
+"""Fixed valve commands tried for the passive damper, V (issue 4's grid)."""
+
+
+@dataclass
+class DemoResult:
+    """What the demo computed (SI units) and where it wrote it.
+
+    Attributes
+    ----------
+    out_dir : Path
+        Output folder.
+    summary : DataFrame
+        One row per case (``none``, ``passive``, ``lqg``), columns as printed.
+    files : list of Path
+        Every file written (CSVs, sidecars, PNGs).
+    leg : int
+        Most loaded leg (1 left front, 2 right front, 3 left rear, 4 right rear).
+    endurance : DataFrame
+        ABB foundation endurance check of the cycle's base wrench.
+    passive_table : DataFrame
+        One row per fixed command of the passive grid (u_V, J, delta_p, peak_dy_m, ...).
+    timings : dict
+        Wall time of each stage, s.
+    objects : dict
+        The computed objects (trajectory, wrench, leg loads, simulation results, design).
+    """
+
+    out_dir: Path
+    summary: pd.DataFrame
+    files: list = field(default_factory=list)
+    leg: int = 0
+    endurance: pd.DataFrame | None = None
+    passive_table: pd.DataFrame | None = None
+    timings: dict = field(default_factory=dict)
+    objects: dict = field(default_factory=dict)
+
+
+class _Steps:
+    """Step log: prints each stage with its wall time (a progress display for a CLI)."""
+
+    def __init__(self, log: Callable[[str], None] | None, total: int):
+        self.log, self.total, self.k, self.timings = log, total, 0, {}
+
+    def __call__(self, name: str):
+        self.k += 1
+        steps = self
+
+        class _Ctx:
+            def __enter__(self_inner):
+                self_inner.t0 = time.perf_counter()
+                if steps.log:
+                    steps.log(f"[{steps.k}/{steps.total}] {name} ...")
+                return self_inner
+
+            def __exit__(self_inner, *exc):
+                dt = time.perf_counter() - self_inner.t0
+                steps.timings[name] = dt
+                if steps.log and exc[0] is None:
+                    steps.log(f"      done in {dt:.2f} s")
+                return False
+
+        return _Ctx()
+
+
+def leg_hydraulic_params(W: float, *, params=None):
+    """Hydraulic parameters for one leg fed by ``loads/``.
+
+    The static load W (N along the cylinder axis) replaces the stand-alone default
+    7.5 kN, and the moved mass becomes m = W / g (the share of the platform and robot
+    that the leg carries; an assumption, stated in the README). Everything else keeps
+    its default, so the rod-side pressure p_B0 sets p_A0 = (W + A_B p_B0) / A_A.
+
+    Parameters
+    ----------
+    W : float
+        Static leg load along the cylinder axis, N (> 0).
+    params : HSDParams, optional
+        Base parameters (default ``HSDParams()``).
+    """
+    from hydraulics.params import HSDParams
+
+    base = params if params is not None else HSDParams()
+    return base.replace(**{"load.W": float(W), "load.m": float(W) / G})
+
+
+def _save_fig(fig, path: Path, files: list) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    files.append(path)
+
+
+def run_demo(
+    *, out_dir: str | Path = DEFAULT_OUT, n_bricks: int | None = None, t_end: float | None = None,
+    passive_grid=PASSIVE_GRID, seed: int = 0, log: Callable[[str], None] | None = print,
+) -> DemoResult:
+    """Run the main job and write its files.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder (created; only the demo's own files in it are overwritten).
+    n_bricks : int, optional
+        Bricks of the default wall plan to lay (default: the whole wall, 12 bricks).
+    t_end : float, optional
+        Hydraulic simulation horizon, s (default: the whole cycle).
+    passive_grid : sequence of float
+        Fixed valve commands tried for the passive damper, V.
+    seed : int
+        Seed of the LQG run's measurement noise.
+    log : callable or None
+        Receives one line per step (default ``print``); None for silence.
+
+    Returns
+    -------
+    DemoResult
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+    from hydraulics.frequency import frequency_response
+    from hydraulics.model import ModelOptions, build_model
+    from hydraulics.simulate import simulate
+    from loads.legloads import leg_loads_from_trajectory
+    from loads.platform import default_platform
+    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.plotting import figures as figs
+    from robot.bricklaying import bricklaying_cycle, cycle_endurance
+    from robot.model import load_robot
+    from robot.trajectory import trajectory_to_csv
+    from robot.wrench import base_wrench
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    steps = _Steps(log, total=7)
+    objects: dict = {}
+
+    with steps("bricklaying cycle (IK + timing)"):
+        robot = load_robot("irb4600")
+        traj = bricklaying_cycle(robot, n_bricks=n_bricks)
+        platform = default_platform()
+        robot_info = robot.describe()
+        files.append(trajectory_to_csv(traj, out / "trajectory.csv", robot=robot_info))
+        objects["trajectory"] = traj
+
+    with steps("base wrench and leg loads"):
+        wrench = base_wrench(robot, traj)
+        side = make_sidecar(kind="basewrench", units={"t": "s", "fx": "N", "fy": "N", "fz": "N",
+                                                      "mx": "N m", "my": "N m", "mz": "N m"},
+                            parameters={"method": "fixed", "gravity": G}, robot=robot_info)
+        files.append(write_csv(out / "basewrench.csv", wrench.to_dataframe(), sidecar=side))
+        legs = leg_loads_from_trajectory(robot, traj, platform=platform)
+        side = make_sidecar(kind="legloads", units={c: ("s" if c == "t" else "N")
+                                                    for c in legs.to_dataframe().columns},
+                            parameters={"gravity": G}, robot=robot_info,
+                            platform=platform.to_dict())
+        files.append(write_csv(out / "legloads.csv", legs.to_dataframe(), sidecar=side))
+        endurance = cycle_endurance(robot, traj).as_table()
+        leg = int(legs.most_loaded_leg)
+        profile = legs.profile(leg)
+        if t_end is not None:
+            keep = profile.t <= t_end
+            profile = type(profile)(t=profile.t[keep], W=profile.W, F=profile.F[keep],
+                                    meta=profile.meta)
+        files.append(profile.to_csv(out / f"profile_leg{leg}.csv",
+                                    parameters={"leg": leg, "source": "legloads.csv"}))
+        objects.update(wrench=wrench, legs=legs, profile=profile)
+
+    params = leg_hydraulic_params(profile.W)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        with steps(f"actuator of leg {leg}: no damper"):
+            sim_none = simulate(params, profile=profile, options=ModelOptions(damper="none"))
+        with steps(f"actuator of leg {leg}: passive damper, {len(passive_grid)} fixed commands"):
+            model = build_model(params, ModelOptions())
+            passive_runs = {float(u): simulate(model, profile=profile, u=float(u))
+                            for u in passive_grid}
+    objects.update(sim_none=sim_none, passive_runs=passive_runs, params=params)
+
+    with steps("LQG design and closed loop on the nonlinear plant"):
+        lqg_part = _lqg_stage(params=params, profile=profile, seed=seed,
+                              passive_runs=passive_runs, sim_none=sim_none)
+    objects.update(lqg_part)
+
+    with steps("summary table and CSVs"):
+        passive_table = lqg_part["passive_table"]
+        u_best = float(lqg_part["u_best"])
+        sim_best = passive_runs[u_best]
+        cases = [("none", sim_none, np.nan, lqg_part["J_none"]),
+                 ("passive", sim_best, u_best, lqg_part["J_best"])]
+        if lqg_part.get("lqg_sim") is not None:
+            cases.append(("lqg", lqg_part["lqg_sim"], np.nan, lqg_part["J_lqg"]))
+        peak_leg = float(np.max(profile.F_L))
+        rows = []
+        for name, sim, u, J in cases:
+            m = sim.metrics
+            y = sim.state("y")
+            rows.append({
+                "case": name, "u_V": u, "peak_leg_N": peak_leg,
+                "peak_pA_MPa": m.peak_pA / 1e6, "delta_p": m.delta_p,
+                "settling_s": m.settling_s, "leveling_error_mm": 1e3 * float(np.max(np.abs(y - y[0]))),
+                "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J": J,
+            })
+        summary = pd.DataFrame(rows)
+        for name, sim, _, _ in cases:
+            side = make_sidecar(kind="simulation", units=_SIM_UNITS,
+                                parameters=params.to_dict(), case=name, leg=leg,
+                                solver=sim.solver, solver_wall_s=sim.solver_wall_s,
+                                options=sim.options)
+            files.append(write_csv(out / f"sim_{name}.csv", sim.to_dataframe(), sidecar=side))
+        side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg)
+        files.append(write_csv(out / "summary.csv", summary, sidecar=side))
+        if passive_table is not None:
+            side = make_sidecar(kind="compare", units={"u_V": "V", "J": "-", "delta_p": "-"})
+            files.append(write_csv(out / "passive_grid.csv", passive_table, sidecar=side))
+
+    with steps("figures"):
+        _save_fig(figs.trajectory_figure(traj, title="Bricklaying cycle: joint trajectory"),
+                  out / "trajectory.png", files)
+        _save_fig(figs.basewrench_figure(wrench.to_dataframe(), title="Base wrench"),
+                  out / "basewrench.png", files)
+        _save_fig(figs.legloads_figure(legs.to_dataframe(), title="Leg cylinder forces"),
+                  out / "legloads.png", files)
+        _save_fig(_pa_overlay(cases, leg), out / "pA_cases.png", files)
+        freq = frequency_response(params=params)
+        _save_fig(figs.frequency_figure(freq.to_frame(), title="Damping index D(omega)"),
+                  out / "damping_index.png", files)
+        if passive_table is not None:
+            _save_fig(_tradeoff_figure(passive_table, lqg_part), out / "tradeoff.png", files)
+
+    timings = dict(steps.timings)
+    return DemoResult(out_dir=out, summary=summary, files=files, leg=leg, endurance=endurance,
+                      passive_table=passive_table, timings=timings, objects=objects)
+
+
+_SIM_UNITS = {"t": "s", "y": "m", "v": "m/s", "pA": "Pa", "pB": "Pa", "qc": "m^3/s",
+              "pacc": "Pa", "pL": "Pa", "F": "N"}
+_SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MPa",
+                  "delta_p": "-", "settling_s": "s", "leveling_error_mm": "mm",
+                  "min_pB_MPa": "MPa", "energy_J": "J", "J": "-"}
+
+
+def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
+    """LQG design, the passive grid's J, the best fixed command and the LQG run."""
+    from lqg.closed_loop import simulate_lqg
+    from lqg.cost import lqr_cost
+    from lqg.design import design_lqg
+
+    design = design_lqg(params=params)
+    table = []
+    for u, sim in passive_runs.items():
+        m = sim.metrics
+        y = sim.state("y")
+        table.append({"u_V": u, "J": lqr_cost(design, sim), "delta_p": m.delta_p,
+                      "peak_pA": m.peak_pA, "peak_dy_m": float(np.max(np.abs(y - y[0]))),
+                      "settling_s": m.settling_s, "min_pB": m.min_pB, "energy_J": m.energy_J})
+    passive_table = pd.DataFrame(table)
+    best = passive_table.loc[passive_table["J"].idxmin()]
+    lqg_run = simulate_lqg(design, profile=profile, seed=seed)
+    return {"design": design, "passive_table": passive_table, "u_best": float(best["u_V"]),
+            "J_best": float(best["J"]), "J_none": lqr_cost(design, sim_none),
+            "lqg_sim": lqg_run.sim, "J_lqg": lqg_run.J, "lqg_run": lqg_run}
+
+
+def _pa_overlay(cases, leg: int):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.5), layout="constrained")
+    for name, sim, u, _ in cases:
+        label = name if not np.isfinite(u) else f"{name} ({u:g} V)"
+        ax.plot(sim.t, sim.state("pA") / 1e6, label=label, lw=0.9)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("p_A (MPa, gauge)")
+    ax.set_title(f"Actuator pressure of leg {leg}: no damper, best passive command, LQG")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def _tradeoff_figure(passive_table: pd.DataFrame, lqg_part: dict):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
+    ax.plot(1e3 * passive_table["peak_dy_m"], passive_table["delta_p"], "o-", ms=3,
+            label="passive, one point per fixed command")
+    for _, r in passive_table.iloc[[0, -1]].iterrows():
+        ax.annotate(f"{r['u_V']:g} V", (1e3 * r["peak_dy_m"], r["delta_p"]), fontsize=8)
+    sim = lqg_part.get("lqg_sim")
+    if sim is not None:
+        y = sim.state("y")
+        ax.plot(1e3 * np.max(np.abs(y - y[0])), sim.metrics.delta_p, "r*", ms=12, label="LQG")
+    ax.set_xlabel("peak position deviation (mm)")
+    ax.set_ylabel("delta_p on p_A (-)")
+    ax.set_title("Passive trade-off and the LQG point")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    return fig
