@@ -28,6 +28,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_loads.py
 	$(PY) benchmarks/bench_hydraulics.py
 	$(PY) benchmarks/bench_lqg.py
+	$(PY) benchmarks/bench_sweep.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
