@@ -454,7 +454,7 @@ def summary_for_display(summary: pd.DataFrame) -> pd.DataFrame:
     Parameters
     ----------
     summary : DataFrame
-        Columns run, peak_pA, min_pA, min_pB (Pa gauge), delta_p (-), settling_s (s),
+        Columns run, p_set, peak_pA, min_pA, min_pB (Pa gauge), delta_p (-), settling_s (s),
         energy_J (J); other columns are kept as they are.
 
     Returns
@@ -464,12 +464,12 @@ def summary_for_display(summary: pd.DataFrame) -> pd.DataFrame:
         (``delta_p_%``), settling in s and energy in J; indexed by ``run``.
     """
     out = summary.copy()
-    for col in ("peak_pA", "min_pA", "min_pB"):
+    for col in ("p_set", "peak_pA", "min_pA", "min_pB"):
         if col in out:
             out[f"{col}_MPa"] = out.pop(col) * 1e-6
     if "delta_p" in out:
         out["delta_p_%"] = out.pop("delta_p") * 100.0
-    order = [c for c in ("run", "peak_pA_MPa", "delta_p_%", "settling_s", "min_pA_MPa",
+    order = [c for c in ("run", "p_set_MPa", "peak_pA_MPa", "delta_p_%", "settling_s", "min_pA_MPa",
                          "min_pB_MPa", "energy_J") if c in out]
     out = out[order + [c for c in out.columns if c not in order]]
     return out.set_index("run") if "run" in out else out
