@@ -5,19 +5,27 @@ base to hold it still, expressed in the frame of the URDF root link at its origi
 the upright IRB-4600: the platform frame, x forward, y left, z up). At rest
 ``fz = +(robot mass + payload) * g``. Gravity acts along -z of the root frame.
 
-Two methods, which must agree (tests check them to 1e-9):
+Two independent methods, which must agree (tests check them to 1e-9 against each other
+and against the per-sample ``pin.rnea`` reference):
 
 ``"fixed"`` (default)
-    Fixed-base RNEA; ``data.f[j]`` of each joint hanging on "universe" is the wrench the
-    base applies to that subtree, in the joint frame. Moved to the root frame and added
-    to the base link's own gravity-compensating wrench (the base does not move), it is
-    the platform's wrench on the robot.
+    Fixed-base model: the wrench through joint 1 (through every joint hanging on
+    "universe") plus the base link's own gravity-compensating wrench (the base does not
+    move). The wrench through joint 1 is the fixed-base Newton-Euler recursion evaluated
+    for all samples at once in NumPy on the Pinocchio model's placements, axes and
+    inertias (:func:`robot.batch_rnea.root_wrench`); it is what ``pin.rnea`` leaves in
+    ``data.f[1]``, moved to the root frame. The fastest method (about 0.8 x a bare Python
+    loop of ``pin.rnea`` calls, ``benchmarks/bench_loads.py``).
 ``"freeflyer"``
     RNEA on the model with a ``JointModelFreeFlyer`` root held still (root q = identity,
     v = a = 0): the first six entries of tau are the generalised force of the root joint,
     i.e. the wrench the environment must apply to the root body, in the root frame
     (Pinocchio orders them linear, angular). Evaluated in C++ over all samples by
     ``pinocchio.rneaInParallel``.
+``"fixed-loop"``
+    The fixed-base method read from Pinocchio itself: ``pin.rnea`` per sample, then
+    ``data.f[j]`` of each joint on "universe" moved to the root frame. Slow; kept as the
+    reference the batch path is checked against.
 
 Per-sample payloads (``trajectory.payload_kg``): samples are grouped by distinct payload
 mass; each group runs on one model with that payload attached (shape and COM of the
@@ -36,13 +44,14 @@ import pandas as pd
 import pinocchio as pin
 
 from rbs_hsd.errors import ModelError, ParameterError
+from robot.batch_rnea import joint_axis, root_wrench
 from robot.model import RobotModel
 from robot.payload import Payload, attach_payload
 from robot.trajectory import Trajectory
 
 COLUMNS = ("fx", "fy", "fz", "mx", "my", "mz")
 UNITS = {"t": "s", "fx": "N", "fy": "N", "fz": "N", "mx": "N m", "my": "N m", "mz": "N m"}
-METHODS = ("fixed", "freeflyer")
+METHODS = ("fixed", "freeflyer", "fixed-loop")
 #: Samples per chunk: 1e5 samples of a 6-joint robot need ~20 MB of work arrays.
 DEFAULT_CHUNK = 100_000
 
@@ -89,26 +98,10 @@ class BaseWrench:
         return df
 
 
-def _joint_axis(jmodel) -> tuple[np.ndarray, bool]:
-    """(unit axis, is_revolute) of a 1-DoF joint model."""
-    name = jmodel.shortname()
-    fixed_axes = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
-    if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-        return np.array(fixed_axes[name[-1]]), True
-    if name in ("JointModelPX", "JointModelPY", "JointModelPZ"):
-        return np.array(fixed_axes[name[-1]]), False
-    if name == "JointModelRevoluteUnaligned":
-        return np.array(jmodel.extract().axis, dtype=float), True
-    if name == "JointModelPrismaticUnaligned":
-        return np.array(jmodel.extract().axis, dtype=float), False
-    raise ModelError(f"fixed-base wrench: joint type {name} on the base is not supported; "
-                     "use method='freeflyer'")
-
-
 def _joint_motion_act(jmodel, q: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Move forces f (N,6) [linear, angular] from a 1-DoF joint's child frame to its
     parent-side frame, for joint positions q (N,), without per-sample Python work."""
-    u, revolute = _joint_axis(jmodel)
+    u, revolute = joint_axis(jmodel)
     if revolute:
         # Rodrigues on vectors: R v = c v + s (u x v) + (1 - c)(u . v) u, on the (2N, 3)
         # stack of force and moment rows so every product is one 2-D BLAS call.
@@ -124,6 +117,11 @@ def _joint_motion_act(jmodel, q: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def _fixed(model: pin.Model, base: pin.Inertia, q, v, a) -> np.ndarray:
+    # The base itself is held against gravity: I_base * (-g) (it has no velocity).
+    return root_wrench(model, q, v, a) + (base * (-model.gravity)).vector
+
+
+def _fixed_loop(model: pin.Model, base: pin.Inertia, q, v, a) -> np.ndarray:
     data = model.createData()
     roots = [j for j in range(1, model.njoints) if model.parents[j] == 0]
     n = q.shape[0]
@@ -236,8 +234,9 @@ def iter_base_wrench(
             groups = [(float(m), np.flatnonzero(inverse == k)) for k, m in enumerate(masses)]
         for mass, idx in groups:
             r = model_for(mass)
-            if method == "fixed":
-                out[idx] = _fixed(_with_gravity(r.model, gravity), r.base_inertia,
+            if method in ("fixed", "fixed-loop"):
+                fixed = _fixed if method == "fixed" else _fixed_loop
+                out[idx] = fixed(_with_gravity(r.model, gravity), r.base_inertia,
                                   q[idx], v[idx], a[idx])
             else:
                 out[idx] = _freeflyer(_with_gravity(r.freeflyer_model, gravity),
@@ -264,8 +263,8 @@ def base_wrench(
         Without ``trajectory.payload_kg``: held during the whole trajectory. With it: the
         shape and COM used for every non-zero payload mass (default: the brick of
         :func:`robot.payload.Payload.brick`, scaled to the mass).
-    method : {"fixed", "freeflyer"}
-        See the module docstring.
+    method : {"fixed", "freeflyer", "fixed-loop"}
+        See the module docstring ("fixed-loop" is the slow per-sample reference).
     gravity : float
         m/s^2 along -z of the root frame (Pinocchio's default 9.81).
     chunk : int

@@ -193,10 +193,14 @@ def test_zero_gravity_at_rest_is_zero(irb):
 def test_fixed_and_freeflyer_agree_on_random_states(name, irb, ur10):
     robot = irb if name == "irb4600" else ur10
     tr = _random(robot, 300, seed=11)
+    # three computations: batch NumPy Newton-Euler + base weight, Pinocchio's free-flyer
+    # RNEA in C++, and per-sample fixed-base pin.rnea with data.f[1] moved by hand
     wf = base_wrench(robot, tr, method="fixed").wrench
     wff = base_wrench(robot, tr, method="freeflyer").wrench
+    wloop = base_wrench(robot, tr, method="fixed-loop").wrench
     scale = np.abs(wff).max()
     np.testing.assert_allclose(wf, wff, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(wloop, wff, rtol=0, atol=1e-9 * scale)
 
 
 def test_force_is_rate_of_linear_momentum(irb):
@@ -228,7 +232,7 @@ def test_chunked_equals_whole(irb):
 
 
 # --------------------------------------------------------------------------- payloads
-@pytest.mark.parametrize("method", ["fixed", "freeflyer"])
+@pytest.mark.parametrize("method", ["fixed", "freeflyer", "fixed-loop"])
 def test_payload_step_appears_in_wrench(irb, method):
     fk = HandFK(irb.urdf_path)
     q = np.tile([0.2, 0.4, -0.3, 0.1, 0.5, 0.0], (6, 1))
