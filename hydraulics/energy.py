@@ -3,14 +3,26 @@
 Power balance of the model (gauge pressures, so every "pressure energy" is counted
 relative to the atmosphere, consistently with the model)::
 
-    F_L v = d/dt [ 1/2 m v^2 + 1/2 L_h qc^2 + E_oil + E_gas ]
-            + dp_v qc + R_h qc^2 + b v^2
+    F_L v = d/dt [ 1/2 m v^2 + 1/2 L_h qc^2 + E_oil + E_oil_acc + E_gas ]
+            + dp_v qc + R_h qc^2 + b v^2 + D_line
 
-with E_oil = 1/2 C_A pA^2 + 1/2 C_B pB^2 for constant volumes (exact for the model)
-and the barotropic E = V(y) K (exp(p/K) - 1 - p/K) for varying volumes (exact for the
-closed chamber B; chamber A exchanges oil and the model's volumetric line equation
-makes the balance hold only to O(p/K) ~ 0.5 % of the energy that crosses the port),
-and E_gas(pa) = int p dV_oil(p) along the accumulator's oil-volume law.
+* constant volumes: E_oil = 1/2 C_A pA^2 + 1/2 C_B pB^2, E_oil_acc = 0, D_line = 0;
+  the identity is exact for the model's equations.
+* varying volumes (the mass-balance form of Eqs. 37-40, oil density
+  rho = rho_ref exp(p/K)): E_oil = V_A phi(pA) + V_B phi(pB) and
+  E_oil_acc = V_oil(pa) phi(pa), with phi(p) = K (exp(p/K) - 1) - p the barotropic
+  compression energy per unit volume. Chamber A then emits exactly the enthalpy flux
+  m_dot h(pA) of the oil it loses and the accumulator (oil + gas) takes in exactly
+  m_dot h(pa); the volumetric line equation L_h dqc/dt = pA - pa - ... carries
+  qc (pA - pa) instead of m_dot (h(pA) - h(pa)) = qc K expm1((pA - pa)/K). The
+  difference, D_line = qc [K expm1(dp/K) - dp] with dp = pA - pa (about
+  qc dp^2 / (2 K), i.e. dp/(2K) ~ 1e-4 of the valve loss), is the energy defect of
+  the incompressible line model; it is reported as ``line_defect`` so that the
+  balance closes to integration accuracy. (Leaving out E_oil_acc and D_line, the
+  balance closes only to O(pA/K) ~ 0.6 %: the compression energy the oil carries
+  through the port is then unaccounted.)
+
+E_gas(pa) = int p dV_oil(p) along the accumulator's oil-volume law.
 
 Conserved quantities: constant volumes: C_A pA - A_A y + V_oil(pa) (= C_A pA + C_a pa -
 A_A y with the constant C_a) and C_B pB + A_B y; varying volumes: the oil mass (over
@@ -80,17 +92,28 @@ def dissipated_energy(model: HSDModel, *, t: np.ndarray, x: np.ndarray,
     return {"valve": valve, "tube": tube, "viscous": visc, "total": valve + tube + visc}
 
 
-def stored_energy(model: HSDModel, x: np.ndarray, *, pa_ref: float | None = None) -> dict[str, np.ndarray]:
-    """Stored energies, J, per sample: kinetic, line, oil (chambers A+B), gas.
+def _phi(p: np.ndarray, K: float) -> np.ndarray:
+    """Barotropic compression energy per unit volume K (exp(p/K) - 1) - p, J/m^3."""
+    return K * np.expm1(p / K) - p
 
-    ``gas`` is counted from ``pa_ref`` (default the first sample's pa).
+
+def stored_energy(model: HSDModel, x: np.ndarray, *, pa_ref: float | None = None) -> dict[str, np.ndarray]:
+    """Stored energies, J, per sample (module docstring).
+
+    Returns
+    -------
+    dict
+        ``kinetic``, ``line``, ``oil`` (chambers A + B), ``oil_acc`` (the oil on the
+        accumulator's oil side; nonzero only with varying volumes, where the model
+        treats that oil as compressible) and ``gas`` (counted from ``pa_ref``,
+        default the first sample's pa); arrays (N,).
     """
     p = model.params
     K = p.oil.K
     y, v, pA, pB = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
     V_A, V_B = _volumes(model, y)
     if model.options.volumes == "varying":
-        oil = V_A * K * np.expm1(pA / K) - V_A * pA + V_B * K * np.expm1(pB / K) - V_B * pB
+        oil = V_A * _phi(pA, K) + V_B * _phi(pB, K)
     else:
         oil = 0.5 * V_A / K * pA**2 + 0.5 * V_B / K * pB**2
     out = {"kinetic": 0.5 * p.load.m * v**2, "oil": oil}
@@ -98,10 +121,27 @@ def stored_energy(model: HSDModel, x: np.ndarray, *, pa_ref: float | None = None
         qc, pa = x[:, 4], x[:, 5]
         out["line"] = 0.5 * p.L_h * qc**2
         out["gas"] = gas_energy(model, pa, p_ref=float(pa[0]) if pa_ref is None else pa_ref)
+        if model.options.volumes == "varying":
+            out["oil_acc"] = _V_oil(model, pa) * _phi(pa, K)
+        else:
+            out["oil_acc"] = np.zeros_like(v)
     else:
         out["line"] = np.zeros_like(v)
         out["gas"] = np.zeros_like(v)
+        out["oil_acc"] = np.zeros_like(v)
     return out
+
+
+def line_defect(model: HSDModel, *, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Cumulative energy defect of the volumetric line equation, J (module docstring).
+
+    int qc [K expm1((pA - pa)/K) - (pA - pa)] dt by the trapezoidal rule; zero with
+    constant volumes or without damper (where the model's balance is exact).
+    """
+    if model.options.damper != "passive" or model.options.volumes != "varying":
+        return np.zeros(t.shape)
+    dp = x[:, 2] - x[:, 5]
+    return _cumtrapz(t, x[:, 4] * _phi(dp, model.params.oil.K))
 
 
 def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np.ndarray,
@@ -112,9 +152,10 @@ def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np
     -------
     dict
         ``work`` (int F_L v dt), the changes ``d_kinetic``, ``d_line``, ``d_oil``,
-        ``d_gas``, the dissipated ``valve``, ``tube``, ``viscous``, the ``residual`` =
-        work - (changes + dissipated) and ``relative`` = |residual| / (dissipated +
-        sum of |changes|).
+        ``d_gas``, ``d_oil_acc``, the dissipated ``valve``, ``tube``, ``viscous``, the
+        ``line_defect`` of the volumetric line equation (module docstring), the
+        ``residual`` = work - (changes + dissipated + line_defect) and ``relative`` =
+        |residual| / (dissipated + sum of |changes|).
     """
     work = float(_cumtrapz(t, F_L * x[:, 1])[-1])
     st = stored_energy(model, x)
@@ -124,9 +165,10 @@ def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np
         out["d_" + k] = float(arr[-1] - arr[0])
     for k in ("valve", "tube", "viscous"):
         out[k] = float(diss[k][-1])
+    out["line_defect"] = float(line_defect(model, t=t, x=x)[-1])
     changes = sum(out["d_" + k] for k in st)
     dissipated = out["valve"] + out["tube"] + out["viscous"]
-    out["residual"] = work - changes - dissipated
+    out["residual"] = work - changes - dissipated - out["line_defect"]
     scale = dissipated + sum(abs(out["d_" + k]) for k in st)
     out["relative"] = abs(out["residual"]) / scale if scale > 0 else 0.0
     return out

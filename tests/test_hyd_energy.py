@@ -14,6 +14,10 @@ RISEFALL = profiles.risefall(amplitude=1500.0, start=0.02, duration=0.08, t_end=
 
 
 @pytest.mark.parametrize("opts", [
+    ModelOptions(),  # the default: varying volumes, polytropic gas, orifice
+    ModelOptions(accumulator="constant"),
+    ModelOptions(valve="linear"),
+    ModelOptions(valve_lag=True),
     ModelOptions(volumes="constant"),
     ModelOptions(volumes="constant", accumulator="constant", valve="linear"),
     ModelOptions(damper="none"),
@@ -23,16 +27,32 @@ def test_energy_balance_closes(opts, u):
     m = build_model(P, opts)
     r = simulate(m, profile=RISEFALL, u=u, dt=1e-4)
     eb = energy_balance(m, t=r.t, x=r.x, outputs=r.outputs, F_L=r.F_L)
-    assert eb["relative"] < 1e-3
+    # the issue asks 1e-3; the trapezoidal quadrature at 0.1 ms leaves ~1e-5
+    assert eb["relative"] < 1e-4
     assert eb["valve"] >= 0 and eb["tube"] >= 0 and eb["viscous"] > 0
 
 
-def test_energy_balance_varying_volumes_to_order_p_over_K():
-    # The volumetric line equation makes the balance exact only to O(p/K) ~ 0.6 %.
+def test_varying_volume_balance_terms_are_the_ones_derived_by_hand():
     m = build_model(P, ModelOptions())
-    r = simulate(m, profile=RISEFALL, u=5.0, dt=1e-4)
+    r = simulate(m, profile=RISEFALL, u=1.0, dt=1e-4)
     eb = energy_balance(m, t=r.t, x=r.x, outputs=r.outputs, F_L=r.F_L)
-    assert eb["relative"] < P.p_A0 / P.oil.K
+    K = P.oil.K
+    dp = r.state("pA") - r.state("pa")
+    # D_line = qc (K expm1(dp/K) - dp) ~ qc dp^2/(2K): bounded by max|dp|/(2K) (1 + eps)
+    # times the energy qc dp that crosses the line (valve + tube loss + line energy)
+    port = np.sum(np.abs(0.5 * (r.state("qc")[1:] * dp[1:] + r.state("qc")[:-1] * dp[:-1]))
+                  * np.diff(r.t))
+    assert 0 < abs(eb["line_defect"]) <= 1.01 * np.abs(dp).max() / (2 * K) * port
+    # compression energy of the accumulator oil: V_oil(pa) (K expm1(pa/K) - pa), by hand
+    Voil = np.asarray(m.oil_volume_acc(r.state("pa")[[0, -1]])).ravel()
+    pa = r.state("pa")[[0, -1]]
+    hand = Voil * (K * np.expm1(pa / K) - pa)
+    assert eb["d_oil_acc"] == pytest.approx(hand[1] - hand[0], rel=1e-9)
+    # without those two terms the balance closes only to O(p/K) (the old accounting)
+    scale = eb["valve"] + eb["tube"] + eb["viscous"] + sum(
+        abs(v) for k, v in eb.items() if k.startswith("d_"))
+    bare = eb["residual"] + eb["d_oil_acc"] + eb["line_defect"]
+    assert 30 * abs(eb["residual"]) < abs(bare) < P.p_A0 / P.oil.K * scale
 
 
 @pytest.mark.parametrize("opts", [
