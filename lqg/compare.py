@@ -1,0 +1,254 @@
+"""Comparison study (paper Figure 22 analogue): no damper vs every fixed command vs LQG.
+
+Scenarios (one LQG design each, all runs of a scenario judged by that design's J):
+
+* ``force_<N>``: rectangular pulses of N newton for 0.2 s (start 0.1 s) on the default
+  leg (W = 7.5 kN), horizon ``t_end`` (default 1 s: the slowest passive mode,
+  -18 1/s, has decayed to 2 % by then);
+* ``irregular``: :func:`loads.profiles.irregular` with ``seed`` (10 shocks of
+  -1..+1 kN, 5 s);
+* ``robot``: the default bricklaying cycle's most loaded leg (loads/), a window of
+  ``ROBOT_WINDOW`` s starting 0.5 s before its largest |F| (the whole 80 s cycle is
+  kept out of the default study for speed). The window's load at its start becomes the
+  static load W (the run starts at rest there), and the moved mass is W / g, as in
+  :func:`rbs_hsd.demo.leg_hydraulic_params`.
+
+LQG design per scenario: clipped-optimal control about the best passive command
+(MODEL-NOTES 4: "best" = least J). J depends on the design's nominal valve (its input
+is the drop above R_nom q_c), so the nominal is found as a fixed point: design at
+u0 = 5 V, u0 <- the grid command of least J, redesign, until u0 repeats (at most
+``MAX_NOMINAL_ITER`` designs). The mapping falls back to the nominal command on
+wrong-sign requests and has no flow dead band (with the nominal fall-back the dead
+band only kept requests from being realised at small flows; measured on force_5000:
+J/J_best 1.011 with the 0.05 L/min dead band, 0.999 without).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from rbs_hsd.errors import ParameterError
+
+COLUMNS = ("scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
+           "settling_s", "rms_y", "min_pB", "energy_J")
+UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J": "-", "delta_p": "-",
+         "peak_pA": "Pa gauge", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
+         "min_pB": "Pa gauge", "energy_J": "J"}
+FORCES = (250.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0)
+PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
+FORCE_T_END = 1.0
+ROBOT_WINDOW = 2.0
+MAX_NOMINAL_ITER = 4
+#: Semi-active mapping of the study's LQG (see module docstring).
+SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0}
+G = 9.81
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One load case.
+
+    Attributes
+    ----------
+    name : str
+        ``force_<N>``, ``irregular`` or ``robot``.
+    profile : loads.profiles.LoadProfile
+    params : hydraulics.params.HSDParams
+    """
+
+    name: str
+    profile: object
+    params: object
+
+
+def robot_scenario(*, window: float = ROBOT_WINDOW, params=None) -> Scenario:
+    """The default bricklaying cycle's most loaded leg, a window around its largest shock."""
+    from hydraulics.params import HSDParams
+    from loads.legloads import leg_loads_from_trajectory
+    from loads.profiles import LoadProfile
+    from robot.bricklaying import bricklaying_cycle
+    from robot.model import load_robot
+
+    robot = load_robot("irb4600")
+    legs = leg_loads_from_trajectory(robot, bricklaying_cycle(robot))
+    leg = int(legs.most_loaded_leg)
+    p = legs.profile(leg)
+    k = int(np.argmax(np.abs(p.F)))
+    t0 = max(float(p.t[0]), float(p.t[k]) - 0.5)
+    t1 = min(float(p.t[-1]), t0 + window)
+    keep = (p.t >= t0 - 1e-12) & (p.t <= t1 + 1e-12)
+    t, F = p.t[keep] - p.t[keep][0], p.F[keep]
+    W = p.W + float(F[0])
+    prof = LoadProfile(t=t, W=W, F=F - F[0],
+                       meta={"kind": "robot_window", "leg": leg, "t_start_s": float(p.t[keep][0]),
+                             "W_cycle": float(p.W)})
+    base = params if params is not None else HSDParams()
+    return Scenario("robot", prof, base.replace(**{"load.W": W, "load.m": W / G}))
+
+
+def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: bool = True,
+              seed: int = 0, t_end: float | None = None, params=None) -> list[Scenario]:
+    """The study's load cases (module docstring); ``t_end`` overrides every horizon, s."""
+    from hydraulics.params import HSDParams
+    from loads import profiles
+
+    base = params if params is not None else HSDParams()
+    W = base.load.W
+    out = []
+    for Fv in forces:
+        Fv = float(Fv)
+        if not (np.isfinite(Fv) and Fv > 0):
+            raise ParameterError(f"shock force {Fv!r} N must be finite and > 0")
+        out.append(Scenario(f"force_{Fv:g}", profiles.pulse(
+            amplitude=Fv, duration=0.2, start=0.1, W=W,
+            t_end=FORCE_T_END if t_end is None else t_end), base))
+    if include_irregular:
+        out.append(Scenario("irregular", profiles.irregular(
+            seed=seed, W=W, t_end=5.0 if t_end is None else max(t_end, 0.25)), base))
+    if include_robot:
+        out.append(robot_scenario(params=params,
+                                  window=ROBOT_WINDOW if t_end is None else t_end))
+    return out
+
+
+def design_about_best_passive(params, passive_runs: dict, *, W: float | None = None,
+                              semiactive: dict | None = None):
+    """LQG design whose nominal command is the least-J fixed command (fixed point).
+
+    Parameters
+    ----------
+    params : HSDParams
+    passive_runs : dict
+        Fixed command (V) -> SimResult.
+    W : float, optional
+        Static load of the design, N.
+    semiactive : dict, optional
+        Mapping overrides (default :data:`SEMIACTIVE`).
+
+    Returns
+    -------
+    (LQGDesign, dict)
+        The design and {u: J} of the passive runs under it.
+    """
+    from lqg.cost import lqr_cost
+    from lqg.design import design_lqg
+
+    sa = dict(SEMIACTIVE if semiactive is None else semiactive)
+    u0, seen = 5.0, []
+    for _ in range(MAX_NOMINAL_ITER):
+        d = design_lqg(params, W=W, u0=u0, semiactive=sa)
+        Js = {u: lqr_cost(d, s) for u, s in passive_runs.items()}
+        u_best = min(Js, key=Js.get)
+        seen.append(u0)
+        if u_best == u0 or u_best in seen:
+            if u_best != u0:
+                d = design_lqg(params, W=W, u0=u_best, semiactive=sa)
+                Js = {u: lqr_cost(d, s) for u, s in passive_runs.items()}
+            return d, Js
+        u0 = u_best
+    return d, Js
+
+
+def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> list[dict]:
+    """All rows of one scenario: none, passive (one per command), lqg."""
+    import warnings
+
+    from hydraulics.model import ModelOptions, build_model
+    from hydraulics.simulate import simulate
+    from lqg.closed_loop import simulate_lqg
+    from lqg.cost import lqr_cost, run_metrics
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = build_model(sc.params, ModelOptions())
+        runs = {float(u): simulate(model, profile=sc.profile, u=float(u)) for u in passive_grid}
+        none = simulate(sc.params, profile=sc.profile, options=ModelOptions(damper="none"))
+        design, Js = design_about_best_passive(sc.params, runs, W=sc.profile.W)
+        lqg = simulate_lqg(design, profile=sc.profile, seed=seed)
+    rows = [{"scenario": sc.name, "controller": "none", "u_V": np.nan,
+             **run_metrics(none, J=lqr_cost(design, none)).to_dict()}]
+    rows += [{"scenario": sc.name, "controller": "passive", "u_V": u,
+              **run_metrics(s, J=Js[u]).to_dict()} for u, s in runs.items()]
+    rows.append({"scenario": sc.name, "controller": "lqg", "u_V": np.nan,
+                 **lqg.metrics.to_dict()})
+    return [{k: r[k] for k in COLUMNS} for r in rows]
+
+
+def _run_one(args):
+    sc, grid, seed = args
+    return run_scenario(sc, passive_grid=grid, seed=seed)
+
+
+def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool = True,
+            include_robot: bool = True, seed: int = 0, t_end: float | None = None,
+            progress: bool = True, workers: int | None = None, params=None) -> pd.DataFrame:
+    """Run the comparison study.
+
+    Parameters
+    ----------
+    forces : sequence of float
+        Pulse amplitudes, N (each > 0).
+    passive_grid : sequence of float
+        Fixed valve commands, V, in (0, 10].
+    include_irregular, include_robot : bool
+        Add the seeded irregular train / the robot leg window.
+    seed : int
+        Seed of the irregular train and of the LQG measurement noise.
+    t_end : float, optional
+        Horizon of every scenario, s (default: module docstring).
+    progress : bool
+        tqdm progress bar over scenarios.
+    workers : int, optional
+        Processes (default min(2, cores)); 1 runs in this process.
+    params : HSDParams, optional
+        Base parameters.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`COLUMNS` (SI), one row per (scenario, controller, fixed command).
+
+    Raises
+    ------
+    ParameterError
+        Empty or out-of-range grid, bad force.
+    """
+    from tqdm import tqdm
+
+    grid = tuple(float(u) for u in passive_grid)
+    if not grid:
+        raise ParameterError("passive_grid is empty: give at least one fixed command in (0, 10] V")
+    bad = [u for u in grid if not (np.isfinite(u) and 0.0 < u <= 10.0)]
+    if bad:
+        raise ParameterError(f"passive_grid commands {bad} V are outside (0, 10] V")
+    scs = scenarios(forces=forces, include_irregular=include_irregular,
+                    include_robot=include_robot, seed=seed, t_end=t_end, params=params)
+    if not scs:
+        raise ParameterError("no scenario selected (no forces, no irregular, no robot)")
+    n = min(len(scs), workers if workers is not None else min(2, os.cpu_count() or 1))
+    jobs = [(sc, grid, seed) for sc in scs]
+    bar = tqdm(total=len(jobs), desc="compare", unit="scenario", disable=not progress)
+    results: dict[str, list] = {}
+    try:
+        if n <= 1:
+            for job in jobs:
+                results[job[0].name] = _run_one(job)
+                bar.update()
+        else:
+            with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork")) as ex:
+                futs = {ex.submit(_run_one, j): j[0].name for j in jobs}
+                from concurrent.futures import as_completed
+
+                for f in as_completed(futs):
+                    results[futs[f]] = f.result()
+                    bar.update()
+    finally:
+        bar.close()
+    rows = [r for sc in scs for r in results[sc.name]]
+    return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -1,0 +1,160 @@
+"""The LQR cost J of Eq. (52) evaluated on any run, and the run metrics of the comparison.
+
+J is the fair scalar on which a fixed valve command and the LQG compete (MODEL-NOTES 4):
+the design's own weights and scaling, evaluated on the **true** states of a run::
+
+    J = sum_k  z_k^T Q_z z_k + R_z w_k^2,   z_k = S (x(t_k) - x0),
+    w_k = (dp_valve(t_k) - R_nom q_c(t_k)) / 1 MPa
+
+over the samples t_k = t_0 + k T_p of the run (a run stored at another step is
+linearly interpolated to that grid). ``dp_valve`` is the drop the valve produced (the
+model output ``dp_valve``: for a passive run that of its fixed command, for the LQG run
+that of the spool position reached), so every run is charged for its valve drop in the
+same virtual-input units as the design.
+
+Runs without damper (4 states y, v, pA, pB): chamber A is closed, so the damper flow
+is q_c = 0 and the valve drop is 0 (w = 0); the accumulator is cut off and stays at
+its rest pressure, pa = pa0 of the design's operating point. (With the design
+coordinates z = (y, v, pA, qc) only q_c = 0 matters; pB and pa are not design
+coordinates.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from rbs_hsd.errors import ParameterError
+
+#: Relative tolerance for "the run is already on the T_p grid".
+GRID_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class CostSamples:
+    """A run resampled at T_p in the design's physical states.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Sample times, s.
+    x : ndarray, shape (N, nx)
+        States in ``design.lin.state_names`` order, SI.
+    dp_valve : ndarray, shape (N,)
+        Valve drop, Pa.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    dp_valve: np.ndarray
+
+
+def cost_samples(design, sim) -> CostSamples:
+    """Map a :class:`hydraulics.simulate.SimResult` to the design's states on the T_p grid.
+
+    Raises
+    ------
+    ParameterError
+        Run shorter than one sample, or a design state the run cannot supply.
+    """
+    t = np.asarray(sim.t, dtype=float)
+    Tp = float(design.Tp)
+    if t.size < 2 or t[-1] - t[0] < Tp * (1 - GRID_RTOL):
+        raise ParameterError(f"the run ({t[0]:.6g}..{t[-1]:.6g} s) is shorter than one "
+                             f"sample T_p = {Tp:g} s")
+    n = int(np.floor((t[-1] - t[0]) / Tp + 1e-9))
+    tk = t[0] + Tp * np.arange(n + 1)
+    on_grid = tk.size <= t.size and np.allclose(t[:tk.size], tk, rtol=0,
+                                                atol=GRID_RTOL * Tp)
+
+    def res(a):
+        return a[:tk.size] if on_grid else np.interp(tk, t, a)
+
+    d = design
+    cols = []
+    for name in d.lin.state_names:
+        if name in sim.state_names:
+            cols.append(res(sim.state(name)))
+        elif name == "qc":
+            cols.append(np.zeros(tk.size))
+        elif name == "pa":
+            cols.append(np.full(tk.size, d.x0[d.lin.state_names.index("pa")]))
+        else:
+            raise ParameterError(f"the run has no state {name!r} (states {sim.state_names})")
+    dp = res(sim.output("dp_valve")) if "dp_valve" in sim.output_names else np.zeros(tk.size)
+    return CostSamples(t=tk, x=np.column_stack(cols), dp_valve=dp)
+
+
+def lqr_cost(design, sim) -> float:
+    """J of Eq. (52) on a run (module docstring), dimensionless.
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+        Supplies Q_z, R_z, x0, S, R_nom and T_p.
+    sim : hydraulics.simulate.SimResult
+        Any run: no damper, passive at a fixed command, or the LQG run's ``.sim``.
+
+    Returns
+    -------
+    float
+        sum_k z_k^T Q_z z_k + R_z w_k^2.
+    """
+    cs = cost_samples(design, sim)
+    return float(np.sum(design.stage_cost(cs.x, cs.dp_valve)))
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Figures of merit of one run, SI (the columns of :func:`lqg.compare.compare`).
+
+    Attributes
+    ----------
+    J : float
+        LQR cost (:func:`lqr_cost`), - (NaN when not evaluated).
+    delta_p : float
+        (peak p_A - p_set) / p_set, Eq. (79), -.
+    peak_pA : float
+        Largest p_A, Pa gauge.
+    peak_dy_m : float
+        Peak position deviation max |y - y(t_0)|, m (the leveling error).
+    settling_s : float
+        p_A settling time (2 % band, :func:`hydraulics.simulate.settling_time`), s.
+    rms_y : float
+        RMS of y - y(t_0) over the run, m.
+    min_pB : float
+        Smallest rod-side pressure, Pa gauge.
+    energy_J : float
+        Energy dissipated in valve, tube and viscous friction, J.
+    """
+
+    J: float
+    delta_p: float
+    peak_pA: float
+    peak_dy_m: float
+    settling_s: float
+    rms_y: float
+    min_pB: float
+    energy_J: float
+
+    def to_dict(self) -> dict[str, float]:
+        """The metrics as a plain dict (SI)."""
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+
+
+def run_metrics(sim, *, J: float = float("nan")) -> RunMetrics:
+    """:class:`RunMetrics` of a run, from its :class:`hydraulics.simulate.SimMetrics`.
+
+    Parameters
+    ----------
+    sim : hydraulics.simulate.SimResult
+    J : float
+        The run's LQR cost, if computed.
+    """
+    m = sim.metrics
+    dy = sim.state("y") - sim.state("y")[0]
+    return RunMetrics(J=float(J), delta_p=m.delta_p, peak_pA=m.peak_pA,
+                      peak_dy_m=float(np.max(np.abs(dy))), settling_s=m.settling_s,
+                      rms_y=float(np.sqrt(np.mean(dy * dy))), min_pB=m.min_pB,
+                      energy_J=m.energy_J)
