@@ -19,7 +19,7 @@ import os
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
@@ -142,6 +142,61 @@ def write_csv(
     text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
     _atomic_write_text(path, text)
     _atomic_write_text(sidecar_path(path), json.dumps(to_jsonable(sidecar), indent=2) + "\n")
+    return path
+
+
+def write_csv_chunks(
+    path: str | os.PathLike, frames: Iterable[pd.DataFrame], *,
+    sidecar: Mapping[str, Any] | Callable[[], Mapping[str, Any]],
+) -> Path:
+    """Write a CSV from an iterable of tables, chunk by chunk, plus its JSON sidecar.
+
+    Same format as :func:`write_csv` (round-trip floats, header from the first table),
+    but only one chunk is held in memory, so files of any length can be written. The
+    data go to a temporary file in the target folder, renamed into place only after the
+    last chunk: if the iterable raises, no output file (and no sidecar) is left.
+
+    Parameters
+    ----------
+    path : path-like
+        Output CSV.
+    frames : iterable of DataFrame
+        Consecutive chunks of rows, all with the same columns (at least one chunk).
+    sidecar : mapping or callable
+        The sidecar, or a function returning it called after the last chunk (so it can
+        record what was learnt while writing, e.g. the number of rows).
+
+    Returns
+    -------
+    Path
+        The CSV path.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name, dir=path.parent)
+    try:
+        columns = None
+        with os.fdopen(fd, "w", newline="") as fh:
+            for frame in frames:
+                if columns is None:
+                    columns = list(frame.columns)
+                elif list(frame.columns) != columns:
+                    raise ValueError(f"{path}: chunk columns {list(frame.columns)} differ "
+                                     f"from the first chunk's {columns}")
+                if frame.select_dtypes(include="number").isna().any().any():
+                    bad = frame.columns[frame.isna().any()].tolist()
+                    raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
+                frame.to_csv(fh, index=False, header=fh.tell() == 0,
+                             float_format=FLOAT_FORMAT, lineterminator="\n")
+        if columns is None:
+            raise ValueError(f"{path}: no data to write (no chunks)")
+        side = sidecar() if callable(sidecar) else sidecar
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    _atomic_write_text(sidecar_path(path), json.dumps(to_jsonable(side), indent=2) + "\n")
     return path
 
 

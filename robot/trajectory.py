@@ -12,14 +12,15 @@ from __future__ import annotations
 
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pandas as pd
 from scipy.interpolate import CubicSpline
 
-from rbs_hsd.errors import InputFileError, LimitError, ModelError
+from rbs_hsd.errors import InputFileError, LimitError, ModelError, ParameterError
 from rbs_hsd.io import make_sidecar, read_csv_checked, write_csv
 
 
@@ -227,6 +228,100 @@ def trajectory_from_csv(
                                      joint_names=joint_names)
 
 
+#: Rows per chunk of :func:`iter_trajectory_csv` (1e5 rows of a 6-joint file: ~15 MB).
+DEFAULT_CHUNK_ROWS = 100_000
+
+
+def iter_trajectory_csv(
+    path: str | os.PathLike, *, n_joints: int | None = None,
+    joint_names: tuple[str, ...] = (), chunk: int = DEFAULT_CHUNK_ROWS,
+) -> Iterator[Trajectory]:
+    """Read a trajectory file chunk by chunk (bounded memory for long files).
+
+    Same format and checks as :func:`trajectory_from_csv`, with row numbers counted over
+    the whole file and time checked to increase across chunk boundaries. A file without
+    ``dq*`` / ``ddq*`` columns is read whole and yielded as one chunk, because the
+    cubic spline that computes the derivatives (:data:`DERIVATIVE_METHOD`) is global.
+
+    Parameters
+    ----------
+    path : path-like
+    n_joints : int, optional
+        Expected number of joints.
+    joint_names : tuple of str, optional
+    chunk : int
+        Rows per chunk.
+
+    Yields
+    ------
+    Trajectory
+        Consecutive pieces; ``meta["first_row"]`` is the index of the piece's first
+        sample in the file (0-based).
+
+    Raises
+    ------
+    InputFileError
+        As :func:`trajectory_from_csv`; raised when the bad chunk is reached.
+    """
+    path = Path(path)
+    if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+        raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1 row")
+    if not path.exists():
+        raise InputFileError(f"{path}: file not found")
+    try:
+        header = list(pd.read_csv(path, nrows=0).columns)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: not a readable CSV ({exc})") from exc
+    kinds = {m.group(1) for m in map(_JOINT_COL.match, map(str, header)) if m}
+    if not {"dq", "ddq"} <= kinds:
+        whole = trajectory_from_csv(path, n_joints=n_joints, joint_names=joint_names)
+        yield replace(whole, meta={**whole.meta, "first_row": 0})
+        return
+    first, t_prev = 0, None
+    try:
+        reader = pd.read_csv(path, chunksize=int(chunk))
+        for df in reader:
+            if len(df) == 0:  # a header without rows
+                continue
+            _check_chunk(df, path=path, first=first, t_prev=t_prev)
+            tr = trajectory_from_dataframe(df, source=str(path), n_joints=n_joints,
+                                           joint_names=joint_names)
+            yield replace(tr, meta={**tr.meta, "first_row": first})
+            first += len(df)
+            t_prev = float(tr.t[-1])
+    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: not a readable CSV ({exc})") from exc
+    if first == 0:
+        raise InputFileError(f"{path}: no data rows")
+
+
+def _check_chunk(df: pd.DataFrame, *, path: Path, first: int, t_prev: float | None) -> None:
+    """The checks of :func:`rbs_hsd.io.read_csv_checked` on rows first.. of a file."""
+    nonnum = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
+    if nonnum:
+        raise InputFileError(f"{path}: non-numeric values in column(s) {', '.join(nonnum)}")
+    na = df.isna().to_numpy()
+    if na.any():
+        cols = df.columns[na.any(axis=0)].tolist()
+        row = first + int(np.argmax(na.any(axis=1)))
+        raise InputFileError(f"{path}: NaN or empty value in column(s) {cols} "
+                             f"(first at data row {row + 1})")
+    values = df.to_numpy(dtype=float)
+    if not np.isfinite(values).all():
+        raise InputFileError(f"{path}: infinite value")
+    if "t" in df.columns:
+        t = df["t"].to_numpy(dtype=float)
+        if t_prev is not None:
+            t = np.concatenate([[t_prev], t])
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if bad.size:
+            i = int(bad[0])  # index into t; the later sample is data row first + i (+1)
+            row = first + i + (0 if t_prev is not None else 1)
+            raise InputFileError(
+                f"{path}: time column 't' is not strictly increasing (row {row + 1}: "
+                f"{t[i + 1]!r} after {t[i]!r})")
+
+
 def trajectory_to_csv(
     traj: Trajectory, path: str | os.PathLike, *, parameters: dict | None = None, **extra
 ) -> Path:
@@ -259,7 +354,8 @@ class LimitUsage:
     acceleration: np.ndarray
 
 
-def check_limits(trajectory: Trajectory, limits, *, rtol: float = 1e-9) -> LimitUsage:
+def check_limits(trajectory: Trajectory, limits, *, rtol: float = 1e-9,
+                 sample_offset: int = 0) -> LimitUsage:
     """Check a trajectory against joint position, speed and acceleration limits.
 
     Parameters
@@ -269,6 +365,9 @@ def check_limits(trajectory: Trajectory, limits, *, rtol: float = 1e-9) -> Limit
         A RobotModel's ``limits`` are used.
     rtol : float
         Relative tolerance (rounding of limits written in files).
+    sample_offset : int
+        Added to the sample number in the error message (for a piece of a longer
+        trajectory, e.g. from :func:`iter_trajectory_csv`).
 
     Returns
     -------
@@ -311,7 +410,7 @@ def check_limits(trajectory: Trajectory, limits, *, rtol: float = 1e-9) -> Limit
         pm = "+-" if label in ("speed limit", "acceleration limit") else ""
         raise LimitError(
             f"joint {limits.joint_label(j)} breaks its {label} {pm}{lim:g} {unit} at "
-            f"t = {t[i]:.6g} s (sample {i}): value {value:.6g} {unit}"
+            f"t = {t[i]:.6g} s (sample {i + sample_offset}): value {value:.6g} {unit}"
         )
     mid = 0.5 * (limits.lower + limits.upper)
     half = np.where(span > 0, 0.5 * span, np.inf)

@@ -112,3 +112,59 @@ def test_help_explains_units(capsys):
         main(["basewrench", "--help"])
     out = capsys.readouterr().out
     assert "rad/s^2" in out and "N m" in out and "kg" in out
+
+
+# ----------------------------------------------------------- chunked processing (long files)
+def _fourier_file(tmp_path, payload_step=False):
+    robot = load_robot()
+    tr = fourier_for_limits(robot, fraction=0.4, period=1.0, dt=0.01, seed=5)
+    if payload_step:
+        pk = np.where(tr.t >= 0.33, 3.5, 0.0)
+        tr = type(tr)(t=tr.t, q=tr.q, dq=tr.dq, ddq=tr.ddq, payload_kg=pk,
+                      joint_names=tr.joint_names, meta=tr.meta)
+    return robot, tr, trajectory_to_csv(tr, tmp_path / "T.csv")
+
+
+@pytest.mark.parametrize("method", ["fixed", "freeflyer"])
+def test_chunked_output_equals_in_memory_wrench(tmp_path, method):
+    from robot.payload import Payload
+    from robot.wrench import base_wrench
+
+    robot, tr, t = _fourier_file(tmp_path, payload_step=True)
+    ref = base_wrench(robot, tr, payload=Payload.brick(), method=method).to_dataframe()
+    texts = []
+    for chunk in ("7", "100000"):
+        out = tmp_path / f"W{chunk}.csv"
+        assert main(["basewrench", "--trajectory", str(t), "--method", method,
+                     "--chunk", chunk, "-o", str(out)]) == 0
+        texts.append(out.read_text())
+        np.testing.assert_array_equal(pd.read_csv(out).to_numpy(), ref.to_numpy())
+    assert texts[0] == texts[1]  # same bytes whatever the chunking (one header)
+    side = read_sidecar(tmp_path / "W7.csv")
+    assert side["n_samples"] == tr.t.size
+    assert side["parameters"]["payload"]["masses_kg"] == [0.0, 3.5]
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_chunked_bad_rows_late_in_the_file(tmp_path, capsys):
+    _, tr, t = _fourier_file(tmp_path)
+    df = pd.read_csv(t)
+    df.loc[23, "q3"] = np.nan
+    df.to_csv(tmp_path / "nan.csv", index=False)
+    err = _bad(tmp_path, capsys, ["--trajectory", str(tmp_path / "nan.csv"), "--chunk", "7"])
+    assert "NaN" in err and "data row 24" in err
+    # time going back exactly at a chunk boundary (rows 14 | 15)
+    df = pd.read_csv(t)
+    df.loc[14, "t"] = df.loc[13, "t"]
+    df.to_csv(tmp_path / "time.csv", index=False)
+    err = _bad(tmp_path, capsys, ["--trajectory", str(tmp_path / "time.csv"), "--chunk", "7"])
+    assert "not strictly increasing (row 15" in err
+    # a speed-limit violation in the fourth chunk names the file-wide sample and time
+    df = pd.read_csv(t)
+    df.loc[30, "dq2"] = 5.0
+    df.to_csv(tmp_path / "lim.csv", index=False)
+    err = _bad(tmp_path, capsys, ["--trajectory", str(tmp_path / "lim.csv"), "--chunk", "7"])
+    assert "speed limit" in err and "(sample 30)" in err and "t = 0.3 s" in err
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    err = _bad(tmp_path, capsys, ["--trajectory", str(t), "--chunk", "0"])
+    assert "--chunk" in err

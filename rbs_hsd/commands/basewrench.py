@@ -52,6 +52,10 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="do not check joint position/speed/acceleration limits")
     p.add_argument("--threads", type=int, default=1,
                    help="threads for the free-flyer RNEA (default 1)")
+    p.add_argument("--chunk", type=int, default=100_000, metavar="N",
+                   help="samples read, computed and written at a time (default 100000; "
+                        "bounds the memory: a one-hour 1 kHz file needs well under 1 GB). "
+                        "A file without dq/ddq columns is read whole (global spline)")
     p.add_argument("-o", "--output", required=True, metavar="W.csv",
                    help="output CSV (t [s], fx, fy, fz [N], mx, my, mz [N m])")
     p.set_defaults(func=run)
@@ -59,45 +63,65 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
     import numpy as np
 
     from rbs_hsd.errors import ParameterError
-    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.io import make_sidecar, write_csv_chunks
     from robot.model import load_robot
     from robot.payload import Payload
-    from robot.trajectory import check_limits, trajectory_from_csv
-    from robot.wrench import UNITS, base_wrench
+    from robot.trajectory import check_limits, iter_trajectory_csv
+    from robot.wrench import UNITS, iter_base_wrench
 
     if args.payload_kg is not None and not (np.isfinite(args.payload_kg)
                                             and args.payload_kg >= 0):
         raise ParameterError(f"--payload-kg must be >= 0 kg, got {args.payload_kg}")
     if args.threads < 1:
         raise ParameterError(f"--threads must be >= 1, got {args.threads}")
+    if args.chunk < 1:
+        raise ParameterError(f"--chunk must be >= 1 sample, got {args.chunk}")
     robot = load_robot(args.urdf if args.urdf else args.robot, tool_frame=args.tool_frame)
-    traj = trajectory_from_csv(args.trajectory, n_joints=robot.n_joints,
-                               joint_names=robot.joint_names)
-    if not args.no_limit_check:
-        check_limits(traj, robot.limits)
     shape = Payload.brick()
-    if args.payload_kg is not None:
-        traj = type(traj)(t=traj.t, q=traj.q, dq=traj.dq, ddq=traj.ddq,
-                          payload_kg=np.full(traj.n_samples, args.payload_kg),
-                          joint_names=traj.joint_names, meta=traj.meta)
-    pk = traj.payload_kg
-    # The brick shape is used only for the per-sample masses; no column, no payload.
-    w = base_wrench(robot, traj, payload=shape if pk is not None else None,
-                    method=args.method, gravity=args.gravity, n_threads=args.threads)
-    payload_info = None if pk is None else {
-        "source": "--payload-kg" if args.payload_kg is not None else "payload_kg column",
-        "masses_kg": np.unique(pk).tolist(), "shape": shape.describe(),
-    }
-    side = make_sidecar(
-        kind="basewrench", units=UNITS,
-        parameters={"gravity_m_s2": args.gravity, "method": args.method,
-                    "payload": payload_info, "limit_check": not args.no_limit_check},
-        robot=robot.describe(), frame=w.frame, trajectory=str(args.trajectory),
-        trajectory_meta=traj.meta,
-    )
-    write_csv(args.output, w.to_dataframe(), sidecar=side)
-    print(f"wrote {args.output} ({traj.n_samples} samples, method {args.method})")
+    seen = {"n": 0, "masses": set(), "payload": False, "meta": {}, "frame": None}
+
+    def frames():
+        # One chunk of the file at a time: read, check, compute, write (bounded memory).
+        for traj in iter_trajectory_csv(args.trajectory, n_joints=robot.n_joints,
+                                        joint_names=robot.joint_names, chunk=args.chunk):
+            if not args.no_limit_check:
+                check_limits(traj, robot.limits, sample_offset=seen["n"])
+            if args.payload_kg is not None:
+                traj = dataclasses.replace(
+                    traj, payload_kg=np.full(traj.n_samples, args.payload_kg))
+            pk = traj.payload_kg
+            if seen["n"] == 0:
+                seen["meta"] = {k: v for k, v in traj.meta.items() if k != "first_row"}
+                seen["payload"] = pk is not None
+            if pk is not None:
+                seen["masses"].update(np.unique(pk).tolist())
+            # The brick shape is used only for the per-sample masses; no column, no payload.
+            for w in iter_base_wrench(robot, traj, payload=shape if pk is not None else None,
+                                      method=args.method, gravity=args.gravity,
+                                      chunk=max(1, traj.n_samples), n_threads=args.threads):
+                seen["frame"] = w.frame
+                yield w.to_dataframe()
+            seen["n"] += traj.n_samples
+
+    def sidecar() -> dict:
+        payload_info = None if not seen["payload"] else {
+            "source": "--payload-kg" if args.payload_kg is not None else "payload_kg column",
+            "masses_kg": sorted(seen["masses"]), "shape": shape.describe(),
+        }
+        return make_sidecar(
+            kind="basewrench", units=UNITS,
+            parameters={"gravity_m_s2": args.gravity, "method": args.method,
+                        "payload": payload_info, "limit_check": not args.no_limit_check,
+                        "chunk_samples": args.chunk},
+            robot=robot.describe(), frame=seen["frame"], trajectory=str(args.trajectory),
+            trajectory_meta=seen["meta"], n_samples=seen["n"],
+        )
+
+    write_csv_chunks(args.output, frames(), sidecar=sidecar)
+    print(f"wrote {args.output} ({seen['n']} samples, method {args.method})")
     return 0
