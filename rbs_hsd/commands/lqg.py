@@ -1,8 +1,8 @@
-"""``rbs-hsd lqg``: LQG design of the semi-active shock damper (closed-loop runs follow).
+"""``rbs-hsd lqg``: LQG design of the semi-active shock damper, closed-loop runs, study.
 
-Sub-commands are registered from :data:`SUBCOMMANDS`; ``design`` is here now,
-``simulate`` and ``compare`` are added by the closed-loop step with their own
-``_register_<name>(sub)`` functions.
+Sub-commands are registered from :data:`SUBCOMMANDS`: ``design``, ``simulate`` (the
+sampled loop on the nonlinear plant, :func:`lqg.closed_loop.simulate_lqg`) and
+``compare`` (:func:`lqg.compare.compare`).
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ LQG control of the damping valve (paper Sec. 5), designed on the valve pressure 
 (semi-active, clipped-optimal) about a nominal valve command.
 
   rbs-hsd lqg design [--Tp S] [--bryson KEY=VAL ...] [--paper-weights] [--params P.toml]
+  rbs-hsd lqg simulate --loads L.csv --leg N | --profile X.csv [--seed K] -o R.csv
+  rbs-hsd lqg compare [--forces N ...] [--grid-step V] [--no-robot] [--no-irregular] -o C.csv
 
 Units: inputs in SI unless the flag says otherwise; the design model works in
 engineering units (y mm, v mm/s, pA MPa, qc L/min, valve drop w_v MPa, force kN,
@@ -69,8 +71,91 @@ def _register_design(sub) -> argparse.ArgumentParser:
     return p
 
 
-#: name -> registration function; the closed-loop step adds "simulate" and "compare".
-SUBCOMMANDS = {"design": _register_design}
+SIMULATE_DESCRIPTION = """\
+Run the sampled LQG controller (zero-order hold at T_p) on the nonlinear actuator +
+damper model with the valve's spool lag and its 0-10 V limits in the loop, seeded
+noise on the position and pressure transducers, and the shock force as the
+unmeasured disturbance.
+
+Input: --loads L.csv (leg-loads file, t [s], W1..W4, F1..F4 [N]; --leg N picks leg N)
+or --profile X.csv (t [s], W [N, constant], F [N]). The controller is designed at the
+file's static load W; --u0 is its nominal valve command (V; the valve realises the
+requested drop above that nominal where the flow allows, else sends the nominal).
+
+Output CSV (SI): t [s], y [m], v [m/s], pA, pB [Pa gauge], qc [m^3/s], pacc [Pa gauge],
+pL [Pa], F [N], u [V, valve command], yhat [m], pAhat [Pa gauge] (the estimates the law
+used). The JSON sidecar (kind "lqg_run") records every parameter, the design summary
+(gains, eigenvalues, margins), the seed, the loop settings, solver_wall_s and the
+metrics (delta_p, settling time, peak and RMS position deviation, min p_B, energy, J).
+"""
+
+COMPARE_DESCRIPTION = """\
+Comparison study (paper Fig. 22 analogue): for each scenario, no damper, the passive
+damper at every fixed command of a grid, and LQG (designed about the least-J fixed
+command). Scenarios: force_<N> (rectangular 0.2 s pulses of N newton), irregular
+(seeded shock train), robot (the bricklaying cycle's most loaded leg, a 2 s window
+around its largest shock).
+
+Output CSV, one row per (scenario, controller, fixed command), SI: scenario,
+controller (none | passive | lqg), u_V [V, fixed command; empty otherwise], J [-, LQR
+cost], delta_p [-, on p_A], peak_pA [Pa gauge], peak_dy_m [m], settling_s [s],
+rms_y [m], min_pB [Pa gauge], energy_J [J]; sidecar kind "compare".
+"""
+
+
+def _register_simulate(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("simulate", help="LQG closed loop on the nonlinear plant -> CSV",
+                       description=SIMULATE_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--loads", metavar="L.csv",
+                     help="leg-loads CSV (t, W1..W4, F1..F4, leg1..leg4; s, N)")
+    src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
+    p.add_argument("--leg", type=int, default=None, metavar="N",
+                   help="leg 1..4 (required with --loads)")
+    p.add_argument("--seed", type=int, default=0, metavar="K",
+                   help="seed of the measurement noise (default 0)")
+    p.add_argument("--no-noise", action="store_true", help="noise-free sensors")
+    p.add_argument("--Tp", type=float, default=1e-3, metavar="S",
+                   help="sampling time, s (default 0.001)")
+    p.add_argument("--u0", type=float, default=0.5, metavar="V",
+                   help="nominal valve command, V, in (0, 10] (default 0.5, the least-J "
+                        "fixed command of the default study)")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="end time, s (default: the last row)")
+    add_params_argument(p)
+    p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
+    p.set_defaults(func=run_simulate)
+    return p
+
+
+def _register_compare(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("compare", help="no damper vs fixed commands vs LQG study -> CSV",
+                       description=COMPARE_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--forces", type=float, nargs="+", default=None, metavar="N",
+                   help="pulse amplitudes, N (default 250 500 1000 2000 3000 5000)")
+    p.add_argument("--grid-step", type=float, default=0.5, metavar="V",
+                   help="step of the fixed-command grid from it to 10 V, V (default 0.5)")
+    p.add_argument("--no-robot", action="store_true", help="leave out the robot scenario")
+    p.add_argument("--no-irregular", action="store_true",
+                   help="leave out the irregular scenario")
+    p.add_argument("--seed", type=int, default=0, metavar="K",
+                   help="seed of the irregular train and the LQG noise (default 0)")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="horizon of every scenario, s (default 1 s pulses, 5 s irregular, "
+                        "2 s robot window)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes (default min(2, cores))")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
+    p.set_defaults(func=run_compare)
+    return p
+
+
+#: name -> registration function.
+SUBCOMMANDS = {"design": _register_design, "simulate": _register_simulate,
+               "compare": _register_compare}
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -150,4 +235,62 @@ def run_design(args: argparse.Namespace) -> int:
               f"vector margin min|1+L| = {m['vector_margin']:.3g}")
     if warning:
         print(f"warning: {warning}")
+    return 0
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    from hydraulics.simulate import UNITS
+    from lqg.closed_loop import EXTRA_UNITS, simulate_lqg
+    from lqg.design import design_lqg
+    from rbs_hsd.commands.simulate import _read_profile
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import make_sidecar, write_csv
+
+    params = params_from_args(args)
+    prof = _read_profile(args)
+    if not (np.isfinite(args.Tp) and args.Tp > 0):
+        raise ParameterError(f"--Tp {args.Tp!r} s must be > 0")
+    design = design_lqg(params, W=prof.W, u0=args.u0, Tp=args.Tp,
+                        semiactive={"fallback": "nominal", "q_deadband": 0.0})
+    run = simulate_lqg(design, profile=prof, seed=args.seed, t_end=args.t_end,
+                       noise=not args.no_noise)
+    met = run.metrics.to_dict()
+    side = make_sidecar(
+        kind="lqg_run", units={**UNITS, **EXTRA_UNITS}, parameters=params.to_dict(),
+        design=design.summary(), seed=args.seed, settings=run.settings,
+        solver=run.sim.solver, solver_wall_s=run.sim.solver_wall_s, metrics=met,
+        derived=params.derived(),
+        input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W})
+    write_csv(args.output, run.to_dataframe(), sidecar=side)
+    print(f"LQG: delta_p = {met['delta_p'] * 100:.3f} %, peak dy = {met['peak_dy_m'] * 1e3:.4f} mm, "
+          f"settling = {met['settling_s']:.3f} s, min pB = {met['min_pB'] / 1e6:.4f} MPa, "
+          f"J = {met['J']:.5g} (solver {run.sim.solver_wall_s * 1e3:.1f} ms) -> {args.output}")
+    return 0
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from lqg.compare import FORCES, UNITS, compare
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import make_sidecar, write_csv
+
+    step = args.grid_step
+    if not (np.isfinite(step) and 0 < step <= 10):
+        raise ParameterError(f"--grid-step {step!r} V must be in (0, 10]")
+    grid = tuple(np.round(np.arange(step, 10.0 + 1e-9, step), 10))
+    forces = tuple(args.forces) if args.forces is not None else FORCES
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers {args.workers!r} must be >= 1")
+    df = compare(forces=forces, passive_grid=grid, include_irregular=not args.no_irregular,
+                 include_robot=not args.no_robot, seed=args.seed, t_end=args.t_end,
+                 progress=not args.no_progress, workers=args.workers)
+    side = make_sidecar(kind="compare", units=UNITS,
+                        parameters={"forces_N": list(forces), "passive_grid_V": list(grid),
+                                    "irregular": not args.no_irregular,
+                                    "robot": not args.no_robot, "seed": args.seed,
+                                    "t_end_s": args.t_end})
+    out = df.copy()
+    # u_V is empty for none / lqg (no fixed command); the CSV writer refuses NaN.
+    out["u_V"] = [("" if not np.isfinite(u) else repr(float(u))) for u in df["u_V"]]
+    write_csv(args.output, out, sidecar=side)
+    print(f"{len(df)} rows ({df['scenario'].nunique()} scenarios) -> {args.output}")
     return 0
