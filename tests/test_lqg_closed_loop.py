@@ -1,0 +1,174 @@
+"""The LQG loop on the nonlinear plant (lqg.closed_loop) and the cost J (lqg.cost)."""
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from hydraulics.simulate import SimResult
+from loads import profiles
+from lqg.closed_loop import casadi_command, mapping_numbers, simulate_lqg
+from lqg.cost import lqr_cost
+from lqg.design import design_lqg
+from rbs_hsd.errors import ParameterError
+
+
+@pytest.fixture(scope="module")
+def design():
+    return design_lqg()
+
+
+@pytest.mark.parametrize("kw", [{}, {"fallback": "nominal", "q_deadband": 0.0},
+                                {"compensate_lag": True, "u_min": 0.5}])
+def test_casadi_mapping_is_the_numpy_mapping(kw):
+    sa = design_lqg(semiactive=kw).semiactive
+    dp, q, ue = ca.SX.sym("dp"), ca.SX.sym("q"), ca.SX.sym("ue")
+    f = ca.Function("m", [dp, q, ue], [casadi_command(
+        mapping_numbers(sa), dp, q, ue, law=sa.law,
+        compensate=bool(sa.compensate_lag and sa.tau > 0))])
+    rng = np.random.default_rng(3)
+    D = rng.normal(scale=3e6, size=400)
+    Q = rng.normal(scale=5e-4, size=400)
+    Q[:20] = rng.normal(scale=1e-7, size=20)  # inside the dead band
+    D[20:30] = 0.0
+    U = rng.uniform(0, 10, size=400)
+    got = np.array([float(f(a, b, c)) for a, b, c in zip(D, Q, U, strict=True)])
+    ref = sa.command(D, Q, u_eff=U).u
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9)
+
+
+def test_closed_loop_runs_within_the_valve_range(design):
+    prof = profiles.pulse(amplitude=3000.0, start=0.05, duration=0.2, t_end=0.4)
+    r = simulate_lqg(design, profile=prof, seed=1)
+    assert r.u.shape == r.sim.t.shape == (401,)
+    assert np.all((r.u >= 0.0) & (r.u <= 10.0))
+    assert np.isfinite(r.sim.x).all() and np.isfinite(r.x_hat).all()
+    # the spool follows the command through the lag: never outside 0..10 V either
+    ue = r.sim.state("u_eff")
+    assert ue.min() >= -1e-9 and ue.max() <= 10.0 + 1e-9
+    df = r.to_dataframe()
+    assert list(df.columns) == ["t", "y", "v", "pA", "pB", "qc", "pacc", "pL", "F", "u",
+                                "yhat", "pAhat"]
+    assert r.metrics.J == r.J == lqr_cost(design, r.sim)
+    assert r.metrics.delta_p == r.sim.metrics.delta_p > 0
+    # same seed, same run; another seed, another noise
+    assert simulate_lqg(design, profile=prof, seed=1).J == r.J
+    assert simulate_lqg(design, profile=prof, seed=2).J != r.J
+
+
+def _linear_loop(design, F_kN):
+    """Assembled linear loop (design.loop.A_cl) driven by the shock, linear between samples."""
+    d = design
+    nz = d.A.shape[0]
+    Ac, Gc = d.red.A, d.red.G
+    M = np.zeros((nz + 2, nz + 2))
+    M[:nz, :nz], M[:nz, nz:nz + 1], M[nz, nz + 1] = Ac, Gc, 1.0
+    E = sla.expm(M * d.Tp)
+    np.testing.assert_allclose(E[:nz, :nz], d.A, rtol=1e-8, atol=1e-10)
+    G0, G1 = E[:nz, nz], E[:nz, nz + 1] / d.Tp
+    s = np.zeros(2 * nz)
+    out = [s[:nz].copy()]
+    for k in range(F_kN.size - 1):
+        s = d.loop.A_cl @ s
+        s[:nz] += G0 * F_kN[k] + G1 * (F_kN[k + 1] - F_kN[k])
+        out.append(s[:nz].copy())
+    return np.array(out)
+
+
+def test_small_shock_matches_the_linear_design_loop(design):
+    prof = profiles.pulse(amplitude=5.0, start=0.02, duration=0.1, t_end=0.3)
+    r = simulate_lqg(design, profile=prof, noise=False, actuator="ideal")
+    z_nl = design.design_state(r.sim.x)
+    z_lin = _linear_loop(design, r.sim.F / 1e3)
+    for j, name in enumerate(("y", "v", "pA", "qc")):
+        scale = np.abs(z_lin[:, j]).max()
+        assert scale > 0
+        err = np.abs(z_nl[:, j] - z_lin[:, j]).max() / scale
+        assert err < 0.02, (name, err)
+
+
+def test_estimation_error_matches_the_filter_covariance(design):
+    """No shock: the filtered error obeys e+ = F (A e) - K_F v with F = I - K_F H, so its
+    covariance solves S = F A S A^T F^T + K_F Rn K_F^T (Lyapunov); with the shock's Qn added
+    the same equation must give the design's P(k|k)."""
+    d = design
+    KF, H, A, G = d.kalman.K_F, d.H, d.A, d.G
+    Fm = np.eye(4) - KF @ H
+    P_full = sla.solve_discrete_lyapunov(Fm @ A, Fm @ G @ d.Qn @ G.T @ Fm.T + KF @ d.Rn @ KF.T)
+    np.testing.assert_allclose(P_full, d.kalman.P_filt, rtol=1e-6, atol=1e-12)
+    S = sla.solve_discrete_lyapunov(Fm @ A, KF @ d.Rn @ KF.T)
+    prof = profiles.step(amplitude=0.0, start=0.1, t_end=4.0)
+    r = simulate_lqg(d, profile=prof, seed=7, actuator="ideal")
+    e = r.estimation_error[200:]
+    var = e.var(axis=0)
+    for j in (0, 2):  # the measured channels y and pA
+        assert 0.8 < var[j] / S[j, j] < 1.25, (j, var[j], S[j, j])
+    assert np.all(var <= 1.25 * np.diag(d.kalman.P_filt))
+
+
+def _synthetic(design, *, with_damper=True, dt=1e-3):
+    d = design
+    n = 6
+    t = np.arange(n) * dt
+    x0 = d.x0
+    rng = np.random.default_rng(0)
+    y = 1e-3 * rng.normal(size=n)
+    v = 1e-2 * rng.normal(size=n)
+    pA = x0[2] + 1e6 * rng.normal(size=n)
+    pB = x0[3] + 1e5 * rng.normal(size=n)
+    qc = 1e-4 * rng.normal(size=n)
+    pa = x0[5] + 1e5 * rng.normal(size=n)
+    dpv = 1e6 * rng.normal(size=n)
+    if with_damper:
+        x = np.column_stack([y, v, pA, pB, qc, pa])
+        names = ("y", "v", "pA", "pB", "qc", "pa")
+    else:
+        x = np.column_stack([y, v, pA, pB])
+        names = ("y", "v", "pA", "pB")
+        qc = np.zeros(n)
+        dpv = np.zeros(n)
+    outs = np.zeros((n, 6))
+    outs[:, 4] = dpv
+    sim = SimResult(t=t, x=x, outputs=outs, u=np.zeros(n), F_L=np.zeros(n), F=np.zeros(n),
+                    state_names=names, output_names=d.model.output_names, metrics=None,
+                    solver_wall_s=0.0, solver={}, options=None, params=None)
+    return sim, t, y, v, pA, qc, dpv
+
+
+@pytest.mark.parametrize("with_damper", [True, False])
+def test_lqr_cost_is_the_hand_sum(design, with_damper):
+    d = design
+    sim, t, y, v, pA, qc, dpv = _synthetic(d, with_damper=with_damper)
+    z = np.column_stack([(y - d.x0[0]) / 1e-3, v / 1e-3, (pA - d.x0[2]) / 1e6,
+                         qc / (1e-3 / 60.0)])
+    w = (dpv - d.lin.R_nom * qc) / 1e6
+    J_hand = sum(z[k] @ d.Q @ z[k] + d.R[0, 0] * w[k] ** 2 for k in range(t.size))
+    assert lqr_cost(d, sim) == pytest.approx(J_hand, rel=1e-12)
+
+
+def test_lqr_cost_resamples_at_Tp(design):
+    sim, *_ = _synthetic(design, dt=0.5e-3)
+    sub = SimResult(t=sim.t[::2], x=sim.x[::2], outputs=sim.outputs[::2], u=sim.u[::2],
+                    F_L=sim.F_L[::2], F=sim.F[::2], state_names=sim.state_names,
+                    output_names=sim.output_names, metrics=None, solver_wall_s=0.0,
+                    solver={}, options=None, params=None)
+    assert lqr_cost(design, sim) == pytest.approx(lqr_cost(design, sub), rel=1e-12)
+
+
+def test_bad_input(design):
+    prof = profiles.pulse(amplitude=100.0, t_end=0.2)
+    with pytest.raises(ParameterError, match="actuator"):
+        simulate_lqg(design, profile=prof, actuator="magic")
+    with pytest.raises(ParameterError, match="seed"):
+        simulate_lqg(design, profile=prof, seed=1.5)
+    with pytest.raises(ParameterError, match="x0 must have 7"):
+        simulate_lqg(design, profile=prof, x0=np.zeros(3))
+    with pytest.raises(ParameterError, match="t_end"):
+        simulate_lqg(design, profile=prof, t_end=5.0)
+    sim, *_ = _synthetic(design)
+    short = SimResult(t=sim.t[:1], x=sim.x[:1], outputs=sim.outputs[:1], u=sim.u[:1],
+                      F_L=sim.F_L[:1], F=sim.F[:1], state_names=sim.state_names,
+                      output_names=sim.output_names, metrics=None, solver_wall_s=0.0,
+                      solver={}, options=None, params=None)
+    with pytest.raises(ParameterError, match="shorter than one sample"):
+        lqr_cost(design, short)

@@ -1,0 +1,71 @@
+"""The comparison study (lqg.compare) on a small grid, and the delta_p / J targets."""
+
+import numpy as np
+import pytest
+
+from hydraulics.model import ModelOptions
+from hydraulics.simulate import simulate
+from loads import profiles
+from lqg.closed_loop import simulate_lqg
+from lqg.compare import COLUMNS, compare
+from lqg.design import design_lqg
+from rbs_hsd.errors import ParameterError
+
+
+@pytest.fixture(scope="module")
+def table():
+    return compare(forces=(1000.0, 3000.0), passive_grid=(0.5, 1.0, 5.0, 10.0),
+                   include_irregular=False, include_robot=False, t_end=0.8, workers=1,
+                   progress=False)
+
+
+def test_columns_and_rows(table):
+    assert tuple(table.columns) == COLUMNS
+    assert len(table) == 2 * (1 + 4 + 1)
+    for sc in ("force_1000", "force_3000"):
+        g = table[table["scenario"] == sc]
+        assert list(g["controller"]) == ["none"] + ["passive"] * 4 + ["lqg"]
+        assert g.loc[g["controller"] == "passive", "u_V"].tolist() == [0.5, 1.0, 5.0, 10.0]
+        assert g.loc[g["controller"] != "passive", "u_V"].isna().all()
+    assert np.isfinite(table.drop(columns=["scenario", "controller", "u_V"]).to_numpy(
+        dtype=float)).all()
+
+
+def test_fully_open_valve_has_the_least_delta_p_and_the_largest_dy(table):
+    """MODEL-NOTES 4: a valve can only add resistance, so 10 V wins on delta_p and pays
+    with the largest position deviation of the passive grid."""
+    for _, g in table.groupby("scenario"):
+        pas = g[g["controller"] == "passive"]
+        assert pas.loc[pas["delta_p"].idxmin(), "u_V"] == 10.0
+        assert pas.loc[pas["peak_dy_m"].idxmax(), "u_V"] == 10.0
+
+
+def test_lqg_beats_its_best_fixed_command_on_J(table):
+    for _, g in table.groupby("scenario"):
+        best = g.loc[g["controller"] == "passive", "J"].min()
+        assert g.loc[g["controller"] == "lqg", "J"].item() < best
+
+
+def test_default_design_halves_delta_p_against_no_damper():
+    """The default design (nominal 5 V, open fall-back) halves delta_p on a 1 kN pulse;
+    the least-J design of the study does not (ratio ~0.58, see the report)."""
+    d = design_lqg()
+    prof = profiles.pulse(amplitude=1000.0, duration=0.2, t_end=0.6)
+    none = simulate(d.model.params, profile=prof, options=ModelOptions(damper="none"))
+    lqg = simulate_lqg(d, profile=prof, seed=0)
+    assert lqg.metrics.delta_p <= 0.5 * none.metrics.delta_p
+
+
+@pytest.mark.parametrize("kw, msg", [
+    (dict(passive_grid=()), "passive_grid is empty"),
+    (dict(passive_grid=(0.0, 5.0)), "outside"),
+    (dict(passive_grid=(11.0,)), "outside"),
+    (dict(forces=(-5.0,)), "shock force"),
+    (dict(forces=(), include_irregular=False, include_robot=False), "no scenario"),
+])
+def test_bad_input(kw, msg):
+    base = dict(forces=(1000.0,), include_irregular=False, include_robot=False, t_end=0.3,
+                workers=1, progress=False)
+    base.update(kw)
+    with pytest.raises(ParameterError, match=msg):
+        compare(**base)
