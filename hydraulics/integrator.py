@@ -3,7 +3,13 @@
 Scheme: Alexander's 3-stage, order-3, L-stable, stiffly accurate SDIRK. Every stage
 solves Y_i = x + h sum_j a_ij K_j with a simplified Newton method whose matrix
 I - h gamma J (J the CasADi Jacobian at the start of the substep) is the same for
-all three stages, so one 6x6 inverse per substep serves nine Newton corrections.
+all three stages, so one factorisation per substep serves all Newton corrections.
+The factorisation is an LU without pivoting written out symbolically, so CasADi
+drops the structural zeros of J (a third fewer operations than the dense symbolic
+inverse, ``linsolve="inv"``, which gives the same result to rounding). No pivoting
+is safe here: in the scaled states I - h gamma J is diagonally similar to a matrix
+with positive definite symmetric part (the model is dissipative: energy storage
+times skew-symmetric coupling minus resistances), so every leading minor is > 0.
 L-stability matters here: the tube-flow eigenvalue -(R_h + R)/L_h reaches
 -7e4 s^-1 at 1 V (and -7e8 s^-1 at the leakage of a closed valve); an A-stable
 but not L-stable scheme (trapezoidal, implicit midpoint) would let it ring.
@@ -49,8 +55,40 @@ def _check_steps(dt: float, substeps: int, newton: int) -> None:
         raise ParameterError(f"newton = {newton!r} iterations must be an integer >= 1")
 
 
+LINSOLVES = ("lu", "inv")
+
+
+def _lu_solver(M: ca.SX):
+    """Solve M z = b for SX b by a symbolic LU of M without pivoting (module docstring)."""
+    n = M.shape[0]
+    U = [[M[i, j] for j in range(n)] for i in range(n)]
+    L = [[None] * n for _ in range(n)]
+    for k in range(n):
+        for i in range(k + 1, n):
+            lik = U[i][k] / U[k][k]
+            L[i][k] = lik
+            for j in range(k + 1, n):
+                U[i][j] = U[i][j] - lik * U[k][j]
+
+    def solve(b):
+        y = [b[i] for i in range(n)]
+        for i in range(n):
+            for k in range(i):
+                y[i] = y[i] - L[i][k] * y[k]
+        z = [None] * n
+        for i in reversed(range(n)):
+            acc = y[i]
+            for j in range(i + 1, n):
+                acc = acc - U[i][j] * z[j]
+            z[i] = acc / U[i][i]
+        return ca.vertcat(*z)
+
+    return solve
+
+
 def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
-                      newton: int = 3) -> ca.Function:
+                      newton: int = 3, linsolve: str = "lu",
+                      track_min: bool = False) -> ca.Function:
     """One output interval of length ``dt`` as a CasADi function.
 
     Parameters
@@ -62,6 +100,13 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
         SDIRK steps per interval (step h = dt / substeps).
     newton : int
         Simplified-Newton iterations per stage.
+    linsolve : {"lu", "inv"}
+        Newton linear solve: symbolic LU without pivoting (default) or the dense
+        symbolic inverse (the original implementation; same result to rounding).
+    track_min : bool
+        Add a third output ``pmin`` (2,): the smallest p_A and p_B (Pa gauge) over
+        every stage value and substep end of the interval, for the cavitation guard
+        between output samples.
 
     Returns
     -------
@@ -70,9 +115,14 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
         interval, the command u (V, constant), the load at both ends (N, linear in
         between); ``corr`` is the largest last Newton correction of the interval in
         scaled units (a convergence measure: small when the iteration converged).
+        With ``track_min``: ``(x1, corr, pmin)``.
     """
     _check_steps(dt, substeps, newton)
+    if linsolve not in LINSOLVES:
+        raise ParameterError(f"linsolve = {linsolve!r} is not one of {LINSOLVES}")
     key = ("interval", float(dt), int(substeps), int(newton))
+    if linsolve != "lu" or track_min:
+        key = key + (linsolve, bool(track_min))
     if key in model.cache:
         return model.cache[key]
     nx = model.nx
@@ -89,11 +139,19 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
 
     xi = x0 / s
     corr = ca.SX(0.0)
+    # pressures are states 2 (pA) and 3 (pB) in every model variant
+    pmin_A, pmin_B = x0[2], x0[3]
     for k in range(substeps):
         Fa = F0 + (F1 - F0) * (k / substeps)
         J = model.jac_x(xi * s, u, Fa)
         Js = ca.diag(1.0 / s) @ J @ ca.diag(s)
-        Minv = ca.inv(I - h * _GAMMA * Js)
+        if linsolve == "inv":
+            Minv = ca.inv(I - h * _GAMMA * Js)
+
+            def solve(G, Minv=Minv):
+                return Minv @ G
+        else:
+            solve = _lu_solver(I - h * _GAMMA * Js)
         Ks = []
         Y = xi
         for i in range(3):
@@ -103,14 +161,22 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
                 base = base + h * SDIRK_A[i][j] * Ks[j]
             for _ in range(newton):
                 G = Y - base - h * _GAMMA * fs(Y, Fi)
-                dY = Minv @ G
+                dY = solve(G)
                 Y = Y - dY
             corr = ca.fmax(corr, ca.norm_inf(dY))
+            if track_min:
+                pmin_A = ca.fmin(pmin_A, Y[2] * s[2])
+                pmin_B = ca.fmin(pmin_B, Y[3] * s[3])
             # Stage slope from the stage equation, not a new f call: stabler when stiff.
             Ks.append((Y - base) / (h * _GAMMA))
         xi = Y
-    fun = ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
-                      ["x0", "u", "F0", "F1"], ["x1", "corr"])
+    if track_min:
+        fun = ca.Function("hsd_interval_tracked", [x0, u, F0, F1],
+                          [xi * s, corr, ca.vertcat(pmin_A, pmin_B)],
+                          ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"])
+    else:
+        fun = ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
+                          ["x0", "u", "F0", "F1"], ["x1", "corr"])
     model.cache[key] = fun
     return fun
 

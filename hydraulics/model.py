@@ -252,26 +252,30 @@ def _build(params: HSDParams, options: ModelOptions) -> HSDModel:
     else:
         p0_abs = acc.p0 + oil.p_atm
         p_eff = p0_abs + _smoothmax0(pa_sym - acc.p0, options.seat_band)
-        V_oil_expr = acc.V0 * (1.0 - (p0_abs / p_eff) ** (1.0 / acc.kappa)) \
-            + acc.V_oil_seat / K * pa_sym
+        # (p0/p_eff)^(1/kappa) as exp(log(.)/kappa): its derivative reuses the same
+        # exp node, so volume and capacitance cost one exp and one log, not two pows
+        gas_ratio = ca.exp(ca.log(p0_abs / p_eff) / acc.kappa)
+        V_oil_expr = acc.V0 * (1.0 - gas_ratio) + acc.V_oil_seat / K * pa_sym
     C_acc_expr = ca.jacobian(V_oil_expr, pa_sym)
     oil_volume_acc = ca.Function("oil_volume_acc", [pa_sym], [V_oil_expr], ["pa"], ["V_oil"])
     acc_capacitance = ca.Function("acc_capacitance", [pa_sym], [C_acc_expr], ["pa"], ["C_acc"])
+    # both laws from one evaluation (shared subexpressions) for the right-hand side
+    acc_law = ca.Function("acc_law", [pa_sym], [V_oil_expr, C_acc_expr])
 
     def rhs(dp_valve_of_q, lag_rate):
         vdot = (F_L - b * v - A_A * pA + A_B * pB) / m
         if passive:
             qc, pa = x[4], x[5]
             dp_v = dp_valve_of_q(qc)
+            Vo, C_acc = acc_law(pa)
             if options.volumes == "varying":
                 pAdot = K * (A_A * v - qc) / V_A
                 pBdot = -K * A_B * v / V_B
-                Vo = oil_volume_acc(pa)
-                padot = ca.exp((pA - pa) / K) * qc / (acc_capacitance(pa) + Vo / K)
+                padot = ca.exp((pA - pa) / K) * qc / (C_acc + Vo / K)
             else:
                 pAdot = K * (A_A * v - qc) / V_A
                 pBdot = -K * A_B * v / V_B
-                padot = qc / acc_capacitance(pa)
+                padot = qc / C_acc
             qcdot = (pA - pa - p.R_h * qc - dp_v) / p.L_h
             parts = [v, vdot, pAdot, pBdot, qcdot, padot]
         else:

@@ -228,19 +228,57 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
     )
 
 
-def check_cavitation(model: HSDModel, t: np.ndarray, x: np.ndarray) -> None:
-    """Raise SolverError when p_A or p_B falls below the vapour pressure (absolute)."""
+class CavitationError(SolverError):
+    """A chamber pressure fell below the oil's vapour pressure: the model is not valid."""
+
+
+_CHAMBERS = (("A (piston side)", 2), ("B (rod side)", 3))
+
+
+def _first_cavitation(model: HSDModel, p: np.ndarray) -> tuple[int, int] | None:
+    """(index, chamber) of the first row of ``p`` (N, 2: pA, pB gauge) below vapour."""
     oil = model.params.oil
-    for name, col in (("A (piston side)", 2), ("B (rod side)", 3)):
-        p_abs = x[:, col] + oil.p_atm
-        bad = np.nonzero(p_abs < oil.p_vapour_abs)[0]
-        if bad.size:
-            k = bad[0]
-            raise SolverError(
-                f"cavitation in chamber {name} at t = {t[k]:.6g} s: absolute pressure "
-                f"{p_abs[k]:.6g} Pa below the vapour pressure {oil.p_vapour_abs:.6g} Pa "
-                "(the model is not valid there; reduce the shock or raise p_B0)"
-            )
+    bad = (p + oil.p_atm) < oil.p_vapour_abs
+    rows = np.nonzero(bad.any(axis=1))[0]
+    if rows.size == 0:
+        return None
+    k = int(rows[0])
+    return k, (0 if bad[k, 0] else 1)
+
+
+def _cavitation_error(model: HSDModel, chamber: int, p_gauge: float, when: str) -> CavitationError:
+    oil = model.params.oil
+    return CavitationError(
+        f"cavitation in chamber {_CHAMBERS[chamber][0]} at t = {when}: absolute pressure "
+        f"{p_gauge + oil.p_atm:.6g} Pa below the vapour pressure {oil.p_vapour_abs:.6g} Pa "
+        "(the model is not valid there; reduce the shock or raise p_B0)")
+
+
+def check_cavitation(model: HSDModel, t: np.ndarray, x: np.ndarray, *,
+                     pmin: np.ndarray | None = None) -> None:
+    """Raise CavitationError (a SolverError) when p_A or p_B falls below vapour pressure.
+
+    Parameters
+    ----------
+    model : HSDModel
+    t : ndarray (N,)
+        Sample times, s.
+    x : ndarray (N, nx)
+        States (SI); columns 2 and 3 are p_A and p_B, Pa gauge.
+    pmin : ndarray (N - 1, 2), optional
+        Smallest p_A, p_B inside each interval (Pa gauge; the integrator's stage values,
+        ``interval_function(..., track_min=True)``); the earlier of a sample and an
+        interval below the vapour pressure is reported.
+    """
+    hit = _first_cavitation(model, x[:, 2:4])
+    hit_i = None if pmin is None else _first_cavitation(model, np.asarray(pmin, dtype=float))
+    if hit_i is not None and (hit is None or hit_i[0] < hit[0]):
+        k, c = hit_i
+        raise _cavitation_error(model, c, float(pmin[k, c]),
+                                f"{t[k]:.6g}..{t[k + 1]:.6g} s (inside an output interval)")
+    if hit is not None:
+        k, c = hit
+        raise _cavitation_error(model, c, float(x[k, 2 + c]), f"{t[k]:.6g} s")
 
 
 def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
@@ -292,7 +330,11 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
     ParameterError, LimitError
         Bad profile, time settings or command outside 0..u_max.
     SolverError
-        Newton iteration not converged or NaN (with the time reached), cavitation.
+        Newton iteration not converged or NaN (with the time reached and why; after
+        the fallback, both attempts are named).
+    CavitationError
+        (a SolverError) p_A or p_B below the vapour pressure at a sample or at any
+        stage value inside an interval (chamber and time named); no fallback.
 
     Warns
     -----
@@ -317,59 +359,169 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         attempts = [(int(substeps), int(newton))]
         if fallback:
             attempts.append((4 * int(substeps), int(newton) + 1))
+        first_failure = None
         for i, (sub, nw) in enumerate(attempts):
             try:
-                x, wall, solver = _sdirk_run(model, t, x0, uu, F_L, substeps=sub, newton=nw,
-                                             compile=compile)
+                x, wall, solver, pmin = _sdirk_run(model, t, x0, uu, F_L, substeps=sub,
+                                                   newton=nw, compile=compile)
                 solver["fallback_used"] = i > 0
                 break
-            except SolverError:
+            except CavitationError:
+                raise  # physics, not numerics: finer steps do not help
+            except SolverError as exc:
                 if i == len(attempts) - 1:
-                    raise
+                    if first_failure is None:
+                        raise
+                    raise SolverError(f"{exc} (first attempt: {first_failure})") from exc
+                first_failure = str(exc)
+        check_cavitation(model, t, x, pmin=pmin)
     elif method in ("bdf", "radau"):
-        x, wall, solver = _scipy_run(model, t, x0, uu, F_L, method=method.upper())
+        # solve_ivp's names are "BDF" and "Radau" (method.upper() gave "RADAU": fixed)
+        x, wall, solver = _scipy_run(model, t, x0, uu, F_L,
+                                     method={"bdf": "BDF", "radau": "Radau"}[method])
+        check_cavitation(model, t, x)
     else:
         raise ParameterError(f"method = {method!r} is not one of 'sdirk3', 'bdf', 'radau'")
-    check_cavitation(model, t, x)
-    outs = np.asarray(model.outputs.map(t.size)(x.T, uu.reshape(1, -1), F_L.reshape(1, -1)),
-                      dtype=float).T
+    outs = _outputs(model, x, uu, F_L, compile=compile)
     metrics = compute_metrics(model, t, x, outs, F_L)
     return SimResult(t=t, x=x, outputs=outs, u=uu, F_L=F_L, F=F, state_names=model.state_names,
                      output_names=model.output_names, metrics=metrics, solver_wall_s=wall,
                      solver=solver, options=model.options, params=model.params)
 
 
+def _outputs(model: HSDModel, x: np.ndarray, uu: np.ndarray, F_L: np.ndarray, *,
+             compile: bool = False) -> np.ndarray:
+    """model.outputs at every sample, (N, 6), through a cached map of _CHUNK samples."""
+    N = x.shape[0]
+
+    def build():
+        fmap = model.outputs.map(_CHUNK)
+        return compiled(fmap) if compile else fmap
+
+    fmap = _cached(model, ("outputs_map", _CHUNK, bool(compile)), build)
+    n_pad = -(-N // _CHUNK) * _CHUNK
+    # pad with copies of the last sample (finite, cheap) and cut the result back
+    xp = np.empty((n_pad, model.nx))
+    xp[:N] = x
+    xp[N:] = x[-1]
+    up = np.empty(n_pad)
+    up[:N] = uu
+    up[N:] = uu[-1]
+    Fp = np.empty(n_pad)
+    Fp[:N] = F_L
+    Fp[N:] = F_L[-1]
+    out = np.empty((n_pad, len(model.output_names)))
+    for i0 in range(0, n_pad, _CHUNK):
+        sl = slice(i0, i0 + _CHUNK)
+        _call(fmap, [xp[sl], up[sl], Fp[sl]], [out[sl]])
+    return out[:N]
+
+
+_CHUNK = 1024
+"""Longest horizon piece of one ``mapaccum`` call (pieces are powers of two)."""
+
+
+def _pieces(n: int) -> list[int]:
+    """``n`` as a sum of ``_CHUNK``s and distinct smaller powers of two, longest first."""
+    out = [_CHUNK] * (n // _CHUNK)
+    r = n % _CHUNK
+    bit = _CHUNK >> 1
+    while r:
+        if r & bit:
+            out.append(bit)
+            r -= bit
+        bit >>= 1
+    return out
+
+
+def _cached(model: HSDModel, key, build):
+    fun = model.cache.get(key)
+    if fun is None:
+        fun = model.cache[key] = build()
+    return fun
+
+
+def _call(fun, args, results) -> None:
+    """Evaluate ``fun`` numerically into preallocated float64 arrays (no DM copies).
+
+    ``args`` and ``results`` are contiguous float64 NumPy arrays laid out as CasADi's
+    column-major inputs and outputs (an (n, k) C-order array is a k x n CasADi matrix).
+    """
+    buf, trigger = fun.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a))
+    for i, r in enumerate(results):
+        buf.set_res(i, memoryview(r))
+    trigger()
+
+
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
                compile: bool) -> tuple[np.ndarray, float, dict]:
-    """The SDIRK horizon as one mapaccum; SolverError on NaN or unconverged Newton."""
+    """The SDIRK horizon in ``mapaccum`` pieces; SolverError on NaN or unconverged Newton.
+
+    The interval function (compiled to C when asked) tracks the smallest chamber
+    pressures inside each interval, so that the cavitation guard sees every stage
+    value, not only the output samples. The horizon runs as cached ``mapaccum``
+    functions of power-of-two lengths (building one over the whole horizon costs
+    about as much as integrating it), called through CasADi's numeric buffers into
+    preallocated arrays, and stops at the first piece that fails.
+    """
     dt = float(t[1] - t[0])
-    fun = interval_function(model, dt=dt, substeps=substeps, newton=newton)
-    if compile:
-        ckey = ("compiled", dt, int(substeps), int(newton))
-        if ckey not in model.cache:
-            model.cache[ckey] = compiled(fun)
-        fun = model.cache[ckey]
+    fkey = ("tracked", dt, int(substeps), int(newton), bool(compile))
+
+    def interval():
+        return interval_function(model, dt=dt, substeps=substeps, newton=newton, track_min=True)
+
+    fun = _cached(model, fkey, lambda: compiled(interval()) if compile else interval())
+
+    def piece(n):
+        if n == _CHUNK and compile:
+            # the full-length piece compiled as a whole: a C loop, ~20 % faster than
+            # the CasADi VM stepping through the compiled interval function
+            return compiled(interval().mapaccum(f"hsd_horizon_{n}", n))
+        return fun.mapaccum("hsd_horizon", n)
+
     N = t.size - 1
-    sim = fun.mapaccum("hsd_horizon", N)
-    t_wall = time.perf_counter()
-    X, C = sim(x0, uu[:-1].reshape(1, -1), F_L[:-1].reshape(1, -1), F_L[1:].reshape(1, -1))
-    wall = time.perf_counter() - t_wall
-    X = np.asarray(X, dtype=float).T
-    corr = np.asarray(C, dtype=float).ravel()
-    finite = np.isfinite(X).all(axis=1)
-    bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
-    if bad.size:
-        k = bad[0]
-        why = "NaN/inf state" if not finite[k] else (
-            f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
-        raise SolverError(
-            f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
-            f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with {substeps} substeps and "
-            f"{newton} Newton iterations: {why}")
+    nx = model.nx
+    X = np.empty((N + 1, nx))
+    X[0] = x0
+    corr = np.empty(N)
+    pmin = np.empty((N, 2))
+    u_in = np.ascontiguousarray(uu[:-1], dtype=float)
+    F0 = np.ascontiguousarray(F_L[:-1], dtype=float)
+    F1 = np.ascontiguousarray(F_L[1:], dtype=float)
+    wall = 0.0
+    i0 = 0
+    for n in _pieces(N):
+        acc = _cached(model, fkey + ("mapaccum", n), lambda n=n: piece(n))
+        sl = slice(i0, i0 + n)
+        t_wall = time.perf_counter()
+        _call(acc, [np.ascontiguousarray(X[i0]), u_in[sl], F0[sl], F1[sl]],
+              [X[i0 + 1:i0 + n + 1], corr[sl], pmin[sl]])
+        wall += time.perf_counter() - t_wall
+        finite = np.isfinite(X[i0 + 1:i0 + n + 1]).all(axis=1)
+        bad = np.nonzero(~finite | ~(corr[sl] <= NEWTON_TOL))[0]
+        # a cavitating chamber usually makes the Newton iteration fail right after:
+        # report the cause (cavitation) when it comes first
+        cav = _first_cavitation(model, pmin[sl])
+        if cav is not None and (not bad.size or cav[0] <= bad[0]):
+            k = i0 + cav[0]
+            raise _cavitation_error(model, cav[1], float(pmin[k, cav[1]]),
+                                    f"{t[k]:.6g}..{t[k + 1]:.6g} s")
+        if bad.size:
+            k = i0 + int(bad[0])
+            why = "NaN/inf state" if not finite[bad[0]] else (
+                f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
+            raise SolverError(
+                f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
+                f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with {substeps} substeps and "
+                f"{newton} Newton iterations: {why}")
+        i0 += n
     solver = dict(method="sdirk3 (Alexander, order 3, L-stable)", dt=dt, substeps=substeps,
                   newton=newton, newton_tol=NEWTON_TOL, compiled=compile,
-                  max_newton_correction=float(corr.max()) if corr.size else 0.0)
-    return np.vstack([x0, X]), wall, solver
+                  max_newton_correction=float(corr.max()) if corr.size else 0.0,
+                  min_pA_internal=float(pmin[:, 0].min()), min_pB_internal=float(pmin[:, 1].min()))
+    return X, wall, solver, pmin
 
 
 def _scipy_run(model: HSDModel, t, x0, uu, F_L, *, method: str, rtol: float = 1e-8,
@@ -430,5 +582,5 @@ def simulate_scipy(model: HSDModel, *, profile, u=5.0, t_end=None, dt=1e-3,
     return {"t": t, "x": x, "wall_s": wall, "solver": solver}
 
 
-__all__ = ["simulate", "simulate_scipy", "SimResult", "SimMetrics", "step_function",
+__all__ = ["simulate", "simulate_scipy", "SimResult", "SimMetrics", "step_function", "CavitationError",
            "settling_time", "compute_metrics", "check_cavitation", "time_grid", "COLUMNS", "UNITS"]

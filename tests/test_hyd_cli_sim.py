@@ -87,3 +87,23 @@ def test_bad_files_exit_2(tmp_path, capsys):
     assert main(["simulate", "--loads", str(_legloads(tmp_path)), "--leg", "1", "--params",
                  str(toml), "-o", str(out)]) == 2
     assert not out.exists()
+
+
+def test_cavitation_exits_2_naming_chamber_and_time_without_file(tmp_path, capsys):
+    prof = tmp_path / "big.csv"
+    profiles.step(amplitude=20000.0, start=0.01, t_end=0.1).to_csv(prof)
+    out = tmp_path / "r.csv"
+    assert main(["simulate", "--profile", str(prof), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "cavitation in chamber B" in err and "t = 0.0" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("opt", [["--valve", "linear"], ["--accumulator", "constant"],
+                                 ["--volumes", "constant"], ["--damper", "none", "--u", "3"]])
+def test_each_model_option_is_recorded(tmp_path, prof_csv, opt):
+    out = tmp_path / "r.csv"
+    assert main(["simulate", "--profile", str(prof_csv), *opt, "-o", str(out)]) == 0
+    side = json.loads((tmp_path / "r.csv.json").read_text())
+    assert side["options"][opt[0].lstrip("-")] == opt[1]
+    assert side["solver"]["min_pB_internal"] <= side["metrics"]["min_pB"]

@@ -144,3 +144,42 @@ def test_bad_options_and_inputs():
 
 def test_model_is_cached():
     assert build_model(P, ModelOptions()) is build_model(HSDParams(), ModelOptions())
+
+
+def _hand_rhs(x, u, F_L):
+    """Eq. 47 with varying volumes, polytropic gas and the regularised orifice, by hand
+    from the model's docstring equations and the paper's numbers."""
+    K, m, b = 1.8e9, 750.0, 2000.0
+    y, v, pA, pB, qc, pa = x
+    V_A = 1e-4 + A_A * (0.6 - y)
+    V_B = 1e-4 + A_B * (1.25 - 0.6 + y)
+    L_h = 866.0 * 0.01 / (math.pi * 0.0025**2)
+    R_h = 8 * 0.01 * 32e-6 * 866.0 / (math.pi * 0.0025**4)
+    G = 38e-3 / 60 / 1000.0 * 0.1 * math.sqrt(u * u + 1e-6)
+    q_l2 = G * G * 2e4
+    dp_v = qc * math.sqrt(qc * qc + q_l2) / G**2
+    p0a, w = 10e6 + 101325.0, 5e4
+    xs = pa - 10e6
+    p_eff = p0a + 0.5 * (xs + math.sqrt(xs * xs + w * w))
+    dpeff = 0.5 * (1 + xs / math.sqrt(xs * xs + w * w))
+    V_oil = 1e-3 * (1 - (p0a / p_eff) ** (1 / 1.4)) + 1e-5 / K * pa
+    C_acc = 1e-3 / 1.4 * (p0a / p_eff) ** (1 / 1.4) / p_eff * dpeff + 1e-5 / K
+    return np.array([
+        v,
+        (F_L - b * v - A_A * pA + A_B * pB) / m,
+        K * (A_A * v - qc) / V_A,
+        -K * A_B * v / V_B,
+        (pA - pa - R_h * qc - dp_v) / L_h,
+        math.exp((pA - pa) / K) * qc / (C_acc + V_oil / K),
+    ])
+
+
+def test_rhs_matches_hand_written_equations():
+    m = build_model(P)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = np.array([rng.uniform(-2e-3, 2e-3), rng.uniform(-0.1, 0.1), rng.uniform(8e6, 13e6),
+                      rng.uniform(6e6, 11e6), rng.uniform(-1e-4, 1e-4), rng.uniform(9.8e6, 13e6)])
+        u, F = rng.uniform(0, 10), rng.uniform(5e3, 1e4)
+        ref = _hand_rhs(x, u, F)
+        np.testing.assert_allclose(m.rhs(x, u, F), ref, rtol=1e-10)

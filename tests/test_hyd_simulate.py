@@ -160,3 +160,91 @@ def test_bad_inputs():
         simulate(P, profile=PULSE, method="euler")
     with pytest.raises(ParameterError, match="substeps"):
         simulate(P, profile=PULSE, substeps=0)
+
+
+# ---- integrator implementation details (LU solve, pieces, stage-value minima) -------
+
+@pytest.mark.parametrize("opts", [ModelOptions(), ModelOptions(damper="none"),
+                                  ModelOptions(valve_lag=True), LINEAR])
+def test_lu_and_dense_inverse_newton_solves_agree(opts):
+    from hydraulics.integrator import interval_function
+
+    m = build_model(P, opts)
+    lu = interval_function(m, dt=1e-3, substeps=2, newton=2)
+    inv = interval_function(m, dt=1e-3, substeps=2, newton=2, linsolve="inv")
+    x = equilibrium(m, u=2.0) + np.r_[2e-5, 3e-3, 5e4, -4e4, 2e-5, 1e4, 0.5][: m.nx]
+    for u in (0.0, 1.0, 5.0, 10.0):
+        a, b = (np.asarray(f(x, u, 8000.0, 9000.0)[0]).ravel() for f in (lu, inv))
+        # same iteration, different rounding: far below the Newton tolerance (1e-3 scaled);
+        # at u = 0 the leakage makes the iteration matrix ill-conditioned (~1e5)
+        assert np.all(np.abs(a - b) <= 1e-12 * np.abs(b) + 1e-9 * m.state_scale)
+
+
+def test_tracked_interval_is_the_same_step_and_bounds_the_pressures():
+    from hydraulics.integrator import interval_function
+
+    m = build_model(P)
+    plain = interval_function(m, dt=1e-3)
+    tracked = interval_function(m, dt=1e-3, track_min=True)
+    x = equilibrium(m) + np.r_[0, 0.02, 0, 0, 0, 0]  # piston moving in: pB falls
+    x1, c1 = (np.asarray(v).ravel() for v in plain(x, 5.0, 7500.0, 7500.0))
+    x2, c2, pmin = (np.asarray(v).ravel() for v in tracked(x, 5.0, 7500.0, 7500.0))
+    np.testing.assert_array_equal(x1, x2)
+    np.testing.assert_array_equal(c1, c2)
+    assert pmin[0] <= min(x[2], x1[2]) and pmin[1] <= min(x[3], x1[3])
+    assert pmin[1] < x[3]
+
+
+def test_horizon_pieces_cover_the_run_exactly():
+    from hydraulics.simulate import _CHUNK, _pieces
+
+    for n in (1, 2, 1023, 1024, 1025, 3 * 1024 + 77):
+        pcs = _pieces(n)
+        assert sum(pcs) == n and all(p_ & (p_ - 1) == 0 and p_ <= _CHUNK for p_ in pcs)
+
+
+def test_long_run_across_pieces_equals_plain_stepping():
+    from hydraulics.integrator import interval_function
+
+    m = build_model(P)
+    prof = profiles.pulse(amplitude=1500.0, start=1.0, duration=0.05, t_end=1.1)  # 1100 steps
+    r = simulate(m, profile=prof, u=4.0)
+    f = interval_function(m, dt=1e-3, newton=2)  # CasADi VM, untracked: another path
+    x = r.x[0].copy()
+    for k in range(r.t.size - 1):
+        x = np.asarray(f(x, 4.0, r.F_L[k], r.F_L[k + 1])[0]).ravel()
+    np.testing.assert_allclose(r.x[-1], x, rtol=1e-10, atol=1e-10 * m.state_scale.max())
+
+
+def test_cavitation_between_output_samples_is_caught():
+    from hydraulics.simulate import CavitationError
+
+    # 10 ms output samples of the undamped ringing (period 58 ms): the rod-side pressure
+    # dips below the vapour pressure between samples while every sample stays above it
+    opts = ModelOptions(damper="none")
+    prof = profiles.step(amplitude=18300.0, start=0.02, t_end=0.2)
+    ref = simulate(P, profile=prof, dt=0.01, options=opts, method="radau")
+    assert (ref.state("pB") + P.oil.p_atm > P.oil.p_vapour_abs).all()
+    with pytest.raises(CavitationError, match=r"chamber B \(rod side\) at t = 0\.04\.\.0\.05 s"):
+        simulate(P, profile=prof, dt=0.01, options=opts)
+    assert issubclass(CavitationError, SolverError)
+
+
+def test_failed_fallback_names_both_attempts():
+    with pytest.raises(SolverError, match=r"4 substeps and 2 Newton.*first attempt: .*1 substeps"):
+        simulate(P, profile=PULSE, u=1.0, newton=1, substeps=1, dt=1e-2)
+
+
+def test_simulate_radau_method_runs_and_agrees():
+    # method="radau" used to pass "RADAU" to solve_ivp (a ValueError): fixed
+    m = build_model(P, LINEAR)
+    a = simulate(m, profile=PULSE, u=5.0, method="radau")
+    b = simulate(m, profile=PULSE, u=5.0)
+    assert a.solver["method"] == "solve_ivp Radau"
+    assert np.abs(a.state("pA") - b.state("pA")).max() < 2e-3 * np.ptp(a.state("pA"))
+
+
+def test_solver_reports_internal_minima():
+    r = simulate(P, profile=PULSE, u=5.0)
+    assert r.solver["min_pB_internal"] <= r.metrics.min_pB
+    assert r.solver["min_pA_internal"] <= r.metrics.min_pA
