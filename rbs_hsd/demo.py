@@ -242,7 +242,8 @@ def run_demo(
                                 options=sim.options)
             files.append(write_csv(out / f"sim_{name}.csv", sim.to_dataframe(), sidecar=side))
         side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg)
-        files.append(write_csv(out / "summary.csv", summary, sidecar=side))
+        files.append(write_csv(out / "summary.csv", summary, sidecar=side,
+                               allow_empty=("u_V", "J")))
         if passive_table is not None:
             side = make_sidecar(kind="compare", units={"u_V": "V", "J": "-", "delta_p": "-"})
             files.append(write_csv(out / "passive_grid.csv", passive_table, sidecar=side))
@@ -274,17 +275,22 @@ _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MP
 
 
 def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
-    """LQG design, the passive grid's J, the best fixed command and the LQG run."""
-    from lqg.closed_loop import simulate_lqg
-    from lqg.cost import lqr_cost
-    from lqg.design import design_lqg
+    """LQG design about the best fixed command, the passive grid's J, and the LQG run.
 
-    design = design_lqg(params=params)
+    The design's nominal valve command is the fixed command of least J under that same
+    design (a fixed point, :func:`lqg.compare.design_about_best_passive`), so the LQG and
+    the passive settings are judged on one cost.
+    """
+    from lqg.closed_loop import simulate_lqg
+    from lqg.compare import design_about_best_passive
+    from lqg.cost import lqr_cost
+
+    design, Js = design_about_best_passive(params, passive_runs, W=profile.W)
     table = []
     for u, sim in passive_runs.items():
         m = sim.metrics
         y = sim.state("y")
-        table.append({"u_V": u, "J": lqr_cost(design, sim), "delta_p": m.delta_p,
+        table.append({"u_V": u, "J": Js[u], "delta_p": m.delta_p,
                       "peak_pA": m.peak_pA, "peak_dy_m": float(np.max(np.abs(y - y[0]))),
                       "settling_s": m.settling_s, "min_pB": m.min_pB, "energy_J": m.energy_J})
     passive_table = pd.DataFrame(table)
@@ -292,7 +298,7 @@ def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     lqg_run = simulate_lqg(design, profile=profile, seed=seed)
     return {"design": design, "passive_table": passive_table, "u_best": float(best["u_V"]),
             "J_best": float(best["J"]), "J_none": lqr_cost(design, sim_none),
-            "lqg_sim": lqg_run.sim, "J_lqg": lqg_run.J, "lqg_run": lqg_run}
+            "lqg_sim": lqg_run.sim, "J_lqg": float(lqg_run.J), "lqg_run": lqg_run}
 
 
 def _pa_overlay(cases, leg: int):

@@ -128,16 +128,21 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 
 def write_csv(
-    path: str | os.PathLike, frame: pd.DataFrame, *, sidecar: Mapping[str, Any]
+    path: str | os.PathLike, frame: pd.DataFrame, *, sidecar: Mapping[str, Any],
+    allow_empty: tuple[str, ...] | list[str] = (),
 ) -> Path:
     """Write ``frame`` to ``path`` in round-trip precision, plus its JSON sidecar.
 
     Both files are written atomically; the CSV first, then the sidecar.
+    NaN is refused (a NaN in a result is a bug, not a value) except in the columns
+    named in ``allow_empty``, where it means "not applicable" and is written as an
+    empty field (e.g. ``u_V`` of a run without a fixed valve command).
     Returns the CSV path.
     """
     path = Path(path)
-    if frame.select_dtypes(include="number").isna().any().any():
-        bad = frame.columns[frame.isna().any()].tolist()
+    nan_cols = frame.columns[frame.isna().any()].tolist()
+    bad = [c for c in nan_cols if c not in set(allow_empty)]
+    if bad:
         raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
     text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
     _atomic_write_text(path, text)
