@@ -14,6 +14,8 @@ W_i is the static part: platform + robot at rest in the initial pose with the in
 payload. F_i(t) is the rest (robot dynamics and payload changes). Both are along each
 cylinder axis, N, compression positive; leg_i = W_i + F_i.
 
+:func:`iter_leg_loads` does the same for a trajectory given in pieces (long files).
+
 Every step is linear in the wrench, so the whole chain is one (6 -> 4) matrix applied
 to the wrench samples: no per-sample Python work.
 """
@@ -32,6 +34,8 @@ from loads.split import split_matrix
 from rbs_hsd.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from typing import Iterable, Iterator
+
     from robot.model import RobotModel
     from robot.payload import Payload
     from robot.trajectory import Trajectory
@@ -307,3 +311,48 @@ def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
             "payload": None if payload is None else payload.describe()}
     return LegLoads(t=np.asarray(trajectory.t, dtype=float), W=lm.gain @ w0 + lm.offset,
                     F=F, meta=meta)
+
+
+def iter_leg_loads(robot: "RobotModel", trajectories: "Iterable[Trajectory]", *,
+                   platform: Platform | None = None, payload: "Payload | None" = None,
+                   method: str = "freeflyer", gravity: float = G,
+                   n_threads: int = 1) -> "Iterator[LegLoads]":
+    """Leg loads of a long trajectory given as consecutive pieces (bounded memory).
+
+    Same results as :func:`leg_loads_from_trajectory` on the joined trajectory: W comes
+    from the robot at rest in the first piece's initial pose (with its initial payload)
+    and is the same for every piece; F is the rest.
+
+    Parameters
+    ----------
+    robot : RobotModel
+    trajectories : iterable of Trajectory
+        Consecutive pieces of one trajectory (e.g. from
+        ``robot.trajectory.iter_trajectory_csv``), rad, rad/s, rad/s^2, kg.
+    platform, payload, method, gravity, n_threads
+        As for :func:`leg_loads_from_trajectory`.
+
+    Yields
+    ------
+    LegLoads
+        One per piece.
+    """
+    from robot.wrench import base_wrench, iter_base_wrench
+
+    platform = default_platform() if platform is None else platform
+    lm = leg_load_map(platform=platform, g=gravity)
+    w0 = W = meta = None
+    for piece in trajectories:
+        if w0 is None:
+            w0 = base_wrench(robot, _rest_trajectory(piece), payload=payload, method=method,
+                             gravity=gravity).wrench[0]
+            W = lm.gain @ w0 + lm.offset
+            meta = {"platform": platform.to_dict(), "g": gravity, "method": method,
+                    "robot": robot.describe(), "static_wrench": w0.tolist(),
+                    "payload": None if payload is None else payload.describe()}
+        for part in iter_base_wrench(robot, piece, payload=payload, method=method,
+                                     gravity=gravity, chunk=max(1, piece.n_samples),
+                                     n_threads=n_threads):
+            dw = part.wrench
+            dw -= w0  # the chunk array is ours alone: reuse its memory
+            yield LegLoads(t=part.t, W=W, F=dw @ lm.gain.T, meta=meta)

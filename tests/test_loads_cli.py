@@ -232,3 +232,41 @@ def test_help_explains_units(capsys):
         assert info.value.code == 0
         text = capsys.readouterr().out
         assert "[N]" in text and "[s]" in text
+
+
+def test_legloads_cli_chunked_equals_in_memory(tmp_path, capsys):
+    from loads.legloads import leg_loads_from_trajectory
+    from robot.fourier import fourier_for_limits
+    from robot.model import load_robot
+    from robot.payload import Payload
+    from robot.trajectory import trajectory_to_csv
+
+    robot = load_robot()
+    tr = fourier_for_limits(robot, fraction=0.4, period=1.0, dt=0.01, seed=2)
+    tr = type(tr)(t=tr.t, q=tr.q, dq=tr.dq, ddq=tr.ddq, joint_names=tr.joint_names,
+                  meta=tr.meta, payload_kg=np.where(tr.t > 0.5, 3.5, 0.0))
+    t = trajectory_to_csv(tr, tmp_path / "T.csv")
+    # in memory, with the brick shape the CLI gives payload_kg masses
+    ref = leg_loads_from_trajectory(robot, tr, payload=Payload.brick()).to_dataframe()
+    texts = []
+    for chunk in (9, 100_000):
+        out = tmp_path / f"L{chunk}.csv"
+        code, msg, err = _run(capsys, "legloads", "--trajectory", t, "--chunk", chunk,
+                              "-o", out)
+        assert code == 0, err
+        texts.append(out.read_text())
+        np.testing.assert_allclose(pd.read_csv(out).to_numpy(), ref.to_numpy(), rtol=0,
+                                   atol=1e-9 * ref.to_numpy().max())
+    assert texts[0] == texts[1]
+    side = json.loads((tmp_path / "L9.csv.json").read_text())
+    leg = ref[[f"leg{i}" for i in range(1, 5)]].to_numpy()
+    assert side["most_loaded_leg"] == int(np.argmax(leg.max(axis=0))) + 1
+    # a NaN in a late chunk: exit 2, no output, the file-wide row named
+    df = pd.read_csv(t)
+    df.loc[77, "dq5"] = np.nan
+    df.to_csv(tmp_path / "nan.csv", index=False)
+    out = tmp_path / "bad.csv"
+    code, _, err = _run(capsys, "legloads", "--trajectory", tmp_path / "nan.csv", "--chunk", 9,
+                        "-o", out)
+    assert code == 2 and "data row 78" in err and not out.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []

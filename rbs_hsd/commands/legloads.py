@@ -70,8 +70,10 @@ def with_payload(trajectory, payload_kg: float | None):
                                payload_kg=np.full(trajectory.n_samples, float(payload_kg)))
 
 
-def legloads_sidecar(*, loads, robot, platform, parameters: dict) -> dict:
-    """Sidecar of a leg-loads CSV."""
+def legloads_sidecar(*, loads, robot, platform, parameters: dict,
+                     most_loaded_leg: int | None = None) -> dict:
+    """Sidecar of a leg-loads CSV (``most_loaded_leg`` overrides ``loads``' own, for
+    loads written in pieces)."""
     from loads.legloads import UNITS
     from rbs_hsd.io import make_sidecar
 
@@ -80,7 +82,7 @@ def legloads_sidecar(*, loads, robot, platform, parameters: dict) -> dict:
         platform=platform.to_dict(), gravity_m_s2=loads.meta["g"],
         static_wrench=loads.meta["static_wrench"],
         static_wrench_units="fx, fy, fz N; mx, my, mz N m (platform on robot, root frame)",
-        most_loaded_leg=loads.most_loaded_leg,
+        most_loaded_leg=loads.most_loaded_leg if most_loaded_leg is None else most_loaded_leg,
         assumption="legs carry only vertical components along their axes; horizontal "
                    "forces and yaw moment go to the anchoring",
         legs="1 left front, 2 right front, 3 left rear, 4 right rear; compression positive",
@@ -98,31 +100,53 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("freeflyer", "fixed"), default="freeflyer",
                    help="base-wrench method: free-flyer root held still (default, batched "
                         "in C++) or fixed-base RNEA through joint 1 + base weight")
+    p.add_argument("--chunk", type=int, default=100_000, metavar="N",
+                   help="samples read, computed and written at a time (default 100000; "
+                        "bounds the memory for long files; a file without dq/ddq columns "
+                        "is read whole for its global spline)")
     p.add_argument("-o", "--output", required=True, metavar="L.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from loads.legloads import leg_loads_from_trajectory
-    from rbs_hsd.io import write_csv
-    from robot.trajectory import check_limits, trajectory_from_csv
+    import numpy as np
 
+    from loads.legloads import iter_leg_loads
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import write_csv_chunks
+    from robot.trajectory import check_limits, iter_trajectory_csv
+
+    if args.chunk < 1:
+        raise ParameterError(f"--chunk must be >= 1 sample, got {args.chunk}")
     robot = robot_from_args(args)
     platform = platform_from_args(args)
-    traj = trajectory_from_csv(args.trajectory, n_joints=robot.n_joints,
-                               joint_names=robot.joint_names)
-    check_limits(traj, robot.limits)
-    traj = with_payload(traj, args.payload_kg)
-    loads = leg_loads_from_trajectory(robot, traj, platform=platform, method=args.method)
+    seen = {"n": 0, "peak": np.full(4, -np.inf), "first": None}
+
+    def pieces():
+        for traj in iter_trajectory_csv(args.trajectory, n_joints=robot.n_joints,
+                                        joint_names=robot.joint_names, chunk=args.chunk):
+            check_limits(traj, robot.limits, sample_offset=seen["n"])
+            seen["n"] += traj.n_samples
+            yield with_payload(traj, args.payload_kg)
+
+    def frames():
+        # One chunk of the file at a time: read, check, compute, write (bounded memory).
+        for part in iter_leg_loads(robot, pieces(), platform=platform, method=args.method):
+            seen["first"] = part if seen["first"] is None else seen["first"]
+            seen["peak"] = np.maximum(seen["peak"], part.leg.max(axis=0))
+            yield part.to_dataframe()
+
     params = {"trajectory": str(Path(args.trajectory)), "payload_kg": args.payload_kg,
               "method": args.method, "platform_file": args.platform,
-              "robot_source": robot.source}
-    path = write_csv(args.output, loads.to_dataframe(),
-                     sidecar=legloads_sidecar(loads=loads, robot=robot, platform=platform,
-                                              parameters=params))
-    leg = loads.leg
-    print(f"wrote {path}: {traj.n_samples} samples; W = "
-          + ", ".join(f"{w:.1f}" for w in loads.W)
-          + f" N; peak leg force {leg.max():.1f} N on leg {loads.most_loaded_leg}")
+              "robot_source": robot.source, "chunk_samples": args.chunk}
+    path = write_csv_chunks(
+        args.output, frames(),
+        sidecar=lambda: legloads_sidecar(
+            loads=seen["first"], robot=robot, platform=platform, parameters=params,
+            most_loaded_leg=int(np.argmax(seen["peak"])) + 1))
+    leg = int(np.argmax(seen["peak"])) + 1
+    print(f"wrote {path}: {seen['n']} samples; W = "
+          + ", ".join(f"{w:.1f}" for w in seen["first"].W)
+          + f" N; peak leg force {seen['peak'].max():.1f} N on leg {leg}")
     return 0
