@@ -134,13 +134,15 @@ def write_csv(
     """Write ``frame`` to ``path`` in round-trip precision, plus its JSON sidecar.
 
     Both files are written atomically; the CSV first, then the sidecar.
-    NaN is refused (a NaN in a result is a bug, not a value) except in the columns
+    NaN in a numeric column is refused (a NaN in a result is a bug, not a value; text
+    columns may hold empty values) except in the columns
     named in ``allow_empty``, where it means "not applicable" and is written as an
     empty field (e.g. ``u_V`` of a run without a fixed valve command).
     Returns the CSV path.
     """
     path = Path(path)
-    nan_cols = frame.columns[frame.isna().any()].tolist()
+    numeric = frame.select_dtypes(include="number")
+    nan_cols = numeric.columns[numeric.isna().any()].tolist()
     bad = [c for c in nan_cols if c not in set(allow_empty)]
     if bad:
         raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
