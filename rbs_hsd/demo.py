@@ -256,8 +256,9 @@ def run_demo(
         _save_fig(figs.legloads_figure(legs.to_dataframe(), title="Leg cylinder forces"),
                   out / "legloads.png", files)
         _save_fig(_pa_overlay(cases, leg), out / "pA_cases.png", files)
-        freq = frequency_response(params=params)
-        _save_fig(figs.frequency_figure(freq.to_frame(), title="Damping index D(omega)"),
+        freq = frequency_response(params, u=(1.0, 2.0, 5.0, 10.0), pA=(1e6,))  # Figure 7
+        _save_fig(figs.frequency_figure(
+            freq.to_frame(), title="Damping index D(omega), paper Figure 7 (p_A = 1 MPa)"),
                   out / "damping_index.png", files)
         if passive_table is not None:
             _save_fig(_tradeoff_figure(passive_table, lqg_part), out / "tradeoff.png", files)

@@ -1,0 +1,67 @@
+"""The main job end to end on a short cycle: files, summary rows, physics sanity."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rbs_hsd.cli import main
+from rbs_hsd.demo import run_demo
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    return run_demo(out_dir=out, n_bricks=1, passive_grid=(0.5, 2.0, 10.0), log=None)
+
+
+def test_demo_writes_every_file_with_a_sidecar(demo):
+    names = {p.name for p in demo.files}
+    for stem in ("trajectory", "basewrench", "legloads", f"profile_leg{demo.leg}",
+                 "sim_none", "sim_passive", "sim_lqg", "summary"):
+        assert f"{stem}.csv" in names
+        assert (demo.out_dir / f"{stem}.csv.json").exists()
+    for png in ("trajectory", "basewrench", "legloads", "pA_cases", "damping_index", "tradeoff"):
+        path = demo.out_dir / f"{png}.png"
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    side = json.loads((demo.out_dir / "legloads.csv.json").read_text())
+    assert side["kind"] == "legloads" and "platform" in side and side["units"]["leg1"] == "N"
+
+
+def test_demo_summary_has_the_three_cases_and_consistent_metrics(demo):
+    s = demo.summary.set_index("case")
+    assert list(s.index) == ["none", "passive", "lqg"]
+    assert s.loc["passive", "u_V"] in (0.5, 2.0, 10.0)
+    # The passive row is the least-J fixed command under the same design.
+    assert s.loc["passive", "J"] == pytest.approx(demo.passive_table["J"].min())
+    for case in s.index:
+        assert np.isfinite(s.loc[case, ["peak_pA_MPa", "delta_p", "min_pB_MPa", "J"]]
+                           .astype(float)).all()
+
+
+def test_demo_static_leg_loads_carry_platform_and_robot_weight(demo):
+    legs = pd.read_csv(demo.out_dir / "legloads.csv")
+    side = json.loads((demo.out_dir / "legloads.csv.json").read_text())
+    platform = side["platform"]
+    mass = sum(item["mass_kg"] for item in platform["masses"])
+    cos_alpha = np.cos(np.radians(np.asarray(platform["inclination_deg"], dtype=float)))
+    W = legs[[f"W{i}" for i in range(1, 5)]].iloc[0].to_numpy()
+    # Robot 450 kg (435 kg arm + 15 kg gripper) and no payload at the start of the cycle.
+    assert float(np.sum(W * cos_alpha)) == pytest.approx((mass + 450.0) * G, rel=1e-9)
+
+
+def test_demo_cli_reruns_into_the_same_folder(tmp_path, capsys):
+    rc = main(["demo", "-o", str(tmp_path / "d"), "--n-bricks", "1", "--t-end", "3", "-q"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "none" in out and "passive" in out and "lqg" in out
+    first = sorted(p.name for p in (tmp_path / "d").iterdir())
+    (tmp_path / "d" / "mine.txt").write_text("kept")
+    assert main(["demo", "-o", str(tmp_path / "d"), "--n-bricks", "1", "--t-end", "3", "-q"]) == 0
+    again = sorted(p.name for p in (tmp_path / "d").iterdir())
+    assert again == sorted(first + ["mine.txt"])
