@@ -13,8 +13,13 @@
     excitation period repeated), measured in a subprocess: peak RSS (``ru_maxrss``,
     trajectory included) and the tracemalloc peak of the leg-load computation itself.
     Target: peak RSS < 1.5 GB.
+(d) with ``--cli-memory``: peak RSS of ``rbs-hsd basewrench`` and ``rbs-hsd legloads``
+    (separate processes) on a one-hour 1 kHz trajectory file (3.6 M rows, ~1.4 GB,
+    written to a temporary folder and deleted afterwards). The commands read, compute
+    and write in chunks. Target: < 1.5 GB each.
 
-Timings are the best of ``--repeat`` runs. Missed targets are printed as MISSED.
+Timings are medians of ``--repeat`` interleaved runs, ratios the median of the
+per-run ratios. Missed targets are printed as MISSED.
 """
 
 from __future__ import annotations
@@ -47,25 +52,22 @@ def _fourier(robot, n: int, *, seed: int = 1):
                       joint_names=one.joint_names, meta={"generator": "fourier, repeated"})
 
 
-def _best(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+def _interleaved(fns: dict, repeat: int, *, baseline: str) -> dict:
+    """Median time of each function and median of its per-repeat ratio to ``baseline``.
 
-
-def _interleaved(fns: dict, repeat: int) -> dict:
-    """Best time of each function, run in turn in every repeat, so that a change of the
-    machine's load (other jobs) hits all of them alike."""
-    best = {k: np.inf for k in fns}
+    The functions run in turn in every repeat, so that a change of the machine's load
+    (other jobs) hits all of them alike; the ratio is taken within each repeat, and the
+    median over repeats is reported (robust to one disturbed repeat).
+    """
+    times = {k: [] for k in fns}
     for _ in range(repeat):
         for k, fn in fns.items():
             t0 = time.perf_counter()
             fn()
-            best[k] = min(best[k], time.perf_counter() - t0)
-    return best
+            times[k].append(time.perf_counter() - t0)
+    base = np.array(times[baseline])
+    return {k: (float(np.median(v)), float(np.median(np.array(v) / base)))
+            for k, v in times.items()}
 
 
 def bench_api(n: int, repeat: int) -> list[tuple]:
@@ -87,19 +89,22 @@ def bench_api(n: int, repeat: int) -> list[tuple]:
 
     fns = {
         "bare loop pin.rnea (fixed base)": bare,
-        "leg_loads_from_trajectory (default: freeflyer)":
+        "leg_loads_from_trajectory (default method)":
             lambda: leg_loads_from_trajectory(robot, traj),
         "leg_loads_from_trajectory, method=fixed":
             lambda: leg_loads_from_trajectory(robot, traj, method="fixed"),
-        "  of which robot.wrench.base_wrench, freeflyer":
-            lambda: base_wrench(robot, traj, method="freeflyer"),
+        "leg_loads_from_trajectory, method=freeflyer":
+            lambda: leg_loads_from_trajectory(robot, traj, method="freeflyer"),
         "  of which robot.wrench.base_wrench, fixed":
             lambda: base_wrench(robot, traj, method="fixed"),
+        "  of which robot.wrench.base_wrench, freeflyer":
+            lambda: base_wrench(robot, traj, method="freeflyer"),
+        "  robot.wrench.base_wrench, fixed-loop (reference)":
+            lambda: base_wrench(robot, traj, method="fixed-loop"),
     }
-    best = _interleaved(fns, repeat)
-    t_bare = best["bare loop pin.rnea (fixed base)"]
-    targets = {"leg_loads_from_trajectory (default: freeflyer)": TARGET_RATIO}
-    return [(k, n / t, t, t / t_bare, targets.get(k)) for k, t in best.items()]
+    res = _interleaved(fns, repeat, baseline="bare loop pin.rnea (fixed base)")
+    targets = {k: TARGET_RATIO for k in fns if k.startswith("leg_loads")}
+    return [(k, n / t, t, ratio, targets.get(k)) for k, (t, ratio) in res.items()]
 
 
 _PLAIN = """
@@ -150,8 +155,8 @@ def bench_cli(n: int, repeat: int) -> list[tuple]:
             if code != 0:
                 raise RuntimeError(f"rbs-hsd basewrench exited with {code}")
 
-        best = _interleaved({"plain": plain, "cli": cli}, repeat)
-        t_plain, t_cli = best["plain"], best["cli"]
+        res = _interleaved({"plain": plain, "cli": cli}, repeat, baseline="plain")
+        (t_plain, _), (t_cli, r_cli) = res["plain"], res["cli"]
         # Same numbers from both (sanity, not timed).
         a = pd.read_csv(dst_plain).to_numpy()
         b = pd.read_csv(dst_cli).to_numpy()
@@ -159,7 +164,7 @@ def bench_cli(n: int, repeat: int) -> list[tuple]:
     return [
         ("plain script: pandas + free-flyer pin.rnea loop", n / t_plain, t_plain, 1.0, None),
         (f"rbs-hsd basewrench in-process (max |diff| {err:.1e})", n / t_cli, t_cli,
-         t_cli / t_plain, TARGET_RATIO),
+         r_cli, TARGET_RATIO),
     ]
 
 
@@ -200,9 +205,54 @@ def bench_memory(n: int) -> None:
     print(f"  tracemalloc peak of the leg loads call  {float(peak) / 1e9:8.3f} GB")
 
 
+_CHILD_RSS = """
+import resource, subprocess, sys, time
+t0 = time.perf_counter()
+code = subprocess.run(sys.argv[1:], capture_output=True, text=True)
+if code.returncode != 0:
+    sys.exit(code.stderr)
+print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, time.perf_counter() - t0)
+"""
+
+
+def _write_long_file(path: Path, n: int) -> None:
+    """n samples (1 kHz) of a repeated 10 s Fourier period, written 10 s at a time."""
+    from robot.model import load_robot
+
+    per = 10_000
+    df = _fourier(load_robot("irb4600"), per).to_dataframe()
+    with open(path, "w") as fh:
+        for k in range(0, n, per):
+            part = df.iloc[: min(per, n - k)].copy()
+            part["t"] = (np.arange(len(part)) + k) * 1e-3
+            part.to_csv(fh, index=False, header=k == 0, float_format="%.17g")
+
+
+def bench_cli_memory(n: int) -> None:
+    exe = Path(sys.executable).with_name("rbs-hsd")
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "T.csv"
+        t0 = time.perf_counter()
+        _write_long_file(src, n)
+        print(f"\n(d) CLI peak memory on a {n}-row trajectory file "
+              f"({src.stat().st_size / 1e9:.2f} GB, written in {time.perf_counter() - t0:.0f} s)")
+        for cmd in ("basewrench", "legloads"):
+            out = subprocess.run(
+                [sys.executable, "-c", _CHILD_RSS, str(exe), cmd, "--trajectory", str(src),
+                 "-o", str(Path(tmp) / f"{cmd}.csv")], capture_output=True, text=True)
+            if out.returncode != 0:
+                raise RuntimeError(out.stderr)
+            rss_kib, wall = out.stdout.split()
+            gb = float(rss_kib) * 1024.0 / 1e9
+            print(f"  rbs-hsd {cmd:10s} peak RSS {gb:6.3f} GB  ({float(wall):5.1f} s)   "
+                  f"target < {TARGET_MEMORY_GB} GB: "
+                  f"{'ok' if gb < TARGET_MEMORY_GB else 'MISSED'}")
+            (Path(tmp) / f"{cmd}.csv").unlink()
+
+
 def _print(title: str, rows: list[tuple]) -> None:
     print(f"\n{title}")
-    print(f"{'':56s} {'samples/s':>12s} {'time s':>9s} {'ratio':>7s}  target")
+    print(f"{'':56s} {'samples/s':>12s} {'median s':>9s} {'ratio':>7s}  target")
     for name, rate, t, ratio, target in rows:
         verdict = "" if target is None else (
             f"<= {target}x {'ok' if ratio <= target else 'MISSED'}")
@@ -218,8 +268,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="samples of the trajectory file for (b) (default 200000)")
     ap.add_argument("--memory-samples", type=int, default=3_600_000,
                     help="samples for (c) (default 3600000: one hour at 1 kHz)")
-    ap.add_argument("--repeat", type=int, default=3, help="timing repeats, best kept (default 3)")
+    ap.add_argument("--repeat", type=int, default=5, help="timing repeats, median reported (default 5)")
     ap.add_argument("--skip-memory", action="store_true", help="skip (c)")
+    ap.add_argument("--cli-memory", action="store_true",
+                    help="also run (d): CLI peak memory on a one-hour file (~1.4 GB of "
+                         "temporary disk, a few minutes)")
     args = ap.parse_args(argv)
     _print(f"(a) trajectory -> leg loads, public API, {args.samples} samples",
            bench_api(args.samples, args.repeat))
@@ -227,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
            bench_cli(args.cli_samples, max(1, args.repeat - 1)))
     if not args.skip_memory:
         bench_memory(args.memory_samples)
+    if args.cli_memory:
+        bench_cli_memory(args.memory_samples)
     return 0
 
 
