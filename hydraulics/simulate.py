@@ -314,8 +314,10 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
     compile : bool
         Compile the interval function to C (cached); falls back to the CasADi VM.
     fallback : bool
-        When the Newton iteration fails to converge, rerun once with 4 x the substeps
-        and one more iteration before raising SolverError.
+        When the Newton iteration fails to converge, rerun with 4 x the substeps and one
+        more iteration, then, if that fails too, with 16 x the substeps and two more
+        iterations, before raising SolverError (``solver["fallback_used"]`` says so;
+        ``solver["substeps"]`` and ``solver["newton"]`` are those of the run returned).
     options : ModelOptions, optional
         Only with ``HSDParams``.
     x0 : ndarray, optional
@@ -356,24 +358,31 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
             raise ParameterError(f"x0 must have {model.nx} entries {model.state_names}")
     precharge_check(model, p_work=float(x0[2]))
     if method == "sdirk3":
-        attempts = [(int(substeps), int(newton))]
+        # (refinement of the output grid, Newton iterations); refining the grid r-fold
+        # with the same substeps is r x the substeps per output interval (same loads,
+        # same command, same steps) without compiling an r x larger function
+        attempts = [(1, int(newton))]
         if fallback:
-            attempts.append((4 * int(substeps), int(newton) + 1))
-        first_failure = None
-        for i, (sub, nw) in enumerate(attempts):
+            # the second rescue level is for the turbulent orifice at a nearly closed
+            # valve (u ~ 0.1 V) under a multi-kN shock: it needs ~16x the default
+            # substeps where the load steps (measured: 4 kN at 0.1 V, 8 kN at 0.03-0.2 V)
+            attempts += [(4, int(newton) + 1), (16, int(newton) + 2)]
+        failures = []
+        for i, (refine, nw) in enumerate(attempts):
             try:
-                x, wall, solver, pmin = _sdirk_run(model, t, x0, uu, F_L, substeps=sub,
-                                                   newton=nw, compile=compile)
+                x, wall, solver, pmin = _sdirk_refined(model, t, x0, uu, F_L, refine=refine,
+                                                       substeps=int(substeps), newton=nw,
+                                                       compile=compile)
                 solver["fallback_used"] = i > 0
                 break
             except CavitationError:
                 raise  # physics, not numerics: finer steps do not help
             except SolverError as exc:
                 if i == len(attempts) - 1:
-                    if first_failure is None:
+                    if not failures:
                         raise
-                    raise SolverError(f"{exc} (first attempt: {first_failure})") from exc
-                first_failure = str(exc)
+                    raise SolverError(f"{exc} (earlier attempts: {'; '.join(failures)})") from exc
+                failures.append(str(exc))
         check_cavitation(model, t, x, pmin=pmin)
     elif method in ("bdf", "radau"):
         # solve_ivp's names are "BDF" and "Radau" (method.upper() gave "RADAU": fixed)
@@ -455,8 +464,32 @@ def _call(fun, args, results) -> None:
     trigger()
 
 
+def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: int,
+                   newton: int, compile: bool):
+    """:func:`_sdirk_run` on the output grid refined ``refine``-fold, decimated back.
+
+    The load is linear and the command constant within each output interval, so the
+    refined run takes exactly the steps of ``refine * substeps`` substeps per interval.
+    Failure messages name times on the refined grid.
+    """
+    if refine == 1:
+        return _sdirk_run(model, t, x0, uu, F_L, substeps=substeps, newton=newton,
+                          compile=compile)
+    N = t.size - 1
+    dt = float(t[1] - t[0])
+    tf = t[0] + (dt / refine) * np.arange(N * refine + 1)
+    uf = np.append(np.repeat(uu[:-1], refine), uu[-1])
+    Ff = np.interp(tf, t, F_L)
+    xf, wall, solver, pminf = _sdirk_run(
+        model, tf, x0, uf, Ff, substeps=substeps, newton=newton, compile=compile,
+        describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
+                 f"grid) and {newton} Newton iterations")
+    solver.update(dt=dt, substeps=refine * substeps, grid_refinement=refine)
+    return xf[::refine], wall, solver, pminf.reshape(N, refine, 2).min(axis=1)
+
+
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
-               compile: bool) -> tuple[np.ndarray, float, dict]:
+               compile: bool, describe: str | None = None) -> tuple:
     """The SDIRK horizon in ``mapaccum`` pieces; SolverError on NaN or unconverged Newton.
 
     The interval function (compiled to C when asked) tracks the smallest chamber
@@ -503,8 +536,9 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
         bad = np.nonzero(~finite | ~(corr[sl] <= NEWTON_TOL))[0]
         # a cavitating chamber usually makes the Newton iteration fail right after:
         # report the cause (cavitation) when it comes first
-        cav = _first_cavitation(model, pmin[sl])
-        if cav is not None and (not bad.size or cav[0] <= bad[0]):
+        # (only intervals before a failed one: a diverging iteration gives garbage)
+        cav = _first_cavitation(model, pmin[i0:i0 + (int(bad[0]) if bad.size else n)])
+        if cav is not None:
             k = i0 + cav[0]
             raise _cavitation_error(model, cav[1], float(pmin[k, cav[1]]),
                                     f"{t[k]:.6g}..{t[k + 1]:.6g} s")
@@ -514,8 +548,8 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
                 f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
             raise SolverError(
                 f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
-                f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with {substeps} substeps and "
-                f"{newton} Newton iterations: {why}")
+                f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with "
+                f"{describe or f'{substeps} substeps and {newton} Newton iterations'}: {why}")
         i0 += n
     solver = dict(method="sdirk3 (Alexander, order 3, L-stable)", dt=dt, substeps=substeps,
                   newton=newton, newton_tol=NEWTON_TOL, compiled=compile,

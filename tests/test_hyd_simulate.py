@@ -230,9 +230,23 @@ def test_cavitation_between_output_samples_is_caught():
     assert issubclass(CavitationError, SolverError)
 
 
-def test_failed_fallback_names_both_attempts():
-    with pytest.raises(SolverError, match=r"4 substeps and 2 Newton.*first attempt: .*1 substeps"):
-        simulate(P, profile=PULSE, u=1.0, newton=1, substeps=1, dt=1e-2)
+def test_failed_fallback_names_every_attempt():
+    prof = profiles.pulse(amplitude=8000.0, start=0.1, duration=0.2, t_end=0.35)
+    with pytest.raises(SolverError, match=r"reached t = 0\.3\d* s .* 16 substeps per output "
+                                          r"interval .* 3 Newton.*earlier attempts: .*1 substeps"
+                                          r".*; .*4 substeps per output interval"):
+        simulate(P, profile=prof, u=0.1, newton=1, substeps=1)
+
+
+@pytest.mark.parametrize("F, u", [(4000.0, 0.1), (8000.0, 0.03), (8000.0, 0.2)])
+def test_nearly_closed_orifice_under_large_shock_is_rescued(F, u):
+    # these failed with the single 4x fallback; the 16x level integrates them, and the
+    # rescued run agrees with a run at 64 substeps (reference accuracy)
+    prof = profiles.pulse(amplitude=F, start=0.05, duration=0.2, t_end=0.4)
+    r = simulate(P, profile=prof, u=u)
+    assert r.solver["fallback_used"]
+    ref = simulate(P, profile=prof, u=u, substeps=64, newton=4, fallback=False)
+    assert np.abs(r.state("pA") - ref.state("pA")).max() < 1e-3 * np.ptp(ref.state("pA"))
 
 
 def test_simulate_radau_method_runs_and_agrees():
