@@ -107,3 +107,14 @@ def test_each_model_option_is_recorded(tmp_path, prof_csv, opt):
     side = json.loads((tmp_path / "r.csv.json").read_text())
     assert side["options"][opt[0].lstrip("-")] == opt[1]
     assert side["solver"]["min_pB_internal"] <= side["metrics"]["min_pB"]
+
+
+def test_precharge_above_working_pressure_warns_once_and_is_recorded(tmp_path, prof_csv, capsys):
+    toml = tmp_path / "P.toml"
+    toml.write_text("[operating]\np_B0 = 2e6\n")  # p_A0 = 5.2 MPa < p0 = 10 MPa
+    out = tmp_path / "r.csv"
+    assert main(["simulate", "--profile", str(prof_csv), "--params", str(toml), "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: accumulator precharge") == 1 and "inactive" in err
+    side = json.loads((tmp_path / "r.csv.json").read_text())
+    assert len(side["warnings"]) == 1 and "inactive" in side["warnings"][0]

@@ -17,8 +17,10 @@ Output CSV (SI): t [s], y [m, positive when the load pushes the piston in], v [m
 pA, pB [Pa gauge], qc [m^3/s, tube flow towards the accumulator], pacc [Pa gauge,
 accumulator gas pressure], pL = pA - (A_B/A_A) pB [Pa], F [N, shock force]. The JSON
 sidecar records every parameter, the model options, the solver settings, solver_wall_s
-(integration wall time, s) and the metrics (peak p_A, delta_p, settling time, minimum
-pressures, dissipated energy). Defaults are the most physical model choices.
+(integration wall time, s), the metrics (peak p_A, delta_p, settling time, minimum
+pressures, dissipated energy) and any warning (a precharge above the working pressure:
+the accumulator is inactive). Defaults are the most physical model choices. A run that
+cavitates or whose solver fails writes no file and exits with status 2.
 """
 
 
@@ -75,7 +77,10 @@ def _read_profile(args):
 
 
 def run(args: argparse.Namespace) -> int:
-    from hydraulics.model import ModelOptions, build_model
+    import sys
+    import warnings
+
+    from hydraulics.model import AccumulatorInactiveWarning, ModelOptions, build_model
     from hydraulics.params import params_from_args
     from hydraulics.simulate import UNITS, simulate
     from rbs_hsd.io import make_sidecar, write_csv
@@ -87,8 +92,13 @@ def run(args: argparse.Namespace) -> int:
     if args.damper == "passive":
         params.check_u(args.u)
     model = build_model(params, opts)
-    res = simulate(model, profile=prof, u=args.u, t_end=args.t_end, dt=args.dt,
-                   substeps=args.substeps)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccumulatorInactiveWarning)
+        res = simulate(model, profile=prof, u=args.u, t_end=args.t_end, dt=args.dt,
+                       substeps=args.substeps)
+    notes = [str(w.message) for w in caught if issubclass(w.category, AccumulatorInactiveWarning)]
+    for note in notes:
+        print(f"warning: {note}", file=sys.stderr)
     met = res.metrics
     side = make_sidecar(
         kind="simulation", units=UNITS, parameters=params.to_dict(),
@@ -96,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
         metrics=met.to_dict(), derived=params.derived(),
         input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W,
                "u_V": args.u if args.damper == "passive" else None},
+        warnings=notes,
     )
     write_csv(args.output, res.to_dataframe(), sidecar=side)
     print(f"peak pA = {met.peak_pA / 1e6:.4f} MPa, delta_p = {met.delta_p * 100:.3f} %, "
