@@ -36,7 +36,8 @@ def test_undamped_matches_solve_ivp_radau():
     assert np.abs(r.x[:, 2] - ref["x"][:, 2]).max() < 2e-3 * np.ptp(ref["x"][:, 2])
 
 
-@pytest.mark.parametrize("opts", [LINEAR, ModelOptions(volumes="constant", accumulator="constant")])
+@pytest.mark.parametrize("opts", [LINEAR, ModelOptions(volumes="constant", accumulator="constant"),
+                                  ModelOptions(), ModelOptions(valve="linear")])
 def test_small_shock_matches_own_linearisation(opts):
     m = build_model(P, opts)
     x0 = equilibrium(m)
