@@ -391,7 +391,7 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         check_cavitation(model, t, x)
     else:
         raise ParameterError(f"method = {method!r} is not one of 'sdirk3', 'bdf', 'radau'")
-    outs = _outputs(model, x, uu, F_L, compile=compile)
+    outs = _outputs(model, x, uu, F_L, compile=compile and t.size > _COMPILE_PIECES_FROM)
     metrics = compute_metrics(model, t, x, outs, F_L)
     return SimResult(t=t, x=x, outputs=outs, u=uu, F_L=F_L, F=F, state_names=model.state_names,
                      output_names=model.output_names, metrics=metrics, solver_wall_s=wall,
@@ -428,6 +428,9 @@ def _outputs(model: HSDModel, x: np.ndarray, uu: np.ndarray, F_L: np.ndarray, *,
 
 _CHUNK = 1024
 """Longest horizon piece of one ``mapaccum`` call (pieces are powers of two)."""
+_COMPILE_PIECES_FROM = 4 * _CHUNK
+"""Runs of at least this many intervals also compile the full piece and the outputs map
+(~0.5 s once per model and step, cached on disk; saves ~20 % of a long run)."""
 
 
 def _pieces(n: int) -> list[int]:
@@ -506,15 +509,18 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
         return interval_function(model, dt=dt, substeps=substeps, newton=newton, track_min=True)
 
     fun = _cached(model, fkey, lambda: compiled(interval()) if compile else interval())
+    N = t.size - 1
+
+    # compiling the long piece (and the outputs map) pays off from a few chunks on
+    big = compile and N >= _COMPILE_PIECES_FROM
 
     def piece(n):
-        if n == _CHUNK and compile:
+        if n == _CHUNK and big:
             # the full-length piece compiled as a whole: a C loop, ~20 % faster than
             # the CasADi VM stepping through the compiled interval function
             return compiled(interval().mapaccum(f"hsd_horizon_{n}", n))
         return fun.mapaccum("hsd_horizon", n)
 
-    N = t.size - 1
     nx = model.nx
     X = np.empty((N + 1, nx))
     X[0] = x0
@@ -526,7 +532,7 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     wall = 0.0
     i0 = 0
     for n in _pieces(N):
-        acc = _cached(model, fkey + ("mapaccum", n), lambda n=n: piece(n))
+        acc = _cached(model, fkey + ("mapaccum", n, n == _CHUNK and big), lambda n=n: piece(n))
         sl = slice(i0, i0 + n)
         t_wall = time.perf_counter()
         _call(acc, [np.ascontiguousarray(X[i0]), u_in[sl], F0[sl], F1[sl]],

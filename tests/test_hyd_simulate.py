@@ -246,7 +246,8 @@ def test_nearly_closed_orifice_under_large_shock_is_rescued(F, u):
     prof = profiles.pulse(amplitude=F, start=0.05, duration=0.2, t_end=0.4)
     r = simulate(P, profile=prof, u=u)
     assert r.solver["fallback_used"]
-    ref = simulate(P, profile=prof, u=u, substeps=64, newton=4, fallback=False)
+    # (CasADi VM: compiling a 64-substep interval function would take far longer)
+    ref = simulate(P, profile=prof, u=u, substeps=64, newton=4, fallback=False, compile=False)
     assert np.abs(r.state("pA") - ref.state("pA")).max() < 1e-3 * np.ptp(ref.state("pA"))
 
 
