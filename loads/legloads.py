@@ -256,7 +256,7 @@ def _rest_trajectory(trajectory: "Trajectory") -> "Trajectory":
 
 def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
                               platform: Platform | None = None, payload: "Payload | None" = None,
-                              chunk: int = DEFAULT_CHUNK, method: str = "freeflyer",
+                              chunk: int = DEFAULT_CHUNK, method: str = "fixed",
                               gravity: float = G, n_threads: int = 1) -> LegLoads:
     """Leg loads over a joint trajectory, computed chunk by chunk.
 
@@ -274,9 +274,10 @@ def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
     chunk : int
         Samples per base-wrench chunk; the working memory is a few hundred bytes per
         chunk sample besides the result (32 bytes per sample for F).
-    method : {"freeflyer", "fixed"}
-        Base-wrench method (``robot.wrench``; they agree to 1e-9). Default "freeflyer":
-        its RNEA loop runs in C++ (``pinocchio.rneaInParallel``), the fastest here.
+    method : {"fixed", "freeflyer"}
+        Base-wrench method (``robot.wrench``; they agree to 1e-9). Default "fixed", the
+        faster one (fixed-base Newton-Euler over all samples at once,
+        ``robot.batch_rnea``); "freeflyer" runs Pinocchio's free-flyer RNEA in C++.
     gravity : float
         m/s^2, for the robot and the platform's own weight.
     n_threads : int
@@ -315,7 +316,7 @@ def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
 
 def iter_leg_loads(robot: "RobotModel", trajectories: "Iterable[Trajectory]", *,
                    platform: Platform | None = None, payload: "Payload | None" = None,
-                   method: str = "freeflyer", gravity: float = G,
+                   method: str = "fixed", gravity: float = G,
                    n_threads: int = 1) -> "Iterator[LegLoads]":
     """Leg loads of a long trajectory given as consecutive pieces (bounded memory).
 

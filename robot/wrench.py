@@ -14,7 +14,7 @@ and against the per-sample ``pin.rnea`` reference):
     move). The wrench through joint 1 is the fixed-base Newton-Euler recursion evaluated
     for all samples at once in NumPy on the Pinocchio model's placements, axes and
     inertias (:func:`robot.batch_rnea.root_wrench`); it is what ``pin.rnea`` leaves in
-    ``data.f[1]``, moved to the root frame. The fastest method (about 0.8 x a bare Python
+    ``data.f[1]``, moved to the root frame. The faster method (0.7-1.0 x a bare Python
     loop of ``pin.rnea`` calls, ``benchmarks/bench_loads.py``).
 ``"freeflyer"``
     RNEA on the model with a ``JointModelFreeFlyer`` root held still (root q = identity,

@@ -19,7 +19,9 @@ A JSON sidecar W.csv.json records units, robot, gravity, payload and method.
 The payload is none unless the file has payload_kg or --payload-kg is given; payloads
 have the default brick's shape (250 x 120 x 65 mm box, COM at the tool frame) scaled to
 their mass. The trajectory is checked against the robot's joint position, speed and
-acceleration limits. Bad input: one-line error, exit code 2, no output file.
+acceleration limits. Long files are read, computed and written --chunk samples at a
+time (a one-hour 1 kHz file stays well under 1 GB of memory). Bad input (also late in
+the file): one-line error, exit code 2, no output file.
 """
 
 
@@ -43,9 +45,11 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="payload mass in kg held during the whole trajectory (replaces a "
                         "payload_kg column); IRB-4600: at most 25 kg (40 kg rated minus "
                         "the 15 kg gripper)")
-    p.add_argument("--method", choices=("fixed", "freeflyer"), default="freeflyer",
-                   help="'freeflyer': root held still, RNEA's first 6 outputs (default, "
-                        "batched in C++); 'fixed': force through joint 1 + base weight")
+    p.add_argument("--method", choices=("fixed", "freeflyer"), default="fixed",
+                   help="'fixed' (default, the faster): force through joint 1 + base "
+                        "weight, fixed-base Newton-Euler over all samples at once; "
+                        "'freeflyer': root held still, RNEA's first 6 outputs (Pinocchio, "
+                        "batched in C++). They agree to 1e-9")
     p.add_argument("--gravity", type=float, default=9.81, metavar="G",
                    help="gravitational acceleration in m/s^2 along -z (default 9.81)")
     p.add_argument("--no-limit-check", action="store_true",

@@ -20,7 +20,8 @@ optional payload_kg [kg]. Output CSV columns: t [s], W1..W4 [N] (static: platfor
 robot at rest in the initial pose with the initial payload), F1..F4 [N] (the rest),
 leg1..leg4 = W + F [N]; along each cylinder axis, compression positive; legs
 1 left front, 2 right front, 3 left rear, 4 right rear. A JSON sidecar records units,
-robot, platform (every field) and every parameter.
+robot, platform (every field) and every parameter. Long files are read, computed and
+written --chunk samples at a time; bad input anywhere: one-line error, exit 2, no output.
 """
 
 
@@ -97,9 +98,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--trajectory", required=True, metavar="T.csv",
                    help="joint trajectory CSV (t s, q rad, dq rad/s, ddq rad/s^2, payload_kg kg)")
     add_robot_arguments(p)
-    p.add_argument("--method", choices=("freeflyer", "fixed"), default="freeflyer",
-                   help="base-wrench method: free-flyer root held still (default, batched "
-                        "in C++) or fixed-base RNEA through joint 1 + base weight")
+    p.add_argument("--method", choices=("fixed", "freeflyer"), default="fixed",
+                   help="base-wrench method: fixed-base force through joint 1 + base "
+                        "weight (default, the faster) or free-flyer root held still "
+                        "(Pinocchio RNEA batched in C++); they agree to 1e-9")
     p.add_argument("--chunk", type=int, default=100_000, metavar="N",
                    help="samples read, computed and written at a time (default 100000; "
                         "bounds the memory for long files; a file without dq/ddq columns "

@@ -108,8 +108,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "(default: robot.bricklaying's, inside ABB's endurance envelope)")
     r = p.add_argument_group("robot and platform (bricklaying, fourier)")
     add_robot_arguments(r)
-    r.add_argument("--method", choices=("freeflyer", "fixed"),
-                   help="base-wrench method (default freeflyer)")
+    r.add_argument("--method", choices=("fixed", "freeflyer"),
+                   help="base-wrench method (default fixed, the faster; they agree to 1e-9)")
     p.add_argument("-o", "--output", required=True, metavar="X.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p
@@ -179,7 +179,7 @@ def _robot_profile(args: argparse.Namespace, given: dict) -> int:
         if "speed_fraction" in given:
             kw["speed_fraction"] = given["speed_fraction"]
         traj = bricklaying_cycle(robot, **kw)
-    method = given.get("method", "freeflyer")
+    method = given.get("method", "fixed")
     loads = leg_loads_from_trajectory(robot, traj, platform=platform, method=method)
     tpath = trajectory_path(args.output)
     params = {"kind": args.kind, **kw, "method": method, "payload_kg": args.payload_kg,
