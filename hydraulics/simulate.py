@@ -2,8 +2,9 @@
 
 :func:`simulate` starts from the rest state of the first sample's load
 (:func:`hydraulics.model.equilibrium`), integrates with the implicit SDIRK scheme of
-:mod:`hydraulics.integrator` (one CasADi ``mapaccum`` over the horizon, compiled to C
-when possible) and returns a :class:`SimResult` in SI units. :func:`simulate_scipy`
+:mod:`hydraulics.integrator` (cached CasADi ``mapaccum`` pieces over the horizon,
+compiled to C when possible), checks every stage value for cavitation and returns a
+:class:`SimResult` in SI units. :func:`simulate_scipy`
 integrates the same equations with ``scipy.integrate.solve_ivp`` (reference for tests
 and the benchmark).
 """
