@@ -10,6 +10,9 @@ train with noise, in this process, one after the other; the largest p_A differen
 the two runs is printed as a sanity check.
 
 Targets (issue 4): >= 200x real time for ours, >= 20x faster than the baseline.
+The machine may be shared: ours is repeated (median and best of REPEATS reported) and
+timed both by wall clock and by this process's CPU time (``time.process_time``), which
+other processes on the machine do not inflate; the load average is printed.
 Run: .venv/bin/python benchmarks/bench_lqg.py
 """
 
@@ -27,6 +30,7 @@ from lqg.design import design_lqg
 
 T_OURS = 10.0
 T_BASE = 1.0
+REPEATS = 7
 
 
 def scenario(t_end):
@@ -83,19 +87,33 @@ def main() -> None:
     d = design_lqg(u0=0.5, semiactive={"fallback": "nominal", "q_deadband": 0.0})
     prof = scenario(T_OURS)
     simulate_lqg(d, profile=prof)  # build + compile once (cached)
-    walls = [simulate_lqg(d, profile=prof).sim.solver_wall_s for _ in range(5)]
-    ours = min(walls)
+    walls, cpus, totals = [], [], []
+    for _ in range(REPEATS):
+        w0, c0 = time.perf_counter(), time.process_time()
+        r = simulate_lqg(d, profile=prof)
+        totals.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+        walls.append(r.sim.solver_wall_s)
+    retried = r.sim.solver["retried_samples"]
     prof_b = scenario(T_BASE)
+    c0 = time.process_time()
     xb, wall_b = baseline(d, prof_b)
+    cpu_b = time.process_time() - c0
     r = simulate_lqg(d, profile=prof_b)
     err = np.abs(r.sim.x[:, 2] - xb[:, 2]).max()
-    rt_ours, rt_base = T_OURS / ours, T_BASE / wall_b
+    med = float(np.median(walls))
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"ours:     {T_OURS:g} s simulated in {ours * 1e3:.1f} ms (best of 5) -> "
-          f"{rt_ours:.0f}x real time (target >= 200x)")
-    print(f"baseline: {T_BASE:g} s simulated in {wall_b:.2f} s -> {rt_base:.2f}x real time")
-    print(f"speed-up: {rt_ours / rt_base:.0f}x (target >= 20x); max |p_A ours - baseline| = "
-          f"{err:.3g} Pa over {T_BASE:g} s")
+    print(f"ours:     {T_OURS:g} s simulated; compiled horizon {med * 1e3:.1f} ms median, "
+          f"{min(walls) * 1e3:.1f} ms best of {REPEATS} -> {T_OURS / med:.0f}x / "
+          f"{T_OURS / min(walls):.0f}x real time (target >= 200x); {retried} of "
+          f"{int(T_OURS / d.Tp)} samples retried in-loop")
+    print(f"          whole simulate_lqg call: {T_OURS / np.median(totals):.0f}x real time by "
+          f"wall clock, {T_OURS / np.median(cpus):.0f}x by CPU time (median)")
+    print(f"baseline: {T_BASE:g} s simulated in {wall_b:.2f} s wall, {cpu_b:.2f} s CPU -> "
+          f"{T_BASE / wall_b:.2f}x real time")
+    print(f"speed-up: {(T_OURS / np.median(totals)) / (T_BASE / wall_b):.0f}x by wall clock, "
+          f"{(T_OURS / np.median(cpus)) / (T_BASE / cpu_b):.0f}x by CPU time (target >= 20x); "
+          f"max |p_A ours - baseline| = {err:.3g} Pa over {T_BASE:g} s")
 
 
 if __name__ == "__main__":

@@ -18,7 +18,10 @@ horizon is a ``mapaccum`` (compiled to C with :func:`hydraulics.integrator.compi
 5. hold u over [t_k, t_k+1] (ZOH) and step the **nonlinear** plant with the valve spool
    lag (``ModelOptions(valve_lag=True)``, tau from the parameters) and the shock force
    linear between samples, as :func:`hydraulics.simulate.simulate` does, with the
-   L-stable SDIRK3 of :mod:`hydraulics.integrator`;
+   L-stable SDIRK3 of :mod:`hydraulics.integrator`; a sample whose Newton iteration
+   did not converge is redone at once with 4 x the substeps (:func:`retry_step`, a
+   CasADi switch inside the compiled horizon), so no sample forces a re-run of the
+   whole horizon;
 6. time update of the estimate with the drop the valve is expected to realise: the
    controller propagates its own copy of the spool lag (the first-order lag is exact
    for a held command) and evaluates the valve law at the estimated flow and the
@@ -53,6 +56,7 @@ from hydraulics.model import build_model, equilibrium, precharge_check
 from hydraulics.simulate import (
     NEWTON_TOL,
     SimResult,
+    _call,
     _profile_arrays,
     check_cavitation,
     compute_metrics,
@@ -62,6 +66,8 @@ from rbs_hsd.errors import DesignError, ParameterError, SolverError
 
 #: Largest valve resistance the estimator's time update believes, in units of R_nom.
 ESTIMATOR_R_MAX = 1.5
+#: Substep factor of the in-loop retry of a non-converged plant step (:func:`retry_step`).
+RETRY_SUBSTEPS = 4
 
 #: Extra columns of :meth:`LQGRun.to_dataframe` and their units.
 EXTRA_UNITS = {"u": "V", "yhat": "m", "pAhat": "Pa gauge"}
@@ -316,54 +322,154 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
                        ["xhat", "u", "dp_req", "w", "w_real", "xp_next", "ue_next", "act"])
 
 
-def loop_function(design, *, actuator: str = "valve", substeps: int = 2,
-                  newton: int = 3) -> ca.Function:
+def retry_step(plant, *, dt: float, substeps: int, newton: int,
+               retry: bool = True) -> ca.Function:
+    """One plant sample with an in-loop retry on a non-converged Newton iteration.
+
+    ``(x, u, F0, F1) -> (x_next, corr, retried)``. The plant step runs with ``substeps``
+    SDIRK3 steps and ``newton`` iterations; when its largest last Newton correction is
+    not below :data:`hydraulics.simulate.NEWTON_TOL` (or NaN) the same interval is
+    evaluated again from the same start with :data:`RETRY_SUBSTEPS` x the substeps and
+    one more Newton iteration, and that result is used (``retried`` = 1). The choice is a
+    ``casadi.Function.conditional`` (a switch), so the fine step is computed only on the
+    few samples that need it: a non-converged sample costs one extra fine step, not a
+    re-run of the whole horizon. ``corr`` is the correction of the step whose result is
+    used; the caller refuses the run if it is still above the tolerance.
+    """
+    coarse = interval_function(plant, dt=dt, substeps=substeps, newton=newton)
+    x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u")
+    F0, F1 = ca.MX.sym("F0"), ca.MX.sym("F1")
+    xc, cc = coarse(x, u, F0, F1)
+    if not retry:
+        return ca.Function("lqg_plant_step", [x, u, F0, F1], [xc, cc, ca.MX(0.0)],
+                           ["x", "u", "F0", "F1"], ["x_next", "corr", "retried"])
+    fine = interval_function(plant, dt=dt, substeps=RETRY_SUBSTEPS * substeps,
+                             newton=newton + 1)
+    # Both branches of the switch share one signature: (x, u, F0, F1, xc, cc).
+    sx = [ca.SX.sym(n, plant.nx if n in ("x", "xc") else 1)
+          for n in ("x", "u", "F0", "F1", "xc", "cc")]
+    keep = ca.Function("keep_coarse", sx, [sx[4], sx[5], ca.SX(0.0)])
+    xf, cf = fine(*sx[:4])
+    redo = ca.Function("redo_fine", sx, [xf, cf, ca.SX(1.0)])
+    switch = ca.Function.conditional("lqg_retry", [keep], redo)
+    # index 0 (kept) only when the coarse step converged; NaN fails "<=" and retries
+    idx = ca.if_else(cc <= NEWTON_TOL, 0.0, 1.0)
+    xn, cn, rt = switch(idx, x, u, F0, F1, xc, cc)
+    return ca.Function("lqg_plant_step", [x, u, F0, F1], [xn, cn, rt],
+                       ["x", "u", "F0", "F1"], ["x_next", "corr", "retried"])
+
+
+def loop_function(design, *, actuator: str = "valve", substeps: int = 1,
+                  newton: int = 3, retry: bool = True) -> ca.Function:
     """One sample of the whole loop, CasADi.
 
     ``(x, xp, ue, n, F0, F1, P) -> (x_next, xp_next, ue_next, log)`` with
-    ``log = [xhat (nz); u; dp_req; w; w_real; corr]`` (corr: the plant step's largest
-    last Newton correction, scaled units).
+    ``log = [xhat (nz); u; dp_req; w; w_real; retried; corr]`` (corr: the plant step's
+    largest last Newton correction, scaled units; retried: 1 where the in-loop retry of
+    :func:`retry_step` was used).
     """
     plant = plant_model(design, actuator)
-    step = interval_function(plant, dt=design.Tp, substeps=substeps, newton=newton)
+    step = retry_step(plant, dt=design.Tp, substeps=substeps, newton=newton, retry=retry)
     ctrl = controller_function(design, actuator=actuator)
     nz = design.A.shape[0]
-    x = ca.SX.sym("x", plant.nx)
-    xp = ca.SX.sym("xp", nz)
-    ue = ca.SX.sym("ue")
-    n = ca.SX.sym("n", 2)
-    F0, F1 = ca.SX.sym("F0"), ca.SX.sym("F1")
-    P = ca.SX.sym("P", ctrl.size1_in(4))
+    x = ca.MX.sym("x", plant.nx)
+    xp = ca.MX.sym("xp", nz)
+    ue = ca.MX.sym("ue")
+    n = ca.MX.sym("n", 2)
+    F0, F1 = ca.MX.sym("F0"), ca.MX.sym("F1")
+    P = ca.MX.sym("P", ctrl.size1_in(4))
     xhat, u, dp_req, w, w_real, xp_next, ue_next, act = ctrl(x, xp, ue, n, P)
-    x_next, corr = step(x, act, F0, F1)
-    log = ca.vertcat(xhat, u, dp_req, w, w_real, corr)
+    x_next, corr, retried = step(x, act, F0, F1)
+    log = ca.vertcat(xhat, u, dp_req, w, w_real, retried, corr)
     return ca.Function("lqg_loop", [x, xp, ue, n, F0, F1, P], [x_next, xp_next, ue_next, log],
                        ["x", "xp", "ue", "n", "F0", "F1", "P"],
                        ["x_next", "xp_next", "ue_next", "log"])
 
 
-def _structure_key(design, actuator, substeps, newton, compile_):
+def _structure_key(design, actuator, substeps, newton, compile_, retry):
     sa = design.semiactive
     return (id(design.model), design.Tp, design.A.shape[0], design.form, actuator, sa.law,
             bool(sa.compensate_lag and sa.tau > 0), sa.tau > 0, int(substeps), int(newton),
-            bool(compile_))
+            bool(compile_), bool(retry))
 
 
 # Compiled loop functions per plant model and loop structure (the numbers are inputs).
 _LOOPS: dict = {}
 
 
-def _loop(design, actuator, substeps, newton, compile_):
-    key = _structure_key(design, actuator, substeps, newton, compile_)
+def _loop(design, actuator, substeps, newton, compile_, retry=True):
+    key = _structure_key(design, actuator, substeps, newton, compile_, retry)
     hit = _LOOPS.get(key)
     if hit is not None and hit[0]() is design.model:
         return hit[1], hit[2]
-    f = loop_function(design, actuator=actuator, substeps=substeps, newton=newton)
+    f = loop_function(design, actuator=actuator, substeps=substeps, newton=newton,
+                      retry=retry)
     c = controller_function(design, actuator=actuator)
     if compile_:
         f = compiled(f)
     _LOOPS[key] = (weakref.ref(design.model), f, c)
     return f, c
+
+
+#: Longest horizon piece (samples); longer runs chain pieces (see :func:`_run_horizon`).
+PIECE = 1024
+_PIECES: dict = {}
+
+
+def _piece(fun, n: int) -> ca.Function:
+    """``fun.mapaccum`` over n samples, cached per loop function.
+
+    Building a mapaccum costs ~60 us per sample (0.6 s for a 10 s run, more than the
+    run itself), so horizons are chained from cached pieces of PIECE, PIECE/2, ..., 1
+    samples instead of building one of the run's length each call.
+    """
+    key = (id(fun), int(n))
+    hit = _PIECES.get(key)
+    # the entry holds fun itself, so its id cannot be reused by another function
+    if hit is not None and hit[0] is fun:
+        return hit[1]
+    acc = fun.mapaccum(f"lqg_acc_{n}", int(n), 3)
+    # the design's numbers P are the same for every sample: one column, broadcast here
+    # (a numeric buffer call would need them repeated n times)
+    args = [ca.MX.sym(fun.name_in(i), fun.size1_in(i), 1 if i < 3 or i == 6 else int(n))
+            for i in range(fun.n_in())]
+    h = ca.Function(f"lqg_horizon_{n}", args, acc(*args),
+                    [fun.name_in(i) for i in range(fun.n_in())],
+                    [fun.name_out(i) for i in range(fun.n_out())])
+    _PIECES[key] = (fun, h)
+    return h
+
+
+def _run_horizon(fun, x0, xp0, ue0, noise, F0, F1, P):
+    """Run the loop over all N samples from cached pieces, through numeric buffers.
+
+    ``noise`` has shape (N, 2), ``F0``, ``F1`` (N,) (load at both ends of each sample);
+    returns X (N, nx), XP (N, nz), UE (N,), LOG (N, n_log): the values after each sample.
+    """
+    N = int(F0.size)
+    sizes = [PIECE] * (N // PIECE)
+    rest, b = N % PIECE, PIECE
+    while rest:
+        b //= 2
+        if rest >= b:
+            sizes.append(b)
+            rest -= b
+    c = np.ascontiguousarray
+    noise, F0, F1, P = c(noise, dtype=float), c(F0, dtype=float), c(F1, dtype=float), \
+        c(P, dtype=float)
+    X = np.empty((N, fun.size1_out(0)))
+    XP = np.empty((N, fun.size1_out(1)))
+    UE = np.empty(N)
+    LOG = np.empty((N, fun.size1_out(3)))
+    x, xp, ue = c(x0, dtype=float), c(xp0, dtype=float), np.array([float(ue0)])
+    k = 0
+    for n in sizes:
+        sl = slice(k, k + n)
+        _call(_piece(fun, n), [x, xp, ue, noise[sl], F0[sl], F1[sl], P],
+              [X[sl], XP[sl], UE[sl], LOG[sl]])
+        x, xp, ue = X[k + n - 1].copy(), XP[k + n - 1].copy(), UE[k + n - 1:k + n].copy()
+        k += n
+    return X, XP, UE, LOG
 
 
 def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
@@ -379,7 +485,7 @@ def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
 
 
 def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
-                 noise: bool = True, actuator: str = "valve", substeps: int = 2,
+                 noise: bool = True, actuator: str = "valve", substeps: int = 1,
                  newton: int = 3, compile: bool = True, fallback: bool = True,
                  x0=None) -> LQGRun:
     """Run the sampled LQG controller on the nonlinear plant over a load profile.
@@ -401,14 +507,19 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
         The valve with its lag and 0..u_max limits (default), or the design's ideal
         actuator (module docstring; for verification).
     substeps, newton : int
-        SDIRK3 steps per sample and Newton iterations per stage of the plant (3: with
-        2, as in the passive runs, the spool moving within the sample at low commands
-        left Newton corrections of ~2e-3 > NEWTON_TOL and forced the fallback).
+        SDIRK3 steps per sample and Newton iterations per stage of the plant. Default
+        1 and 3, with the in-loop retry for the few samples where that does not
+        converge (7 of 10000 on the benchmark's pulse train at u_nom = 0.5 V, 52 of 2000
+        on a 3 kN train at 5 V). Measured against 16 substeps and 6 iterations on a 3 kN
+        pulse train: J within 6e-5, delta_p within 1.3e-4 (relative), p_A within 4 kPa;
+        2 substeps change that to 1.3e-4, 4e-5 and 4 kPa at ~15 % more cost.
     compile : bool
         Compile the loop function to C (cached); falls back to the CasADi VM.
     fallback : bool
-        On a non-converged plant step, rerun once with 4 x substeps and one more Newton
-        iteration before raising :class:`SolverError`.
+        In-loop retry (:func:`retry_step`): a sample whose plant step did not converge
+        is evaluated again, inside the compiled horizon, with :data:`RETRY_SUBSTEPS` x
+        the substeps and one more Newton iteration; only if that also fails is
+        :class:`SolverError` raised. ``sim.solver["retried_samples"]`` counts them.
     x0 : array_like, optional
         Initial plant state (SI, plant order incl. ``u_eff``); default the rest state
         of the first sample's load at the nominal command. The estimator starts at the
@@ -435,7 +546,6 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     t = time_grid(tp, dt=design.Tp, t_end=t_end)
     F_L = np.interp(t, tp, FLp)
     F = np.interp(t, tp, Fp)
-    N = t.size - 1
     u0 = design.semiactive.u_nom
     if x0 is None:
         base = design.model if actuator == "ideal" else plant
@@ -450,37 +560,28 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     nse = measurement_noise(design, n=t.size, seed=int(seed)) if noise else np.zeros((t.size, 2))
 
     P = controller_parameters(design)
-    attempts = [(int(substeps), int(newton))]
-    if fallback:
-        attempts.append((4 * int(substeps), int(newton) + 1))
-    for i, (sub, nw) in enumerate(attempts):
-        fun, ctrl = _loop(design, actuator, sub, nw, bool(compile))
-        horizon = fun.mapaccum("lqg_horizon", N, 3)
-        wall0 = time.perf_counter()
-        X, XP, UE, LOG = horizon(x0, xp0, ue0, nse[:-1].T, F_L[:-1].reshape(1, -1),
-                                 F_L[1:].reshape(1, -1), P)
-        # the last sample: the controller once more, for the logged command and estimate
-        X = np.asarray(X, dtype=float).T
-        xN = X[-1]
-        last = ctrl(xN, np.asarray(XP, dtype=float)[:, -1], float(np.asarray(UE)[0, -1]),
-                    nse[-1], P)
-        wall = time.perf_counter() - wall0
-        LOG = np.asarray(LOG, dtype=float).T
-        corr = LOG[:, -1]
-        finite = np.isfinite(X).all(axis=1)
-        bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
-        if not bad.size:
-            break
-        if i == len(attempts) - 1:
-            k = bad[0]
-            why = "NaN/inf state" if not finite[k] else (
-                f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units)")
-            raise SolverError(f"closed-loop plant step failed in {t[k]:.6g}..{t[k + 1]:.6g} s "
-                              f"with {sub} substeps, {nw} Newton iterations: {why}")
+    sub, nw = int(substeps), int(newton)
+    fun, ctrl = _loop(design, actuator, sub, nw, bool(compile), bool(fallback))
+    wall0 = time.perf_counter()
+    X, XP, UE, LOG = _run_horizon(fun, x0, xp0, ue0, nse[:-1], F_L[:-1], F_L[1:], P)
+    # the last sample: the controller once more, for the logged command and estimate
+    last = ctrl(X[-1], XP[-1], float(UE[-1]), nse[-1], P)
+    wall = time.perf_counter() - wall0
+    corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
+    finite = np.isfinite(X).all(axis=1)
+    bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
+    if bad.size:
+        k = bad[0]
+        why = "NaN/inf state" if not finite[k] else (
+            f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units)")
+        tried = (f"{sub} substeps, {nw} Newton iterations" + (
+            f", then {RETRY_SUBSTEPS * sub} substeps, {nw + 1} iterations" if fallback else ""))
+        raise SolverError(f"closed-loop plant step failed in {t[k]:.6g}..{t[k + 1]:.6g} s "
+                          f"with {tried}: {why}")
     nz = design.A.shape[0]
     x = np.vstack([x0, X])
     lastlog = np.concatenate([np.asarray(v, dtype=float).ravel() for v in last[:5]])
-    logs = np.vstack([LOG[:, :-1], lastlog])
+    logs = np.vstack([LOG[:, :-2], lastlog])
     zhat, u, dp_req, w, w_real = (logs[:, :nz], logs[:, nz], logs[:, nz + 1],
                                   logs[:, nz + 2], logs[:, nz + 3])
     check_cavitation(design.model, t, x)
@@ -491,7 +592,8 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
                     solver=dict(method="sdirk3 (Alexander, order 3, L-stable) + LQG, one "
                                        "CasADi mapaccum", dt=design.Tp, substeps=sub, newton=nw,
                                 newton_tol=NEWTON_TOL, compiled=bool(compile),
-                                fallback_used=i > 0, actuator=actuator,
+                                fallback_used=bool(retried.any()),
+                                retried_samples=int(retried.sum()), actuator=actuator,
                                 max_newton_correction=float(corr.max()) if corr.size else 0.0),
                     options=design.model.options if actuator == "ideal" else plant.options,
                     params=design.model.params,
@@ -507,15 +609,29 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
                   w_realised=w_real, J=J, metrics=met, seed=int(seed), settings=settings)
 
 
+_OUTPUT_MAPS: dict = {}
+
+
+def _mapped_outputs(model, x, u, F_L) -> np.ndarray:
+    """``model.outputs`` at every sample, shape (N, n_out), via a cached map and buffers."""
+    n = x.shape[0]
+    fn = model.outputs
+    key = (id(fn), n)
+    hit = _OUTPUT_MAPS.get(key)
+    if hit is None or hit[0] is not fn:
+        hit = _OUTPUT_MAPS[key] = (fn, fn.map(n))
+    out = np.empty((n, fn.size1_out(0)))
+    c = np.ascontiguousarray
+    _call(hit[1], [c(x, dtype=float), c(u, dtype=float), c(F_L, dtype=float)], [out])
+    return out
+
+
 def _outputs(design, plant, actuator, x, u, w, F_L) -> np.ndarray:
     """Model outputs per sample; the ideal actuator's drop is R_nom q_c + w."""
     m = design.model
     if actuator == "valve":
-        return np.asarray(plant.outputs.map(x.shape[0])(x.T, u.reshape(1, -1),
-                                                        F_L.reshape(1, -1)), dtype=float).T
-    u0 = np.full(x.shape[0], design.semiactive.u_nom)
-    outs = np.asarray(m.outputs.map(x.shape[0])(x.T, u0.reshape(1, -1), F_L.reshape(1, -1)),
-                      dtype=float).T
+        return _mapped_outputs(plant, x, u, F_L)
+    outs = _mapped_outputs(m, x, np.full(x.shape[0], design.semiactive.u_nom), F_L)
     qc = x[:, m.index("qc")]
     dp = design.R_nom * qc + design.red.input_unit * w
     outs[:, m.output_names.index("dp_valve")] = dp

@@ -67,16 +67,31 @@ class Scenario:
     params: object
 
 
-def robot_scenario(*, window: float = ROBOT_WINDOW, params=None) -> Scenario:
-    """The default bricklaying cycle's most loaded leg, a window around its largest shock."""
+def robot_scenario(*, window: float = ROBOT_WINDOW, params=None, brick_mass: float | None = None,
+                   motion: str = "quintic") -> Scenario:
+    """The bricklaying cycle's most loaded leg, a window around its largest shock.
+
+    Parameters
+    ----------
+    window : float
+        Length of the window, s (starts 0.5 s before the largest |F|).
+    params : HSDParams, optional
+        Base parameters; ``load.W`` becomes the window's starting leg load and
+        ``load.m`` = W / g.
+    brick_mass : float, optional
+        Payload (brick) mass, kg (default that of ``robot.bricklaying.WallPlan``, 3.5 kg).
+    motion : {"quintic", "minimum_jerk", "trapezoidal"}
+        Velocity profile of the robot's moves.
+    """
     from hydraulics.params import HSDParams
     from loads.legloads import leg_loads_from_trajectory
     from loads.profiles import LoadProfile
-    from robot.bricklaying import bricklaying_cycle
+    from robot.bricklaying import WallPlan, bricklaying_cycle
     from robot.model import load_robot
 
     robot = load_robot("irb4600")
-    legs = leg_loads_from_trajectory(robot, bricklaying_cycle(robot))
+    plan = WallPlan() if brick_mass is None else WallPlan(brick_mass=float(brick_mass))
+    legs = leg_loads_from_trajectory(robot, bricklaying_cycle(robot, plan=plan, profile=motion))
     leg = int(legs.most_loaded_leg)
     p = legs.profile(leg)
     k = int(np.argmax(np.abs(p.F)))
@@ -87,7 +102,8 @@ def robot_scenario(*, window: float = ROBOT_WINDOW, params=None) -> Scenario:
     W = p.W + float(F[0])
     prof = LoadProfile(t=t, W=W, F=F - F[0],
                        meta={"kind": "robot_window", "leg": leg, "t_start_s": float(p.t[keep][0]),
-                             "W_cycle": float(p.W)})
+                             "W_cycle": float(p.W), "brick_mass_kg": plan.brick_mass,
+                             "motion": motion})
     base = params if params is not None else HSDParams()
     return Scenario("robot", prof, base.replace(**{"load.W": W, "load.m": W / G}))
 
@@ -118,7 +134,7 @@ def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: b
 
 
 def design_about_best_passive(params, passive_runs: dict, *, W: float | None = None,
-                              semiactive: dict | None = None):
+                              semiactive: dict | None = None, weights=None, **design_kw):
     """LQG design whose nominal command is the least-J fixed command (fixed point).
 
     Parameters
@@ -130,6 +146,11 @@ def design_about_best_passive(params, passive_runs: dict, *, W: float | None = N
         Static load of the design, N.
     semiactive : dict, optional
         Mapping overrides (default :data:`SEMIACTIVE`).
+    weights : lqg.weights.Weights, optional
+        LQR weights (default: :func:`lqg.design.design_lqg`'s, Bryson's rule with the
+        requirement-derived :class:`lqg.weights.BrysonLimits`).
+    **design_kw
+        Further keyword arguments of :func:`lqg.design.design_lqg` (noise, ...).
 
     Returns
     -------
@@ -142,13 +163,14 @@ def design_about_best_passive(params, passive_runs: dict, *, W: float | None = N
     sa = dict(SEMIACTIVE if semiactive is None else semiactive)
     u0, seen = 5.0, []
     for _ in range(MAX_NOMINAL_ITER):
-        d = design_lqg(params, W=W, u0=u0, semiactive=sa)
+        d = design_lqg(params, W=W, u0=u0, semiactive=sa, weights=weights, **design_kw)
         Js = {u: lqr_cost(d, s) for u, s in passive_runs.items()}
         u_best = min(Js, key=Js.get)
         seen.append(u0)
         if u_best == u0 or u_best in seen:
             if u_best != u0:
-                d = design_lqg(params, W=W, u0=u_best, semiactive=sa)
+                d = design_lqg(params, W=W, u0=u_best, semiactive=sa, weights=weights,
+                               **design_kw)
                 Js = {u: lqr_cost(d, s) for u, s in passive_runs.items()}
             return d, Js
         u0 = u_best

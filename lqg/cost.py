@@ -158,3 +158,80 @@ def run_metrics(sim, *, J: float = float("nan")) -> RunMetrics:
                       peak_dy_m=float(np.max(np.abs(dy))), settling_s=m.settling_s,
                       rms_y=float(np.sqrt(np.mean(dy * dy))), min_pB=m.min_pB,
                       energy_J=m.energy_J)
+
+
+@dataclass(frozen=True)
+class QuasiStaticCost:
+    """The part of J a valve cannot change except by closing: the quasi-static line.
+
+    A slow load change dF = F_L - W moves the leg to the rest state of the new load.
+    With the valve open (any u > 0, once the flow has died away) chamber A and the
+    accumulator share the volume: k_A,open = A_A^2 / (C_A + C_a); with it closed the
+    accumulator is cut off: k_A,closed = A_A^2 / C_A. The rod side is closed either way,
+    k_B = A_B^2 / C_B. Then dy = dF / (k_A + k_B), dp_A = k_A dy / A_A, and
+    A_A dp_A + k_B dy = dF (MODEL-NOTES 3); v = q_c = 0.
+
+    Attributes
+    ----------
+    J_open, J_closed : float
+        sum_k z_k^T Q_z z_k over the run's T_p samples for the open / closed leg, -.
+    dy_per_N_open, dy_per_N_closed : float
+        Quasi-static compliance, m/N.
+    dpA_per_N_open, dpA_per_N_closed : float
+        Quasi-static pressure change, Pa/N.
+    """
+
+    J_open: float
+    J_closed: float
+    dy_per_N_open: float
+    dy_per_N_closed: float
+    dpA_per_N_open: float
+    dpA_per_N_closed: float
+
+
+def quasi_static_cost(design, sim) -> QuasiStaticCost:
+    """J of a leg that follows its load quasi-statically (:class:`QuasiStaticCost`).
+
+    The compliances come from the design's own linear model: the rest state of the
+    continuous reduced model under a constant shock force, z = -A^-1 G dF (open valve:
+    q_c = 0 at rest, so the nominal resistance drops out); the closed-valve line with
+    k_B of that open line and k_A,closed = A_A^2 / C_A (C_A = V_A / K at y = 0).
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+    sim : hydraulics.simulate.SimResult
+        Any run; only its load F_L (N) is used, at the T_p samples.
+
+    Returns
+    -------
+    QuasiStaticCost
+    """
+    d = design
+    cs = cost_samples(d, sim)
+    t = np.asarray(sim.t, dtype=float)
+    FL = np.interp(cs.t, t, np.asarray(sim.F_L, dtype=float))
+    dF = FL - d.op.W
+    z1 = -np.linalg.solve(d.red.A, d.red.G[:, 0]) / d.red.disturbance_unit  # per N
+    iy, ip = d.red.kept.index("y"), d.red.kept.index("pA")
+    uy, up = d.red.state_units[d.lin.state_names.index("y")], \
+        d.red.state_units[d.lin.state_names.index("pA")]
+    dy_o, dp_o = z1[iy] * uy, z1[ip] * up
+    p = d.model.params
+    A_A = float(p.A_A)
+    # the rod-side stiffness from the model's own open line A_A dp_A + k_B dy = dF
+    k_B = float((1.0 - A_A * dp_o) / dy_o)
+    k_Ac = A_A**2 / float(p.C_A(0.0))
+    dy_c = 1.0 / (k_Ac + k_B)
+    dp_c = k_Ac * dy_c / A_A
+    zo = np.zeros((dF.size, z1.size))
+    zo[:, iy], zo[:, ip] = dF * dy_o / uy, dF * dp_o / up
+    zc = np.zeros_like(zo)
+    zc[:, iy], zc[:, ip] = dF * dy_c / uy, dF * dp_c / up
+
+    def J(z):
+        return float(np.einsum("ki,ij,kj->", z, d.Q, z))
+
+    return QuasiStaticCost(J_open=J(zo), J_closed=J(zc), dy_per_N_open=float(dy_o),
+                           dy_per_N_closed=float(dy_c), dpA_per_N_open=float(dp_o),
+                           dpA_per_N_closed=float(dp_c))

@@ -1,4 +1,4 @@
-"""LQR weights: Bryson's rule (Eqs. 57-58) and the paper's Q, R (Eq. 59).
+"""LQR weights: Bryson's rule (Eqs. 57-58) from engineering requirements, and Eq. (59).
 
 Weights are held in SI on the **physical** states of the 6-state model
 (y m, v m/s, pA Pa, pB Pa, qc m^3/s, pa Pa) and on the virtual input dp_v (Pa), so
@@ -6,13 +6,54 @@ they do not depend on how the design model is reduced or scaled. The design uses
 ``Q_z = T^T Q T`` and ``R_z = s_u^2 R`` (:mod:`lqg.design_model`), with x = x0 + T z and
 dp_v = s_u w.
 
+Why these limits (:class:`Requirements`, :func:`requirement_limits`)
+--------------------------------------------------------------------
+The mission of the damper is to take the pressure shock out of the leg while the
+platform stays level enough for bricklaying. Bryson's rule needs, for every weighted
+quantity, the largest deviation that is still acceptable; each comes from a stated
+requirement, not from the outcome of a test:
+
+* **y (leveling)**: the tool may move by at most ``tool_error`` = 1 mm (a brick joint
+  tolerance; assumption) when one leg deviates by dy. One leg of a platform with
+  ``leg_spacing`` = 2.2 m between legs tilts it by dy / 2.2 m; at ``reach`` = 2.5 m
+  (the IRB 4600's horizontal reach, 2.55 m) the tool moves 2.5/2.2 dy. Hence
+  y_max = 1 mm x 2.2 / 2.5 = **0.88 mm**.
+* **pA (pressure shock)**: an acceptable overshoot of ``overshoot`` = 3 % of the set
+  pressure p_set = p_A0 (10.34 MPa at the default leg, W = 7.5 kN, p_B0 = 9.5 MPa), i.e.
+  pA_max = **0.31 MPa**. 3 % is half of what the undamped leg overshoots under the
+  design shock (1 kN, the amplitude of the paper's Figs. 11-16): closed chambers give
+  dp_A = dF k_A / (A_A (k_A + k_B)) = 0.31 MPa statically, twice that as the step
+  overshoot, 6.0 % of p_set; issue 4 asks the damper to halve it.
+* **v (speed)**: a deviation y_max ringing at the leg's natural frequency,
+  omega = sqrt((k_B + k_A,open) / m) = 67 rad/s (rod-side oil spring plus chamber A
+  with the accumulator, m = 750 kg), has the speed omega y_max = 59 mm/s; so
+  v_max = **60 mm/s**: speed is penalised as much as the deviation it belongs to,
+  no more (it damps the ringing without making a slow leg "expensive").
+* **qc (damper flow)**: the flow is harmless up to the valve's rating,
+  q_vn = **38 L/min** (the throttle valve's maximum, MODEL-NOTES 2); beyond it the
+  valve is outside its data sheet.
+* **dp_v (virtual input, valve drop above the nominal valve)**: the valve's nominal
+  pressure drop dp_n = **1 MPa**, at which its rating is given.
+* **pB, pa**: unweighted (inf); they follow from y, pA through the closed-chamber
+  invariants and weighting them would count the same deviation twice.
+
+The previous defaults (y 1 mm, v 10 mm/s, pA 1 MPa, qc 2 L/min, dp 1 MPa) had no stated
+requirement behind v and qc; with qc at 2 L/min the flow through the valve, the very
+thing that lets the accumulator absorb the shock, was the dominant cost, and the least-J
+fixed command was the nearly closed valve (0.5 V) in every scenario, halving nothing.
+
+J and the quasi-static offsets: J sums deviations from the design operating point.
+A slow load change dF moves the leg along the quasi-static line
+A_A dp_A + k_B dy = dF (MODEL-NOTES 3), whatever an open valve does; only a closed
+valve (accumulator cut off) changes that line, to a stiffer leg with a larger pressure
+change. :func:`lqg.cost.quasi_static_cost` evaluates that floor.
+
 The paper's Eq. (59), Q = diag(1, 0.1, 0.01, 0.01, 1, 0.01), R = 1, gives no units; in
 raw SI it is meaningless (a pressure in Pa would dominate by 1e12). This project reads
 it in the engineering units of :data:`ENGINEERING_UNITS`: y in mm, v in mm/s, pA, pB
 and pa in MPa, qc in L/min, and R per MPa^2 of the valve pressure drop dp_v. Read
 that way it says: 1 mm of position is as bad as 3.2 mm/s of speed, 10 MPa of pressure
-deviation, 1 L/min of damper flow and 1 MPa of valve pressure drop (a plausible
-ranking for a leveling leg, where position matters most).
+deviation, 1 L/min of damper flow and 1 MPa of valve pressure drop.
 """
 
 from __future__ import annotations
@@ -93,33 +134,35 @@ class Weights:
 class BrysonLimits:
     """Maximum acceptable deviations for Bryson's rule (Eqs. 57-58), SI.
 
-    ``math.inf`` leaves a quantity unweighted. Defaults are assumptions for a
-    leveling leg under brick-laying shocks (the paper gives none).
+    ``math.inf`` leaves a quantity unweighted. The defaults are
+    :func:`requirement_limits` of the default :class:`Requirements` at the default leg
+    (module docstring), rounded to two digits.
 
     Attributes
     ----------
     y : float
-        Position deviation, m (default 1 mm: the leveling error that matters).
+        Position deviation, m (default 0.88 mm: 1 mm at the tool, 2.5 m reach, 2.2 m
+        leg spacing).
     v : float
-        Speed, m/s (default 10 mm/s).
+        Speed, m/s (default 60 mm/s: y_max at the leg's natural frequency, 67 rad/s).
     pA : float
-        Piston-side pressure deviation, Pa (default 1 MPa).
+        Piston-side pressure deviation, Pa (default 0.31 MPa: 3 % of p_set = 10.34 MPa).
     pB : float
         Rod-side pressure deviation, Pa (default inf: set by pA and y through the
         closed chamber, not weighted twice).
     qc : float
-        Damper flow, m^3/s (default 2 L/min, about A_A x 17 mm/s).
+        Damper flow, m^3/s (default 38 L/min, the valve's rated flow).
     pa : float
         Accumulator gas pressure deviation, Pa (default inf, as pB).
     dp_v : float
         Valve pressure drop (virtual input), Pa (default 1 MPa, the valve's nominal drop).
     """
 
-    y: float = 1e-3
-    v: float = 1e-2
-    pA: float = 1e6
+    y: float = 0.88e-3
+    v: float = 60e-3
+    pA: float = 0.31e6
     pB: float = math.inf
-    qc: float = 2.0e-3 / 60.0
+    qc: float = 38e-3 / 60.0
     pa: float = math.inf
     dp_v: float = 1e6
 
@@ -169,6 +212,91 @@ class BrysonLimits:
             name = keys[k]
             kw[name] = val * unit_of(name)
         return cls(**kw)
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """Engineering requirements the Bryson limits are derived from (module docstring).
+
+    Attributes
+    ----------
+    tool_error : float
+        Largest acceptable tool displacement caused by one leg's deviation, m
+        (assumption: 1 mm, a brick joint tolerance).
+    reach : float
+        Horizontal distance of the tool from the tilt axis, m (2.5 m, the IRB 4600's
+        2.55 m reach, reference/irb4600.md).
+    leg_spacing : float
+        Distance between the deviating leg and the opposite legs, m (2.2 m, the
+        transverse spacing d_t of loads/data/platform.toml).
+    overshoot : float
+        Acceptable pressure overshoot as a fraction of the set pressure, - (3 %: half
+        the undamped leg's 6 % under the 1 kN design shock).
+    p_set : float or None
+        Set pressure p_A0, Pa gauge (None: that of the parameters).
+    omega : float or None
+        Natural frequency of the leg for the speed limit, rad/s (None: sqrt((k_B +
+        k_A,open) / m) of the parameters).
+    """
+
+    tool_error: float = 1e-3
+    reach: float = 2.5
+    leg_spacing: float = 2.2
+    overshoot: float = 0.03
+    p_set: float | None = None
+    omega: float | None = None
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None and f.name in ("p_set", "omega"):
+                continue
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise DesignError(f"Requirements.{f.name} = {v!r} must be finite and > 0")
+        if self.overshoot >= 1.0:
+            raise DesignError(f"Requirements.overshoot = {self.overshoot!r} is a fraction "
+                              "of the set pressure and must be < 1")
+
+
+def leg_natural_frequency(params) -> float:
+    """sqrt((k_B + k_A,open) / m), rad/s: the leg on its oil springs, valve open.
+
+    k_B = A_B^2 / C_B (closed rod side), k_A,open = A_A^2 / (C_A + C_a(p_A0)) (chamber A
+    with the accumulator), C at y = 0; m = ``params.load.m``.
+    """
+    k_B = params.A_B**2 / float(params.C_B(0.0))
+    k_A = params.A_A**2 / (float(params.C_A(0.0)) + float(params.C_a_polytropic(params.p_A0)))
+    return math.sqrt((k_A + k_B) / params.load.m)
+
+
+def requirement_limits(req: Requirements | None = None, *, params=None) -> BrysonLimits:
+    """Bryson limits from engineering requirements (module docstring), SI.
+
+    y_max = tool_error leg_spacing / reach; pA_max = overshoot p_set;
+    v_max = omega y_max; qc_max = the valve's rated flow q_vn; dp_max = its nominal drop
+    dp_n; pB, pa unweighted.
+
+    Parameters
+    ----------
+    req : Requirements, optional
+        Default :class:`Requirements`.
+    params : hydraulics.params.HSDParams, optional
+        Leg parameters (p_set, omega, valve rating); default ``HSDParams()``.
+
+    Returns
+    -------
+    BrysonLimits
+        Not rounded (the class defaults are these numbers rounded to two digits).
+    """
+    from hydraulics.params import HSDParams
+
+    req = Requirements() if req is None else req
+    p = HSDParams() if params is None else params
+    y = req.tool_error * req.leg_spacing / req.reach
+    p_set = p.p_A0 if req.p_set is None else req.p_set
+    omega = leg_natural_frequency(p) if req.omega is None else req.omega
+    return BrysonLimits(y=y, v=omega * y, pA=req.overshoot * p_set, qc=p.valve.q_vn,
+                        dp_v=p.valve.dp_n)
 
 
 def bryson(limits: BrysonLimits | None = None, *,

@@ -37,7 +37,10 @@ Prints the gains K and K_F, the open-loop modes, the regulator and estimator
 eigenvalues (z and 1/s) and the stability margins at the plant input.
 
 Bryson keys (maximum acceptable deviations, engineering units; 'inf' = unweighted):
-  y_mm (1), v_mm_s (10), pA_MPa (1), pB_MPa (inf), qc_L_min (2), pa_MPa (inf), dp_MPa (1)
+  y_mm (0.88), v_mm_s (60), pA_MPa (0.31), pB_MPa (inf), qc_L_min (38), pa_MPa (inf),
+  dp_MPa (1). The defaults follow from requirements (lqg.weights): 1 mm at the tool
+  at 2.5 m reach over the 2.2 m leg spacing; 3 % pressure overshoot of the 10.34 MPa
+  set pressure; y_max at the leg's 67 rad/s; the valve's rated 38 L/min and 1 MPa.
 Paper weights (--paper-weights): Q = diag(1, 0.1, 0.01, 0.01, 1, 0.01) read in
 mm, mm/s, MPa, MPa, L/min, MPa and R = 1 per MPa^2 of valve drop.
 """
