@@ -19,7 +19,7 @@ horizon is a ``mapaccum`` (compiled to C with :func:`hydraulics.integrator.compi
    lag (``ModelOptions(valve_lag=True)``, tau from the parameters) and the shock force
    linear between samples, as :func:`hydraulics.simulate.simulate` does, with the
    L-stable SDIRK3 of :mod:`hydraulics.integrator`; a sample whose Newton iteration
-   did not converge is redone at once with 4 x the substeps (:func:`retry_step`, a
+   did not converge is redone at once with 8 x the substeps (:func:`retry_step`, a
    CasADi switch inside the compiled horizon), so no sample forces a re-run of the
    whole horizon;
 6. time update of the estimate with the drop the valve is expected to realise: the
@@ -66,8 +66,10 @@ from rbs_hsd.errors import DesignError, ParameterError, SolverError
 
 #: Largest valve resistance the estimator's time update believes, in units of R_nom.
 ESTIMATOR_R_MAX = 1.5
-#: Substep factor of the in-loop retry of a non-converged plant step (:func:`retry_step`).
-RETRY_SUBSTEPS = 4
+#: Substep factor of the in-loop retry of a non-converged plant step (:func:`retry_step`;
+#: with the default 1 substep and 3 iterations the retry runs 8 substeps and 4 iterations,
+#: the settings of the former whole-horizon fallback).
+RETRY_SUBSTEPS = 8
 
 #: Extra columns of :meth:`LQGRun.to_dataframe` and their units.
 EXTRA_UNITS = {"u": "V", "yhat": "m", "pAhat": "Pa gauge"}

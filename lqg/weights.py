@@ -42,6 +42,22 @@ requirement behind v and qc; with qc at 2 L/min the flow through the valve, the 
 thing that lets the accumulator absorb the shock, was the dominant cost, and the least-J
 fixed command was the nearly closed valve (0.5 V) in every scenario, halving nothing.
 
+Alternatives, measured (``lqg.compare`` study, seed 0; per scenario: least-J fixed
+command, J_lqg / J_best, delta_p_lqg / delta_p_none; v_max scaled with y_max as above)::
+
+    limits (y, pA)        force_250        force_1000       force_5000       irregular        robot (2 s)
+    old 1mm,1MPa,2L/min   0.5V .44 .57     0.5V .78 .58     0.5V 1.00 .58    0.5V .84 .40     0.5V .88 1.88
+    0.5 mm, 0.31 MPa      0.5V .69 .55     0.5V 1.08 .55    2V 1.01 .32      0.5V 1.00 .30    0.5V .97 .80
+    0.88 mm, 0.2 MPa      0.5V .89 .41     1.5V .99 .22     4V .99 .14       1.5V .95 .22     1V 1.05 .41
+    0.88 mm, 0.31 MPa *   0.5V .65 .55     1V .89 .40       2.5V 1.00 .24    1V .86 .27       0.5V .94 .80
+    0.88 mm, 1 MPa        0.5V .22 .77     0.5V .47 .78     0.5V .89 .79     0.5V .43 .57     0.5V .46 1.11
+    2 mm, 0.2 MPa         0.5V 1.01 .27    1.5V 1.01 .17    6.5V .98 .08     2.5V .94 .12     7V 1.01 .09
+
+(* the default). The default misses "halve delta_p" on the 250 N and 500 N pulses
+(0.55, 0.53): their undamped overshoot, 1.5 % and 3 % of p_set, is within the 3 % the
+requirement accepts, so the cost spends nothing more on pressure there and buys
+leveling (peak dy 0.08 mm at 250 N against 0.10 mm for the best fixed 0.5 V).
+
 J and the quasi-static offsets: J sums deviations from the design operating point.
 A slow load change dF moves the leg along the quasi-static line
 A_A dp_A + k_B dy = dF (MODEL-NOTES 3), whatever an open valve does; only a closed

@@ -172,3 +172,45 @@ def test_bad_input(design):
                       solver={}, options=None, params=None)
     with pytest.raises(ParameterError, match="shorter than one sample"):
         lqr_cost(design, short)
+
+
+def test_in_loop_retry_uses_the_fine_step_only_where_needed(design):
+    """retry_step = the coarse interval where it converged, else the fine one (8 x the
+    substeps, one more Newton iteration), compared with the two interval functions."""
+    from hydraulics.integrator import interval_function
+    from hydraulics.simulate import NEWTON_TOL
+    from lqg.closed_loop import RETRY_SUBSTEPS, plant_model, retry_step
+
+    plant = plant_model(design)
+    step = retry_step(plant, dt=1e-3, substeps=1, newton=1)
+    coarse = interval_function(plant, dt=1e-3, substeps=1, newton=1)
+    fine = interval_function(plant, dt=1e-3, substeps=RETRY_SUBSTEPS, newton=2)
+    x0 = np.append(design.x0, 5.0)
+    W = design.op.W
+    cases = {"rest": (x0, 5.0, W, W), "hit": (x0, 0.5, W, W + 20e3)}
+    seen = set()
+    for name, (x, u, F0, F1) in cases.items():
+        xn, corr, retried = (np.asarray(a, dtype=float).ravel() for a in step(x, u, F0, F1))
+        xc, cc = (np.asarray(a, dtype=float).ravel() for a in coarse(x, u, F0, F1))
+        xf, cf = (np.asarray(a, dtype=float).ravel() for a in fine(x, u, F0, F1))
+        if cc[0] <= NEWTON_TOL:
+            assert retried[0] == 0.0 and np.array_equal(xn, xc) and corr[0] == cc[0], name
+            seen.add("kept")
+        else:
+            assert retried[0] == 1.0 and np.array_equal(xn, xf) and corr[0] == cf[0], name
+            seen.add("retried")
+    assert seen == {"kept", "retried"}  # both branches were exercised
+
+
+def test_long_run_in_pieces_equals_one_piece(design):
+    """A horizon longer than PIECE samples is chained from cached pieces: the same
+    states as a run short enough for one piece, over the common samples."""
+    from lqg import closed_loop as cl
+
+    prof = profiles.pulse(amplitude=2000.0, start=0.05, duration=0.2, t_end=1.3)
+    long = simulate_lqg(design, profile=prof, seed=4)  # 1300 samples: 1024 + 256 + 16 + 4
+    short = simulate_lqg(design, profile=prof, seed=4, t_end=0.9)  # 900: 512+256+128+4
+    n = short.sim.t.size
+    scale = np.abs(short.sim.x).max(axis=0) + 1e-12
+    assert (np.abs(long.sim.x[:n] - short.sim.x) <= 1e-9 * scale).all()
+    assert long.sim.t.size - 1 > cl.PIECE

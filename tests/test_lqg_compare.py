@@ -47,8 +47,7 @@ def test_lqg_beats_its_best_fixed_command_on_J(table):
 
 
 def test_default_design_halves_delta_p_against_no_damper():
-    """The default design (nominal 5 V, open fall-back) halves delta_p on a 1 kN pulse;
-    the least-J design of the study does not (ratio ~0.58, see the report)."""
+    """The default design (nominal 5 V, open fall-back) halves delta_p on a 1 kN pulse."""
     d = design_lqg()
     prof = profiles.pulse(amplitude=1000.0, duration=0.2, t_end=0.6)
     none = simulate(d.model.params, profile=prof, options=ModelOptions(damper="none"))
@@ -69,3 +68,41 @@ def test_bad_input(kw, msg):
     base.update(kw)
     with pytest.raises(ParameterError, match=msg):
         compare(**base)
+
+
+@pytest.fixture(scope="module")
+def study():
+    """The study with the default (requirement-derived) weights and the full grid."""
+    return compare(forces=(250.0, 1000.0, 5000.0), workers=1, progress=False)
+
+
+def _ratios(study, sc):
+    g = study[study["scenario"] == sc]
+    pas = g[g["controller"] == "passive"]
+    lqg = g[g["controller"] == "lqg"].iloc[0]
+    none = g[g["controller"] == "none"].iloc[0]
+    return lqg.J / pas["J"].min(), lqg.delta_p / none.delta_p
+
+
+@pytest.mark.parametrize("sc", ["force_250", "force_1000", "force_5000"])
+def test_target_J_no_higher_than_best_fixed_command_on_pulses(study, sc):
+    assert _ratios(study, sc)[0] <= 1.01
+
+
+@pytest.mark.parametrize("sc", ["irregular", "robot"])
+def test_target_J_below_best_fixed_command_on_irregular_and_robot(study, sc):
+    assert _ratios(study, sc)[0] < 1.0
+
+
+@pytest.mark.parametrize("sc", ["force_1000", "force_5000"])
+def test_target_halves_delta_p_against_no_damper(study, sc):
+    assert _ratios(study, sc)[1] <= 0.5
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known miss with the requirement-derived weights: on a 250 N pulse the undamped "
+    "overshoot is 1.5 % of p_set, under the 3 % the requirements accept, so J buys "
+    "leveling (peak dy 0.08 mm against 0.10 mm at the best fixed 0.5 V) with pressure: "
+    "delta_p ratio 0.55 (passive 0.5 V: 0.34); see the weight table in lqg.weights"))
+def test_target_halves_delta_p_on_a_small_pulse(study):
+    assert _ratios(study, "force_250")[1] <= 0.5
