@@ -83,9 +83,14 @@ def test_runs_refuse_bad_parameters():
         spec.check_point({"W": 1e5})
     with pytest.raises(ParameterError, match="unknown run"):
         get_run("nope")
-    if isinstance(RUNS["lqg"], str):  # the LQG hook, until lqg.sweep_run exists
-        with pytest.raises(ParameterError, match="not available"):
-            get_run("lqg")
+    # the lazy LQG hook resolves to lqg.sweep_run's spec
+    assert get_run("lqg").name == "lqg"
+
+
+def test_a_lazy_run_that_cannot_be_imported_is_reported(monkeypatch):
+    monkeypatch.setitem(RUNS, "ghost", "lqg.no_such_module:RUN_SPEC")
+    with pytest.raises(ParameterError, match="not available"):
+        get_run("ghost")
 
 
 def test_sensitivity_of_stiffness_to_mass_and_dead_volume(tmp_path):
