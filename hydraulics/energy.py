@@ -55,10 +55,28 @@ def _V_oil(model: HSDModel, pa: np.ndarray) -> np.ndarray:
 
 
 def gas_energy(model: HSDModel, pa: np.ndarray, *, p_ref: float, nodes: int = 64) -> np.ndarray:
-    """int_{p_ref}^{pa} p dV_oil(p), J, for each entry of ``pa`` (Pa gauge).
+    """Gas energy int_{p_ref}^{pa} p dV_oil(p) for each entry of ``pa``, J.
 
     Integrated by parts, [p V_oil] - int V_oil dp, with Gauss-Legendre quadrature of
-    the (smooth) oil-volume law.
+    the (smooth) oil-volume law ``model.oil_volume_acc``.
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run (its parameters and options select the
+        volume, accumulator and damper laws).
+    pa : array_like
+        Accumulator gas pressures, Pa gauge (scalar or 1-D).
+    p_ref : float
+        Reference pressure at which the energy is zero, Pa gauge.
+    nodes : int
+        Number of Gauss-Legendre nodes per integral.
+
+    Returns
+    -------
+    ndarray (N,)
+        Energy taken in by the accumulator from p_ref to each pa, J (negative below
+        p_ref).
     """
     pa = np.atleast_1d(np.asarray(pa, dtype=float))
     xg, wg = np.polynomial.legendre.leggauss(nodes)
@@ -73,6 +91,19 @@ def gas_energy(model: HSDModel, pa: np.ndarray, *, p_ref: float, nodes: int = 64
 def dissipated_energy(model: HSDModel, *, t: np.ndarray, x: np.ndarray,
                       outputs: np.ndarray) -> dict[str, np.ndarray]:
     """Cumulative dissipated energy, J, by the trapezoidal rule on the samples.
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run (its parameters and options select the
+        volume, accumulator and damper laws).
+    t : ndarray (N,)
+        Sample times, s.
+    x : ndarray (N, nx)
+        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
+        Pa gauge[, m^3/s, Pa gauge[, V]]).
+    outputs : ndarray (N, 6)
+        Model outputs (``model.output_names``); column 5, P_valve, W, is the valve power.
 
     Returns
     -------
@@ -99,6 +130,18 @@ def _phi(p: np.ndarray, K: float) -> np.ndarray:
 
 def stored_energy(model: HSDModel, x: np.ndarray, *, pa_ref: float | None = None) -> dict[str, np.ndarray]:
     """Stored energies, J, per sample (module docstring).
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run (its parameters and options select the
+        volume, accumulator and damper laws).
+    x : ndarray (N, nx)
+        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
+        Pa gauge[, m^3/s, Pa gauge[, V]]).
+    pa_ref : float, optional
+        Gas pressure at which the gas energy is zero, Pa gauge (default the first
+        sample's pa).
 
     Returns
     -------
@@ -137,6 +180,22 @@ def line_defect(model: HSDModel, *, t: np.ndarray, x: np.ndarray) -> np.ndarray:
 
     int qc [K expm1((pA - pa)/K) - (pA - pa)] dt by the trapezoidal rule; zero with
     constant volumes or without damper (where the model's balance is exact).
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run (its parameters and options select the
+        volume, accumulator and damper laws).
+    t : ndarray (N,)
+        Sample times, s.
+    x : ndarray (N, nx)
+        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
+        Pa gauge[, m^3/s, Pa gauge[, V]]).
+
+    Returns
+    -------
+    ndarray (N,)
+        Cumulative defect from t[0], J.
     """
     if model.options.damper != "passive" or model.options.volumes != "varying":
         return np.zeros(t.shape)
@@ -147,6 +206,21 @@ def line_defect(model: HSDModel, *, t: np.ndarray, x: np.ndarray) -> np.ndarray:
 def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np.ndarray,
                    F_L: np.ndarray) -> dict[str, float]:
     """Energy balance over a run, J.
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run (its parameters and options select the
+        volume, accumulator and damper laws).
+    t : ndarray (N,)
+        Sample times, s.
+    x : ndarray (N, nx)
+        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
+        Pa gauge[, m^3/s, Pa gauge[, V]]).
+    outputs : ndarray (N, 6)
+        Model outputs (``model.output_names``; P_valve, W, in column 5).
+    F_L : ndarray (N,)
+        Total load along the cylinder axis, N.
 
     Returns
     -------
@@ -176,6 +250,15 @@ def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np
 
 def invariants(model: HSDModel, x: np.ndarray) -> dict[str, np.ndarray]:
     """Conserved quantities per sample (m^3), see the module docstring.
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run (its parameters and options select the
+        volume, accumulator and damper laws).
+    x : ndarray (N, nx)
+        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
+        Pa gauge[, m^3/s, Pa gauge[, V]]).
 
     Returns
     -------

@@ -110,8 +110,28 @@ def Z_a_circuit(omega, *, R_h, L_h, C_a) -> np.ndarray:
     """HAC impedance as the series circuit R_h + j omega L_h + 1/(j omega C_a), Pa s/m^3.
 
     Equal to Eq. (15); this form broadcasts over grids of C_a (e.g. the polytropic
-    capacitance at several gas pressures). omega in rad/s, R_h in Pa s/m^3, L_h in
-    Pa s^2/m^3, C_a in m^3/Pa (> 0).
+    capacitance at several gas pressures).
+
+    Parameters
+    ----------
+    omega : array_like
+        Angular frequency, rad/s (> 0).
+    R_h : float or array_like
+        Tube resistance, Pa s/m^3 (>= 0).
+    L_h : float or array_like
+        Line inductance (inertance), Pa s^2/m^3 (> 0).
+    C_a : float or array_like
+        Accumulator capacitance, m^3/Pa (> 0).
+
+    Returns
+    -------
+    ndarray of complex
+        Z_a, Pa s/m^3, broadcast shape of the inputs.
+
+    Raises
+    ------
+    ParameterError
+        omega not finite and > 0, C_a <= 0, L_h <= 0 or R_h < 0.
     """
     w = _omega_checked(omega)
     C = np.asarray(C_a, dtype=float)
@@ -272,6 +292,23 @@ def ratio_grid(ratio_min: float = 0.1, ratio_max: float = 10.0, points: int = 40
 
     The resonance row (ratio = 1.0) is inserted even when it falls outside
     [ratio_min, ratio_max], so D(omega_n) can always be read off.
+
+    Parameters
+    ----------
+    ratio_min, ratio_max : float
+        Range of omega / omega_n, - (0 < ratio_min < ratio_max).
+    points : int
+        Number of log-spaced points (>= 2), before 1.0 is inserted if missing.
+
+    Returns
+    -------
+    ndarray
+        Increasing ratios, -; ``points`` or ``points + 1`` entries.
+
+    Raises
+    ------
+    ParameterError
+        Range not finite or not 0 < ratio_min < ratio_max, or points not an integer >= 2.
     """
     if not (np.isfinite(ratio_min) and np.isfinite(ratio_max)) or ratio_min <= 0 or ratio_max <= ratio_min:
         raise ParameterError(
@@ -471,6 +508,31 @@ def figure7_data(
     ``inductance="printed"``); the result's ``inductance`` field records it. Note that
     D is highest for the most closed valve, which is not better damping in the time
     domain (MODEL-NOTES 1).
+
+    Parameters
+    ----------
+    u : array_like
+        Valve commands, V (0 < u <= u_max; u = 0 gives D = inf).
+    pA : float
+        Upstream (actuator) pressure, Pa gauge (default 1 MPa, as in the figure).
+    params : HSDParams, optional
+        Default ``HSDParams()``.
+    inductance : {"physical", "printed"}, optional
+        Overrides ``params.tube.inductance``.
+    ratio : array_like, optional
+        omega / omega_n values, -; default :func:`ratio_grid` (0.1..10, with 1.0).
+
+    Returns
+    -------
+    FrequencyResult
+        D (dB), Z_a and Z_p (Pa s/m^3) on the grid ratio x u x p_A.
+
+    Raises
+    ------
+    ParameterError
+        Empty or non-1-D u or pA, p_A < 0, unknown inductance.
+    LimitError
+        A valve command outside 0..u_max.
     """
     return frequency_response(
         params or HSDParams(), u=u, pA=(pA,), ratio=ratio, inductance=inductance
@@ -489,6 +551,31 @@ def figure8_data(
     (assumption: 1, 2, 5, 10 MPa). Uses ``params.tube.inductance`` (default
     "physical") unless ``inductance`` is given; recorded in the result. Higher D is
     not better damping in the time domain (MODEL-NOTES 1).
+
+    Parameters
+    ----------
+    pA : array_like
+        Upstream (actuator) pressures, Pa gauge (default 1, 2, 5, 10 MPa).
+    u : float
+        Valve command, V (default 5 V, as in the figure).
+    params : HSDParams, optional
+        Default ``HSDParams()``.
+    inductance : {"physical", "printed"}, optional
+        Overrides ``params.tube.inductance``.
+    ratio : array_like, optional
+        omega / omega_n values, -; default :func:`ratio_grid` (0.1..10, with 1.0).
+
+    Returns
+    -------
+    FrequencyResult
+        D (dB), Z_a and Z_p (Pa s/m^3) on the grid ratio x u x p_A.
+
+    Raises
+    ------
+    ParameterError
+        Empty or non-1-D u or pA, p_A < 0, unknown inductance.
+    LimitError
+        A valve command outside 0..u_max.
     """
     return frequency_response(
         params or HSDParams(), u=(u,), pA=pA, ratio=ratio, inductance=inductance

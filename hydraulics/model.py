@@ -193,11 +193,36 @@ class HSDModel:
             raise ModelError(f"model has no state {name!r}; states are {self.state_names}") from None
 
     def rhs(self, x, u: float, F_L: float) -> np.ndarray:
-        """xdot as a NumPy vector for numeric x (nx,), u (V), F_L (N)."""
+        """Evaluate the state derivative ``f(x, u, F_L)`` numerically.
+
+        Parameters
+        ----------
+        x : array_like (nx,)
+            State in SI, ordered as :attr:`state_names` (m, m/s, Pa gauge, Pa gauge,
+            m^3/s, Pa gauge [, V]).
+        u : float
+            Valve command, V.
+        F_L : float
+            Total load along the cylinder axis, N (static W plus shock force).
+
+        Returns
+        -------
+        ndarray (nx,)
+            dx/dt in SI per second (m/s, m/s^2, Pa/s, Pa/s, m^3/s^2, Pa/s [, V/s]).
+        """
         return np.asarray(self.f(x, u, F_L), dtype=float).ravel()
 
     def linearize(self, x0, *, u0: float = 5.0, F0: float | None = None) -> dict[str, np.ndarray]:
-        """Jacobians at (x0, u0, F0), SI.
+        """Jacobians of the right-hand side at (x0, u0, F0), SI.
+
+        Parameters
+        ----------
+        x0 : array_like (nx,)
+            Operating state in SI, ordered as :attr:`state_names`.
+        u0 : float
+            Valve command at the operating point, V.
+        F0 : float, optional
+            Total axial load at the operating point, N (default ``params.load.W``).
 
         Returns
         -------
@@ -359,10 +384,27 @@ def build_model(params: HSDParams | None = None, options: ModelOptions | None = 
 
 
 def precharge_check(model: HSDModel, *, p_work: float) -> str | None:
-    """Warn (AccumulatorInactiveWarning) when the precharge is above ``p_work`` (Pa gauge).
+    """Warn (AccumulatorInactiveWarning) when the precharge is above ``p_work``.
 
     Only meaningful for the passive damper with the polytropic accumulator (the
-    constant-C_a model has no precharge). Returns the message or None.
+    constant-C_a model has no precharge): for other options nothing is checked.
+
+    Parameters
+    ----------
+    model : HSDModel
+        Built model; its ``params.accumulator.p0`` (Pa gauge) is the precharge.
+    p_work : float
+        Working (lowest operating) pressure at the damper, Pa gauge.
+
+    Returns
+    -------
+    str or None
+        The warning message when p0 > p_work, else None.
+
+    Warns
+    -----
+    AccumulatorInactiveWarning
+        When p0 > p_work (the accumulator takes no oil, the damper does nothing).
     """
     o = model.options
     if o.damper != "passive" or o.accumulator != "polytropic":

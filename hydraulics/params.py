@@ -794,7 +794,23 @@ def dumps_params(params: HSDParams | None = None) -> str:
 
 
 def dump_params(params: HSDParams | None, path: str | os.PathLike) -> Path:
-    """Write ``params`` (None: the defaults) to a TOML file at ``path``; returns the path."""
+    """Write ``params`` to a TOML file, every value with its SI unit and source.
+
+    The file is written to a temporary sibling and renamed, so a reader never sees
+    a half-written file; missing parent directories are created.
+
+    Parameters
+    ----------
+    params : HSDParams or None
+        Parameters to write (SI, pressures gauge); None writes the defaults.
+    path : str or os.PathLike
+        Destination TOML file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name("." + path.name + ".tmp")
@@ -805,6 +821,20 @@ def dump_params(params: HSDParams | None, path: str | os.PathLike) -> Path:
 
 def params_from_mapping(data: Mapping[str, Any], *, source: str = "parameters") -> HSDParams:
     """Build HSDParams from a TOML-layout mapping; missing keys keep their defaults.
+
+    Parameters
+    ----------
+    data : Mapping
+        ``{section: {key: value}}`` as in :func:`dump_params` (sections of
+        :data:`SECTIONS` plus ``operating`` for ``p_B0``); numbers in SI units
+        (pressures Pa gauge), ``inductance`` a string.
+    source : str
+        Name of the input (e.g. the file path) used in error messages.
+
+    Returns
+    -------
+    HSDParams
+        The defaults with the given values replaced, validated.
 
     Raises
     ------

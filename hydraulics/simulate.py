@@ -180,7 +180,28 @@ def _command(u, t: np.ndarray, model: HSDModel) -> np.ndarray:
 
 
 def time_grid(t_profile: np.ndarray, *, dt: float, t_end: float | None) -> np.ndarray:
-    """Output samples t0, t0 + dt, ... up to ``t_end`` (default the profile's end), s."""
+    """Output samples t0, t0 + dt, ... up to ``t_end`` (default the profile's end), s.
+
+    Parameters
+    ----------
+    t_profile : ndarray (M,)
+        Sample times of the load profile, s; its first entry is t0.
+    dt : float
+        Output step, s (> 0).
+    t_end : float or None
+        Last output time, s, at most the profile's last sample; None: the profile's
+        end. The grid stops at the last whole step not after ``t_end``.
+
+    Returns
+    -------
+    ndarray (n + 1,)
+        t0 + dt * arange(n + 1), s.
+
+    Raises
+    ------
+    ParameterError
+        dt not > 0, t_end not after t0 or beyond the profile, or shorter than one step.
+    """
     t0, t_last = float(t_profile[0]), float(t_profile[-1])
     t_end = t_last if t_end is None else float(t_end)
     if not (np.isfinite(dt) and dt > 0):
@@ -200,7 +221,24 @@ def settling_time(t: np.ndarray, pA: np.ndarray, F_L: np.ndarray, *, band: float
 
     Time from the first change of the load to the last sample at which
     |pA - pA_final| exceeds ``band`` times the peak excursion max|pA - pA_final|;
-    0 when the load never changes or p_A never moves.
+    0 when the load never changes or p_A never moves. The onset is the sample before
+    the first change of F_L.
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        Sample times, s.
+    pA : ndarray (N,)
+        Piston-side pressure, Pa (gauge or absolute: only differences count).
+    F_L : ndarray (N,)
+        Total load, N; only its first change (relative 1e-9) is used.
+    band : float
+        Settling band as a fraction of the peak excursion, - (default 0.02).
+
+    Returns
+    -------
+    float
+        Settling time, s (>= 0).
     """
     changed = np.nonzero(np.abs(F_L - F_L[0]) > 1e-9 * max(1.0, abs(F_L[0])))[0]
     if changed.size == 0:
@@ -215,7 +253,29 @@ def settling_time(t: np.ndarray, pA: np.ndarray, F_L: np.ndarray, *, band: float
 
 
 def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
-    """:class:`SimMetrics` of a run (SI arrays shaped (time, channel))."""
+    """:class:`SimMetrics` of a run (SI arrays shaped (time, channel)).
+
+    p_set is the first sample's p_A, delta_p = (max p_A - p_set) / p_set (Eq. 79),
+    settling by :func:`settling_time` with a 2 % band, energy from
+    :func:`hydraulics.energy.dissipated_energy`.
+
+    Parameters
+    ----------
+    model : HSDModel
+        The model that produced the run.
+    t : ndarray (N,)
+        Sample times, s.
+    x : ndarray (N, nx)
+        States, SI (columns 2, 3: p_A, p_B, Pa gauge).
+    outputs : ndarray (N, 6)
+        Model outputs (``model.output_names``), SI.
+    F_L : ndarray (N,)
+        Total load along the cylinder axis, N.
+
+    Returns
+    -------
+    SimMetrics
+    """
     from hydraulics.energy import dissipated_energy
 
     pA = x[:, 2]

@@ -59,7 +59,34 @@ def _opts(options: ModelOptions | None, damper: str) -> ModelOptions:
 
 def figures_11_13(params: HSDParams | None = None, *, F: float = 1000.0, u: float = 5.0,
                   t_end: float = 3.0, options: ModelOptions | None = None) -> StudyResult:
-    """Undamped vs damped y, dy/dt and p_L for a pulse shock F (N) at y_s (Figs. 11-13)."""
+    """Undamped vs damped y, dy/dt and p_L for a pulse shock at y_s (Figs. 11-13).
+
+    The shock is a rectangular pulse of height F from 0.1 s to 0.3 s (assumption).
+
+    Parameters
+    ----------
+    params : HSDParams, optional
+        Default ``HSDParams()``; its ``load.W`` (N) is the static load.
+    F : float
+        Pulse height, N.
+    u : float
+        Valve command of the damped run(s), V.
+    t_end : float
+        Run length, s.
+    options : ModelOptions, optional
+        Model options (default ``ModelOptions()``); ``damper`` is set per run.
+
+    Returns
+    -------
+    StudyResult
+        Runs "undamped" (no damper) and "damped" and their summary (SI).
+
+    Raises
+    ------
+    ParameterError, LimitError, SolverError
+        As :func:`hydraulics.simulate.simulate` (bad inputs, command outside
+        0..u_max, non-converged or cavitating run).
+    """
     params = params or HSDParams()
     prof = profiles.pulse(amplitude=F, start=0.1, duration=0.2, W=params.load.W, t_end=t_end)
     runs = {
@@ -72,7 +99,34 @@ def figures_11_13(params: HSDParams | None = None, *, F: float = 1000.0, u: floa
 def figure_14(params: HSDParams | None = None, *, forces=(500.0, 1000.0, 2000.0, 4000.0),
               u: float = 5.0, t_end: float = 3.0,
               options: ModelOptions | None = None) -> StudyResult:
-    """Damped p_L for several shock forces (N) (Fig. 14)."""
+    """Damped p_L for several shock forces (Fig. 14).
+
+    Each shock is a rectangular pulse from 0.1 s to 0.3 s (assumption).
+
+    Parameters
+    ----------
+    params : HSDParams, optional
+        Default ``HSDParams()``; its ``load.W`` (N) is the static load.
+    forces : sequence of float
+        Pulse heights, N.
+    u : float
+        Valve command of the damped run(s), V.
+    t_end : float
+        Run length, s.
+    options : ModelOptions, optional
+        Model options (default ``ModelOptions()``); ``damper`` is set per run.
+
+    Returns
+    -------
+    StudyResult
+        Runs labelled "F=<F>N" and their summary (SI).
+
+    Raises
+    ------
+    ParameterError, LimitError, SolverError
+        As :func:`hydraulics.simulate.simulate` (bad inputs, command outside
+        0..u_max, non-converged or cavitating run).
+    """
     params = params or HSDParams()
     model = build_model(params, _opts(options, "passive"))
     runs = {f"F={F:g}N": simulate(model, profile=profiles.pulse(
@@ -84,7 +138,35 @@ def figure_14(params: HSDParams | None = None, *, forces=(500.0, 1000.0, 2000.0,
 def figure_15(params: HSDParams | None = None, *, seed: int = profiles.DEFAULT_SEED,
               u: float = 5.0, t_end: float = 5.0,
               options: ModelOptions | None = None) -> StudyResult:
-    """Damped and undamped response to an irregular shock sequence (Fig. 15)."""
+    """Damped and undamped response to an irregular shock sequence (Fig. 15).
+
+    The shocks are ``loads.profiles.irregular(seed=seed)`` (assumption: random
+    rectangular pulses, -1..1 kN, 0.01-0.2 s).
+
+    Parameters
+    ----------
+    params : HSDParams, optional
+        Default ``HSDParams()``; its ``load.W`` (N) is the static load.
+    seed : int
+        Random seed of the shock sequence.
+    u : float
+        Valve command of the damped run(s), V.
+    t_end : float
+        Run length, s.
+    options : ModelOptions, optional
+        Model options (default ``ModelOptions()``); ``damper`` is set per run.
+
+    Returns
+    -------
+    StudyResult
+        Runs "damped" and "undamped" (no damper) and their summary (SI).
+
+    Raises
+    ------
+    ParameterError, LimitError, SolverError
+        As :func:`hydraulics.simulate.simulate` (bad inputs, command outside
+        0..u_max, non-converged or cavitating run).
+    """
     params = params or HSDParams()
     prof = profiles.irregular(seed=seed, W=params.load.W, t_end=t_end)
     runs = {
@@ -96,7 +178,35 @@ def figure_15(params: HSDParams | None = None, *, seed: int = profiles.DEFAULT_S
 
 def figure_16(params: HSDParams | None = None, *, F: float = 1000.0, u: float = 5.0,
               t_end: float = 3.0, options: ModelOptions | None = None) -> StudyResult:
-    """Instantaneous rise and fall of the shock force (Fig. 16)."""
+    """Instantaneous rise and fall of the shock force (Fig. 16).
+
+    The shock is ``loads.profiles.risefall``: +F from 0.1 s, -F from 0.3 s, zero from
+    0.5 s (assumption: the figure's curve is not in the text).
+
+    Parameters
+    ----------
+    params : HSDParams, optional
+        Default ``HSDParams()``; its ``load.W`` (N) is the static load.
+    F : float
+        Height of the rise (and depth of the fall), N.
+    u : float
+        Valve command of the damped run(s), V.
+    t_end : float
+        Run length, s.
+    options : ModelOptions, optional
+        Model options (default ``ModelOptions()``); ``damper`` is set per run.
+
+    Returns
+    -------
+    StudyResult
+        Runs "damped" and "undamped" (no damper) and their summary (SI).
+
+    Raises
+    ------
+    ParameterError, LimitError, SolverError
+        As :func:`hydraulics.simulate.simulate` (bad inputs, command outside
+        0..u_max, non-converged or cavitating run).
+    """
     params = params or HSDParams()
     prof = profiles.risefall(amplitude=F, start=0.1, duration=0.2, W=params.load.W, t_end=t_end)
     runs = {

@@ -60,9 +60,21 @@ class ValveLaw:
         return self.K * ca.sqrt(u * u + self.u_leak**2)
 
     def dp(self, q, u):
-        """Pressure drop across the valve (Pa) for the flow ``q`` (m^3/s) at command ``u`` (V).
+        """Pressure drop across the valve for a flow at a command.
 
         The drop has the sign of the flow (a passive valve only dissipates).
+
+        Parameters
+        ----------
+        q : float or casadi.SX/MX
+            Flow through the valve, m^3/s.
+        u : float or casadi.SX/MX
+            Valve command, V (0 leaves the leakage ``u_leak``).
+
+        Returns
+        -------
+        float or casadi.SX/MX
+            Pressure drop in the direction of ``q``, Pa.
         """
         G = self.conductance(u)
         if self.law == "linear":
@@ -71,9 +83,19 @@ class ValveLaw:
         return q * ca.sqrt(q * q + q_l2) / (G * G)
 
     def flow(self, dp, u):
-        """Flow through the valve (m^3/s) for the drop ``dp`` (Pa) at command ``u`` (V).
+        """Flow through the valve for a pressure drop at a command; inverse of :meth:`dp`.
 
-        Exact inverse of :meth:`dp`.
+        Parameters
+        ----------
+        dp : float or casadi.SX/MX
+            Pressure drop across the valve, Pa.
+        u : float or casadi.SX/MX
+            Valve command, V (0 leaves the leakage ``u_leak``).
+
+        Returns
+        -------
+        float or casadi.SX/MX
+            Flow in the direction of the drop, m^3/s.
         """
         G = self.conductance(u)
         if self.law == "linear":
@@ -86,7 +108,27 @@ class ValveLaw:
 
 
 def valve_law_from_params(params, law: str, *, u_leak: float = 1e-3) -> ValveLaw:
-    """The :class:`ValveLaw` of ``params`` (an ``HSDParams``) for ``law``."""
+    """The :class:`ValveLaw` of ``params`` for ``law``.
+
+    Parameters
+    ----------
+    params : HSDParams
+        Supplies K = K_q K_z (m^3/(s V Pa^0.5)), ``valve.dp_n`` and
+        ``valve.dp_laminar`` (Pa).
+    law : {"orifice", "linear"}
+        Regularised orifice (Eq. 21) or linear resistance (Eqs. 24-25).
+    u_leak : float
+        Leakage-equivalent command of the closed valve, V.
+
+    Returns
+    -------
+    ValveLaw
+
+    Raises
+    ------
+    ValueError
+        ``law`` is not one of :data:`VALVE_LAWS`.
+    """
     v = params.valve
     return ValveLaw(
         law=law, K=params.K_q * params.K_z, dp_n=v.dp_n, dp_laminar=v.dp_laminar, u_leak=u_leak,
