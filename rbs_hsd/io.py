@@ -146,7 +146,33 @@ def write_csv(
     columns may hold empty values) except in the columns
     named in ``allow_empty``, where it means "not applicable" and is written as an
     empty field (e.g. ``u_V`` of a run without a fixed valve command).
-    Returns the CSV path.
+    Values are written as given: the caller converts to the units the sidecar states.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output CSV; missing parent directories are created. The sidecar goes to
+        ``<path>.json``.
+    frame : pandas.DataFrame
+        The table, one column per quantity (SI unless the sidecar says otherwise);
+        the index is not written.
+    sidecar : Mapping
+        Sidecar document, usually from :func:`make_sidecar` (kind, units per
+        column, parameters); converted with :func:`to_jsonable`.
+    allow_empty : sequence of str
+        Numeric columns in which NaN is allowed and written as an empty field.
+
+    Returns
+    -------
+    pathlib.Path
+        The CSV path.
+
+    Raises
+    ------
+    ValueError
+        NaN in a numeric column not listed in ``allow_empty`` (nothing is written).
+    OSError
+        The file cannot be written.
     """
     path = Path(path)
     numeric = frame.select_dtypes(include="number")
@@ -217,7 +243,21 @@ def write_csv_chunks(
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> Path:
-    """Write a JSON document atomically."""
+    """Write a JSON document atomically (indented, trailing newline).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file; missing parent directories are created.
+    obj : Any
+        Document; dataclasses, NumPy values, paths and mappings are converted with
+        :func:`to_jsonable`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     _atomic_write_text(path, json.dumps(to_jsonable(obj), indent=2) + "\n")
     return path
@@ -239,7 +279,32 @@ def read_csv_checked(
     time_column: str | None = "t",
 ) -> pd.DataFrame:
     """Read a numeric CSV and check it: file exists, required columns, no NaN,
-    strictly increasing time. Raises :class:`InputFileError` naming file and problem.
+    strictly increasing time.
+
+    Values are returned as stored, without unit conversion (the project's files are
+    SI, time in s).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        CSV file to read.
+    required : sequence of str
+        Columns that must be present.
+    time_column : str or None
+        Column that must be strictly increasing when present (default ``"t"``, s);
+        None skips the check.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table, all columns numeric and finite, at least one row.
+
+    Raises
+    ------
+    InputFileError
+        Missing or unreadable file, missing required column, no data rows, a
+        non-numeric, NaN/empty or infinite value, or a time column that is not
+        strictly increasing (message names file, column and row).
     """
     path = Path(path)
     if not path.exists():
