@@ -109,6 +109,16 @@ class LegLoads:
         data.update({f"leg{i + 1}": leg[:, i] for i in range(4)})
         return pd.DataFrame(data)
 
+    def iter_dataframes(self, chunk: int = DEFAULT_CHUNK) -> "Iterator[pd.DataFrame]":
+        """:meth:`to_dataframe` in consecutive pieces of ``chunk`` rows (for
+        ``rbs_hsd.io.write_csv_chunks``: long runs without a whole-table copy)."""
+        if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+            raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1")
+        n = self.t.shape[0]
+        for lo in range(0, max(n, 1), int(chunk)):
+            sl = slice(lo, min(n, lo + int(chunk)))
+            yield LegLoads(t=self.t[sl], W=self.W, F=self.F[sl], meta=self.meta).to_dataframe()
+
 
 @dataclass(frozen=True)
 class LegLoadMap:

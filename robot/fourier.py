@@ -26,6 +26,10 @@ DEFAULT_PERIOD = 10.0
 DEFAULT_DT = 1e-3
 
 
+#: Samples evaluated together in :func:`fourier_trajectory` (bounds its temporaries).
+_BLOCK = 65_536
+
+
 def fourier_trajectory(
     *, q0, a, phi, omega: float, t, joint_names: tuple[str, ...] = (), meta: dict | None = None,
 ) -> Trajectory:
@@ -71,14 +75,17 @@ def fourier_trajectory(
     q = np.broadcast_to(q0, (t.size, n)).copy()
     dq = np.zeros((t.size, n))
     ddq = np.zeros((t.size, n))
-    # one harmonic at a time: memory stays (N, n) however many harmonics
-    for k in range(a.shape[1]):
-        w = (k + 1) * omega
-        arg = np.outer(t, np.full(n, w)) + phi[:, k]
-        s, c = np.sin(arg), np.cos(arg)
-        q += a[:, k] * s
-        dq += a[:, k] * w * c
-        ddq -= a[:, k] * w * w * s
+    # one harmonic and one block of samples at a time: the temporaries stay small
+    # however long the trajectory (a one-hour 1 kHz run is 3.6 M samples)
+    for lo in range(0, t.size, _BLOCK):
+        sl = slice(lo, lo + _BLOCK)
+        for k in range(a.shape[1]):
+            w = (k + 1) * omega
+            arg = np.outer(t[sl], np.full(n, w)) + phi[:, k]
+            s, c = np.sin(arg), np.cos(arg)
+            q[sl] += a[:, k] * s
+            dq[sl] += a[:, k] * w * c
+            ddq[sl] -= a[:, k] * w * w * s
     info = {"generator": "fourier (paper Eq. 46)", "q0_rad": q0.tolist(), "a_rad": a.tolist(),
             "phi_rad": phi.tolist(), "omega_rad_s": float(omega)}
     info.update(meta or {})
@@ -153,7 +160,9 @@ def fourier_for_limits(
     omega = 2 * np.pi / period
     t = np.arange(0.0, duration + 0.5 * dt, dt)
     fine = np.linspace(0.0, period, 400 * harmonics, endpoint=False)
-    grid = np.union1d(fine, t)
+    # the motion is periodic: the sample phases within one period carry every peak
+    # (a long run then costs no whole-length evaluation here)
+    grid = np.union1d(fine, np.mod(t, period))
     pq, pv, pa = _peaks(q0=q0, a=a, phi=phi, omega=omega, t=grid)
     with np.errstate(divide="ignore", invalid="ignore"):
         usage = np.maximum.reduce([pq / half, pv / limits.velocity, pa / limits.acceleration])

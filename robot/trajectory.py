@@ -21,7 +21,7 @@ import pandas as pd
 from scipy.interpolate import CubicSpline
 
 from rbs_hsd.errors import InputFileError, LimitError, ModelError, ParameterError
-from rbs_hsd.io import make_sidecar, read_csv_checked, write_csv
+from rbs_hsd.io import make_sidecar, read_csv_checked, write_csv_chunks
 
 
 @dataclass(frozen=True)
@@ -323,19 +323,33 @@ def _check_chunk(df: pd.DataFrame, *, path: Path, first: int, t_prev: float | No
 
 
 def trajectory_to_csv(
-    traj: Trajectory, path: str | os.PathLike, *, parameters: dict | None = None, **extra
+    traj: Trajectory, path: str | os.PathLike, *, parameters: dict | None = None,
+    chunk: int = DEFAULT_CHUNK_ROWS, **extra
 ) -> Path:
     """Write a trajectory file (all columns, see :meth:`Trajectory.to_dataframe`) and its
     JSON sidecar (kind "trajectory", units, ``traj.meta`` as parameters unless given,
-    plus ``extra`` top-level entries). Atomic: no partial file on failure."""
-    df = traj.to_dataframe()
+    plus ``extra`` top-level entries). Atomic: no partial file on failure.
+
+    The rows are formatted ``chunk`` samples at a time (same bytes as one table), so a
+    long trajectory needs no whole-file text in memory."""
+    if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
+        raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1 row")
     side = make_sidecar(
         kind="trajectory",
         units=trajectory_units(traj.n_joints, payload=traj.payload_kg is not None),
         parameters=traj.meta if parameters is None else parameters,
         joint_names=list(traj.joint_names), **extra,
     )
-    return write_csv(path, df, sidecar=side)
+    n = traj.n_samples
+
+    def frames():
+        for lo in range(0, max(n, 1), int(chunk)):
+            sl = slice(lo, min(n, lo + int(chunk)))
+            yield replace(traj, t=traj.t[sl], q=traj.q[sl], dq=traj.dq[sl], ddq=traj.ddq[sl],
+                          payload_kg=None if traj.payload_kg is None
+                          else traj.payload_kg[sl]).to_dataframe()
+
+    return write_csv_chunks(path, frames(), sidecar=side)
 
 
 @dataclass(frozen=True)

@@ -270,3 +270,18 @@ def test_legloads_cli_chunked_equals_in_memory(tmp_path, capsys):
                         "-o", out)
     assert code == 2 and "data row 78" in err and not out.exists()
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_legloads_iter_dataframes_is_to_dataframe_in_pieces():
+    from loads.legloads import LegLoads
+
+    t = np.arange(11) * 0.1
+    F = np.arange(44.0).reshape(11, 4)
+    ll = LegLoads(t=t, W=np.array([1.0, 2.0, 3.0, 4.0]), F=F)
+    parts = list(ll.iter_dataframes(chunk=4))
+    assert [len(p) for p in parts] == [4, 4, 3]
+    pd.testing.assert_frame_equal(pd.concat(parts, ignore_index=True), ll.to_dataframe())
+    from rbs_hsd.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="chunk"):
+        next(ll.iter_dataframes(chunk=0))

@@ -94,3 +94,16 @@ def test_write_csv_chunks_leaves_nothing_on_failure(tmp_path, kw, exc, match):
     with pytest.raises(ValueError, match="no data"):
         write_csv_chunks(tmp_path / "c.csv", iter(()), sidecar={"kind": "x"})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_trajectory_to_csv_chunking_gives_the_same_bytes(tmp_path):
+    tr = _traj(23)
+    tr = type(tr)(t=tr.t, q=tr.q, dq=tr.dq, ddq=tr.ddq, payload_kg=np.linspace(0, 3, 23))
+    a = trajectory_to_csv(tr, tmp_path / "a.csv", chunk=5)
+    b = trajectory_to_csv(tr, tmp_path / "b.csv")
+    assert a.read_bytes() == b.read_bytes()
+    back = trajectory_from_csv(a)
+    np.testing.assert_array_equal(back.payload_kg, tr.payload_kg)
+    with pytest.raises(ParameterError, match="chunk"):
+        trajectory_to_csv(tr, tmp_path / "c.csv", chunk=0)
+    assert not (tmp_path / "c.csv").exists()

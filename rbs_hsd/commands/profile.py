@@ -158,7 +158,7 @@ def _synthetic(args: argparse.Namespace, given: dict) -> int:
 
 def _robot_profile(args: argparse.Namespace, given: dict) -> int:
     from loads.legloads import leg_loads_from_trajectory
-    from rbs_hsd.io import write_csv
+    from rbs_hsd.io import write_csv_chunks
     from robot.trajectory import trajectory_to_csv
 
     robot = robot_from_args(args)
@@ -189,7 +189,7 @@ def _robot_profile(args: argparse.Namespace, given: dict) -> int:
     # Both files are computed before either is written; each write is atomic.
     trajectory_to_csv(traj, tpath, parameters=params, robot=robot.describe(),
                       platform=platform.to_dict())
-    path = write_csv(args.output, loads.to_dataframe(), sidecar=side)
+    path = write_csv_chunks(args.output, loads.iter_dataframes(), sidecar=side)
     print(f"wrote {path} and {tpath}: {args.kind}, {traj.n_samples} samples, "
           f"{traj.t[-1]:.3f} s; peak leg force {loads.leg.max():.1f} N on leg "
           f"{loads.most_loaded_leg}")
