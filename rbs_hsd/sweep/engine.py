@@ -175,6 +175,28 @@ def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[s
     """Write ``df`` as CSV (round-trip precision) or Parquet, by suffix, plus its sidecar.
 
     Both files are replaced atomically; the sidecar is ``<path>.json`` in both cases.
+    Values are written as given (SI, as the sidecar's units say).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output file ending in ``.csv`` or ``.parquet`` (case-insensitive).
+    df : pandas.DataFrame
+        The table; its index is not written.
+    sidecar : Mapping
+        Sidecar document (units, parameters, sweep inputs and metrics).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    ParameterError
+        ``path`` ends in neither .csv nor .parquet.
+    ValueError
+        NaN in a numeric column of a CSV table (:func:`rbs_hsd.io.write_csv`).
     """
     path = Path(path)
     if path.suffix.lower() == ".csv":
