@@ -670,6 +670,22 @@ def sweep_axes_names(frame: pd.DataFrame, *, sidecar: Mapping | None = None,
     every other column that takes more than one value, bookkeeping columns
     (:data:`BOOKKEEPING`) excluded.
 
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The sweep table, one row per run (SI columns).
+    sidecar : Mapping, optional
+        The table's sidecar.
+    inputs : sequence of str, optional
+        Names of the varied input columns; overrides the sidecar.
+    metrics : sequence of str, optional
+        Names of the metric columns; overrides the sidecar.
+
+    Returns
+    -------
+    (list of str, list of str)
+        Input column names and metric column names.
+
     Raises
     ------
     InputFileError
@@ -786,10 +802,31 @@ def figure_for(kind: str, data: Any, *, sidecar: Mapping | None = None,
                title: str | None = None) -> Figure:
     """Draw ``data`` as a file of ``kind`` (one of :data:`FIGURES`).
 
+    Parameters
+    ----------
+    kind : str
+        File kind, a key of :data:`FIGURES` (``"trajectory"``, ``"simulation"``, ...).
+    data : DataFrame or result object
+        The table in the kind's SI columns (:mod:`rbs_hsd.plotting.kinds`), or an
+        object the kind's figure function accepts (a Trajectory, or anything with
+        ``to_frame()`` / ``to_dataframe()``).
+    sidecar : Mapping, optional
+        The file's sidecar (provenance footer, units, sweep axes).
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Axes in display units (mm, MPa, L/min, kN, deg), each label naming its unit.
+
     Raises
     ------
     InputFileError
-        For an unknown kind (the message lists the known ones).
+        For an unknown kind (the message lists the known ones), or a table that lacks
+        the kind's columns or has no rows.
+    TypeError
+        ``data`` is neither a DataFrame nor a convertible object.
     """
     if kind not in FIGURES:
         raise InputFileError(f"unknown kind {kind!r}; known kinds: {', '.join(FIGURES)}")

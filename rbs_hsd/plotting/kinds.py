@@ -133,6 +133,24 @@ def missing_columns(kind: str, columns: Iterable[str]) -> list[str]:
 
     For ``trajectory`` it also checks that joint columns ``q*``, ``dq*``, ``ddq*`` are
     numbered 1..n without gaps and that ``dq``/``ddq`` come complete or not at all.
+
+    Parameters
+    ----------
+    kind : str
+        File kind, a key of :data:`KINDS`.
+    columns : iterable of str
+        Column names of the table.
+
+    Returns
+    -------
+    list of str
+        Missing column names (for a trajectory, a gap is reported as e.g.
+        ``"q3 (found q4)"``); empty when the table fits.
+
+    Raises
+    ------
+    KeyError
+        ``kind`` is not in :data:`KINDS`.
     """
     spec = KINDS[kind]
     cols = list(columns)
