@@ -55,7 +55,26 @@ def platform_from_args(args: argparse.Namespace):
 
 
 def with_payload(trajectory, payload_kg: float | None):
-    """The trajectory with a constant payload_kg column when --payload-kg is given."""
+    """The trajectory with a constant payload_kg column when --payload-kg is given.
+
+    Parameters
+    ----------
+    trajectory : robot.trajectory.Trajectory
+        Joint trajectory (any payload it carries is replaced).
+    payload_kg : float or None
+        Payload held at the tool frame for every sample, kg (>= 0); None returns
+        ``trajectory`` unchanged.
+
+    Returns
+    -------
+    robot.trajectory.Trajectory
+        A copy with ``payload_kg`` filled with the value, or ``trajectory`` itself.
+
+    Raises
+    ------
+    ParameterError
+        ``payload_kg`` not finite or negative.
+    """
     import dataclasses
     import math
 
@@ -73,8 +92,28 @@ def with_payload(trajectory, payload_kg: float | None):
 
 def legloads_sidecar(*, loads, robot, platform, parameters: dict,
                      most_loaded_leg: int | None = None) -> dict:
-    """Sidecar of a leg-loads CSV (``most_loaded_leg`` overrides ``loads``' own, for
-    loads written in pieces)."""
+    """Sidecar of a leg-loads CSV.
+
+    Parameters
+    ----------
+    loads : loads.legloads.LegLoads
+        Computed leg loads (or one piece of them); ``meta["g"]`` (m/s^2) and
+        ``meta["static_wrench"]`` (N, N m) are recorded.
+    robot : robot.model.RobotModel
+        The robot (its ``describe()`` is recorded).
+    platform : loads.platform.Platform
+        The platform (every field, SI, via ``to_dict()``).
+    parameters : dict
+        Command parameters to record.
+    most_loaded_leg : int, optional
+        Leg 1..4 to record instead of ``loads.most_loaded_leg`` (for loads written
+        in pieces, where one piece does not know the whole file's peak).
+
+    Returns
+    -------
+    dict
+        Sidecar of kind ``"legloads"`` with the units of ``loads.legloads.UNITS``.
+    """
     from loads.legloads import UNITS
     from rbs_hsd.io import make_sidecar
 

@@ -201,6 +201,26 @@ def _fmt_c(v) -> str:
 
 
 def run_design(args: argparse.Namespace) -> int:
+    """``rbs-hsd lqg design``: design the LQG and print it (text or ``--json``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags of :func:`_register_design`: Tp (s), bryson (engineering units),
+        paper_weights, u0 (V), W (N), shock_std (N), sigmas (-), form, params, json.
+
+    Returns
+    -------
+    int
+        0. A precharge above the static p_A is printed as a ``warning:`` line (and
+        a ``warning`` entry in the JSON).
+
+    Raises
+    ------
+    RbsHsdError
+        Bad parameters, weights or design settings (from :func:`lqg.design.design_lqg`
+        and the parameter file reader); the CLI prints one line and exits 2.
+    """
     d = _design_from_args(args)
     s = d.summary()
     warning = d.model.params.precharge_warning(d.op.x0[d.model.index("pA")])
@@ -242,6 +262,30 @@ def run_design(args: argparse.Namespace) -> int:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
+    """``rbs-hsd lqg simulate``: closed-loop LQG run on the nonlinear plant -> CSV + sidecar.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags of :func:`_register_simulate`: loads or profile (CSV, s and N),
+        leg (1..4), seed, no_noise, Tp (s), u0 (V), t_end (s), params, output.
+
+    Returns
+    -------
+    int
+        0 after writing ``args.output`` (SI columns, kind ``lqg_run``) and printing
+        the metrics (delta_p in %, peak dy in mm, settling in s, min p_B in MPa, J).
+
+    Raises
+    ------
+    ParameterError
+        ``--Tp`` not finite and > 0, or other bad settings.
+    InputFileError
+        Unreadable input, ``--leg`` missing/out of 1..4 or given with --profile, or a
+        non-constant static load W.
+    SolverError
+        The plant simulation failed (including cavitation); no file is written.
+    """
     from hydraulics.simulate import UNITS
     from lqg.closed_loop import EXTRA_UNITS, simulate_lqg
     from lqg.design import design_lqg
@@ -272,6 +316,26 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 
 def run_compare(args: argparse.Namespace) -> int:
+    """``rbs-hsd lqg compare``: no damper vs fixed commands vs LQG study -> CSV + sidecar.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags of :func:`_register_compare`: forces (N), grid_step (V; the
+        fixed commands are grid_step, 2 grid_step, ... up to 10 V), no_robot,
+        no_irregular, seed, t_end (s), workers, no_progress, output.
+
+    Returns
+    -------
+    int
+        0 after writing ``args.output`` (one row per scenario, controller and fixed
+        command, SI; ``u_V`` empty where there is no fixed command).
+
+    Raises
+    ------
+    ParameterError
+        ``--grid-step`` outside (0, 10] V or ``--workers`` < 1.
+    """
     from lqg.compare import FORCES, UNITS, compare
     from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
