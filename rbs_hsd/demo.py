@@ -47,6 +47,9 @@ class DemoResult:
         Most loaded leg (1 left front, 2 right front, 3 left rear, 4 right rear).
     endurance : DataFrame
         ABB foundation endurance check of the cycle's base wrench.
+    loads_table : DataFrame
+        Peak and minimum force per leg (N), peak vertical reaction and peak moments of the
+        base wrench (N, N m): :func:`leg_and_wrench_table`.
     passive_table : DataFrame
         One row per fixed command of the passive grid (u_V, J, delta_p, peak_dy_m, ...).
     timings : dict
@@ -60,6 +63,7 @@ class DemoResult:
     files: list = field(default_factory=list)
     leg: int = 0
     endurance: pd.DataFrame | None = None
+    loads_table: pd.DataFrame | None = None
     passive_table: pd.DataFrame | None = None
     timings: dict = field(default_factory=dict)
     objects: dict = field(default_factory=dict)
@@ -113,6 +117,37 @@ def leg_hydraulic_params(W: float, *, params=None):
     return base.replace(**{"load.W": float(W), "load.m": float(W) / G})
 
 
+def leg_and_wrench_table(*, legs, wrench) -> pd.DataFrame:
+    """Peaks of a cycle's loads, one row per quantity.
+
+    Parameters
+    ----------
+    legs : loads.legloads.LegLoads
+        Leg forces along the cylinder axes, N, compression positive.
+    wrench : robot.wrench.BaseWrench
+        Wrench of the platform on the robot base, N and N m.
+
+    Returns
+    -------
+    DataFrame
+        Columns ``quantity``, ``peak`` (largest value), ``min`` (smallest value),
+        ``unit``: the four legs (``leg1``..``leg4``, N), the vertical reaction ``fz`` (N)
+        and the moments ``mx``, ``my``, ``mz`` (N m; ``peak`` is the largest magnitude).
+    """
+    rows = []
+    leg = legs.leg
+    for i in range(4):
+        rows.append({"quantity": f"leg{i + 1}", "peak": float(leg[:, i].max()),
+                     "min": float(leg[:, i].min()), "unit": "N"})
+    w = wrench.wrench
+    rows.append({"quantity": "fz", "peak": float(w[:, 2].max()), "min": float(w[:, 2].min()),
+                 "unit": "N"})
+    for j, name in ((3, "mx"), (4, "my"), (5, "mz")):
+        rows.append({"quantity": name, "peak": float(np.abs(w[:, j]).max()),
+                     "min": float(w[:, j].min()), "unit": "N m"})
+    return pd.DataFrame(rows)
+
+
 def _save_fig(fig, path: Path, files: list) -> None:
     import matplotlib.pyplot as plt
 
@@ -155,11 +190,13 @@ def run_demo(
     from hydraulics.simulate import simulate
     from loads.legloads import leg_loads_from_trajectory
     from loads.platform import default_platform
+    from rbs_hsd.commands.legloads import legloads_sidecar
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.plotting import figures as figs
     from robot.bricklaying import bricklaying_cycle, cycle_endurance
     from robot.model import load_robot
     from robot.trajectory import trajectory_to_csv
+    from robot.wrench import UNITS as WRENCH_UNITS
     from robot.wrench import base_wrench
 
     out = Path(out_dir)
@@ -178,16 +215,15 @@ def run_demo(
 
     with steps("base wrench and leg loads"):
         wrench = base_wrench(robot, traj)
-        side = make_sidecar(kind="basewrench", units={"t": "s", "fx": "N", "fy": "N", "fz": "N",
-                                                      "mx": "N m", "my": "N m", "mz": "N m"},
-                            parameters={"method": "fixed", "gravity": G}, robot=robot_info)
+        side = make_sidecar(kind="basewrench", units=WRENCH_UNITS,
+                            parameters={"gravity_m_s2": G, "method": wrench.method},
+                            robot=robot_info, frame=wrench.frame)
         files.append(write_csv(out / "basewrench.csv", wrench.to_dataframe(), sidecar=side))
         legs = leg_loads_from_trajectory(robot, traj, platform=platform)
-        side = make_sidecar(kind="legloads", units={c: ("s" if c == "t" else "N")
-                                                    for c in legs.to_dataframe().columns},
-                            parameters={"gravity": G}, robot=robot_info,
-                            platform=platform.to_dict())
+        side = legloads_sidecar(loads=legs, robot=robot, platform=platform,
+                                parameters={"method": "fixed", "trajectory": "trajectory.csv"})
         files.append(write_csv(out / "legloads.csv", legs.to_dataframe(), sidecar=side))
+        loads_table = leg_and_wrench_table(legs=legs, wrench=wrench)
         endurance = cycle_endurance(robot, traj).as_table()
         leg = int(legs.most_loaded_leg)
         profile = legs.profile(leg)
@@ -265,6 +301,7 @@ def run_demo(
 
     timings = dict(steps.timings)
     return DemoResult(out_dir=out, summary=summary, files=files, leg=leg, endurance=endurance,
+                      loads_table=loads_table,
                       passive_table=passive_table, timings=timings, objects=objects)
 
 

@@ -65,3 +65,16 @@ def test_demo_cli_reruns_into_the_same_folder(tmp_path, capsys):
     assert main(["demo", "-o", str(tmp_path / "d"), "--n-bricks", "1", "--t-end", "3", "-q"]) == 0
     again = sorted(p.name for p in (tmp_path / "d").iterdir())
     assert again == sorted(first + ["mine.txt"])
+
+
+def test_demo_loads_table_matches_the_files(demo):
+    legs = pd.read_csv(demo.out_dir / "legloads.csv")
+    wrench = pd.read_csv(demo.out_dir / "basewrench.csv")
+    tab = demo.loads_table.set_index("quantity")
+    for i in range(1, 5):
+        assert tab.loc[f"leg{i}", "peak"] == legs[f"leg{i}"].max()
+        assert tab.loc[f"leg{i}", "min"] == legs[f"leg{i}"].min()
+    assert tab.loc["fz", "peak"] == wrench["fz"].max()
+    assert tab.loc["my", "peak"] == wrench["my"].abs().max()
+    # at rest at the start of the cycle the robot's whole weight is on its base
+    assert wrench["fz"].iloc[0] == pytest.approx(450.0 * G, rel=1e-9)

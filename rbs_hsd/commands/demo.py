@@ -40,6 +40,9 @@ def run(args) -> int:
     with pd.option_context("display.width", 160, "display.max_columns", 20,
                            "display.float_format", lambda v: f"{v:.4g}"):
         print(f"\nMost loaded leg: {res.leg}  (1 left front, 2 right front, 3 left rear, 4 right rear)")
+        print("\nCycle loads: leg forces along the cylinder axes (N, compression +), "
+              "base reaction fz (N) and moments (N m; peak = largest magnitude):")
+        print(res.loads_table.to_string(index=False))
         print("\nABB foundation endurance check of the cycle:")
         print(res.endurance.to_string(index=False))
         print("\nSummary (pressures gauge; delta_p on p_A, Eq. 79; J = LQR cost of the design):")
