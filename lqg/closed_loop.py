@@ -228,7 +228,7 @@ def plant_model(design, actuator: str = "valve"):
 # -- the controller, with the design's numbers as a parameter vector ----------------------
 
 def _layout(design) -> list[tuple[str, tuple[int, int]]]:
-    nz = design.A.shape[0]
+    nz = design.n_est
     return [("A", (nz, nz)), ("B", (nz, 1)), ("H", (2, nz)), ("K", (1, nz)),
             ("Km", (1, 2)), ("gain", (nz, 2)), ("Tq", (1, nz)), ("ref", (5, 1)),
             *[(f, (1, 1)) for f in _SA_FIELDS]]
@@ -246,8 +246,11 @@ def controller_parameters(design) -> np.ndarray:
     ou = d.red.output_units
     ref = np.array([d.x0[iy] / ou[0], d.x0[ip] / ou[1], d.x0[iq], d.R_nom,
                     d.red.input_unit])
-    vals = {"A": d.A, "B": d.B, "H": d.H, "K": d.K, "Km": d.K_m,
-            "gain": d.estimator_gain, "Tq": d.T[iq, :].reshape(1, -1), "ref": ref,
+    em = d.estimator_matrices()
+    Tq = np.zeros((1, d.n_est))
+    Tq[0, :d.A.shape[0]] = d.T[iq, :]
+    vals = {"A": em["A"], "B": em["B"], "H": em["H"], "K": em["K"], "Km": d.K_m,
+            "gain": em["gain"], "Tq": Tq, "ref": ref,
             **mapping_numbers(d.semiactive)}
     # column-major, as CasADi reshapes
     return np.concatenate([np.asarray(vals[k], dtype=float).reshape(shape).ravel(order="F")
@@ -274,7 +277,7 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     every design of a plant.
     """
     d = design
-    nz = d.A.shape[0]
+    nz = d.n_est
     nxp = plant_model(d, actuator).nx
     m = d.model
     iy, ip = m.index("y"), m.index("pA")
@@ -373,7 +376,7 @@ def loop_function(design, *, actuator: str = "valve", substeps: int = 1,
     plant = plant_model(design, actuator)
     step = retry_step(plant, dt=design.Tp, substeps=substeps, newton=newton, retry=retry)
     ctrl = controller_function(design, actuator=actuator)
-    nz = design.A.shape[0]
+    nz = design.n_est
     x = ca.MX.sym("x", plant.nx)
     xp = ca.MX.sym("xp", nz)
     ue = ca.MX.sym("ue")
@@ -390,7 +393,7 @@ def loop_function(design, *, actuator: str = "valve", substeps: int = 1,
 
 def _structure_key(design, actuator, substeps, newton, compile_, retry):
     sa = design.semiactive
-    return (id(design.model), design.Tp, design.A.shape[0], design.form, actuator, sa.law,
+    return (id(design.model), design.Tp, design.n_est, design.form, actuator, sa.law,
             bool(sa.compensate_lag and sa.tau > 0), sa.tau > 0, int(substeps), int(newton),
             bool(compile_), bool(retry))
 
@@ -557,7 +560,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
         raise ParameterError(f"x0 must have {plant.nx} entries {plant.state_names}")
     precharge_check(design.model, p_work=float(x0[design.model.index("pA")]))
     nd = design.model.nx
-    xp0 = design.design_state(x0[:nd])
+    xp0 = design.estimator_state(x0[:nd])
     ue0 = float(x0[-1]) if actuator == "valve" and plant.nx > nd else u0
     nse = measurement_noise(design, n=t.size, seed=int(seed)) if noise else np.zeros((t.size, 2))
 
@@ -580,7 +583,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
             f", then {RETRY_SUBSTEPS * sub} substeps, {nw + 1} iterations" if fallback else ""))
         raise SolverError(f"closed-loop plant step failed in {t[k]:.6g}..{t[k + 1]:.6g} s "
                           f"with {tried}: {why}")
-    nz = design.A.shape[0]
+    nz = design.n_est
     x = np.vstack([x0, X])
     lastlog = np.concatenate([np.asarray(v, dtype=float).ravel() for v in last[:5]])
     logs = np.vstack([LOG[:, :-2], lastlog])
@@ -600,8 +603,9 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
                     options=design.model.options if actuator == "ideal" else plant.options,
                     params=design.model.params,
                     extra={"design_state_names": design.lin.state_names})
-    x_hat = design.physical_state(zhat)
-    err = zhat - design.design_state(x[:, :nd])
+    nzp = design.A.shape[0]  # plain design states (a force estimate is not a plant state)
+    x_hat = design.physical_state(zhat[:, :nzp])
+    err = zhat[:, :nzp] - design.design_state(x[:, :nd])
     J = lqr_cost(design, sim)
     met = run_metrics(sim, J=J)
     settings = dict(Tp=design.Tp, actuator=actuator, substeps=sub, newton=nw,

@@ -36,6 +36,12 @@ from lqg.design_model import (
     operating_point,
     reduce_invariants,
 )
+from lqg.disturbance import (
+    DisturbanceModel,
+    DisturbanceObserver,
+    assemble_loop_dob,
+    design_observer,
+)
 from lqg.kalman import SensorNoise
 from lqg.riccati import KalmanGains, LQRResult, check_symmetric_psd, dlqe_checked, dlqr_checked
 from lqg.semiactive import ClippedOptimal
@@ -87,6 +93,11 @@ class LQGDesign:
         Assembled linear loop (plant + estimator + law) and its eigenvalues.
     semiactive : ClippedOptimal
         Valve mapping.
+    disturbance : DisturbanceObserver or None
+        Shock-force state in the filter and its feed-forward (:mod:`lqg.disturbance`);
+        None: the plain design. With it, the estimator runs on the augmented model
+        (the ``est_*`` properties), while J, Q, T and S stay those of the plain
+        design states.
     """
 
     model: object
@@ -114,6 +125,7 @@ class LQGDesign:
     form: str
     loop: ClosedLoop
     semiactive: ClippedOptimal
+    disturbance: DisturbanceObserver | None = None
 
     # -- convenience -----------------------------------------------------------------
     @property
@@ -125,6 +137,26 @@ class LQGDesign:
     def estimator_gain(self) -> np.ndarray:
         """The gain of the form used: K_F (filter) or L (predictor)."""
         return self.kalman.K_F if self.form == "filter" else self.kalman.L
+
+    @property
+    def n_est(self) -> int:
+        """Number of estimator states (nz, or nz + 1 with the force state)."""
+        return self.A.shape[0] + (0 if self.disturbance is None else 1)
+
+    def estimator_matrices(self) -> dict:
+        """A, B, H, K (law row) and gain of the estimator the loop runs (design units)."""
+        ob = self.disturbance
+        if ob is None:
+            return dict(A=self.A, B=self.B, H=self.H, K=self.K, gain=self.estimator_gain)
+        return dict(A=ob.A, B=ob.B, H=ob.H, K=ob.K,
+                    gain=ob.kalman.K_F if self.form == "filter" else ob.kalman.L)
+
+    def estimator_state(self, x) -> np.ndarray:
+        """Estimator state of physical x (SI): z = S (x - x0), and d = 0 if augmented."""
+        z = self.design_state(x)
+        if self.disturbance is None:
+            return z
+        return np.concatenate([z, np.zeros(z.shape[:-1] + (1,))], axis=-1)
 
     @property
     def R_nom(self) -> float:
@@ -178,8 +210,7 @@ class LQGDesign:
     def controller(self) -> control.StateSpace:
         """Discrete controller y_m -> w_v (design units), see
         :func:`lqg.controller.output_feedback_controller`."""
-        return output_feedback_controller(A=self.A, B=self.B, H=self.H, K=self.K,
-                                          gain=self.estimator_gain, form=self.form,
+        return output_feedback_controller(**self.estimator_matrices(), form=self.form,
                                           K_m=self.K_m, dt=self.Tp)
 
     def margins(self) -> dict:
@@ -292,7 +323,8 @@ def design_lqg(params=None, *, options=None, W: float | None = None, u0: float =
                noise: SensorNoise | None = None,
                R_nominal: float | Literal["eq25", "jacobian"] = "eq25", K_m=None,
                form: Literal["filter", "predictor"] = "filter",
-               semiactive: dict | None = None) -> LQGDesign:
+               semiactive: dict | None = None,
+               disturbance: DisturbanceModel | None = None) -> LQGDesign:
     """Design the LQG controller of the semi-active damper.
 
     Parameters
@@ -322,6 +354,9 @@ def design_lqg(params=None, *, options=None, W: float | None = None, u0: float =
         Estimate fed to the law.
     semiactive : dict, optional
         Overrides of :class:`lqg.semiactive.ClippedOptimal` fields.
+    disturbance : lqg.disturbance.DisturbanceModel, optional
+        Add the shock force as a random-walk state of the filter and feed its estimate
+        forward (:mod:`lqg.disturbance`; K_m must then be zero). Default None.
 
     Raises
     ------
@@ -356,11 +391,20 @@ def design_lqg(params=None, *, options=None, W: float | None = None, u0: float =
     if Km.shape != (1, 2):
         raise DesignError(f"K_m must have shape (1, 2), has {Km.shape}")
     gain = kal.K_F if form == "filter" else kal.L
-    loop = assemble_loop(A=dm.A, B=dm.B, H=dm.H, K=lqr.K, gain=gain, form=form, K_m=Km)
+    obs = None
+    if disturbance is None:
+        loop = assemble_loop(A=dm.A, B=dm.B, H=dm.H, K=lqr.K, gain=gain, form=form, K_m=Km)
+    else:
+        if np.any(Km != 0):
+            raise DesignError("K_m must be zero with the disturbance observer")
+        obs = design_observer(A=dm.A, B=dm.B, G=dm.G, H=dm.H, K=lqr.K, P=lqr.P, R=Rz,
+                              Qn=Qn, Rn=Rn, model=disturbance,
+                              force_unit=red.disturbance_unit)
+        loop = assemble_loop_dob(A=dm.A, B=dm.B, H=dm.H, obs=obs, form=form)
     if np.max(np.abs(loop.eigenvalues)) >= 1.0:
         raise DesignError("the assembled LQG loop is unstable (check K_m)")
     sa = ClippedOptimal.from_model(model, u_nom=u0, Tp=Tp, **(semiactive or {}))
     return LQGDesign(model=model, op=op, lin=lin, red=red, dm=dm, Tp=float(Tp), A=dm.A, B=dm.B,
                      G=dm.G, H=dm.H, T=red.T, S=red.S, x0=op.x0, weights=weights, Q=Qz, R=Rz,
                      Qn=Qn, Rn=Rn, noise=noise, lqr=lqr, kalman=kal, K_m=Km, form=form,
-                     loop=loop, semiactive=sa)
+                     loop=loop, semiactive=sa, disturbance=obs)

@@ -58,6 +58,53 @@ command, J_lqg / J_best, delta_p_lqg / delta_p_none; v_max scaled with y_max as 
 requirement accepts, so the cost spends nothing more on pressure there and buys
 leveling (peak dy 0.08 mm at 250 N against 0.10 mm for the best fixed 0.5 V).
 
+Why the small-pulse miss is a conflict of the targets for a J-judged controller, not a
+missing feature (measured, seed 0, full 0.5-10 V grid, each design about its least-J
+fixed command; "J" = J_lqg / J_best with the design's own weights, "dp" = delta_p_lqg /
+delta_p_none):
+
+1. *Disturbance observer* (:mod:`lqg.disturbance`: the shock force as a random-walk
+   state of the filter, 1 kN change per sample allowed, and its LQ-optimal
+   feed-forward), default weights::
+
+                  force_250  force_500  force_1000 force_5000 irregular  robot
+       plain      .649 .548  .914 .532  .889 .401  .995 .242  .861 .269  .944 .799
+       + force    .638 .556  .807 .571  .887 .415  .981 .261  .850 .277  .943 .799
+
+   It is the better LQ controller (J lower everywhere, by 12 % at 500 N) and moves
+   delta_p the wrong way: K_d = -0.029 MPa/kN (0.5 V; -0.047 at 1 V, -0.053 at
+   2.5 V), i.e. the cost-optimal answer to a known persistent push is *more* valve
+   resistance (w = -K_d F > 0): leveling bought with pressure. So it stays an option
+   (``design_lqg(disturbance=DisturbanceModel())``), not the default.
+2. *Scale-aware pressure limit* (pA_max = half the undamped overshoot of the shock at
+   hand, 3 % p_set x |F| / 1 kN: 0.078 MPa at 250 N, 0.155 MPa at 500 N), evaluated
+   frozen at the pulse's own amplitude (the best a schedule on the estimated force can
+   do once the estimate has settled) and judged by the default fixed-weight J:
+   force_250 J .929 dp .356 (both targets met), but force_500 J 1.140 dp .370 (J
+   target lost); the robot window (|dF| up to 0.69 kN, so pA_max 0.07..0.21 MPa),
+   frozen at 0.1 / 0.155 / 0.2 MPa: J 1.053 / 1.010 / 0.982. The fixed-weight J is lost
+   wherever the schedule leaves the design weights by much; the rule was not turned
+   into a scheduled controller.
+3. *Weight grid* (y_max 0.5/0.88/1.5/2 mm x pA_max 0.1/0.15/0.2/0.31/0.5 MPa, v_max =
+   omega y_max, each plain and with the force state: 40 designs, own-weight J): 24
+   halve delta_p at both 250 N and 500 N; 4 of those also keep J <= 1.01 on both
+   pulses, and their robot J is 1.043, 1.036, 1.014, 1.005 (target: < 1); the one
+   halving set with robot J < 1 (2 mm, 0.1 MPa: 0.995, dp .04) has pulse J 1.039 /
+   1.025. Pareto front of (robot J, dp at 250 N) over the 40: (0.659, .685),
+   (0.675, .676), (0.677, .648), (0.844, .560), (0.918, .534), (0.964, .524),
+   (0.995, .042): below J_robot 0.995 nothing reaches dp .5.
+
+   Why: the 250 N and 500 N pulses overshoot 1.5 % and 3 % undamped, within the 3 %
+   limit a fixed quadratic cost accepts, so halving them is worth nothing to J, while
+   the extra valve opening it needs costs position deviation that J does count. A
+   fixed valve can meet both on one pulse (0.5 V at 250 N: J 1.0, dp .34) only because
+   it is the reference J is measured against; a controller that lowers J below it does
+   so by closing the valve on small flows. Tighter pressure limits (pA_max <= 0.2 MPa)
+   or a looser leveling limit make pressure count at 250 N, but the quasi-static robot
+   load (MODEL-NOTES 3: its pressure change is set by the quasi-static line, not by
+   control) then costs more than the best fixed valve. The xfail in
+   ``tests/test_lqg_compare.py`` records this; the grid is a sample, not a proof.
+
 J and the quasi-static offsets: J sums deviations from the design operating point.
 A slow load change dF moves the leg along the quasi-static line
 A_A dp_A + k_B dy = dF (MODEL-NOTES 3), whatever an open valve does; only a closed

@@ -103,6 +103,8 @@ def test_target_halves_delta_p_against_no_damper(study, sc):
     "known miss with the requirement-derived weights: on a 250 N pulse the undamped "
     "overshoot is 1.5 % of p_set, under the 3 % the requirements accept, so J buys "
     "leveling (peak dy 0.08 mm against 0.10 mm at the best fixed 0.5 V) with pressure: "
-    "delta_p ratio 0.55 (passive 0.5 V: 0.34); see the weight table in lqg.weights"))
+    "delta_p ratio 0.55 (passive 0.5 V: 0.34); a force state in the filter lowers J but "
+    "not delta_p (0.56), and no weight set of a 40-design grid meets all targets: see "
+    "the conflict notes in lqg.weights"))
 def test_target_halves_delta_p_on_a_small_pulse(study):
     assert _ratios(study, "force_250")[1] <= 0.5
