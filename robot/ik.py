@@ -316,7 +316,27 @@ def solve_ik(
 
 
 def tool_pose(robot, q, *, tool_frame: str | None = None) -> pin.SE3:
-    """Forward kinematics: the tool frame's pose in the base frame at ``q`` (rad)."""
+    """Forward kinematics: the tool frame's pose in the base frame at ``q``.
+
+    Parameters
+    ----------
+    robot : RobotModel or pinocchio.Model
+        The robot (see :func:`robot_parts`).
+    q : array_like (n,)
+        Joint positions, rad.
+    tool_frame : str, optional
+        Frame name (default the robot's tool frame).
+
+    Returns
+    -------
+    pinocchio.SE3
+        Pose of the tool frame in the base (world) frame; translation in m.
+
+    Raises
+    ------
+    ModelError
+        The model has no frame ``tool_frame``.
+    """
     parts = robot_parts(robot, tool_frame=tool_frame)
     data = parts.model.createData()
     pin.framesForwardKinematics(parts.model, data, np.asarray(q, dtype=float))

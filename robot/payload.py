@@ -82,6 +82,19 @@ class Payload:
             Edge lengths along the tool-frame axes, m.
         com : (3,)
             Box centre in the tool frame, m (default: at the TCP).
+        name : str
+            Payload name (used in messages and sidecars).
+
+        Returns
+        -------
+        Payload
+            Inertia about the box centre m/12 diag(ly^2 + lz^2, lx^2 + lz^2, lx^2 + ly^2),
+            kg m^2.
+
+        Raises
+        ------
+        ParameterError
+            A negative edge length, or a mass/COM the Payload refuses.
         """
         lx, ly, lz = (float(v) for v in size)
         if min(lx, ly, lz) < 0:
@@ -92,12 +105,39 @@ class Payload:
     @classmethod
     def brick(cls, mass: float = BRICK_MASS, size=BRICK_SIZE, com=(0.0, 0.0, 0.0)
               ) -> "Payload":
-        """The default brick (:data:`BRICK_SIZE`, :data:`BRICK_MASS`; an assumption)."""
+        """The default brick (:data:`BRICK_SIZE`, :data:`BRICK_MASS`; an assumption).
+
+        Parameters
+        ----------
+        mass : float
+            kg.
+        size : (lx, ly, lz)
+            Edge lengths along the tool-frame axes, m.
+        com : (3,)
+            Brick centre in the tool frame, m (default: at the TCP).
+
+        Returns
+        -------
+        Payload
+            A solid homogeneous box named ``"brick"``.
+        """
         return cls.box(mass, size=size, com=com, name="brick")
 
     @classmethod
     def point(cls, mass: float, com=(0.0, 0.0, 0.0)) -> "Payload":
-        """A point mass at ``com`` (tool frame, m)."""
+        """A point mass (zero inertia about its centre).
+
+        Parameters
+        ----------
+        mass : float
+            kg.
+        com : (3,)
+            Position in the tool frame, m (default: at the TCP).
+
+        Returns
+        -------
+        Payload
+        """
         return cls(mass=mass, com=np.asarray(com, dtype=float), name="point mass")
 
     def with_mass(self, mass: float) -> "Payload":

@@ -52,10 +52,12 @@ class Trajectory:
 
     @property
     def n_samples(self) -> int:
+        """Number of samples N."""
         return int(self.t.shape[0])
 
     @property
     def n_joints(self) -> int:
+        """Number of joints n."""
         return int(self.q.shape[1])
 
     def to_dataframe(self) -> pd.DataFrame:
@@ -81,7 +83,20 @@ DERIVATIVE_METHOD = (
 
 
 def trajectory_units(n_joints: int, *, payload: bool) -> dict[str, str]:
-    """Column -> unit of the trajectory file format."""
+    """Column -> unit of the trajectory file format.
+
+    Parameters
+    ----------
+    n_joints : int
+        Number of joints n (columns q1..qn, dq1..dqn, ddq1..ddqn).
+    payload : bool
+        Whether the file has a ``payload_kg`` column.
+
+    Returns
+    -------
+    dict of str to str
+        ``t`` s, ``q*`` rad, ``dq*`` rad/s, ``ddq*`` rad/s^2 [, ``payload_kg`` kg].
+    """
     units = {"t": "s"}
     for prefix, unit in (("q", "rad"), ("dq", "rad/s"), ("ddq", "rad/s^2")):
         units.update({f"{prefix}{j + 1}": unit for j in range(n_joints)})
@@ -331,7 +346,31 @@ def trajectory_to_csv(
     plus ``extra`` top-level entries). Atomic: no partial file on failure.
 
     The rows are formatted ``chunk`` samples at a time (same bytes as one table), so a
-    long trajectory needs no whole-file text in memory."""
+    long trajectory needs no whole-file text in memory.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        t (s), q (rad), dq (rad/s), ddq (rad/s^2), optional payload_kg (kg).
+    path : str or os.PathLike
+        Output CSV; the sidecar goes to ``<path>.json``.
+    parameters : dict, optional
+        Parameters recorded in the sidecar (default ``traj.meta``).
+    chunk : int
+        Rows formatted at a time (>= 1).
+    **extra
+        Further top-level sidecar entries.
+
+    Returns
+    -------
+    pathlib.Path
+        The CSV path.
+
+    Raises
+    ------
+    ParameterError
+        ``chunk`` not an integer >= 1.
+    """
     if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
         raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1 row")
     side = make_sidecar(

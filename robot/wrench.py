@@ -199,6 +199,24 @@ def iter_base_wrench(
 ) -> Iterator[BaseWrench]:
     """Base wrench chunk by chunk (same arguments as :func:`base_wrench`).
 
+    Parameters
+    ----------
+    robot : RobotModel
+        From :func:`robot.model.load_robot`.
+    trajectory : Trajectory
+        q (rad), dq (rad/s), ddq (rad/s^2), shaped (N, n); optional payload_kg (N,), kg.
+    payload : Payload, optional
+        Held payload, or the shape used for the per-sample masses (see
+        :func:`base_wrench`).
+    method : {"fixed", "freeflyer", "fixed-loop"}
+        Base-wrench method (module docstring).
+    gravity : float
+        Gravitational acceleration along -z of the root frame, m/s^2 (>= 0).
+    chunk : int
+        Samples per yielded piece (>= 1).
+    n_threads : int
+        Threads for the free-flyer method.
+
     Yields
     ------
     BaseWrench
