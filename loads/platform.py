@@ -256,6 +256,21 @@ def _table(doc: dict, key: str) -> dict:
 def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
     """Build a :class:`Platform` from the parsed TOML document (file units: m, deg, kg).
 
+    Angles are converted to rad; lengths (m) and masses (kg) are kept.
+
+    Parameters
+    ----------
+    doc : dict
+        Parsed TOML: ``[legs]`` (spacings m, inclination and lean azimuth deg,
+        stiffness weights -), ``[robot_base]`` (x, y, height m), ``[[mass]]`` items
+        (name, mass kg, com m), optional ``name``.
+    source : str
+        Where the document came from; stored in ``Platform.source``.
+
+    Returns
+    -------
+    Platform
+
     Raises
     ------
     ParameterError
