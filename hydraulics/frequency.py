@@ -280,8 +280,37 @@ def damping_index(
     time domain (MODEL-NOTES 1). At omega = omega_n, D = 20 log10(1 + R/R_h) for a
     pure-resistance valve, whichever inductance is used.
 
-    Parameters and broadcasting as :func:`Z_p`. Returns D in dB (float ndarray;
-    ``inf`` for u = 0).
+    Parameters
+    ----------
+    omega : array_like
+        Angular frequency, rad/s (> 0).
+    params : HSDParams
+        HAC and valve parameters (inductance per ``params.tube.inductance``).
+    u : array_like
+        Valve command, V, 0..u_max (0: closed valve, D = inf).
+    pA : array_like
+        Upstream pressure, Pa gauge (>= 0); sets R = R(u, dp0 = pA) with the default
+        linearisation (pA = 0 then gives R = 0 and D = 0 dB).
+    T : array_like, optional
+        Valve PT1 time constant, s (>= 0; 0: pure resistance, Eq. 29).
+    linearisation : {"pA", "nominal"}
+        Operating drop used for R, see :func:`valve_resistance`.
+    capacitance : {"eq6", "polytropic"}
+        Accumulator capacitance, see :func:`Z_p`.
+
+    Returns
+    -------
+    ndarray of float
+        D in dB, broadcast of ``omega``, ``u``, ``pA`` and ``T`` as in :func:`Z_p`;
+        ``inf`` where u = 0.
+
+    Raises
+    ------
+    ParameterError
+        omega not finite or <= 0, pA < 0, T not finite or < 0, or an unknown
+        ``linearisation`` or ``capacitance``.
+    LimitError
+        u not finite or outside 0..u_max.
     """
     zp = Z_p(omega, params, u, pA, T=T, linearisation=linearisation, capacitance=capacitance)
     return 20.0 * np.log10(np.abs(zp))
@@ -414,9 +443,9 @@ def frequency_response(
     ----------
     params : HSDParams
     u : array_like
-        Valve commands, V (0 < u <= u_max).
+        Valve commands, V, 0..u_max (0: closed valve).
     pA : array_like
-        Upstream pressures, Pa gauge.
+        Upstream pressures, Pa gauge (>= 0).
     ratio : array_like, optional
         omega / omega_n values; default :func:`ratio_grid` (0.1..10, with 1.0).
     T : float
@@ -428,6 +457,21 @@ def frequency_response(
     capacitance : {"eq6", "polytropic"}
         Accumulator capacitance, see :func:`Z_p`; ``ratio`` is always relative to
         the Eq. (6) omega_n.
+
+    Returns
+    -------
+    FrequencyResult
+        omega = ratio x omega_n (rad/s); Za (N, P) and R (U, P) in Pa s/m^3; Zp (-)
+        and D_dB (dB) of shape (N, U, P) for N ratios, U commands, P pressures; a
+        command of 0 V gives R = Zp = D_dB = inf.
+
+    Raises
+    ------
+    ParameterError
+        u or pA empty or not 1-D, pA < 0, ratio not finite or <= 0, T not finite or
+        < 0, or an unknown ``linearisation``, ``inductance`` or ``capacitance``.
+    LimitError
+        A command outside 0..u_max.
     """
     if inductance is not None:
         params = params.replace(**{"tube.inductance": inductance})

@@ -191,7 +191,24 @@ def casadi_command(v, dp_request, q_c, u_eff, *, law: str, compensate: bool):
 
 
 def casadi_valve_dp(v, q, u, *, law: str):
-    """Valve drop (Pa) of the mapping's valve law, CasADi (as ClippedOptimal.dp_of)."""
+    """Valve drop of the mapping's valve law, CasADi (as ClippedOptimal.dp_of).
+
+    Parameters
+    ----------
+    v : dict
+        :func:`mapping_numbers` (uses ``Kv``, ``u_leak``, ``dp_n``, ``dp_laminar``).
+    q : casadi.SX or float
+        Flow, m^3/s.
+    u : casadi.SX or float
+        Spool position, V.
+    law : {"orifice", "linear"}
+        Valve law; anything but "linear" is the orifice law.
+
+    Returns
+    -------
+    casadi.SX
+        Pressure drop, Pa, with the sign of ``q``.
+    """
     G = v["Kv"] * ca.sqrt(u * u + v["u_leak"] ** 2)
     if law == "linear":
         return 2.0 * ca.sqrt(v["dp_n"]) / G * q
@@ -207,6 +224,25 @@ def plant_model(design, actuator: str = "valve"):
     ``"ideal"``: the design's model with the valve replaced by R_nom q_c + w (input w in
     Pa), an object with the attributes :func:`hydraulics.integrator.interval_function`
     uses (f, jac_x, nx, state_scale, cache).
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+        Supplies the model (parameters, options) and R_nom (Pa s/m^3).
+    actuator : {"valve", "ideal"}
+        Which plant.
+
+    Returns
+    -------
+    hydraulics.model.HSDModel or types.SimpleNamespace
+        The valve plant (states SI plus ``u_eff`` in V, input u in V), or the ideal
+        plant (the design model's states, input w in Pa), cached in
+        ``design.model.cache`` per R_nom.
+
+    Raises
+    ------
+    ParameterError
+        Unknown ``actuator``.
     """
     base = design.model
     if actuator == "valve":
@@ -275,6 +311,25 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     in V, or w in Pa for the ideal actuator). Only the structure (sizes, estimator
     form, valve law, lag compensation) is built in, so one compiled function serves
     every design of a plant.
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+        Supplies the structure and the output units (1 mm, 1 MPa).
+    actuator : {"valve", "ideal"}
+        The clipped-optimal valve mapping, or the ideal actuator (``u`` is NaN,
+        ``w_real`` = w, ``ue`` passes through).
+
+    Returns
+    -------
+    casadi.Function
+        ``"lqg_controller"``: outputs xhat (estimate the law uses, design units), u (V),
+        dp_req (Pa), w and w_real (MPa), xp_next (design units), ue_next (V), act.
+
+    Raises
+    ------
+    ParameterError
+        Unknown ``actuator``.
     """
     d = design
     nz = d.n_est
@@ -340,6 +395,27 @@ def retry_step(plant, *, dt: float, substeps: int, newton: int,
     few samples that need it: a non-converged sample costs one extra fine step, not a
     re-run of the whole horizon. ``corr`` is the correction of the step whose result is
     used; the caller refuses the run if it is still above the tolerance.
+
+    Parameters
+    ----------
+    plant : hydraulics.model.HSDModel or object
+        A plant :func:`hydraulics.integrator.interval_function` accepts (e.g. from
+        :func:`plant_model`).
+    dt : float
+        Sample interval, s.
+    substeps : int
+        SDIRK3 steps per sample of the first attempt.
+    newton : int
+        Newton iterations per stage of the first attempt.
+    retry : bool
+        Build the retry switch; False: the first attempt only, ``retried`` always 0.
+
+    Returns
+    -------
+    casadi.Function
+        ``"lqg_plant_step"``: x, x_next SI; u the plant input (V, or Pa for the ideal
+        plant); F0, F1 the load at both ends of the interval, N (linear in between);
+        corr in scaled units; retried 0 or 1.
     """
     coarse = interval_function(plant, dt=dt, substeps=substeps, newton=newton)
     x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u")
@@ -372,6 +448,32 @@ def loop_function(design, *, actuator: str = "valve", substeps: int = 1,
     ``log = [xhat (nz); u; dp_req; w; w_real; retried; corr]`` (corr: the plant step's
     largest last Newton correction, scaled units; retried: 1 where the in-loop retry of
     :func:`retry_step` was used).
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+        The controller.
+    actuator : {"valve", "ideal"}
+        Plant and actuator, see :func:`plant_model`.
+    substeps : int
+        SDIRK3 steps per sample of the plant.
+    newton : int
+        Newton iterations per stage.
+    retry : bool
+        In-loop retry of non-converged samples (:func:`retry_step`).
+
+    Returns
+    -------
+    casadi.Function
+        ``"lqg_loop"``; inputs x (plant state, SI), xp (prior estimate, design units),
+        ue (V), n (measurement noise, mm and MPa), F0, F1 (load, N), P
+        (:func:`controller_parameters`); ``log`` has ``design.n_est + 6`` rows, in the
+        units of :func:`controller_function`.
+
+    Raises
+    ------
+    ParameterError
+        Unknown ``actuator``.
     """
     plant = plant_model(design, actuator)
     step = retry_step(plant, dt=design.Tp, substeps=substeps, newton=newton, retry=retry)
@@ -482,6 +584,20 @@ def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
 
     ``numpy.random.default_rng(seed).standard_normal((n, 2))`` scaled by the position
     and pressure standard deviations of ``design.noise`` (accuracy / sigmas).
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+        Supplies ``noise`` (SI) and the output units.
+    n : int
+        Number of samples.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        Position noise (mm) and pressure noise (MPa).
     """
     rng = np.random.default_rng(seed)
     sig = np.array([design.noise.position_std, design.noise.pressure_std]) / \

@@ -110,7 +110,35 @@ def robot_scenario(*, window: float = ROBOT_WINDOW, params=None, brick_mass: flo
 
 def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: bool = True,
               seed: int = 0, t_end: float | None = None, params=None) -> list[Scenario]:
-    """The study's load cases (module docstring); ``t_end`` overrides every horizon, s."""
+    """The study's load cases (module docstring), in the order forces, irregular, robot.
+
+    Parameters
+    ----------
+    forces : sequence of float
+        Pulse amplitudes, N (each finite and > 0): one ``force_<N>`` case each, a
+        0.2 s pulse from 0.1 s on the static load ``params.load.W``.
+    include_irregular : bool
+        Add the ``irregular`` case (:func:`loads.profiles.irregular`, 5 s).
+    include_robot : bool
+        Add the ``robot`` case (:func:`robot_scenario`, :data:`ROBOT_WINDOW` s).
+    seed : int
+        Seed of the irregular shock train.
+    t_end : float, optional
+        Overrides every horizon, s: the pulses' end time, the irregular train's
+        (at least 0.25 s) and the robot window's length. Default
+        :data:`FORCE_T_END`, 5 s and :data:`ROBOT_WINDOW`.
+    params : hydraulics.params.HSDParams, optional
+        Base parameters (default ``HSDParams()``).
+
+    Returns
+    -------
+    list of Scenario
+
+    Raises
+    ------
+    ParameterError
+        A force not finite or <= 0, or a profile setting :mod:`loads.profiles` refuses.
+    """
     from hydraulics.params import HSDParams
     from loads import profiles
 
@@ -178,7 +206,32 @@ def design_about_best_passive(params, passive_runs: dict, *, W: float | None = N
 
 
 def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> list[dict]:
-    """All rows of one scenario: none, passive (one per command), lqg."""
+    """All rows of one scenario: none, passive (one per command), lqg.
+
+    Every run is judged by the J of the scenario's LQG design, which is designed about
+    the least-J passive command (:func:`design_about_best_passive`).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The load case.
+    passive_grid : sequence of float
+        Fixed valve commands of the passive runs, V (not checked here; see
+        :func:`compare`).
+    seed : int
+        Seed of the LQG run's measurement noise.
+
+    Returns
+    -------
+    list of dict
+        One dict per row with the keys :data:`COLUMNS` (units :data:`UNITS`):
+        the no-damper run, one passive run per command, then the LQG run.
+
+    Raises
+    ------
+    DesignError, SolverError
+        From the design or a simulation (warnings are silenced).
+    """
     import warnings
 
     from hydraulics.model import ModelOptions, build_model

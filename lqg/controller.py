@@ -48,7 +48,24 @@ def state_feedback(*, K, x) -> np.ndarray:
 
 
 def tracking_law(*, K, K_r, x, y_r) -> np.ndarray:
-    """Eq. (60): u = -K x + K_r y_r (y_r in output units)."""
+    """Eq. (60): u = -K x + K_r y_r.
+
+    Parameters
+    ----------
+    K : array_like, shape (m, n)
+        State-feedback gain, input units per state unit.
+    K_r : array_like, shape (m, p)
+        Reference gain, input units per output unit (:func:`reference_gain`).
+    x : array_like, shape (n,)
+        State (or its estimate), in the model's units (design units in this project).
+    y_r : float or array_like, shape (p,)
+        Reference of the tracked outputs, output units.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Input u, input units.
+    """
     return (-np.asarray(K, dtype=float) @ np.asarray(x, dtype=float)
             + np.asarray(K_r, dtype=float) @ np.atleast_1d(np.asarray(y_r, dtype=float)))
 

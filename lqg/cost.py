@@ -53,6 +53,22 @@ class CostSamples:
 def cost_samples(design, sim) -> CostSamples:
     """Map a :class:`hydraulics.simulate.SimResult` to the design's states on the T_p grid.
 
+    The grid is t_k = t_0 + k T_p up to the run's end; a run already on it is
+    sliced, any other is linearly interpolated. States the run lacks (no damper):
+    q_c = 0 and pa = the design's rest pa0; no ``dp_valve`` output: a drop of 0.
+
+    Parameters
+    ----------
+    design : lqg.design.LQGDesign
+        Supplies T_p (s), the state names and x0 (SI).
+    sim : hydraulics.simulate.SimResult
+        The run (t in s, states SI, output ``dp_valve`` in Pa).
+
+    Returns
+    -------
+    CostSamples
+        t (s), x (SI, ``design.lin.state_names`` order), dp_valve (Pa).
+
     Raises
     ------
     ParameterError

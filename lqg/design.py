@@ -172,7 +172,20 @@ class LQGDesign:
         return self.x0 + np.asarray(z, dtype=float) @ self.T.T
 
     def measurement(self, y, pA) -> np.ndarray:
-        """Design measurement (mm, MPa deviations) from y (m) and pA (Pa gauge)."""
+        """Design measurement: deviations of y and pA from the operating point.
+
+        Parameters
+        ----------
+        y : array_like
+            Measured position, m.
+        pA : array_like, same shape as ``y``
+            Measured chamber-A pressure, Pa gauge.
+
+        Returns
+        -------
+        ndarray, shape (*y.shape, 2)
+            [(y - y0) in mm, (pA - pA0) in MPa], y0 and pA0 from ``x0``.
+        """
         iy, ip = self.model.index("y"), self.model.index("pA")
         return np.stack([(np.asarray(y, dtype=float) - self.x0[iy]) / self.red.output_units[0],
                          (np.asarray(pA, dtype=float) - self.x0[ip]) / self.red.output_units[1]],
@@ -183,12 +196,38 @@ class LQGDesign:
         return self.physical_state(z)[..., self.model.index("qc")]
 
     def dp_request(self, w, q_c) -> np.ndarray:
-        """Requested valve drop, Pa: R_nom q_c + w (w in MPa, q_c in m^3/s)."""
+        """Requested valve drop R_nom q_c + w, Pa.
+
+        Parameters
+        ----------
+        w : array_like
+            Design input (drop above the nominal valve's), MPa.
+        q_c : array_like
+            Damper flow, m^3/s (broadcast with ``w``).
+
+        Returns
+        -------
+        ndarray
+            Requested drop, Pa (sign: that of the flow for a realisable request).
+        """
         return self.R_nom * np.asarray(q_c, dtype=float) + self.red.input_unit * np.asarray(
             w, dtype=float)
 
     def virtual_input(self, dp_valve, q_c) -> np.ndarray:
-        """Design input w (MPa) that a valve drop dp_valve (Pa) at flow q_c amounts to."""
+        """Design input w that a valve drop at flow q_c amounts to (inverse of dp_request).
+
+        Parameters
+        ----------
+        dp_valve : array_like
+            Valve pressure drop, Pa.
+        q_c : array_like
+            Damper flow, m^3/s (broadcast with ``dp_valve``).
+
+        Returns
+        -------
+        ndarray
+            w = (dp_valve - R_nom q_c) / 1 MPa, MPa.
+        """
         return (np.asarray(dp_valve, dtype=float) - self.R_nom * np.asarray(q_c, dtype=float)
                 ) / self.red.input_unit
 
@@ -269,7 +308,27 @@ class LQGDesign:
 
 
 def loop_margins(L, Tp: float, n: int = 20000) -> dict:
-    """Margins of a SISO discrete loop gain L (negative feedback), see LQGDesign.margins."""
+    """Margins of a SISO discrete loop gain L (negative feedback), see LQGDesign.margins.
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        Discrete loop gain (closed loop 1 / (1 + L)); only its first input and output
+        are used.
+    Tp : float
+        Sampling time of L, s.
+    n : int
+        Number of log-spaced frequencies from 1e-3 rad/s to the Nyquist frequency
+        pi / T_p (omega = 0 is added; the last point is exactly z = -1).
+
+    Returns
+    -------
+    dict
+        ``vector_margin`` min |1 + L| (-); ``gain_margin`` (-, inf if no phase
+        crossover with -1 < Re L < 0) and ``gain_margin_dB`` (dB); ``phase_margin_deg``
+        (deg, inf if |L| never crosses 1) and ``crossover_rad_s`` (rad/s, NaN then);
+        phase margin and crossover are read at the grid point before the crossing.
+    """
     # z = 1 (DC) and z = -1 (Nyquist) are included: L is real there, and a loop can
     # lose stability through them without a sign change of Im L inside the grid.
     w = np.concatenate([[0.0], np.logspace(-3, np.log10(np.pi / Tp), n)])

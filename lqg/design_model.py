@@ -436,6 +436,22 @@ def classify_modes(red: ReducedModel, lin: Linearisation, Tp: float) -> tuple[Mo
     Complex pairs are the actuator oscillation; the real mode nearest
     -(R_h + R_nom)/L_h (within a factor 3) is the line/valve mode; other real modes
     are accumulator modes.
+
+    Parameters
+    ----------
+    red : ReducedModel
+        Continuous design model; its eigenvalues eig(red.A) are the modes, 1/s.
+    lin : Linearisation
+        Supplies R_h, R_nom (Pa s/m^3) and L_h (kg/m^4) of the line/valve estimate.
+    Tp : float
+        Sampling time, s; only sets ``Mode.decays_within_sample``
+        (Re(lambda) T_p <= -:data:`TP_FAST`).
+
+    Returns
+    -------
+    tuple of Mode
+        One per eigenvalue, in ``numpy.linalg.eigvals`` order; at most one is
+        "line/valve".
     """
     lam = np.linalg.eigvals(red.A)
     line = -(lin.R_h + lin.R_nom) / lin.L_h
@@ -461,6 +477,18 @@ def classify_modes(red: ReducedModel, lin: Linearisation, Tp: float) -> tuple[Mo
 
 def check_sampling(modes: tuple[Mode, ...], Tp: float) -> None:
     """Refuse a sampling time too long for the modes the controller acts on.
+
+    Parameters
+    ----------
+    modes : tuple of Mode
+        From :func:`classify_modes` (eigenvalues in 1/s); modes flagged
+        ``decays_within_sample`` are exempt.
+    Tp : float
+        Sampling time, s.
+
+    Returns
+    -------
+    None
 
     Raises
     ------

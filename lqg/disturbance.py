@@ -131,7 +131,24 @@ def feedforward_gain(*, A, B, G, K, P, R) -> np.ndarray:
 
 
 def augment(*, A, B, G, H) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Augmented matrices (A_a, B_a, G_a, H_a) of the module docstring."""
+    """Augmented matrices (A_a, B_a, G_a, H_a) of the module docstring.
+
+    Parameters
+    ----------
+    A, B, G, H : array_like
+        Plain discrete model, shapes (n, n), (n, m), (n, 1), (p, n), design units
+        (G per design force unit).
+
+    Returns
+    -------
+    tuple of ndarray
+        A_a (n+1, n+1), B_a (n+1, m), G_a (n+1, 2) (inputs psi, eta), H_a (p, n+1).
+
+    Raises
+    ------
+    DesignError
+        G has more than one column.
+    """
     A, B, G, H = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, G, H))
     n, q = A.shape[0], G.shape[1]
     if q != 1:
@@ -178,11 +195,25 @@ def assemble_loop_dob(*, A, B, H, obs: DisturbanceObserver, form: str = "filter"
     ``x_f = x_e + K_F (H z - H_a x_e)``, ``w = -[K, K_d] x_f``, ``x_e+ = A_a x_f + B_a w``.
     Predictor: ``w = -[K, K_d] x_e``, ``x_e+ = A_a x_e + B_a w + L (H z - H_a x_e)``.
 
+    Parameters
+    ----------
+    A, B, H : array_like
+        Plain discrete design model, shapes (n, n), (n, m), (p, n), design units.
+    obs : DisturbanceObserver
+        Augmented estimator and gain row (:func:`design_observer`).
+    form : {"filter", "predictor"}
+        Estimate the law uses.
+
     Returns
     -------
     ClosedLoop
         ``eig_regulator`` = eig(A - B K), ``eig_estimator`` the augmented error
         eigenvalues of the form (the separation claim, module docstring).
+
+    Raises
+    ------
+    DesignError
+        Unknown ``form``.
     """
     A, B, H = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, H))
     n = A.shape[0]

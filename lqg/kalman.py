@@ -157,25 +157,79 @@ class KalmanFilter:
 
     # -- steady-state forms -------------------------------------------------------
     def correct_steady(self, x_prior, y_m) -> np.ndarray:
-        """Filter form with the constant gain: x(k|k) = x(k|k-1) + K_F (y - H x(k|k-1))."""
+        """Filter form with the constant gain: x(k|k) = x(k|k-1) + K_F (y - H x(k|k-1)).
+
+        Parameters
+        ----------
+        x_prior : array_like, shape (n,)
+            Prior estimate x(k|k-1), model units (design units in this project).
+        y_m : array_like, shape (p,)
+            Measurement y_m(k), model units.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Filtered estimate x(k|k).
+        """
         x_prior = np.asarray(x_prior, dtype=float)
         y = np.asarray(y_m, dtype=float).reshape(-1)
         return x_prior + self.gains.K_F @ (y - self.H @ x_prior)
 
     def predict_steady(self, x_post, u) -> np.ndarray:
-        """x(k+1|k) = A x(k|k) + B u(k)."""
+        """Time update of the steady filter: x(k+1|k) = A x(k|k) + B u(k).
+
+        Parameters
+        ----------
+        x_post : array_like, shape (n,)
+            Filtered estimate x(k|k), model units (design units in this project).
+        u : array_like, shape (m,)
+            Input applied during sample k, model units.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Predicted estimate x(k+1|k).
+        """
         return self.A @ np.asarray(x_post, dtype=float) + self.B @ np.asarray(
             u, dtype=float).reshape(-1)
 
     def predictor_step(self, x_prior, u, y_m) -> np.ndarray:
-        """One-line predictor form: x(k+1|k) = A x(k|k-1) + B u(k) + L (y(k) - H x(k|k-1))."""
+        """One-line predictor form: x(k+1|k) = A x(k|k-1) + B u(k) + L (y(k) - H x(k|k-1)).
+
+        Parameters
+        ----------
+        x_prior : array_like, shape (n,)
+            Prior estimate x(k|k-1), model units (design units in this project).
+        u : array_like, shape (m,)
+            Input applied during sample k, model units.
+        y_m : array_like, shape (p,)
+            Measurement y_m(k), model units.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            Next prior estimate x(k+1|k), with L = A K_F.
+        """
         x_prior = np.asarray(x_prior, dtype=float)
         y = np.asarray(y_m, dtype=float).reshape(-1)
         return (self.A @ x_prior + self.B @ np.asarray(u, dtype=float).reshape(-1)
                 + self.gains.L @ (y - self.H @ x_prior))
 
     def initial(self, x0=None, P0=None) -> Estimate:
-        """Initial prior x(0|-1), P(0|-1): defaults zero and the steady P_pred."""
+        """Initial prior x(0|-1), P(0|-1): defaults zero and the steady P_pred.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (n,), optional
+            Initial estimate, model units (default zero: the operating point).
+        P0 : array_like, shape (n, n), optional
+            Its error covariance, model units squared (default a copy of the steady
+            prior covariance ``gains.P_pred``; not checked).
+
+        Returns
+        -------
+        Estimate
+        """
         x = np.zeros(self.n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
         P = self.gains.P_pred.copy() if P0 is None else np.asarray(P0, dtype=float)
         return Estimate(x=x, P=P)

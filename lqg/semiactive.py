@@ -141,7 +141,20 @@ class ClippedOptimal:
 
     # -- the valve law (NumPy; the same formulas as hydraulics.valve) ---------------
     def dp_of(self, q, u) -> np.ndarray:
-        """Valve drop (Pa) at flow q (m^3/s) and command u (V) (forward law)."""
+        """Valve drop of the forward valve law (orifice Eq. 21 or linear Eqs. 24-25).
+
+        Parameters
+        ----------
+        q : array_like
+            Flow through the valve, m^3/s.
+        u : array_like
+            Command (spool position), V (broadcast with ``q``; not range-checked).
+
+        Returns
+        -------
+        ndarray
+            Pressure drop, Pa, with the sign of ``q``.
+        """
         q = np.asarray(q, dtype=float)
         G = self.K * np.sqrt(np.asarray(u, dtype=float) ** 2 + self.u_leak**2)
         if self.law == "linear":
@@ -149,11 +162,23 @@ class ClippedOptimal:
         return q * np.sqrt(q * q + G * G * self.dp_laminar) / (G * G)
 
     def command_for(self, dp, q) -> np.ndarray:
-        """Unclipped command (V) whose law gives drop dp (Pa) at flow q (same sign).
+        """Unclipped command whose valve law gives drop dp at flow q (inverse of dp_of).
 
         Orifice: G^2 = q^2 (dp_l + sqrt(dp_l^2 + 4 dp^2)) / (2 dp^2) solves
         dp G^2 = q sqrt(q^2 + G^2 dp_l); linear: G = 2 sqrt(dp_n) q / dp; then
-        u = sqrt(max(G^2/K^2 - u_leak^2, 0)). Returns +inf where dp = 0.
+        u = sqrt(max(G^2/K^2 - u_leak^2, 0)).
+
+        Parameters
+        ----------
+        dp : array_like
+            Valve drop, Pa (only |dp| is used).
+        q : array_like
+            Flow, m^3/s (only |q| is used; broadcast with ``dp``).
+
+        Returns
+        -------
+        ndarray
+            Command, V, >= 0 and not clipped to u_max; +inf where dp = 0.
         """
         dp = np.abs(np.asarray(dp, dtype=float))
         q = np.abs(np.asarray(q, dtype=float))
@@ -197,7 +222,20 @@ class ClippedOptimal:
         return u, mode
 
     def lag_step(self, u_eff, u_cmd) -> np.ndarray:
-        """Spool position after one sample of first-order lag with command u_cmd held (V)."""
+        """Spool position after one sample of first-order lag with command u_cmd held.
+
+        Parameters
+        ----------
+        u_eff : array_like
+            Spool position at the start of the sample, V.
+        u_cmd : array_like
+            Command held over the sample, V (broadcast with ``u_eff``).
+
+        Returns
+        -------
+        ndarray
+            u_cmd + (u_eff - u_cmd) exp(-T_p / tau), V; u_cmd when tau = 0.
+        """
         u_eff = np.asarray(u_eff, dtype=float)
         if self.tau == 0.0:
             return np.asarray(u_cmd, dtype=float) + 0.0 * u_eff
