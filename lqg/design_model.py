@@ -31,7 +31,9 @@ design states keep their physical meaning and H picks y and pA directly.
 **Line/valve mode.** With R_nom the mode -(R_h + R_nom)/L_h (-1.4e4 1/s at 5 V) decays
 within a sample (exp(-14) at T_p = 1 ms). It is **kept** in the design model (exact
 ZOH, no feed-through from the input to p_A); it is not a mode the controller must act
-on. The T_p check (:func:`check_sampling`) applies to the other modes, the actuator
+on, so the T_p check exempts it at every T_p (ZOH is exact for a stable real mode;
+at T_p = 0.1 ms it no longer decays within a sample, and is simply resolved). The
+T_p check (:func:`check_sampling`) applies to the other modes, the actuator
 oscillation (load mass on the oil springs, ~70 rad/s) and the accumulator mode
 (~ -190 1/s): each must satisfy |lambda| T_p <= :data:`TP_RULE` (about 12 samples per
 time constant or per radian of oscillation, the usual 10-20 x bandwidth rule);
@@ -48,7 +50,7 @@ import numpy as np
 
 from lqg.riccati import pbh_margins
 from lqg.weights import ENGINEERING_UNITS, unit_of
-from rbs_hsd.errors import DesignError
+from rbs_hsd.errors import DesignError, ParameterError
 
 #: |lambda| T_p must not exceed this for a mode the controller acts on.
 TP_RULE = 0.5
@@ -253,8 +255,11 @@ def operating_point(model, *, W: float | None = None, u0: float = 5.0,
     Raises
     ------
     DesignError
-        No damper; u0 outside (0, u_max]; x0 of the wrong size or not an equilibrium
-        (|f_dp(x0, 0, W)| / state_scale > EQUILIBRIUM_TOL, with the worst state named).
+        No damper; u0 outside (0, u_max]; a load W whose static p_A0 = (W + A_B p_B0)
+        / A_A is outside the range the parameters admit (above cavitation, at most the
+        actuator/valve rating and the transducer range); x0 of the wrong size or not an
+        equilibrium (|f_dp(x0, 0, W)| / state_scale > EQUILIBRIUM_TOL, with the worst
+        state named).
     """
     from hydraulics.model import equilibrium
 
@@ -266,6 +271,15 @@ def operating_point(model, *, W: float | None = None, u0: float = 5.0,
         raise DesignError(f"nominal valve command u0 = {u0!r} V must be in (0, "
                           f"{p.valve.u_max:g}] V")
     W = p.load.W if W is None else float(W)
+    if W != p.load.W:
+        # The parameters validated p_A0 only for their own load.W; a load given here
+        # must put the leg in the same admissible pressure range (above cavitation, at
+        # most the ratings), else the "rest state" is a point the device cannot be at.
+        try:
+            p.replace(**{"load.W": W})
+        except ParameterError as exc:
+            raise DesignError(f"no admissible operating point for the static load W = "
+                              f"{W:.6g} N: {exc}") from None
     if x0 is None:
         try:
             x0 = equilibrium(model, W=W, u=u0)
@@ -481,8 +495,8 @@ def check_sampling(modes: tuple[Mode, ...], Tp: float) -> None:
     Parameters
     ----------
     modes : tuple of Mode
-        From :func:`classify_modes` (eigenvalues in 1/s); modes flagged
-        ``decays_within_sample`` are exempt.
+        From :func:`classify_modes` (eigenvalues in 1/s); the "line/valve" mode and
+        modes flagged ``decays_within_sample`` are exempt.
     Tp : float
         Sampling time, s.
 
@@ -493,19 +507,36 @@ def check_sampling(modes: tuple[Mode, ...], Tp: float) -> None:
     Raises
     ------
     DesignError
-        T_p not positive/finite, or a mode that does not decay within a sample has
-        |lambda| T_p > TP_RULE (the message names it and the longest admissible T_p).
+        T_p not positive/finite, or an actuator or accumulator mode that does not
+        decay within a sample has |lambda| T_p > TP_RULE (the message names every such
+        mode and the longest admissible T_p).
     """
     if not (np.isfinite(Tp) and Tp > 0):
         raise DesignError(f"sampling time T_p = {Tp!r} s must be finite and > 0")
-    bad = [m for m in modes if not m.decays_within_sample and abs(m.eigenvalue) * Tp > TP_RULE]
+    # The line/valve mode is exempt at every T_p, not only when it decays within a
+    # sample: it is a stable real mode the controller does not act on, and ZOH is exact
+    # for it; refusing it would refuse T_p = 0.1 ms while accepting 1 ms.
+    bad = [m for m in modes if m.kind != "line/valve" and not m.decays_within_sample
+           and abs(m.eigenvalue) * Tp > TP_RULE]
     if bad:
-        worst = max(bad, key=lambda m: abs(m.eigenvalue))
+        bad = sorted(bad, key=lambda m: -abs(m.eigenvalue))
+        # a complex pair is one oscillation: name it once, as +/- its imaginary part
+        named, seen = [], set()
+        for m in bad:
+            key = (m.kind, round(m.eigenvalue.real, 6), round(abs(m.eigenvalue.imag), 6))
+            if key in seen:
+                continue
+            seen.add(key)
+            lam = m.eigenvalue
+            txt = (f"{lam.real:.4g} +/- {abs(lam.imag):.4g}j" if lam.imag != 0
+                   else f"{lam.real:.4g}")
+            named.append(f"the {m.kind} mode lambda = {txt} 1/s (|lambda| T_p = "
+                         f"{abs(lam) * Tp:.3g})")
+        worst = bad[0]
         raise DesignError(
-            f"sampling time T_p = {Tp:g} s is too long for the {worst.kind} mode "
-            f"lambda = {worst.eigenvalue:.4g} 1/s (|lambda| T_p = "
-            f"{abs(worst.eigenvalue) * Tp:.3g} > {TP_RULE}); the controller acts on it, "
-            f"so T_p must be <= {TP_RULE / abs(worst.eigenvalue):.3g} s")
+            f"sampling time T_p = {Tp:g} s is too long for " + "; ".join(named)
+            + f" (each must be <= {TP_RULE}); the controller acts on these modes, so "
+            f"T_p must be <= {TP_RULE / abs(worst.eigenvalue):.3g} s")
 
 
 def discretise(red: ReducedModel, lin: Linearisation, Tp: float = 1e-3) -> DiscreteModel:
@@ -530,9 +561,9 @@ def discretise(red: ReducedModel, lin: Linearisation, Tp: float = 1e-3) -> Discr
 
 def controllability_margin(dm: DiscreteModel) -> float:
     """Smallest PBH margin of (A, B) of the scaled discrete design model (0 = uncontrollable)."""
-    return float(pbh_margins(dm.A, dm.B)[1].min())
+    return float(pbh_margins(dm.A, dm.B).margins.min())
 
 
 def observability_margin(dm: DiscreteModel) -> float:
     """Smallest PBH margin of (H, A) of the scaled discrete design model (0 = unobservable)."""
-    return float(pbh_margins(dm.A, dm.H, dual=True)[1].min())
+    return float(pbh_margins(dm.A, dm.H, dual=True).margins.min())

@@ -130,8 +130,30 @@ def feedforward_gain(*, A, B, G, K, P, R) -> np.ndarray:
     return np.linalg.solve(R + B.T @ P @ B, B.T @ h)
 
 
-def augment(*, A, B, G, H) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Augmented matrices (A_a, B_a, G_a, H_a) of the module docstring.
+@dataclass(frozen=True)
+class AugmentedModel:
+    """The plain discrete model with the force as a random-walk state (module docstring).
+
+    Attributes
+    ----------
+    A : ndarray, shape (n+1, n+1)
+        [[A, G], [0, 1]].
+    B : ndarray, shape (n+1, m)
+        [B; 0].
+    G : ndarray, shape (n+1, 2)
+        Process-noise matrix of [psi, eta]: [[G, 0], [0, 1]].
+    H : ndarray, shape (p, n+1)
+        [H, 0].
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    G: np.ndarray
+    H: np.ndarray
+
+
+def augment(*, A, B, G, H) -> AugmentedModel:
+    """Augmented matrices of the module docstring.
 
     Parameters
     ----------
@@ -141,8 +163,8 @@ def augment(*, A, B, G, H) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
 
     Returns
     -------
-    tuple of ndarray
-        A_a (n+1, n+1), B_a (n+1, m), G_a (n+1, 2) (inputs psi, eta), H_a (p, n+1).
+    AugmentedModel
+        A (n+1, n+1), B (n+1, m), G (n+1, 2) (inputs psi, eta), H (p, n+1).
 
     Raises
     ------
@@ -157,7 +179,7 @@ def augment(*, A, B, G, H) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     Ba = np.vstack([B, np.zeros((1, B.shape[1]))])
     Ga = np.block([[G, np.zeros((n, 1))], [np.zeros((1, 1)), np.ones((1, 1))]])
     Ha = np.hstack([H, np.zeros((H.shape[0], 1))])
-    return Aa, Ba, Ga, Ha
+    return AugmentedModel(A=Aa, B=Ba, G=Ga, H=Ha)
 
 
 def design_observer(*, A, B, G, H, K, P, R, Qn, Rn, model: DisturbanceModel,
@@ -178,7 +200,8 @@ def design_observer(*, A, B, G, H, K, P, R, Qn, Rn, model: DisturbanceModel,
     force_unit : float
         SI value of one design force unit, N (1e3: kN).
     """
-    Aa, Ba, Ga, Ha = augment(A=A, B=B, G=G, H=H)
+    aug = augment(A=A, B=B, G=G, H=H)
+    Aa, Ba, Ga, Ha = aug.A, aug.B, aug.G, aug.H
     qw = float(np.asarray(Qn, dtype=float).reshape(-1)[0]) if model.keep_white else 0.0
     Qa = np.diag([qw, (model.step_std / force_unit) ** 2])
     kal = dlqe_checked(Aa, Ga, Ha, Qa, Rn)

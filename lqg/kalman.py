@@ -3,7 +3,9 @@
 Model (Eq. 63): ``x(k+1) = A x(k) + B u(k) + G psi(k)``, ``y_m(k) = H x(k) + theta(k)``,
 ``E[psi psi^T] = Qn``, ``E[theta theta^T] = Rn`` (Eq. 72).
 
-One sample of the filter, in the order a real-time loop runs it:
+One sample of the filter, in the order a real-time loop runs it
+(:meth:`KalmanFilter.step`; the parts are :meth:`~KalmanFilter.correct` and
+:meth:`~KalmanFilter.predict`):
 
 1. **corrector** (measurement update, Eqs. 69-71) with the measurement y_m(k):
    ``x(k|k) = x(k|k-1) + K_F (y_m(k) - H x(k|k-1))``,
@@ -46,6 +48,44 @@ class Estimate:
 
     x: np.ndarray
     P: np.ndarray
+
+
+@dataclass(frozen=True)
+class Correction:
+    """Result of the measurement update, Eqs. (69)-(71).
+
+    Attributes
+    ----------
+    estimate : Estimate
+        x(k|k) and P(k|k) (design units, squared).
+    K_F : ndarray, shape (n, p)
+        The gain K_F(k) of Eq. (70), state units per measurement unit.
+    """
+
+    estimate: Estimate
+    K_F: np.ndarray
+
+
+@dataclass(frozen=True)
+class FilterStep:
+    """One sample of the time-varying filter (:meth:`KalmanFilter.step`).
+
+    Attributes
+    ----------
+    posterior : Estimate
+        x(k|k), P(k|k): the estimate the control law uses.
+    u : ndarray, shape (m,)
+        Input applied during sample k (given, or the law's value at x(k|k)).
+    prior : Estimate
+        x(k+1|k), P(k+1|k): the prior of the next sample.
+    K_F : ndarray, shape (n, p)
+        The gain K_F(k) of Eq. (70).
+    """
+
+    posterior: Estimate
+    u: np.ndarray
+    prior: Estimate
+    K_F: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -113,7 +153,7 @@ class KalmanFilter:
         return self.A.shape[0]
 
     # -- time-varying form (Eqs. 67-71) -------------------------------------------
-    def correct(self, prior: Estimate, y_m) -> tuple[Estimate, np.ndarray]:
+    def correct(self, prior: Estimate, y_m) -> Correction:
         """Measurement update, Eqs. (69)-(71).
 
         Parameters
@@ -125,9 +165,9 @@ class KalmanFilter:
 
         Returns
         -------
-        (Estimate, ndarray)
-            x(k|k), P(k|k) (Joseph form, which stays symmetric and positive), and the
-            gain K_F(k) of Eq. (70), shape (n, p).
+        Correction
+            ``estimate``: x(k|k), P(k|k) (Joseph form, which stays symmetric and
+            positive); ``K_F``: the gain K_F(k) of Eq. (70), shape (n, p).
         """
         y = np.asarray(y_m, dtype=float).reshape(-1)
         H, P = self.H, prior.P
@@ -138,7 +178,7 @@ class KalmanFilter:
         # Joseph form equals (I - K_F H) P (Eq. 71) for the optimal gain, but keeps
         # P symmetric positive in floating point over long runs.
         P_new = IKH @ P @ IKH.T + K_F @ self.Rn @ K_F.T
-        return Estimate(x=x, P=0.5 * (P_new + P_new.T)), K_F
+        return Correction(estimate=Estimate(x=x, P=0.5 * (P_new + P_new.T)), K_F=K_F)
 
     def predict(self, post: Estimate, u) -> Estimate:
         """Time update, Eqs. (67)-(68): x(k+1|k), P(k+1|k).
@@ -154,6 +194,43 @@ class KalmanFilter:
         x = self.A @ post.x + self.B @ u
         P = self.A @ post.P @ self.A.T + self.G @ self.Qn @ self.G.T
         return Estimate(x=x, P=0.5 * (P + P.T))
+
+    def step(self, prior: Estimate, *, y_m, u=None, law=None) -> FilterStep:
+        """One sample of the time-varying filter, in the order a real-time loop runs it.
+
+        Corrector (Eqs. 69-71) with y_m(k), then the input u(k) (given, or
+        ``law(x(k|k))``: the law uses the filtered estimate), then the predictor
+        (Eqs. 67-68).
+
+        Parameters
+        ----------
+        prior : Estimate
+            x(k|k-1), P(k|k-1) (design units).
+        y_m : array_like, shape (p,)
+            Measurement y_m(k), design units.
+        u : array_like, shape (m,), optional
+            Input applied during sample k, design units.
+        law : callable, optional
+            x(k|k) -> u(k) (e.g. ``lambda x: lqg.controller.state_feedback(K=K, x=x)``).
+            Exactly one of ``u`` and ``law`` must be given.
+
+        Returns
+        -------
+        FilterStep
+            x(k|k), P(k|k); u(k); x(k+1|k), P(k+1|k); K_F(k).
+
+        Raises
+        ------
+        DesignError
+            Neither or both of ``u`` and ``law`` given.
+        """
+        if (u is None) == (law is None):
+            raise DesignError("KalmanFilter.step needs exactly one of u (the applied "
+                              "input) and law (x(k|k) -> u)")
+        c = self.correct(prior, y_m)
+        uk = np.asarray(law(c.estimate.x) if law is not None else u, dtype=float).reshape(-1)
+        return FilterStep(posterior=c.estimate, u=uk, prior=self.predict(c.estimate, uk),
+                          K_F=c.K_F)
 
     # -- steady-state forms -------------------------------------------------------
     def correct_steady(self, x_prior, y_m) -> np.ndarray:

@@ -146,7 +146,24 @@ def check_symmetric_psd(name: str, M, *, definite: bool, rtol: float = 1e-10) ->
     return a
 
 
-def pbh_margins(A, B, *, dual: bool = False) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class PBHMargins:
+    """Mode-by-mode Popov-Belevitch-Hautus test (:func:`pbh_margins`).
+
+    Attributes
+    ----------
+    eigenvalues : ndarray, shape (n,)
+        Eigenvalues of A.
+    margins : ndarray, shape (n,)
+        Smallest singular value of the PBH matrix divided by ||[A, B]||_2, per mode,
+        dimensionless; below :data:`PBH_RTOL` the mode is uncontrollable (unobservable).
+    """
+
+    eigenvalues: np.ndarray
+    margins: np.ndarray
+
+
+def pbh_margins(A, B, *, dual: bool = False) -> PBHMargins:
     """Popov-Belevitch-Hautus test, mode by mode.
 
     Parameters
@@ -161,11 +178,10 @@ def pbh_margins(A, B, *, dual: bool = False) -> tuple[np.ndarray, np.ndarray]:
 
     Returns
     -------
-    eigenvalues : ndarray, shape (n,)
-        Eigenvalues of A.
-    margins : ndarray, shape (n,)
-        Smallest singular value of the PBH matrix divided by ||[A, B]||_2, per mode;
-        a value below :data:`PBH_RTOL` means the mode is uncontrollable (unobservable).
+    PBHMargins
+        ``eigenvalues`` of A and ``margins``: the smallest singular value of the PBH
+        matrix divided by ||[A, B]||_2, per mode; a value below :data:`PBH_RTOL`
+        means the mode is uncontrollable (unobservable).
     """
     A = _as2d("A", A)
     B = _as2d("B" if not dual else "H", B)
@@ -178,11 +194,12 @@ def pbh_margins(A, B, *, dual: bool = False) -> tuple[np.ndarray, np.ndarray]:
         blk = li * np.eye(n) - A
         M = np.vstack([blk, B]) if dual else np.hstack([blk, B])
         out[i] = np.linalg.svd(M, compute_uv=False)[-1] / norm
-    return lam, out
+    return PBHMargins(eigenvalues=lam, margins=out)
 
 
 def _bad_modes(A, B, *, dual: bool, unstable_only: bool, on_circle_only: bool = False):
-    lam, marg = pbh_margins(A, B, dual=dual)
+    pbh = pbh_margins(A, B, dual=dual)
+    lam, marg = pbh.eigenvalues, pbh.margins
     bad = []
     for li, mi in zip(lam, marg, strict=True):
         r = abs(li)

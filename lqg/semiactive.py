@@ -192,7 +192,7 @@ class ClippedOptimal:
         return np.where(dp > 0, np.sqrt(np.maximum(uc2 - self.u_leak**2, 0.0)), np.inf)
 
     # -- the mapping ---------------------------------------------------------------
-    def target(self, dp_request, q_c) -> tuple[np.ndarray, np.ndarray]:
+    def target(self, dp_request, q_c) -> ValveCommand:
         """Steady command realising the request, and the mode code (see module doc).
 
         Parameters
@@ -201,6 +201,17 @@ class ClippedOptimal:
             Requested drop across the valve in the direction of q_c, Pa.
         q_c : array_like
             Measured or estimated damper flow, m^3/s.
+
+        Returns
+        -------
+        ValveCommand
+            ``u`` = ``u_target``: the steady command, V, in [u_min, u_max] (or the
+            fall-back / nominal command); ``mode`` the mode codes.
+
+        Raises
+        ------
+        DesignError
+            A non-finite request or flow.
         """
         dp = np.asarray(dp_request, dtype=float)
         q = np.asarray(q_c, dtype=float)
@@ -219,7 +230,7 @@ class ClippedOptimal:
         dead = np.abs(q) < self.q_deadband
         u = np.where(dead, self.u_nom, u)
         mode = np.where(dead, DEADBAND, mode)
-        return u, mode
+        return ValveCommand(u=u, u_target=u, mode=mode)
 
     def lag_step(self, u_eff, u_cmd) -> np.ndarray:
         """Spool position after one sample of first-order lag with command u_cmd held.
@@ -259,7 +270,8 @@ class ClippedOptimal:
         ValveCommand
             ``u`` always within [0, u_max].
         """
-        u_t, mode = self.target(dp_request, q_c)
+        tg = self.target(dp_request, q_c)
+        u_t, mode = tg.u_target, tg.mode
         u = u_t
         if self.compensate_lag and self.tau > 0.0:
             if u_eff is None:

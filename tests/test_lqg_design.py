@@ -75,9 +75,9 @@ def test_time_varying_filter_on_design_model_converges(design):
     kf = KalmanFilter.design(A=d.A, B=d.B, G=d.G, H=d.H, Qn=d.Qn, Rn=d.Rn)
     est = kf.initial(P0=np.diag([1.0, 100.0, 1.0, 10.0]))
     for _ in range(2000):
-        post, K_F = kf.correct(est, [0.0, 0.0])
-        est = kf.predict(post, [0.0])
-    np.testing.assert_allclose(K_F, d.kalman.K_F, rtol=1e-6, atol=1e-9)
+        c = kf.correct(est, [0.0, 0.0])
+        est = kf.predict(c.estimate, [0.0])
+    np.testing.assert_allclose(c.K_F, d.kalman.K_F, rtol=1e-6, atol=1e-9)
 
 
 def test_noise_from_datasheets(design):
@@ -120,3 +120,20 @@ def test_cli_design_text_and_errors(capsys):
     assert "too long" in capsys.readouterr().err
     assert main(["lqg", "design", "--bryson", "y_mm=0"]) == 2
     assert "must be > 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--Tp", "0.01"], "accumulator mode"),  # too long for the modes acted on
+    (["--W", "-50000"], "no admissible operating point"),  # p_A0 below vacuum
+    (["--W", "1e5"], "no admissible operating point"),  # p_A0 above the rating
+    (["--u0", "0"], "u0"),
+    (["--bryson", "dp_MPa=inf"], "R must be > 0"),  # input weight not definite
+    (["--bryson", "y_mm=-1"], "must be > 0"),  # a negative "limit": Q not PSD
+    (["--shock-std", "0"], "shock_force_std"),
+    (["--sigmas", "-1"], "sigmas"),
+])
+def test_cli_design_errors_exit_2_with_one_line(argv, msg, capsys):
+    assert main(["lqg", "design", *argv]) == 2
+    cap = capsys.readouterr()
+    assert msg in cap.err and len(cap.err.strip().splitlines()) == 1
+    assert cap.out == ""

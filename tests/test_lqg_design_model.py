@@ -102,8 +102,8 @@ def test_design_model_controllable_observable_full_model_not(default):
     assert red.A.shape == (4, 4)
     assert np.linalg.matrix_rank(control.ctrb(dm.A, dm.B), tol=1e-8) == 4
     assert np.linalg.matrix_rank(control.obsv(dm.A, dm.H), tol=1e-8) == 4
-    assert pbh_margins(dm.A, dm.B)[1].min() > 1e-5
-    assert pbh_margins(dm.A, dm.H, dual=True)[1].min() > 1e-5
+    assert pbh_margins(dm.A, dm.B).margins.min() > 1e-5
+    assert pbh_margins(dm.A, dm.H, dual=True).margins.min() > 1e-5
     # the 6-state model (scaled the same way) has the two modes at z = 1 and is refused
     su = red.state_units
     A6 = np.diag(1 / su) @ lin.A @ np.diag(su)
@@ -139,6 +139,24 @@ def test_too_long_sampling_time(default):
         discretise(red, lin, 5e-3)
     with pytest.raises(DesignError, match="must be finite and > 0"):
         discretise(red, lin, -1e-3)
+    # 10 ms: |lambda| T_p = 1.9 (accumulator, -194 1/s) and 0.73 (actuator, 73 rad/s):
+    # both modes the controller acts on are named, the fast line mode is not
+    with pytest.raises(DesignError, match="accumulator mode.*actuator mode") as exc:
+        discretise(red, lin, 1e-2)
+    assert "line/valve" not in str(exc.value)
+    # the longest admissible T_p is 0.5 / 194.5 1/s (MODEL-NOTES 3: about -193)
+    assert "T_p must be <= 0.00257 s" in str(exc.value)
+
+
+def test_short_sampling_time_is_accepted(default):
+    """At T_p = 0.1 ms the line/valve mode (-1.4e4 1/s) no longer decays within a
+    sample, but it is stable, real and not acted on: a shorter T_p must not be refused
+    where 1 ms is accepted."""
+    _m, _op, lin, red, _dm = default
+    dm = discretise(red, lin, 1e-4)
+    line = [m for m in dm.modes if m.kind == "line/valve"]
+    assert len(line) == 1 and not line[0].decays_within_sample
+    assert np.abs(np.linalg.eigvals(dm.A)).max() < 1.0
 
 
 def test_jacobian_valve_slope_gives_unsampleable_line_mode(default):
@@ -148,6 +166,15 @@ def test_jacobian_valve_slope_gives_unsampleable_line_mode(default):
     red = reduce_invariants(lin)
     with pytest.raises(DesignError, match="too long"):
         discretise(red, lin, 1e-3)
+
+
+@pytest.mark.parametrize("W, msg", [(-5e4, "above cavitation"), (1e5, "rating")])
+def test_load_outside_the_admissible_pressure_range(default, W, msg):
+    """p_A0 = (W + A_B p_B0) / A_A: -50 kN gives -18.9 MPa gauge (below vacuum), 100 kN
+    gives 57 MPa (above the 25 MPa rating); neither is a rest state of the device."""
+    m, *_ = default
+    with pytest.raises(DesignError, match=f"static load W.*{msg}"):
+        operating_point(m, W=W)
 
 
 def test_non_equilibrium_operating_point(default):

@@ -127,12 +127,13 @@ def test_force_estimate_is_offset_free(designs):
 
 
 def test_augment_shapes_and_random_walk():
-    Aa, Ba, Ga, Ha = augment(A=np.eye(2) * 0.5, B=[[1.0], [0.0]], G=[[0.0], [2.0]],
-                             H=[[1.0, 0.0]])
-    np.testing.assert_array_equal(Aa, [[0.5, 0, 0], [0, 0.5, 2.0], [0, 0, 1.0]])
-    np.testing.assert_array_equal(Ba[:, 0], [1.0, 0, 0])
-    np.testing.assert_array_equal(Ga, [[0, 0], [2.0, 0], [0, 1.0]])
-    np.testing.assert_array_equal(Ha, [[1.0, 0, 0]])
+    aug = augment(A=np.eye(2) * 0.5, B=[[1.0], [0.0]], G=[[0.0], [2.0]], H=[[1.0, 0.0]])
+    np.testing.assert_array_equal(aug.A, [[0.5, 0, 0], [0, 0.5, 2.0], [0, 0, 1.0]])
+    np.testing.assert_array_equal(aug.B[:, 0], [1.0, 0, 0])
+    np.testing.assert_array_equal(aug.G, [[0, 0], [2.0, 0], [0, 1.0]])
+    np.testing.assert_array_equal(aug.H, [[1.0, 0, 0]])
+    with pytest.raises(DesignError, match="one disturbance input"):
+        augment(A=np.eye(2), B=[[1.0], [0.0]], G=np.eye(2), H=[[1.0, 0.0]])
 
 
 def test_nonlinear_loop_with_force_state_halves_delta_p_at_1kN(designs):

@@ -110,11 +110,38 @@ def test_time_varying_filter_converges_to_steady_gains():
     kf = KalmanFilter.design(A=A, B=np.zeros((2, 1)), G=G, H=H, Qn=[[0.3]], Rn=[[0.05]])
     est = kf.initial(P0=10 * np.eye(2))
     for _ in range(400):
-        post, K_F = kf.correct(est, [0.0])
-        est = kf.predict(post, [0.0])
-    np.testing.assert_allclose(K_F, kf.gains.K_F, rtol=1e-8)
+        st = kf.step(est, y_m=[0.0], u=[0.0])
+        est = st.prior
+    np.testing.assert_allclose(st.K_F, kf.gains.K_F, rtol=1e-8)
     np.testing.assert_allclose(est.P, kf.gains.P_pred, rtol=1e-8)
-    np.testing.assert_allclose(post.P, kf.gains.P_filt, rtol=1e-8)
+    np.testing.assert_allclose(st.posterior.P, kf.gains.P_filt, rtol=1e-8)
+
+
+def test_filter_step_is_corrector_then_law_then_predictor():
+    """Eqs. (67)-(71) by hand on a 2-state model; the law sees x(k|k)."""
+    A = np.array([[0.95, 0.1], [-0.2, 0.9]])
+    B = np.array([[0.0], [0.5]])
+    G = np.array([[0.0], [1.0]])
+    H = np.array([[1.0, 0.0]])
+    Qn, Rn = np.array([[0.3]]), np.array([[0.05]])
+    kf = KalmanFilter.design(A=A, B=B, G=G, H=H, Qn=Qn, Rn=Rn)
+    x0, P0, y = np.array([0.2, -0.1]), np.diag([2.0, 1.0]), np.array([0.7])
+    K = np.array([[0.4, 0.3]])
+    st = kf.step(kf.initial(x0=x0, P0=P0), y_m=y, law=lambda x: -K @ x)
+    KF = P0 @ H.T / (H @ P0 @ H.T + Rn)  # Eq. (70), scalar innovation
+    xf = x0 + KF @ (y - H @ x0)  # Eq. (69)
+    Pf = (np.eye(2) - KF @ H) @ P0  # Eq. (71)
+    u = -K @ xf
+    np.testing.assert_allclose(st.K_F, KF, rtol=1e-12)
+    np.testing.assert_allclose(st.posterior.x, xf, rtol=1e-12)
+    np.testing.assert_allclose(st.posterior.P, Pf, rtol=1e-12)
+    np.testing.assert_allclose(st.u, u, rtol=1e-12)
+    np.testing.assert_allclose(st.prior.x, A @ xf + B @ u, rtol=1e-12)  # Eq. (67)
+    np.testing.assert_allclose(st.prior.P, A @ Pf @ A.T + G @ Qn @ G.T, rtol=1e-12)  # (68)
+    with pytest.raises(DesignError, match="exactly one of u"):
+        kf.step(kf.initial(), y_m=y)
+    with pytest.raises(DesignError, match="exactly one of u"):
+        kf.step(kf.initial(), y_m=y, u=[0.0], law=lambda x: -K @ x)
 
 
 def test_kalman_error_covariance_on_long_seeded_run():
