@@ -21,6 +21,28 @@ u0 = 5 V, u0 <- the grid command of least J, redesign, until u0 repeats (at most
 wrong-sign requests and has no flow dead band (with the nominal fall-back the dead
 band only kept requests from being realised at small flows; measured on force_5000:
 J/J_best 1.011 with the 0.05 L/min dead band, 0.999 without).
+
+Where LQG sits on the trade-off curve (delta_p against peak |dy|, one point per fixed
+command; :func:`tradeoff`). Linearised, the load's force balance is
+``m y'' + b y' = dF - A_A dp_A - k_B dy`` (closed rod side, k_B = A_B^2 / C_B =
+3.35e6 N/m at the default leg), so once a 0.2 s pulse has reached its plateau
+(y'' = y' = 0) every controller has A_A dp_A + k_B dy = dF: the line of MODEL-NOTES 3.
+The peaks of a run therefore satisfy r = (A_A dp_A,peak + k_B dy_peak) / dF >= 1, and
+no controller can put a point below the line r = 1; r - 1 is the dynamic overshoot of
+the load mass on the oil springs. Measured (``rbs-hsd lqg compare``, seed 0): no
+damper r = 1.96 on every pulse; the passive grid 1.76..1.93, its least r 1.76..1.78
+and its least-J command 1.76..1.83; LQG 1.76, 1.90, 1.76, 1.79, 1.80, 1.80 at 250 N,
+500 N, 1, 2, 3, 5 kN. LQG sits on the envelope of the passive curves, not below it:
+its r is a little below the least-J command's except at 500 N (1.76 vs 1.78 at
+250 N, 1.76 vs 1.80 at 1 kN, 1.80 vs 1.83 at 5 kN; 1.90 vs 1.76 at 500 N), it reaches
+the grid's least r at 250 N and 1 kN only, and it trades one peak for the other
+(less dy for more dp from 250 N to 3 kN, the reverse at 5 kN) rather than lowering
+both. Why no lower: the valve acts only through the accumulator branch (open, the
+leg's piston side has k_A = A_A^2 / (C_A + C_a) = 5.7e4 N/m, 1.7 % of the rod
+side's), so it can shape how the leg relaxes from the closed-valve stiffness
+(k_A + k_B = 8.8e6 N/m) to the open one (3.4e6 N/m) but it can neither push nor take
+the inertial overshoot out of the stiff rod-side spring; the controller's choice is
+where on the envelope to sit, which its J (weights of :mod:`lqg.weights`) decides.
 """
 
 from __future__ import annotations
@@ -327,3 +349,49 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
         bar.close()
     rows = [r for sc in scs for r in results[sc.name]]
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def tradeoff(table: pd.DataFrame, *, params=None) -> pd.DataFrame:
+    """Distance of every pulse run from the quasi-static line (module docstring).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A :func:`compare` table (columns :data:`COLUMNS`); only the ``force_<N>`` rows
+        are used (the pulse amplitude dF = N is read from the name).
+    params : hydraulics.params.HSDParams, optional
+        The leg of the pulses (default ``HSDParams()``, that of :func:`scenarios`):
+        A_A (m^2) and k_B = A_B^2 / C_B(0) (N/m).
+
+    Returns
+    -------
+    pandas.DataFrame
+        scenario, controller, u_V (V), dF_N (N), pressure_share = A_A dp_A,peak / dF
+        (-), rod_share = k_B dy_peak / dF (-) and line_ratio = their sum (-, >= 1 for
+        a pulse that reaches its plateau); dp_A,peak = peak_pA - p_set with
+        p_set = peak_pA / (1 + delta_p).
+
+    Raises
+    ------
+    ParameterError
+        A column of :data:`COLUMNS` is missing, or no ``force_<N>`` row.
+    """
+    from hydraulics.params import HSDParams
+
+    missing = [c for c in COLUMNS if c not in table.columns]
+    if missing:
+        raise ParameterError(f"tradeoff needs a compare table; columns {missing} missing")
+    rows = table[table["scenario"].astype(str).str.match(r"^force_[0-9.eE+-]+$")]
+    if rows.empty:
+        raise ParameterError("tradeoff: the table has no force_<N> (pulse) scenario")
+    p = HSDParams() if params is None else params
+    A_A = float(p.A_A)
+    k_B = float(p.A_B) ** 2 / float(p.C_B(0.0))
+    dF = rows["scenario"].str.slice(len("force_")).astype(float).abs()
+    dp = rows["delta_p"] * rows["peak_pA"] / (1.0 + rows["delta_p"])
+    out = pd.DataFrame({"scenario": rows["scenario"], "controller": rows["controller"],
+                        "u_V": rows["u_V"], "dF_N": dF,
+                        "pressure_share": A_A * dp / dF,
+                        "rod_share": k_B * rows["peak_dy_m"] / dF})
+    out["line_ratio"] = out["pressure_share"] + out["rod_share"]
+    return out.reset_index(drop=True)

@@ -87,6 +87,24 @@ def test_small_shock_matches_the_linear_design_loop(design):
         assert err < 0.02, (name, err)
 
 
+@pytest.mark.parametrize("form", ["filter", "predictor"])
+def test_small_shock_with_feedthrough_matches_the_linear_loop(form):
+    """K_m != 0 (Eq. 64) and either estimator form in the CasADi loop: the same states
+    as the assembled linear loop of that design, whose eigenvalues are the Eq. (77)
+    block and the estimator's (tests/test_lqg_design.py)."""
+    d = design_lqg(K_m=[[0.02, 0.3]], form=form)
+    prof = profiles.pulse(amplitude=5.0, start=0.02, duration=0.1, t_end=0.3)
+    r = simulate_lqg(d, profile=prof, noise=False, actuator="ideal", compile=False)
+    z_nl = d.design_state(r.sim.x)
+    z_lin = _linear_loop(d, r.sim.F / 1e3)
+    for j, name in enumerate(("y", "v", "pA", "qc")):
+        err = np.abs(z_nl[:, j] - z_lin[:, j]).max() / np.abs(z_lin[:, j]).max()
+        assert err < 0.02, (name, err)
+    # the feed-through acts: without it the loop is another one
+    z_plain = _linear_loop(design_lqg(form=form), r.sim.F / 1e3)
+    assert np.abs(z_plain[:, 2] - z_lin[:, 2]).max() > 0.05 * np.abs(z_lin[:, 2]).max()
+
+
 def test_estimation_error_matches_the_filter_covariance(design):
     """No shock: the filtered error obeys e+ = F (A e) - K_F v with F = I - K_F H, so its
     covariance solves S = F A S A^T F^T + K_F Rn K_F^T (Lyapunov); with the shock's Qn added

@@ -7,7 +7,7 @@ from hydraulics.model import ModelOptions
 from hydraulics.simulate import simulate
 from loads import profiles
 from lqg.closed_loop import simulate_lqg
-from lqg.compare import COLUMNS, compare
+from lqg.compare import COLUMNS, FORCES, PASSIVE_GRID, compare, tradeoff
 from lqg.design import design_lqg
 from rbs_hsd.errors import ParameterError
 
@@ -72,8 +72,9 @@ def test_bad_input(kw, msg):
 
 @pytest.fixture(scope="module")
 def study():
-    """The study with the default (requirement-derived) weights and the full grid."""
-    return compare(forces=(250.0, 1000.0, 5000.0), workers=1, progress=False)
+    """The issue's study: every force of the set, the irregular train and the robot
+    window, the default (requirement-derived) weights and the full 0.5-10 V grid."""
+    return compare(forces=FORCES, workers=1, progress=False)
 
 
 def _ratios(study, sc):
@@ -84,7 +85,15 @@ def _ratios(study, sc):
     return lqg.J / pas["J"].min(), lqg.delta_p / none.delta_p
 
 
-@pytest.mark.parametrize("sc", ["force_250", "force_1000", "force_5000"])
+PULSES = [f"force_{F:g}" for F in FORCES]
+
+
+def test_study_has_every_scenario_of_the_issue(study):
+    assert list(dict.fromkeys(study["scenario"])) == [*PULSES, "irregular", "robot"]
+    assert len(study) == 8 * (1 + len(PASSIVE_GRID) + 1)
+
+
+@pytest.mark.parametrize("sc", PULSES)
 def test_target_J_no_higher_than_best_fixed_command_on_pulses(study, sc):
     assert _ratios(study, sc)[0] <= 1.01
 
@@ -94,7 +103,7 @@ def test_target_J_below_best_fixed_command_on_irregular_and_robot(study, sc):
     assert _ratios(study, sc)[0] < 1.0
 
 
-@pytest.mark.parametrize("sc", ["force_1000", "force_5000"])
+@pytest.mark.parametrize("sc", [p for p in PULSES if p not in ("force_250", "force_500")])
 def test_target_halves_delta_p_against_no_damper(study, sc):
     assert _ratios(study, sc)[1] <= 0.5
 
@@ -105,6 +114,42 @@ def test_target_halves_delta_p_against_no_damper(study, sc):
     "leveling (peak dy 0.08 mm against 0.10 mm at the best fixed 0.5 V) with pressure: "
     "delta_p ratio 0.55 (passive 0.5 V: 0.34); a force state in the filter lowers J but "
     "not delta_p (0.56), and no weight set of a 40-design grid meets all targets: see "
-    "the conflict notes in lqg.weights"))
-def test_target_halves_delta_p_on_a_small_pulse(study):
-    assert _ratios(study, "force_250")[1] <= 0.5
+    "the conflict notes in lqg.weights; force_500 likewise, 0.53 (undamped 3 %)"))
+@pytest.mark.parametrize("sc", ["force_250", "force_500"])
+def test_target_halves_delta_p_on_a_small_pulse(study, sc):
+    assert _ratios(study, sc)[1] <= 0.5
+
+
+def test_tradeoff_shares_by_hand(table):
+    """r = (A_A dp_A,peak + k_B dy_peak) / dF from the raw leg numbers (MODEL-NOTES 3)."""
+    import math
+
+    A_A = math.pi / 4 * 0.05**2
+    A_B = A_A - math.pi / 4 * 0.028**2
+    V_B = 0.1e-3 + A_B * (1.25 - 0.6)  # dead volume + rod side at y_s = 0.6 m
+    k_B = A_B**2 / (V_B / 1800e6)
+    assert k_B == pytest.approx(3.35e6, rel=2e-3)
+    tr = tradeoff(table)
+    assert list(tr.columns) == ["scenario", "controller", "u_V", "dF_N", "pressure_share",
+                                "rod_share", "line_ratio"]
+    assert len(tr) == len(table)  # only pulses in this table
+    row, src = tr.iloc[3], table.iloc[3]
+    p_set = src.peak_pA / (1 + src.delta_p)
+    assert row.dF_N == 1000.0
+    assert row.pressure_share == pytest.approx(A_A * (src.peak_pA - p_set) / 1000.0, rel=1e-9)
+    assert row.rod_share == pytest.approx(k_B * src.peak_dy_m / 1000.0, rel=1e-3)
+    with pytest.raises(ParameterError, match="no force_<N>"):
+        tradeoff(table.assign(scenario="irregular"))
+    with pytest.raises(ParameterError, match="columns"):
+        tradeoff(table.drop(columns=["peak_dy_m"]))
+
+
+def test_no_run_gets_below_the_quasi_static_line(study):
+    """Force balance m y'' + b y' = dF - A_A dp_A - k_B dy: at a pulse's plateau every
+    controller is on the line, so the peaks give r >= 1; none, passive and LQG alike."""
+    tr = tradeoff(study)
+    assert set(tr["scenario"]) == set(PULSES)
+    assert (tr["line_ratio"] > 1.0).all()
+    # the undamped leg (closed chamber A, lightly damped): close to the step response's 2
+    none = tr[tr["controller"] == "none"]["line_ratio"]
+    assert ((none > 1.8) & (none <= 2.0)).all()

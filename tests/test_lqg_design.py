@@ -5,6 +5,7 @@ import json
 import control
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from lqg.controller import match_eigenvalues
 from lqg.design import design_lqg
@@ -25,6 +26,65 @@ def test_separation_on_the_hydraulic_design(design):
     est = np.linalg.eigvals((np.eye(4) - d.kalman.K_F @ d.H) @ d.A)
     assert match_eigenvalues(d.loop.eigenvalues, np.concatenate([reg, est])) < 1e-9
     assert np.abs(d.loop.eigenvalues).max() < 1.0
+
+
+def test_design_gains_against_scipy_dare(design):
+    """K and the Kalman P of the hydraulic design against a direct solve_discrete_are."""
+    d = design
+    P = sla.solve_discrete_are(d.A, d.B, d.Q, d.R)
+    K = np.linalg.solve(d.R + d.B.T @ P @ d.B, d.B.T @ P @ d.A)
+    np.testing.assert_allclose(d.K, K, rtol=1e-7, atol=1e-10 * np.abs(K).max())
+    Pk = sla.solve_discrete_are(d.A.T, d.H.T, d.G @ d.Qn @ d.G.T, d.Rn)
+    KF = Pk @ d.H.T @ np.linalg.inv(d.H @ Pk @ d.H.T + d.Rn)
+    np.testing.assert_allclose(d.kalman.K_F, KF, rtol=1e-7, atol=1e-10 * np.abs(KF).max())
+    np.testing.assert_allclose(d.kalman.L, d.A @ KF, rtol=1e-7,
+                               atol=1e-10 * np.abs(d.kalman.L).max())
+
+
+@pytest.mark.parametrize("form", ["filter", "predictor"])
+def test_kalman_error_covariance_of_the_design_on_a_long_seeded_run(design, form):
+    """The design model driven by its own noises (white shock force Qn, sensor noise
+    Rn): the error of the steady filter of the form used has the design's covariance,
+    P(k|k) for the filter form x(k|k), P(k|k-1) for the predictor form x(k|k-1)."""
+    d = design
+    rng = np.random.default_rng(2024)
+    N, burn = 80_000, 500
+    psi = rng.normal(size=N) * np.sqrt(d.Qn[0, 0])
+    theta = rng.normal(size=(N, 2)) * np.sqrt(np.diag(d.Rn))
+    KF, L, A, G, H = d.kalman.K_F, d.kalman.L, d.A, d.G[:, 0], d.H
+    n = A.shape[0]
+    x, xp = np.zeros(n), np.zeros(n)
+    e = np.empty((N, n))
+    for k in range(N):
+        y = H @ x + theta[k]
+        if form == "filter":
+            xf = xp + KF @ (y - H @ xp)
+            e[k] = x - xf
+            xp = A @ xf
+        else:
+            e[k] = x - xp
+            xp = A @ xp + L @ (y - H @ xp)
+        x = A @ x + G * psi[k]
+    C = np.cov(e[burn:].T)
+    P = d.kalman.P_filt if form == "filter" else d.kalman.P_pred
+    sd = np.sqrt(np.diag(P))
+    # the error decorrelates within ~10 samples (slowest estimator mode -147 1/s), so
+    # 8e4 samples give the variances to ~1.5 % (1 sigma); 6 % is a 4-sigma band
+    np.testing.assert_allclose(np.sqrt(np.diag(C)), sd, rtol=0.06)
+    np.testing.assert_allclose(C / np.outer(sd, sd), P / np.outer(sd, sd), atol=0.06)
+
+
+def test_separation_with_measurement_feedthrough_on_the_hydraulic_design():
+    """K_m != 0 (Eq. 64): the loop's eigenvalues are those of the controller block
+    A + B (K_m H - K) of Eq. (77) and the estimator's, eig((I - K_F H) A)."""
+    Km = np.array([[0.02, 0.3]])  # MPa of w per mm of y_m, per MPa of p_m
+    d = design_lqg(K_m=Km)
+    reg = np.linalg.eigvals(d.A + d.B @ (Km @ d.H - d.K))
+    est = np.linalg.eigvals((np.eye(4) - d.kalman.K_F @ d.H) @ d.A)
+    assert match_eigenvalues(d.loop.eigenvalues, np.concatenate([reg, est])) < 1e-9
+    # K_m moved the regulator block: the plain eig(A - B K) is not the loop's any more
+    plain = np.linalg.eigvals(d.A - d.B @ d.K)
+    assert match_eigenvalues(d.loop.eigenvalues, np.concatenate([plain, est])) > 1e-3
 
 
 def test_weights_mapped_by_T(design):

@@ -38,6 +38,37 @@ def test_scalar_kalman_matches_hand_solution(a, h, g, qn, rn):
     assert res.eig_predictor[0] == pytest.approx(a - a * kf * h, rel=1e-10)
 
 
+@pytest.mark.parametrize("a,q1,q2,r", [(1.3, 2.0, 0.5, 1.0), (0.6, 0.1, 3.0, 0.05)])
+def test_two_state_lqr_matches_hand_solution(a, q1, q2, r):
+    """x1(k+1) = x2(k), x2(k+1) = a x2(k) + u(k), Q = diag(q1, q2), R = r.
+
+    With A = [[0, 1], [0, a]], B = [0; 1] the DARE gives p11 = q1, p12 = 0 and
+    p22 = (q1 + q2) + a^2 p22 - a^2 p22^2 / (r + p22): the scalar DARE with q = q1 + q2,
+    b = 1; K = [0, a p22 / (r + p22)], eig(A - B K) = {0, a r / (r + p22)}.
+    """
+    p22 = _scalar_dare(a, 1.0, q1 + q2, r)
+    res = dlqr_checked([[0.0, 1.0], [0.0, a]], [[0.0], [1.0]], np.diag([q1, q2]), [[r]])
+    np.testing.assert_allclose(res.P, [[q1, 0.0], [0.0, p22]], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res.K, [[0.0, a * p22 / (r + p22)]], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(np.sort(np.abs(res.eigenvalues)),
+                               np.sort([0.0, abs(a * r / (r + p22))]), atol=1e-10)
+
+
+@pytest.mark.parametrize("a,q1,q2,rn", [(1.3, 2.0, 0.5, 1.0), (0.6, 0.1, 3.0, 0.05)])
+def test_two_state_kalman_matches_hand_solution(a, q1, q2, rn):
+    """The dual of the 2-state LQR case: A = [[0, 0], [1, a]], H = [0, 1], G = I,
+    Qn = diag(q1, q2): P(k|k-1) = diag(q1, p22), K_F = [0; p22 / (rn + p22)] (Eq. 70),
+    L = A K_F = [0; a p22 / (rn + p22)], P(k|k) = diag(q1, rn p22 / (rn + p22))."""
+    p22 = _scalar_dare(a, 1.0, q1 + q2, rn)
+    A = np.array([[0.0, 0.0], [1.0, a]])
+    res = dlqe_checked(A, np.eye(2), [[0.0, 1.0]], np.diag([q1, q2]), [[rn]])
+    np.testing.assert_allclose(res.P_pred, np.diag([q1, p22]), rtol=1e-10, atol=1e-12)
+    kf = p22 / (rn + p22)
+    np.testing.assert_allclose(res.K_F, [[0.0], [kf]], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res.L, [[0.0], [a * kf]], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res.P_filt, np.diag([q1, rn * kf]), rtol=1e-10, atol=1e-12)
+
+
 def test_two_state_lqr_against_scipy():
     T = 0.1
     A = np.array([[1.0, T], [0.0, 1.0]])  # double integrator
