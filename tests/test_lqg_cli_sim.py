@@ -30,7 +30,21 @@ def test_simulate_writes_columns_and_sidecar(profile_csv, tmp_path, capsys):
     assert side["solver_wall_s"] > 0 and "K" in side["design"]
     assert side["parameters"]["valve"]["tau"] == 0.005
     assert side["units"]["u"] == "V"
+    assert side["warnings"] == []
     assert "J =" in capsys.readouterr().out
+
+
+def test_simulate_precharge_warning_is_one_line_and_in_the_sidecar(tmp_path, capsys):
+    """W = 1 kN: p_A0 = (1000 + A_B 9.5 MPa) / A_A = 7.03 MPa, under the 10 MPa precharge."""
+    src = tmp_path / "low.csv"
+    profiles.pulse(amplitude=500.0, start=0.05, duration=0.1, W=1000.0, t_end=0.2).to_csv(src)
+    out = tmp_path / "r.csv"
+    assert main(["lqg", "simulate", "--profile", str(src), "--u0", "5", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: accumulator precharge")
+    side = json.loads((tmp_path / "r.csv.json").read_text())
+    assert len(side["warnings"]) == 1 and "7.03 MPa" in side["warnings"][0]
 
 
 def test_simulate_from_leg_loads(tmp_path):

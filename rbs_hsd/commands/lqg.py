@@ -89,7 +89,8 @@ Output CSV (SI): t [s], y [m], v [m/s], pA, pB [Pa gauge], qc [m^3/s], pacc [Pa 
 pL [Pa], F [N], u [V, valve command], yhat [m], pAhat [Pa gauge] (the estimates the law
 used). The JSON sidecar (kind "lqg_run") records every parameter, the design summary
 (gains, eigenvalues, margins), the seed, the loop settings, solver_wall_s and the
-metrics (delta_p, settling time, peak and RMS position deviation, min p_B, energy, J).
+metrics (delta_p, settling time, peak and RMS position deviation, min p_B, energy, J)
+and any warning (a precharge above the working pressure, also one stderr line).
 """
 
 COMPARE_DESCRIPTION = """\
@@ -275,6 +276,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     int
         0 after writing ``args.output`` (SI columns, kind ``lqg_run``) and printing
         the metrics (delta_p in %, peak dy in mm, settling in s, min p_B in MPa, J).
+        A precharge above the working pressure is one ``warning:`` line on stderr and
+        an entry of the sidecar's ``warnings`` list.
 
     Raises
     ------
@@ -286,6 +289,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     SolverError
         The plant simulation failed (including cavitation); no file is written.
     """
+    import warnings
+
+    from hydraulics.model import AccumulatorInactiveWarning
     from hydraulics.simulate import UNITS
     from lqg.closed_loop import EXTRA_UNITS, simulate_lqg
     from lqg.design import design_lqg
@@ -299,15 +305,24 @@ def run_simulate(args: argparse.Namespace) -> int:
         raise ParameterError(f"--Tp {args.Tp!r} s must be > 0")
     design = design_lqg(params, W=prof.W, u0=args.u0, Tp=args.Tp,
                         semiactive={"fallback": "nominal", "q_deadband": 0.0})
-    run = simulate_lqg(design, profile=prof, seed=args.seed, t_end=args.t_end,
-                       noise=not args.no_noise)
+    # a precharge above the working pressure is reported as `rbs-hsd simulate` does:
+    # one "warning:" line on stderr and a "warnings" entry in the sidecar
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", AccumulatorInactiveWarning)
+        run = simulate_lqg(design, profile=prof, seed=args.seed, t_end=args.t_end,
+                           noise=not args.no_noise)
+    notes = list(dict.fromkeys(str(w.message) for w in caught
+                               if issubclass(w.category, AccumulatorInactiveWarning)))
+    for note in notes:
+        print(f"warning: {note}", file=sys.stderr)
     met = run.metrics.to_dict()
     side = make_sidecar(
         kind="lqg_run", units={**UNITS, **EXTRA_UNITS}, parameters=params.to_dict(),
         design=design.summary(), seed=args.seed, settings=run.settings,
         solver=run.sim.solver, solver_wall_s=run.sim.solver_wall_s, metrics=met,
         derived=params.derived(),
-        input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W})
+        input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W},
+        warnings=notes)
     write_csv(args.output, run.to_dataframe(), sidecar=side)
     print(f"LQG: delta_p = {met['delta_p'] * 100:.3f} %, peak dy = {met['peak_dy_m'] * 1e3:.4f} mm, "
           f"settling = {met['settling_s']:.3f} s, min pB = {met['min_pB'] / 1e6:.4f} MPa, "
