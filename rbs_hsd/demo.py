@@ -6,6 +6,15 @@ with no damper, with the passive damper at the best fixed command (least J, the 
 cost of the LQG design evaluated on the run; MODEL-NOTES section 4) and with LQG ->
 a summary table and an output folder with CSVs, JSON sidecars and PNG figures.
 
+Settling. MODEL-NOTES section 4 measures settling from the first change of the load
+until p_A stays within 2 % of its peak excursion of its final value. On the robot
+cycle the load never stops changing, so that number (``settling_cycle_s``) is about the
+cycle's length for every case and says nothing about damping. The summary therefore
+also reports ``settling_shock_s``: the same definition on an isolated step of the
+cycle's largest shock force (max |F| of the leg) on the leg's static load, with the
+same three settings (no damper, the passive command of least J, the same LQG design),
+over :data:`STEP_HORIZON`.
+
 :func:`run_demo` is the library entry point (``rbs-hsd demo`` calls it); it returns a
 :class:`DemoResult` so a notebook can use the pieces.
 """
@@ -29,6 +38,12 @@ DEFAULT_OUT = "rbs-hsd-out"
 
 PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
 """Fixed valve commands tried for the passive damper, V (issue 4's grid)."""
+
+STEP_START = 0.1
+"""Start of the isolated step shock, s (a rest before it sets p_set)."""
+STEP_HORIZON = 10.0
+"""Horizon of the isolated step shock, s: the undamped leg rings for ~4 s (light
+viscous damping), and the 2 % band needs the final value after the ringing."""
 
 
 @dataclass
@@ -202,7 +217,7 @@ def run_demo(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
-    steps = _Steps(log, total=7)
+    steps = _Steps(log, total=8)
     objects: dict = {}
 
     with steps("bricklaying cycle (IK + timing)"):
@@ -250,15 +265,26 @@ def run_demo(
         lqg_part = _lqg_stage(params=params, profile=profile, seed=seed,
                               passive_runs=passive_runs, sim_none=sim_none)
     objects.update(lqg_part)
+    u_best = float(lqg_part["u_best"])
+    design = lqg_part["design"]
+
+    # the signed force of largest magnitude: an unloading shock stays one
+    F_step = float(profile.F[np.argmax(np.abs(profile.F))])
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        with steps(f"isolated step of the largest shock ({F_step:.0f} N): settling"):
+            step_runs = _step_stage(params=params, W=profile.W, F_step=F_step, u_best=u_best,
+                                    design=design, model=model, seed=seed)
+    objects["step_runs"] = step_runs
 
     with steps("summary table and CSVs"):
         passive_table = lqg_part["passive_table"]
-        u_best = float(lqg_part["u_best"])
         sim_best = passive_runs[u_best]
+        lqg_run = lqg_part.get("lqg_run")
         cases = [("none", sim_none, np.nan, lqg_part["J_none"]),
                  ("passive", sim_best, u_best, lqg_part["J_best"])]
-        if lqg_part.get("lqg_sim") is not None:
-            cases.append(("lqg", lqg_part["lqg_sim"], np.nan, lqg_part["J_lqg"]))
+        if lqg_run is not None:
+            cases.append(("lqg", lqg_run.sim, np.nan, lqg_part["J_lqg"]))
         peak_leg = float(np.max(profile.F_L))
         rows = []
         for name, sim, u, J in cases:
@@ -267,7 +293,9 @@ def run_demo(
             rows.append({
                 "case": name, "u_V": u, "peak_leg_N": peak_leg,
                 "peak_pA_MPa": m.peak_pA / 1e6, "delta_p": m.delta_p,
-                "settling_s": m.settling_s, "leveling_error_mm": 1e3 * float(np.max(np.abs(y - y[0]))),
+                "settling_shock_s": step_runs[name].metrics.settling_s,
+                "settling_cycle_s": m.settling_s,
+                "leveling_error_mm": 1e3 * float(np.max(np.abs(y - y[0]))),
                 "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J": J,
             })
         summary = pd.DataFrame(rows)
@@ -276,13 +304,29 @@ def run_demo(
                                 parameters=params.to_dict(), case=name, leg=leg,
                                 solver=sim.solver, solver_wall_s=sim.solver_wall_s,
                                 options=sim.options)
-            files.append(write_csv(out / f"sim_{name}.csv", sim.to_dataframe(), sidecar=side))
-        side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg)
+            frame = sim.to_dataframe()
+            if name == "lqg":
+                # the LQG file also holds the valve command and the estimates
+                side["kind"] = "lqg_run"
+                side["units"] = {**_SIM_UNITS, "u": "V", "yhat": "m", "pAhat": "Pa"}
+                frame = lqg_run.to_dataframe()
+            files.append(write_csv(out / f"sim_{name}.csv", frame, sidecar=side))
+        side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg,
+                            columns=_SUMMARY_MEANING, step_force_N=F_step,
+                            step_start_s=STEP_START, step_horizon_s=STEP_HORIZON)
         files.append(write_csv(out / "summary.csv", summary, sidecar=side,
                                allow_empty=("u_V", "J")))
-        if passive_table is not None:
-            side = make_sidecar(kind="compare", units={"u_V": "V", "J": "-", "delta_p": "-"})
-            files.append(write_csv(out / "passive_grid.csv", passive_table, sidecar=side))
+        compare_table = _compare_table(leg=leg, F_step=F_step, design=design,
+                                       passive_table=passive_table, lqg_part=lqg_part,
+                                       step_runs=step_runs)
+        side = make_sidecar(kind="compare", units=_COMPARE_UNITS, leg=leg,
+                            scenarios={f"cycle_leg{leg}": "the bricklaying cycle's load on "
+                                       f"leg {leg}",
+                                       f"step_{F_step:.0f}N": "isolated step of the cycle's "
+                                       "largest shock force on the leg's static load"},
+                            note="J of every row: the LQR cost of the demo's LQG design")
+        files.append(write_csv(out / "compare.csv", compare_table, sidecar=side,
+                               allow_empty=("u_V",)))
 
     with steps("figures"):
         _save_fig(figs.trajectory_figure(traj, title="Bricklaying cycle: joint trajectory"),
@@ -292,12 +336,17 @@ def run_demo(
         _save_fig(figs.legloads_figure(legs.to_dataframe(), title="Leg cylinder forces"),
                   out / "legloads.png", files)
         _save_fig(_pa_overlay(cases, leg), out / "pA_cases.png", files)
+        _save_fig(_step_overlay(step_runs, leg=leg, F_step=F_step, u_best=u_best),
+                  out / "pA_step.png", files)
         freq = frequency_response(params, u=(1.0, 2.0, 5.0, 10.0), pA=(1e6,))  # Figure 7
         _save_fig(figs.frequency_figure(
-            freq.to_frame(), title="Damping index D(omega), paper Figure 7 (p_A = 1 MPa)"),
+            freq.to_frame(), sidecar={"inductance": params.tube.inductance},
+            title=("Damping index D(omega), paper Figure 7 (p_A = 1 MPa), "
+                   f"{params.tube.inductance} inductance, omega_n = {params.omega_n:.0f} rad/s")),
                   out / "damping_index.png", files)
         if passive_table is not None:
-            _save_fig(_tradeoff_figure(passive_table, lqg_part), out / "tradeoff.png", files)
+            _save_fig(_tradeoff_figure(passive_table, lqg_part, sim_none=sim_none),
+                      out / "tradeoff.png", files)
 
     timings = dict(steps.timings)
     return DemoResult(out_dir=out, summary=summary, files=files, leg=leg, endurance=endurance,
@@ -308,8 +357,23 @@ def run_demo(
 _SIM_UNITS = {"t": "s", "y": "m", "v": "m/s", "pA": "Pa", "pB": "Pa", "qc": "m^3/s",
               "pacc": "Pa", "pL": "Pa", "F": "N"}
 _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MPa",
-                  "delta_p": "-", "settling_s": "s", "leveling_error_mm": "mm",
-                  "min_pB_MPa": "MPa", "energy_J": "J", "J": "-"}
+                  "delta_p": "-", "settling_shock_s": "s", "settling_cycle_s": "s",
+                  "leveling_error_mm": "mm", "min_pB_MPa": "MPa", "energy_J": "J", "J": "-"}
+_SUMMARY_MEANING = {
+    "peak_leg_N": "largest force on the leg over the cycle (the same load for every case)",
+    "delta_p": "(peak p_A - p_set) / p_set over the cycle, p_set = p_A at t = 0 (Eq. 79)",
+    "settling_shock_s": "settling of p_A (2 % of its peak excursion, MODEL-NOTES 4) after an "
+                        "isolated step of the cycle's largest shock force",
+    "settling_cycle_s": "the same definition on the cycle, from its first load change: the "
+                        "load never rests, so this is about the cycle's length",
+    "leveling_error_mm": "largest |y - y(0)| over the cycle",
+    "energy_J": "energy dissipated in valve, tube and viscous friction over the cycle",
+    "J": "LQR cost (Eq. 52) of the demo's LQG design evaluated on the cycle run",
+}
+"""What each summary column means (also in the summary's sidecar)."""
+_COMPARE_UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J": "-", "delta_p": "-",
+                  "peak_pA": "Pa", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
+                  "min_pB": "Pa", "energy_J": "J"}
 
 
 def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
@@ -335,8 +399,81 @@ def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     best = passive_table.loc[passive_table["J"].idxmin()]
     lqg_run = simulate_lqg(design, profile=profile, seed=seed)
     return {"design": design, "passive_table": passive_table, "u_best": float(best["u_V"]),
+            "passive_runs": passive_runs, "sim_none": sim_none,
             "J_best": float(best["J"]), "J_none": lqr_cost(design, sim_none),
             "lqg_sim": lqg_run.sim, "J_lqg": float(lqg_run.J), "lqg_run": lqg_run}
+
+
+def _step_stage(*, params, W, F_step, u_best, design, model, seed) -> dict:
+    """The three settings on an isolated step of ``F_step`` N on the static load ``W`` N.
+
+    Returns ``{"none", "passive", "lqg"}`` -> :class:`hydraulics.simulate.SimResult`
+    (the LQG entry is the plant run of the demo's design), over :data:`STEP_HORIZON`.
+    Without a shock (F_step = 0, a horizon cut before the first move) each run is a rest.
+    """
+    from hydraulics.model import ModelOptions
+    from hydraulics.simulate import simulate
+    from loads.profiles import step
+    from lqg.closed_loop import simulate_lqg
+
+    prof = step(amplitude=F_step, start=STEP_START, W=W, t_end=STEP_HORIZON)
+    return {"none": simulate(params, profile=prof, options=ModelOptions(damper="none")),
+            "passive": simulate(model, profile=prof, u=u_best),
+            "lqg": simulate_lqg(design, profile=prof, seed=seed).sim}
+
+
+def _compare_table(*, leg, F_step, design, passive_table, lqg_part, step_runs) -> pd.DataFrame:
+    """The demo's runs as a ``compare`` table (the columns of ``rbs-hsd lqg compare``).
+
+    Scenario ``cycle_leg<N>``: no damper, every fixed command of the passive grid, LQG;
+    scenario ``step_<F>N``: the three settings on the isolated step. Every J is the LQR
+    cost of the demo's design, so ``rbs-hsd plot compare.csv`` draws the trade-off.
+    """
+    from lqg.cost import lqr_cost, run_metrics
+
+    def row(scenario, controller, u, sim, J):
+        return {"scenario": scenario, "controller": controller, "u_V": u,
+                **run_metrics(sim, J=J).to_dict()}
+
+    cycle = f"cycle_leg{leg}"
+    objects = lqg_part
+    rows = [row(cycle, "none", np.nan, objects["sim_none"], objects["J_none"])]
+    for u, sim in objects["passive_runs"].items():
+        rows.append(row(cycle, "passive", float(u), sim,
+                        float(passive_table.loc[passive_table["u_V"] == u, "J"].iloc[0])))
+    if objects.get("lqg_run") is not None:
+        rows.append(row(cycle, "lqg", np.nan, objects["lqg_run"].sim, objects["J_lqg"]))
+    step_name = f"step_{F_step:.0f}N"
+    for controller, sim in step_runs.items():
+        u = float(objects["u_best"]) if controller == "passive" else np.nan
+        rows.append(row(step_name, controller, u, sim, lqr_cost(design, sim)))
+    cols = ["scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
+            "settling_s", "rms_y", "min_pB", "energy_J"]
+    return pd.DataFrame(rows)[cols]
+
+
+def _step_overlay(step_runs: dict, *, leg: int, F_step: float, u_best: float):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
+    styles = {"none": "-", "passive": "--", "lqg": "-"}
+    for name, sim in step_runs.items():
+        label = f"{name} ({u_best:g} V)" if name == "passive" else name
+        label += f": settles in {sim.metrics.settling_s:.2f} s"
+        ls = styles.get(name, "-")
+        axes[0].plot(sim.t, sim.state("pA") / 1e6, ls, lw=0.9, label=label)
+        axes[1].plot(sim.t, 1e3 * (sim.state("y") - sim.state("y")[0]), ls, lw=0.9, label=name)
+    slowest = max(sim.metrics.settling_s for sim in step_runs.values())
+    axes[1].set_xlim(0.0, min(STEP_HORIZON, STEP_START + 1.3 * slowest + 0.3))
+    axes[0].set_ylabel("p_A (MPa, gauge)")
+    axes[1].set_ylabel("y - y(0) (mm)")
+    axes[1].set_xlabel("t (s)")
+    axes[0].set_title(f"Leg {leg}: isolated step of the cycle's largest shock, {F_step:.0f} N "
+                      "(settling: p_A within 2 % of its peak excursion)", fontsize=10)
+    axes[0].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return fig
 
 
 def _pa_overlay(cases, leg: int):
@@ -354,21 +491,31 @@ def _pa_overlay(cases, leg: int):
     return fig
 
 
-def _tradeoff_figure(passive_table: pd.DataFrame, lqg_part: dict):
+def _tradeoff_figure(passive_table: pd.DataFrame, lqg_part: dict, *, sim_none=None):
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), layout="constrained")
-    ax.plot(1e3 * passive_table["peak_dy_m"], passive_table["delta_p"], "o-", ms=3,
+    fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
+    ax.plot(1e3 * passive_table["peak_dy_m"], 100 * passive_table["delta_p"], "o-", ms=3,
             label="passive, one point per fixed command")
     for _, r in passive_table.iloc[[0, -1]].iterrows():
-        ax.annotate(f"{r['u_V']:g} V", (1e3 * r["peak_dy_m"], r["delta_p"]), fontsize=8)
+        ax.annotate(f"{r['u_V']:g} V", (1e3 * r["peak_dy_m"], 100 * r["delta_p"]), fontsize=8,
+                    xytext=(4, 2), textcoords="offset points")
+    best = passive_table.loc[passive_table["J"].idxmin()]
+    ax.plot(1e3 * best["peak_dy_m"], 100 * best["delta_p"], "o", ms=9, mfc="none", mec="k",
+            label=f"passive, least J ({best['u_V']:g} V, J = {best['J']:.4g})")
     sim = lqg_part.get("lqg_sim")
     if sim is not None:
         y = sim.state("y")
-        ax.plot(1e3 * np.max(np.abs(y - y[0])), sim.metrics.delta_p, "r*", ms=12, label="LQG")
-    ax.set_xlabel("peak position deviation (mm)")
-    ax.set_ylabel("delta_p on p_A (-)")
-    ax.set_title("Passive trade-off and the LQG point")
-    ax.legend()
+        ax.plot(1e3 * np.max(np.abs(y - y[0])), 100 * sim.metrics.delta_p, "r*", ms=12,
+                label=f"LQG (J = {lqg_part['J_lqg']:.4g})")
+    if sim_none is not None:
+        y = sim_none.state("y")
+        ax.plot(1e3 * np.max(np.abs(y - y[0])), 100 * sim_none.metrics.delta_p, "kx", ms=8,
+                label=f"no damper (J = {lqg_part['J_none']:.4g})")
+    ax.set_xlabel("peak position deviation |y - y(0)|max over the cycle (mm)")
+    ax.set_ylabel("delta_p = (p_A,peak - p_set)/p_set (%)")
+    ax.set_title("Bricklaying cycle: passive trade-off, LQG and no damper\n"
+                 "(J = LQR cost of the LQG design, lower is better)", fontsize=10)
+    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig

@@ -23,10 +23,11 @@ def demo(tmp_path_factory):
 def test_demo_writes_every_file_with_a_sidecar(demo):
     names = {p.name for p in demo.files}
     for stem in ("trajectory", "basewrench", "legloads", f"profile_leg{demo.leg}",
-                 "sim_none", "sim_passive", "sim_lqg", "summary"):
+                 "sim_none", "sim_passive", "sim_lqg", "summary", "compare"):
         assert f"{stem}.csv" in names
         assert (demo.out_dir / f"{stem}.csv.json").exists()
-    for png in ("trajectory", "basewrench", "legloads", "pA_cases", "damping_index", "tradeoff"):
+    for png in ("trajectory", "basewrench", "legloads", "pA_cases", "pA_step", "damping_index",
+                "tradeoff"):
         path = demo.out_dir / f"{png}.png"
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     side = json.loads((demo.out_dir / "legloads.csv.json").read_text())
@@ -78,3 +79,45 @@ def test_demo_loads_table_matches_the_files(demo):
     assert tab.loc["my", "peak"] == wrench["my"].abs().max()
     # at rest at the start of the cycle the robot's whole weight is on its base
     assert wrench["fz"].iloc[0] == pytest.approx(450.0 * G, rel=1e-9)
+
+
+def test_demo_shock_settling_of_the_undamped_leg_is_the_viscous_envelope(demo):
+    """No damper: the leg is the mass m = W/g on the closed oil springs k_A + k_B with
+    viscous friction b, so after the step p_A rings as e^(-b t / 2m) cos(omega t) about its
+    final value. The 2 % band of the peak excursion (the step height itself) is left for
+    good at t = ln(50) 2m / b, give or take half a period 2 pi / omega."""
+    params = demo.objects["params"]
+    m, b = params.load.m, params.actuator.b
+    k = params.A_A**2 / float(params.C_A(0.0)) + params.A_B**2 / float(params.C_B(0.0))
+    half_period = np.pi / np.sqrt(k / m)
+    expected = np.log(50.0) * 2.0 * m / b
+    s = demo.summary.set_index("case")
+    got = s.loc["none", "settling_shock_s"]
+    assert expected - half_period - 2e-3 <= got <= expected + 2e-3
+    # the damped settings settle far sooner; on the cycle itself the load never rests
+    for case in ("passive", "lqg"):
+        assert s.loc[case, "settling_shock_s"] < 0.5 * got
+    step = demo.objects["step_runs"]["none"]
+    F = step.to_dataframe()["F"].to_numpy()
+    assert F[-1] == pytest.approx(demo.objects["profile"].F[
+        np.argmax(np.abs(demo.objects["profile"].F))])
+    assert F[0] == 0.0
+
+
+def test_every_csv_the_demo_writes_can_be_plotted(demo, tmp_path):
+    from rbs_hsd.plotting import plot_file
+
+    kinds = {}
+    for csv in sorted(demo.out_dir.glob("*.csv")):
+        res = plot_file(csv, output=tmp_path / f"{csv.stem}.png")
+        assert res.detection.source == "sidecar", csv.name
+        assert res.output.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        kinds[csv.stem] = res.detection.kind
+    assert kinds["sim_lqg"] == "lqg_run" and kinds["sim_none"] == "simulation"
+    assert kinds["summary"] == "demo_summary" and kinds["compare"] == "compare"
+    compare = pd.read_csv(demo.out_dir / "compare.csv")
+    cycle = compare[compare["scenario"] == f"cycle_leg{demo.leg}"]
+    # the passive rows are the demo's grid, scored by the same J as the summary
+    assert sorted(cycle.loc[cycle["controller"] == "passive", "u_V"]) == [0.5, 2.0, 10.0]
+    s = demo.summary.set_index("case")
+    assert cycle.loc[cycle["controller"] == "lqg", "J"].iloc[0] == pytest.approx(s.loc["lqg", "J"])

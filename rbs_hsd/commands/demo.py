@@ -15,9 +15,11 @@ def register(sub) -> argparse.ArgumentParser:
             "Bricklaying cycle of the IRB-4600-like robot -> base wrench -> leg loads on the "
             "default platform -> the most loaded leg's actuator simulated with no damper, the "
             "passive damper at its best fixed command (least LQR cost J) and LQG. Prints a "
-            "summary table (forces N, pressures MPa gauge, delta_p on p_A (Eq. 79), settling s, "
-            "leveling error mm, energy J) and writes CSVs (SI units) with JSON sidecars and "
-            "PNG figures to the output folder."
+            "summary table (forces N, pressures MPa gauge, delta_p on p_A (Eq. 79), settling s "
+            "after an isolated step of the cycle's largest shock and over the cycle, leveling "
+            "error mm, energy J, LQR cost J) and writes CSVs (SI units; summary.csv in the "
+            "units of the table, named in its sidecar) with JSON sidecars and PNG figures to "
+            "the output folder."
         ),
     )
     p.add_argument("-o", "--out", default="rbs-hsd-out",
@@ -26,7 +28,8 @@ def register(sub) -> argparse.ArgumentParser:
                    help="bricks of the default wall to lay (default: all 12)")
     p.add_argument("--t-end", type=float, default=None,
                    help="hydraulic simulation horizon, s (default: the whole cycle)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the LQG measurement noise")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the LQG measurement noise (default 0)")
     p.add_argument("-q", "--quiet", action="store_true", help="no step log")
     p.set_defaults(func=run)
     return p
@@ -46,7 +49,21 @@ def run(args) -> int:
         print("\nABB foundation endurance check of the cycle:")
         print(res.endurance.to_string(index=False))
         print("\nSummary (pressures gauge; delta_p on p_A, Eq. 79; J = LQR cost of the design):")
-        print(res.summary.to_string(index=False))
+        print(res.summary.to_string(index=False, na_rep="-"))
+    print(SUMMARY_NOTES)
     total = sum(res.timings.values())
-    print(f"\n{len(res.files)} files written to {res.out_dir}/ in {total:.1f} s")
+    sidecars = sum(1 for f in res.files if f.suffix == ".csv")
+    print(f"\n{len(res.files)} files (CSVs and PNGs) and {sidecars} JSON sidecars written to "
+          f"{res.out_dir}/ in {total:.1f} s")
     return 0
+
+
+SUMMARY_NOTES = """\
+  peak_leg_N         largest force on the leg over the cycle (the input, the same for each case)
+  delta_p, peak_pA   over the whole cycle, p_set = p_A at t = 0
+  settling_shock_s   p_A settling (2 % of its peak excursion, MODEL-NOTES 4) after an isolated
+                     step of the cycle's largest shock force on the leg: the damping figure
+  settling_cycle_s   the same definition on the cycle, from its first load change; the load
+                     never rests, so it is about the cycle's length for every case
+  leveling_error_mm  largest |y - y(0)| over the cycle
+  energy_J           dissipated in valve, tube and friction over the cycle"""

@@ -65,6 +65,11 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="worker processes (default: all usable cores)")
     p.add_argument("--no-resume", action="store_true",
                    help="ignore rows of an earlier run into the same output and start afresh")
+    p.add_argument("--on-error", choices=("record", "stop"), default="record",
+                   help="a point whose run fails (design impossible, solver failure, "
+                        "cavitation): 'record' keeps it as a row with empty metrics and the "
+                        "message in column 'error' (default); 'stop' ends the sweep "
+                        "(finished rows stay for a resume)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-o", "--output", required=True, metavar="S.csv|S.parquet",
                    help="output table (.csv or .parquet) plus its .json sidecar")
@@ -164,7 +169,8 @@ def run(args: argparse.Namespace) -> int:
     executor = "dask" if args.scheduler else args.executor
     spec = get_run(args.run)
     common = dict(executor=executor, scheduler=args.scheduler, n_workers=args.workers,
-                  resume=not args.no_resume, progress=not args.no_progress)
+                  resume=not args.no_resume, progress=not args.no_progress,
+                  on_error="record" if args.on_error == "record" else "raise")
 
     if args.sensitivity:
         return _run_sensitivity(args, spec, out, common)
@@ -186,13 +192,29 @@ def run(args: argparse.Namespace) -> int:
                    parameters={"run": spec.name, "defaults": spec.defaults()}, **common)
     print(f"wrote {out} ({len(df)} rows: {', '.join(space.names)} -> "
           f"{', '.join(c for c in df.columns if c not in ('point', 'run_id', *space.names))})")
+    _report_failures(df)
     return 0
+
+
+def _report_failures(df) -> None:
+    if "error" not in df.columns:
+        return
+    bad = df[df["error"].astype(str) != ""]
+    if len(bad):
+        first = bad.iloc[0]
+        print(f"warning: {len(bad)} of {len(df)} points failed (empty metrics, message in "
+              f"column 'error'); first, point {int(first['point'])}: {first['error']}")
 
 
 def _run_sensitivity(args, spec, out: Path, common: dict) -> int:
     from rbs_hsd.io import make_sidecar
     from rbs_hsd.sweep.engine import write_table
-    from rbs_hsd.sweep.sensitivity import TABLE_UNITS, sensitivity_for_run, tornado_png
+    from rbs_hsd.sweep.sensitivity import (
+        NAN_COLUMNS,
+        TABLE_UNITS,
+        sensitivity_for_run,
+        tornado_png,
+    )
 
     if args.grid or args.random is not None or args.range or args.choice or args.set:
         raise ParameterError("--sensitivity uses each assumed parameter's plausible range; "
@@ -206,12 +228,16 @@ def _run_sensitivity(args, spec, out: Path, common: dict) -> int:
                         parameters={"run": spec.name, "ranges": spec.assumed,
                                     "defaults": spec.defaults()},
                         baseline=res.baseline, runs=str(runs_out))
-    write_table(out, res.table, sidecar=side)
+    write_table(out, res.table, sidecar=side, allow_empty=NAN_COLUMNS)
     png = tornado_png(res, out.with_suffix(".png"), title=f"sensitivity of run '{spec.name}'")
     print(f"wrote {out}, {png} and {runs_out}")
-    top = res.table.loc[res.table.groupby("metric", sort=False)["swing"].idxmax()]
+    ran = res.table[res.table["swing"].notna()]
+    top = ran.loc[ran.groupby("metric", sort=False)["swing"].idxmax()] if len(ran) else ran
     for r in top.itertuples():
         print(f"  {r.metric}: most sensitive to {r.parameter} "
               f"({100 * r.change_low:+.3g} % at {r.low:.4g}, {100 * r.change_high:+.3g} % at "
               f"{r.high:.4g} {r.unit})")
+    failed = res.table.drop_duplicates("parameter")
+    for r in failed[failed["failed"] != ""].itertuples():
+        print(f"  warning: {r.parameter}: {r.failed}")
     return 0

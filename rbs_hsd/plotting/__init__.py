@@ -15,11 +15,13 @@ from rbs_hsd.plotting.figures import (
     FIGURES,
     basewrench_figure,
     compare_figure,
+    demo_summary_figure,
     figure_for,
     frequency_figure,
     legloads_figure,
     lqg_run_figure,
     profile_figure,
+    sensitivity_figure,
     simulation_figure,
     sweep_axes_names,
     sweep_figure,
@@ -37,8 +39,8 @@ from rbs_hsd.plotting.kinds import KINDS, Detection, KindSpec, detect_kind, kind
 
 __all__ = [
     "DEFAULT_DPI", "Detection", "FIGURES", "KINDS", "KindSpec", "PlotInput", "PlotResult",
-    "basewrench_figure", "compare_figure", "default_output", "detect_kind", "figure_for",
+    "basewrench_figure", "compare_figure", "default_output", "demo_summary_figure", "detect_kind", "figure_for",
     "frequency_figure", "kind_from_columns", "legloads_figure", "lqg_run_figure",
-    "plot_file", "profile_figure", "read_plot_input", "simulation_figure",
+    "plot_file", "profile_figure", "read_plot_input", "sensitivity_figure", "simulation_figure",
     "sweep_axes_names", "sweep_figure", "trajectory_figure",
 ]

@@ -785,6 +785,85 @@ def sweep_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None
 
 
 #: kind -> figure function.
+def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
+                        title: str | None = None,
+                        figsize: tuple[float, float] | None = None) -> Figure:
+    """The demo's summary: one bar panel per figure of merit, one bar per case.
+
+    Parameters
+    ----------
+    data : DataFrame
+        ``rbs-hsd demo``'s ``summary.csv``: ``case`` (none, passive, lqg), ``u_V`` (V),
+        ``peak_pA_MPa`` (MPa), ``delta_p`` (1), ``settling_shock_s`` and
+        ``settling_cycle_s`` (s, when present), ``leveling_error_mm`` (mm),
+        ``min_pB_MPa`` (MPa), ``energy_J`` (J), ``J`` (1, LQR cost).
+    sidecar, title, figsize
+        As in :func:`trajectory_figure`.
+
+    Returns
+    -------
+    Figure
+        Bars of delta_p (%), settling after the isolated step (s), leveling error (mm),
+        minimum p_B (MPa), dissipated energy (J) and J (log scale), each bar labelled.
+    """
+    frame = _as_frame(data, "demo_summary")
+    panels = [("delta_p", "delta_p on p_A [%]", PERCENT),
+              ("settling_shock_s", "settling after the step [s]", 1.0),
+              ("leveling_error_mm", "leveling error [mm]", 1.0),
+              ("min_pB_MPa", "min p_B [MPa]", 1.0),
+              ("energy_J", "dissipated energy [J]", 1.0),
+              ("J", "J (LQR cost) [-]", 1.0)]
+    panels = [p for p in panels if p[0] in frame.columns]
+    ncols = 3
+    nrows = math.ceil(len(panels) / ncols)
+    fig, axes = _figure(nrows, ncols, figsize=figsize, default=(10.0, 3.0 * nrows + 0.6),
+                        sharex=False)
+    cases = [str(c) for c in frame["case"]]
+    u = pd.to_numeric(frame.get("u_V", pd.Series([np.nan] * len(frame))), errors="coerce")
+    labels = [f"{c}\n({v:g} V)" if np.isfinite(v) else c for c, v in zip(cases, u, strict=True)]
+    colors = {"none": "0.3", "passive": "tab:blue", "lqg": "tab:red"}
+    flat = list(axes.ravel())
+    for ax, (col, label, scale) in zip(flat, panels, strict=False):
+        vals = pd.to_numeric(frame[col], errors="coerce").to_numpy(float) * scale
+        bars = ax.bar(range(len(cases)), vals, color=[colors.get(c, "tab:gray") for c in cases])
+        ax.bar_label(bars, labels=[f"{v:.3g}" for v in vals], fontsize=7)
+        ax.set_xticks(range(len(cases)), labels, fontsize=8)
+        ax.set_title(label, fontsize=9)
+        if col == "J" and np.all(vals > 0):
+            ax.set_yscale("log")
+        ax.grid(True, axis="y", alpha=0.3)
+    for ax in flat[len(panels):]:
+        ax.set_visible(False)
+    _decorate(fig, title=title, sidecar=sidecar)
+    return fig
+
+
+def sensitivity_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
+                       figsize: tuple[float, float] | None = None) -> Figure:
+    """Tornado chart of a sensitivity table (``rbs-hsd sweep --sensitivity``).
+
+    Parameters
+    ----------
+    data : DataFrame
+        The table of :func:`rbs_hsd.sweep.sensitivity.sensitivity`: parameter, unit,
+        low, high (parameter unit), metric, metric_unit, baseline (metric unit),
+        change_low, change_high (1, relative to the baseline), swing (1).
+    sidecar, title, figsize
+        As in :func:`trajectory_figure`.
+
+    Returns
+    -------
+    Figure
+        :func:`rbs_hsd.sweep.sensitivity.tornado_figure` of the table.
+    """
+    from rbs_hsd.sweep.sensitivity import tornado_figure
+
+    frame = _as_frame(data, "sensitivity")
+    fig = tornado_figure(frame, title=None, figsize=figsize)
+    _decorate(fig, title=title, sidecar=sidecar)
+    return fig
+
+
 FIGURES: dict[str, Callable[..., Figure]] = {
     "trajectory": trajectory_figure,
     "basewrench": basewrench_figure,
@@ -794,6 +873,8 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "simulation": simulation_figure,
     "lqg_run": lqg_run_figure,
     "compare": compare_figure,
+    "demo_summary": demo_summary_figure,
+    "sensitivity": sensitivity_figure,
     "sweep": sweep_figure,
 }
 

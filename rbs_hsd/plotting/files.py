@@ -101,6 +101,11 @@ def _check_numeric(path: Path, frame: pd.DataFrame, columns: list[str],
         raise InputFileError(f"{path}: NaN, empty or infinite value in column(s) {cols}")
 
 
+#: Text columns of the non-numeric tables other than ``compare``.
+_TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
+                       "sensitivity": ("parameter", "unit", "metric", "metric_unit")}
+
+
 def _check_compare(path: Path, frame: pd.DataFrame) -> None:
     frame["u_V"] = pd.to_numeric(frame["u_V"], errors="coerce")
     metrics = [c for c in KINDS["compare"].required if c not in ("scenario", "controller")]
@@ -153,6 +158,11 @@ def read_plot_input(path: str | os.PathLike, *, kind: str | None = None) -> Plot
             raise InputFileError(f"{path}: no data rows")
         if detection.kind == "compare":
             _check_compare(path, frame)
+        elif detection.kind in _TABLE_TEXT_COLUMNS:
+            text = _TABLE_TEXT_COLUMNS[detection.kind]
+            numeric = [c for c in spec.required if c not in text]
+            # NaN stands for "not applicable" (no u_V without a fixed command) or a failed run
+            _check_numeric(path, frame, numeric, allow_nan=tuple(numeric))
         elif spec.required:
             _check_numeric(path, frame, [str(c) for c in frame.columns])
             if spec.time_series:
@@ -207,6 +217,10 @@ def plot_file(path: str | os.PathLike, *, output: str | os.PathLike | None = Non
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=dpi, format=fmt)
+        # mkstemp makes the file 0600; give it the mode a plain open() would
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
         os.replace(tmp, out)
     finally:
         if os.path.exists(tmp):

@@ -68,6 +68,17 @@ KINDS: dict[str, KindSpec] = {
                   "settling_s", "rms_y", "min_pB", "energy_J"),
                  "scenario, controller, u_V, J, delta_p, peak_pA, peak_dy_m, settling_s, "
                  "rms_y, min_pB, energy_J", time_series=False),
+        KindSpec("demo_summary",
+                 ("case", "peak_pA_MPa", "delta_p", "leveling_error_mm", "min_pB_MPa",
+                  "energy_J", "J"),
+                 "case, peak_pA_MPa, delta_p, [settling_shock_s, settling_cycle_s,] "
+                 "leveling_error_mm, min_pB_MPa, energy_J, J (rbs-hsd demo's summary.csv)",
+                 time_series=False),
+        KindSpec("sensitivity",
+                 ("parameter", "unit", "low", "high", "metric", "metric_unit", "baseline",
+                  "change_low", "change_high", "swing"),
+                 "parameter, unit, low, high, metric, metric_unit, baseline, change_low, "
+                 "change_high, swing (rbs-hsd sweep --sensitivity)", time_series=False),
         KindSpec("sweep", (), "any table, with sidecar kind 'sweep'", time_series=False,
                  by_columns=False),
     )

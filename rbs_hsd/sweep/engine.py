@@ -16,6 +16,12 @@ already there and runs the rest. When every point is done the output (CSV or Par
 suffix) and its JSON sidecar are written atomically and the journal is removed. Files
 made by another run function, or holding points that are not in the space, are refused
 rather than mixed (use ``resume=False`` or another file).
+
+Failed points. With ``on_error="record"`` (what ``rbs-hsd sweep`` does) a point whose
+run raises one of the project's errors is kept as a row with empty (NaN) metrics and the
+error's class and message in the column ``error`` (empty for the points that ran); the
+journal keeps it too, so a resume does not run it again. One impossible corner of a
+large space then costs one row, not the sweep.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from tqdm import tqdm
 
 from rbs_hsd.errors import InputFileError, ParameterError, SolverError
 from rbs_hsd.io import make_sidecar, read_sidecar, sidecar_path, write_csv, write_json
-from rbs_hsd.sweep.executors import check_picklable, run_tasks, usable_cores
+from rbs_hsd.sweep.executors import ERROR_KEY, check_picklable, run_tasks, usable_cores
 from rbs_hsd.sweep.space import POINT_COLUMN, RESERVED, RUN_ID_COLUMN, ParameterSpace
 
 JOURNAL_SUFFIX = ".partial.jsonl"
@@ -87,16 +93,23 @@ def describe_run(run: Callable) -> str:
     return f"{mod}.{name}"
 
 
+def _failed(metrics: Mapping) -> bool:
+    """Whether a row's result is a recorded failure ``{ERROR_KEY: message}``."""
+    return set(metrics) == {ERROR_KEY}
+
+
 def _clean_metrics(index: int, point: Mapping, metrics: Any, names: tuple[str, ...]) -> dict:
     """Validate one run's metrics; numbers become float (so dtypes do not depend on values)."""
+    if isinstance(metrics, Mapping) and _failed(metrics) and isinstance(metrics[ERROR_KEY], str):
+        return {ERROR_KEY: metrics[ERROR_KEY]}
     if not isinstance(metrics, Mapping):
         raise SolverError(f"sweep point {index} {dict(point)}: the run function returned "
                           f"{type(metrics).__name__}, expected a dict of metrics")
     out = {}
     for k, v in metrics.items():
-        if not isinstance(k, str) or k in RESERVED or k in names:
+        if not isinstance(k, str) or k in RESERVED or k in names or k == ERROR_KEY:
             raise SolverError(f"sweep point {index}: metric name {k!r} is not a string, or "
-                              f"clashes with an input or with {RESERVED}")
+                              f"clashes with an input or with {(*RESERVED, ERROR_KEY)}")
         if isinstance(v, np.generic):
             v = v.item()
         if isinstance(v, (bool, str)):
@@ -161,17 +174,24 @@ def _read_output(files: SweepFiles, run_text: str, names: tuple[str, ...]) -> di
             f"{files.out} holds a sweep over {list(inputs)}, this one is over {list(names)}; "
             "use another output file or start afresh (resume=False / --no-resume)"
         )
-    metric_cols = [c for c in df.columns if c not in RESERVED and c not in names]
+    metric_cols = [c for c in df.columns if c not in RESERVED and c not in names
+                   and c != ERROR_KEY]
+    errors = (df[ERROR_KEY] if ERROR_KEY in df.columns else pd.Series([""] * len(df)))
     done = {}
-    for rec in df[[RUN_ID_COLUMN, *metric_cols]].to_dict(orient="records"):
+    for rec, err in zip(df[[RUN_ID_COLUMN, *metric_cols]].to_dict(orient="records"), errors,
+                        strict=True):
         rid = rec.pop(RUN_ID_COLUMN)
+        if isinstance(err, str) and err:  # an empty field reads back as NaN
+            done[rid] = {ERROR_KEY: err}
+            continue
         done[rid] = {k: (float(v) if isinstance(v, (numbers.Real, np.number))
                          and not isinstance(v, (bool, np.bool_)) else v)
                      for k, v in rec.items()}
     return done
 
 
-def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[str, Any]) -> Path:
+def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[str, Any],
+                allow_empty: tuple[str, ...] | list[str] = ()) -> Path:
     """Write ``df`` as CSV (round-trip precision) or Parquet, by suffix, plus its sidecar.
 
     Both files are replaced atomically; the sidecar is ``<path>.json`` in both cases.
@@ -185,6 +205,8 @@ def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[s
         The table; its index is not written.
     sidecar : Mapping
         Sidecar document (units, parameters, sweep inputs and metrics).
+    allow_empty : sequence of str
+        Numeric columns where NaN is allowed (a CSV writes an empty field).
 
     Returns
     -------
@@ -200,7 +222,7 @@ def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[s
     """
     path = Path(path)
     if path.suffix.lower() == ".csv":
-        return write_csv(path, df, sidecar=sidecar)
+        return write_csv(path, df, sidecar=sidecar, allow_empty=tuple(allow_empty))
     if path.suffix.lower() != ".parquet":
         raise ParameterError(f"{path}: a table must end in .csv or .parquet")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -228,7 +250,7 @@ def run_sweep(
     *, run: Callable[[dict], dict], space: ParameterSpace, executor: str = "serial",
     scheduler: Any = None, n_workers: int | None = None, out: str | os.PathLike | None = None,
     resume: bool = True, progress: bool = True, units: Mapping[str, str] | None = None,
-    parameters: Mapping[str, Any] | None = None,
+    parameters: Mapping[str, Any] | None = None, on_error: str = "raise",
 ) -> pd.DataFrame:
     """Run ``run`` at every point of ``space``; one row per point.
 
@@ -259,11 +281,16 @@ def run_sweep(
         Column -> unit for the sidecar.
     parameters : mapping, optional
         Everything else needed to repeat the sweep, for the sidecar.
+    on_error : {"raise", "record"}
+        A point whose run raises an :class:`rbs_hsd.errors.RbsHsdError`: stop the sweep
+        (the exception propagates), or keep it as a row with NaN metrics and the message
+        in an ``error`` column (module docstring).
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``point``, ``run_id``, inputs, metrics; ordered by ``point``.
+        Columns ``point``, ``run_id``, inputs, metrics, and with ``on_error="record"``
+        ``error`` (str, empty where the run succeeded); ordered by ``point``.
 
     Raises
     ------
@@ -303,8 +330,9 @@ def run_sweep(
     todo = [(i, space.point(i)) for i, rid in enumerate(ids) if rid not in done]
     metrics_by_index: dict[int, dict] = {i: done[rid] for i, rid in enumerate(ids) if rid in done}
     expected: tuple[str, ...] | None = None
-    if metrics_by_index:
-        expected = tuple(metrics_by_index[min(metrics_by_index)])
+    ran = [i for i in sorted(metrics_by_index) if not _failed(metrics_by_index[i])]
+    if ran:
+        expected = tuple(metrics_by_index[ran[0]])
 
     journal = None
     if files is not None and todo:
@@ -322,13 +350,15 @@ def run_sweep(
         if todo:
             tasks = _chunks(todo, workers, executor)
             results = run_tasks(run=run, tasks=tasks, executor=executor,
-                                scheduler=scheduler, n_workers=n_workers)
+                                scheduler=scheduler, n_workers=n_workers, on_error=on_error)
             # closing(): a failing row shuts the pool / cancels Dask futures at once
             with contextlib.closing(results):
                 for result in results:
                     for index, metrics in result:
                         m = _clean_metrics(index, space.point(index), metrics, space.names)
-                        if expected is None:
+                        if _failed(m):
+                            pass
+                        elif expected is None:
                             expected = tuple(m)
                         elif set(m) != set(expected):
                             raise SolverError(
@@ -347,21 +377,28 @@ def run_sweep(
             journal.close()
 
     df = space.frame()
+    failed = {i for i in range(len(space)) if _failed(metrics_by_index[i])}
     for name in expected or ():
-        df[name] = [metrics_by_index[i][name] for i in range(len(space))]
+        df[name] = [math.nan if i in failed else metrics_by_index[i][name]
+                    for i in range(len(space))]
     # Earlier rows (read from CSV) and new ones must give one dtype per column.
     for name in expected or ():
         if all(isinstance(v, float) for v in df[name]):
             df[name] = df[name].astype(np.float64)
+    if on_error == "record" or failed:
+        df[ERROR_KEY] = [metrics_by_index[i][ERROR_KEY] if i in failed else ""
+                         for i in range(len(space))]
 
     if files is not None:
         side_units = {POINT_COLUMN: "1", RUN_ID_COLUMN: "hash of the inputs"}
         side_units.update(units or {})
+        if ERROR_KEY in df.columns:
+            side_units[ERROR_KEY] = "text (empty: the run succeeded)"
         sidecar = make_sidecar(
             kind="sweep", units=side_units, parameters=parameters or {}, run=run_text,
             inputs=list(space.names), metrics=list(expected or ()), space=space.spec,
-            executor=executor, n_points=len(space),
+            executor=executor, n_points=len(space), n_failed=len(failed),
         )
-        write_table(files.out, df, sidecar=sidecar)
+        write_table(files.out, df, sidecar=sidecar, allow_empty=tuple(expected or ()))
         files.journal.unlink(missing_ok=True)
     return df

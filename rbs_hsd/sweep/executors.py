@@ -18,9 +18,13 @@ the engine re-orders rows by point index.
   without it, a private ``LocalCluster`` (one thread per worker process) is started and
   closed again. Needs the optional extra ``rbs-hsd[dask]``.
 
-A point that raises stops the sweep: the exception propagates (with a note naming the
-point), tasks not yet started are cancelled, and the rows finished before stay in the
-engine's journal for a resume.
+A point that raises stops the sweep (``on_error="raise"``): the exception propagates
+(with a note naming the point), tasks not yet started are cancelled, and the rows
+finished before stay in the engine's journal for a resume. With ``on_error="record"`` a
+point whose run raises one of the project's errors (:class:`rbs_hsd.errors.RbsHsdError`:
+a design that cannot be made, a solver failure, cavitation, a limit) yields
+``{ERROR_KEY: "ErrorClass: message"}`` instead of metrics, in the worker, so every
+executor records the same text; other exceptions (bugs) still propagate.
 """
 
 from __future__ import annotations
@@ -31,9 +35,12 @@ import pickle
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator, Sequence
 
-from rbs_hsd.errors import ParameterError
+from rbs_hsd.errors import ParameterError, RbsHsdError
 
 EXECUTORS = ("serial", "processes", "dask")
+ON_ERROR = ("raise", "record")
+ERROR_KEY = "error"
+"""Key of a failed point's result, and the column holding the failure in the table."""
 
 Task = Sequence[tuple[int, dict]]
 TaskResult = list[tuple[int, dict]]
@@ -74,7 +81,7 @@ def physical_cores() -> int:
     return len(cores) or (os.cpu_count() or 1)
 
 
-def run_task(run: Callable[[dict], dict], task: Task) -> TaskResult:
+def run_task(run: Callable[[dict], dict], task: Task, on_error: str = "raise") -> TaskResult:
     """Run every point of one task; top-level so process and Dask workers can unpickle it.
 
     Parameters
@@ -83,16 +90,25 @@ def run_task(run: Callable[[dict], dict], task: Task) -> TaskResult:
         ``run(point) -> metrics``.
     task : sequence of (int, dict)
         ``(point_index, point)`` pairs.
+    on_error : {"raise", "record"}
+        What a point whose run raises an :class:`RbsHsdError` gives (module docstring).
 
     Returns
     -------
     list of (int, dict)
-        ``(point_index, metrics)`` in task order.
+        ``(point_index, metrics)`` in task order; a recorded failure is
+        ``{ERROR_KEY: "ErrorClass: message"}``.
     """
     out = []
     for index, point in task:
         try:
             metrics = run(dict(point))
+        except RbsHsdError as exc:
+            if on_error != "record":
+                if hasattr(exc, "add_note"):
+                    exc.add_note(f"raised by sweep point {index}: {point}")
+                raise
+            metrics = {ERROR_KEY: f"{type(exc).__name__}: {exc}"}
         except Exception as exc:
             if hasattr(exc, "add_note"):
                 exc.add_note(f"raised by sweep point {index}: {point}")
@@ -118,16 +134,17 @@ def _mp_context():
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
-def _serial(run: Callable, tasks: Sequence[Task]) -> Iterator[TaskResult]:
+def _serial(run: Callable, tasks: Sequence[Task], on_error: str) -> Iterator[TaskResult]:
     for task in tasks:
-        yield run_task(run, task)
+        yield run_task(run, task, on_error)
 
 
-def _processes(run: Callable, tasks: Sequence[Task], n_workers: int) -> Iterator[TaskResult]:
+def _processes(run: Callable, tasks: Sequence[Task], n_workers: int, on_error: str
+               ) -> Iterator[TaskResult]:
     check_picklable(run)
     pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=_mp_context())
     try:
-        pending = {pool.submit(run_task, run, t) for t in tasks}
+        pending = {pool.submit(run_task, run, t, on_error) for t in tasks}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
@@ -146,8 +163,8 @@ def _import_distributed():
     return distributed
 
 
-def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int | None
-          ) -> Iterator[TaskResult]:
+def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int | None,
+          on_error: str) -> Iterator[TaskResult]:
     check_picklable(run)
     distributed = _import_distributed()
     cluster = None
@@ -171,7 +188,8 @@ def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int |
     try:
         # pure=False: a task is a side-effect-free computation, but two sweeps of the same
         # points must really run, not share a cached key on a long-lived cluster.
-        futures = client.map(run_task, [run] * len(tasks), list(tasks), pure=False)
+        futures = client.map(run_task, [run] * len(tasks), list(tasks),
+                             [on_error] * len(tasks), pure=False)
         try:
             for fut in distributed.as_completed(futures):
                 yield fut.result()
@@ -186,7 +204,7 @@ def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int |
 
 def run_tasks(
     *, run: Callable[[dict], dict], tasks: Sequence[Task], executor: str = "serial",
-    scheduler: Any = None, n_workers: int | None = None,
+    scheduler: Any = None, n_workers: int | None = None, on_error: str = "raise",
 ) -> Iterator[TaskResult]:
     """Run tasks on an executor; yield each task's results as it finishes.
 
@@ -203,6 +221,9 @@ def run_tasks(
     n_workers : int, optional
         Worker processes ("processes", and a private Dask cluster); default: all usable
         cores.
+    on_error : {"raise", "record"}
+        A point whose run raises an :class:`RbsHsdError`: stop the sweep, or yield
+        ``{ERROR_KEY: message}`` for it and go on (module docstring).
 
     Yields
     ------
@@ -216,8 +237,10 @@ def run_tasks(
         raise ParameterError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     if scheduler is not None and executor != "dask":
         raise ParameterError(f"a scheduler address is only used by executor 'dask', not {executor!r}")
+    if on_error not in ON_ERROR:
+        raise ParameterError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
     if executor == "serial":
-        return _serial(run, tasks)
+        return _serial(run, tasks, on_error)
     if executor == "processes":
-        return _processes(run, tasks, int(n_workers or usable_cores()))
-    return _dask(run, tasks, scheduler, n_workers)
+        return _processes(run, tasks, int(n_workers or usable_cores()), on_error)
+    return _dask(run, tasks, scheduler, n_workers, on_error)

@@ -19,7 +19,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError
+from rbs_hsd.errors import ParameterError, SolverError
 from rbs_hsd.sweep.engine import run_sweep
 from rbs_hsd.sweep.space import ParameterSpace, run_id
 
@@ -30,7 +30,10 @@ TABLE_UNITS = {
     "baseline": "metric unit", "value_low": "metric unit", "value_high": "metric unit",
     "change_low": "1 (relative to baseline)", "change_high": "1 (relative to baseline)",
     "swing": "1 (|change_high - change_low|)",
+    "failed": "text: the run error at a range end (empty when both ran)",
 }
+#: Columns of the table that are empty (NaN) where a range end's run failed.
+NAN_COLUMNS = ("value_low", "value_high", "change_low", "change_high", "swing")
 
 
 @dataclass(frozen=True)
@@ -43,7 +46,8 @@ class SensitivityResult:
         One row per (metric, parameter), sorted by metric then by decreasing ``swing``:
         parameter, unit, low, high, default, metric, metric_unit, baseline, value_low,
         value_high, change_low/high ((value - baseline) / |baseline|, 1), swing
-        (|change_high - change_low|, 1).
+        (|change_high - change_low|, 1), failed (text; with ``on_error="record"``, the
+        error of a range end whose run failed, whose value and change are then NaN).
     runs : pandas.DataFrame
         The sweep rows (baseline first, then low/high of each parameter).
     baseline : dict
@@ -67,6 +71,7 @@ def sensitivity(
     defaults: Mapping[str, Any], metrics: Sequence[str], units: Mapping[str, str] | None = None,
     executor: str = "serial", scheduler: Any = None, n_workers: int | None = None,
     out: str | os.PathLike | None = None, resume: bool = True, progress: bool = True,
+    on_error: str = "raise",
 ) -> SensitivityResult:
     """Low/high one-at-a-time sensitivity of ``metrics`` to the parameters in ``ranges``.
 
@@ -88,6 +93,9 @@ def sensitivity(
         Table of the raw runs (.csv/.parquet), written and resumed by :func:`run_sweep`.
     resume : bool
         As for :func:`run_sweep`.
+    on_error : {"raise", "record"}
+        As for :func:`run_sweep`: with "record" a range end whose run fails gets NaN
+        values and its error in the ``failed`` column; the baseline must run.
 
     Returns
     -------
@@ -98,6 +106,8 @@ def sensitivity(
     ParameterError
         No parameter, a bad range, a parameter without default, or a metric the run
         does not return.
+    SolverError
+        The baseline run failed (with ``on_error="record"``).
     """
     if not ranges:
         raise ParameterError("sensitivity needs at least one parameter with a (low, high) range")
@@ -125,7 +135,16 @@ def sensitivity(
                                        ranges={k: list(v) for k, v in ranges.items()})
     rows = run_sweep(run=run, space=space, executor=executor, scheduler=scheduler,
                      n_workers=n_workers, out=out, resume=resume, progress=progress,
-                     units=units, parameters={"ranges": ranges, "defaults": base})
+                     units=units, parameters={"ranges": ranges, "defaults": base},
+                     on_error=on_error)
+    errors = rows.set_index("run_id")["error"] if "error" in rows.columns else None
+
+    def error_of(point: dict) -> str:
+        return "" if errors is None else str(errors.loc[run_id(point)] or "")
+
+    if error_of(base):
+        raise SolverError(f"sensitivity: the baseline run (every parameter at its default "
+                          f"{base}) failed: {error_of(base)}")
     missing = [m for m in metrics if m not in rows.columns]
     if missing:
         raise ParameterError(f"the run does not return metric(s) {missing}; it returns "
@@ -139,11 +158,14 @@ def sensitivity(
             v_lo = float(by_id.loc[run_id({**base, n: lo}), m])
             v_hi = float(by_id.loc[run_id({**base, n: hi}), m])
             c_lo, c_hi = _relative(v_lo, baseline[m]), _relative(v_hi, baseline[m])
+            failed = "; ".join(f"{end} {v:g}: {err}" for end, v in (("low", lo), ("high", hi))
+                               if (err := error_of({**base, n: v})))
             recs.append({
                 "parameter": n, "unit": units.get(n, ""), "low": float(lo), "high": float(hi),
                 "default": float(base[n]), "metric": m, "metric_unit": units.get(m, ""),
                 "baseline": baseline[m], "value_low": v_lo, "value_high": v_hi,
                 "change_low": c_lo, "change_high": c_hi, "swing": abs(c_hi - c_lo),
+                "failed": failed,
             })
     table = pd.DataFrame(recs)
     order = {m: i for i, m in enumerate(metrics)}
@@ -154,20 +176,84 @@ def sensitivity(
     return SensitivityResult(table=table, runs=rows, baseline=baseline)
 
 
+def _fmt(v: float) -> str:
+    return f"{v:.3g}"
+
+
+def tornado_figure(table: pd.DataFrame, *, title: str | None = None,
+                   figsize: tuple[float, float] | None = None):
+    """Tornado chart of a sensitivity table, one panel per metric.
+
+    Two bars per parameter, side by side: the relative change of the metric (percent of
+    its baseline) with the parameter at the low end (blue) and at the high end (orange)
+    of its range, each labelled with its value; largest swing on top. A change beyond
+    +/-1000 % is drawn clipped there (its label gives the value); a range end whose run
+    failed is labelled "failed".
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :attr:`SensitivityResult.table` (or the CSV written from it).
+    title : str, optional
+        Figure title.
+    figsize : (float, float), optional
+        Figure size, inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+
+    metrics = list(dict.fromkeys(table["metric"]))
+    n_par = table["parameter"].nunique()
+    fig = Figure(figsize=figsize or (4.8 * len(metrics), 0.55 * n_par + 1.8),
+                 layout="constrained")
+    axes = fig.subplots(1, len(metrics), squeeze=False)[0]
+    clip = 10.0  # relative change drawn at most +/-1000 %
+    for ax, m in zip(axes, metrics, strict=True):
+        t = table[table["metric"] == m].iloc[::-1]  # largest swing at the top
+        y = np.arange(len(t))
+        h = 0.38
+        for off, col, color, label in ((h / 2, "change_low", "tab:blue", "low end"),
+                                       (-h / 2, "change_high", "tab:orange", "high end")):
+            raw = pd.to_numeric(t[col], errors="coerce").to_numpy(float)
+            shown = 100 * np.clip(np.nan_to_num(raw, nan=0.0), -clip, clip)
+            ax.barh(y + off, shown, height=h, color=color, label=label)
+            for yy, v, s in zip(y + off, raw, shown, strict=True):
+                text = "failed" if not np.isfinite(v) else f"{100 * v:+.3g} %"
+                ax.annotate(text, (s, yy), xytext=(3 if s >= 0 else -3, 0),
+                            textcoords="offset points", va="center",
+                            ha="left" if s >= 0 else "right", fontsize=6.5)
+        ax.axvline(0, color="k", lw=0.8)
+        labels = [f"{r.parameter}: {_fmt(r.low)} .. {_fmt(r.high)} {r.unit}".rstrip()
+                  for r in t.itertuples()]
+        ax.set_yticks(y, labels, fontsize=8)
+        unit = str(t["metric_unit"].iloc[0]) if len(t) else ""
+        unit = "" if unit in ("1", "-", "nan") else f" {unit}"
+        base = float(t["baseline"].iloc[0]) if len(t) else float("nan")
+        ax.set_title(f"{m} (baseline {base:.4g}{unit})", fontsize=9)
+        ax.set_xlabel("change from baseline [%]")
+        ax.grid(axis="x", alpha=0.3)
+        lo, hi = ax.get_xlim()
+        pad = 0.25 * (hi - lo)  # room for the value labels
+        ax.set_xlim(lo - (pad if lo < 0 else 0.0), hi + pad)
+    axes[0].legend(fontsize=8, loc="lower right")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
 def tornado_png(result: SensitivityResult, path: str | os.PathLike, *,
                 title: str | None = None) -> Path:
-    """Tornado chart of a sensitivity table, one panel per metric, as a PNG.
-
-    Bars show the relative change of the metric (percent of its baseline) when the
-    parameter is at the low (blue) and high (orange) end of its range, largest swing on
-    top.
+    """Tornado chart (:func:`tornado_figure`) of a sensitivity result, as a PNG.
 
     Parameters
     ----------
     result : SensitivityResult
         From :func:`sensitivity`.
     path : path-like
-        PNG file to write.
+        PNG file to write (120 dpi).
     title : str, optional
         Figure title.
 
@@ -176,40 +262,10 @@ def tornado_png(result: SensitivityResult, path: str | os.PathLike, *,
     Path
         ``path``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    table = result.table
-    metrics = list(dict.fromkeys(table["metric"]))
-    n_par = table["parameter"].nunique()
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4.2 * len(metrics), 0.45 * n_par + 1.6),
-                             squeeze=False)
-    for ax, m in zip(axes[0], metrics, strict=True):
-        t = table[table["metric"] == m].iloc[::-1]  # largest swing at the top
-        y = np.arange(len(t))
-        lo = 100 * np.clip(t["change_low"].to_numpy(), -1e3, 1e3)
-        hi = 100 * np.clip(t["change_high"].to_numpy(), -1e3, 1e3)
-        ax.barh(y, lo, color="tab:blue", label="low end")
-        ax.barh(y, hi, color="tab:orange", alpha=0.8, label="high end")
-        ax.axvline(0, color="k", lw=0.8)
-        labels = [f"{r.parameter} [{r.low:.3g}, {r.high:.3g}] {r.unit}".rstrip()
-                  for r in t.itertuples()]
-        ax.set_yticks(y, labels, fontsize=8)
-        unit = t["metric_unit"].iloc[0] if len(t) else ""
-        ax.set_title(f"{m} (baseline {result.baseline[m]:.4g} {unit})".replace(" )", ")"),
-                     fontsize=9)
-        ax.set_xlabel("change from baseline, %")
-        ax.grid(axis="x", alpha=0.3)
-    axes[0][0].legend(fontsize=8, loc="lower right")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
+    fig = tornado_figure(result.table, title=title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
