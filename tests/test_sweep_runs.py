@@ -121,3 +121,21 @@ def test_sensitivity_bad_input():
                     defaults={"m": 750.0}, metrics=["J"], progress=False)
     with pytest.raises(ParameterError, match="no plausible range"):
         sensitivity_for_run(get_run("stiffness"), names=["u"])
+
+
+def test_passive_run_on_a_robot_leg_load_window():
+    """profile / payload switch the load to the bricklaying cycle's most loaded leg."""
+    from rbs_hsd.sweep.runs import passive_shock_run, robot_window
+
+    A_A = math.pi * 0.05**2 / 4  # m^2
+    A_B = math.pi * (0.05**2 - 0.028**2) / 4  # m^2
+    runs = {m: passive_shock_run({"profile": m, "t_end": 1.0}) for m in ("quintic", "trapezoidal")}
+    for motion, res in runs.items():
+        prof = robot_window(3.5, motion, 1.0)
+        # at rest under the first row's load, p_A0 = (F_L + A_B p_B0) / A_A (MODEL-NOTES 3)
+        assert res["p_set"] == pytest.approx((prof.W + prof.F[0] + A_B * 9.5e6) / A_A,
+                                             rel=1e-9)
+    # the trapezoid's acceleration steps excite the leg's hydraulic mode (notebook 01)
+    assert runs["trapezoidal"]["delta_p"] > 2.0 * runs["quintic"]["delta_p"]
+    with pytest.raises(ParameterError, match="profile 'jerky'"):
+        passive_shock_run({"profile": "jerky"})

@@ -13,11 +13,13 @@ Run a sweep over named parameters and write one row per run (point, run_id, inpu
 metrics) to CSV or Parquet, with a JSON sidecar (units, run, space, git commit).
 
 Every value is in SI units: u in V, precharge and p_B0 in Pa (gauge), V0, V_A0, V_B0
-in m^3, tube_r and y_s in m, F and W in N, m in kg, b in N s/m, tau in s. Any
-hydraulic parameter 'section.field' (e.g. valve.q_vn in m^3/s) works too.
+in m^3, tube_r and y_s in m, F and W in N, m in kg, b in N s/m, tau in s, payload in
+kg; profile is a name (none, quintic, minimum_jerk, trapezoidal). Any hydraulic
+parameter 'section.field' (e.g. valve.q_vn in m^3/s) works too.
 
   rbs-hsd sweep --grid u=1,2.5,5,10 --grid F=500,1000,2000 -o S.csv
   rbs-hsd sweep --random 200 --seed 1 --range m=300:1500 --range b=500:5000 -o S.parquet
+  rbs-hsd sweep --grid payload=3.5,25 --grid profile=quintic,trapezoidal -o R.csv
   rbs-hsd sweep --sensitivity -o T.csv          (T.csv table, T.png tornado, T.runs.csv)
   rbs-hsd sweep ... --executor dask --scheduler tcp://HOST:8786
 
@@ -33,10 +35,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--run", default="passive", metavar="NAME",
                    help="run function: 'passive' (passive damper, rectangular shock "
-                        "pulse; metrics delta_p [1], peak_pA [Pa], peak_dy_m [m], settling_s "
-                        "[s], min_pB [Pa], energy_J [J]), 'stiffness' (static hydraulic "
-                        "stiffness [N/m], closed form) or 'lqg' (LQG closed loop, when "
-                        "installed); default passive")
+                        "pulse, or a robot leg-load window with payload [kg] / profile "
+                        "[quintic|minimum_jerk|trapezoidal]; metrics delta_p [1], peak_pA "
+                        "[Pa], peak_dy_m [m], settling_s [s], min_pB [Pa], energy_J [J]), "
+                        "'stiffness' (static hydraulic stiffness [N/m], closed form) or 'lqg' "
+                        "(LQG closed loop, same names, metrics with J; when installed); "
+                        "default passive")
     p.add_argument("--grid", action="append", default=[], metavar="NAME=v1,v2,...",
                    help="grid axis, values in SI units (repeat for more axes; the first "
                         "varies slowest)")

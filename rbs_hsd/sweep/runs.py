@@ -7,7 +7,8 @@ the plausible range used by the sensitivity study) and the units of its metrics.
 Registered now:
 
 - ``"passive"`` - :func:`passive_shock_run`: the nonlinear actuator with the passive
-  damper at a fixed valve command, hit by a rectangular force pulse
+  damper at a fixed valve command, hit by a rectangular force pulse, or (with
+  ``payload`` or ``profile``) by a window of the bricklaying cycle's most loaded leg
   (``hydraulics.simulate``); metrics from its ``SimResult``.
 - ``"stiffness"`` - :func:`static_stiffness_run`: the quasi-static hydraulic stiffness of
   the leg (closed chambers, accumulator behind an open or closed valve), closed form;
@@ -36,6 +37,9 @@ V_A0, V_B0     actuator.V_A0/V_B0  dead volumes, m^3 (assumed)
 p_B0           p_B0                static rod-side pressure, Pa gauge (assumed)
 W              load.W              static weight load, N (assumed)
 tau            valve.tau           valve spool lag, s (assumed)
+payload        (run input)         brick mass carried by the robot, kg (robot window)
+profile        (run input)         robot velocity profile: none (pulse), quintic,
+                                   minimum_jerk, trapezoidal (robot window)
 =============  ==================  ===========================================
 
 Any ``section.field`` of :class:`hydraulics.params.HSDParams` (e.g. ``valve.q_vn``) is
@@ -44,6 +48,7 @@ accepted too and passed to :meth:`HSDParams.replace`.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import math
 from dataclasses import dataclass
@@ -321,8 +326,19 @@ PASSIVE_SHOCK_START = 0.1  # s, loads.profiles.DEFAULT_START: a rest before the 
 PASSIVE_SUBSTEPS = 2
 PASSIVE_NEWTON = 5
 
+MOTION_PROFILES = ("none", "quintic", "minimum_jerk", "trapezoidal")
+"""Values of ``profile``: "none" is the rectangular pulse, the others robot motions."""
+ROBOT_DEFAULTS = {"payload": 3.5, "profile": "none"}
+"""Robot inputs when not swept: the default wall plan's 3.5 kg brick, no robot (pulse)."""
+G = 9.81  # m/s^2, as the base wrench
+
 PASSIVE_PARAMETERS: dict[str, ParamInfo] = {
     "u": _U,
+    # the wall plan needs a brick: 0 kg is refused there, so the bound starts above it
+    "payload": ParamInfo("kg", "brick mass carried by the robot (robot window; > 0)", None,
+                         (1e-3, 25.0)),
+    "profile": ParamInfo("-", "robot velocity profile: none (rectangular pulse), quintic, "
+                              "minimum_jerk, trapezoidal", None),
     "F": ParamInfo("N", "shock force amplitude (rectangular pulse)", None, (-1e5, 1e5)),
     "t_end": ParamInfo("s", "simulated horizon", None, (0.2, 60.0)),
     "pulse_s": ParamInfo("s", "duration of the shock pulse", None, (1e-3, 60.0)),
@@ -336,12 +352,42 @@ PASSIVE_METRICS = {
 }
 
 
-def passive_shock_run(point: dict) -> dict:
-    """Passive damper at a fixed valve command, hit by a rectangular force pulse.
+@functools.lru_cache(maxsize=8)
+def robot_window(payload: float, motion: str, window: float):
+    """The most loaded leg's load, ``window`` s around the cycle's largest shock.
 
-    Builds :class:`hydraulics.params.HSDParams` from the point (module table), makes
-    ``loads.profiles.pulse(amplitude=F, start=0.1 s, duration=pulse_s, W=W,
-    t_end=t_end)`` and runs :func:`hydraulics.simulate.simulate` (default model options:
+    :func:`lqg.compare.robot_scenario` (bricklaying cycle with that brick mass and motion
+    -> base wrench -> leg loads), cached per process: the robot pipeline takes seconds.
+
+    Parameters
+    ----------
+    payload : float
+        Brick mass, kg (> 0).
+    motion : str
+        "quintic", "minimum_jerk" or "trapezoidal".
+    window : float
+        Window length, s.
+
+    Returns
+    -------
+    loads.profiles.LoadProfile
+        t (s), W (N, the leg load at the window's start), F (N).
+    """
+    from lqg.compare import robot_scenario
+
+    return robot_scenario(window=window, brick_mass=payload, motion=motion).profile
+
+
+def passive_shock_run(point: dict) -> dict:
+    """Passive damper at a fixed valve command, hit by a pulse or a robot leg-load window.
+
+    Builds :class:`hydraulics.params.HSDParams` from the point (module table). Load case:
+    with ``profile`` = "none" and no ``payload`` (default), ``loads.profiles.pulse(
+    amplitude=F, start=0.1 s, duration=pulse_s, W=W, t_end=t_end)``; with a robot motion
+    or a ``payload``, :func:`robot_window` of length ``t_end`` (quintic when only the
+    payload is given), whose starting leg load sets W and the moved mass W / g (``F``,
+    ``pulse_s``, ``W`` and ``m`` of the point are then not used). Runs
+    :func:`hydraulics.simulate.simulate` (default model options:
     orifice valve, polytropic accumulator, varying volumes; :data:`PASSIVE_SUBSTEPS`,
     :data:`PASSIVE_NEWTON`; CasADi VM, since every point has other constants and
     compiling each to C would cost more than it saves).
@@ -350,7 +396,8 @@ def passive_shock_run(point: dict) -> dict:
     ----------
     point : dict
         Any of u (V), F (N), t_end (s), pulse_s (s) (defaults :data:`PASSIVE_DEFAULTS`),
-        the hydraulic names of the module table, or ``section.field``.
+        payload (kg), profile (defaults :data:`ROBOT_DEFAULTS`), the hydraulic names of
+        the module table, or ``section.field``.
 
     Returns
     -------
@@ -372,10 +419,20 @@ def passive_shock_run(point: dict) -> dict:
     from loads.profiles import pulse
 
     point = dict(point)
+    robot = "payload" in point or str(point.get("profile", "none")) != "none"
+    payload = float(point.pop("payload", ROBOT_DEFAULTS["payload"]))
+    motion = str(point.pop("profile", ROBOT_DEFAULTS["profile"]))
+    if motion not in MOTION_PROFILES:
+        raise ParameterError(f"profile {motion!r} is not one of {', '.join(MOTION_PROFILES)}")
     inputs = {k: float(point.pop(k, v)) for k, v in PASSIVE_DEFAULTS.items()}
     params = hsd_params(point, PASSIVE_PARAMETERS)
-    profile = pulse(amplitude=inputs["F"], start=PASSIVE_SHOCK_START,
-                    duration=inputs["pulse_s"], W=params.load.W, t_end=inputs["t_end"])
+    if robot:
+        profile = robot_window(payload, "quintic" if motion == "none" else motion,
+                               inputs["t_end"])
+        params = params.replace(**{"load.W": profile.W, "load.m": profile.W / G})
+    else:
+        profile = pulse(amplitude=inputs["F"], start=PASSIVE_SHOCK_START,
+                        duration=inputs["pulse_s"], W=params.load.W, t_end=inputs["t_end"])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", AccumulatorInactiveWarning)
         res = simulate(params, profile=profile, u=inputs["u"], compile=False,
@@ -395,7 +452,7 @@ def _passive_defaults() -> dict:
     from hydraulics.params import HSDParams
 
     d = _hsd_defaults(HSDParams())
-    return {**PASSIVE_DEFAULTS, **d}
+    return {**PASSIVE_DEFAULTS, **ROBOT_DEFAULTS, **d}
 
 
 PASSIVE = RunSpec(
@@ -403,7 +460,8 @@ PASSIVE = RunSpec(
     metrics=PASSIVE_METRICS, defaults=_passive_defaults,
     # J (the LQR cost) belongs to the LQG run; here the dissipated energy stands in.
     sensitivity_metrics=("delta_p", "energy_J", "peak_dy_m"),
-    description="passive damper at a fixed command, rectangular shock pulse (simulation)",
+    description="passive damper at a fixed command, rectangular shock pulse or robot leg-load "
+                "window (simulation)",
 )
 
 
