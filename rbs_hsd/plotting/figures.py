@@ -228,13 +228,17 @@ def trajectory_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
         if note:
             ax.set_title(note.strip(" ()"), fontsize=8, loc="right")
         ax.grid(True, alpha=0.3)
-    axes[0, 0].legend(loc="upper left", ncol=min(n, 6), fontsize=7)
+    handles, names = axes[0, 0].get_legend_handles_labels()
     if "payload_kg" in frame.columns:
         twin = axes[0, 0].twinx()
         _trace(twin, t, _col(frame, "payload_kg"), color="0.3", ls=":", lw=1.2,
-                  drawstyle="steps-post", label="payload")
+                  drawstyle="steps-post", label="payload (right axis)")
         twin.set_ylabel("payload [kg]")
-        twin.legend(loc="upper right", fontsize=7)
+        more, more_names = twin.get_legend_handles_labels()
+        handles, names = handles + more, names + more_names
+    # one legend above the first axes, so it never covers the curves
+    axes[0, 0].legend(handles, names, loc="lower left", bbox_to_anchor=(0.0, 1.0),
+                      ncol=min(len(names), 7), fontsize=7, frameon=False)
     axes[-1, 0].set_xlabel("t [s]")
     _decorate(fig, title=title, sidecar=sidecar)
     return fig
