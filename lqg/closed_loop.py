@@ -19,9 +19,11 @@ horizon is a ``mapaccum`` (compiled to C with :func:`hydraulics.integrator.compi
    lag (``ModelOptions(valve_lag=True)``, tau from the parameters) and the shock force
    linear between samples, as :func:`hydraulics.simulate.simulate` does, with the
    L-stable SDIRK3 of :mod:`hydraulics.integrator`; a sample whose Newton iteration
-   did not converge is redone at once with 8 x the substeps (:func:`retry_step`, a
-   CasADi switch inside the compiled horizon), so no sample forces a re-run of the
-   whole horizon;
+   did not converge is redone at once with 16 x the substeps and 12 more Newton
+   iterations (:func:`retry_step`, a CasADi switch inside the compiled horizon), so no sample forces a re-run of the
+   whole horizon; with an ideal valve (tau = 0: no spool state, the command steps at
+   t_k) the valve drop logged at t_k is that of the command held up to t_k (the left
+   limit; the step's own drop lasts microseconds, see :func:`_outputs`);
 6. time update of the estimate with the drop the valve is expected to realise: the
    controller propagates its own copy of the spool lag (the first-order lag is exact
    for a held command) and evaluates the valve law at the estimated flow and the
@@ -67,9 +69,19 @@ from rbs_hsd.errors import DesignError, ParameterError, SolverError
 #: Largest valve resistance the estimator's time update believes, in units of R_nom.
 ESTIMATOR_R_MAX = 1.5
 #: Substep factor of the in-loop retry of a non-converged plant step (:func:`retry_step`;
-#: with the default 1 substep and 3 iterations the retry runs 8 substeps and 4 iterations,
-#: the settings of the former whole-horizon fallback).
-RETRY_SUBSTEPS = 8
+#: with the default 1 substep the retry runs 16 substeps of T_p / 16).
+RETRY_SUBSTEPS = 16
+#: Extra Newton iterations per stage of that retry. The retried samples are those where
+#: the valve resistance jumps within a substep (an ideal valve, tau = 0, or a lag much
+#: shorter than T_p): the simplified Newton keeps the Jacobian of the substep's start,
+#: whose orifice slope dp/dq ~ 2|q|/G(u)^2 at the old flow is far from that at the new
+#: quasi-static flow of a closing valve, so it converges only linearly. Measured on a
+#: 1 kN pulse (seed 0): tau = 0 with 8 substeps and 4 or 9 iterations leaves corrections
+#: of 1.1e-3 to 2.3e-3 > NEWTON_TOL, and 64 substeps do not help (the jump stays inside
+#: the first one); tau = 0.1 ms fails with 8 substeps and 15 iterations (the spool
+#: closes within one substep); 16 substeps with 15 iterations converge at tau = 0, 0.1,
+#: 0.3, 1 and 5 ms, with J within 2e-5 of 32 substeps.
+RETRY_NEWTON = 12
 
 #: Extra columns of :meth:`LQGRun.to_dataframe` and their units.
 EXTRA_UNITS = {"u": "V", "yhat": "m", "pAhat": "Pa gauge"}
@@ -390,7 +402,7 @@ def retry_step(plant, *, dt: float, substeps: int, newton: int,
     SDIRK3 steps and ``newton`` iterations; when its largest last Newton correction is
     not below :data:`hydraulics.simulate.NEWTON_TOL` (or NaN) the same interval is
     evaluated again from the same start with :data:`RETRY_SUBSTEPS` x the substeps and
-    one more Newton iteration, and that result is used (``retried`` = 1). The choice is a
+    :data:`RETRY_NEWTON` more Newton iterations, and that result is used (``retried`` = 1). The choice is a
     ``casadi.Function.conditional`` (a switch), so the fine step is computed only on the
     few samples that need it: a non-converged sample costs one extra fine step, not a
     re-run of the whole horizon. ``corr`` is the correction of the step whose result is
@@ -424,14 +436,19 @@ def retry_step(plant, *, dt: float, substeps: int, newton: int,
     if not retry:
         return ca.Function("lqg_plant_step", [x, u, F0, F1], [xc, cc, ca.MX(0.0)],
                            ["x", "u", "F0", "F1"], ["x_next", "corr", "retried"])
-    fine = interval_function(plant, dt=dt, substeps=RETRY_SUBSTEPS * substeps,
-                             newton=newton + 1)
+    # The fine step is ONE substep looped by a mapaccum (not unrolled), so its many
+    # substeps and iterations cost little generated code and compile time.
+    ns = RETRY_SUBSTEPS * int(substeps)
+    one = interval_function(plant, dt=dt / ns, substeps=1, newton=newton + RETRY_NEWTON)
+    fine = one.mapaccum("lqg_fine_substeps", ns, 1)
     # Both branches of the switch share one signature: (x, u, F0, F1, xc, cc).
-    sx = [ca.SX.sym(n, plant.nx if n in ("x", "xc") else 1)
+    sx = [ca.MX.sym(n, plant.nx if n in ("x", "xc") else 1)
           for n in ("x", "u", "F0", "F1", "xc", "cc")]
-    keep = ca.Function("keep_coarse", sx, [sx[4], sx[5], ca.SX(0.0)])
-    xf, cf = fine(*sx[:4])
-    redo = ca.Function("redo_fine", sx, [xf, cf, ca.SX(1.0)])
+    keep = ca.Function("keep_coarse", sx, [sx[4], sx[5], ca.MX(0.0)])
+    frac = np.arange(ns + 1) / ns
+    Fs = sx[2] + (sx[3] - sx[2]) * ca.DM(frac).T  # the load, linear over the sample
+    X, C = fine(sx[0], sx[1], Fs[:, :ns], Fs[:, 1:])
+    redo = ca.Function("redo_fine", sx, [X[:, -1], ca.mmax(C), ca.MX(1.0)])
     switch = ca.Function.conditional("lqg_retry", [keep], redo)
     # index 0 (kept) only when the coarse step converged; NaN fails "<=" and retries
     idx = ca.if_else(cc <= NEWTON_TOL, 0.0, 1.0)
@@ -639,7 +656,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     fallback : bool
         In-loop retry (:func:`retry_step`): a sample whose plant step did not converge
         is evaluated again, inside the compiled horizon, with :data:`RETRY_SUBSTEPS` x
-        the substeps and one more Newton iteration; only if that also fails is
+        the substeps and :data:`RETRY_NEWTON` more Newton iterations; only if that also fails is
         :class:`SolverError` raised. ``sim.solver["retried_samples"]`` counts them.
     x0 : array_like, optional
         Initial plant state (SI, plant order incl. ``u_eff``); default the rest state
@@ -696,7 +713,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
         why = "NaN/inf state" if not finite[k] else (
             f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units)")
         tried = (f"{sub} substeps, {nw} Newton iterations" + (
-            f", then {RETRY_SUBSTEPS * sub} substeps, {nw + 1} iterations" if fallback else ""))
+            f", then {RETRY_SUBSTEPS * sub} substeps, {nw + RETRY_NEWTON} iterations" if fallback else ""))
         raise SolverError(f"closed-loop plant step failed in {t[k]:.6g}..{t[k + 1]:.6g} s "
                           f"with {tried}: {why}")
     nz = design.n_est
@@ -752,6 +769,13 @@ def _outputs(design, plant, actuator, x, u, w, F_L) -> np.ndarray:
     """Model outputs per sample; the ideal actuator's drop is R_nom q_c + w."""
     m = design.model
     if actuator == "valve":
+        if plant.nx == m.nx and u.size > 1:
+            # Ideal valve (tau = 0, no spool state): the command changes at t_k, and
+            # R(u_k) q(t_k) is the drop of the first microseconds only (the line flow
+            # relaxes at -(R_h + R)/L_h, up to -7e8 1/s); the sample's drop is that of
+            # the command which brought the state to t_k (left limit), as the spool
+            # position gives it with a lag.
+            u = np.concatenate([u[:1], u[:-1]])
         return _mapped_outputs(plant, x, u, F_L)
     outs = _mapped_outputs(m, x, np.full(x.shape[0], design.semiactive.u_nom), F_L)
     qc = x[:, m.index("qc")]

@@ -183,8 +183,25 @@ def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: b
     return out
 
 
+@dataclass(frozen=True)
+class BestPassiveDesign:
+    """Result of :func:`design_about_best_passive`.
+
+    Attributes
+    ----------
+    design : lqg.design.LQGDesign
+        The LQG design about the least-J fixed command (``design.semiactive.u_nom``, V).
+    J_passive : dict of float to float
+        Fixed command (V) -> J (-) of its passive run under ``design``.
+    """
+
+    design: object
+    J_passive: dict
+
+
 def design_about_best_passive(params, passive_runs: dict, *, W: float | None = None,
-                              semiactive: dict | None = None, weights=None, **design_kw):
+                              semiactive: dict | None = None, weights=None,
+                              **design_kw) -> BestPassiveDesign:
     """LQG design whose nominal command is the least-J fixed command (fixed point).
 
     Parameters
@@ -204,8 +221,8 @@ def design_about_best_passive(params, passive_runs: dict, *, W: float | None = N
 
     Returns
     -------
-    (LQGDesign, dict)
-        The design and {u: J} of the passive runs under it.
+    BestPassiveDesign
+        ``design`` and ``J_passive`` ({u (V): J (-)} of the passive runs under it).
     """
     from lqg.cost import lqr_cost
     from lqg.design import design_lqg
@@ -222,9 +239,9 @@ def design_about_best_passive(params, passive_runs: dict, *, W: float | None = N
                 d = design_lqg(params, W=W, u0=u_best, semiactive=sa, weights=weights,
                                **design_kw)
                 Js = {u: lqr_cost(d, s) for u, s in passive_runs.items()}
-            return d, Js
+            return BestPassiveDesign(design=d, J_passive=Js)
         u0 = u_best
-    return d, Js
+    return BestPassiveDesign(design=d, J_passive=Js)
 
 
 def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> list[dict]:
@@ -266,7 +283,8 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> l
         model = build_model(sc.params, ModelOptions())
         runs = {float(u): simulate(model, profile=sc.profile, u=float(u)) for u in passive_grid}
         none = simulate(sc.params, profile=sc.profile, options=ModelOptions(damper="none"))
-        design, Js = design_about_best_passive(sc.params, runs, W=sc.profile.W)
+        best = design_about_best_passive(sc.params, runs, W=sc.profile.W)
+        design, Js = best.design, best.J_passive
         lqg = simulate_lqg(design, profile=sc.profile, seed=seed)
     rows = [{"scenario": sc.name, "controller": "none", "u_V": np.nan,
              **run_metrics(none, J=lqr_cost(design, none)).to_dict()}]

@@ -377,6 +377,38 @@ def _weights_to_design(weights: Weights, red: ReducedModel, state_names) -> tupl
     return 0.5 * (Qz + Qz.T), Rz
 
 
+def _explain_seated_accumulator(err: DesignError, model, op) -> DesignError:
+    """A sampling refusal on the accumulator mode, explained when the diaphragm is seated.
+
+    Below its precharge p0 the accumulator takes no oil (the gas side is on its seat),
+    so the "accumulator" branch is only the tube's oil and its mode is far faster than
+    the working one (e.g. -4.3e3 1/s at W = 5 kN with the defaults, against -18 1/s);
+    a controller designed there would act on a damper that does nothing. The message
+    says so and how to make the accumulator work: p_A0 >= p0 by raising p_B0
+    (p_A0 = (W + A_B p_B0) / A_A) or by lowering the precharge.
+    """
+    o = model.options
+    if "accumulator mode" not in str(err) or o.damper != "passive" \
+            or o.accumulator != "polytropic":
+        return err
+    p = model.params
+    pA0 = float(op.x0[model.index("pA")])
+    p0 = float(p.accumulator.p0)
+    if pA0 >= p0:
+        return err
+    pB_need = (p0 * float(p.A_A) - op.W) / float(p.A_B)
+    return DesignError(
+        f"{err}. At this load the accumulator is inactive: the static piston-side "
+        f"pressure p_A0 = {pA0 / 1e6:.4g} MPa (W = {op.W:.6g} N) is below the precharge "
+        f"p0 = {p0 / 1e6:.4g} MPa, so the diaphragm sits on its seat, the accumulator "
+        f"takes no oil and the fast mode is that of the oil alone. Make the accumulator "
+        f"work at this load: raise p_B0 from {p.p_B0 / 1e6:.4g} MPa "
+        f"to more than {pB_need / 1e6:.4g} MPa (p_A0 = (W + A_B p_B0) / A_A), or lower "
+        f"accumulator.p0 below p_A0 (practice ~0.9 p_A0 = {0.9 * pA0 / 1e6:.4g} MPa); "
+        f"or design at a shorter T_p as stated (a controller of a seated accumulator, "
+        f"which does not damp)")
+
+
 def design_lqg(params=None, *, options=None, W: float | None = None, u0: float = 5.0,
                x0=None, Tp: float = 1e-3, weights: Weights | None = None,
                noise: SensorNoise | None = None,
@@ -438,7 +470,10 @@ def design_lqg(params=None, *, options=None, W: float | None = None, u0: float =
     op = operating_point(model, W=W, u0=u0, x0=x0)
     lin = linearise(model, op, R_nominal=R_nominal)
     red = reduce_invariants(lin)
-    dm = discretise(red, lin, Tp)
+    try:
+        dm = discretise(red, lin, Tp)
+    except DesignError as e:
+        raise _explain_seated_accumulator(e, model, op) from None
     weights = bryson(state_names=lin.state_names) if weights is None else weights
     Qz, Rz = _weights_to_design(weights, red, lin.state_names)
     lqr = dlqr_checked(dm.A, dm.B, Qz, Rz)

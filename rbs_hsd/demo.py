@@ -387,7 +387,8 @@ def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     from lqg.compare import design_about_best_passive
     from lqg.cost import lqr_cost
 
-    design, Js = design_about_best_passive(params, passive_runs, W=profile.W)
+    chosen = design_about_best_passive(params, passive_runs, W=profile.W)
+    design, Js = chosen.design, chosen.J_passive
     table = []
     for u, sim in passive_runs.items():
         m = sim.metrics

@@ -193,16 +193,18 @@ def test_bad_input(design):
 
 
 def test_in_loop_retry_uses_the_fine_step_only_where_needed(design):
-    """retry_step = the coarse interval where it converged, else the fine one (8 x the
-    substeps, one more Newton iteration), compared with the two interval functions."""
+    """retry_step = the coarse interval where it converged, else the fine one
+    (RETRY_SUBSTEPS x the substeps, RETRY_NEWTON more Newton iterations, looped by a
+    mapaccum), compared with the two unrolled interval functions."""
     from hydraulics.integrator import interval_function
     from hydraulics.simulate import NEWTON_TOL
-    from lqg.closed_loop import RETRY_SUBSTEPS, plant_model, retry_step
+    from lqg.closed_loop import RETRY_NEWTON, RETRY_SUBSTEPS, plant_model, retry_step
 
     plant = plant_model(design)
     step = retry_step(plant, dt=1e-3, substeps=1, newton=1)
     coarse = interval_function(plant, dt=1e-3, substeps=1, newton=1)
-    fine = interval_function(plant, dt=1e-3, substeps=RETRY_SUBSTEPS, newton=2)
+    fine = interval_function(plant, dt=1e-3, substeps=RETRY_SUBSTEPS,
+                            newton=1 + RETRY_NEWTON)
     x0 = np.append(design.x0, 5.0)
     W = design.op.W
     cases = {"rest": (x0, 5.0, W, W), "hit": (x0, 0.5, W, W + 20e3)}
@@ -215,7 +217,10 @@ def test_in_loop_retry_uses_the_fine_step_only_where_needed(design):
             assert retried[0] == 0.0 and np.array_equal(xn, xc) and corr[0] == cc[0], name
             seen.add("kept")
         else:
-            assert retried[0] == 1.0 and np.array_equal(xn, xf) and corr[0] == cf[0], name
+            assert retried[0] == 1.0, name
+            # same substeps and iterations; only the load interpolation's rounding differs
+            np.testing.assert_allclose(xn, xf, rtol=1e-12, atol=1e-12 * np.abs(xf).max())
+            assert corr[0] == pytest.approx(cf[0], rel=1e-6, abs=1e-15), name
             seen.add("retried")
     assert seen == {"kept", "retried"}  # both branches were exercised
 
@@ -232,3 +237,36 @@ def test_long_run_in_pieces_equals_one_piece(design):
     scale = np.abs(short.sim.x).max(axis=0) + 1e-12
     assert (np.abs(long.sim.x[:n] - short.sim.x) <= 1e-9 * scale).all()
     assert long.sim.t.size - 1 > cl.PIECE
+
+
+def test_ideal_valve_tau_0_converges_and_is_the_short_lag_limit():
+    """tau = 0 (no spool state, the command steps at every sample) used to fail the
+    in-loop retry (the simplified Newton after a valve step converges only linearly).
+    It must converge, and as the lag -> 0 the loop tends to the ideal valve's: J,
+    delta_p and peak |dy| of tau = 0.1 ms within 0.5 % of tau = 0 (a physical limit,
+    not a stored number); a spike-free J (the drop logged at t_k is the left limit)
+    also stays near that of the default 5 ms lag."""
+    from hydraulics.params import HSDParams
+    from lqg.compare import SEMIACTIVE
+
+    out = {}
+    for tau in (0.0, 1e-4, 5e-3):
+        p = HSDParams().replace(**{"valve.tau": tau})
+        prof = profiles.pulse(amplitude=1000.0, start=0.1, duration=0.2, W=p.load.W,
+                              t_end=0.6)
+        d = design_lqg(p, W=prof.W, u0=5.0, semiactive=SEMIACTIVE)
+        r = simulate_lqg(d, profile=prof, seed=0)
+        assert "u_eff" not in r.sim.state_names if tau == 0 else "u_eff" in r.sim.state_names
+        assert np.isfinite(r.sim.x).all() and r.sim.solver["max_newton_correction"] <= 1e-3
+        out[tau] = r.metrics
+    for name in ("J", "delta_p", "peak_dy_m"):
+        a, b = getattr(out[0.0], name), getattr(out[1e-4], name)
+        assert b == pytest.approx(a, rel=5e-3), name
+    assert out[0.0].J == pytest.approx(out[5e-3].J, rel=0.05)
+
+
+def test_sweep_point_with_tau_0_runs():
+    from lqg.sweep_run import lqg_shock_run
+
+    m = lqg_shock_run({"tau": 0.0, "t_end": 0.5})
+    assert all(np.isfinite(v) for v in m.values()) and m["delta_p"] > 0

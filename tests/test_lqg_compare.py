@@ -153,3 +153,26 @@ def test_no_run_gets_below_the_quasi_static_line(study):
     # the undamped leg (closed chamber A, lightly damped): close to the step response's 2
     none = tr[tr["controller"] == "none"]["line_ratio"]
     assert ((none > 1.8) & (none <= 2.0)).all()
+
+
+def test_design_about_best_passive_is_a_named_fixed_point():
+    """Named result (design, J_passive); its nominal command is the least-J fixed
+    command under its own design, J_passive re-evaluated here with lqr_cost."""
+    import dataclasses
+
+    from hydraulics.model import build_model
+    from hydraulics.params import HSDParams
+    from lqg.compare import BestPassiveDesign, design_about_best_passive
+    from lqg.cost import lqr_cost
+
+    p = HSDParams()
+    prof = profiles.pulse(amplitude=1000.0, duration=0.2, start=0.1, W=p.load.W, t_end=0.6)
+    model = build_model(p, ModelOptions())
+    runs = {u: simulate(model, profile=prof, u=u) for u in (0.5, 2.0, 10.0)}
+    res = design_about_best_passive(p, runs, W=p.load.W)
+    assert isinstance(res, BestPassiveDesign)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.design = None
+    J = {u: lqr_cost(res.design, s) for u, s in runs.items()}
+    assert res.J_passive == pytest.approx(J, rel=1e-12)
+    assert res.design.semiactive.u_nom == min(J, key=J.get)

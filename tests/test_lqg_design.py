@@ -197,3 +197,35 @@ def test_cli_design_errors_exit_2_with_one_line(argv, msg, capsys):
     cap = capsys.readouterr()
     assert msg in cap.err and len(cap.err.strip().splitlines()) == 1
     assert cap.out == ""
+
+
+def test_seated_accumulator_refusal_says_why_and_what_to_do():
+    """W = 5 kN with the default p_B0 = 9.5 MPa: p_A0 = (W + A_B p_B0) / A_A = 9.07 MPa,
+    below the 10 MPa precharge. The sampling refusal must say the accumulator is
+    inactive (p_A0 vs p0) and name both remedies, with the p_B0 the force balance asks
+    for; each remedy must then give a design."""
+    import re
+    import warnings
+
+    from hydraulics.params import HSDParams
+    from rbs_hsd.errors import DesignError
+
+    W = 5000.0
+    p = HSDParams().replace(**{"load.W": W, "load.m": W / 9.81})
+    pA0 = (W + p.A_B * p.p_B0) / p.A_A  # hand force balance
+    pB_need = (p.accumulator.p0 * p.A_A - W) / p.A_B
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(DesignError) as ei:
+            design_lqg(p, W=W)
+        msg = str(ei.value)
+        assert "accumulator mode" in msg and "inactive" in msg
+        assert f"p_A0 = {pA0 / 1e6:.4g} MPa" in msg and "p0 = 10 MPa" in msg
+        assert re.search(rf"raise p_B0 .* more than {pB_need / 1e6:.4g} MPa", msg)
+        assert "lower accumulator.p0" in msg
+        design_lqg(p.replace(p_B0=1.02 * pB_need), W=W)
+        design_lqg(p.replace(**{"accumulator.p0": 0.9 * pA0}), W=W)
+    # an active accumulator refused for a too long T_p keeps the plain message
+    with pytest.raises(DesignError) as ei:
+        design_lqg(Tp=0.2)
+    assert "inactive" not in str(ei.value)
