@@ -53,6 +53,17 @@ def _summary(runs: dict[str, SimResult]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
 
 
+def _damped_and_undamped(params: HSDParams, prof, *, u: float,
+                         options: ModelOptions | None, first: str) -> dict[str, SimResult]:
+    """The same load run with the damper at command u (V) and without it (dict order:
+    ``first`` first, as the study's summary lists them)."""
+    runs = {
+        "damped": simulate(build_model(params, _opts(options, "passive")), profile=prof, u=u),
+        "undamped": simulate(build_model(params, _opts(options, "none")), profile=prof),
+    }
+    return runs if first == "damped" else {"undamped": runs["undamped"], "damped": runs["damped"]}
+
+
 def _opts(options: ModelOptions | None, damper: str) -> ModelOptions:
     return replace(options or ModelOptions(), damper=damper)
 
@@ -89,10 +100,7 @@ def figures_11_13(params: HSDParams | None = None, *, F: float = 1000.0, u: floa
     """
     params = params or HSDParams()
     prof = profiles.pulse(amplitude=F, start=0.1, duration=0.2, W=params.load.W, t_end=t_end)
-    runs = {
-        "undamped": simulate(build_model(params, _opts(options, "none")), profile=prof),
-        "damped": simulate(build_model(params, _opts(options, "passive")), profile=prof, u=u),
-    }
+    runs = _damped_and_undamped(params, prof, u=u, options=options, first="undamped")
     return StudyResult("Figures 11-13", runs, _summary(runs))
 
 
@@ -169,10 +177,7 @@ def figure_15(params: HSDParams | None = None, *, seed: int = profiles.DEFAULT_S
     """
     params = params or HSDParams()
     prof = profiles.irregular(seed=seed, W=params.load.W, t_end=t_end)
-    runs = {
-        "damped": simulate(build_model(params, _opts(options, "passive")), profile=prof, u=u),
-        "undamped": simulate(build_model(params, _opts(options, "none")), profile=prof),
-    }
+    runs = _damped_and_undamped(params, prof, u=u, options=options, first="damped")
     return StudyResult("Figure 15", runs, _summary(runs))
 
 
@@ -209,10 +214,7 @@ def figure_16(params: HSDParams | None = None, *, F: float = 1000.0, u: float = 
     """
     params = params or HSDParams()
     prof = profiles.risefall(amplitude=F, start=0.1, duration=0.2, W=params.load.W, t_end=t_end)
-    runs = {
-        "damped": simulate(build_model(params, _opts(options, "passive")), profile=prof, u=u),
-        "undamped": simulate(build_model(params, _opts(options, "none")), profile=prof),
-    }
+    runs = _damped_and_undamped(params, prof, u=u, options=options, first="damped")
     return StudyResult("Figure 16", runs, _summary(runs))
 
 
