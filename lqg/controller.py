@@ -163,6 +163,23 @@ class ClosedLoop:
     eig_estimator: np.ndarray
 
 
+def _loop_matrices(*, A, B, H, K, gain, K_m):
+    """The loop's matrices as 2-D float arrays, K_m defaulting to zero; shapes checked."""
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    B = np.atleast_2d(np.asarray(B, dtype=float))
+    H = np.atleast_2d(np.asarray(H, dtype=float))
+    K = np.atleast_2d(np.asarray(K, dtype=float))
+    Lg = np.atleast_2d(np.asarray(gain, dtype=float))
+    n, m = B.shape
+    p = H.shape[0]
+    Km = np.zeros((m, p)) if K_m is None else np.atleast_2d(np.asarray(K_m, dtype=float))
+    if Km.shape != (m, p):
+        raise DesignError(f"K_m must have shape ({m}, {p}), has {Km.shape}")
+    if Lg.shape != (n, p):
+        raise DesignError(f"estimator gain must have shape ({n}, {p}), has {Lg.shape}")
+    return A, B, H, K, Lg, Km
+
+
 def assemble_loop(*, A, B, H, K, gain, form: Form = "filter", K_m=None) -> ClosedLoop:
     """Plant + estimator + law, stacked explicitly (no use of the separation result).
 
@@ -186,18 +203,8 @@ def assemble_loop(*, A, B, H, K, gain, form: Form = "filter", K_m=None) -> Close
     ClosedLoop
         With y = H x (noise-free).
     """
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B = np.atleast_2d(np.asarray(B, dtype=float))
-    H = np.atleast_2d(np.asarray(H, dtype=float))
-    K = np.atleast_2d(np.asarray(K, dtype=float))
-    Lg = np.atleast_2d(np.asarray(gain, dtype=float))
-    n, m = B.shape
-    p = H.shape[0]
-    Km = np.zeros((m, p)) if K_m is None else np.atleast_2d(np.asarray(K_m, dtype=float))
-    if Km.shape != (m, p):
-        raise DesignError(f"K_m must have shape ({m}, {p}), has {Km.shape}")
-    if Lg.shape != (n, p):
-        raise DesignError(f"estimator gain must have shape ({n}, {p}), has {Lg.shape}")
+    A, B, H, K, Lg, Km = _loop_matrices(A=A, B=B, H=H, K=K, gain=gain, K_m=K_m)
+    n = B.shape[0]
     I = np.eye(n)
     if form == "predictor":
         # u = -K xe + Km H x
@@ -268,14 +275,8 @@ def output_feedback_controller(*, A, B, H, K, gain, form: Form = "filter", K_m=N
     """
     import control
 
-    A = np.atleast_2d(np.asarray(A, dtype=float))
-    B = np.atleast_2d(np.asarray(B, dtype=float))
-    H = np.atleast_2d(np.asarray(H, dtype=float))
-    K = np.atleast_2d(np.asarray(K, dtype=float))
-    Lg = np.atleast_2d(np.asarray(gain, dtype=float))
-    n, m = B.shape
-    p = H.shape[0]
-    Km = np.zeros((m, p)) if K_m is None else np.atleast_2d(np.asarray(K_m, dtype=float))
+    A, B, H, K, Lg, Km = _loop_matrices(A=A, B=B, H=H, K=K, gain=gain, K_m=K_m)
+    n = B.shape[0]
     if form == "filter":
         F = np.eye(n) - Lg @ H
         Ac = (A - B @ K) @ F
