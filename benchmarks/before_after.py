@@ -1,0 +1,133 @@
+"""Before/after check of a refactoring that must not change behaviour.
+
+Runs the same set of commands (the demo, ``lqg compare`` in a fast setting, ``simulate``
+on the default pulse) and either records their tables into a folder or compares them
+with a recorded folder:
+
+    python benchmarks/before_after.py record DIR     # on the old code
+    python benchmarks/before_after.py compare DIR    # on the new code
+
+The comparison prints, per file and numeric column, the largest relative difference
+(|new - old| / max(|old|, floor), the floor being 1e-9 of the column's largest value)
+and, for time metrics (``settling*``), the largest absolute difference in output
+samples (1 ms). Target: 1e-6 relative, time metrics within one sample. It is a
+check to run by hand around a change, not a test.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+EXE = str(Path(sys.executable).with_name("rbs-hsd"))
+DT = 1e-3
+
+RUNS = {
+    "demo": ["demo", "-q", "-o", "{out}/demo"],
+    "pulse": ["profile", "pulse", "-o", "{out}/pulse.csv"],
+    "simulate": ["simulate", "--profile", "{out}/pulse.csv", "-o", "{out}/sim.csv"],
+    "simulate_u2": ["simulate", "--profile", "{out}/pulse.csv", "--u", "2", "-o",
+                    "{out}/sim_u2.csv"],
+    "lqg_simulate": ["lqg", "simulate", "--profile", "{out}/pulse.csv", "-o",
+                     "{out}/lqg_sim.csv"],
+    "compare": ["lqg", "compare", "--forces", "250", "1000", "5000", "--grid-step", "1",
+                "--no-progress", "-o", "{out}/compare.csv"],
+}
+TABLES = ["demo/summary.csv", "demo/compare.csv", "demo/sim_none.csv", "demo/sim_passive.csv",
+          "demo/sim_lqg.csv", "sim.csv", "sim_u2.csv", "lqg_sim.csv", "compare.csv"]
+SIDECARS = ["sim.csv.json", "sim_u2.csv.json", "lqg_sim.csv.json"]
+
+
+def run_all(out: Path) -> None:
+    for name, argv in RUNS.items():
+        cmd = [EXE] + [a.format(out=out) for a in argv]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise SystemExit(f"{name} failed ({r.returncode}): {r.stderr.strip()}")
+
+
+def _metrics(sidecar: Path) -> dict:
+    meta = json.loads(sidecar.read_text())
+    return {k: v for k, v in (meta.get("metrics") or {}).items() if isinstance(v, (int, float))}
+
+
+def compare(old: Path, new: Path) -> int:
+    worst = 0.0
+    worst_t = 0.0
+    for rel in TABLES:
+        a, b = pd.read_csv(old / rel), pd.read_csv(new / rel)
+        if list(a.columns) != list(b.columns) or len(a) != len(b):
+            print(f"{rel}: columns/rows differ: {list(a.columns)} x {len(a)} vs "
+                  f"{list(b.columns)} x {len(b)}")
+            worst = np.inf
+            continue
+        for c in a.columns:
+            if not pd.api.types.is_numeric_dtype(a[c]):
+                if not (a[c].astype(str) == b[c].astype(str)).all():
+                    print(f"{rel}:{c}: text differs")
+                    worst = np.inf
+                continue
+            x, y = a[c].to_numpy(float), b[c].to_numpy(float)
+            both_nan = np.isnan(x) & np.isnan(y)
+            if (np.isnan(x) != np.isnan(y)).any():
+                print(f"{rel}:{c}: NaN pattern differs")
+                worst = np.inf
+                continue
+            x, y = x[~both_nan], y[~both_nan]
+            if x.size == 0:
+                continue
+            if c.startswith("settling"):
+                d = float(np.max(np.abs(x - y)))
+                worst_t = max(worst_t, d)
+                print(f"{rel}:{c}: max |diff| {d:.3g} s ({d / DT:.2f} samples)")
+                continue
+            floor = 1e-9 * max(float(np.max(np.abs(x))), 1e-300)
+            d = float(np.max(np.abs(x - y) / np.maximum(np.abs(x), floor)))
+            worst = max(worst, d)
+            if d > 1e-12:
+                print(f"{rel}:{c}: max rel diff {d:.3g}")
+    for rel in SIDECARS:
+        ma, mb = _metrics(old / rel), _metrics(new / rel)
+        for k in sorted(set(ma) | set(mb)):
+            if k not in ma or k not in mb:
+                print(f"{rel}: metric {k} only in {'old' if k in ma else 'new'}")
+                continue
+            if k.startswith("settling"):
+                d = abs(ma[k] - mb[k])
+                worst_t = max(worst_t, d)
+                continue
+            d = abs(ma[k] - mb[k]) / max(abs(ma[k]), 1e-300)
+            worst = max(worst, d)
+            if d > 1e-12:
+                print(f"{rel}: metric {k} rel diff {d:.3g}")
+    print(f"largest relative difference {worst:.3g} (target 1e-6); largest time-metric "
+          f"difference {worst_t:.3g} s = {worst_t / DT:.2f} samples (target <= 1)")
+    return 0 if (worst <= 1e-6 and worst_t <= DT * (1 + 1e-9)) else 1
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2 or argv[0] not in ("record", "compare"):
+        print(__doc__)
+        return 2
+    mode, folder = argv[0], Path(argv[1])
+    if mode == "record":
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        run_all(folder)
+        print(f"recorded into {folder}")
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        run_all(Path(tmp))
+        return compare(folder, Path(tmp))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
