@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from hydraulics.model import HSDModel
+from hydraulics.plant import Plant
 
 
 def _cumtrapz(t: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -88,15 +89,18 @@ def gas_energy(model: HSDModel, pa: np.ndarray, *, p_ref: float, nodes: int = 64
     return pa * _V_oil(model, pa) - p_ref * _V_oil(model, np.array([p_ref]))[0] - integral
 
 
-def dissipated_energy(model: HSDModel, *, t: np.ndarray, x: np.ndarray,
+def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
                       outputs: np.ndarray) -> dict[str, np.ndarray]:
     """Cumulative dissipated energy, J, by the trapezoidal rule on the samples.
 
+    Summed over the plant's legs: the tube and viscous terms from the plant's
+    ``power`` function, the valve's from the run's ``P_valve`` outputs (they depend
+    on the command the run used).
+
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run (its parameters and options select the
-        volume, accumulator and damper laws).
+    model : Plant
+        The plant that produced the run (any plant; the one-leg ``HSDModel``).
     t : ndarray (N,)
         Sample times, s.
     x : ndarray (N, nx)
@@ -111,16 +115,31 @@ def dissipated_energy(model: HSDModel, *, t: np.ndarray, x: np.ndarray,
         ``valve`` (dp_v qc), ``tube`` (R_h qc^2), ``viscous`` (b v^2), ``total``;
         arrays (N,).
     """
-    p = model.params
-    v = x[:, 1]
-    visc = _cumtrapz(t, p.actuator.b * v * v)
-    if model.options.damper == "passive":
-        qc = x[:, 4]
-        valve = _cumtrapz(t, outputs[:, 5])
-        tube = _cumtrapz(t, p.R_h * qc * qc)
-    else:
-        valve = tube = np.zeros_like(visc)
-    return {"valve": valve, "tube": tube, "viscous": visc, "total": valve + tube + visc}
+    P = _mapped(model, "power_map", model.power, x, zeros_inputs=True)
+    names = model.power_names
+    total = {}
+    for kind in ("tube", "viscous"):
+        cols = [i for i, n in enumerate(names) if n.split(".")[-1] == kind]
+        total[kind] = _cumtrapz(t, P[:, cols].sum(axis=1))
+    # the valve's power depends on the command: from the run's outputs (P_valve of each leg)
+    vcols = [i for i, n in enumerate(model.output_names) if n.split(".")[-1] == "P_valve"]
+    passive = "qc" in {n.split(".")[-1] for n in model.state_names}
+    valve = _cumtrapz(t, outputs[:, vcols].sum(axis=1)) if passive else np.zeros(t.shape)
+    return {"valve": valve, "tube": total["tube"], "viscous": total["viscous"],
+            "total": valve + total["tube"] + total["viscous"]}
+
+
+def _mapped(model, key: str, fun, x: np.ndarray, *, zeros_inputs: bool = False) -> np.ndarray:
+    """``fun`` at every row of x (N, nx) through a cached CasADi map; (N, n_out)."""
+    n = x.shape[0]
+    ck = (key, n)
+    fmap = model.cache.get(ck)
+    if fmap is None:
+        fmap = model.cache[ck] = fun.map(n)
+    args = [x.T]
+    if zeros_inputs:
+        args += [np.zeros((model.nu, n)), np.zeros((model.nF, n))]
+    return np.asarray(fmap(*args), dtype=float).T
 
 
 def _phi(p: np.ndarray, K: float) -> np.ndarray:
@@ -248,14 +267,16 @@ def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np
     return out
 
 
-def invariants(model: HSDModel, x: np.ndarray) -> dict[str, np.ndarray]:
+def invariants(model: Plant, x: np.ndarray) -> dict[str, np.ndarray]:
     """Conserved quantities per sample (m^3), see the module docstring.
+
+    Evaluated from the plant's ``invariants`` function (two per leg with a locked rod
+    side, named ``side_A``, ``side_B``, prefixed ``leg<i>.`` with several legs).
 
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run (its parameters and options select the
-        volume, accumulator and damper laws).
+    model : Plant
+        The plant that produced the run (any plant; the one-leg ``HSDModel``).
     x : ndarray (N, nx)
         States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
         Pa gauge[, m^3/s, Pa gauge[, V]]).
@@ -266,16 +287,5 @@ def invariants(model: HSDModel, x: np.ndarray) -> dict[str, np.ndarray]:
         ``side_A`` (chamber A + tube + accumulator oil side; only with the damper:
         otherwise chamber A alone) and ``side_B``, arrays (N,).
     """
-    p = model.params
-    K = p.oil.K
-    y, pA, pB = x[:, 0], x[:, 2], x[:, 3]
-    V_A, V_B = _volumes(model, y)
-    passive = model.options.damper == "passive"
-    Voil = _V_oil(model, x[:, 5]) if passive else np.zeros_like(y)
-    if model.options.volumes == "varying":
-        side_A = np.exp(pA / K) * V_A + (np.exp(x[:, 5] / K) * Voil if passive else 0.0)
-        side_B = np.exp(pB / K) * V_B
-    else:
-        side_A = V_A / K * pA - p.A_A * y + Voil
-        side_B = V_B / K * pB + p.A_B * y
-    return {"side_A": side_A, "side_B": side_B}
+    c = _mapped(model, "invariants_map", model.invariants, np.asarray(x, dtype=float))
+    return {name: c[:, i] for i, name in enumerate(model.invariant_names)}

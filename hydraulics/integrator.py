@@ -36,7 +36,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from hydraulics.model import HSDModel
+from hydraulics.plant import Plant
 from rbs_hsd.errors import ParameterError
 
 _GAMMA = 0.4358665215084590
@@ -86,14 +86,15 @@ def _lu_solver(M: ca.SX):
     return solve
 
 
-def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
+def interval_function(model: Plant, *, dt: float, substeps: int = 2,
                       newton: int = 3, linsolve: str = "lu",
                       track_min: bool = False) -> ca.Function:
     """One output interval of length ``dt`` as a CasADi function.
 
     Parameters
     ----------
-    model : HSDModel
+    model : Plant
+        Any plant (:mod:`hydraulics.plant`); the one-leg :class:`~hydraulics.model.HSDModel`.
     dt : float
         Output interval, s.
     substeps : int
@@ -104,7 +105,8 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
         Newton linear solve: symbolic LU without pivoting (default) or the dense
         symbolic inverse (the original implementation; same result to rounding).
     track_min : bool
-        Add a third output ``pmin`` (2,): the smallest p_A and p_B (Pa gauge) over
+        Add a third output ``pmin`` (one per ``model.pressure_index``, the chamber
+        pressures p_A, p_B of each leg): the smallest pressures (Pa gauge) over
         every stage value and substep end of the interval, for the cavitation guard
         between output samples.
 
@@ -112,7 +114,8 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
     -------
     casadi.Function
         ``(x0, u, F0, F1) -> (x1, corr)``: states (SI) at the start and end of the
-        interval, the command u (V, constant), the load at both ends (N, linear in
+        interval, the inputs u (``model.input_names``, V, constant over the interval),
+        the loads at both ends (``model.load_names``, N, linear in
         between); ``corr`` is the largest last Newton correction of the interval in
         scaled units (a convergence measure: small when the iteration converged).
         With ``track_min``: ``(x1, corr, pmin)``.
@@ -128,9 +131,9 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
     nx = model.nx
     s = ca.DM(model.state_scale)
     x0 = ca.SX.sym("x0", nx)
-    u = ca.SX.sym("u")
-    F0 = ca.SX.sym("F0")
-    F1 = ca.SX.sym("F1")
+    u = ca.SX.sym("u", model.nu)
+    F0 = ca.SX.sym("F0", model.nF)
+    F1 = ca.SX.sym("F1", model.nF)
     h = dt / substeps
     I = ca.SX.eye(nx)
 
@@ -139,8 +142,9 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
 
     xi = x0 / s
     corr = ca.SX(0.0)
-    # pressures are states 2 (pA) and 3 (pB) in every model variant
-    pmin_A, pmin_B = x0[2], x0[3]
+    # every chamber pressure of the plant, for the cavitation guard
+    pidx = list(model.pressure_index)
+    pmin = [x0[i] for i in pidx]
     for k in range(substeps):
         Fa = F0 + (F1 - F0) * (k / substeps)
         J = model.jac_x(xi * s, u, Fa)
@@ -165,14 +169,13 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
                 Y = Y - dY
             corr = ca.fmax(corr, ca.norm_inf(dY))
             if track_min:
-                pmin_A = ca.fmin(pmin_A, Y[2] * s[2])
-                pmin_B = ca.fmin(pmin_B, Y[3] * s[3])
+                pmin = [ca.fmin(pm, Y[i] * s[i]) for pm, i in zip(pmin, pidx, strict=True)]
             # Stage slope from the stage equation, not a new f call: stabler when stiff.
             Ks.append((Y - base) / (h * _GAMMA))
         xi = Y
     if track_min:
         fun = ca.Function("hsd_interval_tracked", [x0, u, F0, F1],
-                          [xi * s, corr, ca.vertcat(pmin_A, pmin_B)],
+                          [xi * s, corr, ca.vertcat(*pmin)],
                           ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"])
     else:
         fun = ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
@@ -181,13 +184,13 @@ def interval_function(model: HSDModel, *, dt: float, substeps: int = 2,
     return fun
 
 
-def step_function(model: HSDModel, dt: float, substeps: int = 2, *, newton: int = 2,
+def step_function(model: Plant, dt: float, substeps: int = 2, *, newton: int = 2,
                   compile: bool = False) -> ca.Function:
     """One sample step for closed loops: ``(x, u, F_L) -> x_next``.
 
     Parameters
     ----------
-    model : HSDModel
+    model : Plant
     dt : float
         Sample time, s.
     substeps : int
@@ -203,7 +206,7 @@ def step_function(model: HSDModel, dt: float, substeps: int = 2, *, newton: int 
         ``(x, u, F_L) -> x_next``, SI; u (V) and F_L (N) held over the sample.
     """
     f = interval_function(model, dt=dt, substeps=substeps, newton=newton)
-    x, u, F = ca.SX.sym("x", model.nx), ca.SX.sym("u"), ca.SX.sym("F_L")
+    x, u, F = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("F_L", model.nF)
     step = ca.Function("hsd_step", [x, u, F], [f(x, u, F, F)[0]], ["x", "u", "F_L"], ["x_next"])
     return compiled(step) if compile else step
 

@@ -46,31 +46,25 @@ over a band of ``seat_band`` so that Newton iterations see a smooth function.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from hydraulics.leg import LEG_OUTPUT_UNITS, LEG_OUTPUTS, LegSubsystem
+from hydraulics.mechanics import MovingMass
 from hydraulics.params import HSDParams
-from hydraulics.valve import VALVE_LAWS, ValveLaw, valve_law_from_params
+from hydraulics.plant import STATE_UNITS, Plant, assemble_plant, plant_expressions
+from hydraulics.valve import VALVE_LAWS, ValveLaw
 from rbs_hsd.errors import ModelError, ParameterError
 
 DAMPERS = ("passive", "none")
 ACCUMULATORS = ("polytropic", "constant")
 VOLUMES = ("varying", "constant")
 
-OUTPUT_NAMES = ("pA", "pB", "pL", "qv", "dp_valve", "P_valve")
-OUTPUT_UNITS = {
-    "pA": "Pa gauge", "pB": "Pa gauge", "pL": "Pa", "qv": "m^3/s", "dp_valve": "Pa",
-    "P_valve": "W",
-}
-STATE_UNITS = {
-    "y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge", "qc": "m^3/s",
-    "pa": "Pa gauge", "u_eff": "V",
-}
-# Engineering units the integrator works in (mm, 10 mm/s, MPa, 6 L/min, MPa, V).
-_SCALE = {"y": 1e-3, "v": 1e-2, "pA": 1e6, "pB": 1e6, "qc": 1e-4, "pa": 1e6, "u_eff": 1.0}
+OUTPUT_NAMES = LEG_OUTPUTS
+OUTPUT_UNITS = LEG_OUTPUT_UNITS
 
 
 class AccumulatorInactiveWarning(UserWarning):
@@ -122,24 +116,21 @@ class ModelOptions:
             raise ParameterError(f"model option u_leak = {self.u_leak!r} V must be > 0")
 
 
-@dataclass(frozen=True, eq=False)
-class HSDModel:
-    """The built model: CasADi functions of one (params, options) pair.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class HSDModel(Plant):
+    """The one-leg plant: a :class:`~hydraulics.mechanics.MovingMass` on one leg.
+
+    Built by :func:`build_model` from :class:`~hydraulics.leg.LegSubsystem` and
+    :class:`~hydraulics.mechanics.MovingMass` through :func:`hydraulics.plant.assemble_plant`:
+    the attributes of :class:`~hydraulics.plant.Plant` plus the one-leg functions below.
 
     Attributes
     ----------
     params : HSDParams
     options : ModelOptions
-    nx : int
-        Number of states.
     state_names : tuple of str
         ``("y", "v", "pA", "pB", "qc", "pa")`` with the damper, ``("y", "v", "pA", "pB")``
         without, plus ``"u_eff"`` with the valve lag.
-    state_scale : ndarray
-        Engineering scale of each state in SI (1e-3 m, 1e-2 m/s, 1e6 Pa, 1e-4 m^3/s, ...),
-        used by the integrators: they iterate on x / state_scale.
-    output_names : tuple of str
-        ``("pA", "pB", "pL", "qv", "dp_valve", "P_valve")``.
     f : casadi.Function
         ``(x, u, F_L) -> xdot``; u the valve command (V), F_L = W + F the total load
         along the cylinder axis (N).
@@ -150,8 +141,6 @@ class HSDModel:
     outputs : casadi.Function
         ``(x, u, F_L) -> [pA, pB, pL, qv, dp_valve, P_valve]`` (Pa, Pa, Pa, m^3/s, Pa, W);
         pL = pA - (A_B/A_A) pB, P_valve = dp_valve qv >= 0 the power dissipated in the valve.
-    jac_x, jac_u, jac_F : casadi.Function
-        Jacobians of ``f`` with respect to x, u, F_L (same inputs as ``f``).
     dp_jac_x, jac_dp, dp_jac_F : casadi.Function
         Jacobians of ``f_dp`` with respect to x, dp_v, F_L.
     valve_flow, valve_dp : casadi.Function
@@ -160,20 +149,15 @@ class HSDModel:
     oil_volume_acc : casadi.Function
         ``(pa) -> V_oil`` (m^3), the accumulator oil-side volume law, and
         ``acc_capacitance`` ``(pa) -> dV_oil/dpa`` (m^3/Pa).
+    valve_law : ValveLaw
+        The valve law (one implementation, CasADi and NumPy).
+    has_lag : bool
+        The spool lag state ``u_eff`` is present.
     """
 
     params: HSDParams
     options: ModelOptions
-    nx: int
-    state_names: tuple
-    state_scale: np.ndarray
-    output_names: tuple
-    f: ca.Function
     f_dp: ca.Function
-    outputs: ca.Function
-    jac_x: ca.Function
-    jac_u: ca.Function
-    jac_F: ca.Function
     dp_jac_x: ca.Function
     jac_dp: ca.Function
     dp_jac_F: ca.Function
@@ -183,34 +167,11 @@ class HSDModel:
     acc_capacitance: ca.Function
     valve_law: ValveLaw
     has_lag: bool
-    cache: dict = field(default_factory=dict, repr=False)
 
-    def index(self, name: str) -> int:
-        """Index of the state ``name`` in x."""
-        try:
-            return self.state_names.index(name)
-        except ValueError:
-            raise ModelError(f"model has no state {name!r}; states are {self.state_names}") from None
-
-    def rhs(self, x, u: float, F_L: float) -> np.ndarray:
-        """Evaluate the state derivative ``f(x, u, F_L)`` numerically.
-
-        Parameters
-        ----------
-        x : array_like (nx,)
-            State in SI, ordered as :attr:`state_names` (m, m/s, Pa gauge, Pa gauge,
-            m^3/s, Pa gauge [, V]).
-        u : float
-            Valve command, V.
-        F_L : float
-            Total load along the cylinder axis, N (static W plus shock force).
-
-        Returns
-        -------
-        ndarray (nx,)
-            dx/dt in SI per second (m/s, m/s^2, Pa/s, Pa/s, m^3/s^2, Pa/s [, V/s]).
-        """
-        return np.asarray(self.f(x, u, F_L), dtype=float).ravel()
+    @property
+    def leg(self) -> LegSubsystem:
+        """The plant's leg subsystem."""
+        return self.legs[0]
 
     def linearize(self, x0, *, u0: float = 5.0, F0: float | None = None) -> dict[str, np.ndarray]:
         """Jacobians of the right-hand side at (x0, u0, F0), SI.
@@ -240,112 +201,33 @@ class HSDModel:
         return {"A": A, "B_u": Bu, "B_dp": Bdp, "E": E}
 
 
-def _smoothmax0(x, w: float):
-    """Smooth max(x, 0) with a hyperbolic joint of width w (same unit as x)."""
-    return 0.5 * (x + ca.sqrt(x * x + w * w))
-
-
 def _build(params: HSDParams, options: ModelOptions) -> HSDModel:
-    p = params
-    act, oil, acc = p.actuator, p.oil, p.accumulator
-    K, m, b = oil.K, p.load.m, act.b
-    A_A, A_B = p.A_A, p.A_B
-    passive = options.damper == "passive"
-    has_lag = bool(passive and options.valve_lag and p.valve.tau > 0)
-    names = ["y", "v", "pA", "pB"] + (["qc", "pa"] if passive else []) + (["u_eff"] if has_lag else [])
-    nx = len(names)
-
-    x = ca.SX.sym("x", nx)
-    u = ca.SX.sym("u")
-    dpv_in = ca.SX.sym("dp_v")
+    leg = LegSubsystem(params, options)
+    mass = MovingMass(m=params.load.m)
+    base = assemble_plant(mass, [leg])
+    x = ca.SX.sym("x", base.nx)
+    dpv = ca.SX.sym("dp_v")
     F_L = ca.SX.sym("F_L")
-    y, v, pA, pB = x[0], x[1], x[2], x[3]
+    xdot_dp = plant_expressions(mass, [leg], x, dpv, F_L, drop_source=True)[0]
+    dp_ins, dp_names = [x, dpv, F_L], ["x", "dp_v", "F_L"]
 
-    if options.volumes == "varying":
-        V_A = act.V_A0 + A_A * (act.y_s - y)
-        V_B = act.V_B0 + A_B * (act.h - act.y_s + y)
-    else:
-        V_A = float(p.V_A(0.0))
-        V_B = float(p.V_B(0.0))
+    def jac(expr, wrt, name):
+        return ca.Function(name, dp_ins, [ca.jacobian(expr, wrt)], dp_names, [name])
 
-    law = valve_law_from_params(p, options.valve, u_leak=options.u_leak)
-
-    # Accumulator oil-side volume law (m^3) of the gas pressure (Pa gauge).
-    pa_sym = ca.SX.sym("pa")
-    if options.accumulator == "constant":
-        V_oil_expr = p.C_a * pa_sym
-    else:
-        p0_abs = acc.p0 + oil.p_atm
-        p_eff = p0_abs + _smoothmax0(pa_sym - acc.p0, options.seat_band)
-        # (p0/p_eff)^(1/kappa) as exp(log(.)/kappa): its derivative reuses the same
-        # exp node, so volume and capacitance cost one exp and one log, not two pows
-        gas_ratio = ca.exp(ca.log(p0_abs / p_eff) / acc.kappa)
-        V_oil_expr = acc.V0 * (1.0 - gas_ratio) + acc.V_oil_seat / K * pa_sym
-    C_acc_expr = ca.jacobian(V_oil_expr, pa_sym)
-    oil_volume_acc = ca.Function("oil_volume_acc", [pa_sym], [V_oil_expr], ["pa"], ["V_oil"])
-    acc_capacitance = ca.Function("acc_capacitance", [pa_sym], [C_acc_expr], ["pa"], ["C_acc"])
-    # both laws from one evaluation (shared subexpressions) for the right-hand side
-    acc_law = ca.Function("acc_law", [pa_sym], [V_oil_expr, C_acc_expr])
-
-    def rhs(dp_valve_of_q, lag_rate):
-        vdot = (F_L - b * v - A_A * pA + A_B * pB) / m
-        if passive:
-            qc, pa = x[4], x[5]
-            dp_v = dp_valve_of_q(qc)
-            Vo, C_acc = acc_law(pa)
-            if options.volumes == "varying":
-                pAdot = K * (A_A * v - qc) / V_A
-                pBdot = -K * A_B * v / V_B
-                padot = ca.exp((pA - pa) / K) * qc / (C_acc + Vo / K)
-            else:
-                pAdot = K * (A_A * v - qc) / V_A
-                pBdot = -K * A_B * v / V_B
-                padot = qc / C_acc
-            qcdot = (pA - pa - p.R_h * qc - dp_v) / p.L_h
-            parts = [v, vdot, pAdot, pBdot, qcdot, padot]
-        else:
-            parts = [v, vdot, K * A_A * v / V_A, -K * A_B * v / V_B]
-        if has_lag:
-            parts.append(lag_rate)
-        return ca.vertcat(*parts)
-
-    u_valve = x[nx - 1] if has_lag else u
-    lag_rate = (u - x[nx - 1]) / p.valve.tau if has_lag else None
-    xdot = rhs(lambda q: law.dp(q, u_valve), lag_rate)
-    xdot_dp = rhs(lambda q: dpv_in, 0.0 if has_lag else None)
-
-    f = ca.Function("f", [x, u, F_L], [xdot], ["x", "u", "F_L"], ["xdot"])
-    f_dp = ca.Function("f_dp", [x, dpv_in, F_L], [xdot_dp], ["x", "dp_v", "F_L"], ["xdot"])
-
-    if passive:
-        qv = x[4]
-        dpv = law.dp(qv, u_valve)
-    else:
-        qv = ca.SX(0.0)
-        dpv = ca.SX(0.0)
-    pL = pA - (A_B / A_A) * pB
-    outs = ca.vertcat(pA, pB, pL, qv, dpv, dpv * qv)
-    outputs = ca.Function("outputs", [x, u, F_L], [outs], ["x", "u", "F_L"], ["y"])
-
-    def jac(expr, wrt, name, ins, in_names):
-        return ca.Function(name, ins, [ca.jacobian(expr, wrt)], in_names, [name])
-
+    law = leg.valve_law
     q_s, dp_s, u_s = ca.SX.sym("q"), ca.SX.sym("dp"), ca.SX.sym("u")
-    scale = np.array([_SCALE[n] for n in names])
+    fields = {k: getattr(base, k) for k in base.__dataclass_fields__}
     return HSDModel(
-        params=p, options=options, nx=nx, state_names=tuple(names), state_scale=scale,
-        output_names=OUTPUT_NAMES, f=f, f_dp=f_dp, outputs=outputs,
-        jac_x=jac(xdot, x, "jac_x", [x, u, F_L], ["x", "u", "F_L"]),
-        jac_u=jac(xdot, u, "jac_u", [x, u, F_L], ["x", "u", "F_L"]),
-        jac_F=jac(xdot, F_L, "jac_F", [x, u, F_L], ["x", "u", "F_L"]),
-        dp_jac_x=jac(xdot_dp, x, "dp_jac_x", [x, dpv_in, F_L], ["x", "dp_v", "F_L"]),
-        jac_dp=jac(xdot_dp, dpv_in, "jac_dp", [x, dpv_in, F_L], ["x", "dp_v", "F_L"]),
-        dp_jac_F=jac(xdot_dp, F_L, "dp_jac_F", [x, dpv_in, F_L], ["x", "dp_v", "F_L"]),
+        **fields, params=params, options=options,
+        f_dp=ca.Function("f_dp", dp_ins, [xdot_dp], dp_names, ["xdot"]),
+        dp_jac_x=jac(xdot_dp, x, "dp_jac_x"), jac_dp=jac(xdot_dp, dpv, "jac_dp"),
+        dp_jac_F=jac(xdot_dp, F_L, "dp_jac_F"),
         valve_flow=ca.Function("valve_flow", [dp_s, u_s], [law.flow(dp_s, u_s)], ["dp", "u"], ["q"]),
         valve_dp=ca.Function("valve_dp", [q_s, u_s], [law.dp(q_s, u_s)], ["q", "u"], ["dp"]),
-        oil_volume_acc=oil_volume_acc, acc_capacitance=acc_capacitance,
-        valve_law=law, has_lag=has_lag,
+        oil_volume_acc=leg.oil_volume_acc, acc_capacitance=leg.acc_capacitance,
+        valve_law=law, has_lag=leg.has_lag,
     )
+
 
 
 _CACHE: dict[Any, HSDModel] = {}

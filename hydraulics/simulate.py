@@ -18,6 +18,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
+from hydraulics.horizon import CHUNK, call, piece_function, pieces, run_horizon
 from hydraulics.integrator import compiled, interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
 from hydraulics.params import HSDParams
@@ -278,14 +279,14 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
     """
     from hydraulics.energy import dissipated_energy
 
-    pA = x[:, 2]
+    pA = x[:, model.index("pA")]
     p_set = float(pA[0])
     peak = float(pA.max())
     diss = dissipated_energy(model, t=t, x=x, outputs=outputs)
     return SimMetrics(
         p_set=p_set, peak_pA=peak, delta_p=(peak - p_set) / p_set,
         settling_s=settling_time(t, pA, F_L), min_pA=float(pA.min()),
-        min_pB=float(x[:, 3].min()), energy_J=float(diss["total"][-1]),
+        min_pB=float(x[:, model.index("pB")].min()), energy_J=float(diss["total"][-1]),
     )
 
 
@@ -293,24 +294,21 @@ class CavitationError(SolverError):
     """A chamber pressure fell below the oil's vapour pressure: the model is not valid."""
 
 
-_CHAMBERS = (("A (piston side)", 2), ("B (rod side)", 3))
-
-
 def _first_cavitation(model: HSDModel, p: np.ndarray) -> tuple[int, int] | None:
-    """(index, chamber) of the first row of ``p`` (N, 2: pA, pB gauge) below vapour."""
-    oil = model.params.oil
+    """(index, chamber) of the first row of ``p`` (N, chambers, Pa gauge) below vapour."""
+    oil = model.legs[0].params.oil
     bad = (p + oil.p_atm) < oil.p_vapour_abs
     rows = np.nonzero(bad.any(axis=1))[0]
     if rows.size == 0:
         return None
     k = int(rows[0])
-    return k, (0 if bad[k, 0] else 1)
+    return k, int(np.argmax(bad[k]))
 
 
 def _cavitation_error(model: HSDModel, chamber: int, p_gauge: float, when: str) -> CavitationError:
-    oil = model.params.oil
+    oil = model.legs[0].params.oil
     return CavitationError(
-        f"cavitation in chamber {_CHAMBERS[chamber][0]} at t = {when}: absolute pressure "
+        f"cavitation in chamber {model.chamber_names[chamber]} at t = {when}: absolute pressure "
         f"{p_gauge + oil.p_atm:.6g} Pa below the vapour pressure {oil.p_vapour_abs:.6g} Pa "
         "(the model is not valid there; reduce the shock or raise p_B0)")
 
@@ -321,17 +319,19 @@ def check_cavitation(model: HSDModel, t: np.ndarray, x: np.ndarray, *,
 
     Parameters
     ----------
-    model : HSDModel
+    model : Plant
+        Any plant; its ``pressure_index`` names the chamber pressures.
     t : ndarray (N,)
         Sample times, s.
     x : ndarray (N, nx)
-        States (SI); columns 2 and 3 are p_A and p_B, Pa gauge.
-    pmin : ndarray (N - 1, 2), optional
-        Smallest p_A, p_B inside each interval (Pa gauge; the integrator's stage values,
+        States (SI); the columns ``model.pressure_index`` are p_A, p_B (Pa gauge).
+    pmin : ndarray (N - 1, n_chambers), optional
+        Smallest chamber pressures inside each interval (Pa gauge; the integrator's stage values,
         ``interval_function(..., track_min=True)``); the earlier of a sample and an
         interval below the vapour pressure is reported.
     """
-    hit = _first_cavitation(model, x[:, 2:4])
+    cols = list(model.pressure_index)
+    hit = _first_cavitation(model, x[:, cols])
     hit_i = None if pmin is None else _first_cavitation(model, np.asarray(pmin, dtype=float))
     if hit_i is not None and (hit is None or hit_i[0] < hit[0]):
         k, c = hit_i
@@ -339,7 +339,7 @@ def check_cavitation(model: HSDModel, t: np.ndarray, x: np.ndarray, *,
                                 f"{t[k]:.6g}..{t[k + 1]:.6g} s (inside an output interval)")
     if hit is not None:
         k, c = hit
-        raise _cavitation_error(model, c, float(x[k, 2 + c]), f"{t[k]:.6g} s")
+        raise _cavitation_error(model, c, float(x[k, cols[c]]), f"{t[k]:.6g} s")
 
 
 def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
@@ -461,50 +461,35 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
 
 def _outputs(model: HSDModel, x: np.ndarray, uu: np.ndarray, F_L: np.ndarray, *,
              compile: bool = False) -> np.ndarray:
-    """model.outputs at every sample, (N, 6), through a cached map of _CHUNK samples."""
+    """model.outputs at every sample, (N, n_out), through a cached map of CHUNK samples."""
     N = x.shape[0]
 
     def build():
-        fmap = model.outputs.map(_CHUNK)
+        fmap = model.outputs.map(CHUNK)
         return compiled(fmap) if compile else fmap
 
-    fmap = _cached(model, ("outputs_map", _CHUNK, bool(compile)), build)
-    n_pad = -(-N // _CHUNK) * _CHUNK
-    # pad with copies of the last sample (finite, cheap) and cut the result back
-    xp = np.empty((n_pad, model.nx))
-    xp[:N] = x
-    xp[N:] = x[-1]
-    up = np.empty(n_pad)
-    up[:N] = uu
-    up[N:] = uu[-1]
-    Fp = np.empty(n_pad)
-    Fp[:N] = F_L
-    Fp[N:] = F_L[-1]
+    fmap = _cached(model, ("outputs_map", CHUNK, bool(compile)), build)
+    n_pad = -(-N // CHUNK) * CHUNK
+
+    def padded(a):
+        # pad with copies of the last sample (finite, cheap) and cut the result back
+        a = np.asarray(a, dtype=float).reshape(N, -1)
+        out = np.empty((n_pad, a.shape[1]))
+        out[:N] = a
+        out[N:] = a[-1]
+        return out
+
+    xp, up, Fp = padded(x), padded(uu), padded(F_L)
     out = np.empty((n_pad, len(model.output_names)))
-    for i0 in range(0, n_pad, _CHUNK):
-        sl = slice(i0, i0 + _CHUNK)
-        _call(fmap, [xp[sl], up[sl], Fp[sl]], [out[sl]])
+    for i0 in range(0, n_pad, CHUNK):
+        sl = slice(i0, i0 + CHUNK)
+        call(fmap, [xp[sl], up[sl], Fp[sl]], [out[sl]])
     return out[:N]
 
 
-_CHUNK = 1024
-"""Longest horizon piece of one ``mapaccum`` call (pieces are powers of two)."""
-_COMPILE_PIECES_FROM = 4 * _CHUNK
+_COMPILE_PIECES_FROM = 4 * CHUNK
 """Runs of at least this many intervals also compile the full piece and the outputs map
 (~0.5 s once per model and step, cached on disk; saves ~20 % of a long run)."""
-
-
-def _pieces(n: int) -> list[int]:
-    """``n`` as a sum of ``_CHUNK``s and distinct smaller powers of two, longest first."""
-    out = [_CHUNK] * (n // _CHUNK)
-    r = n % _CHUNK
-    bit = _CHUNK >> 1
-    while r:
-        if r & bit:
-            out.append(bit)
-            r -= bit
-        bit >>= 1
-    return out
 
 
 def _cached(model: HSDModel, key, build):
@@ -512,20 +497,6 @@ def _cached(model: HSDModel, key, build):
     if fun is None:
         fun = model.cache[key] = build()
     return fun
-
-
-def _call(fun, args, results) -> None:
-    """Evaluate ``fun`` numerically into preallocated float64 arrays (no DM copies).
-
-    ``args`` and ``results`` are contiguous float64 NumPy arrays laid out as CasADi's
-    column-major inputs and outputs (an (n, k) C-order array is a k x n CasADi matrix).
-    """
-    buf, trigger = fun.buffer()
-    for i, a in enumerate(args):
-        buf.set_arg(i, memoryview(a))
-    for i, r in enumerate(results):
-        buf.set_res(i, memoryview(r))
-    trigger()
 
 
 def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: int,
@@ -549,7 +520,7 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
         describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
                  f"grid) and {newton} Newton iterations")
     solver.update(dt=dt, substeps=refine * substeps, grid_refinement=refine)
-    return xf[::refine], wall, solver, pminf.reshape(N, refine, 2).min(axis=1)
+    return xf[::refine], wall, solver, pminf.reshape(N, refine, -1).min(axis=1)
 
 
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
@@ -576,31 +547,23 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     big = compile and N >= _COMPILE_PIECES_FROM
 
     def piece(n):
-        if n == _CHUNK and big:
+        if n == CHUNK and big:
             # the full-length piece compiled as a whole: a C loop, ~20 % faster than
             # the CasADi VM stepping through the compiled interval function
-            return compiled(interval().mapaccum(f"hsd_horizon_{n}", n))
-        return fun.mapaccum("hsd_horizon", n)
+            return compiled(piece_function(interval(), n, n_carry=1, name="hsd_horizon"))
+        return piece_function(fun, n, n_carry=1, name="hsd_horizon")
 
-    nx = model.nx
-    X = np.empty((N + 1, nx))
-    X[0] = x0
-    corr = np.empty(N)
-    pmin = np.empty((N, 2))
-    u_in = np.ascontiguousarray(uu[:-1], dtype=float)
-    F0 = np.ascontiguousarray(F_L[:-1], dtype=float)
-    F1 = np.ascontiguousarray(F_L[1:], dtype=float)
-    wall = 0.0
-    i0 = 0
-    for n in _pieces(N):
-        acc = _cached(model, fkey + ("mapaccum", n, n == _CHUNK and big), lambda n=n: piece(n))
-        sl = slice(i0, i0 + n)
-        t_wall = time.perf_counter()
-        _call(acc, [np.ascontiguousarray(X[i0]), u_in[sl], F0[sl], F1[sl]],
-              [X[i0 + 1:i0 + n + 1], corr[sl], pmin[sl]])
-        wall += time.perf_counter() - t_wall
-        finite = np.isfinite(X[i0 + 1:i0 + n + 1]).all(axis=1)
-        bad = np.nonzero(~finite | ~(corr[sl] <= NEWTON_TOL))[0]
+    nch = len(model.pressure_index)
+    u_in = np.asarray(uu[:-1], dtype=float)
+    F0, F1 = np.asarray(F_L[:-1], dtype=float), np.asarray(F_L[1:], dtype=float)
+    wall = [0.0]
+    t_piece = [time.perf_counter()]
+
+    def after(i0, n, res):
+        wall[0] += time.perf_counter() - t_piece[0]
+        Xn, corr, pmin = res
+        finite = np.isfinite(Xn[i0:i0 + n]).all(axis=1)
+        bad = np.nonzero(~finite | ~(corr[i0:i0 + n, 0] <= NEWTON_TOL))[0]
         # a cavitating chamber usually makes the Newton iteration fail right after:
         # report the cause (cavitation) when it comes first
         # (only intervals before a failed one: a diverging iteration gives garbage)
@@ -612,12 +575,25 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
         if bad.size:
             k = i0 + int(bad[0])
             why = "NaN/inf state" if not finite[bad[0]] else (
-                f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
+                f"Newton correction {corr[k, 0]:.3g} > {NEWTON_TOL:g} (scaled units) not converged")
             raise SolverError(
                 f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
                 f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with "
                 f"{describe or f'{substeps} substeps and {newton} Newton iterations'}: {why}")
-        i0 += n
+        t_piece[0] = time.perf_counter()
+
+    def cached_piece(n):
+        return _cached(model, fkey + ("mapaccum", n, n == CHUNK and big), lambda: piece(n))
+
+    for n in set(pieces(N)):
+        cached_piece(n)  # built before the clock starts
+    t_piece[0] = time.perf_counter()
+    Xn, corr, pmin = run_horizon(
+        n=N, carry0=[x0], sequences=[u_in, F0, F1], piece=cached_piece,
+        n_out=(model.nx, 1, nch), after_piece=after)
+    X = np.vstack([np.asarray(x0, dtype=float)[None, :], Xn])
+    corr = corr[:, 0]
+    wall = wall[0]
     solver = dict(method="sdirk3 (Alexander, order 3, L-stable)", dt=dt, substeps=substeps,
                   newton=newton, newton_tol=NEWTON_TOL, compiled=compile,
                   max_newton_correction=float(corr.max()) if corr.size else 0.0,

@@ -197,7 +197,8 @@ def test_tracked_interval_is_the_same_step_and_bounds_the_pressures():
 
 
 def test_horizon_pieces_cover_the_run_exactly():
-    from hydraulics.simulate import _CHUNK, _pieces
+    from hydraulics.horizon import CHUNK as _CHUNK
+    from hydraulics.horizon import pieces as _pieces
 
     for n in (1, 2, 1023, 1024, 1025, 3 * 1024 + 77):
         pcs = _pieces(n)

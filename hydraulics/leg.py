@@ -1,0 +1,217 @@
+"""The leg subsystem: one servo-hydraulic cylinder with its shock damper, as equations.
+
+A leg is a component between two bodies (as Project Chrono's ``ChHydraulicActuator``):
+it takes the piston's axial displacement ``y`` (m, positive when the load pushes the
+piston in) and velocity ``v`` (m/s) from the mechanical load that carries it, and the
+valve command, and gives back its state derivatives, the axial force it exerts on the
+load, its outputs, its dissipated power and its conserved oil quantities. It knows
+nothing about what it carries; :mod:`hydraulics.plant` assembles legs with a
+mechanical load (:mod:`hydraulics.mechanics`) into one right-hand side.
+
+Leg states (passive damper), gauge pressures, SI:
+
+======  =====================================================================
+``pA``  piston-side (chamber A) pressure, Pa gauge
+``pB``  rod-side (chamber B) pressure, Pa gauge (locked rod side)
+``qc``  tube flow from chamber A towards the accumulator, m^3/s
+``pa``  accumulator gas pressure, Pa gauge
+``u_eff`` spool position, V (only with the valve lag)
+======  =====================================================================
+
+``damper="none"`` seals chamber A (states pA, pB). Equations (V_A = V_A0 +
+A_A (y_s - y), V_B = V_B0 + A_B (h - y_s + y) with ``volumes="varying"``)::
+
+    force on the load  F = A_A pA - A_B pB + b v       (b: the cylinder's viscous friction)
+    L_h dqc/dt = pA - pa - R_h qc - dp_v(qc, u)
+    (V_A/K) dpA/dt = A_A v - qc,   (V_B/K) dpB/dt = -A_B v,
+    dpa/dt = exp((pA - pa)/K) qc / (C_acc(pa) + V_oil(pa)/K)
+
+(``volumes="constant"``: C_A, C_B at y = 0 and dpa/dt = qc / C_acc, Eq. 47 as printed).
+The accumulator laws and the valve laws are those of :mod:`hydraulics.model` and
+:mod:`hydraulics.valve`; ``docs/model.md`` gives the derivation and the conventions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from hydraulics.valve import ValveLaw, valve_law_from_params
+
+#: Engineering scale of each leg state (MPa, 6 L/min, MPa, V) the integrators iterate in.
+LEG_SCALE = {"pA": 1e6, "pB": 1e6, "qc": 1e-4, "pa": 1e6, "u_eff": 1.0}
+#: Output names of one leg and their units.
+LEG_OUTPUTS = ("pA", "pB", "pL", "qv", "dp_valve", "P_valve")
+LEG_OUTPUT_UNITS = {"pA": "Pa gauge", "pB": "Pa gauge", "pL": "Pa", "qv": "m^3/s",
+                    "dp_valve": "Pa", "P_valve": "W"}
+#: Dissipated power terms of one leg, W.
+LEG_POWERS = ("valve", "tube", "viscous")
+#: Conserved oil quantities of one leg (locked rod side), m^3.
+LEG_INVARIANTS = ("side_A", "side_B")
+
+
+def _smoothmax0(x, w: float):
+    """Smooth max(x, 0) with a hyperbolic joint of width w (same unit as x)."""
+    return 0.5 * (x + ca.sqrt(x * x + w * w))
+
+
+@dataclass(frozen=True)
+class LegEquations:
+    """What one leg contributes to a plant, as CasADi expressions.
+
+    Attributes
+    ----------
+    xdot : casadi.SX
+        Derivatives of the leg's own states (SI per second).
+    force : casadi.SX
+        Axial force of the leg on the load, N, positive opposing ``y`` (pushing the
+        load back out).
+    outputs : casadi.SX
+        :data:`LEG_OUTPUTS` (Pa, Pa, Pa, m^3/s, Pa, W).
+    power : casadi.SX
+        :data:`LEG_POWERS` dissipated power, W (valve dp_v qc, tube R_h qc^2,
+        viscous b v^2).
+    invariants : casadi.SX
+        :data:`LEG_INVARIANTS`, m^3 (constant over any run with a locked rod side).
+    """
+
+    xdot: ca.SX
+    force: ca.SX
+    outputs: ca.SX
+    power: ca.SX
+    invariants: ca.SX
+
+
+class LegSubsystem:
+    """One leg's hydraulics for a parameter set and model options.
+
+    Parameters
+    ----------
+    params : HSDParams
+        The leg's parameters (only the hydraulic and actuator sections are used; the
+        load section belongs to the mechanical load).
+    options : ModelOptions
+        Damper, valve law, accumulator law, volumes, valve lag, seat band, leakage.
+    """
+
+    def __init__(self, params, options) -> None:
+        self.params = params
+        self.options = options
+        p = params
+        self.passive = options.damper == "passive"
+        self.has_lag = bool(self.passive and options.valve_lag and p.valve.tau > 0)
+        names = ["pA", "pB"] + (["qc", "pa"] if self.passive else []) + \
+            (["u_eff"] if self.has_lag else [])
+        self.state_names: tuple[str, ...] = tuple(names)
+        self.state_scale = np.array([LEG_SCALE[n] for n in names])
+        self.valve_law: ValveLaw = valve_law_from_params(p, options.valve, u_leak=options.u_leak)
+        self._build_accumulator()
+
+    @property
+    def nx(self) -> int:
+        """Number of leg states."""
+        return len(self.state_names)
+
+    def _build_accumulator(self) -> None:
+        p, o = self.params, self.options
+        K, acc = p.oil.K, p.accumulator
+        pa = ca.SX.sym("pa")
+        if o.accumulator == "constant":
+            V_oil = p.C_a * pa
+        else:
+            p0_abs = acc.p0 + p.oil.p_atm
+            p_eff = p0_abs + _smoothmax0(pa - acc.p0, o.seat_band)
+            # (p0/p_eff)^(1/kappa) as exp(log(.)/kappa): its derivative reuses the same
+            # exp node, so volume and capacitance cost one exp and one log, not two pows
+            gas_ratio = ca.exp(ca.log(p0_abs / p_eff) / acc.kappa)
+            V_oil = acc.V0 * (1.0 - gas_ratio) + acc.V_oil_seat / K * pa
+        C_acc = ca.jacobian(V_oil, pa)
+        self.oil_volume_acc = ca.Function("oil_volume_acc", [pa], [V_oil], ["pa"], ["V_oil"])
+        self.acc_capacitance = ca.Function("acc_capacitance", [pa], [C_acc], ["pa"], ["C_acc"])
+        # both laws from one evaluation (shared subexpressions) for the right-hand side
+        self._acc_law = ca.Function("acc_law", [pa], [V_oil, C_acc])
+
+    def volumes(self, y):
+        """Chamber volumes V_A, V_B (m^3) at the displacement y (m); SX or NumPy."""
+        p, act = self.params, self.params.actuator
+        if self.options.volumes == "varying":
+            return (act.V_A0 + p.A_A * (act.y_s - y), act.V_B0 + p.A_B * (act.h - act.y_s + y))
+        return float(p.V_A(0.0)), float(p.V_B(0.0))
+
+    def equations(self, y, v, xl, u, *, valve_dp: Callable | None = None) -> LegEquations:
+        """The leg's equations at displacement y, velocity v, leg state xl, command u.
+
+        Parameters
+        ----------
+        y, v : casadi.SX
+            Piston displacement (m) and velocity (m/s) from the mechanical load.
+        xl : casadi.SX
+            Leg states, ordered as :attr:`state_names`.
+        u : casadi.SX
+            Valve command, V (the spool follows it with the lag when there is one).
+        valve_dp : callable, optional
+            ``q -> dp`` replacing the valve law (an ideal pressure-drop source, for
+            the design model's virtual input); the spool state is then frozen.
+
+        Returns
+        -------
+        LegEquations
+        """
+        p, o = self.params, self.options
+        K, A_A, A_B, b = p.oil.K, p.A_A, p.A_B, p.actuator.b
+        pA, pB = xl[0], xl[1]
+        V_A, V_B = self.volumes(y)
+        force = A_A * pA - A_B * pB + b * v
+        if self.passive:
+            qc, pa = xl[2], xl[3]
+            u_valve = xl[4] if self.has_lag else u
+            dp_v = self.valve_law.dp(qc, u_valve) if valve_dp is None else valve_dp(qc)
+            Vo, C_acc = self._acc_law(pa)
+            pAdot = K * (A_A * v - qc) / V_A
+            pBdot = -K * A_B * v / V_B
+            if o.volumes == "varying":
+                padot = ca.exp((pA - pa) / K) * qc / (C_acc + Vo / K)
+            else:
+                padot = qc / C_acc
+            qcdot = (pA - pa - p.R_h * qc - dp_v) / p.L_h
+            parts = [pAdot, pBdot, qcdot, padot]
+            if self.has_lag:
+                parts.append(0.0 if valve_dp is not None else (u - xl[4]) / p.valve.tau)
+            qv, P_valve, P_tube = qc, dp_v * qc, p.R_h * qc * qc
+        else:
+            parts = [K * A_A * v / V_A, -K * A_B * v / V_B]
+            qv = dp_v = P_valve = P_tube = ca.SX(0.0)
+            Vo = pa = None
+        pL = pA - (A_B / A_A) * pB
+        if o.volumes == "varying":
+            side_A = ca.exp(pA / K) * V_A + (ca.exp(pa / K) * Vo if self.passive else 0.0)
+            side_B = ca.exp(pB / K) * V_B
+        else:
+            side_A = V_A / K * pA - A_A * y + (Vo if self.passive else 0.0)
+            side_B = V_B / K * pB + A_B * y
+        return LegEquations(
+            xdot=ca.vertcat(*parts), force=force,
+            outputs=ca.vertcat(pA, pB, pL, qv, dp_v, P_valve),
+            power=ca.vertcat(P_valve, P_tube, b * v * v),
+            invariants=ca.vertcat(side_A, side_B))
+
+    def rest_state(self, *, W: float, u: float) -> list[float]:
+        """Leg states at rest under the axial static load W (N) and command u (V).
+
+        p_B = p_B0, p_A = (W + A_B p_B0) / A_A, no flow, gas at p_A, spool at u.
+        """
+        p = self.params
+        pA = (W + p.A_B * p.p_B0) / p.A_A
+        x = [pA, p.p_B0]
+        if self.passive:
+            x += [0.0, pA]
+        if self.has_lag:
+            x.append(float(u))
+        return x
+
+
+__all__ = ["LegSubsystem", "LegEquations", "LEG_SCALE", "LEG_OUTPUTS", "LEG_OUTPUT_UNITS",
+           "LEG_POWERS", "LEG_INVARIANTS"]

@@ -1,0 +1,259 @@
+"""A plant: a mechanical load and the leg subsystems it stands on, as one right-hand side.
+
+:func:`assemble_plant` joins a mechanical load (:mod:`hydraulics.mechanics`) and its
+legs (:class:`hydraulics.leg.LegSubsystem`) into one CasADi right-hand side with named,
+scaled states (the body's first, then each leg's), named inputs (one valve command per
+leg, V; or one valve pressure drop per leg, Pa, for the ideal drop source of the LQG
+design), named loads, outputs (each leg's), the dissipated power terms and the
+conserved oil quantities (two per leg with a locked rod side). The integrator
+(:mod:`hydraulics.integrator`), :func:`hydraulics.simulate.simulate`, the closed-loop
+driver (:mod:`controllers.loop`), the energy balance and the invariant checks take any
+:class:`Plant`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from hydraulics.leg import (
+    LEG_INVARIANTS,
+    LEG_OUTPUT_UNITS,
+    LEG_OUTPUTS,
+    LEG_POWERS,
+    LegSubsystem,
+)
+from rbs_hsd.errors import ModelError, ParameterError
+
+#: Units of the states a plant can have.
+STATE_UNITS = {"y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge", "qc": "m^3/s",
+               "pa": "Pa gauge", "u_eff": "V"}
+_CHAMBERS = ("A (piston side)", "B (rod side)")
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Plant:
+    """A built plant: CasADi functions of a mechanical load and its legs.
+
+    Attributes
+    ----------
+    load : object
+        The mechanical load (e.g. :class:`hydraulics.mechanics.MovingMass`).
+    legs : tuple of LegSubsystem
+    nx : int
+        Number of states.
+    state_names : tuple of str
+        The body's states, then each leg's (prefixed ``leg<i>.`` with several legs).
+    state_scale : ndarray (nx,)
+        Engineering scale of each state in SI; the integrators iterate on x / scale.
+    input_names : tuple of str
+        One per leg: ``u`` (valve command, V) or ``dp_v`` (ideal drop source, Pa),
+        prefixed with several legs.
+    load_names : tuple of str
+        External loads (``F_L``, N, for the moving mass).
+    output_names : tuple of str
+        Each leg's ``pA, pB, pL, qv, dp_valve, P_valve`` (prefixed with several legs).
+    f : casadi.Function
+        ``(x, u, F_L) -> xdot``.
+    outputs : casadi.Function
+        ``(x, u, F_L) -> y``, :attr:`output_names`.
+    jac_x, jac_u, jac_F : casadi.Function
+        Jacobians of ``f`` (same inputs).
+    power : casadi.Function
+        ``(x, u, F_L) -> P``: the input power of the loads, then each leg's valve,
+        tube and viscous dissipation, W (:attr:`power_names`).
+    invariants : casadi.Function
+        ``(x) -> c``: the conserved oil quantities of each leg, m^3 (:attr:`invariant_names`).
+    pressure_index : tuple of int
+        State indices of every chamber pressure (p_A, p_B of each leg), for the
+        cavitation guard.
+    chamber_names : tuple of str
+        A label per entry of :attr:`pressure_index`.
+    cache : dict
+        Built integrator functions of this plant.
+    """
+
+    load: object
+    legs: tuple
+    nx: int
+    state_names: tuple
+    state_scale: np.ndarray
+    input_names: tuple
+    load_names: tuple
+    output_names: tuple
+    f: ca.Function
+    outputs: ca.Function
+    jac_x: ca.Function
+    jac_u: ca.Function
+    jac_F: ca.Function
+    power: ca.Function
+    power_names: tuple
+    invariants: ca.Function
+    invariant_names: tuple
+    pressure_index: tuple
+    chamber_names: tuple
+    cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def nu(self) -> int:
+        """Number of inputs (one per leg)."""
+        return len(self.input_names)
+
+    @property
+    def nF(self) -> int:
+        """Number of external load channels."""
+        return len(self.load_names)
+
+    @property
+    def state_units(self) -> dict[str, str]:
+        """Unit of each state, by name."""
+        return {n: STATE_UNITS[n.split(".")[-1]] for n in self.state_names}
+
+    @property
+    def output_units(self) -> dict[str, str]:
+        """Unit of each output, by name."""
+        return {n: LEG_OUTPUT_UNITS[n.split(".")[-1]] for n in self.output_names}
+
+    def index(self, name: str) -> int:
+        """Index of the state ``name`` in x."""
+        try:
+            return self.state_names.index(name)
+        except ValueError:
+            raise ModelError(f"model has no state {name!r}; states are {self.state_names}") from None
+
+    def rhs(self, x, u, F_L) -> np.ndarray:
+        """Evaluate the state derivative ``f(x, u, F_L)`` numerically.
+
+        Parameters
+        ----------
+        x : array_like (nx,)
+            State in SI, ordered as :attr:`state_names`.
+        u : float or array_like (nu,)
+            Inputs (:attr:`input_names`): valve commands, V.
+        F_L : float or array_like (nF,)
+            External loads (:attr:`load_names`), N.
+
+        Returns
+        -------
+        ndarray (nx,)
+            dx/dt in SI per second.
+        """
+        return np.asarray(self.f(x, u, F_L), dtype=float).ravel()
+
+    def rest_state(self, *, W, u) -> np.ndarray:
+        """Rest state for the static leg loads W (N, one per leg) and commands u (V)."""
+        W = np.broadcast_to(np.asarray(W, dtype=float), (len(self.legs),))
+        uu = np.broadcast_to(np.asarray(u, dtype=float), (len(self.legs),))
+        x = list(self.load.rest_state())
+        for leg, Wi, ui in zip(self.legs, W, uu, strict=True):
+            x += leg.rest_state(W=float(Wi), u=float(ui))
+        return np.array(x, dtype=float)
+
+
+def _prefix(names, i: int, n: int) -> list[str]:
+    return list(names) if n == 1 else [f"leg{i + 1}.{s}" for s in names]
+
+
+def plant_expressions(load, legs, x, u, F, *, drop_source: bool = False):
+    """xdot, outputs, power and invariants of a load on its legs, as CasADi SX.
+
+    Parameters
+    ----------
+    load : mechanical load
+    legs : sequence of LegSubsystem
+    x, u, F : casadi.SX
+        State (nx), inputs (one per leg), loads.
+    drop_source : bool
+        The inputs are valve pressure drops (Pa), not commands (the spool is frozen).
+
+    Returns
+    -------
+    tuple of casadi.SX
+        (xdot, outputs, power, invariants).
+    """
+    nb = len(load.state_names)
+    xb = x[:nb]
+    kin = load.leg_kinematics(xb)
+    if len(kin) != len(legs):
+        raise ModelError(f"the load carries {len(kin)} legs, {len(legs)} given")
+    k = nb
+    forces, leg_dot, outs, powers, invs = [], [], [], [], []
+    for i, (leg, (y, v)) in enumerate(zip(legs, kin, strict=True)):
+        xl = x[k:k + leg.nx]
+        k += leg.nx
+        if drop_source:
+            eq = leg.equations(y, v, xl, u[i], valve_dp=lambda q, i=i: u[i])
+        else:
+            eq = leg.equations(y, v, xl, u[i])
+        forces.append(eq.force)
+        leg_dot.append(eq.xdot)
+        outs.append(eq.outputs)
+        powers.append(eq.power)
+        invs.append(eq.invariants)
+    xdot = ca.vertcat(load.dynamics(xb, forces, F), *leg_dot)
+    power = ca.vertcat(load.input_power(xb, F), *powers)
+    return xdot, ca.vertcat(*outs), power, ca.vertcat(*invs)
+
+
+def assemble_plant(load, legs, *, drop_source: bool = False) -> Plant:
+    """Join a mechanical load and its legs into one :class:`Plant`.
+
+    Parameters
+    ----------
+    load : mechanical load
+        Supplies ``state_names``, ``state_scale``, ``load_names``, ``leg_kinematics``,
+        ``dynamics``, ``input_power``, ``rest_state``.
+    legs : sequence of LegSubsystem
+        One per leg the load carries, in the load's leg order.
+    drop_source : bool
+        Inputs are each leg's valve pressure drop (Pa) instead of its command (V).
+
+    Returns
+    -------
+    Plant
+    """
+    legs = tuple(legs)
+    if not legs or not all(isinstance(g, LegSubsystem) for g in legs):
+        raise ParameterError("a plant needs one or more LegSubsystem legs")
+    n = len(legs)
+    names = list(load.state_names)
+    scale = [np.asarray(load.state_scale, dtype=float)]
+    pidx, chambers, outs, powers, invs = [], [], [], ["input"], []
+    inputs = []
+    for i, leg in enumerate(legs):
+        pidx += [len(names), len(names) + 1]
+        chambers += _prefix(_CHAMBERS, i, n) if n == 1 else \
+            [f"leg {i + 1} {c}" for c in _CHAMBERS]
+        names += _prefix(leg.state_names, i, n)
+        scale.append(leg.state_scale)
+        outs += _prefix(LEG_OUTPUTS, i, n)
+        powers += _prefix(LEG_POWERS, i, n)
+        invs += _prefix(LEG_INVARIANTS, i, n)
+        inputs += _prefix(("dp_v",) if drop_source else ("u",), i, n)
+    nx = len(names)
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", n)
+    F = ca.SX.sym("F_L", len(load.load_names))
+    xdot, y, P, c = plant_expressions(load, legs, x, u, F, drop_source=drop_source)
+    ins, in_names = [x, u, F], ["x", "u", "F_L"]
+
+    def fun(name, expr, out):
+        return ca.Function(name, ins, [expr], in_names, [out])
+
+    return Plant(
+        load=load, legs=legs, nx=nx, state_names=tuple(names),
+        state_scale=np.concatenate(scale), input_names=tuple(inputs),
+        load_names=tuple(load.load_names), output_names=tuple(outs),
+        f=fun("f", xdot, "xdot"), outputs=fun("outputs", y, "y"),
+        jac_x=fun("jac_x", ca.jacobian(xdot, x), "jac_x"),
+        jac_u=fun("jac_u", ca.jacobian(xdot, u), "jac_u"),
+        jac_F=fun("jac_F", ca.jacobian(xdot, F), "jac_F"),
+        power=fun("power", P, "P"), power_names=tuple(powers),
+        invariants=ca.Function("invariants", [x], [c], ["x"], ["c"]),
+        invariant_names=tuple(invs), pressure_index=tuple(pidx),
+        chamber_names=tuple(chambers))
+
+
+__all__ = ["Plant", "assemble_plant", "plant_expressions", "STATE_UNITS"]
