@@ -8,8 +8,8 @@ with a recorded folder:
     python benchmarks/before_after.py compare DIR    # on the new code
 
 The comparison prints, per file and numeric column, the largest relative difference
-(|new - old| / max(|old|, floor), the floor being 1e-9 of the column's largest value)
-and, for time metrics (``settling*``), the largest absolute difference in output
+(summary tables: |new - old| / |old| per entry; time series: |new - old| / max |old|
+of the column) and, for time metrics (``settling*``), the largest absolute difference in output
 samples (1 ms). Target: 1e-6 relative, time metrics within one sample. It is a
 check to run by hand around a change, not a test.
 """
@@ -42,6 +42,7 @@ RUNS = {
 }
 TABLES = ["demo/summary.csv", "demo/compare.csv", "demo/sim_none.csv", "demo/sim_passive.csv",
           "demo/sim_lqg.csv", "sim.csv", "sim_u2.csv", "lqg_sim.csv", "compare.csv"]
+ELEMENTWISE = {"summary.csv", "compare.csv"}
 SIDECARS = ["sim.csv.json", "sim_u2.csv.json", "lqg_sim.csv.json"]
 
 
@@ -88,8 +89,14 @@ def compare(old: Path, new: Path) -> int:
                 worst_t = max(worst_t, d)
                 print(f"{rel}:{c}: max |diff| {d:.3g} s ({d / DT:.2f} samples)")
                 continue
-            floor = 1e-9 * max(float(np.max(np.abs(x))), 1e-300)
-            d = float(np.max(np.abs(x - y) / np.maximum(np.abs(x), floor)))
+            if Path(rel).name in ELEMENTWISE:
+                # summary tables: every entry relative to itself
+                floor = 1e-9 * max(float(np.max(np.abs(x))), 1e-300)
+                d = float(np.max(np.abs(x - y) / np.maximum(np.abs(x), floor)))
+            else:
+                # time series: relative to the column's largest magnitude (a state that
+                # crosses zero has no meaningful entry-wise relative difference)
+                d = float(np.max(np.abs(x - y)) / max(float(np.max(np.abs(x))), 1e-300))
             worst = max(worst, d)
             if d > 1e-12:
                 print(f"{rel}:{c}: max rel diff {d:.3g}")

@@ -68,7 +68,10 @@ class LegEquations:
         Derivatives of the leg's own states (SI per second).
     force : casadi.SX
         Axial force of the leg on the load, N, positive opposing ``y`` (pushing the
-        load back out).
+        load back out): the sum of ``force_terms``.
+    force_terms : tuple of casadi.SX
+        Its parts b v, A_A p_A, -A_B p_B (N), so that a load can subtract them one by
+        one (the one-leg balance F_L - b v - A_A p_A + A_B p_B, rounding included).
     outputs : casadi.SX
         :data:`LEG_OUTPUTS` (Pa, Pa, Pa, m^3/s, Pa, W).
     power : casadi.SX
@@ -80,6 +83,7 @@ class LegEquations:
 
     xdot: ca.SX
     force: ca.SX
+    force_terms: tuple
     outputs: ca.SX
     power: ca.SX
     invariants: ca.SX
@@ -164,7 +168,8 @@ class LegSubsystem:
         K, A_A, A_B, b = p.oil.K, p.A_A, p.A_B, p.actuator.b
         pA, pB = xl[0], xl[1]
         V_A, V_B = self.volumes(y)
-        force = A_A * pA - A_B * pB + b * v
+        force_terms = (b * v, A_A * pA, -(A_B * pB))
+        force = force_terms[0] + force_terms[1] + force_terms[2]
         if self.passive:
             qc, pa = xl[2], xl[3]
             u_valve = xl[4] if self.has_lag else u
@@ -193,7 +198,7 @@ class LegSubsystem:
             side_A = V_A / K * pA - A_A * y + (Vo if self.passive else 0.0)
             side_B = V_B / K * pB + A_B * y
         return LegEquations(
-            xdot=ca.vertcat(*parts), force=force,
+            xdot=ca.vertcat(*parts), force=force, force_terms=force_terms,
             outputs=ca.vertcat(pA, pB, pL, qv, dp_v, P_valve),
             power=ca.vertcat(P_valve, P_tube, b * v * v),
             invariants=ca.vertcat(side_A, side_B))

@@ -54,8 +54,15 @@ class MovingMass:
         return [(x[0], x[1])]
 
     def dynamics(self, x, leg_forces, F):
-        """dx/dt of the body for the legs' axial forces and the external load F (N)."""
-        return ca.vertcat(x[1], (F[0] - leg_forces[0]) / self.m)
+        """dx/dt of the body for the legs' axial forces and the external load F (N).
+
+        ``leg_forces`` holds each leg's force terms (:attr:`hydraulics.leg.LegEquations.
+        force_terms`); they are subtracted from F_L one by one.
+        """
+        acc = F[0]
+        for term in leg_forces[0]:
+            acc = acc - term
+        return ca.vertcat(x[1], acc / self.m)
 
     def input_power(self, x, F):
         """Power of the external load into the body, F_L v, W."""

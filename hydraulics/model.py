@@ -208,7 +208,7 @@ def _build(params: HSDParams, options: ModelOptions) -> HSDModel:
     x = ca.SX.sym("x", base.nx)
     dpv = ca.SX.sym("dp_v")
     F_L = ca.SX.sym("F_L")
-    xdot_dp = plant_expressions(mass, [leg], x, dpv, F_L, drop_source=True)[0]
+    xdot_dp = plant_expressions(mass, [leg], x, dpv, F_L, drop_source=0.0)[0]
     dp_ins, dp_names = [x, dpv, F_L], ["x", "dp_v", "F_L"]
 
     def jac(expr, wrt, name):

@@ -156,7 +156,7 @@ def _prefix(names, i: int, n: int) -> list[str]:
     return list(names) if n == 1 else [f"leg{i + 1}.{s}" for s in names]
 
 
-def plant_expressions(load, legs, x, u, F, *, drop_source: bool = False):
+def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
     """xdot, outputs, power and invariants of a load on its legs, as CasADi SX.
 
     Parameters
@@ -165,8 +165,10 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: bool = False):
     legs : sequence of LegSubsystem
     x, u, F : casadi.SX
         State (nx), inputs (one per leg), loads.
-    drop_source : bool
-        The inputs are valve pressure drops (Pa), not commands (the spool is frozen).
+    drop_source : float, optional
+        None: the inputs are valve commands (V). A resistance R (Pa s/m^3): each valve
+        is replaced by R q + dp_in, the inputs dp_in are pressure drops (Pa; the spool,
+        if any, is frozen). R = 0 is the pure drop source of the LQG design model.
 
     Returns
     -------
@@ -183,11 +185,14 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: bool = False):
     for i, (leg, (y, v)) in enumerate(zip(legs, kin, strict=True)):
         xl = x[k:k + leg.nx]
         k += leg.nx
-        if drop_source:
+        if drop_source is None:
+            eq = leg.equations(y, v, xl, u[i])
+        elif drop_source == 0.0:
             eq = leg.equations(y, v, xl, u[i], valve_dp=lambda q, i=i: u[i])
         else:
-            eq = leg.equations(y, v, xl, u[i])
-        forces.append(eq.force)
+            eq = leg.equations(y, v, xl, u[i],
+                               valve_dp=lambda q, i=i: drop_source * q + u[i])
+        forces.append(eq.force_terms)
         leg_dot.append(eq.xdot)
         outs.append(eq.outputs)
         powers.append(eq.power)
@@ -197,7 +202,7 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: bool = False):
     return xdot, ca.vertcat(*outs), power, ca.vertcat(*invs)
 
 
-def assemble_plant(load, legs, *, drop_source: bool = False) -> Plant:
+def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
     """Join a mechanical load and its legs into one :class:`Plant`.
 
     Parameters
@@ -207,8 +212,9 @@ def assemble_plant(load, legs, *, drop_source: bool = False) -> Plant:
         ``dynamics``, ``input_power``, ``rest_state``.
     legs : sequence of LegSubsystem
         One per leg the load carries, in the load's leg order.
-    drop_source : bool
-        Inputs are each leg's valve pressure drop (Pa) instead of its command (V).
+    drop_source : float, optional
+        None: the inputs are the valve commands (V). A resistance R (Pa s/m^3): each
+        valve is replaced by R q + dp_in and the inputs are dp_in (Pa).
 
     Returns
     -------
@@ -231,7 +237,7 @@ def assemble_plant(load, legs, *, drop_source: bool = False) -> Plant:
         outs += _prefix(LEG_OUTPUTS, i, n)
         powers += _prefix(LEG_POWERS, i, n)
         invs += _prefix(LEG_INVARIANTS, i, n)
-        inputs += _prefix(("dp_v",) if drop_source else ("u",), i, n)
+        inputs += _prefix(("u",) if drop_source is None else ("dp_v",), i, n)
     nx = len(names)
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", n)

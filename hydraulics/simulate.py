@@ -142,7 +142,7 @@ def _as_model(model_or_params, options) -> HSDModel:
         f"simulate needs an HSDModel or HSDParams, got {type(model_or_params).__name__}")
 
 
-def _profile_arrays(profile) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def profile_arrays(profile) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, F_L, F) from a LoadProfile-like object or a (t, F_L) pair."""
     if hasattr(profile, "t") and hasattr(profile, "F") and hasattr(profile, "W"):
         t = np.asarray(profile.t, dtype=float)
@@ -405,7 +405,7 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         Precharge above the static p_A: the accumulator takes no oil.
     """
     model = _as_model(model_or_params, options)
-    tp, FLp, Fp = _profile_arrays(profile)
+    tp, FLp, Fp = profile_arrays(profile)
     t = time_grid(tp, dt=dt, t_end=t_end)
     F_L = np.interp(t, tp, FLp)
     F = np.interp(t, tp, Fp)
@@ -650,7 +650,7 @@ def simulate_scipy(model: HSDModel, *, profile, u=5.0, t_end=None, dt=1e-3,
     dict
         ``t`` (N,) s, ``x`` (N, nx) SI, ``wall_s`` s, ``solver`` settings.
     """
-    tp, FLp, _ = _profile_arrays(profile)
+    tp, FLp, _ = profile_arrays(profile)
     t = time_grid(tp, dt=dt, t_end=t_end)
     F_L = np.interp(t, tp, FLp)
     uu = _command(u, t, model) if model.options.damper == "passive" else np.zeros(t.shape)

@@ -23,13 +23,42 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 VALVE_LAWS = ("orifice", "linear")
+
+#: Smallest drop the inverse divides by, Pa (keeps 1/dp^2 finite at dp = 0).
+DP_GUARD = 1e-3
+
+
+class _NumPyOps:
+    sqrt = staticmethod(np.sqrt)
+    fabs = staticmethod(np.abs)
+    fmax = staticmethod(np.maximum)
+    where = staticmethod(np.where)
+
+
+class _CasADiOps:
+    sqrt = staticmethod(ca.sqrt)
+    fabs = staticmethod(ca.fabs)
+    fmax = staticmethod(ca.fmax)
+    where = staticmethod(ca.if_else)
+
+
+def _ops(*values):
+    """CasADi operations if any value is a CasADi matrix, NumPy's otherwise."""
+    if any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values):
+        return _CasADiOps
+    return _NumPyOps
 
 
 @dataclass(frozen=True)
 class ValveLaw:
-    """Constants of one valve law.
+    """Constants of one valve law; the one implementation of the law and its inverses.
+
+    The methods take CasADi symbols (then they build expressions; the fields may be
+    symbols too, as in the compiled closed loop's parameter vector) or floats and NumPy
+    arrays (then they evaluate with NumPy, broadcasting).
 
     Attributes
     ----------
@@ -55,9 +84,16 @@ class ValveLaw:
         if self.law not in VALVE_LAWS:
             raise ValueError(f"valve law {self.law!r} is not one of {VALVE_LAWS}")
 
+    def _args(self, *values):
+        ops = _ops(*values, self.K, self.dp_n, self.dp_laminar, self.u_leak)
+        if ops is _NumPyOps:
+            values = tuple(np.asarray(v, dtype=float) for v in values)
+        return ops, values
+
     def conductance(self, u):
         """Opening conductance G = K u_c, m^3/(s Pa^0.5), with the leakage floor."""
-        return self.K * ca.sqrt(u * u + self.u_leak**2)
+        ops, (u,) = self._args(u)
+        return self.K * ops.sqrt(u * u + self.u_leak**2)
 
     def dp(self, q, u):
         """Pressure drop across the valve for a flow at a command.
@@ -66,45 +102,79 @@ class ValveLaw:
 
         Parameters
         ----------
-        q : float or casadi.SX/MX
+        q : float, ndarray or casadi.SX/MX
             Flow through the valve, m^3/s.
-        u : float or casadi.SX/MX
-            Valve command, V (0 leaves the leakage ``u_leak``).
+        u : float, ndarray or casadi.SX/MX
+            Valve command (spool position), V (0 leaves the leakage ``u_leak``).
 
         Returns
         -------
-        float or casadi.SX/MX
+        float, ndarray or casadi.SX/MX
             Pressure drop in the direction of ``q``, Pa.
         """
-        G = self.conductance(u)
+        ops, (q, u) = self._args(q, u)
+        G = self.K * ops.sqrt(u * u + self.u_leak**2)
         if self.law == "linear":
-            return 2.0 * ca.sqrt(self.dp_n) / G * q
+            return 2.0 * ops.sqrt(self.dp_n) / G * q
         q_l2 = G * G * self.dp_laminar
-        return q * ca.sqrt(q * q + q_l2) / (G * G)
+        return q * ops.sqrt(q * q + q_l2) / (G * G)
 
     def flow(self, dp, u):
         """Flow through the valve for a pressure drop at a command; inverse of :meth:`dp`.
 
         Parameters
         ----------
-        dp : float or casadi.SX/MX
+        dp : float, ndarray or casadi.SX/MX
             Pressure drop across the valve, Pa.
-        u : float or casadi.SX/MX
+        u : float, ndarray or casadi.SX/MX
             Valve command, V (0 leaves the leakage ``u_leak``).
 
         Returns
         -------
-        float or casadi.SX/MX
+        float, ndarray or casadi.SX/MX
             Flow in the direction of the drop, m^3/s.
         """
-        G = self.conductance(u)
+        ops, (dp, u) = self._args(dp, u)
+        G = self.K * ops.sqrt(u * u + self.u_leak**2)
         if self.law == "linear":
-            return dp * G / (2.0 * ca.sqrt(self.dp_n))
+            return dp * G / (2.0 * ops.sqrt(self.dp_n))
         G2 = G * G
         q_l2 = G2 * self.dp_laminar
         # q^2 (q^2 + q_l^2) = dp^2 G^4, solved for q^2 in the cancellation-free form.
-        disc = ca.sqrt(q_l2 * q_l2 + 4.0 * dp * dp * G2 * G2)
-        return dp * G2 * ca.sqrt(2.0 / (q_l2 + disc))
+        disc = ops.sqrt(q_l2 * q_l2 + 4.0 * dp * dp * G2 * G2)
+        return dp * G2 * ops.sqrt(2.0 / (q_l2 + disc))
+
+    def command_for(self, dp, q):
+        """Unclipped command whose law gives the drop |dp| at the flow |q|, V.
+
+        Orifice: G^2 = q^2 (dp_l + sqrt(dp_l^2 + 4 dp^2)) / (2 dp^2) solves
+        dp G^2 = q sqrt(q^2 + G^2 dp_l); linear: G = 2 sqrt(dp_n) q / dp; then
+        u = sqrt(max(G^2/K^2 - u_leak^2, 0)). The drop is floored at
+        :data:`DP_GUARD` in the division, so that nothing is NaN.
+
+        Parameters
+        ----------
+        dp : float, ndarray or casadi.SX/MX
+            Valve drop, Pa (only |dp| is used).
+        q : float, ndarray or casadi.SX/MX
+            Flow, m^3/s (only |q| is used).
+
+        Returns
+        -------
+        float, ndarray or casadi.SX/MX
+            Command, V, >= 0 and not clipped to the valve's range; +inf where dp = 0
+            (a zero drop asks for an infinitely open valve).
+        """
+        ops, (dp, q) = self._args(dp, q)
+        dp, q = ops.fabs(dp), ops.fabs(q)
+        dps = ops.fmax(dp, DP_GUARD)
+        if self.law == "linear":
+            G2 = (2.0 * ops.sqrt(self.dp_n) * q / dps) ** 2
+        else:
+            dl = self.dp_laminar
+            G2 = q * q * (dl + ops.sqrt(dl * dl + 4.0 * dps * dps)) / (2.0 * dps * dps)
+        u = ops.sqrt(ops.fmax(G2 / self.K**2 - self.u_leak**2, 0.0))
+        return ops.where(dp > 0, u, np.inf)
 
 
 def valve_law_from_params(params, law: str, *, u_leak: float = 1e-3) -> ValveLaw:

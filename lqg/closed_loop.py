@@ -1,7 +1,9 @@
-"""The sampled LQG loop on the nonlinear CasADi plant: :func:`simulate_lqg`.
+"""The sampled LQG controller on the nonlinear CasADi plant: :class:`LQGController`
+and :func:`simulate_lqg`.
 
-What runs each sample k (t_k = t_0 + k T_p), all inside ONE CasADi function whose
-horizon is a ``mapaccum`` (compiled to C with :func:`hydraulics.integrator.compiled`):
+The LQG is a :class:`controllers.base.CasadiController`, run by the closed-loop driver
+:func:`controllers.loop.run_closed_loop` inside one compiled CasADi horizon. What runs
+each sample k (t_k = t_0 + k T_p):
 
 1. measure ``y_m = H x(t_k) + n_k`` (position and pressure transducers; the noise
    ``n_k`` is drawn beforehand with ``numpy.random.default_rng(seed)`` at the design's
@@ -18,12 +20,10 @@ horizon is a ``mapaccum`` (compiled to C with :func:`hydraulics.integrator.compi
 5. hold u over [t_k, t_k+1] (ZOH) and step the **nonlinear** plant with the valve spool
    lag (``ModelOptions(valve_lag=True)``, tau from the parameters) and the shock force
    linear between samples, as :func:`hydraulics.simulate.simulate` does, with the
-   L-stable SDIRK3 of :mod:`hydraulics.integrator`; a sample whose Newton iteration
-   did not converge is redone at once with 16 x the substeps and 12 more Newton
-   iterations (:func:`retry_step`, a CasADi switch inside the compiled horizon), so no sample forces a re-run of the
-   whole horizon; with an ideal valve (tau = 0: no spool state, the command steps at
+   L-stable SDIRK3 of :mod:`hydraulics.integrator`, with the driver's in-loop retry of
+   a non-converged sample (:func:`controllers.loop.retry_step`); with an ideal valve (tau = 0: no spool state, the command steps at
    t_k) the valve drop logged at t_k is that of the command held up to t_k (the left
-   limit; the step's own drop lasts microseconds, see :func:`_outputs`);
+   limit; the step's own drop lasts microseconds);
 6. time update of the estimate with the drop the valve is expected to realise: the
    controller propagates its own copy of the spool lag (the first-order lag is exact
    for a held command) and evaluates the valve law at the estimated flow and the
@@ -44,45 +44,22 @@ linear design (for a small shock the two must agree) and is not a device.
 from __future__ import annotations
 
 import math
-import time
-import weakref
 from dataclasses import dataclass, replace
-from types import SimpleNamespace
 
 import casadi as ca
 import numpy as np
 import pandas as pd
 
-from hydraulics.integrator import compiled, interval_function
+from controllers.base import CasadiController, ControllerStep
+from controllers.loop import run_closed_loop
 from hydraulics.model import build_model, equilibrium, precharge_check
-from hydraulics.simulate import (
-    NEWTON_TOL,
-    SimResult,
-    _call,
-    _profile_arrays,
-    check_cavitation,
-    compute_metrics,
-    time_grid,
-)
-from rbs_hsd.errors import DesignError, ParameterError, SolverError
+from hydraulics.plant import assemble_plant
+from hydraulics.simulate import SimResult, profile_arrays
+from hydraulics.valve import ValveLaw
+from rbs_hsd.errors import DesignError, ParameterError
 
 #: Largest valve resistance the estimator's time update believes, in units of R_nom.
 ESTIMATOR_R_MAX = 1.5
-#: Substep factor of the in-loop retry of a non-converged plant step (:func:`retry_step`;
-#: with the default 1 substep the retry runs 16 substeps of T_p / 16).
-RETRY_SUBSTEPS = 16
-#: Extra Newton iterations per stage of that retry. The retried samples are those where
-#: the valve resistance jumps within a substep (an ideal valve, tau = 0, or a lag much
-#: shorter than T_p): the simplified Newton keeps the Jacobian of the substep's start,
-#: whose orifice slope dp/dq ~ 2|q|/G(u)^2 at the old flow is far from that at the new
-#: quasi-static flow of a closing valve, so it converges only linearly. Measured on a
-#: 1 kN pulse (seed 0): tau = 0 with 8 substeps and 4 or 9 iterations leaves corrections
-#: of 1.1e-3 to 2.3e-3 > NEWTON_TOL, and 64 substeps do not help (the jump stays inside
-#: the first one); tau = 0.1 ms fails with 8 substeps and 15 iterations (the spool
-#: closes within one substep); 16 substeps with 15 iterations converge at tau = 0, 0.1,
-#: 0.3, 1 and 5 ms, with J within 2e-5 of 32 substeps.
-RETRY_NEWTON = 12
-
 #: Extra columns of :meth:`LQGRun.to_dataframe` and their units.
 EXTRA_UNITS = {"u": "V", "yhat": "m", "pAhat": "Pa gauge"}
 
@@ -182,18 +159,8 @@ def casadi_command(v, dp_request, q_c, u_eff, *, law: str, compensate: bool):
     casadi.SX
         Command, V, in [0, u_max].
     """
-    dp = ca.fabs(dp_request)
     q = ca.fabs(q_c)
-    # dp = 0 asks for an infinitely open valve: clipped to u_max (the inf of the NumPy
-    # version); the guard keeps 1/dp^2 finite so that no NaN leaks through if_else.
-    dps = ca.fmax(dp, 1e-3)
-    if law == "linear":
-        G2 = (2.0 * ca.sqrt(v["dp_n"]) * q / dps) ** 2
-    else:
-        dl = v["dp_laminar"]
-        G2 = q * q * (dl + ca.sqrt(dl * dl + 4.0 * dps * dps)) / (2.0 * dps * dps)
-    u_raw = ca.if_else(dp > 0, ca.sqrt(ca.fmax(G2 / v["Kv"] ** 2 - v["u_leak"] ** 2, 0.0)),
-                       2.0 * v["u_max"])
+    u_raw = _valve_law(v, law).command_for(dp_request, q_c)
     u = ca.fmin(ca.fmax(u_raw, v["u_min"]), v["u_max"])
     u = ca.if_else(dp_request * q_c <= 0, v["u_fb"], u)
     u = ca.if_else(q < v["q_deadband"], v["u_nom"], u)
@@ -221,10 +188,13 @@ def casadi_valve_dp(v, q, u, *, law: str):
     casadi.SX
         Pressure drop, Pa, with the sign of ``q``.
     """
-    G = v["Kv"] * ca.sqrt(u * u + v["u_leak"] ** 2)
-    if law == "linear":
-        return 2.0 * ca.sqrt(v["dp_n"]) / G * q
-    return q * ca.sqrt(q * q + G * G * v["dp_laminar"]) / (G * G)
+    return _valve_law(v, law).dp(q, u)
+
+
+def _valve_law(v, law: str) -> ValveLaw:
+    """The :class:`hydraulics.valve.ValveLaw` with the mapping's (symbolic) numbers."""
+    return ValveLaw(law="linear" if law == "linear" else "orifice", K=v["Kv"], dp_n=v["dp_n"],
+                    dp_laminar=v["dp_laminar"], u_leak=v["u_leak"])
 
 
 # -- plants ---------------------------------------------------------------------------
@@ -233,9 +203,8 @@ def plant_model(design, actuator: str = "valve"):
     """The nonlinear plant of the loop.
 
     ``"valve"``: the design's model with the spool lag state (``valve_lag=True``);
-    ``"ideal"``: the design's model with the valve replaced by R_nom q_c + w (input w in
-    Pa), an object with the attributes :func:`hydraulics.integrator.interval_function`
-    uses (f, jac_x, nx, state_scale, cache).
+    ``"ideal"``: the design's load and leg with the valve replaced by R_nom q_c + w
+    (input w in Pa; :func:`hydraulics.plant.assemble_plant` with ``drop_source``).
 
     Parameters
     ----------
@@ -246,7 +215,7 @@ def plant_model(design, actuator: str = "valve"):
 
     Returns
     -------
-    hydraulics.model.HSDModel or types.SimpleNamespace
+    hydraulics.model.HSDModel or hydraulics.plant.Plant
         The valve plant (states SI plus ``u_eff`` in V, input u in V), or the ideal
         plant (the design model's states, input w in Pa), cached in
         ``design.model.cache`` per R_nom.
@@ -263,13 +232,7 @@ def plant_model(design, actuator: str = "valve"):
         raise ParameterError(f"actuator = {actuator!r} must be 'valve' or 'ideal'")
     key = ("ideal_plant", float(design.R_nom))
     if key not in base.cache:
-        x, w, F = ca.SX.sym("x", base.nx), ca.SX.sym("w"), ca.SX.sym("F_L")
-        xdot = base.f_dp(x, design.R_nom * x[base.index("qc")] + w, F)
-        base.cache[key] = SimpleNamespace(
-            f=ca.Function("f_ideal", [x, w, F], [xdot]),
-            jac_x=ca.Function("jac_ideal", [x, w, F], [ca.jacobian(xdot, x)]),
-            nx=base.nx, state_scale=base.state_scale, state_names=base.state_names,
-            cache={}, index=base.index)
+        base.cache[key] = assemble_plant(base.load, base.legs, drop_source=float(design.R_nom))
     return base.cache[key]
 
 
@@ -314,15 +277,17 @@ def _unpack(P, layout):
 
 
 def controller_function(design, *, actuator: str = "valve") -> ca.Function:
-    """One sample of estimator + law + mapping, CasADi.
+    """One sample of estimator + law + mapping, CasADi, in the driver's signature.
 
-    ``(x, xp, ue, n, P) -> (xhat, u, dp_req, w, w_real, xp_next, ue_next, act)``: plant
-    state x (SI), prior estimate xp (design units), the controller's spool estimate ue
-    (V), measurement noise n (mm, MPa), the design's numbers P
-    (:func:`controller_parameters`); ``act`` is what the plant receives (the command
-    in V, or w in Pa for the ideal actuator). Only the structure (sizes, estimator
-    form, valve law, lag compensation) is built in, so one compiled function serves
-    every design of a plant.
+    ``(y, n, z, pv, P) -> (act, z_next, log)``: the measured states y = (y in m, p_A in
+    Pa gauge), the sensor noise n (mm, MPa: :func:`measurement_noise`), the controller
+    state z = (prior estimate xp in design
+    units, the controller's spool estimate ue in V), the (unused) preview pv, the
+    design's numbers P (:func:`controller_parameters`); ``act`` is what the plant
+    receives (the command in V, or w in Pa for the ideal actuator) and
+    ``log = [xhat (design units); u (V); dp_req (Pa); w; w_real (MPa)]``. Only the
+    structure (sizes, estimator form, valve law, lag compensation) is built in, so one
+    compiled function serves every design of a plant.
 
     Parameters
     ----------
@@ -335,30 +300,29 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     Returns
     -------
     casadi.Function
-        ``"lqg_controller"``: outputs xhat (estimate the law uses, design units), u (V),
-        dp_req (Pa), w and w_real (MPa), xp_next (design units), ue_next (V), act.
+        ``"lqg_controller"``.
 
     Raises
     ------
     ParameterError
         Unknown ``actuator``.
     """
+    if actuator not in ("valve", "ideal"):
+        raise ParameterError(f"actuator = {actuator!r} must be 'valve' or 'ideal'")
     d = design
     nz = d.n_est
-    nxp = plant_model(d, actuator).nx
-    m = d.model
-    iy, ip = m.index("y"), m.index("pA")
     layout = _layout(d)
     n_p = sum(r * c for _, (r, c) in layout)
-    x = ca.SX.sym("x", nxp)
-    xp = ca.SX.sym("xp", nz)
-    ue = ca.SX.sym("ue")
+    ym_si = ca.SX.sym("y", 2)
     n = ca.SX.sym("n", 2)
+    z = ca.SX.sym("z", nz + 1)
+    pv = ca.SX.sym("pv", 1)
     P = ca.SX.sym("P", n_p)
+    xp, ue = z[:nz], z[nz]
     v = _unpack(P, layout)
     ou = d.red.output_units
     y0, pA0, q0, R_nom, s_u = (v["ref"][i] for i in range(5))
-    ym = ca.vertcat(x[iy] / ou[0] - y0, x[ip] / ou[1] - pA0) + n
+    ym = ca.vertcat(ym_si[0] / ou[0] - y0, ym_si[1] / ou[1] - pA0) + n
     innov = ym - v["H"] @ xp
     xhat = xp + v["gain"] @ innov if d.form == "filter" else xp
     w = -v["K"] @ xhat + v["Km"] @ ym  # MPa (design input unit)
@@ -388,212 +352,68 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
         xp_next = v["A"] @ xhat + v["B"] @ w_real
     else:
         xp_next = v["A"] @ xp + v["B"] @ w_real + v["gain"] @ innov
-    return ca.Function("lqg_controller", [x, xp, ue, n, P],
-                       [xhat, u, dp_req, w, w_real, xp_next, ue_next, act],
-                       ["x", "xp", "ue", "n", "P"],
-                       ["xhat", "u", "dp_req", "w", "w_real", "xp_next", "ue_next", "act"])
+    return ca.Function("lqg_controller", [ym_si, n, z, pv, P],
+                       [act, ca.vertcat(xp_next, ue_next),
+                        ca.vertcat(xhat, u, dp_req, w, w_real)],
+                       ["y", "n", "z", "pv", "P"], ["u", "z_next", "log"])
 
 
-def retry_step(plant, *, dt: float, substeps: int, newton: int,
-               retry: bool = True) -> ca.Function:
-    """One plant sample with an in-loop retry on a non-converged Newton iteration.
+class LQGController(CasadiController):
+    """The sampled LQG with its semi-active mapping, as a driver controller.
 
-    ``(x, u, F0, F1) -> (x_next, corr, retried)``. The plant step runs with ``substeps``
-    SDIRK3 steps and ``newton`` iterations; when its largest last Newton correction is
-    not below :data:`hydraulics.simulate.NEWTON_TOL` (or NaN) the same interval is
-    evaluated again from the same start with :data:`RETRY_SUBSTEPS` x the substeps and
-    :data:`RETRY_NEWTON` more Newton iterations, and that result is used (``retried`` = 1). The choice is a
-    ``casadi.Function.conditional`` (a switch), so the fine step is computed only on the
-    few samples that need it: a non-converged sample costs one extra fine step, not a
-    re-run of the whole horizon. ``corr`` is the correction of the step whose result is
-    used; the caller refuses the run if it is still above the tolerance.
-
-    Parameters
-    ----------
-    plant : hydraulics.model.HSDModel or object
-        A plant :func:`hydraulics.integrator.interval_function` accepts (e.g. from
-        :func:`plant_model`).
-    dt : float
-        Sample interval, s.
-    substeps : int
-        SDIRK3 steps per sample of the first attempt.
-    newton : int
-        Newton iterations per stage of the first attempt.
-    retry : bool
-        Build the retry switch; False: the first attempt only, ``retried`` always 0.
-
-    Returns
-    -------
-    casadi.Function
-        ``"lqg_plant_step"``: x, x_next SI; u the plant input (V, or Pa for the ideal
-        plant); F0, F1 the load at both ends of the interval, N (linear in between);
-        corr in scaled units; retried 0 or 1.
-    """
-    coarse = interval_function(plant, dt=dt, substeps=substeps, newton=newton)
-    x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u")
-    F0, F1 = ca.MX.sym("F0"), ca.MX.sym("F1")
-    xc, cc = coarse(x, u, F0, F1)
-    if not retry:
-        return ca.Function("lqg_plant_step", [x, u, F0, F1], [xc, cc, ca.MX(0.0)],
-                           ["x", "u", "F0", "F1"], ["x_next", "corr", "retried"])
-    # The fine step is ONE substep looped by a mapaccum (not unrolled), so its many
-    # substeps and iterations cost little generated code and compile time.
-    ns = RETRY_SUBSTEPS * int(substeps)
-    one = interval_function(plant, dt=dt / ns, substeps=1, newton=newton + RETRY_NEWTON)
-    fine = one.mapaccum("lqg_fine_substeps", ns, 1)
-    # Both branches of the switch share one signature: (x, u, F0, F1, xc, cc).
-    sx = [ca.MX.sym(n, plant.nx if n in ("x", "xc") else 1)
-          for n in ("x", "u", "F0", "F1", "xc", "cc")]
-    keep = ca.Function("keep_coarse", sx, [sx[4], sx[5], ca.MX(0.0)])
-    frac = np.arange(ns + 1) / ns
-    Fs = sx[2] + (sx[3] - sx[2]) * ca.DM(frac).T  # the load, linear over the sample
-    X, C = fine(sx[0], sx[1], Fs[:, :ns], Fs[:, 1:])
-    redo = ca.Function("redo_fine", sx, [X[:, -1], ca.mmax(C), ca.MX(1.0)])
-    switch = ca.Function.conditional("lqg_retry", [keep], redo)
-    # index 0 (kept) only when the coarse step converged; NaN fails "<=" and retries
-    idx = ca.if_else(cc <= NEWTON_TOL, 0.0, 1.0)
-    xn, cn, rt = switch(idx, x, u, F0, F1, xc, cc)
-    return ca.Function("lqg_plant_step", [x, u, F0, F1], [xn, cn, rt],
-                       ["x", "u", "F0", "F1"], ["x_next", "corr", "retried"])
-
-
-def loop_function(design, *, actuator: str = "valve", substeps: int = 1,
-                  newton: int = 3, retry: bool = True) -> ca.Function:
-    """One sample of the whole loop, CasADi.
-
-    ``(x, xp, ue, n, F0, F1, P) -> (x_next, xp_next, ue_next, log)`` with
-    ``log = [xhat (nz); u; dp_req; w; w_real; retried; corr]`` (corr: the plant step's
-    largest last Newton correction, scaled units; retried: 1 where the in-loop retry of
-    :func:`retry_step` was used).
+    Measures y and p_A (the position and pressure transducers, noise from the design's
+    :class:`lqg.kalman.SensorNoise`), no preview. On the ``"valve"`` actuator it needs
+    the plant with the spool lag (``plant_options = {"valve_lag": True}``).
 
     Parameters
     ----------
     design : lqg.design.LQGDesign
-        The controller.
     actuator : {"valve", "ideal"}
-        Plant and actuator, see :func:`plant_model`.
-    substeps : int
-        SDIRK3 steps per sample of the plant.
-    newton : int
-        Newton iterations per stage.
-    retry : bool
-        In-loop retry of non-converged samples (:func:`retry_step`).
-
-    Returns
-    -------
-    casadi.Function
-        ``"lqg_loop"``; inputs x (plant state, SI), xp (prior estimate, design units),
-        ue (V), n (measurement noise, mm and MPa), F0, F1 (load, N), P
-        (:func:`controller_parameters`); ``log`` has ``design.n_est + 6`` rows, in the
-        units of :func:`controller_function`.
-
-    Raises
-    ------
-    ParameterError
-        Unknown ``actuator``.
+        See :func:`plant_model`.
     """
-    plant = plant_model(design, actuator)
-    step = retry_step(plant, dt=design.Tp, substeps=substeps, newton=newton, retry=retry)
-    ctrl = controller_function(design, actuator=actuator)
-    nz = design.n_est
-    x = ca.MX.sym("x", plant.nx)
-    xp = ca.MX.sym("xp", nz)
-    ue = ca.MX.sym("ue")
-    n = ca.MX.sym("n", 2)
-    F0, F1 = ca.MX.sym("F0"), ca.MX.sym("F1")
-    P = ca.MX.sym("P", ctrl.size1_in(4))
-    xhat, u, dp_req, w, w_real, xp_next, ue_next, act = ctrl(x, xp, ue, n, P)
-    x_next, corr, retried = step(x, act, F0, F1)
-    log = ca.vertcat(xhat, u, dp_req, w, w_real, retried, corr)
-    return ca.Function("lqg_loop", [x, xp, ue, n, F0, F1, P], [x_next, xp_next, ue_next, log],
-                       ["x", "xp", "ue", "n", "F0", "F1", "P"],
-                       ["x_next", "xp_next", "ue_next", "log"])
 
+    name = "lqg"
+    measurements = ("y", "pA")
+    preview = 0
 
-def _structure_key(design, actuator, substeps, newton, compile_, retry):
-    sa = design.semiactive
-    return (id(design.model), design.Tp, design.n_est, design.form, actuator, sa.law,
-            bool(sa.compensate_lag and sa.tau > 0), sa.tau > 0, int(substeps), int(newton),
-            bool(compile_), bool(retry))
+    def __init__(self, design, *, actuator: str = "valve") -> None:
+        check_design(design)
+        if actuator not in ("valve", "ideal"):
+            raise ParameterError(f"actuator = {actuator!r} must be 'valve' or 'ideal'")
+        self.design = design
+        self.actuator = actuator
+        self.Tp = float(design.Tp)
+        self.plant_options = {"valve_lag": True}
 
+    def noise(self, n: int, seed: int) -> np.ndarray:
+        """:func:`measurement_noise`, in the design's units (mm, MPa)."""
+        return measurement_noise(self.design, n=n, seed=seed)
 
-# Compiled loop functions per plant model and loop structure (the numbers are inputs).
-_LOOPS: dict = {}
+    def sensor(self, y, n) -> np.ndarray:
+        """Measurements in SI: y + n with the noise converted from mm, MPa."""
+        return np.asarray(y, dtype=float) + np.asarray(n, dtype=float) * \
+            self.design.red.output_units
 
+    def structure_key(self):
+        d, sa = self.design, self.design.semiactive
+        return ("lqg", id(d.model), d.Tp, d.n_est, d.form, self.actuator, sa.law,
+                bool(sa.compensate_lag and sa.tau > 0), sa.tau > 0)
 
-def _loop(design, actuator, substeps, newton, compile_, retry=True):
-    key = _structure_key(design, actuator, substeps, newton, compile_, retry)
-    hit = _LOOPS.get(key)
-    if hit is not None and hit[0]() is design.model:
-        return hit[1], hit[2]
-    f = loop_function(design, actuator=actuator, substeps=substeps, newton=newton,
-                      retry=retry)
-    c = controller_function(design, actuator=actuator)
-    if compile_:
-        f = compiled(f)
-    _LOOPS[key] = (weakref.ref(design.model), f, c)
-    return f, c
-
-
-#: Longest horizon piece (samples); longer runs chain pieces (see :func:`_run_horizon`).
-PIECE = 1024
-_PIECES: dict = {}
-
-
-def _piece(fun, n: int) -> ca.Function:
-    """``fun.mapaccum`` over n samples, cached per loop function.
-
-    Building a mapaccum costs ~60 us per sample (0.6 s for a 10 s run, more than the
-    run itself), so horizons are chained from cached pieces of PIECE, PIECE/2, ..., 1
-    samples instead of building one of the run's length each call.
-    """
-    key = (id(fun), int(n))
-    hit = _PIECES.get(key)
-    # the entry holds fun itself, so its id cannot be reused by another function
-    if hit is not None and hit[0] is fun:
-        return hit[1]
-    acc = fun.mapaccum(f"lqg_acc_{n}", int(n), 3)
-    # the design's numbers P are the same for every sample: one column, broadcast here
-    # (a numeric buffer call would need them repeated n times)
-    args = [ca.MX.sym(fun.name_in(i), fun.size1_in(i), 1 if i < 3 or i == 6 else int(n))
-            for i in range(fun.n_in())]
-    h = ca.Function(f"lqg_horizon_{n}", args, acc(*args),
-                    [fun.name_in(i) for i in range(fun.n_in())],
-                    [fun.name_out(i) for i in range(fun.n_out())])
-    _PIECES[key] = (fun, h)
-    return h
-
-
-def _run_horizon(fun, x0, xp0, ue0, noise, F0, F1, P):
-    """Run the loop over all N samples from cached pieces, through numeric buffers.
-
-    ``noise`` has shape (N, 2), ``F0``, ``F1`` (N,) (load at both ends of each sample);
-    returns X (N, nx), XP (N, nz), UE (N,), LOG (N, n_log): the values after each sample.
-    """
-    N = int(F0.size)
-    sizes = [PIECE] * (N // PIECE)
-    rest, b = N % PIECE, PIECE
-    while rest:
-        b //= 2
-        if rest >= b:
-            sizes.append(b)
-            rest -= b
-    c = np.ascontiguousarray
-    noise, F0, F1, P = c(noise, dtype=float), c(F0, dtype=float), c(F1, dtype=float), \
-        c(P, dtype=float)
-    X = np.empty((N, fun.size1_out(0)))
-    XP = np.empty((N, fun.size1_out(1)))
-    UE = np.empty(N)
-    LOG = np.empty((N, fun.size1_out(3)))
-    x, xp, ue = c(x0, dtype=float), c(xp0, dtype=float), np.array([float(ue0)])
-    k = 0
-    for n in sizes:
-        sl = slice(k, k + n)
-        _call(_piece(fun, n), [x, xp, ue, noise[sl], F0[sl], F1[sl], P],
-              [X[sl], XP[sl], UE[sl], LOG[sl]])
-        x, xp, ue = X[k + n - 1].copy(), XP[k + n - 1].copy(), UE[k + n - 1:k + n].copy()
-        k += n
-    return X, XP, UE, LOG
+    def casadi_step(self, plant, x0) -> ControllerStep:
+        d = self.design
+        nd = d.model.nx
+        xp0 = d.estimator_state(np.asarray(x0, dtype=float)[:nd])
+        u0 = d.semiactive.u_nom
+        ue0 = float(x0[-1]) if self.actuator == "valve" and plant.nx > nd else u0
+        key = ("lqg_controller", self.structure_key())
+        fun = d.model.cache.get(key)
+        if fun is None:
+            fun = d.model.cache[key] = controller_function(d, actuator=self.actuator)
+        names = tuple(f"xhat{i}" for i in range(d.n_est)) + ("u", "dp_req", "w", "w_real")
+        units = {"u": "V", "dp_req": "Pa", "w": "MPa", "w_real": "MPa"}
+        return ControllerStep(function=fun, parameters=controller_parameters(d),
+                              z0=np.concatenate([xp0, [ue0]]), log_names=names,
+                              log_units=units)
 
 
 def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
@@ -676,113 +496,43 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     """
     from lqg.cost import lqr_cost, run_metrics
 
-    check_design(design)
+    ctrl = LQGController(design, actuator=actuator)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ParameterError(f"seed = {seed!r} must be an integer")
     plant = plant_model(design, actuator)
-    tp, FLp, Fp = _profile_arrays(profile)
-    t = time_grid(tp, dt=design.Tp, t_end=t_end)
-    F_L = np.interp(t, tp, FLp)
-    F = np.interp(t, tp, Fp)
+    tp, FLp, _ = profile_arrays(profile)
     u0 = design.semiactive.u_nom
     if x0 is None:
         base = design.model if actuator == "ideal" else plant
-        x0 = equilibrium(base, W=float(F_L[0]), u=u0)
+        x0 = equilibrium(base, W=float(FLp[0]), u=u0)
     x0 = np.asarray(x0, dtype=float).ravel()
     if x0.shape != (plant.nx,):
         raise ParameterError(f"x0 must have {plant.nx} entries {plant.state_names}")
-    precharge_check(design.model, p_work=float(x0[design.model.index("pA")]))
-    nd = design.model.nx
-    xp0 = design.estimator_state(x0[:nd])
-    ue0 = float(x0[-1]) if actuator == "valve" and plant.nx > nd else u0
-    nse = measurement_noise(design, n=t.size, seed=int(seed)) if noise else np.zeros((t.size, 2))
-
-    P = controller_parameters(design)
-    sub, nw = int(substeps), int(newton)
-    fun, ctrl = _loop(design, actuator, sub, nw, bool(compile), bool(fallback))
-    wall0 = time.perf_counter()
-    X, XP, UE, LOG = _run_horizon(fun, x0, xp0, ue0, nse[:-1], F_L[:-1], F_L[1:], P)
-    # the last sample: the controller once more, for the logged command and estimate
-    last = ctrl(X[-1], XP[-1], float(UE[-1]), nse[-1], P)
-    wall = time.perf_counter() - wall0
-    corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
-    finite = np.isfinite(X).all(axis=1)
-    bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
-    if bad.size:
-        k = bad[0]
-        why = "NaN/inf state" if not finite[k] else (
-            f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units)")
-        tried = (f"{sub} substeps, {nw} Newton iterations" + (
-            f", then {RETRY_SUBSTEPS * sub} substeps, {nw + RETRY_NEWTON} iterations" if fallback else ""))
-        raise SolverError(f"closed-loop plant step failed in {t[k]:.6g}..{t[k + 1]:.6g} s "
-                          f"with {tried}: {why}")
+    if actuator == "ideal":  # the driver checks a plant with parameters itself
+        precharge_check(design.model, p_work=float(x0[design.model.index("pA")]))
+    run = run_closed_loop(ctrl, plant=plant, profile=profile, seed=int(seed), t_end=t_end,
+                          noise=noise, substeps=substeps, newton=newton, compile=compile,
+                          fallback=fallback, x0=x0)
     nz = design.n_est
-    x = np.vstack([x0, X])
-    lastlog = np.concatenate([np.asarray(v, dtype=float).ravel() for v in last[:5]])
-    logs = np.vstack([LOG[:, :-2], lastlog])
-    zhat, u, dp_req, w, w_real = (logs[:, :nz], logs[:, nz], logs[:, nz + 1],
-                                  logs[:, nz + 2], logs[:, nz + 3])
-    check_cavitation(design.model, t, x)
-    outs = _outputs(design, plant, actuator, x, u, w, F_L)
-    sim = SimResult(t=t, x=x, outputs=outs, u=u, F_L=F_L, F=F,
-                    state_names=tuple(plant.state_names), output_names=design.model.output_names,
-                    metrics=compute_metrics(design.model, t, x, outs, F_L), solver_wall_s=wall,
-                    solver=dict(method="sdirk3 (Alexander, order 3, L-stable) + LQG, one "
-                                       "CasADi mapaccum", dt=design.Tp, substeps=sub, newton=nw,
-                                newton_tol=NEWTON_TOL, compiled=bool(compile),
-                                fallback_used=bool(retried.any()),
-                                retried_samples=int(retried.sum()), actuator=actuator,
-                                max_newton_correction=float(corr.max()) if corr.size else 0.0),
-                    options=design.model.options if actuator == "ideal" else plant.options,
-                    params=design.model.params,
-                    extra={"design_state_names": design.lin.state_names})
+    zhat = np.column_stack([run.log[f"xhat{i}"] for i in range(nz)])
+    u, dp_req, w, w_real = (run.log[k] for k in ("u", "dp_req", "w", "w_real"))
+    solver = dict(run.sim.solver, actuator=actuator,
+                  method="sdirk3 (Alexander, order 3, L-stable) + LQG, one CasADi mapaccum")
+    sim = replace(run.sim, u=u, solver=solver,
+                  options=design.model.options if actuator == "ideal" else plant.options,
+                  params=design.model.params,
+                  extra={"design_state_names": design.lin.state_names})
+    nd = design.model.nx
     nzp = design.A.shape[0]  # plain design states (a force estimate is not a plant state)
     x_hat = design.physical_state(zhat[:, :nzp])
-    err = zhat[:, :nzp] - design.design_state(x[:, :nd])
+    err = zhat[:, :nzp] - design.design_state(sim.x[:, :nd])
     J = lqr_cost(design, sim)
     met = run_metrics(sim, J=J)
-    settings = dict(Tp=design.Tp, actuator=actuator, substeps=sub, newton=nw,
+    settings = dict(Tp=design.Tp, actuator=actuator, substeps=int(substeps), newton=int(newton),
                     compiled=bool(compile), noise=bool(noise), form=design.form,
                     fallback=design.semiactive.fallback, u_nom=design.semiactive.u_nom)
     return LQGRun(sim=sim, x_hat=x_hat, estimation_error=err, u=u, dp_request=dp_req, w=w,
                   w_realised=w_real, J=J, metrics=met, seed=int(seed), settings=settings)
-
-
-_OUTPUT_MAPS: dict = {}
-
-
-def _mapped_outputs(model, x, u, F_L) -> np.ndarray:
-    """``model.outputs`` at every sample, shape (N, n_out), via a cached map and buffers."""
-    n = x.shape[0]
-    fn = model.outputs
-    key = (id(fn), n)
-    hit = _OUTPUT_MAPS.get(key)
-    if hit is None or hit[0] is not fn:
-        hit = _OUTPUT_MAPS[key] = (fn, fn.map(n))
-    out = np.empty((n, fn.size1_out(0)))
-    c = np.ascontiguousarray
-    _call(hit[1], [c(x, dtype=float), c(u, dtype=float), c(F_L, dtype=float)], [out])
-    return out
-
-
-def _outputs(design, plant, actuator, x, u, w, F_L) -> np.ndarray:
-    """Model outputs per sample; the ideal actuator's drop is R_nom q_c + w."""
-    m = design.model
-    if actuator == "valve":
-        if plant.nx == m.nx and u.size > 1:
-            # Ideal valve (tau = 0, no spool state): the command changes at t_k, and
-            # R(u_k) q(t_k) is the drop of the first microseconds only (the line flow
-            # relaxes at -(R_h + R)/L_h, up to -7e8 1/s); the sample's drop is that of
-            # the command which brought the state to t_k (left limit), as the spool
-            # position gives it with a lag.
-            u = np.concatenate([u[:1], u[:-1]])
-        return _mapped_outputs(plant, x, u, F_L)
-    outs = _mapped_outputs(m, x, np.full(x.shape[0], design.semiactive.u_nom), F_L)
-    qc = x[:, m.index("qc")]
-    dp = design.R_nom * qc + design.red.input_unit * w
-    outs[:, m.output_names.index("dp_valve")] = dp
-    outs[:, m.output_names.index("P_valve")] = dp * qc
-    return outs
 
 
 def check_design(design) -> None:

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydraulics.valve import ValveLaw
 from rbs_hsd.errors import DesignError
 
 #: Mode codes of :class:`ValveCommand`.
@@ -159,7 +160,13 @@ class ClippedOptimal:
         base.update(kw)
         return cls(**base)
 
-    # -- the valve law (NumPy; the same formulas as hydraulics.valve) ---------------
+    # -- the valve law (hydraulics.valve.ValveLaw, evaluated with NumPy) -----------
+    @property
+    def valve_law(self) -> ValveLaw:
+        """The mapping's valve law (the one implementation, :class:`hydraulics.valve.ValveLaw`)."""
+        return ValveLaw(law=self.law, K=self.K, dp_n=self.dp_n, dp_laminar=self.dp_laminar,
+                        u_leak=self.u_leak)
+
     def dp_of(self, q, u) -> np.ndarray:
         """Valve drop of the forward valve law (orifice Eq. 21 or linear Eqs. 24-25).
 
@@ -175,18 +182,12 @@ class ClippedOptimal:
         ndarray
             Pressure drop, Pa, with the sign of ``q``.
         """
-        q = np.asarray(q, dtype=float)
-        G = self.K * np.sqrt(np.asarray(u, dtype=float) ** 2 + self.u_leak**2)
-        if self.law == "linear":
-            return 2.0 * math.sqrt(self.dp_n) / G * q
-        return q * np.sqrt(q * q + G * G * self.dp_laminar) / (G * G)
+        return self.valve_law.dp(q, u)
 
     def command_for(self, dp, q) -> np.ndarray:
         """Unclipped command whose valve law gives drop dp at flow q (inverse of dp_of).
 
-        Orifice: G^2 = q^2 (dp_l + sqrt(dp_l^2 + 4 dp^2)) / (2 dp^2) solves
-        dp G^2 = q sqrt(q^2 + G^2 dp_l); linear: G = 2 sqrt(dp_n) q / dp; then
-        u = sqrt(max(G^2/K^2 - u_leak^2, 0)).
+        :meth:`hydraulics.valve.ValveLaw.command_for`.
 
         Parameters
         ----------
@@ -200,16 +201,7 @@ class ClippedOptimal:
         ndarray
             Command, V, >= 0 and not clipped to u_max; +inf where dp = 0.
         """
-        dp = np.abs(np.asarray(dp, dtype=float))
-        q = np.abs(np.asarray(q, dtype=float))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.law == "linear":
-                G2 = (2.0 * math.sqrt(self.dp_n) * q / dp) ** 2
-            else:
-                dl = self.dp_laminar
-                G2 = q * q * (dl + np.sqrt(dl * dl + 4.0 * dp * dp)) / (2.0 * dp * dp)
-            uc2 = G2 / self.K**2
-        return np.where(dp > 0, np.sqrt(np.maximum(uc2 - self.u_leak**2, 0.0)), np.inf)
+        return self.valve_law.command_for(dp, q)
 
     # -- the mapping ---------------------------------------------------------------
     def target(self, dp_request, q_c) -> ValveCommand:

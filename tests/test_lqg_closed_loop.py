@@ -196,9 +196,10 @@ def test_in_loop_retry_uses_the_fine_step_only_where_needed(design):
     """retry_step = the coarse interval where it converged, else the fine one
     (RETRY_SUBSTEPS x the substeps, RETRY_NEWTON more Newton iterations, looped by a
     mapaccum), compared with the two unrolled interval functions."""
+    from controllers.loop import RETRY_NEWTON, RETRY_SUBSTEPS, retry_step
     from hydraulics.integrator import interval_function
     from hydraulics.simulate import NEWTON_TOL
-    from lqg.closed_loop import RETRY_NEWTON, RETRY_SUBSTEPS, plant_model, retry_step
+    from lqg.closed_loop import plant_model
 
     plant = plant_model(design)
     step = retry_step(plant, dt=1e-3, substeps=1, newton=1)
@@ -228,7 +229,7 @@ def test_in_loop_retry_uses_the_fine_step_only_where_needed(design):
 def test_long_run_in_pieces_equals_one_piece(design):
     """A horizon longer than PIECE samples is chained from cached pieces: the same
     states as a run short enough for one piece, over the common samples."""
-    from lqg import closed_loop as cl
+    from hydraulics.horizon import CHUNK
 
     prof = profiles.pulse(amplitude=2000.0, start=0.05, duration=0.2, t_end=1.3)
     long = simulate_lqg(design, profile=prof, seed=4)  # 1300 samples: 1024 + 256 + 16 + 4
@@ -236,7 +237,7 @@ def test_long_run_in_pieces_equals_one_piece(design):
     n = short.sim.t.size
     scale = np.abs(short.sim.x).max(axis=0) + 1e-12
     assert (np.abs(long.sim.x[:n] - short.sim.x) <= 1e-9 * scale).all()
-    assert long.sim.t.size - 1 > cl.PIECE
+    assert long.sim.t.size - 1 > CHUNK
 
 
 def test_ideal_valve_tau_0_converges_and_is_the_short_lag_limit():
