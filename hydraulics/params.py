@@ -30,6 +30,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from rbs_hsd.constants import GRAVITY
 from rbs_hsd.errors import InputFileError, LimitError, ParameterError
 
 if sys.version_info >= (3, 11):
@@ -674,6 +675,35 @@ class HSDParams:
         return _scalar_or_array(r)
 
     # ---- conversions ---------------------------------------------------------------
+    def for_leg(self, W: float, *, g: float = GRAVITY) -> "HSDParams":
+        """These parameters carrying the static axial load W with the moved mass W / g.
+
+        The one owner of a leg's static load and moved mass: a leg fed by ``loads/``
+        (or a robot window) carries W, and the mass it moves is the share of the
+        platform and robot that W weighs (an assumption, ``docs/model.md``).
+
+        Parameters
+        ----------
+        W : float
+            Static load along the cylinder axis, N (finite, > 0).
+        g : float
+            Gravitational acceleration, m/s^2 (default :data:`rbs_hsd.constants.GRAVITY`).
+
+        Returns
+        -------
+        HSDParams
+            ``load.W`` = W, ``load.m`` = W / g, everything else unchanged.
+
+        Raises
+        ------
+        ParameterError
+            W not finite and > 0 (or a parameter check of :meth:`replace`).
+        """
+        W = float(W)
+        if not (math.isfinite(W) and W > 0):
+            raise ParameterError(f"static leg load W = {W!r} N must be finite and > 0")
+        return self.replace(**{"load.W": W, "load.m": W / float(g)})
+
     def replace(self, **changes: Any) -> "HSDParams":
         """A new, validated HSDParams with dotted-key changes.
 

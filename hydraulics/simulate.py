@@ -50,6 +50,10 @@ class SimMetrics:
         Smallest chamber pressures, Pa gauge.
     energy_J : float
         Energy dissipated in valve, tube and viscous friction, J.
+    peak_dy_m : float
+        Peak position deviation max |y - y(t_0)|, m (the leveling error at the leg).
+    rms_y : float
+        RMS of y - y(t_0) over the run, m.
     """
 
     p_set: float
@@ -59,6 +63,8 @@ class SimMetrics:
     min_pA: float
     min_pB: float
     energy_J: float
+    peak_dy_m: float
+    rms_y: float
 
     def to_dict(self) -> dict[str, float]:
         """The metrics as a plain dict (SI)."""
@@ -258,7 +264,8 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
 
     p_set is the first sample's p_A, delta_p = (max p_A - p_set) / p_set (Eq. 79),
     settling by :func:`settling_time` with a 2 % band, energy from
-    :func:`hydraulics.energy.dissipated_energy`.
+    :func:`hydraulics.energy.dissipated_energy`, the deflection dy = y - y(t_0) as its
+    peak max |dy| and its RMS.
 
     Parameters
     ----------
@@ -283,10 +290,13 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
     p_set = float(pA[0])
     peak = float(pA.max())
     diss = dissipated_energy(model, t=t, x=x, outputs=outputs)
+    y = x[:, model.index("y")]
+    dy = y - y[0]
     return SimMetrics(
         p_set=p_set, peak_pA=peak, delta_p=(peak - p_set) / p_set,
         settling_s=settling_time(t, pA, F_L), min_pA=float(pA.min()),
         min_pB=float(x[:, model.index("pB")].min()), energy_J=float(diss["total"][-1]),
+        peak_dy_m=float(np.max(np.abs(dy))), rms_y=float(np.sqrt(np.mean(dy * dy))),
     )
 
 

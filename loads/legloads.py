@@ -31,6 +31,7 @@ import pandas as pd
 from loads.platform import Platform, default_platform
 from loads.profiles import LoadProfile
 from loads.split import split_matrix
+from rbs_hsd.constants import GRAVITY
 from rbs_hsd.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -40,7 +41,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from robot.payload import Payload
     from robot.trajectory import Trajectory
 
-G = 9.81
+G = GRAVITY
 """Gravity, m/s^2 (Pinocchio's default, used by the base wrench too)."""
 
 LEG_COLUMNS = (["t"] + [f"W{i}" for i in range(1, 5)] + [f"F{i}" for i in range(1, 5)]

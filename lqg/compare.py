@@ -69,7 +69,6 @@ ROBOT_WINDOW = 2.0
 MAX_NOMINAL_ITER = 4
 #: Semi-active mapping of the study's LQG (see module docstring).
 SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0}
-G = 9.81
 
 
 @dataclass(frozen=True)
@@ -127,7 +126,7 @@ def robot_scenario(*, window: float = ROBOT_WINDOW, params=None, brick_mass: flo
                              "W_cycle": float(p.W), "brick_mass_kg": plan.brick_mass,
                              "motion": motion})
     base = params if params is not None else HSDParams()
-    return Scenario("robot", prof, base.replace(**{"load.W": W, "load.m": W / G}))
+    return Scenario("robot", prof, base.for_leg(W))
 
 
 def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: bool = True,
@@ -273,25 +272,26 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> l
     """
     import warnings
 
+    from controllers.registry import controller_info
     from hydraulics.model import ModelOptions, build_model
-    from hydraulics.simulate import simulate
-    from lqg.closed_loop import simulate_lqg
     from lqg.cost import lqr_cost, run_metrics
 
+    passive, none, lqg = (controller_info(n) for n in ("passive", "none", "lqg"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model = build_model(sc.params, ModelOptions())
-        runs = {float(u): simulate(model, profile=sc.profile, u=float(u)) for u in passive_grid}
-        none = simulate(sc.params, profile=sc.profile, options=ModelOptions(damper="none"))
+        runs = {float(u): passive.run(sc.params, sc.profile, u=float(u), model=model)
+                for u in passive_grid}
+        none_run = none.run(sc.params, sc.profile)
         best = design_about_best_passive(sc.params, runs, W=sc.profile.W)
         design, Js = best.design, best.J_passive
-        lqg = simulate_lqg(design, profile=sc.profile, seed=seed)
-    rows = [{"scenario": sc.name, "controller": "none", "u_V": np.nan,
-             **run_metrics(none, J=lqr_cost(design, none)).to_dict()}]
-    rows += [{"scenario": sc.name, "controller": "passive", "u_V": u,
+        lqg_run = lqg.run(sc.params, sc.profile, design=design, seed=seed)
+    rows = [{"scenario": sc.name, "controller": none.name, "u_V": np.nan,
+             **run_metrics(none_run, J=lqr_cost(design, none_run)).to_dict()}]
+    rows += [{"scenario": sc.name, "controller": passive.name, "u_V": u,
               **run_metrics(s, J=Js[u]).to_dict()} for u, s in runs.items()]
-    rows.append({"scenario": sc.name, "controller": "lqg", "u_V": np.nan,
-                 **lqg.metrics.to_dict()})
+    rows.append({"scenario": sc.name, "controller": lqg.name, "u_V": np.nan,
+                 **run_metrics(lqg_run, J=lqr_cost(design, lqg_run)).to_dict()})
     return [{k: r[k] for k in COLUMNS} for r in rows]
 
 

@@ -169,11 +169,9 @@ def run_metrics(sim, *, J: float = float("nan")) -> RunMetrics:
         The run's LQR cost, if computed.
     """
     m = sim.metrics
-    dy = sim.state("y") - sim.state("y")[0]
     return RunMetrics(J=float(J), delta_p=m.delta_p, peak_pA=m.peak_pA,
-                      peak_dy_m=float(np.max(np.abs(dy))), settling_s=m.settling_s,
-                      rms_y=float(np.sqrt(np.mean(dy * dy))), min_pB=m.min_pB,
-                      energy_J=m.energy_J)
+                      peak_dy_m=m.peak_dy_m, settling_s=m.settling_s, rms_y=m.rms_y,
+                      min_pB=m.min_pB, energy_J=m.energy_J)
 
 
 @dataclass(frozen=True)

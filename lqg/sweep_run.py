@@ -89,9 +89,10 @@ def lqg_shock_run(point: dict) -> dict:
     """
     import warnings
 
+    from controllers.registry import controller_info
     from loads.profiles import pulse
-    from lqg.closed_loop import simulate_lqg
-    from lqg.compare import SEMIACTIVE, G
+    from lqg.compare import SEMIACTIVE
+    from lqg.cost import lqr_cost, run_metrics
     from lqg.design import design_lqg
 
     point = dict(point)
@@ -107,7 +108,7 @@ def lqg_shock_run(point: dict) -> dict:
     if robot:
         prof = _robot_window(float(inputs["payload"]),
                              "quintic" if motion == "none" else motion, float(inputs["t_end"]))
-        params = params.replace(**{"load.W": prof.W, "load.m": prof.W / G})
+        params = params.for_leg(prof.W)
     else:
         prof = pulse(amplitude=float(inputs["F"]), start=PULSE_START,
                      duration=float(inputs["pulse_s"]), W=params.load.W,
@@ -116,8 +117,8 @@ def lqg_shock_run(point: dict) -> dict:
         # a seated accumulator is a valid point of a sweep (the cliff it shows)
         warnings.simplefilter("ignore")
         design = design_lqg(params, W=prof.W, u0=float(inputs["u"]), semiactive=SEMIACTIVE)
-        run = simulate_lqg(design, profile=prof, seed=int(seed))
-    m = run.metrics.to_dict()
+        sim = controller_info("lqg").run(params, prof, design=design, seed=int(seed))
+    m = run_metrics(sim, J=lqr_cost(design, sim)).to_dict()
     return {k: float(m[k]) for k in LQG_METRICS}
 
 

@@ -30,7 +30,8 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
-G = 9.81
+from rbs_hsd.constants import GRAVITY
+
 """Gravity, m/s^2 (Pinocchio's default, as in the base wrench)."""
 
 DEFAULT_OUT = "rbs-hsd-out"
@@ -129,7 +130,7 @@ def leg_hydraulic_params(W: float, *, params=None):
     from hydraulics.params import HSDParams
 
     base = params if params is not None else HSDParams()
-    return base.replace(**{"load.W": float(W), "load.m": float(W) / G})
+    return base.for_leg(W)
 
 
 def leg_and_wrench_table(*, legs, wrench) -> pd.DataFrame:
@@ -200,11 +201,12 @@ def run_demo(
 
     matplotlib.use("Agg")
 
+    from controllers.registry import controller_info
     from hydraulics.frequency import frequency_response
     from hydraulics.model import ModelOptions, build_model
-    from hydraulics.simulate import simulate
     from loads.legloads import leg_loads_from_trajectory
     from loads.platform import default_platform
+    from lqg.compare import UNITS as COMPARE_UNITS
     from rbs_hsd.commands.legloads import legloads_sidecar
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.plotting import figures as figs
@@ -231,7 +233,7 @@ def run_demo(
     with steps("base wrench and leg loads"):
         wrench = base_wrench(robot, traj)
         side = make_sidecar(kind="basewrench", units=WRENCH_UNITS,
-                            parameters={"gravity_m_s2": G, "method": wrench.method},
+                            parameters={"gravity_m_s2": GRAVITY, "method": wrench.method},
                             robot=robot_info, frame=wrench.frame)
         files.append(write_csv(out / "basewrench.csv", wrench.to_dataframe(), sidecar=side))
         legs = leg_loads_from_trajectory(robot, traj, platform=platform)
@@ -254,10 +256,11 @@ def run_demo(
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         with steps(f"actuator of leg {leg}: no damper"):
-            sim_none = simulate(params, profile=profile, options=ModelOptions(damper="none"))
+            sim_none = controller_info("none").run(params, profile)
         with steps(f"actuator of leg {leg}: passive damper, {len(passive_grid)} fixed commands"):
             model = build_model(params, ModelOptions())
-            passive_runs = {float(u): simulate(model, profile=profile, u=float(u))
+            passive = controller_info("passive")
+            passive_runs = {float(u): passive.run(params, profile, u=float(u), model=model)
                             for u in passive_grid}
     objects.update(sim_none=sim_none, passive_runs=passive_runs, params=params)
 
@@ -289,13 +292,12 @@ def run_demo(
         rows = []
         for name, sim, u, J in cases:
             m = sim.metrics
-            y = sim.state("y")
             rows.append({
                 "case": name, "u_V": u, "peak_leg_N": peak_leg,
                 "peak_pA_MPa": m.peak_pA / 1e6, "delta_p": m.delta_p,
                 "settling_shock_s": step_runs[name].metrics.settling_s,
                 "settling_cycle_s": m.settling_s,
-                "leveling_error_mm": 1e3 * float(np.max(np.abs(y - y[0]))),
+                "leveling_error_mm": 1e3 * m.peak_dy_m,
                 "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J": J,
             })
         summary = pd.DataFrame(rows)
@@ -319,7 +321,7 @@ def run_demo(
         compare_table = _compare_table(leg=leg, F_step=F_step, design=design,
                                        passive_table=passive_table, lqg_part=lqg_part,
                                        step_runs=step_runs)
-        side = make_sidecar(kind="compare", units=_COMPARE_UNITS, leg=leg,
+        side = make_sidecar(kind="compare", units=COMPARE_UNITS, leg=leg,
                             scenarios={f"cycle_leg{leg}": "the bricklaying cycle's load on "
                                        f"leg {leg}",
                                        f"step_{F_step:.0f}N": "isolated step of the cycle's "
@@ -371,10 +373,6 @@ _SUMMARY_MEANING = {
     "J": "LQR cost (Eq. 52) of the demo's LQG design evaluated on the cycle run",
 }
 """What each summary column means (also in the summary's sidecar)."""
-_COMPARE_UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J": "-", "delta_p": "-",
-                  "peak_pA": "Pa", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
-                  "min_pB": "Pa", "energy_J": "J"}
-
 
 def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     """LQG design about the best fixed command, the passive grid's J, and the LQG run.
@@ -392,9 +390,8 @@ def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     table = []
     for u, sim in passive_runs.items():
         m = sim.metrics
-        y = sim.state("y")
         table.append({"u_V": u, "J": Js[u], "delta_p": m.delta_p,
-                      "peak_pA": m.peak_pA, "peak_dy_m": float(np.max(np.abs(y - y[0]))),
+                      "peak_pA": m.peak_pA, "peak_dy_m": m.peak_dy_m,
                       "settling_s": m.settling_s, "min_pB": m.min_pB, "energy_J": m.energy_J})
     passive_table = pd.DataFrame(table)
     best = passive_table.loc[passive_table["J"].idxmin()]
@@ -412,15 +409,13 @@ def _step_stage(*, params, W, F_step, u_best, design, model, seed) -> dict:
     (the LQG entry is the plant run of the demo's design), over :data:`STEP_HORIZON`.
     Without a shock (F_step = 0, a horizon cut before the first move) each run is a rest.
     """
-    from hydraulics.model import ModelOptions
-    from hydraulics.simulate import simulate
+    from controllers.registry import controller_info
     from loads.profiles import step
-    from lqg.closed_loop import simulate_lqg
 
     prof = step(amplitude=F_step, start=STEP_START, W=W, t_end=STEP_HORIZON)
-    return {"none": simulate(params, profile=prof, options=ModelOptions(damper="none")),
-            "passive": simulate(model, profile=prof, u=u_best),
-            "lqg": simulate_lqg(design, profile=prof, seed=seed).sim}
+    context = {"u": u_best, "model": model, "design": design, "seed": seed}
+    return {name: controller_info(name).run(params, prof, **context)
+            for name in ("none", "passive", "lqg")}
 
 
 def _compare_table(*, leg, F_step, design, passive_table, lqg_part, step_runs) -> pd.DataFrame:
@@ -430,6 +425,7 @@ def _compare_table(*, leg, F_step, design, passive_table, lqg_part, step_runs) -
     scenario ``step_<F>N``: the three settings on the isolated step. Every J is the LQR
     cost of the demo's design, so ``rbs-hsd plot compare.csv`` draws the trade-off.
     """
+    from lqg.compare import COLUMNS as COMPARE_COLUMNS
     from lqg.cost import lqr_cost, run_metrics
 
     def row(scenario, controller, u, sim, J):
@@ -448,9 +444,7 @@ def _compare_table(*, leg, F_step, design, passive_table, lqg_part, step_runs) -
     for controller, sim in step_runs.items():
         u = float(objects["u_best"]) if controller == "passive" else np.nan
         rows.append(row(step_name, controller, u, sim, lqr_cost(design, sim)))
-    cols = ["scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
-            "settling_s", "rms_y", "min_pB", "energy_J"]
-    return pd.DataFrame(rows)[cols]
+    return pd.DataFrame(rows)[list(COMPARE_COLUMNS)]
 
 
 def _step_overlay(step_runs: dict, *, leg: int, F_step: float, u_best: float):
@@ -506,12 +500,10 @@ def _tradeoff_figure(passive_table: pd.DataFrame, lqg_part: dict, *, sim_none=No
             label=f"passive, least J ({best['u_V']:g} V, J = {best['J']:.4g})")
     sim = lqg_part.get("lqg_sim")
     if sim is not None:
-        y = sim.state("y")
-        ax.plot(1e3 * np.max(np.abs(y - y[0])), 100 * sim.metrics.delta_p, "r*", ms=12,
+        ax.plot(1e3 * sim.metrics.peak_dy_m, 100 * sim.metrics.delta_p, "r*", ms=12,
                 label=f"LQG (J = {lqg_part['J_lqg']:.4g})")
     if sim_none is not None:
-        y = sim_none.state("y")
-        ax.plot(1e3 * np.max(np.abs(y - y[0])), 100 * sim_none.metrics.delta_p, "kx", ms=8,
+        ax.plot(1e3 * sim_none.metrics.peak_dy_m, 100 * sim_none.metrics.delta_p, "kx", ms=8,
                 label=f"no damper (J = {lqg_part['J_none']:.4g})")
     ax.set_xlabel("peak position deviation |y - y(0)|max over the cycle (mm)")
     ax.set_ylabel("delta_p = (p_A,peak - p_set)/p_set (%)")

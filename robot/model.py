@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from rbs_hsd.constants import GRAVITY
 from rbs_hsd.errors import InputFileError, ModelError
 from robot.limits import IRB4600_ACCELERATION, JointLimits, default_acceleration
 from robot.urdf_check import check_urdf
@@ -239,7 +240,7 @@ def _limits(model: pin.Model, *, is_irb4600: bool, acceleration) -> JointLimits:
 
 def load_robot(
     source: str | Path = "irb4600", *, tool_frame: str | None = None,
-    acceleration_limits=None, gravity: float = 9.81,
+    acceleration_limits=None, gravity: float = GRAVITY,
 ) -> RobotModel:
     """Load a robot into Pinocchio.
 

@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
+from rbs_hsd.constants import GRAVITY
 from rbs_hsd.errors import ModelError, ParameterError
 from robot.batch_rnea import joint_axis, root_wrench
 from robot.model import RobotModel
@@ -194,7 +195,7 @@ def _check(robot: RobotModel, trajectory: Trajectory, method: str, gravity: floa
 
 def iter_base_wrench(
     robot: RobotModel, trajectory: Trajectory, *, payload: Payload | None = None,
-    method: str = "fixed", gravity: float = 9.81, chunk: int = DEFAULT_CHUNK,
+    method: str = "fixed", gravity: float = GRAVITY, chunk: int = DEFAULT_CHUNK,
     n_threads: int = 1,
 ) -> Iterator[BaseWrench]:
     """Base wrench chunk by chunk (same arguments as :func:`base_wrench`).
@@ -265,7 +266,7 @@ def iter_base_wrench(
 
 def base_wrench(
     robot: RobotModel, trajectory: Trajectory, *, payload: Payload | None = None,
-    method: str = "fixed", gravity: float = 9.81, chunk: int = DEFAULT_CHUNK,
+    method: str = "fixed", gravity: float = GRAVITY, chunk: int = DEFAULT_CHUNK,
     n_threads: int = 1,
 ) -> BaseWrench:
     """Wrench the platform exerts on the robot base over a trajectory.

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from rbs_hsd.constants import GRAVITY
+
 DESCRIPTION = """\
 Robot base reaction wrench over a joint trajectory (Pinocchio RNEA, g = 9.81 m/s^2).
 
@@ -50,8 +52,8 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "weight, fixed-base Newton-Euler over all samples at once; "
                         "'freeflyer': root held still, RNEA's first 6 outputs (Pinocchio, "
                         "batched in C++). They agree to 1e-9")
-    p.add_argument("--gravity", type=float, default=9.81, metavar="G",
-                   help="gravitational acceleration in m/s^2 along -z (default 9.81)")
+    p.add_argument("--gravity", type=float, default=GRAVITY, metavar="G",
+                   help=f"gravitational acceleration in m/s^2 along -z (default {GRAVITY:g})")
     p.add_argument("--no-limit-check", action="store_true",
                    help="do not check joint position/speed/acceleration limits")
     p.add_argument("--threads", type=int, default=1,

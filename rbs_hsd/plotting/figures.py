@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from controllers.registry import controller_names, style_of
 from rbs_hsd.errors import InputFileError
 from rbs_hsd.plotting.kinds import COLUMN_UNITS, KINDS, joint_count, missing_columns
 
@@ -516,6 +517,13 @@ def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
 
 # --------------------------------------------------------------------------- compare
 
+def _feedback_controllers(frame: pd.DataFrame) -> list[str]:
+    """The non-fixed controllers of a comparison frame: registry order, then the rest."""
+    present = [c for c in dict.fromkeys(frame["controller"]) if c != "passive"]
+    known = [c for c in controller_names() if c in present]
+    return known + [c for c in present if c not in known]
+
+
 def _passive_best(passive: pd.DataFrame) -> pd.DataFrame:
     """Per scenario, the passive row with the least J (the 'best fixed command')."""
     scored = passive[np.isfinite(passive["J"].to_numpy(float))]
@@ -583,12 +591,10 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
             best = _passive_best(passive).sort_values("force_N")
             ax.plot(best["force_N"], best["delta_p"] * PERCENT, "o-", color="tab:blue", lw=2.0,
                     label="passive, least J")
-        for ctrl, style in (("none", dict(color="k", marker="x")),
-                            ("lqg", dict(color="tab:red", marker="*", ms=9))):
+        for i, ctrl in enumerate(_feedback_controllers(shocks)):
             g = shocks[shocks["controller"] == ctrl].sort_values("force_N")
-            if len(g):
-                ax.plot(g["force_N"], g["delta_p"] * PERCENT, lw=1.6,
-                        label="no damper" if ctrl == "none" else "LQG", **style)
+            label, style = style_of(ctrl, i)
+            ax.plot(g["force_N"], g["delta_p"] * PERCENT, lw=1.6, label=label, **style)
         ax.set_xscale("log")
         ax.set_xlabel("shock force (rectangular pulse) [N]")
         ax.set_ylabel(dp)
@@ -599,16 +605,18 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     if len(others):
         ax = axes.pop(0)
         names = list(dict.fromkeys(others["scenario"]))
-        cases = [("none", "no damper", "0.3"), ("passive", "passive, least J", "tab:blue"),
-                 ("lqg", "LQG", "tab:red")]
+        ctrls = _feedback_controllers(others)
+        cases = [("passive", "passive, least J")] + [(c, style_of(c, i)[0])
+                                                     for i, c in enumerate(ctrls)]
         best = _passive_best(others[others["controller"] == "passive"])
         width = 0.8 / len(cases)
-        for k, (ctrl, label, color) in enumerate(cases):
+        for k, (ctrl, label) in enumerate(cases):
             rows = best if ctrl == "passive" else others[others["controller"] == ctrl]
             vals = [rows.loc[rows["scenario"] == s, "delta_p"] for s in names]
             vals = [float(v.iloc[0]) * PERCENT if len(v) else np.nan for v in vals]
-            ax.bar(np.arange(len(names)) + (k - 1) * width, vals, width, label=label,
-                   color=color)
+            color = style_of(ctrl, k)[1]["color"]
+            ax.bar(np.arange(len(names)) + (k - (len(cases) - 1) / 2) * width, vals, width,
+                   label=label, color=color)
         ax.set_xticks(np.arange(len(names)), names)
         ax.set_ylabel(dp)
         ax.set_title("other load scenarios", fontsize=9)
@@ -630,12 +638,12 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
                 ax.annotate(f"{float(row['u_V']):g} V",
                             (abs(row["peak_dy_m"]) * MM_PER_M, row["delta_p"] * PERCENT),
                             fontsize=6, color=c, xytext=(3, 3), textcoords="offset points")
-        for ctrl, marker, ms in (("lqg", "*", 11), ("none", "x", 7)):
+        for j, ctrl in enumerate(_feedback_controllers(g)):
             r = g[g["controller"] == ctrl]
-            if len(r):
-                ax.plot(r["peak_dy_m"].abs() * MM_PER_M, r["delta_p"] * PERCENT, ls="none",
-                        marker=marker, ms=ms, color=c,
-                        label=None if len(pas) else f"{s} ({ctrl})")
+            style = style_of(ctrl, j)[1]
+            ax.plot(r["peak_dy_m"].abs() * MM_PER_M, r["delta_p"] * PERCENT, ls="none",
+                    marker=style["marker"], ms=style["ms"], color=c,
+                    label=None if len(pas) else f"{s} ({ctrl})")
     x = frame["peak_dy_m"].abs().to_numpy(float)
     y = frame["delta_p"].to_numpy(float)
     if (x > 0).all() and (y > 0).all() and x.max() / x.min() > 20 and y.max() / y.min() > 20:
@@ -825,11 +833,11 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
     cases = [str(c) for c in frame["case"]]
     u = pd.to_numeric(frame.get("u_V", pd.Series([np.nan] * len(frame))), errors="coerce")
     labels = [f"{c}\n({v:g} V)" if np.isfinite(v) else c for c, v in zip(cases, u, strict=True)]
-    colors = {"none": "0.3", "passive": "tab:blue", "lqg": "tab:red"}
+    colors = [style_of(c, i)[1]["color"] for i, c in enumerate(cases)]
     flat = list(axes.ravel())
     for ax, (col, label, scale) in zip(flat, panels, strict=False):
         vals = pd.to_numeric(frame[col], errors="coerce").to_numpy(float) * scale
-        bars = ax.bar(range(len(cases)), vals, color=[colors.get(c, "tab:gray") for c in cases])
+        bars = ax.bar(range(len(cases)), vals, color=colors)
         ax.bar_label(bars, labels=[f"{v:.3g}" for v in vals], fontsize=7)
         ax.set_xticks(range(len(cases)), labels, fontsize=8)
         ax.set_title(label, fontsize=9)

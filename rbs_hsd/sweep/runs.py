@@ -330,7 +330,6 @@ MOTION_PROFILES = ("none", "quintic", "minimum_jerk", "trapezoidal")
 """Values of ``profile``: "none" is the rectangular pulse, the others robot motions."""
 ROBOT_DEFAULTS = {"payload": 3.5, "profile": "none"}
 """Robot inputs when not swept: the default wall plan's 3.5 kg brick, no robot (pulse)."""
-G = 9.81  # m/s^2, as the base wrench
 
 PASSIVE_PARAMETERS: dict[str, ParamInfo] = {
     "u": _U,
@@ -414,8 +413,8 @@ def passive_shock_run(point: dict) -> dict:
     """
     import warnings
 
+    from controllers.registry import controller_info
     from hydraulics.model import AccumulatorInactiveWarning
-    from hydraulics.simulate import simulate
     from loads.profiles import pulse
 
     point = dict(point)
@@ -429,20 +428,21 @@ def passive_shock_run(point: dict) -> dict:
     if robot:
         profile = robot_window(payload, "quintic" if motion == "none" else motion,
                                inputs["t_end"])
-        params = params.replace(**{"load.W": profile.W, "load.m": profile.W / G})
+        params = params.for_leg(profile.W)
     else:
         profile = pulse(amplitude=inputs["F"], start=PASSIVE_SHOCK_START,
                         duration=inputs["pulse_s"], W=params.load.W, t_end=inputs["t_end"])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", AccumulatorInactiveWarning)
-        res = simulate(params, profile=profile, u=inputs["u"], compile=False,
-                       substeps=PASSIVE_SUBSTEPS, newton=PASSIVE_NEWTON)
+        res = controller_info("passive").run(
+            params, profile, u=inputs["u"],
+            simulate_options=dict(compile=False, substeps=PASSIVE_SUBSTEPS,
+                                  newton=PASSIVE_NEWTON))
     inactive = any(issubclass(w.category, AccumulatorInactiveWarning) for w in caught)
-    y = res.state("y")
     m = res.metrics
     return {
         "delta_p": m.delta_p, "peak_pA": m.peak_pA, "p_set": m.p_set,
-        "peak_dy_m": float(abs(y - y[0]).max()), "settling_s": m.settling_s,
+        "peak_dy_m": m.peak_dy_m, "settling_s": m.settling_s,
         "min_pA": m.min_pA, "min_pB": m.min_pB, "energy_J": m.energy_J,
         "accumulator_active": not inactive,
     }

@@ -1,0 +1,165 @@
+"""The controllers by name: one registry for the studies, the demo, the sweeps and the figures.
+
+Each entry says how to build the controller (a factory, imported lazily so that this
+module needs no controller package), how to evaluate it on a one-leg scenario, and how
+tables and figures show it. ``none`` and ``passive`` are evaluated open-loop by
+:func:`hydraulics.simulate.simulate` (for a fixed command the closed loop is the open
+loop; the tests check the driver against it); ``lqg`` by :func:`lqg.closed_loop.
+simulate_lqg`. A new controller is one :func:`register` call (``docs/architecture.md``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Callable
+
+from rbs_hsd.errors import ParameterError
+
+
+@dataclass(frozen=True)
+class ControllerInfo:
+    """One registered controller.
+
+    Attributes
+    ----------
+    name : str
+        Registry key, the ``controller`` column of comparison tables.
+    label : str
+        Name in legends and printed tables.
+    description : str
+        One line for ``--help`` and the docs.
+    factory : str or callable
+        ``"module:attribute"`` or a callable returning the controller from keyword
+        context (``u`` in V for ``passive``, ``design`` for ``lqg``, ``Tp`` in s).
+    runner : str or callable, optional
+        ``"module:attribute"`` or a callable ``(params, profile, **context) -> SimResult``
+        that evaluates the controller on a one-leg scenario (default: the closed-loop
+        driver on the plant the controller asks for). The fixed settings' runners take
+        ``model`` (a built plant to reuse) and ``simulate_options`` (integrator settings
+        of :func:`hydraulics.simulate.simulate`); the LQG's ``design`` and ``seed``.
+    style : dict
+        Matplotlib style of its point or line (color, marker, ms).
+    fixed : bool
+        A fixed valve setting (one row per command in comparison tables).
+    """
+
+    name: str
+    label: str
+    description: str
+    factory: str | Callable
+    runner: str | Callable | None = None
+    style: dict = field(default_factory=dict)
+    fixed: bool = False
+
+    def make(self, **context):
+        """The controller, built from the keyword context."""
+        return _resolve(self.factory)(**context)
+
+    def run(self, params, profile, **context):
+        """Evaluate on a one-leg scenario: the :class:`hydraulics.simulate.SimResult`."""
+        if self.runner is not None:
+            return _resolve(self.runner)(params, profile, **context)
+        from controllers.loop import plant_for, run_closed_loop
+
+        ctrl = self.make(**context)
+        return run_closed_loop(ctrl, plant=plant_for(ctrl, params), profile=profile).sim
+
+
+def _resolve(ref):
+    if callable(ref):
+        return ref
+    module, _, attr = ref.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def _run_fixed(params, profile, *, u: float = 0.0, model=None, simulate_options=None, **_):
+    from hydraulics.simulate import simulate
+
+    return simulate(params if model is None else model, profile=profile, u=float(u),
+                    **(simulate_options or {}))
+
+
+def _run_none(params, profile, *, simulate_options=None, **_):
+    from hydraulics.model import ModelOptions
+    from hydraulics.simulate import simulate
+
+    return simulate(params, profile=profile, options=ModelOptions(damper="none"),
+                    **(simulate_options or {}))
+
+
+def _run_lqg(params, profile, *, design, seed: int = 0, **_):
+    from lqg.closed_loop import simulate_lqg
+
+    return simulate_lqg(design, profile=profile, seed=seed).sim
+
+
+def _make_none(*, Tp: float = 1e-3, **_):
+    from controllers.fixed import NoDamper
+
+    return NoDamper(Tp=Tp)
+
+
+def _make_passive(*, u: float, Tp: float = 1e-3, **_):
+    from controllers.fixed import FixedCommand
+
+    return FixedCommand(u, Tp=Tp)
+
+
+def _make_lqg(*, design, actuator: str = "valve", **_):
+    from lqg.closed_loop import LQGController
+
+    return LQGController(design, actuator=actuator)
+
+
+CONTROLLERS: dict[str, ControllerInfo] = {}
+
+
+def register(info: ControllerInfo) -> ControllerInfo:
+    """Add (or replace) a controller in the registry."""
+    if not (isinstance(info.name, str) and info.name.isidentifier()):
+        raise ParameterError(f"controller name {info.name!r} must be an identifier")
+    CONTROLLERS[info.name] = info
+    return info
+
+
+register(ControllerInfo(
+    "none", "no damper", "the leg with chamber A sealed from the damper (valve closed, "
+    "no leakage)", _make_none, _run_none, style=dict(color="0.3", marker="x", ms=7)))
+register(ControllerInfo(
+    "passive", "passive", "the damping valve held at one fixed command u (V)",
+    _make_passive, _run_fixed, style=dict(color="tab:blue", marker="o", ms=5), fixed=True))
+register(ControllerInfo(
+    "lqg", "LQG", "sampled LQG with Kalman filter and clipped-optimal semi-active valve "
+    "mapping", _make_lqg, _run_lqg, style=dict(color="tab:red", marker="*", ms=11)))
+
+
+def controller_info(name: str) -> ControllerInfo:
+    """The registry entry of ``name``; ParameterError naming the known ones otherwise."""
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise ParameterError(f"unknown controller {name!r}; known: "
+                             f"{', '.join(CONTROLLERS)}") from None
+
+
+def controller_names() -> tuple[str, ...]:
+    """Names of the registered controllers, in registration order."""
+    return tuple(CONTROLLERS)
+
+
+def make_controller(name: str, **context):
+    """Build the controller ``name`` from keyword context (see :class:`ControllerInfo`)."""
+    return controller_info(name).make(**context)
+
+
+def style_of(name: str, index: int = 0) -> tuple[str, dict]:
+    """(label, matplotlib style) of a controller; unregistered names get a cycle colour."""
+    info = CONTROLLERS.get(name)
+    if info is None:
+        return name, dict(color=f"C{(index + 3) % 10}", marker="D", ms=6)
+    return info.label, dict(info.style)
+
+
+__all__ = ["ControllerInfo", "CONTROLLERS", "register", "controller_info", "controller_names",
+           "make_controller", "style_of"]
