@@ -18,7 +18,7 @@
 2. A 200-run sweep over shock force x valve command on both cores (multiprocessing),
    against the same runs' serial cost measured in this process.
 
-Targets (issue 3): >= 20x faster than solve_ivp and >= 500x real time per run.
+Targets: >= 20x faster than solve_ivp and >= 500x real time per run.
 Run: .venv/bin/python benchmarks/bench_hydraulics.py
 """
 

@@ -9,7 +9,7 @@ Jacobian) on the same plant equations between samples. Both run the same 1 kN pu
 train with noise, in this process, one after the other; the largest p_A difference of
 the two runs is printed as a sanity check.
 
-Targets (issue 4): >= 200x real time for ours, >= 20x faster than the baseline.
+Targets: >= 200x real time for ours, >= 20x faster than the baseline.
 The machine may be shared: ours is repeated (median and best of REPEATS reported) and
 timed both by wall clock and by this process's CPU time (``time.process_time``), which
 other processes on the machine do not inflate; the load average is printed.

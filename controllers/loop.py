@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import CasadiController, PythonController, SampledController
-from hydraulics.horizon import call, piece_function, run_horizon
+from hydraulics.horizon import call, map_rows, piece_function, run_horizon
 from hydraulics.integrator import compiled, interval_function
 from hydraulics.model import ModelOptions, build_model, precharge_check
 from hydraulics.simulate import (
@@ -274,13 +274,7 @@ def _plant_outputs(plant, x, u, F_L) -> np.ndarray:
     commands = all(n.split(".")[-1] == "u" for n in plant.input_names)
     if commands and not spool and u.shape[0] > 1:
         u = np.concatenate([u[:1], u[:-1]])
-    fmap = plant.cache.get(("loop_outputs", x.shape[0]))
-    if fmap is None:
-        fmap = plant.cache[("loop_outputs", x.shape[0])] = plant.outputs.map(x.shape[0])
-    out = np.empty((x.shape[0], len(plant.output_names)))
-    c = np.ascontiguousarray
-    call(fmap, [c(x, dtype=float), c(u, dtype=float), c(F_L, dtype=float)], [out])
-    return out
+    return map_rows(plant.outputs, [x, u, F_L], cache=plant.cache, key=("outputs_map",))
 
 
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,

@@ -1,4 +1,4 @@
-"""Energy balance and conserved quantities of the actuator + damper model (MODEL-NOTES 3).
+"""Energy balance and conserved quantities of the actuator + damper model (docs/model.md §4).
 
 Power balance of the model (gauge pressures, so every "pressure energy" is counted
 relative to the atmosphere, consistently with the model)::
@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydraulics.horizon import map_rows
 from hydraulics.model import HSDModel
 from hydraulics.plant import Plant
 
@@ -130,16 +131,13 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
 
 
 def _mapped(model, key: str, fun, x: np.ndarray, *, zeros_inputs: bool = False) -> np.ndarray:
-    """``fun`` at every row of x (N, nx) through a cached CasADi map; (N, n_out)."""
-    n = x.shape[0]
-    ck = (key, n)
-    fmap = model.cache.get(ck)
-    if fmap is None:
-        fmap = model.cache[ck] = fun.map(n)
-    args = [x.T]
+    """``fun`` at every row of x (N, nx), (N, n_out); zero inputs and loads if asked."""
+    x = np.asarray(x, dtype=float)
+    args = [x]
     if zeros_inputs:
-        args += [np.zeros((model.nu, n)), np.zeros((model.nF, n))]
-    return np.asarray(fmap(*args), dtype=float).T
+        n = x.shape[0]
+        args += [np.zeros((n, model.nu)), np.zeros((n, model.nF))]
+    return map_rows(fun, args, cache=model.cache, key=(key,))
 
 
 def _phi(p: np.ndarray, K: float) -> np.ndarray:

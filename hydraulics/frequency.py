@@ -7,7 +7,7 @@ impedance Z_a(j omega) of Eqs. (11)-(17); the damping valve is a resistance R
 Z_p = p_A / p_c = 1 + Z_v / Z_a (Eqs. 31-33) and the damping index is
 D(omega) = 20 log10 |Z_p| in dB (Eq. 34).
 
-What D does and does not measure (MODEL-NOTES section 1)
+What D does and does not measure (docs/model.md §2)
 --------------------------------------------------------
 |Z_p| is the ratio of the actuator-side pressure p_A to the pressure p_c behind the
 valve, i.e. how much of a pressure oscillation the valve keeps away from the
@@ -155,7 +155,7 @@ def G_a(params: HSDParams):
     """HAC admittance q_c/p_c as a python-control transfer function, Eq. (8).
 
     G_a(s) = C_a s / (C_a L_h s^2 + C_a R_h s + 1), with the denominator as the
-    left side of Eq. (8) gives it (the printed right side is misprinted; MODEL-NOTES 1).
+    left side of Eq. (8) gives it (the printed right side is misprinted; docs/model.md §2).
     Units: m^3/(s Pa); s in rad/s. Uses ``params.tube.inductance``.
 
     Returns
@@ -212,7 +212,7 @@ def valve_resistance(params: HSDParams, u, pA, *, linearisation: str = "pA"):
         Upstream (actuator) pressure, Pa gauge (>= 0).
     linearisation : {"pA", "nominal"}
         ``"pA"`` (default): R = R(u, dp0 = p_A), as the paper's Figure 8 is
-        reproduced (MODEL-NOTES 2: at rest the drop across the valve is ~0, so this
+        reproduced (docs/model.md §3: at rest the drop across the valve is ~0, so this
         is the figure as printed, not a physical operating point); ``"nominal"``:
         Eq. (25) at dp_n, independent of p_A.
     """
@@ -275,9 +275,9 @@ def damping_index(
     """Damping efficiency index D(omega) = 20 log10 |Z_p(j omega)|, dB, Eq. (34).
 
     R = R(u, dp0 = p_A), as the paper's Figure 8 is reproduced (as printed;
-    MODEL-NOTES 2). D measures the pressure ratio |p_A / p_c| across the valve, which
+    docs/model.md §3). D measures the pressure ratio |p_A / p_c| across the valve, which
     grows without bound as the valve closes; a higher D is NOT better damping in the
-    time domain (MODEL-NOTES 1). At omega = omega_n, D = 20 log10(1 + R/R_h) for a
+    time domain (docs/model.md §2). At omega = omega_n, D = 20 log10(1 + R/R_h) for a
     pure-resistance valve, whichever inductance is used.
 
     Parameters
@@ -547,11 +547,11 @@ def figure7_data(
 ) -> FrequencyResult:
     """Damping index D vs omega/omega_n for several valve commands, paper Fig. 7.
 
-    p_A = 1 MPa, R = R(u, dp0 = p_A) (as printed, MODEL-NOTES 2). Uses
+    p_A = 1 MPa, R = R(u, dp0 = p_A) (as printed, docs/model.md §3). Uses
     ``params.tube.inductance`` (default "physical"; the paper's printed Eq. 3 with
     ``inductance="printed"``); the result's ``inductance`` field records it. Note that
     D is highest for the most closed valve, which is not better damping in the time
-    domain (MODEL-NOTES 1).
+    domain (docs/model.md §2).
 
     Parameters
     ----------
@@ -589,12 +589,12 @@ def figure8_data(
 ) -> FrequencyResult:
     """Damping index D vs omega/omega_n for several upstream pressures, paper Fig. 8.
 
-    u = 5 V, R = R(u, dp0 = p_A) as the figure is printed (MODEL-NOTES 2: at rest the
+    u = 5 V, R = R(u, dp0 = p_A) as the figure is printed (docs/model.md §3: at rest the
     drop across the valve is about zero, so the p_A dependence is the paper's, not a
     physical operating point). The p_A values of the figure are not printed
     (assumption: 1, 2, 5, 10 MPa). Uses ``params.tube.inductance`` (default
     "physical") unless ``inductance`` is given; recorded in the result. Higher D is
-    not better damping in the time domain (MODEL-NOTES 1).
+    not better damping in the time domain (docs/model.md §2).
 
     Parameters
     ----------

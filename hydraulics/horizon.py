@@ -111,4 +111,50 @@ def run_horizon(*, n: int, carry0, sequences, constants=(), piece: Callable[[int
     return results
 
 
-__all__ = ["CHUNK", "pieces", "call", "piece_function", "run_horizon"]
+def map_rows(fun: ca.Function, args, *, cache: dict, key, compile: Callable | None = None
+             ) -> np.ndarray:
+    """``fun`` at every row of its arguments, through a cached map of :data:`CHUNK` rows.
+
+    Parameters
+    ----------
+    fun : casadi.Function
+        One output; every input a column vector.
+    args : sequence of ndarray
+        One array per input, shaped (N,) or (N, rows).
+    cache : dict
+        Where the map is kept (a plant's ``cache``).
+    key : hashable
+        Cache key of this map.
+    compile : callable, optional
+        Applied to the map once (e.g. :func:`hydraulics.integrator.compiled`).
+
+    Returns
+    -------
+    ndarray (N, rows of the output)
+    """
+    N = int(np.asarray(args[0]).shape[0])
+    fmap = cache.get(key)
+    if fmap is None:
+        fmap = fun.map(CHUNK)
+        if compile is not None:
+            fmap = compile(fmap)
+        cache[key] = fmap
+    n_pad = -(-N // CHUNK) * CHUNK
+
+    def padded(a):
+        # pad with copies of the last row (finite, cheap) and cut the result back
+        a = np.asarray(a, dtype=float).reshape(N, -1)
+        out = np.empty((n_pad, a.shape[1]))
+        out[:N] = a
+        out[N:] = a[-1]
+        return out
+
+    ins = [padded(a) for a in args]
+    out = np.empty((n_pad, fun.size1_out(0)))
+    for i0 in range(0, n_pad, CHUNK):
+        sl = slice(i0, i0 + CHUNK)
+        call(fmap, [a[sl] for a in ins], [out[sl]])
+    return out[:N]
+
+
+__all__ = ["CHUNK", "pieces", "call", "piece_function", "run_horizon", "map_rows"]

@@ -14,7 +14,7 @@ States (passive damper), gauge pressures, SI:
 ``damper="none"`` closes chamber A (4 states y, v, pA, pB). ``valve_lag=True`` (with
 ``valve.tau > 0``) appends the spool state ``u_eff`` (V), du_eff/dt = (u - u_eff)/tau.
 
-Equations (MODEL-NOTES 3 signs; V_A = V_A0 + A_A (y_s - y), V_B = V_B0 + A_B (h - y_s + y))::
+Equations (docs/model.md §4 signs; V_A = V_A0 + A_A (y_s - y), V_B = V_B0 + A_B (h - y_s + y))::
 
     m dv/dt   = F_L - b v - A_A pA + A_B pB
     L_h dqc/dt = pA - pa - R_h qc - dp_v(qc, u)

@@ -12,7 +12,7 @@ stored twice. The paper's three meanings of "alpha" get three names here:
 * :attr:`HSDParams.alpha_hac` - 1 / (C_a omega_n), the impedance scale of Eq. (12);
 * :attr:`MechLoad.inclination` - the cylinder's inclination from vertical, Eq. (44).
 
-Sign convention (MODEL-NOTES section 3): ``y`` is the shock displacement, positive when
+Sign convention (docs/model.md §4): ``y`` is the shock displacement, positive when
 the load pushes the piston in; ``y_s`` is the lift (extension) position, so
 V_A = V_A0 + A_A (y_s - y) and V_B = V_B0 + A_B (h - y_s + y).
 """
@@ -145,14 +145,14 @@ class Tube:
         Which line inertance :attr:`HSDParams.L_h` uses: ``"physical"`` is
         rho l / (pi r^2) (Pa s^2/m^3); ``"printed"`` is the paper's Eq. (3),
         rho a / (pi r^2), which is dimensionally the line's characteristic impedance
-        (Pa s/m^3), kept to reproduce the paper (MODEL-NOTES section 1).
+        (Pa s/m^3), kept to reproduce the paper (docs/model.md §2).
     """
 
     r: float = _p(0.0025, "m", "paper Sec. 3.1")
     l: float = _p(0.01, "m", "paper Sec. 3.1")
     inductance: str = _p(
         "physical", "-",
-        "MODEL-NOTES 1: 'physical' = rho l/(pi r^2); 'printed' = paper Eq. (3) rho a/(pi r^2)",
+        "docs/model.md §2: 'physical' = rho l/(pi r^2); 'printed' = paper Eq. (3) rho a/(pi r^2)",
     )
 
     def __post_init__(self) -> None:
@@ -219,7 +219,7 @@ class DampingValve:
     q_vn : float
         Nominal flow at ``dp_n`` and full opening, m^3/s (paper Sec. 2.3 gives the
         throttle valve's 38 L/min maximum flow; assumption: it is the nominal flow at
-        dp_n; the 35 L/min at 1 MPa belongs to the 4WRE directional valve, MODEL-NOTES 2).
+        dp_n; the 35 L/min at 1 MPa belongs to the 4WRE directional valve, docs/model.md §3).
     dp_n : float
         Pressure drop at which ``q_vn`` is rated, Pa (paper Sec. 3.3).
     u_max : float
@@ -231,12 +231,12 @@ class DampingValve:
         (assumption: a few ms for a valve of this size; 0 = ideal valve).
     dp_laminar : float
         Pressure drop below which the regularised orifice law is laminar (linear in
-        dp), Pa (assumption: 0.2 bar, MODEL-NOTES 2).
+        dp), Pa (assumption: 0.2 bar, docs/model.md §3).
     p_rating : float
         Maximum operating pressure of the valve, Pa (paper Sec. 2.3: 31.5 MPa).
     """
 
-    q_vn: float = _p(38.0 / 60000.0, "m^3/s", "paper Sec. 2.3 (throttle valve 38 L/min max); assumption: it is q_vn at dp_n (MODEL-NOTES 2)")
+    q_vn: float = _p(38.0 / 60000.0, "m^3/s", "paper Sec. 2.3 (throttle valve 38 L/min max); assumption: it is q_vn at dp_n (docs/model.md §3)")
     dp_n: float = _p(1e6, "Pa", "paper Sec. 3.3 (nominal drop 1 MPa)")
     u_max: float = _p(10.0, "V", "paper Sec. 3.3 (command 0-10 V)")
     z_max: float = _p(1.0, "-", "assumption: normalised spool stroke, z_n = z_max")
@@ -398,7 +398,7 @@ class HSDParams:
     p_B0 : float
         Static rod-side pressure, Pa gauge (assumption: 9.5 MPa, chosen so that the
         static piston-side pressure p_A0 = (W + A_B p_B0) / A_A is about 10 % above the
-        10 MPa precharge and the accumulator works; MODEL-NOTES 3).
+        10 MPa precharge and the accumulator works; docs/model.md §4).
 
     Notes
     -----
@@ -487,7 +487,7 @@ class HSDParams:
 
     @property
     def L_h_printed(self) -> float:
-        """The paper's Eq. (3) rho a / (pi r^2), Pa s/m^3 - NOT an inertance (MODEL-NOTES 1)."""
+        """The paper's Eq. (3) rho a / (pi r^2), Pa s/m^3 - NOT an inertance (docs/model.md §2)."""
         return self.oil.rho * self.oil.a / self.tube.area
 
     @property
@@ -528,7 +528,7 @@ class HSDParams:
     def C_a_polytropic(self, p_gauge: float | np.ndarray) -> float | np.ndarray:
         """Accumulator capacitance -dV_gas/dp at gas pressure ``p_gauge``, m^3/Pa.
 
-        For p >= p0: V0 p0_abs^(1/kappa) / (kappa p_abs^(1 + 1/kappa)) (MODEL-NOTES 1,
+        For p >= p0: V0 p0_abs^(1/kappa) / (kappa p_abs^(1 + 1/kappa)) (docs/model.md §2,
         absolute pressures). Below p0 the diaphragm is seated and only the oil left
         under it is compressible: V_oil_seat / K. Vectorised over ``p_gauge``.
         """
@@ -615,12 +615,12 @@ class HSDParams:
 
     @property
     def k_B(self) -> float:
-        """Rod-side oil spring A_B^2 / C_B at y = 0, N/m (MODEL-NOTES 3)."""
+        """Rod-side oil spring A_B^2 / C_B at y = 0, N/m (docs/model.md §4)."""
         return self.A_B**2 / self.C_B(0.0)
 
     @property
     def k_acc(self) -> float:
-        """Accumulator spring A_A^2 / C_a seen at the piston, N/m (MODEL-NOTES 3)."""
+        """Accumulator spring A_A^2 / C_a seen at the piston, N/m (docs/model.md §4)."""
         return self.A_A**2 / self.C_a
 
     # ---- damping valve (Sec. 3.3) --------------------------------------------------
@@ -655,7 +655,7 @@ class HSDParams:
         dp0 : float or array, optional
             Operating pressure drop across the valve, Pa (>= 0). None: the paper's
             Eq. (25), linearised at dp_n: R = 2 sqrt(dp_n) / (K_q K_z u). Otherwise the
-            general R = 2 sqrt(dp0) / (K_q K_z u) (MODEL-NOTES 2); dp0 = 0 gives 0
+            general R = 2 sqrt(dp0) / (K_q K_z u) (docs/model.md §3); dp0 = 0 gives 0
             (the orifice law has no small-signal resistance at zero flow), except at
             u = 0 where the valve is closed (inf).
 

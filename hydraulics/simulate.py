@@ -18,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from hydraulics.horizon import CHUNK, call, piece_function, pieces, run_horizon
+from hydraulics.horizon import CHUNK, map_rows, piece_function, pieces, run_horizon
 from hydraulics.integrator import compiled, interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
 from hydraulics.params import HSDParams
@@ -33,7 +33,7 @@ NEWTON_TOL = 1e-3
 
 @dataclass(frozen=True)
 class SimMetrics:
-    """Figures of merit of one run (MODEL-NOTES 4).
+    """Figures of merit of one run (docs/model.md §5).
 
     Attributes
     ----------
@@ -224,7 +224,7 @@ def time_grid(t_profile: np.ndarray, *, dt: float, t_end: float | None) -> np.nd
 
 
 def settling_time(t: np.ndarray, pA: np.ndarray, F_L: np.ndarray, *, band: float = 0.02) -> float:
-    """Settling time of p_A (MODEL-NOTES 4), s.
+    """Settling time of p_A (docs/model.md §5), s.
 
     Time from the first change of the load to the last sample at which
     |pA - pA_final| exceeds ``band`` times the peak excursion max|pA - pA_final|;
@@ -472,29 +472,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
 def _outputs(model: HSDModel, x: np.ndarray, uu: np.ndarray, F_L: np.ndarray, *,
              compile: bool = False) -> np.ndarray:
     """model.outputs at every sample, (N, n_out), through a cached map of CHUNK samples."""
-    N = x.shape[0]
-
-    def build():
-        fmap = model.outputs.map(CHUNK)
-        return compiled(fmap) if compile else fmap
-
-    fmap = _cached(model, ("outputs_map", CHUNK, bool(compile)), build)
-    n_pad = -(-N // CHUNK) * CHUNK
-
-    def padded(a):
-        # pad with copies of the last sample (finite, cheap) and cut the result back
-        a = np.asarray(a, dtype=float).reshape(N, -1)
-        out = np.empty((n_pad, a.shape[1]))
-        out[:N] = a
-        out[N:] = a[-1]
-        return out
-
-    xp, up, Fp = padded(x), padded(uu), padded(F_L)
-    out = np.empty((n_pad, len(model.output_names)))
-    for i0 in range(0, n_pad, CHUNK):
-        sl = slice(i0, i0 + CHUNK)
-        call(fmap, [xp[sl], up[sl], Fp[sl]], [out[sl]])
-    return out[:N]
+    return map_rows(model.outputs, [x, uu, F_L], cache=model.cache,
+                    key=("outputs_map", CHUNK, bool(compile)),
+                    compile=compiled if compile else None)
 
 
 _COMPILE_PIECES_FROM = 4 * CHUNK

@@ -2,7 +2,7 @@
 
 Each study returns a :class:`StudyResult`: the runs (``SimResult`` by label) and a
 pandas summary with one row per run: peak p_A [Pa], delta_p [-] (Eq. 79 on p_A,
-MODEL-NOTES 4), settling time [s], min p_A and min p_B [Pa], dissipated energy [J].
+docs/model.md §5), settling time [s], min p_A and min p_B [Pa], dissipated energy [J].
 Defaults: 3 s runs (the lightly damped rest mode, about -2.5 +/- 67j 1/s with the orifice at zero flow, needs ~1.6 s to settle to 2 %), y_s = 0.6 m (the parameters' default), W = 7.5 kN, F = 1000 N, u = 5 V, the
 most physical model options. The shock shapes are assumptions (the paper gives only
 the plots): a rectangular pulse for Figures 11-14, ``loads.profiles.irregular`` for

@@ -5,7 +5,7 @@ symbols and on plain floats:
 
 * ``"orifice"``: the turbulent law of Eq. (21), q = G sqrt(|dp|) sign(dp), with the
   opening conductance G = K_q K_z u (m^3/s per Pa^0.5). It has zero small-signal
-  resistance at q = 0 and is singular at u = 0, so it is regularised (MODEL-NOTES 2)
+  resistance at q = 0 and is singular at u = 0, so it is regularised (docs/model.md §3)
   with a laminar region: dp = q sqrt(q^2 + q_l^2) / G^2, q_l = G sqrt(dp_laminar).
   Below dp_laminar the drop is linear in q (resistance sqrt(dp_laminar)/G), above it
   the law tends to the turbulent dp = q |q| / G^2; the joint is C-infinity smooth and

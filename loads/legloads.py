@@ -7,7 +7,7 @@ centre (m_c = m + p x f, so the horizontal forces acting at the base height tilt
 platform), the platform's own weight is added at its centre of mass, and the result
 (F_z, M_x, M_y) is split over the four legs (:mod:`loads.split`).
 
-Stated assumption (issue 2): the legs carry only vertical components, along their
+Stated assumption: the legs carry only vertical components, along their
 axes; the horizontal forces and the yaw moment go to the anchoring.
 
 W_i is the static part: platform + robot at rest in the initial pose with the initial

@@ -19,7 +19,7 @@ the legs take only the vertical components; horizontal forces and the yaw moment
 the anchoring), so the axial force is N_i = R_i / cos(alpha_i), compression positive.
 
 Paper split (:func:`paper_split`, :func:`paper_moment`): Eqs. (41)-(43) as printed, with
-the corrections of MODEL-NOTES section 6 (cos of the cylinder inclination alpha, not of
+the corrections of docs/model.md §7 (cos of the cylinder inclination alpha, not of
 the swing angle theta).
 """
 
@@ -171,7 +171,7 @@ def paper_moment(*, link1_weight, link2_weight, link1_length, link1_com, link2_c
     Returns
     -------
     float or ndarray
-        M, N m. As MODEL-NOTES section 6 notes, the payload's own moment is not in it.
+        M, N m. As docs/model.md §7 notes, the payload's own moment is not in it.
     """
     return (link1_weight * link1_com * np.cos(theta1)
             + link2_weight * (link1_length * np.cos(theta1)
@@ -181,7 +181,7 @@ def paper_moment(*, link1_weight, link2_weight, link1_length, link1_com, link2_c
 def paper_split(*, robot_weight, load_weight, moment, swing_angle, base_offset,
                 transverse_spacing, longitudinal_spacing, inclination,
                 reaction_on_axis: bool = False) -> np.ndarray:
-    """Leg weight loads W_i of paper Eqs. (41)-(42), with MODEL-NOTES section 6 fixes.
+    """Leg weight loads W_i of paper Eqs. (41)-(42), with docs/model.md §7 fixes.
 
     W_i = (W_R + W_L) / (4 cos alpha) + W_ri, with
     W_r1 = +1/2 (M sin(theta)/d_t + P),   W_r2 = -1/2 (M sin(theta)/d_t - P),
@@ -189,7 +189,7 @@ def paper_split(*, robot_weight, load_weight, moment, swing_angle, base_offset,
     P = (M cos(theta) - (W_R + W_L) a) / d_l.
 
     The printed Eq. (41) divides by cos(theta), the swing angle; the inclination alpha
-    is meant (MODEL-NOTES 6). In the general split's terms (:func:`split_loads`) this is
+    is meant (docs/model.md §7). In the general split's terms (:func:`split_loads`) this is
     a downward load F_z = W_R + W_L at the centre with M_x = -M sin(theta),
     M_y = M cos(theta) - (W_R + W_L) a: theta is measured from +x (forward) towards +y
     (left), M tilts the platform towards the arm, and the robot stands a behind the

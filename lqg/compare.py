@@ -14,7 +14,7 @@ Scenarios (one LQG design each, all runs of a scenario judged by that design's J
   :func:`rbs_hsd.demo.leg_hydraulic_params`.
 
 LQG design per scenario: clipped-optimal control about the best passive command
-(MODEL-NOTES 4: "best" = least J). J depends on the design's nominal valve (its input
+(docs/model.md §6: "best" = least J). J depends on the design's nominal valve (its input
 is the drop above R_nom q_c), so the nominal is found as a fixed point: design at
 u0 = 5 V, u0 <- the grid command of least J, redesign, until u0 repeats (at most
 ``MAX_NOMINAL_ITER`` designs). The mapping falls back to the nominal command on
@@ -26,7 +26,7 @@ Where LQG sits on the trade-off curve (delta_p against peak |dy|, one point per 
 command; :func:`tradeoff`). Linearised, the load's force balance is
 ``m y'' + b y' = dF - A_A dp_A - k_B dy`` (closed rod side, k_B = A_B^2 / C_B =
 3.35e6 N/m at the default leg), so once a 0.2 s pulse has reached its plateau
-(y'' = y' = 0) every controller has A_A dp_A + k_B dy = dF: the line of MODEL-NOTES 3.
+(y'' = y' = 0) every controller has A_A dp_A + k_B dy = dF: the line of docs/model.md §4.
 The peaks of a run therefore satisfy r = (A_A dp_A,peak + k_B dy_peak) / dF >= 1, and
 no controller can put a point below the line r = 1; r - 1 is the dynamic overshoot of
 the load mass on the oil springs. Measured (``rbs-hsd lqg compare``, seed 0): no

@@ -6,11 +6,11 @@ Laws, all in design coordinates:
 * (60) ``u = -K x + K_r y_r`` with ``K_r = [C (I - A + B K)^-1 B]^-1`` (62), which makes the
   steady output equal y_r; it needs as many inputs as tracked outputs and a plant that
   can hold an output away from zero with a steady input. The semi-active valve cannot
-  (a steady pressure drop needs a steady flow, MODEL-NOTES section 5), so K_r is
+  (a steady pressure drop needs a steady flow, docs/model.md §6), so K_r is
   exercised in the tests on a mass-spring plant with a real force input;
 * (64) ``u = -K x_hat + K_m y_m``, K_m the measurement feed-through (default 0).
 
-Separation (77)-(78), as MODEL-NOTES section 5 states it, is checked on the loop that
+Separation (77)-(78), as docs/model.md §6 states it, is checked on the loop that
 :func:`assemble_loop` builds explicitly from plant + estimator + law:
 
 * predictor form (estimate x(k|k-1), gain L = A K_F): closed-loop eigenvalues are

@@ -1,6 +1,6 @@
 """The LQR cost J of Eq. (52) evaluated on any run, and the run metrics of the comparison.
 
-J is the fair scalar on which a fixed valve command and the LQG compete (MODEL-NOTES 4):
+J is the fair scalar on which a fixed valve command and the LQG compete (docs/model.md §5):
 the design's own weights and scaling, evaluated on the **true** states of a run::
 
     J = sum_k  z_k^T Q_z z_k + R_z w_k^2,   z_k = S (x(t_k) - x0),
@@ -183,7 +183,7 @@ class QuasiStaticCost:
     accumulator share the volume: k_A,open = A_A^2 / (C_A + C_a); with it closed the
     accumulator is cut off: k_A,closed = A_A^2 / C_A. The rod side is closed either way,
     k_B = A_B^2 / C_B. Then dy = dF / (k_A + k_B), dp_A = k_A dy / A_A, and
-    A_A dp_A + k_B dy = dF (MODEL-NOTES 3); v = q_c = 0.
+    A_A dp_A + k_B dy = dF (docs/model.md §4); v = q_c = 0.
 
     Attributes
     ----------

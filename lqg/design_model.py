@@ -1,6 +1,6 @@
 """Design model: linearise the CasADi plant, remove its invariants, scale, discretise.
 
-Project choices (issue 4; MODEL-NOTES sections 3-5):
+Project choices (docs/model.md §4-6):
 
 **Virtual input.** The valve command u has no linear authority at rest (u enters only
 through R(u) q_c and q_c = 0; :func:`linearise` returns B_u, which is exactly zero).

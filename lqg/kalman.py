@@ -324,7 +324,7 @@ class SensorNoise:
         Pressure transducer accuracy, Pa (paper Sec. 6: PRW +/-0.2 % of 350 bar FS =
         70 kPa).
     sigmas : float
-        How many standard deviations an accuracy figure is (assumption: 3, MODEL-NOTES
+        How many standard deviations an accuracy figure is (assumption: 3, docs/model.md
         5; the datasheets do not say).
     shock_force_std : float
         Standard deviation of the unmeasured shock force, N, held over each sample

@@ -10,7 +10,7 @@ checks what the Riccati equation needs to have a stabilising solution:
   process noise G Qn^(1/2) (Qn >= 0, Rn > 0).
 
 A failed check raises :class:`rbs_hsd.errors.DesignError` naming the mode; a solver
-that returned a gain anyway would return a meaningless one (MODEL-NOTES section 3:
+that returned a gain anyway would return a meaningless one (docs/model.md §4:
 the closed hydraulic chambers give two uncontrollable modes at z = 1).
 
 Conventions (python-control / MATLAB): ``x(k+1) = A x(k) + B u(k) + G w(k)``,

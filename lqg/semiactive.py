@@ -35,7 +35,7 @@ least J; set ``q_deadband`` (e.g. 0.1 L/min) where valve wear matters more. Not 
 measured: hysteresis on the sign decision and a command rate limit (both need a
 controller state beyond the spool estimate).
 
-The spool's command lag (tau, MODEL-NOTES 2) stays in the plant; :meth:`ClippedOptimal.
+The spool's command lag (tau, docs/model.md §3) stays in the plant; :meth:`ClippedOptimal.
 lag_step` propagates the spool position the controller expects, and with
 ``compensate_lag=True`` the command is pre-distorted so that the spool reaches the
 target at the end of the sample, always clipped to 0..u_max.

@@ -23,14 +23,14 @@ requirement, not from the outcome of a test:
   pA_max = **0.31 MPa**. 3 % is half of what the undamped leg overshoots under the
   design shock (1 kN, the amplitude of the paper's Figs. 11-16): closed chambers give
   dp_A = dF k_A / (A_A (k_A + k_B)) = 0.31 MPa statically, twice that as the step
-  overshoot, 6.0 % of p_set; issue 4 asks the damper to halve it.
+  overshoot, 6.0 % of p_set; the target is to halve it.
 * **v (speed)**: a deviation y_max ringing at the leg's natural frequency,
   omega = sqrt((k_B + k_A,open) / m) = 67 rad/s (rod-side oil spring plus chamber A
   with the accumulator, m = 750 kg), has the speed omega y_max = 59 mm/s; so
   v_max = **60 mm/s**: speed is penalised as much as the deviation it belongs to,
   no more (it damps the ringing without making a slow leg "expensive").
 * **qc (damper flow)**: the flow is harmless up to the valve's rating,
-  q_vn = **38 L/min** (the throttle valve's maximum, MODEL-NOTES 2); beyond it the
+  q_vn = **38 L/min** (the throttle valve's maximum, docs/model.md §3); beyond it the
   valve is outside its data sheet.
 * **dp_v (virtual input, valve drop above the nominal valve)**: the valve's nominal
   pressure drop dp_n = **1 MPa**, at which its rating is given.
@@ -101,13 +101,13 @@ delta_p_none):
    it is the reference J is measured against; a controller that lowers J below it does
    so by closing the valve on small flows. Tighter pressure limits (pA_max <= 0.2 MPa)
    or a looser leveling limit make pressure count at 250 N, but the quasi-static robot
-   load (MODEL-NOTES 3: its pressure change is set by the quasi-static line, not by
+   load (docs/model.md §4: its pressure change is set by the quasi-static line, not by
    control) then costs more than the best fixed valve. The xfail in
    ``tests/test_lqg_compare.py`` records this; the grid is a sample, not a proof.
 
 J and the quasi-static offsets: J sums deviations from the design operating point.
 A slow load change dF moves the leg along the quasi-static line
-A_A dp_A + k_B dy = dF (MODEL-NOTES 3), whatever an open valve does; only a closed
+A_A dp_A + k_B dy = dF (docs/model.md §4), whatever an open valve does; only a closed
 valve (accumulator cut off) changes that line, to a stiffer leg with a larger pressure
 change. :func:`lqg.cost.quasi_static_cost` evaluates that floor.
 

@@ -3,10 +3,10 @@
 bricklaying cycle (IRB-4600-like robot, default wall plan) -> base wrench -> leg loads
 on the default platform -> for the most loaded leg, the nonlinear actuator simulated
 with no damper, with the passive damper at the best fixed command (least J, the LQR
-cost of the LQG design evaluated on the run; MODEL-NOTES section 4) and with LQG ->
+cost of the LQG design evaluated on the run; docs/model.md §5) and with LQG ->
 a summary table and an output folder with CSVs, JSON sidecars and PNG figures.
 
-Settling. MODEL-NOTES section 4 measures settling from the first change of the load
+Settling. docs/model.md §5 measures settling from the first change of the load
 until p_A stays within 2 % of its peak excursion of its final value. On the robot
 cycle the load never stops changing, so that number (``settling_cycle_s``) is about the
 cycle's length for every case and says nothing about damping. The summary therefore
@@ -38,7 +38,7 @@ DEFAULT_OUT = "rbs-hsd-out"
 """Default output folder, under the current directory."""
 
 PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
-"""Fixed valve commands tried for the passive damper, V (issue 4's grid)."""
+"""Fixed valve commands tried for the passive damper, V (the comparison study's grid)."""
 
 STEP_START = 0.1
 """Start of the isolated step shock, s (a rest before it sets p_set)."""
@@ -364,7 +364,7 @@ _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MP
 _SUMMARY_MEANING = {
     "peak_leg_N": "largest force on the leg over the cycle (the same load for every case)",
     "delta_p": "(peak p_A - p_set) / p_set over the cycle, p_set = p_A at t = 0 (Eq. 79)",
-    "settling_shock_s": "settling of p_A (2 % of its peak excursion, MODEL-NOTES 4) after an "
+    "settling_shock_s": "settling of p_A (2 % of its peak excursion, docs/model.md §5) after an "
                         "isolated step of the cycle's largest shock force",
     "settling_cycle_s": "the same definition on the cycle, from its first load change: the "
                         "load never rests, so this is about the cycle's length",

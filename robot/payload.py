@@ -260,5 +260,5 @@ def detach_payload(robot: RobotModel) -> RobotModel:
     return dataclasses.replace(robot, model=models[0], freeflyer_model=models[1], payload=None)
 
 
-#: Short alias matching the issue's wording ("attach and detach a load").
+#: Short alias: "attach and detach a load".
 detach = detach_payload

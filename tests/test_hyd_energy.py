@@ -1,4 +1,4 @@
-"""Energy balance and conserved quantities (MODEL-NOTES 3) on simulated runs."""
+"""Energy balance and conserved quantities (docs/model.md §4) on simulated runs."""
 
 import numpy as np
 import pytest
@@ -27,7 +27,7 @@ def test_energy_balance_closes(opts, u):
     m = build_model(P, opts)
     r = simulate(m, profile=RISEFALL, u=u, dt=1e-4)
     eb = energy_balance(m, t=r.t, x=r.x, outputs=r.outputs, F_L=r.F_L)
-    # the issue asks 1e-3; the trapezoidal quadrature at 0.1 ms leaves ~1e-5
+    # the requirement is 1e-3; the trapezoidal quadrature at 0.1 ms leaves ~1e-5
     assert eb["relative"] < 1e-4
     assert eb["valve"] >= 0 and eb["tube"] >= 0 and eb["viscous"] > 0
 

@@ -35,7 +35,7 @@ def test_linear_model_eigenvalues_match_model_notes():
     A = m.linearize(equilibrium(m), u0=5.0)["A"]
     ev = np.linalg.eigvals(A)
     ev = ev[np.abs(ev) > 1e-6]
-    # MODEL-NOTES 3: about -14200, -193, -18.4 +/- 70.7j (plus two zeros).
+    # docs/model.md §4: about -14200, -193, -18.4 +/- 70.7j (plus two zeros).
     for ref in (-14200.0, -193.0, -18.4 + 70.7j):
         assert np.min(np.abs(ev - ref)) / abs(ref) < 0.02
     assert np.sum(np.abs(np.linalg.eigvals(A)) < 1e-6) == 2

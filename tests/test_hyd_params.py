@@ -1,7 +1,7 @@
 """Tests of hydraulics.params: hand-worked derived values, units (pint), validation, TOML.
 
 Reference values are worked out here from the paper's numbers (Sec. 2.3, 3.1, 3.3) and
-MODEL-NOTES sections 1-3, independently of the code under test.
+docs/model.md §2-4, independently of the code under test.
 """
 
 from __future__ import annotations
@@ -152,7 +152,7 @@ def test_operating_point_and_springs_model_notes_values(p):
     assert p.k_B == pytest.approx(3.4e6, rel=0.02)
     assert p.k_acc == pytest.approx(A_A**2 * KAPPA * P0 / V0, rel=1e-12)
     assert p.k_acc == pytest.approx(5.4e4, rel=0.01)
-    # MODEL-NOTES 3: with p_B0 = 1 MPa p_A0 = 4.5 MPa
+    # docs/model.md §4: with p_B0 = 1 MPa p_A0 = 4.5 MPa
     assert p.replace(p_B0=1e6).p_A0 == pytest.approx(4.5e6, rel=0.01)
 
 
@@ -167,7 +167,7 @@ def test_precharge_warning(p):
 def test_polytropic_capacitance(p):
     p_atm = 101325.0
     p0_abs = P0 + p_atm
-    # at the precharge: V0/(kappa p0_abs); above: the closed form of MODEL-NOTES 1
+    # at the precharge: V0/(kappa p0_abs); above: the closed form of docs/model.md §2
     assert p.C_a_polytropic(P0) == pytest.approx(V0 / (KAPPA * p0_abs), rel=1e-12)
     pg = 14e6
     ref = V0 * p0_abs ** (1 / KAPPA) / (KAPPA * (pg + p_atm) ** (1 + 1 / KAPPA))

@@ -1,6 +1,6 @@
 """Physics tests of hydraulics.studies (data of the paper's Figures 11-16).
 
-References are worked out here by hand from the paper's numbers and MODEL-NOTES 3
+References are worked out here by hand from the paper's numbers and docs/model.md §4
 (hydraulic springs, the linearised Eq. 47 assembled independently of the code under
 test), or are exact properties of the equations (linearity, definitions of the metrics).
 """
@@ -16,7 +16,7 @@ from hydraulics import studies
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 
-# Paper / MODEL-NOTES numbers, typed in by hand.
+# Paper / docs/model.md numbers, typed in by hand.
 K, M, B = 1.8e9, 750.0, 2000.0
 A_A = math.pi * 0.05**2 / 4
 A_B = math.pi * (0.05**2 - 0.028**2) / 4
@@ -59,8 +59,8 @@ def _hand_linear_damped_matrix(u: float) -> np.ndarray:
     """Eq. (47) linearised at rest by hand: states y, v, pA, pB, qc, pa.
 
     At rest the regularised orifice is laminar: resistance sqrt(dp_laminar)/G with
-    G = K_q K_z u (MODEL-NOTES 2); the accumulator capacitance is the polytropic one
-    at the static gas pressure (MODEL-NOTES 1).
+    G = K_q K_z u (docs/model.md §3); the accumulator capacitance is the polytropic one
+    at the static gas pressure (docs/model.md §2).
     """
     G = (38e-3 / 60 / math.sqrt(1e6)) * (1.0 / 10.0) * u
     R_v = math.sqrt(2e4) / G

@@ -32,7 +32,7 @@ def test_columns_and_rows(table):
 
 
 def test_fully_open_valve_has_the_least_delta_p_and_the_largest_dy(table):
-    """MODEL-NOTES 4: a valve can only add resistance, so 10 V wins on delta_p and pays
+    """docs/model.md §6: a valve can only add resistance, so 10 V wins on delta_p and pays
     with the largest position deviation of the passive grid."""
     for _, g in table.groupby("scenario"):
         pas = g[g["controller"] == "passive"]
@@ -72,7 +72,7 @@ def test_bad_input(kw, msg):
 
 @pytest.fixture(scope="module")
 def study():
-    """The issue's study: every force of the set, the irregular train and the robot
+    """The full study: every force of the set, the irregular train and the robot
     window, the default (requirement-derived) weights and the full 0.5-10 V grid."""
     return compare(forces=FORCES, workers=1, progress=False)
 
@@ -88,7 +88,7 @@ def _ratios(study, sc):
 PULSES = [f"force_{F:g}" for F in FORCES]
 
 
-def test_study_has_every_scenario_of_the_issue(study):
+def test_study_has_every_scenario(study):
     assert list(dict.fromkeys(study["scenario"])) == [*PULSES, "irregular", "robot"]
     assert len(study) == 8 * (1 + len(PASSIVE_GRID) + 1)
 
@@ -121,7 +121,7 @@ def test_target_halves_delta_p_on_a_small_pulse(study, sc):
 
 
 def test_tradeoff_shares_by_hand(table):
-    """r = (A_A dp_A,peak + k_B dy_peak) / dF from the raw leg numbers (MODEL-NOTES 3)."""
+    """r = (A_A dp_A,peak + k_B dy_peak) / dF from the raw leg numbers (docs/model.md §4)."""
     import math
 
     A_A = math.pi / 4 * 0.05**2

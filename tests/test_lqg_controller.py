@@ -60,7 +60,7 @@ def test_separation(plant, form, with_Km):
 
 
 def test_printed_filter_error_matrix_is_not_the_filter_form(plant):
-    """Eq. (75)'s A - K_F H is not the error matrix of the filter form (MODEL-NOTES 5)."""
+    """Eq. (75)'s A - K_F H is not the error matrix of the filter form (docs/model.md §6)."""
     A, B, _G, H, K, kal = plant
     loop = assemble_loop(A=A, B=B, H=H, K=K, gain=kal.K_F, form="filter")
     wrong = np.concatenate([np.linalg.eigvals(A - B @ K), np.linalg.eigvals(A - kal.K_F @ H)])

@@ -45,7 +45,7 @@ def test_command_has_no_linear_authority_at_rest(default):
 
 
 def test_eigenvalues_as_in_model_notes(default):
-    """MODEL-NOTES 3: about -14200, -193, -18.4 +/- 70.7j and two zeros at 5 V."""
+    """docs/model.md §4: about -14200, -193, -18.4 +/- 70.7j and two zeros at 5 V."""
     _m, _op, lin, red, _dm = default
     lam = np.linalg.eigvals(lin.A)
     assert np.sum(np.abs(lam) < 1e-6) == 2
@@ -144,7 +144,7 @@ def test_too_long_sampling_time(default):
     with pytest.raises(DesignError, match="accumulator mode.*actuator mode") as exc:
         discretise(red, lin, 1e-2)
     assert "line/valve" not in str(exc.value)
-    # the longest admissible T_p is 0.5 / 194.5 1/s (MODEL-NOTES 3: about -193)
+    # the longest admissible T_p is 0.5 / 194.5 1/s (docs/model.md §4: about -193)
     assert "T_p must be <= 0.00257 s" in str(exc.value)
 
 

@@ -13,7 +13,7 @@ from lqg.design import design_lqg
 from lqg.weights import BrysonLimits, Requirements, bryson, requirement_limits
 from rbs_hsd.errors import DesignError
 
-K_OIL = 1800e6  # Pa, MODEL-NOTES 1
+K_OIL = 1800e6  # Pa, docs/model.md §2
 
 
 def _hand_leg():

@@ -50,7 +50,7 @@ def test_rows_are_inputs_plus_metrics_in_point_order(tmp_path):
     assert list(df.columns) == ["point", "run_id", "y_s", "V_A0", "V_B0", "k_A", "k_B"]
     assert df["point"].tolist() == list(range(len(sp)))
     assert df["run_id"].tolist() == list(sp.run_ids)
-    # k_B at y_s = 0.6 m with 0.1 L dead volume: 3.35e6 N/m (MODEL-NOTES 3: "3.4e6")
+    # k_B at y_s = 0.6 m with 0.1 L dead volume: 3.35e6 N/m (docs/model.md §4: "3.4e6")
     row = df[(df.y_s == 0.6) & (df.V_A0 == 1e-4)].iloc[0]
     assert row.k_B == pytest.approx(3.35e6, rel=2e-3)
 

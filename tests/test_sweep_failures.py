@@ -2,7 +2,7 @@
 
 The failing run is a hand model with a physical refusal: the accumulator is seated when
 the static piston-side pressure p_A0 = (W + A_B p_B0) / A_A is below the precharge
-(MODEL-NOTES 3), and the run refuses to "design" there with a DesignError, as the LQG
+(docs/model.md §4), and the run refuses to "design" there with a DesignError, as the LQG
 design does. Elsewhere it returns the closed-chamber oil stiffness by hand formula.
 """
 

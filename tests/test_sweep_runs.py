@@ -25,15 +25,15 @@ A_B = math.pi * (0.05**2 - 0.028**2) / 4
 V_A = 1e-4 + A_A * 0.6  # dead volume 0.1 L + piston side at y_s = 0.6 m
 V_B = 1e-4 + A_B * (1.25 - 0.6)
 P_ATM = 101325.0
-P_A0 = (7500.0 + A_B * 9.5e6) / A_A  # W = 7.5 kN, p_B0 = 9.5 MPa (MODEL-NOTES 3)
+P_A0 = (7500.0 + A_B * 9.5e6) / A_A  # W = 7.5 kN, p_B0 = 9.5 MPa (docs/model.md §4)
 
 
 def test_stiffness_closed_valve_is_the_oil_spring():
     r = static_stiffness_run({"u": 0.0})
     assert r["p_A0"] == pytest.approx(P_A0, rel=1e-12)
-    assert r["p_A0"] == pytest.approx(10.34e6, rel=1e-3)  # "p_A0 = 10.3 MPa", MODEL-NOTES 3
+    assert r["p_A0"] == pytest.approx(10.34e6, rel=1e-3)  # "p_A0 = 10.3 MPa", docs/model.md §4
     assert r["k_A"] == pytest.approx(A_A**2 * K / V_A, rel=1e-12)
-    assert r["k_B"] == pytest.approx(3.4e6, rel=0.02)  # MODEL-NOTES 3
+    assert r["k_B"] == pytest.approx(3.4e6, rel=0.02)  # docs/model.md §4
     assert r["C_a"] == 0.0 and r["accumulator_active"] is False
     k = A_A**2 * K / V_A + A_B**2 * K / V_B
     assert r["f_n"] == pytest.approx(math.sqrt(k / 750.0) / (2 * math.pi), rel=1e-12)
@@ -42,7 +42,7 @@ def test_stiffness_closed_valve_is_the_oil_spring():
 def test_stiffness_open_valve_adds_the_polytropic_accumulator():
     r = static_stiffness_run({"u": 5.0})
     p0 = 10e6 + P_ATM
-    C_a = 1e-3 * p0 ** (1 / 1.4) / (1.4 * (P_A0 + P_ATM) ** (1 + 1 / 1.4))  # MODEL-NOTES 1
+    C_a = 1e-3 * p0 ** (1 / 1.4) / (1.4 * (P_A0 + P_ATM) ** (1 + 1 / 1.4))  # docs/model.md §2
     assert r["C_a"] == pytest.approx(C_a, rel=1e-9)
     assert r["k_A"] == pytest.approx(A_A**2 / (V_A / K + C_a), rel=1e-9)
     assert r["accumulator_active"] is True
@@ -65,7 +65,7 @@ def test_passive_run_closed_valve_bounded_by_the_oil_spring():
     k_A, k_B = A_A**2 * K / V_A, A_B**2 * K / V_B
     static = 1000.0 * k_A / ((k_A + k_B) * A_A) / P_A0
     assert static < r["delta_p"] < 2.0 * static * 1.01
-    # an open valve lets the accumulator take oil: a lower pressure peak (MODEL-NOTES 4)
+    # an open valve lets the accumulator take oil: a lower pressure peak (docs/model.md §5)
     open_ = passive_shock_run({"u": 10.0, "F": 1000.0, "t_end": 0.3})
     assert open_["delta_p"] < 0.5 * r["delta_p"]
     assert open_["accumulator_active"] is True
@@ -132,7 +132,7 @@ def test_passive_run_on_a_robot_leg_load_window():
     runs = {m: passive_shock_run({"profile": m, "t_end": 1.0}) for m in ("quintic", "trapezoidal")}
     for motion, res in runs.items():
         prof = robot_window(3.5, motion, 1.0)
-        # at rest under the first row's load, p_A0 = (F_L + A_B p_B0) / A_A (MODEL-NOTES 3)
+        # at rest under the first row's load, p_A0 = (F_L + A_B p_B0) / A_A (docs/model.md §4)
         assert res["p_set"] == pytest.approx((prof.W + prof.F[0] + A_B * 9.5e6) / A_A,
                                              rel=1e-9)
     # the trapezoid's acceleration steps excite the leg's hydraulic mode (notebook 01)

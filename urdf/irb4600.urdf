@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   IRB-4600-40/2.55-like arm for rbs-hsd (6 revolute joints, a gripper, a tool frame).
-  SI units (m, kg, kg m^2, rad, rad/s). Sources (see ../shared/reference/irb4600.md):
+  SI units (m, kg, kg m^2, rad, rad/s). Sources (see docs/robot.md):
    - Kinematics, frames, joint ranges and speed limits: S1 = ros-industrial/abb_experimental,
      abb_irb4600_support/urdf/irb4600_40_255_macro.xacro (limits from ABB product
      specification 3HAC032885-001 Rev Z) [URDF/ABB]. All link frames are parallel to

@@ -61,7 +61,7 @@ def run(args) -> int:
 SUMMARY_NOTES = """\
   peak_leg_N         largest force on the leg over the cycle (the input, the same for each case)
   delta_p, peak_pA   over the whole cycle, p_set = p_A at t = 0
-  settling_shock_s   p_A settling (2 % of its peak excursion, MODEL-NOTES 4) after an isolated
+  settling_shock_s   p_A settling (2 % of its peak excursion, docs/model.md §5) after an isolated
                      step of the cycle's largest shock force on the leg: the damping figure
   settling_cycle_s   the same definition on the cycle, from its first load change; the load
                      never rests, so it is about the cycle's length for every case

@@ -24,7 +24,7 @@ parameter and, under "derived", omega_n, zeta, alpha, beta, L_h, R_h, C_a and R 
 resistance at the first --u and --pA).
 
 Note: D grows without bound as the valve closes; a higher D is not better damping
-in the time domain (MODEL-NOTES section 1).
+in the time domain (docs/model.md §2).
 """
 
 
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
             "points": args.points,
         },
         note="D = 20 log10|p_A/p_c| grows without bound as the valve closes; higher D is "
-             "not better damping in the time domain (MODEL-NOTES 1).",
+             "not better damping in the time domain (docs/model.md §2).",
     )
     path = write_csv(args.output, res.to_frame(), sidecar=sidecar)
     print(

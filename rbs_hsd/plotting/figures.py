@@ -30,7 +30,7 @@ LPM_PER_M3S = 6e4  # m^3/s -> L/min: 1000 L/m^3 * 60 s/min
 DEG_PER_RAD = 180.0 / math.pi
 PERCENT = 100.0
 
-#: Metric columns of the LQG issue (and a few likely extras); in a sweep table they
+#: Metric columns of the sweep runs (and a few likely extras); in a sweep table they
 #: are the outputs, everything else that varies is an input.
 KNOWN_METRICS = (
     "J", "delta_p", "peak_pA", "peak_dy_m", "settling_s", "rms_y", "min_pB", "min_pA",
@@ -371,7 +371,7 @@ def frequency_figure(data: Any, *, sidecar: Mapping | None = None, title: str | 
     sidecar : mapping, optional
         The sidecar; its ``inductance`` entry (physical or printed Eq. 3), when present,
         is named in the title because the two readings differ by tens of dB off
-        resonance (MODEL-NOTES section 1).
+        resonance (docs/model.md §2).
     title, figsize
         As in :func:`trajectory_figure`.
 

@@ -2,7 +2,7 @@
 
 A file ``X.csv`` is identified first by the ``kind`` entry of its JSON sidecar
 ``X.csv.json`` (see :func:`rbs_hsd.io.make_sidecar`), else by its columns. The column
-sets are the CLI contracts of issues 2-4; every column is in SI units.
+sets are the CLI's file contracts (README); every column is in SI units.
 """
 
 from __future__ import annotations

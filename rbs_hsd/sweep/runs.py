@@ -63,7 +63,7 @@ from rbs_hsd.errors import ParameterError
 #   b     500-5000 N s/m: seal friction of a 50 mm cylinder, linearised
 #   V_A0, V_B0  0.05-0.5 L: hose and port volumes between cylinder and valves
 #   p_B0  9.2-12 MPa: keeps p_A0 = (W + A_B p_B0)/A_A between ~10.2 and ~12.1 MPa at
-#         W = 7.5 kN, i.e. above the 10 MPa precharge (damper working, MODEL-NOTES 3)
+#         W = 7.5 kN, i.e. above the 10 MPa precharge (damper working, docs/model.md §4)
 #   W     5-10 kN: static load of the most loaded leg over a bricklaying cycle; below
 #         ~6.6 kN at p_B0 = 9.5 MPa, p_A0 falls under the precharge and the
 #         accumulator is seated - the study shows that cliff on purpose
@@ -321,7 +321,7 @@ paper Figs. 11-13; pulse 0.2 s from t = 0.1 s, horizon 2 s (``loads.profiles`` d
 PASSIVE_SHOCK_START = 0.1  # s, loads.profiles.DEFAULT_START: a rest before the shock sets p_set
 # Integrator settings: 2 SDIRK substeps per 1 ms with 5 Newton iterations. The default
 # (1 substep, 3 iterations) fails to converge at u <= 1 V with light masses (stiff line
-# mode, MODEL-NOTES 3); these settings converged over u 0.5-10 V, m 300-750 kg, and
+# mode, docs/model.md §4); these settings converged over u 0.5-10 V, m 300-750 kg, and
 # change delta_p by < 1e-4 relative where both converge.
 PASSIVE_SUBSTEPS = 2
 PASSIVE_NEWTON = 5
