@@ -136,8 +136,8 @@ def bench_cli(n: int, repeat: int) -> list[tuple]:
     import rbs_hsd.commands.basewrench  # noqa: F401  (start-up excluded)
     import robot.wrench  # noqa: F401
     from rbs_hsd.cli import main
+    from rbs_hsd.files import trajectory_to_csv
     from robot.model import load_robot
-    from robot.trajectory import trajectory_to_csv
 
     robot = load_robot("irb4600")
     ns: dict = {}

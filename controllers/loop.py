@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import CasadiController, PythonController, SampledController
-from hydraulics.horizon import call, map_rows, piece_function, run_horizon
+from hydraulics.horizon import CHUNK, map_rows, piece_function, run_horizon
 from hydraulics.integrator import compiled, interval_function
 from hydraulics.model import ModelOptions, build_model, precharge_check
 from hydraulics.simulate import (
@@ -211,6 +211,9 @@ def loop_function(plant, step, *, measurements, n_preview: int, dt: float, subst
                        ["x", "z", "n", "pv", "F0", "F1", "P"], ["x_next", "z_next", "log"])
 
 
+#: Runs of at least this many samples compile the output and power maps too (as simulate).
+_COMPILE_MAPS_FROM = 4 * CHUNK
+
 # Compiled loop functions per plant and loop structure (the numbers are inputs).
 _LOOPS: dict = {}
 _PIECES: dict = {}
@@ -265,7 +268,7 @@ def _check_steps(t, corr, finite, *, sub, nw, fallback) -> None:
                           f"with {tried}: {why}")
 
 
-def _plant_outputs(plant, x, u, F_L) -> np.ndarray:
+def _plant_outputs(plant, x, u, F_L, *, compile: bool = False) -> np.ndarray:
     """Plant outputs per sample. Without a spool state the command steps at t_k, and
     R(u_k) q(t_k) is the drop of the first microseconds only (the line flow relaxes at
     -(R_h + R)/L_h, up to -7e8 1/s); the sample's drop is that of the command that
@@ -274,7 +277,9 @@ def _plant_outputs(plant, x, u, F_L) -> np.ndarray:
     commands = all(n.split(".")[-1] == "u" for n in plant.input_names)
     if commands and not spool and u.shape[0] > 1:
         u = np.concatenate([u[:1], u[:-1]])
-    return map_rows(plant.outputs, [x, u, F_L], cache=plant.cache, key=("outputs_map",))
+    return map_rows(plant.outputs, [x, u, F_L], cache=plant.cache,
+                    key=("outputs_map", CHUNK, bool(compile)),
+                    compile=compiled if compile else None)
 
 
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,
@@ -381,11 +386,14 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
             fallback=bool(fallback), compile_=compile)
         log, log_units, path = {}, {}, "python"
     check_cavitation(plant, t, x)
-    outs = _plant_outputs(plant, x, u, FL2)
+    # long runs also compile the maps of the outputs and of the dissipated power
+    big = t.size > _COMPILE_MAPS_FROM
+    outs = _plant_outputs(plant, x, u, FL2, compile=bool(compile) and big)
     sim = SimResult(
         t=t, x=x, outputs=outs, u=u[:, 0] if plant.nu == 1 else u, F_L=F_L, F=F,
         state_names=tuple(plant.state_names), output_names=tuple(plant.output_names),
-        metrics=compute_metrics(plant, t, x, outs, F_L), solver_wall_s=wall,
+        metrics=compute_metrics(plant, t, x, outs, F_L, compile=bool(compile) and big),
+        solver_wall_s=wall,
         solver=dict(method="sdirk3 (Alexander, order 3, L-stable) + sampled controller "
                            f"({path})", dt=controller.Tp, substeps=sub, newton=nw,
                     newton_tol=NEWTON_TOL, compiled=bool(compile),
@@ -414,7 +422,15 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
     retried = np.zeros(N - 1, dtype=bool)
     step_times = np.empty(N)
     controller.reset(plant, x0)
+    # one numeric buffer for the whole run: the arrays are bound once, refilled per sample
+    xi, ui = np.empty(plant.nx), np.empty(plant.nu)
+    F0, F1 = np.empty(plant.nF), np.empty(plant.nF)
     xn, cn, rn = np.empty(plant.nx), np.empty(1), np.empty(1)
+    buf, trigger = pstep.buffer()
+    for i, a in enumerate((xi, ui, F0, F1)):
+        buf.set_arg(i, memoryview(a))
+    for i, r in enumerate((xn, cn, rn)):
+        buf.set_res(i, memoryview(r))
     wall = 0.0
     for k in range(N):
         ym = controller.sensor(x[k, midx], nse[k])
@@ -426,9 +442,8 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
         if k == N - 1:
             break
         t0 = time.perf_counter()
-        call(pstep, [np.ascontiguousarray(x[k]), np.ascontiguousarray(u[k]),
-                     np.ascontiguousarray(FL2[k]), np.ascontiguousarray(FL2[k + 1])],
-             [xn, cn, rn])
+        xi[:], ui[:], F0[:], F1[:] = x[k], u[k], FL2[k], FL2[k + 1]
+        trigger()
         wall += time.perf_counter() - t0
         x[k + 1], corr[k], retried[k] = xn, cn[0], rn[0] > 0.5
         if not (np.isfinite(xn).all() and cn[0] <= NEWTON_TOL):

@@ -24,8 +24,9 @@ import numpy as np
 from controllers.base import PythonController
 from controllers.loop import run_closed_loop
 from hydraulics.model import build_model
-from loads.profiles import LoadProfile, pulse
+from loads.profiles import pulse
 from rbs_hsd.errors import RbsHsdError
+from rbs_hsd.files import read_profile
 
 
 class HoldCommand(PythonController):
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="load profile CSV (t, W, F); default: rbs-hsd profile pulse's")
     args = ap.parse_args(argv)
     try:
-        profile = LoadProfile.from_csv(args.profile) if args.profile else pulse()
+        profile = read_profile(args.profile) if args.profile else pulse()
         plant = build_model()
         plant.params.check_u(args.u)
         run = run_closed_loop(HoldCommand(args.u), plant=plant, profile=profile,

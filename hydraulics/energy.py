@@ -34,6 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from hydraulics.horizon import map_rows
+from hydraulics.integrator import compiled
 from hydraulics.model import HSDModel
 from hydraulics.plant import Plant
 
@@ -91,7 +92,7 @@ def gas_energy(model: HSDModel, pa: np.ndarray, *, p_ref: float, nodes: int = 64
 
 
 def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
-                      outputs: np.ndarray) -> dict[str, np.ndarray]:
+                      outputs: np.ndarray, compile: bool = False) -> dict[str, np.ndarray]:
     """Cumulative dissipated energy, J, by the trapezoidal rule on the samples.
 
     Summed over the plant's legs: the tube and viscous terms from the plant's
@@ -109,6 +110,8 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
         Pa gauge[, m^3/s, Pa gauge[, V]]).
     outputs : ndarray (N, 6)
         Model outputs (``model.output_names``); column 5, P_valve, W, is the valve power.
+    compile : bool
+        Evaluate the power terms through a map compiled to C (worth it for long runs).
 
     Returns
     -------
@@ -116,7 +119,7 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
         ``valve`` (dp_v qc), ``tube`` (R_h qc^2), ``viscous`` (b v^2), ``total``;
         arrays (N,).
     """
-    P = _mapped(model, "power_map", model.power, x, zeros_inputs=True)
+    P = _mapped(model, "power_map", model.power, x, zeros_inputs=True, compile=compile)
     names = model.power_names
     total = {}
     for kind in ("tube", "viscous"):
@@ -130,14 +133,17 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
             "total": valve + total["tube"] + total["viscous"]}
 
 
-def _mapped(model, key: str, fun, x: np.ndarray, *, zeros_inputs: bool = False) -> np.ndarray:
-    """``fun`` at every row of x (N, nx), (N, n_out); zero inputs and loads if asked."""
+def _mapped(model, key: str, fun, x: np.ndarray, *, zeros_inputs: bool = False,
+            compile: bool = False) -> np.ndarray:
+    """``fun`` at every row of x (N, nx), (N, n_out); zero inputs and loads if asked;
+    the map compiled to C (once per plant) when ``compile``."""
     x = np.asarray(x, dtype=float)
     args = [x]
     if zeros_inputs:
         n = x.shape[0]
         args += [np.zeros((n, model.nu)), np.zeros((n, model.nF))]
-    return map_rows(fun, args, cache=model.cache, key=(key,))
+    return map_rows(fun, args, cache=model.cache, key=(key, bool(compile)),
+                    compile=compiled if compile else None)
 
 
 def _phi(p: np.ndarray, K: float) -> np.ndarray:

@@ -19,24 +19,15 @@ V_A = V_A0 + A_A (y_s - y) and V_B = V_B0 + A_B (h - y_s + y).
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
-import os
-import sys
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import InputFileError, LimitError, ParameterError
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
+from rbs_hsd.errors import LimitError, ParameterError
 
 #: Upper end of the pressure transducer's range, Pa (paper Sec. 6: 0-350 bar).
 P_TRANSDUCER_MAX = 35e6
@@ -374,7 +365,7 @@ SECTIONS: dict[str, type] = {
     "load": MechLoad,
 }
 
-_OPERATING_META = {
+OPERATING_META = {
     "p_B0": {
         "unit": "Pa gauge",
         "source": "assumption: rod-side static pressure chosen so p_A0 ~ 1.1 p0 (damper active)",
@@ -412,7 +403,7 @@ class HSDParams:
     valve: DampingValve = field(default_factory=DampingValve)
     actuator: Actuator = field(default_factory=Actuator)
     load: MechLoad = field(default_factory=MechLoad)
-    p_B0: float = field(default=9.5e6, metadata=_OPERATING_META["p_B0"])
+    p_B0: float = field(default=9.5e6, metadata=OPERATING_META["p_B0"])
 
     def __post_init__(self) -> None:
         self.validate()
@@ -780,10 +771,6 @@ class HSDParams:
         }
 
 
-# --------------------------------------------------------------------------------------
-# TOML files
-# --------------------------------------------------------------------------------------
-
 DERIVED_UNITS: dict[str, str] = {
     "a": "m/s", "L_h": "Pa s^2/m^3", "L_h_physical": "Pa s^2/m^3", "L_h_printed": "Pa s/m^3",
     "R_h": "Pa s/m^3", "C_a": "m^3/Pa", "omega_n": "rad/s", "zeta": "-", "alpha": "Pa s/m^3",
@@ -793,170 +780,8 @@ DERIVED_UNITS: dict[str, str] = {
 }
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    return repr(float(v))
-
-
-def dumps_params(params: HSDParams | None = None) -> str:
-    """TOML text of ``params`` (default: the defaults), every value with unit and source."""
-    params = HSDParams() if params is None else params
-    lines = [
-        "# rbs-hsd hydraulic parameters (one leg: actuator + shock damper).",
-        "# SI units; pressures are gauge unless the unit says absolute.",
-        "# Any key may be left out: it keeps its default. Unknown keys are an error.",
-        "",
-    ]
-    for name, cls in SECTIONS.items():
-        comp = getattr(params, name)
-        lines.append(f"[{name}]")
-        for f in dataclasses.fields(cls):
-            lines.append(
-                f"{f.name} = {_toml_value(getattr(comp, f.name))}"
-                f"  # [{f.metadata['unit']}] {f.metadata['source']}"
-            )
-        lines.append("")
-    lines.append("[operating]")
-    m = _OPERATING_META["p_B0"]
-    lines.append(f"p_B0 = {_toml_value(params.p_B0)}  # [{m['unit']}] {m['source']}")
-    return "\n".join(lines) + "\n"
-
-
-def dump_params(params: HSDParams | None, path: str | os.PathLike) -> Path:
-    """Write ``params`` to a TOML file, every value with its SI unit and source.
-
-    The file is written to a temporary sibling and renamed, so a reader never sees
-    a half-written file; missing parent directories are created.
-
-    Parameters
-    ----------
-    params : HSDParams or None
-        Parameters to write (SI, pressures gauge); None writes the defaults.
-    path : str or os.PathLike
-        Destination TOML file.
-
-    Returns
-    -------
-    pathlib.Path
-        ``path``.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name("." + path.name + ".tmp")
-    tmp.write_text(dumps_params(params))
-    os.replace(tmp, path)
-    return path
-
-
-def params_from_mapping(data: Mapping[str, Any], *, source: str = "parameters") -> HSDParams:
-    """Build HSDParams from a TOML-layout mapping; missing keys keep their defaults.
-
-    Parameters
-    ----------
-    data : Mapping
-        ``{section: {key: value}}`` as in :func:`dump_params` (sections of
-        :data:`SECTIONS` plus ``operating`` for ``p_B0``); numbers in SI units
-        (pressures Pa gauge), ``inductance`` a string.
-    source : str
-        Name of the input (e.g. the file path) used in error messages.
-
-    Returns
-    -------
-    HSDParams
-        The defaults with the given values replaced, validated.
-
-    Raises
-    ------
-    InputFileError
-        Unknown section or key, or a value of the wrong type (message names ``source``).
-    ParameterError
-        A non-physical value (message names ``source`` and the field).
-    """
-    changes: dict[str, Any] = {}
-    known = set(SECTIONS) | {"operating"}
-    for section, body in data.items():
-        if section not in known and not isinstance(body, Mapping):
-            hint = " (p_B0 goes under [operating])" if section == "p_B0" else ""
-            raise InputFileError(
-                f"{source}: unknown top-level key '{section}'; every key belongs in a "
-                f"section {sorted(known)}{hint}"
-            )
-        if section not in known:
-            raise InputFileError(
-                f"{source}: unknown section [{section}]; allowed: {sorted(known)}"
-            )
-        if not isinstance(body, Mapping):
-            raise InputFileError(f"{source}: '{section}' must be a table [{section}]")
-        if section == "operating":
-            names = {"p_B0"}
-        else:
-            names = {f.name for f in dataclasses.fields(SECTIONS[section])}
-        for key, value in body.items():
-            if key not in names:
-                raise InputFileError(
-                    f"{source}: unknown key '{key}' in [{section}]; allowed: {sorted(names)}"
-                )
-            if key == "inductance":
-                if not isinstance(value, str):
-                    raise InputFileError(f"{source}: [{section}] {key} must be a string")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise InputFileError(
-                    f"{source}: [{section}] {key} = {value!r} must be a number"
-                )
-            else:
-                value = float(value)
-            changes[f"{section}.{key}"] = value
-    try:
-        return HSDParams().replace(**changes)
-    except ParameterError as exc:
-        raise ParameterError(f"{source}: {exc}") from exc
-
-
-def load_params(path: str | os.PathLike) -> HSDParams:
-    """Read a parameter TOML file (layout of :func:`dump_params`); validated.
-
-    Raises
-    ------
-    InputFileError
-        Missing file, invalid TOML, unknown section/key (naming the file and key).
-    ParameterError
-        Non-physical values (naming the file and field).
-    """
-    path = Path(path)
-    if not path.exists():
-        raise InputFileError(f"{path}: parameter file not found")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{path}: not valid TOML ({exc})") from exc
-    return params_from_mapping(data, source=str(path))
-
-
-# --------------------------------------------------------------------------------------
-# CLI helpers shared by the frequency, simulate and lqg commands
-# --------------------------------------------------------------------------------------
-
-
-def add_params_argument(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add ``--params P.toml`` to ``parser`` (read with :func:`params_from_args`)."""
-    parser.add_argument(
-        "--params", metavar="P.toml", default=None,
-        help="hydraulic parameter file (TOML, SI units; write a template with "
-             "'rbs-hsd params --dump -o P.toml'); keys left out keep their defaults",
-    )
-    return parser
-
-
-def params_from_args(args: argparse.Namespace) -> HSDParams:
-    """HSDParams from ``args.params`` (a TOML path) or the defaults when not given."""
-    path = getattr(args, "params", None)
-    return HSDParams() if path is None else load_params(path)
-
-
 __all__ = [
     "Oil", "Tube", "Accumulator", "DampingValve", "Actuator", "MechLoad", "HSDParams",
     "SECTIONS", "DERIVED_UNITS", "P_TRANSDUCER_MAX", "INDUCTANCE_CHOICES",
-    "load_params", "dump_params", "dumps_params", "params_from_mapping",
-    "add_params_argument", "params_from_args",
+    "OPERATING_META",
 ]

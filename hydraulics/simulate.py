@@ -259,7 +259,7 @@ def settling_time(t: np.ndarray, pA: np.ndarray, F_L: np.ndarray, *, band: float
     return float(max(t[outside[-1]] - t_on, 0.0)) if outside.size else 0.0
 
 
-def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
+def compute_metrics(model: HSDModel, t, x, outputs, F_L, *, compile: bool = False) -> SimMetrics:
     """:class:`SimMetrics` of a run (SI arrays shaped (time, channel)).
 
     p_set is the first sample's p_A, delta_p = (max p_A - p_set) / p_set (Eq. 79),
@@ -269,16 +269,18 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
 
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run.
+    model : Plant
+        The one-leg plant that produced the run (states y, pA, pB by name).
     t : ndarray (N,)
         Sample times, s.
     x : ndarray (N, nx)
-        States, SI (columns 2, 3: p_A, p_B, Pa gauge).
+        States, SI (``model.state_names``).
     outputs : ndarray (N, 6)
         Model outputs (``model.output_names``), SI.
     F_L : ndarray (N,)
         Total load along the cylinder axis, N.
+    compile : bool
+        Evaluate the dissipated power through a compiled map (long runs).
 
     Returns
     -------
@@ -289,7 +291,7 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L) -> SimMetrics:
     pA = x[:, model.index("pA")]
     p_set = float(pA[0])
     peak = float(pA.max())
-    diss = dissipated_energy(model, t=t, x=x, outputs=outputs)
+    diss = dissipated_energy(model, t=t, x=x, outputs=outputs, compile=compile)
     y = x[:, model.index("y")]
     dy = y - y[0]
     return SimMetrics(
@@ -462,8 +464,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         check_cavitation(model, t, x)
     else:
         raise ParameterError(f"method = {method!r} is not one of 'sdirk3', 'bdf', 'radau'")
-    outs = _outputs(model, x, uu, F_L, compile=compile and t.size > _COMPILE_PIECES_FROM)
-    metrics = compute_metrics(model, t, x, outs, F_L)
+    big = compile and t.size > _COMPILE_PIECES_FROM
+    outs = _outputs(model, x, uu, F_L, compile=big)
+    metrics = compute_metrics(model, t, x, outs, F_L, compile=big)
     return SimResult(t=t, x=x, outputs=outs, u=uu, F_L=F_L, F=F, state_names=model.state_names,
                      output_names=model.output_names, metrics=metrics, solver_wall_s=wall,
                      solver=solver, options=model.options, params=model.params)

@@ -14,14 +14,12 @@ default 1 kHz) long.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import InputFileError, ParameterError
-from rbs_hsd.io import make_sidecar, read_csv_checked, write_csv
+from rbs_hsd.errors import ParameterError
 
 DEFAULT_W = 7500.0
 """Static weight load per actuator, N: the hydraulics model's stand-alone default."""
@@ -84,37 +82,20 @@ class LoadProfile:
         """Columns t (s), W (N, constant), F (N)."""
         return pd.DataFrame({"t": self.t, "W": np.full(self.t.shape, self.W), "F": self.F})
 
-    def to_csv(self, path: str | os.PathLike, *, parameters: dict | None = None, **extra):
-        """Write columns t,W,F in round-trip precision with a JSON sidecar.
-
-        Parameters
-        ----------
-        path : path-like
-            CSV file.
-        parameters : dict, optional
-            Recorded in the sidecar; default ``self.meta``.
-        **extra
-            Further sidecar entries (robot, platform, ...).
-        """
-        side = make_sidecar(kind="profile", units=UNITS,
-                            parameters=self.meta if parameters is None else parameters, **extra)
-        return write_csv(path, self.to_dataframe(), sidecar=side)
-
     @classmethod
-    def from_csv(cls, path: str | os.PathLike) -> LoadProfile:
-        """Read a t,W,F CSV. W must be the same on every row.
+    def from_dataframe(cls, df: pd.DataFrame, *, source: str = "table") -> LoadProfile:
+        """A profile from columns t (s), W (N, the same on every row), F (N).
 
         Raises
         ------
-        InputFileError
-            Missing columns, NaN, non-increasing time, or a W that varies.
+        ParameterError
+            A W that varies (named with ``source``), or bad t, F (see the class).
         """
-        df = read_csv_checked(path, required=["t", "W", "F"])
         W = df["W"].to_numpy(dtype=float)
         if (W != W[0]).any():
-            raise InputFileError(f"{path}: column W (static load, N) must be constant")
+            raise ParameterError(f"{source}: column W (static load, N) must be constant")
         return cls(t=df["t"].to_numpy(dtype=float), W=float(W[0]),
-                   F=df["F"].to_numpy(dtype=float), meta={"source": str(path)})
+                   F=df["F"].to_numpy(dtype=float), meta={"source": source})
 
 
 # --- synthetic shocks -------------------------------------------------------------

@@ -10,8 +10,8 @@ Scenarios (one LQG design each, all runs of a scenario judged by that design's J
 * ``robot``: the default bricklaying cycle's most loaded leg (loads/), a window of
   ``ROBOT_WINDOW`` s starting 0.5 s before its largest |F| (the whole 80 s cycle is
   kept out of the default study for speed). The window's load at its start becomes the
-  static load W (the run starts at rest there), and the moved mass is W / g, as in
-  :func:`rbs_hsd.demo.leg_hydraulic_params`.
+  static load W (the run starts at rest there), and the moved mass is W / g
+  (:meth:`hydraulics.params.HSDParams.for_leg`).
 
 LQG design per scenario: clipped-optimal control about the best passive command
 (docs/model.md §6: "best" = least J). J depends on the design's nominal valve (its input
@@ -55,6 +55,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from hydraulics.params import HSDParams
+from loads.profiles import LoadProfile
+from loads.scenarios import FORCES, ROBOT_WINDOW, load_cases, robot_window
 from rbs_hsd.errors import ParameterError
 
 COLUMNS = ("scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
@@ -62,10 +65,7 @@ COLUMNS = ("scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_
 UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J": "-", "delta_p": "-",
          "peak_pA": "Pa gauge", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
          "min_pB": "Pa gauge", "energy_J": "J"}
-FORCES = (250.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0)
 PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
-FORCE_T_END = 1.0
-ROBOT_WINDOW = 2.0
 MAX_NOMINAL_ITER = 4
 #: Semi-active mapping of the study's LQG (see module docstring).
 SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0}
@@ -80,76 +80,56 @@ class Scenario:
     name : str
         ``force_<N>``, ``irregular`` or ``robot``.
     profile : loads.profiles.LoadProfile
+        Load along the cylinder axis.
     params : hydraulics.params.HSDParams
+        The leg that carries it (static load and moved mass: ``for_leg``).
     """
 
     name: str
-    profile: object
-    params: object
+    profile: LoadProfile
+    params: HSDParams
 
 
 def robot_scenario(*, window: float = ROBOT_WINDOW, params=None, brick_mass: float | None = None,
                    motion: str = "quintic") -> Scenario:
-    """The bricklaying cycle's most loaded leg, a window around its largest shock.
+    """The robot load case (:func:`loads.scenarios.robot_window`) on the leg that carries it.
 
     Parameters
     ----------
     window : float
-        Length of the window, s (starts 0.5 s before the largest |F|).
+        Length of the window, s.
     params : HSDParams, optional
-        Base parameters; ``load.W`` becomes the window's starting leg load and
-        ``load.m`` = W / g.
+        Base parameters; they carry the window's starting leg load
+        (:meth:`hydraulics.params.HSDParams.for_leg`).
     brick_mass : float, optional
-        Payload (brick) mass, kg (default that of ``robot.bricklaying.WallPlan``, 3.5 kg).
+        Payload (brick) mass, kg.
     motion : {"quintic", "minimum_jerk", "trapezoidal"}
         Velocity profile of the robot's moves.
     """
     from hydraulics.params import HSDParams
-    from loads.legloads import leg_loads_from_trajectory
-    from loads.profiles import LoadProfile
-    from robot.bricklaying import WallPlan, bricklaying_cycle
-    from robot.model import load_robot
 
-    robot = load_robot("irb4600")
-    plan = WallPlan() if brick_mass is None else WallPlan(brick_mass=float(brick_mass))
-    legs = leg_loads_from_trajectory(robot, bricklaying_cycle(robot, plan=plan, profile=motion))
-    leg = int(legs.most_loaded_leg)
-    p = legs.profile(leg)
-    k = int(np.argmax(np.abs(p.F)))
-    t0 = max(float(p.t[0]), float(p.t[k]) - 0.5)
-    t1 = min(float(p.t[-1]), t0 + window)
-    keep = (p.t >= t0 - 1e-12) & (p.t <= t1 + 1e-12)
-    t, F = p.t[keep] - p.t[keep][0], p.F[keep]
-    W = p.W + float(F[0])
-    prof = LoadProfile(t=t, W=W, F=F - F[0],
-                       meta={"kind": "robot_window", "leg": leg, "t_start_s": float(p.t[keep][0]),
-                             "W_cycle": float(p.W), "brick_mass_kg": plan.brick_mass,
-                             "motion": motion})
+    prof = robot_window(window=window, brick_mass=brick_mass, motion=motion)
     base = params if params is not None else HSDParams()
-    return Scenario("robot", prof, base.for_leg(W))
+    return Scenario("robot", prof, base.for_leg(prof.W))
 
 
 def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: bool = True,
               seed: int = 0, t_end: float | None = None, params=None) -> list[Scenario]:
-    """The study's load cases (module docstring), in the order forces, irregular, robot.
+    """The study's load cases (:func:`loads.scenarios.load_cases`) with their parameters.
 
     Parameters
     ----------
     forces : sequence of float
-        Pulse amplitudes, N (each finite and > 0): one ``force_<N>`` case each, a
-        0.2 s pulse from 0.1 s on the static load ``params.load.W``.
-    include_irregular : bool
-        Add the ``irregular`` case (:func:`loads.profiles.irregular`, 5 s).
-    include_robot : bool
-        Add the ``robot`` case (:func:`robot_scenario`, :data:`ROBOT_WINDOW` s).
+        Pulse amplitudes, N (each finite and > 0).
+    include_irregular, include_robot : bool
+        Add the irregular train / the robot window.
     seed : int
         Seed of the irregular shock train.
     t_end : float, optional
-        Overrides every horizon, s: the pulses' end time, the irregular train's
-        (at least 0.25 s) and the robot window's length. Default
-        :data:`FORCE_T_END`, 5 s and :data:`ROBOT_WINDOW`.
+        Overrides every horizon, s.
     params : hydraulics.params.HSDParams, optional
-        Base parameters (default ``HSDParams()``).
+        Base parameters (default ``HSDParams()``); the pulses and the irregular train
+        load them with their own ``load.W``, the robot window with its starting leg load.
 
     Returns
     -------
@@ -161,24 +141,13 @@ def scenarios(*, forces=FORCES, include_irregular: bool = True, include_robot: b
         A force not finite or <= 0, or a profile setting :mod:`loads.profiles` refuses.
     """
     from hydraulics.params import HSDParams
-    from loads import profiles
 
     base = params if params is not None else HSDParams()
-    W = base.load.W
     out = []
-    for Fv in forces:
-        Fv = float(Fv)
-        if not (np.isfinite(Fv) and Fv > 0):
-            raise ParameterError(f"shock force {Fv!r} N must be finite and > 0")
-        out.append(Scenario(f"force_{Fv:g}", profiles.pulse(
-            amplitude=Fv, duration=0.2, start=0.1, W=W,
-            t_end=FORCE_T_END if t_end is None else t_end), base))
-    if include_irregular:
-        out.append(Scenario("irregular", profiles.irregular(
-            seed=seed, W=W, t_end=5.0 if t_end is None else max(t_end, 0.25)), base))
-    if include_robot:
-        out.append(robot_scenario(params=params,
-                                  window=ROBOT_WINDOW if t_end is None else t_end))
+    for case in load_cases(W=base.load.W, forces=forces, include_irregular=include_irregular,
+                           include_robot=include_robot, seed=seed, t_end=t_end):
+        p = base.for_leg(case.profile.W) if case.name == "robot" else base
+        out.append(Scenario(case.name, case.profile, p))
     return out
 
 

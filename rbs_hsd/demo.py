@@ -30,6 +30,7 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from lqg.compare import PASSIVE_GRID as COMPARE_PASSIVE_GRID
 from rbs_hsd.constants import GRAVITY
 
 """Gravity, m/s^2 (Pinocchio's default, as in the base wrench)."""
@@ -37,7 +38,7 @@ from rbs_hsd.constants import GRAVITY
 DEFAULT_OUT = "rbs-hsd-out"
 """Default output folder, under the current directory."""
 
-PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
+PASSIVE_GRID = COMPARE_PASSIVE_GRID
 """Fixed valve commands tried for the passive damper, V (the comparison study's grid)."""
 
 STEP_START = 0.1
@@ -204,15 +205,17 @@ def run_demo(
     from controllers.registry import controller_info
     from hydraulics.frequency import frequency_response
     from hydraulics.model import ModelOptions, build_model
+    from hydraulics.simulate import UNITS as SIM_UNITS
     from loads.legloads import leg_loads_from_trajectory
     from loads.platform import default_platform
+    from lqg.closed_loop import EXTRA_UNITS as LQG_EXTRA_UNITS
     from lqg.compare import UNITS as COMPARE_UNITS
-    from rbs_hsd.commands.legloads import legloads_sidecar
+    from rbs_hsd.files import legloads_sidecar, trajectory_to_csv, write_profile
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.plotting import figures as figs
-    from robot.bricklaying import bricklaying_cycle, cycle_endurance
+    from robot.bricklaying import bricklaying_cycle
+    from robot.foundation import cycle_endurance
     from robot.model import load_robot
-    from robot.trajectory import trajectory_to_csv
     from robot.wrench import UNITS as WRENCH_UNITS
     from robot.wrench import base_wrench
 
@@ -248,7 +251,7 @@ def run_demo(
             keep = profile.t <= t_end
             profile = type(profile)(t=profile.t[keep], W=profile.W, F=profile.F[keep],
                                     meta=profile.meta)
-        files.append(profile.to_csv(out / f"profile_leg{leg}.csv",
+        files.append(write_profile(profile, out / f"profile_leg{leg}.csv",
                                     parameters={"leg": leg, "source": "legloads.csv"}))
         objects.update(wrench=wrench, legs=legs, profile=profile)
 
@@ -302,7 +305,7 @@ def run_demo(
             })
         summary = pd.DataFrame(rows)
         for name, sim, _, _ in cases:
-            side = make_sidecar(kind="simulation", units=_SIM_UNITS,
+            side = make_sidecar(kind="simulation", units=SIM_UNITS,
                                 parameters=params.to_dict(), case=name, leg=leg,
                                 solver=sim.solver, solver_wall_s=sim.solver_wall_s,
                                 options=sim.options)
@@ -310,7 +313,7 @@ def run_demo(
             if name == "lqg":
                 # the LQG file also holds the valve command and the estimates
                 side["kind"] = "lqg_run"
-                side["units"] = {**_SIM_UNITS, "u": "V", "yhat": "m", "pAhat": "Pa"}
+                side["units"] = {**SIM_UNITS, **LQG_EXTRA_UNITS}
                 frame = lqg_run.to_dataframe()
             files.append(write_csv(out / f"sim_{name}.csv", frame, sidecar=side))
         side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg,
@@ -356,8 +359,6 @@ def run_demo(
                       passive_table=passive_table, timings=timings, objects=objects)
 
 
-_SIM_UNITS = {"t": "s", "y": "m", "v": "m/s", "pA": "Pa", "pB": "Pa", "qc": "m^3/s",
-              "pacc": "Pa", "pL": "Pa", "F": "N"}
 _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MPa",
                   "delta_p": "-", "settling_shock_s": "s", "settling_cycle_s": "s",
                   "leveling_error_mm": "mm", "min_pB_MPa": "MPa", "energy_J": "J", "J": "-"}

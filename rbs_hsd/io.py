@@ -11,6 +11,7 @@ into place only when complete, so a failing run leaves no partial output.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime as _dt
 import json
@@ -120,12 +121,27 @@ def _umask() -> int:
     return mask
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, *, suffix: str = ""):
+    """A temporary path in ``path``'s folder that replaces ``path`` when the block completes.
+
+    Missing folders are created. On success the file gets the mode a plain ``open()``
+    would give and is renamed into place (atomic on one file system); on any exception
+    (KeyboardInterrupt included) it is removed and ``path`` is left as it was.
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write.
+    suffix : str
+        Suffix of the temporary name (writers that pick a format from it, e.g. ``.png``).
+    """
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name, suffix=suffix, dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
+        yield Path(tmp)
         # mkstemp creates the file 0600; give it the mode a plain open() would.
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
@@ -133,6 +149,19 @@ def _atomic_write_text(path: Path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+@contextlib.contextmanager
+def atomic_text_file(path: str | os.PathLike):
+    """A text handle whose contents replace ``path`` only when the block completes
+    (:func:`atomic_path`)."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+        yield fh
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    with atomic_text_file(path) as fh:
+        fh.write(text)
 
 
 def write_csv(
@@ -213,31 +242,22 @@ def write_csv_chunks(
         The CSV path.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name, dir=path.parent)
-    try:
+    with atomic_text_file(path) as fh:
         columns = None
-        with os.fdopen(fd, "w", newline="") as fh:
-            for frame in frames:
-                if columns is None:
-                    columns = list(frame.columns)
-                elif list(frame.columns) != columns:
-                    raise ValueError(f"{path}: chunk columns {list(frame.columns)} differ "
-                                     f"from the first chunk's {columns}")
-                if frame.select_dtypes(include="number").isna().any().any():
-                    bad = frame.columns[frame.isna().any()].tolist()
-                    raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
-                frame.to_csv(fh, index=False, header=fh.tell() == 0,
-                             float_format=FLOAT_FORMAT, lineterminator="\n")
+        for frame in frames:
+            if columns is None:
+                columns = list(frame.columns)
+            elif list(frame.columns) != columns:
+                raise ValueError(f"{path}: chunk columns {list(frame.columns)} differ "
+                                 f"from the first chunk's {columns}")
+            if frame.select_dtypes(include="number").isna().any().any():
+                bad = frame.columns[frame.isna().any()].tolist()
+                raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
+            frame.to_csv(fh, index=False, header=fh.tell() == 0,
+                         float_format=FLOAT_FORMAT, lineterminator="\n")
         if columns is None:
             raise ValueError(f"{path}: no data to write (no chunks)")
         side = sidecar() if callable(sidecar) else sidecar
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     _atomic_write_text(sidecar_path(path), json.dumps(to_jsonable(side), indent=2) + "\n")
     return path
 

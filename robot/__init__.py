@@ -6,8 +6,8 @@ Public API (SI units throughout):
 - :class:`robot.limits.JointLimits`
 - :class:`robot.payload.Payload`, :func:`robot.payload.attach_payload`,
   :func:`robot.payload.detach_payload`
-- :class:`robot.trajectory.Trajectory`, :func:`robot.trajectory.trajectory_from_csv`,
-  :func:`robot.trajectory.trajectory_to_csv`, :func:`robot.trajectory.check_limits`
+- :class:`robot.trajectory.Trajectory`, :func:`robot.trajectory.trajectory_from_dataframe`,
+  :func:`robot.trajectory.check_limits` (the trajectory files: :mod:`rbs_hsd.files`)
 - :func:`robot.fourier.fourier_trajectory`, :func:`robot.fourier.fourier_for_limits`
 - :func:`robot.wrench.base_wrench`, :func:`robot.wrench.iter_base_wrench`,
   :class:`robot.wrench.BaseWrench`
@@ -22,7 +22,7 @@ from importlib import import_module
 _LAZY = {
     "JointLimits": "robot.limits", "RobotModel": "robot.model", "load_robot": "robot.model",
     "Trajectory": "robot.trajectory", "check_limits": "robot.trajectory",
-    "trajectory_from_csv": "robot.trajectory", "trajectory_to_csv": "robot.trajectory",
+    "trajectory_from_dataframe": "robot.trajectory",
     "Payload": "robot.payload", "attach_payload": "robot.payload",
     "detach_payload": "robot.payload",
     "fourier_trajectory": "robot.fourier", "fourier_for_limits": "robot.fourier",

@@ -4,24 +4,21 @@
 Arrays are shaped (time, joint). SI units: t in s, q in rad, dq in rad/s, ddq in rad/s^2,
 payload_kg in kg (mass held at the tool frame at each sample; None means no payload).
 
-Also here: the trajectory CSV format (:func:`trajectory_from_csv`,
-:func:`trajectory_to_csv`) and the limit check (:func:`check_limits`).
+Also here: the trajectory table (:func:`trajectory_from_dataframe`,
+:meth:`Trajectory.to_dataframe`; the files are read and written by
+:mod:`rbs_hsd.files`) and the limit check (:func:`check_limits`).
 """
 
 from __future__ import annotations
 
-import os
 import re
-from dataclasses import dataclass, field, replace
-from pathlib import Path
-from typing import Iterator
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy.interpolate import CubicSpline
 
-from rbs_hsd.errors import InputFileError, LimitError, ModelError, ParameterError
-from rbs_hsd.io import make_sidecar, read_csv_checked, write_csv_chunks
+from rbs_hsd.errors import InputFileError, LimitError, ModelError
 
 
 @dataclass(frozen=True)
@@ -105,7 +102,7 @@ def trajectory_units(n_joints: int, *, payload: bool) -> dict[str, str]:
     return units
 
 
-_JOINT_COL = re.compile(r"^(q|dq|ddq)(\d+)$")
+JOINT_COLUMN = re.compile(r"^(q|dq|ddq)(\d+)$")
 
 
 def trajectory_from_dataframe(
@@ -135,7 +132,7 @@ def trajectory_from_dataframe(
     groups: dict[str, list[int]] = {"q": [], "dq": [], "ddq": []}
     unknown = []
     for c in cols:
-        m = _JOINT_COL.match(str(c))
+        m = JOINT_COLUMN.match(str(c))
         if m:
             groups[m.group(1)].append(int(m.group(2)))
         elif c not in ("t", "payload_kg"):
@@ -211,184 +208,6 @@ def trajectory_from_dataframe(
             )
     return Trajectory(t=t, q=q, dq=dq, ddq=ddq, payload_kg=payload,
                       joint_names=tuple(joint_names), meta=meta)
-
-
-def trajectory_from_csv(
-    path: str | os.PathLike, *, n_joints: int | None = None,
-    joint_names: tuple[str, ...] = (),
-) -> Trajectory:
-    """Read a trajectory file.
-
-    Format (CSV, header row): ``t`` in s (strictly increasing), ``q1..qn`` in rad,
-    optional ``dq1..dqn`` in rad/s and ``ddq1..ddqn`` in rad/s^2, optional
-    ``payload_kg`` in kg (mass held at the tool frame). Missing derivatives are
-    computed as :data:`DERIVATIVE_METHOD` says.
-
-    Parameters
-    ----------
-    path : path-like
-    n_joints : int, optional
-        Expected number of joints (the robot's); a different count is an error.
-    joint_names : tuple of str, optional
-        Stored on the trajectory.
-
-    Raises
-    ------
-    InputFileError
-        Naming the file: not found, unreadable, missing columns, NaN, non-increasing
-        time, wrong joint count, negative payload.
-    """
-    df = read_csv_checked(path, required=["t"])
-    return trajectory_from_dataframe(df, source=str(path), n_joints=n_joints,
-                                     joint_names=joint_names)
-
-
-#: Rows per chunk of :func:`iter_trajectory_csv` (1e5 rows of a 6-joint file: ~15 MB).
-DEFAULT_CHUNK_ROWS = 100_000
-
-
-def iter_trajectory_csv(
-    path: str | os.PathLike, *, n_joints: int | None = None,
-    joint_names: tuple[str, ...] = (), chunk: int = DEFAULT_CHUNK_ROWS,
-) -> Iterator[Trajectory]:
-    """Read a trajectory file chunk by chunk (bounded memory for long files).
-
-    Same format and checks as :func:`trajectory_from_csv`, with row numbers counted over
-    the whole file and time checked to increase across chunk boundaries. A file without
-    ``dq*`` / ``ddq*`` columns is read whole and yielded as one chunk, because the
-    cubic spline that computes the derivatives (:data:`DERIVATIVE_METHOD`) is global.
-
-    Parameters
-    ----------
-    path : path-like
-    n_joints : int, optional
-        Expected number of joints.
-    joint_names : tuple of str, optional
-    chunk : int
-        Rows per chunk.
-
-    Yields
-    ------
-    Trajectory
-        Consecutive pieces; ``meta["first_row"]`` is the index of the piece's first
-        sample in the file (0-based).
-
-    Raises
-    ------
-    InputFileError
-        As :func:`trajectory_from_csv`; raised when the bad chunk is reached.
-    """
-    path = Path(path)
-    if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
-        raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1 row")
-    if not path.exists():
-        raise InputFileError(f"{path}: file not found")
-    try:
-        header = list(pd.read_csv(path, nrows=0).columns)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{path}: not a readable CSV ({exc})") from exc
-    kinds = {m.group(1) for m in map(_JOINT_COL.match, map(str, header)) if m}
-    if not {"dq", "ddq"} <= kinds:
-        whole = trajectory_from_csv(path, n_joints=n_joints, joint_names=joint_names)
-        yield replace(whole, meta={**whole.meta, "first_row": 0})
-        return
-    first, t_prev = 0, None
-    try:
-        reader = pd.read_csv(path, chunksize=int(chunk))
-        for df in reader:
-            if len(df) == 0:  # a header without rows
-                continue
-            _check_chunk(df, path=path, first=first, t_prev=t_prev)
-            tr = trajectory_from_dataframe(df, source=str(path), n_joints=n_joints,
-                                           joint_names=joint_names)
-            yield replace(tr, meta={**tr.meta, "first_row": first})
-            first += len(df)
-            t_prev = float(tr.t[-1])
-    except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{path}: not a readable CSV ({exc})") from exc
-    if first == 0:
-        raise InputFileError(f"{path}: no data rows")
-
-
-def _check_chunk(df: pd.DataFrame, *, path: Path, first: int, t_prev: float | None) -> None:
-    """The checks of :func:`rbs_hsd.io.read_csv_checked` on rows first.. of a file."""
-    nonnum = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
-    if nonnum:
-        raise InputFileError(f"{path}: non-numeric values in column(s) {', '.join(nonnum)}")
-    na = df.isna().to_numpy()
-    if na.any():
-        cols = df.columns[na.any(axis=0)].tolist()
-        row = first + int(np.argmax(na.any(axis=1)))
-        raise InputFileError(f"{path}: NaN or empty value in column(s) {cols} "
-                             f"(first at data row {row + 1})")
-    values = df.to_numpy(dtype=float)
-    if not np.isfinite(values).all():
-        raise InputFileError(f"{path}: infinite value")
-    if "t" in df.columns:
-        t = df["t"].to_numpy(dtype=float)
-        if t_prev is not None:
-            t = np.concatenate([[t_prev], t])
-        bad = np.flatnonzero(np.diff(t) <= 0)
-        if bad.size:
-            i = int(bad[0])  # index into t; the later sample is data row first + i (+1)
-            row = first + i + (0 if t_prev is not None else 1)
-            raise InputFileError(
-                f"{path}: time column 't' is not strictly increasing (row {row + 1}: "
-                f"{t[i + 1]!r} after {t[i]!r})")
-
-
-def trajectory_to_csv(
-    traj: Trajectory, path: str | os.PathLike, *, parameters: dict | None = None,
-    chunk: int = DEFAULT_CHUNK_ROWS, **extra
-) -> Path:
-    """Write a trajectory file (all columns, see :meth:`Trajectory.to_dataframe`) and its
-    JSON sidecar (kind "trajectory", units, ``traj.meta`` as parameters unless given,
-    plus ``extra`` top-level entries). Atomic: no partial file on failure.
-
-    The rows are formatted ``chunk`` samples at a time (same bytes as one table), so a
-    long trajectory needs no whole-file text in memory.
-
-    Parameters
-    ----------
-    traj : Trajectory
-        t (s), q (rad), dq (rad/s), ddq (rad/s^2), optional payload_kg (kg).
-    path : str or os.PathLike
-        Output CSV; the sidecar goes to ``<path>.json``.
-    parameters : dict, optional
-        Parameters recorded in the sidecar (default ``traj.meta``).
-    chunk : int
-        Rows formatted at a time (>= 1).
-    **extra
-        Further top-level sidecar entries.
-
-    Returns
-    -------
-    pathlib.Path
-        The CSV path.
-
-    Raises
-    ------
-    ParameterError
-        ``chunk`` not an integer >= 1.
-    """
-    if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
-        raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1 row")
-    side = make_sidecar(
-        kind="trajectory",
-        units=trajectory_units(traj.n_joints, payload=traj.payload_kg is not None),
-        parameters=traj.meta if parameters is None else parameters,
-        joint_names=list(traj.joint_names), **extra,
-    )
-    n = traj.n_samples
-
-    def frames():
-        for lo in range(0, max(n, 1), int(chunk)):
-            sl = slice(lo, min(n, lo + int(chunk)))
-            yield replace(traj, t=traj.t[sl], q=traj.q[sl], dq=traj.dq[sl], ddq=traj.ddq[sl],
-                          payload_kg=None if traj.payload_kg is None
-                          else traj.payload_kg[sl]).to_dataframe()
-
-    return write_csv_chunks(path, frames(), sidecar=side)
 
 
 @dataclass(frozen=True)

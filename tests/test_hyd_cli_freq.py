@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hydraulics.params import HSDParams, load_params
+from hydraulics.params import HSDParams
 from rbs_hsd.cli import main
+from rbs_hsd.files import load_params
 
 RHO, NU, K = 866.0, 32e-6, 1.8e9
 R_T, L_T = 0.0025, 0.01

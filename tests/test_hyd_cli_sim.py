@@ -8,12 +8,13 @@ import pytest
 
 from loads import profiles
 from rbs_hsd.cli import main
+from rbs_hsd.files import write_profile
 
 
 @pytest.fixture()
 def prof_csv(tmp_path):
     path = tmp_path / "p.csv"
-    profiles.pulse(amplitude=1000.0, start=0.02, duration=0.1, t_end=0.2).to_csv(path)
+    write_profile(profiles.pulse(amplitude=1000.0, start=0.02, duration=0.1, t_end=0.2), path)
     return path
 
 
@@ -91,7 +92,7 @@ def test_bad_files_exit_2(tmp_path, capsys):
 
 def test_cavitation_exits_2_naming_chamber_and_time_without_file(tmp_path, capsys):
     prof = tmp_path / "big.csv"
-    profiles.step(amplitude=20000.0, start=0.01, t_end=0.1).to_csv(prof)
+    write_profile(profiles.step(amplitude=20000.0, start=0.01, t_end=0.1), prof)
     out = tmp_path / "r.csv"
     assert main(["simulate", "--profile", str(prof), "-o", str(out)]) == 2
     err = capsys.readouterr().err

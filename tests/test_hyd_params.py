@@ -21,12 +21,10 @@ from hydraulics.params import (
     MechLoad,
     Oil,
     Tube,
-    add_params_argument,
-    dump_params,
-    load_params,
-    params_from_args,
 )
+from rbs_hsd.commands.params import add_params_argument, params_from_args
 from rbs_hsd.errors import InputFileError, LimitError, ParameterError
+from rbs_hsd.files import dump_params, load_params
 
 # Paper numbers, typed in by hand.
 RHO, K, NU = 866.0, 1.8e9, 32e-6

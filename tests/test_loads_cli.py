@@ -11,8 +11,8 @@ import pytest
 from loads import profiles
 from loads.legloads import LEG_COLUMNS
 from loads.platform import default_platform
-from loads.profiles import LoadProfile
 from rbs_hsd.cli import main
+from rbs_hsd.files import read_profile
 
 G = 9.81
 PLATFORM_TOML = Path(__file__).resolve().parents[1] / "loads" / "data" / "platform.toml"
@@ -51,7 +51,7 @@ def test_synthetic_profile_round_trip(tmp_path, capsys, kind, opts, fn, kw):
     out = tmp_path / f"{kind}.csv"
     code, _, err = _run(capsys, "profile", kind, *opts, "-o", out)
     assert code == 0, err
-    got = LoadProfile.from_csv(out)
+    got = read_profile(out)
     ref = fn(**kw)
     assert got.W == ref.W
     np.testing.assert_array_equal(got.t, ref.t)
@@ -236,10 +236,10 @@ def test_help_explains_units(capsys):
 
 def test_legloads_cli_chunked_equals_in_memory(tmp_path, capsys):
     from loads.legloads import leg_loads_from_trajectory
+    from rbs_hsd.files import trajectory_to_csv
     from robot.fourier import fourier_for_limits
     from robot.model import load_robot
     from robot.payload import Payload
-    from robot.trajectory import trajectory_to_csv
 
     robot = load_robot()
     tr = fourier_for_limits(robot, fraction=0.4, period=1.0, dt=0.01, seed=2)

@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from loads.profiles import LoadProfile, irregular, pulse, pulse_train, risefall, step
+from loads.profiles import irregular, pulse, pulse_train, risefall, step
 from rbs_hsd.errors import InputFileError, ParameterError
+from rbs_hsd.files import read_profile, write_profile
 
 
 def test_defaults_match_the_paper_and_the_hydraulics_default():
@@ -69,8 +70,8 @@ def test_irregular_is_seeded_and_within_ranges():
 
 def test_csv_round_trip(tmp_path):
     p = irregular(seed=11, W=7123.456789012345, t_end=1.0, duration_range=(0.01, 0.1))
-    path = p.to_csv(tmp_path / "x.csv")
-    q = LoadProfile.from_csv(path)
+    path = write_profile(p, tmp_path / "x.csv")
+    q = read_profile(path)
     assert q.W == p.W
     np.testing.assert_array_equal(q.t, p.t)
     np.testing.assert_array_equal(q.F, p.F)
@@ -83,10 +84,10 @@ def test_from_csv_rejects_varying_w_and_missing_column(tmp_path):
     f = tmp_path / "bad.csv"
     f.write_text("t,W,F\n0,1,0\n0.1,2,0\n")
     with pytest.raises(InputFileError, match="W"):
-        LoadProfile.from_csv(f)
+        read_profile(f)
     f.write_text("t,F\n0,0\n")
     with pytest.raises(InputFileError, match="missing column"):
-        LoadProfile.from_csv(f)
+        read_profile(f)
 
 
 @pytest.mark.parametrize("fn, kw, match", [

@@ -8,12 +8,13 @@ import pytest
 
 from loads import profiles
 from rbs_hsd.cli import main
+from rbs_hsd.files import write_profile
 
 
 @pytest.fixture(scope="module")
 def profile_csv(tmp_path_factory):
     p = tmp_path_factory.mktemp("lqgcli") / "p.csv"
-    profiles.pulse(amplitude=1000.0, start=0.05, duration=0.1, t_end=0.3).to_csv(p)
+    write_profile(profiles.pulse(amplitude=1000.0, start=0.05, duration=0.1, t_end=0.3), p)
     return p
 
 
@@ -37,7 +38,7 @@ def test_simulate_writes_columns_and_sidecar(profile_csv, tmp_path, capsys):
 def test_simulate_precharge_warning_is_one_line_and_in_the_sidecar(tmp_path, capsys):
     """W = 1 kN: p_A0 = (1000 + A_B 9.5 MPa) / A_A = 7.03 MPa, under the 10 MPa precharge."""
     src = tmp_path / "low.csv"
-    profiles.pulse(amplitude=500.0, start=0.05, duration=0.1, W=1000.0, t_end=0.2).to_csv(src)
+    write_profile(profiles.pulse(amplitude=500.0, start=0.05, duration=0.1, W=1000.0, t_end=0.2), src)
     out = tmp_path / "r.csv"
     assert main(["lqg", "simulate", "--profile", str(src), "--u0", "5", "-o", str(out)]) == 0
     err = capsys.readouterr().err

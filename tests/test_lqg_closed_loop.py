@@ -267,7 +267,7 @@ def test_ideal_valve_tau_0_converges_and_is_the_short_lag_limit():
 
 
 def test_sweep_point_with_tau_0_runs():
-    from lqg.sweep_run import lqg_shock_run
+    from rbs_hsd.sweep.lqg_run import lqg_shock_run
 
     m = lqg_shock_run({"tau": 0.0, "t_end": 0.5})
     assert all(np.isfinite(v) for v in m.values()) and m["delta_p"] > 0

@@ -1,4 +1,5 @@
-"""The study notebooks and the helpers they call (rbs_hsd.studies).
+"""The study notebooks and the helpers they call (robot.link_masses, loads.link_mass_band,
+rbs_hsd.plotting.studies).
 
 Notebooks: stored without outputs, and each runs top to bottom in a fresh kernel with
 the fast setting (RBS_HSD_FAST=1) and no cell raising. The kernel is the interpreter
@@ -137,7 +138,7 @@ def test_notebook_runs_in_fast_mode(name, kernel_name, monkeypatch, tmp_path):
     assert images >= 1, f"{name}: no figure was displayed"
 
 
-# --------------------------------------------------------------------------- rbs_hsd.studies
+# ------------------------------------------------------------------- link masses, study figures
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +166,7 @@ def test_perturbed_robot_keeps_total_and_moves_the_static_moment_by_hand(robot, 
     is g sum m_i (c_iy, -c_ix), so the change is g sum dm_i (c_iy, -c_ix) with the URDF
     COMs: link_2 (0.176, -0.175), base_link (-0.095, 0), link_1 (0.070, 0.039).
     """
-    from rbs_hsd.studies import perturb_link_masses
+    from robot.link_masses import perturb_link_masses
     from robot.wrench import base_wrench
 
     pert = perturb_link_masses(robot, factors={"link_2": 1.3})
@@ -185,8 +186,8 @@ def test_perturbed_robot_keeps_total_and_moves_the_static_moment_by_hand(robot, 
 
 
 def test_unit_factors_give_the_same_robot(robot):
-    from rbs_hsd.studies import perturb_link_masses
     from robot.bricklaying import bricklaying_cycle
+    from robot.link_masses import perturb_link_masses
     from robot.wrench import base_wrench
 
     same = perturb_link_masses(robot, factors={"link_2": 1.0, "link_3": 1.0, "link_4": 1.0})
@@ -199,8 +200,9 @@ def test_band_holds_interior_points_and_its_corners_are_the_cases(robot):
     """Leg forces are affine in the mass factors: any interior point of the box lies in the
     band, and the midpoint of two opposite corners equals the nominal robot."""
     from loads.legloads import leg_loads_from_trajectory
-    from rbs_hsd.studies import leg_load_band, perturb_link_masses
+    from loads.link_mass_band import leg_load_band
     from robot.bricklaying import bricklaying_cycle
+    from robot.link_masses import perturb_link_masses
 
     traj = bricklaying_cycle(robot, n_bricks=1)
     band = leg_load_band(robot, traj)
@@ -223,7 +225,7 @@ def test_band_holds_interior_points_and_its_corners_are_the_cases(robot):
 
 
 def test_corners_table():
-    from rbs_hsd.studies import link_mass_corners
+    from robot.link_masses import link_mass_corners
 
     df = link_mass_corners(links=("a", "b"), spread=0.3)
     assert list(df["case"]) == ["nominal", "++", "+-", "-+", "--"]
@@ -231,7 +233,7 @@ def test_corners_table():
 
 
 def test_urdf_link_inertia_reads_the_file(robot):
-    from rbs_hsd.studies import urdf_link_inertia
+    from robot.link_masses import urdf_link_inertia
 
     link2 = urdf_link_inertia(robot.urdf_path, "link_2")
     assert link2.mass == 55.0
@@ -250,7 +252,7 @@ def test_urdf_link_inertia_reads_the_file(robot):
 ])
 def test_perturb_refuses_bad_input(robot, kwargs, error, match):
     from rbs_hsd import errors
-    from rbs_hsd.studies import perturb_link_masses
+    from robot.link_masses import perturb_link_masses
 
     with pytest.raises(getattr(errors, error), match=match):
         perturb_link_masses(robot, **kwargs)
@@ -258,7 +260,7 @@ def test_perturb_refuses_bad_input(robot, kwargs, error, match):
 
 def test_perturb_refuses_a_robot_with_payload(robot):
     from rbs_hsd.errors import ModelError
-    from rbs_hsd.studies import perturb_link_masses
+    from robot.link_masses import perturb_link_masses
     from robot.payload import Payload, attach_payload
 
     with pytest.raises(ModelError, match="holds payload"):
@@ -268,7 +270,7 @@ def test_perturb_refuses_a_robot_with_payload(robot):
 @pytest.mark.parametrize("spread, links", [(1.0, ("link_2",)), (-0.1, ("link_2",)), (0.3, ())])
 def test_corners_refuse_bad_input(spread, links):
     from rbs_hsd.errors import ParameterError
-    from rbs_hsd.studies import link_mass_corners
+    from robot.link_masses import link_mass_corners
 
     with pytest.raises(ParameterError):
         link_mass_corners(links=links, spread=spread)
@@ -281,7 +283,7 @@ def test_runs_figure_and_summary_units():
     import pandas as pd
 
     from rbs_hsd.errors import ParameterError
-    from rbs_hsd.studies import runs_figure, summary_for_display
+    from rbs_hsd.plotting.studies import runs_figure, summary_for_display
 
     t = np.linspace(0.0, 1.0, 11)
     frame = pd.DataFrame({"t": t, "y": 0.6 + 1e-3 * t, "v": np.full(11, 1e-3), "pA": 1e7 + t,

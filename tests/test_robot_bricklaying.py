@@ -10,15 +10,12 @@ import pytest
 from rbs_hsd.errors import ParameterError, RbsHsdError
 from robot.bricklaying import (
     DEFAULT_SPEED_FRACTION,
-    EnduranceLimits,
     WallPlan,
-    at_rest,
     bricklaying_cycle,
-    cycle_endurance,
     cycle_steps,
-    endurance_check,
     tool_down_rotation,
 )
+from robot.foundation import EnduranceLimits, at_rest, cycle_endurance, endurance_check
 from robot.ik import IKError
 from robot.model import load_robot
 from robot.timing import JointSchedule, Segment

@@ -5,10 +5,10 @@ import pandas as pd
 import pytest
 
 from rbs_hsd.cli import main
+from rbs_hsd.files import trajectory_to_csv
 from rbs_hsd.io import read_sidecar
 from robot.fourier import fourier_for_limits
 from robot.model import load_robot
-from robot.trajectory import trajectory_to_csv
 
 G = 9.81
 

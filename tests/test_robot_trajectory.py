@@ -5,11 +5,12 @@ import pandas as pd
 import pytest
 
 from rbs_hsd.errors import InputFileError, LimitError, ParameterError
+from rbs_hsd.files import trajectory_from_csv, trajectory_to_csv
 from rbs_hsd.io import read_sidecar
 from robot.fourier import fourier_for_limits, fourier_trajectory
 from robot.limits import JointLimits
 from robot.model import load_robot
-from robot.trajectory import Trajectory, check_limits, trajectory_from_csv, trajectory_to_csv
+from robot.trajectory import Trajectory, check_limits
 
 
 @pytest.fixture(scope="module")

@@ -83,7 +83,7 @@ def test_runs_refuse_bad_parameters():
         spec.check_point({"W": 1e5})
     with pytest.raises(ParameterError, match="unknown run"):
         get_run("nope")
-    # the lazy LQG hook resolves to lqg.sweep_run's spec
+    # the lazy LQG hook resolves to rbs_hsd.sweep.lqg_run's spec
     assert get_run("lqg").name == "lqg"
 
 

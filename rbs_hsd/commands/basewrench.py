@@ -74,10 +74,11 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from rbs_hsd.errors import ParameterError
+    from rbs_hsd.files import iter_trajectory_csv
     from rbs_hsd.io import make_sidecar, write_csv_chunks
     from robot.model import load_robot
     from robot.payload import Payload
-    from robot.trajectory import check_limits, iter_trajectory_csv
+    from robot.trajectory import check_limits
     from robot.wrench import UNITS, iter_base_wrench
 
     if args.payload_kg is not None and not (np.isfinite(args.payload_kg)

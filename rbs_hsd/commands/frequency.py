@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from hydraulics.params import INDUCTANCE_CHOICES, add_params_argument, params_from_args
+from hydraulics.params import INDUCTANCE_CHOICES
+from rbs_hsd.commands.params import add_params_argument, params_from_args
 from rbs_hsd.errors import LimitError
 
 DESCRIPTION = """\

@@ -90,45 +90,6 @@ def with_payload(trajectory, payload_kg: float | None):
                                payload_kg=np.full(trajectory.n_samples, float(payload_kg)))
 
 
-def legloads_sidecar(*, loads, robot, platform, parameters: dict,
-                     most_loaded_leg: int | None = None) -> dict:
-    """Sidecar of a leg-loads CSV.
-
-    Parameters
-    ----------
-    loads : loads.legloads.LegLoads
-        Computed leg loads (or one piece of them); ``meta["g"]`` (m/s^2) and
-        ``meta["static_wrench"]`` (N, N m) are recorded.
-    robot : robot.model.RobotModel
-        The robot (its ``describe()`` is recorded).
-    platform : loads.platform.Platform
-        The platform (every field, SI, via ``to_dict()``).
-    parameters : dict
-        Command parameters to record.
-    most_loaded_leg : int, optional
-        Leg 1..4 to record instead of ``loads.most_loaded_leg`` (for loads written
-        in pieces, where one piece does not know the whole file's peak).
-
-    Returns
-    -------
-    dict
-        Sidecar of kind ``"legloads"`` with the units of ``loads.legloads.UNITS``.
-    """
-    from loads.legloads import UNITS
-    from rbs_hsd.io import make_sidecar
-
-    return make_sidecar(
-        kind="legloads", units=UNITS, parameters=parameters, robot=robot.describe(),
-        platform=platform.to_dict(), gravity_m_s2=loads.meta["g"],
-        static_wrench=loads.meta["static_wrench"],
-        static_wrench_units="fx, fy, fz N; mx, my, mz N m (platform on robot, root frame)",
-        most_loaded_leg=loads.most_loaded_leg if most_loaded_leg is None else most_loaded_leg,
-        assumption="legs carry only vertical components along their axes; horizontal "
-                   "forces and yaw moment go to the anchoring",
-        legs="1 left front, 2 right front, 3 left rear, 4 right rear; compression positive",
-    )
-
-
 def register(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "legloads", help="leg cylinder forces from a trajectory", description=DESCRIPTION,
@@ -155,8 +116,9 @@ def run(args: argparse.Namespace) -> int:
 
     from loads.legloads import iter_leg_loads
     from rbs_hsd.errors import ParameterError
+    from rbs_hsd.files import iter_trajectory_csv, legloads_sidecar
     from rbs_hsd.io import write_csv_chunks
-    from robot.trajectory import check_limits, iter_trajectory_csv
+    from robot.trajectory import check_limits
 
     if args.chunk < 1:
         raise ParameterError(f"--chunk must be >= 1 sample, got {args.chunk}")

@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from hydraulics.params import add_params_argument, params_from_args
+from rbs_hsd.commands.params import add_params_argument, params_from_args
 
 DESCRIPTION = """\
 LQG control of the damping valve (paper Sec. 5), designed on the valve pressure drop

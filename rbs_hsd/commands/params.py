@@ -1,11 +1,17 @@
-"""``rbs-hsd params``: write the default hydraulic parameters, or check a parameter file."""
+"""``rbs-hsd params``: write the default hydraulic parameters, or check a parameter file.
+
+Also the ``--params P.toml`` option the frequency, simulate and lqg commands share
+(:func:`add_params_argument`, :func:`params_from_args`).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from hydraulics.params import DERIVED_UNITS, dump_params, dumps_params, load_params
+from hydraulics.params import DERIVED_UNITS, HSDParams
+from hydraulics.params_mapping import dumps_params
+from rbs_hsd.files import dump_params, load_params
 
 DESCRIPTION = """\
 Hydraulic parameters of one leg (actuator + shock damper), in SI units (m, kg, s, N,
@@ -51,3 +57,19 @@ def run(args: argparse.Namespace) -> int:
     if warning:
         print(f"warning: {warning} (time-domain runs)")
     return 0
+
+
+def add_params_argument(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add ``--params P.toml`` to ``parser`` (read with :func:`params_from_args`)."""
+    parser.add_argument(
+        "--params", metavar="P.toml", default=None,
+        help="hydraulic parameter file (TOML, SI units; write a template with "
+             "'rbs-hsd params --dump -o P.toml'); keys left out keep their defaults",
+    )
+    return parser
+
+
+def params_from_args(args: argparse.Namespace) -> HSDParams:
+    """HSDParams from ``args.params`` (a TOML path) or the defaults when not given."""
+    path = getattr(args, "params", None)
+    return HSDParams() if path is None else load_params(path)

@@ -7,12 +7,12 @@ from pathlib import Path
 
 from rbs_hsd.commands.legloads import (
     add_robot_arguments,
-    legloads_sidecar,
     platform_from_args,
     robot_from_args,
     with_payload,
 )
 from rbs_hsd.errors import ParameterError
+from rbs_hsd.files import legloads_sidecar
 
 KINDS = ("bricklaying", "fourier", "step", "pulse", "risefall", "irregular")
 ROBOT_KINDS = ("bricklaying", "fourier")
@@ -139,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _synthetic(args: argparse.Namespace, given: dict) -> int:
     from loads import profiles
+    from rbs_hsd.files import write_profile
 
     kw = {k: v for k, v in given.items()}
     kw["rate"] = args.rate
@@ -149,7 +150,7 @@ def _synthetic(args: argparse.Namespace, given: dict) -> int:
         if "duration_range" in kw:
             kw["duration_range"] = tuple(kw["duration_range"])
     prof = getattr(profiles, args.kind)(**kw)
-    path = prof.to_csv(args.output, parameters=prof.meta, robot=None, platform=None,
+    path = write_profile(prof, args.output, parameters=prof.meta, robot=None, platform=None,
                        source="synthetic shock profile (loads.profiles)")
     print(f"wrote {path}: {args.kind}, {prof.t.size} samples, W = {prof.W:g} N, "
           f"F from {prof.F.min():g} to {prof.F.max():g} N")
@@ -158,8 +159,8 @@ def _synthetic(args: argparse.Namespace, given: dict) -> int:
 
 def _robot_profile(args: argparse.Namespace, given: dict) -> int:
     from loads.legloads import leg_loads_from_trajectory
+    from rbs_hsd.files import trajectory_to_csv
     from rbs_hsd.io import write_csv_chunks
-    from robot.trajectory import trajectory_to_csv
 
     robot = robot_from_args(args)
     platform = platform_from_args(args)

@@ -25,7 +25,7 @@ cavitates or whose solver fails writes no file and exits with status 2.
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from hydraulics.params import add_params_argument
+    from rbs_hsd.commands.params import add_params_argument
 
     p = subparsers.add_parser(
         "simulate", help="nonlinear actuator + damper time simulation", description=DESCRIPTION,
@@ -58,12 +58,13 @@ def register(subparsers) -> argparse.ArgumentParser:
 def _read_profile(args):
     from loads.profiles import LoadProfile
     from rbs_hsd.errors import InputFileError
+    from rbs_hsd.files import read_profile
     from rbs_hsd.io import read_csv_checked
 
     if args.profile is not None:
         if args.leg is not None:
             raise InputFileError("--leg applies to --loads only, not to --profile")
-        return LoadProfile.from_csv(args.profile)
+        return read_profile(args.profile)
     if args.leg is None or args.leg not in (1, 2, 3, 4):
         raise InputFileError(f"--leg must be 1, 2, 3 or 4 with --loads (got {args.leg!r})")
     n = args.leg
@@ -81,8 +82,8 @@ def run(args: argparse.Namespace) -> int:
     import warnings
 
     from hydraulics.model import AccumulatorInactiveWarning, ModelOptions, build_model
-    from hydraulics.params import params_from_args
     from hydraulics.simulate import UNITS, simulate
+    from rbs_hsd.commands.params import params_from_args
     from rbs_hsd.io import make_sidecar, write_csv
 
     params = params_from_args(args)

@@ -9,7 +9,6 @@ tables may also be Parquet files (``X.parquet``, sidecar ``X.parquet.json``).
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from rbs_hsd.errors import InputFileError
-from rbs_hsd.io import read_csv_checked, read_sidecar
+from rbs_hsd.io import atomic_path, read_csv_checked, read_sidecar
 from rbs_hsd.plotting.kinds import KINDS, Detection, detect_kind
 
 #: dots per inch of the images ``rbs-hsd plot`` writes.
@@ -212,17 +211,6 @@ def plot_file(path: str | os.PathLike, *, output: str | os.PathLike | None = Non
                              f"use one of {', '.join('.' + f for f in IMAGE_FORMATS)}")
     data = read_plot_input(path, kind=kind)
     fig = figure_for(data.kind, data.frame, sidecar=data.sidecar, title=data.path.name)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + out.name, suffix=out.suffix, dir=out.parent)
-    os.close(fd)
-    try:
+    with atomic_path(out, suffix=out.suffix) as tmp:
         fig.savefig(tmp, dpi=dpi, format=fmt)
-        # mkstemp makes the file 0600; give it the mode a plain open() would
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return PlotResult(input=data.path, output=out, detection=data.detection)

@@ -41,7 +41,14 @@ import pandas as pd
 from tqdm import tqdm
 
 from rbs_hsd.errors import InputFileError, ParameterError, SolverError
-from rbs_hsd.io import make_sidecar, read_sidecar, sidecar_path, write_csv, write_json
+from rbs_hsd.io import (
+    atomic_path,
+    make_sidecar,
+    read_sidecar,
+    sidecar_path,
+    write_csv,
+    write_json,
+)
 from rbs_hsd.sweep.executors import ERROR_KEY, check_picklable, run_tasks, usable_cores
 from rbs_hsd.sweep.space import POINT_COLUMN, RESERVED, RUN_ID_COLUMN, ParameterSpace
 
@@ -225,14 +232,8 @@ def write_table(path: str | os.PathLike, df: pd.DataFrame, *, sidecar: Mapping[s
         return write_csv(path, df, sidecar=sidecar, allow_empty=tuple(allow_empty))
     if path.suffix.lower() != ".parquet":
         raise ParameterError(f"{path}: a table must end in .csv or .parquet")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name("." + path.name + ".tmp")
-    try:
+    with atomic_path(path, suffix=".parquet") as tmp:
         df.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     write_json(sidecar_path(path), sidecar)
     return path
 

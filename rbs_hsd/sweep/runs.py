@@ -14,11 +14,10 @@ Registered now:
   the leg (closed chambers, accumulator behind an open or closed valve), closed form;
   cheap, so it also serves to test the engine end to end.
 
-Hook for the LQG closed loop: an entry of :data:`RUNS` may be a string
-``"module:attribute"`` naming a :class:`RunSpec` that is imported only when asked for.
-``"lqg"`` points at ``lqg.sweep_run:RUN_SPEC``; the LQG work provides that module (with
-its payload and motion-profile parameters, which go through the robot pipeline) and
-``rbs-hsd sweep --run lqg`` works without a change here.
+An entry of :data:`RUNS` may be a string ``"module:attribute"`` naming a
+:class:`RunSpec` that is imported only when asked for: ``"lqg"`` is
+``rbs_hsd.sweep.lqg_run:RUN_SPEC`` (the LQG closed loop, with the same payload and
+motion-profile parameters, which go through the robot pipeline).
 
 Parameter names (all SI):
 
@@ -48,12 +47,12 @@ accepted too and passed to :meth:`HSDParams.replace`.
 
 from __future__ import annotations
 
-import functools
 import importlib
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+from loads.scenarios import MOTIONS
 from rbs_hsd.errors import ParameterError
 
 # Plausible ranges of the assumed unknowns, for the sensitivity study. Sources: the paper
@@ -210,7 +209,7 @@ def hsd_params(point: Mapping[str, Any], parameters: Mapping[str, ParamInfo]):
 # Parameter tables
 # ---------------------------------------------------------------------------------------
 
-_HYDRAULIC = {
+HYDRAULIC_PARAMETERS: dict[str, ParamInfo] = {
     "precharge": ParamInfo("Pa", "accumulator gas precharge (gauge)", "accumulator.p0",
                            (1e5, 31.5e6)),
     "V0": ParamInfo("m^3", "accumulator gas volume at precharge", "accumulator.V0",
@@ -237,7 +236,7 @@ _U = ParamInfo("V", "damping valve command (0 = closed)", None, (0.0, 10.0))
 # Static stiffness (closed form)
 # ---------------------------------------------------------------------------------------
 
-STIFFNESS_PARAMETERS: dict[str, ParamInfo] = {"u": _U, **_HYDRAULIC}
+STIFFNESS_PARAMETERS: dict[str, ParamInfo] = {"u": _U, **HYDRAULIC_PARAMETERS}
 STIFFNESS_METRICS = {
     "p_A0": "Pa", "C_a": "m^3/Pa", "k_A": "N/m", "k_B": "N/m", "k_static": "N/m",
     "f_n": "Hz", "accumulator_active": "bool",
@@ -291,11 +290,11 @@ def static_stiffness_run(point: dict) -> dict:
 def _stiffness_defaults() -> dict:
     from hydraulics.params import HSDParams
 
-    d = _hsd_defaults(HSDParams())
+    d = hsd_defaults(HSDParams())
     return {"u": STIFFNESS_DEFAULT_U, **{k: v for k, v in d.items() if k in STIFFNESS_PARAMETERS}}
 
 
-def _hsd_defaults(p) -> dict:
+def hsd_defaults(p) -> dict:
     return {
         "precharge": p.accumulator.p0, "V0": p.accumulator.V0, "tube_r": p.tube.r,
         "y_s": p.actuator.y_s, "m": p.load.m, "b": p.actuator.b, "V_A0": p.actuator.V_A0,
@@ -326,7 +325,7 @@ PASSIVE_SHOCK_START = 0.1  # s, loads.profiles.DEFAULT_START: a rest before the 
 PASSIVE_SUBSTEPS = 2
 PASSIVE_NEWTON = 5
 
-MOTION_PROFILES = ("none", "quintic", "minimum_jerk", "trapezoidal")
+MOTION_PROFILES = ("none", *MOTIONS)
 """Values of ``profile``: "none" is the rectangular pulse, the others robot motions."""
 ROBOT_DEFAULTS = {"payload": 3.5, "profile": "none"}
 """Robot inputs when not swept: the default wall plan's 3.5 kg brick, no robot (pulse)."""
@@ -341,7 +340,7 @@ PASSIVE_PARAMETERS: dict[str, ParamInfo] = {
     "F": ParamInfo("N", "shock force amplitude (rectangular pulse)", None, (-1e5, 1e5)),
     "t_end": ParamInfo("s", "simulated horizon", None, (0.2, 60.0)),
     "pulse_s": ParamInfo("s", "duration of the shock pulse", None, (1e-3, 60.0)),
-    **_HYDRAULIC,
+    **HYDRAULIC_PARAMETERS,
     "tau": ParamInfo("s", "valve spool lag (assumed; no effect at a fixed command)",
                      "valve.tau", (0.0, 0.1), (0.0, 0.02)),
 }
@@ -351,12 +350,11 @@ PASSIVE_METRICS = {
 }
 
 
-@functools.lru_cache(maxsize=8)
 def robot_window(payload: float, motion: str, window: float):
     """The most loaded leg's load, ``window`` s around the cycle's largest shock.
 
-    :func:`lqg.compare.robot_scenario` (bricklaying cycle with that brick mass and motion
-    -> base wrench -> leg loads), cached per process: the robot pipeline takes seconds.
+    :func:`loads.scenarios.robot_window` (bricklaying cycle with that brick mass and
+    motion -> base wrench -> leg loads), cached per process: the pipeline takes seconds.
 
     Parameters
     ----------
@@ -372,9 +370,9 @@ def robot_window(payload: float, motion: str, window: float):
     loads.profiles.LoadProfile
         t (s), W (N, the leg load at the window's start), F (N).
     """
-    from lqg.compare import robot_scenario
+    from loads.scenarios import cached_robot_window
 
-    return robot_scenario(window=window, brick_mass=payload, motion=motion).profile
+    return cached_robot_window(float(payload), str(motion), float(window))
 
 
 def passive_shock_run(point: dict) -> dict:
@@ -451,7 +449,7 @@ def passive_shock_run(point: dict) -> dict:
 def _passive_defaults() -> dict:
     from hydraulics.params import HSDParams
 
-    d = _hsd_defaults(HSDParams())
+    d = hsd_defaults(HSDParams())
     return {**PASSIVE_DEFAULTS, **ROBOT_DEFAULTS, **d}
 
 
@@ -473,7 +471,7 @@ PASSIVE = RunSpec(
 RUNS: dict[str, RunSpec | str] = {
     "passive": PASSIVE,
     "stiffness": STIFFNESS,
-    "lqg": "lqg.sweep_run:RUN_SPEC",
+    "lqg": "rbs_hsd.sweep.lqg_run:RUN_SPEC",
 }
 
 

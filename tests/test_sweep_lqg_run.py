@@ -1,11 +1,11 @@
-"""The LQG closed loop as a sweep run (lqg.sweep_run) through the sweep engine."""
+"""The LQG closed loop as a sweep run (rbs_hsd.sweep.lqg_run) through the sweep engine."""
 
 import numpy as np
 import pytest
 
-from lqg.sweep_run import LQG_METRICS, RUN_SPEC, lqg_shock_run
 from rbs_hsd.errors import ParameterError
 from rbs_hsd.sweep.engine import run_sweep
+from rbs_hsd.sweep.lqg_run import LQG_METRICS, RUN_SPEC, lqg_shock_run
 from rbs_hsd.sweep.runs import get_run
 from rbs_hsd.sweep.space import ParameterSpace
 

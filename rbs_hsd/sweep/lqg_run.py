@@ -13,7 +13,7 @@ Load case of a point:
   run :func:`rbs_hsd.sweep.runs.passive_shock_run`);
 * ``profile`` = "quintic", "minimum_jerk" or "trapezoidal", or a ``payload`` given: the
   robot pipeline (bricklaying cycle with that brick mass and velocity profile ->
-  base wrench -> leg loads, :func:`lqg.compare.robot_scenario`), a ``t_end`` window of
+  base wrench -> leg loads, :func:`rbs_hsd.sweep.runs.robot_window`), a ``t_end`` window of
   the most loaded leg around its largest shock. The leg load at the window's start
   sets W and the moved mass W / g; ``F``, ``pulse_s``, ``W`` and ``m`` of the point are
   not used. The leg loads of a (payload, profile) pair are cached per process.
@@ -23,13 +23,17 @@ The hydraulic parameters are those of the passive run (same names, same bounds).
 
 from __future__ import annotations
 
-import functools
-
 from rbs_hsd.errors import ParameterError
-from rbs_hsd.sweep.runs import _HYDRAULIC, ParamInfo, RunSpec, _hsd_defaults, hsd_params
+from rbs_hsd.sweep.runs import (
+    HYDRAULIC_PARAMETERS,
+    MOTION_PROFILES,
+    ParamInfo,
+    RunSpec,
+    hsd_defaults,
+    hsd_params,
+    robot_window,
+)
 
-#: Velocity profiles of the robot pipeline; "none" selects the rectangular pulse.
-MOTION_PROFILES = ("none", "quintic", "minimum_jerk", "trapezoidal")
 #: Run inputs when not swept: nominal 5 V (design_lqg's default), 1 kN pulse of 0.2 s
 #: over 1 s (the comparison study's force scenarios), no robot, noise seed 0.
 LQG_DEFAULTS = {"u": 5.0, "F": 1000.0, "t_end": 1.0, "pulse_s": 0.2, "seed": 0,
@@ -48,20 +52,11 @@ LQG_PARAMETERS: dict[str, ParamInfo] = {
                          (0.0, 25.0)),
     "profile": ParamInfo("-", "robot velocity profile: none (pulse), quintic, minimum_jerk, "
                               "trapezoidal", None),
-    **_HYDRAULIC,
+    **HYDRAULIC_PARAMETERS,
     "tau": ParamInfo("s", "valve spool lag (assumed)", "valve.tau", (0.0, 0.1), (0.0, 0.02)),
 }
 LQG_METRICS = {"delta_p": "1", "J": "1", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
                "min_pB": "Pa", "energy_J": "J"}
-
-
-@functools.lru_cache(maxsize=8)
-def _robot_window(payload: float, motion: str, window: float):
-    """(t, F, W) of the robot window, cached (the robot pipeline takes seconds)."""
-    from lqg.compare import robot_scenario
-
-    sc = robot_scenario(window=window, brick_mass=payload, motion=motion)
-    return sc.profile
 
 
 def lqg_shock_run(point: dict) -> dict:
@@ -106,7 +101,7 @@ def lqg_shock_run(point: dict) -> dict:
         raise ParameterError(f"seed = {seed!r} must be an integer")
     params = hsd_params(point, LQG_PARAMETERS)
     if robot:
-        prof = _robot_window(float(inputs["payload"]),
+        prof = robot_window(float(inputs["payload"]),
                              "quintic" if motion == "none" else motion, float(inputs["t_end"]))
         params = params.for_leg(prof.W)
     else:
@@ -125,7 +120,7 @@ def lqg_shock_run(point: dict) -> dict:
 def _lqg_defaults() -> dict:
     from hydraulics.params import HSDParams
 
-    return {**LQG_DEFAULTS, **_hsd_defaults(HSDParams())}
+    return {**LQG_DEFAULTS, **hsd_defaults(HSDParams())}
 
 
 RUN_SPEC = RunSpec(
