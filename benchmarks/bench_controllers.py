@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import time
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -32,7 +33,7 @@ REPEAT = 5
 
 class PGainCasadi(CasadiController):
     name, Tp, measurements, preview = "pgain_ca", 1e-3, ("pA",), 0
-    plant_options = {"valve_lag": True}
+    plant_options: ClassVar[dict] = {"valve_lag": True}
 
     def __init__(self, p0):
         self.p0 = p0
@@ -50,7 +51,7 @@ class PGainCasadi(CasadiController):
 
 class PGainPython(PythonController):
     name, Tp, measurements, preview = "pgain_py", 1e-3, ("pA",), 0
-    plant_options = {"valve_lag": True}
+    plant_options: ClassVar[dict] = {"valve_lag": True}
 
     def __init__(self, p0):
         self.p0 = p0
@@ -61,7 +62,7 @@ class PGainPython(PythonController):
 
 class HoldPython(PythonController):
     name, Tp, measurements, preview = "hold_py", 1e-3, (), 0
-    plant_options = {}
+    plant_options: ClassVar[dict] = {}
 
     def __init__(self, u):
         self.u = u

@@ -134,7 +134,7 @@ def bench_cli(n: int, repeat: int) -> list[tuple]:
     import pandas as pd
 
     import rbs_hsd.commands.basewrench  # noqa: F401  (start-up excluded)
-    import robot.wrench  # noqa: F401
+    import robot.wrench
     from rbs_hsd.cli import main
     from rbs_hsd.files import trajectory_to_csv
     from robot.model import load_robot
@@ -221,7 +221,7 @@ def _write_long_file(path: Path, n: int) -> None:
 
     per = 10_000
     df = _fourier(load_robot("irb4600"), per).to_dataframe()
-    with open(path, "w") as fh:
+    with Path(path).open("w") as fh:
         for k in range(0, n, per):
             part = df.iloc[: min(per, n - k)].copy()
             part["t"] = (np.arange(len(part)) + k) * 1e-3

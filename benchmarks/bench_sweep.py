@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import functools
 import time
+from pathlib import Path
 
 import pandas as pd
 
@@ -32,7 +33,7 @@ def load_average() -> str:
     """1-minute load average from /proc/loadavg ("n/a" elsewhere): other processes on the
     machine take cores from the parallel run, and the ratio means little when it is high."""
     try:
-        return open("/proc/loadavg").read().split()[0]
+        return Path("/proc/loadavg").read_text().split()[0]
     except OSError:
         return "n/a"
 

@@ -28,7 +28,9 @@ and one of two ways to compute the command:
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import casadi as ca
 import numpy as np
@@ -72,7 +74,7 @@ class SampledController:
     Tp: float = 1e-3
     measurements: tuple = ()
     preview: int = 0
-    plant_options: dict = {}
+    plant_options: Mapping = MappingProxyType({})
 
     def noise(self, n: int, seed: int) -> np.ndarray:
         """Sensor noise samples, (n, len(measurements)); none by default."""
@@ -126,4 +128,4 @@ class PythonController(SampledController):
         raise NotImplementedError
 
 
-__all__ = ["ControllerStep", "SampledController", "CasadiController", "PythonController"]
+__all__ = ["CasadiController", "ControllerStep", "PythonController", "SampledController"]

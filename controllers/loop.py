@@ -452,5 +452,12 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
     return x, u, corr, retried, wall, step_times
 
 
-__all__ = ["run_closed_loop", "LoopRun", "plant_for", "retry_step", "loop_function",
-           "RETRY_SUBSTEPS", "RETRY_NEWTON"]
+__all__ = [
+    "RETRY_NEWTON",
+    "RETRY_SUBSTEPS",
+    "LoopRun",
+    "loop_function",
+    "plant_for",
+    "retry_step",
+    "run_closed_loop",
+]

@@ -11,8 +11,8 @@ simulate_lqg`. A new controller is one :func:`register` call (``docs/architectur
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from rbs_hsd.errors import ParameterError
 
@@ -161,5 +161,12 @@ def style_of(name: str, index: int = 0) -> tuple[str, dict]:
     return info.label, dict(info.style)
 
 
-__all__ = ["ControllerInfo", "CONTROLLERS", "register", "controller_info", "controller_names",
-           "make_controller", "style_of"]
+__all__ = [
+    "CONTROLLERS",
+    "ControllerInfo",
+    "controller_info",
+    "controller_names",
+    "make_controller",
+    "register",
+    "style_of",
+]

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import ClassVar
 
 import numpy as np
 
@@ -35,7 +36,7 @@ class HoldCommand(PythonController):
     name = "hold"
     measurements = ()
     preview = 0
-    plant_options = {}
+    plant_options: ClassVar[dict] = {}
 
     def __init__(self, u: float, Tp: float = 1e-3) -> None:
         self.u = float(u)

@@ -627,7 +627,20 @@ def figure8_data(
 
 
 __all__ = [
-    "Z_a", "Z_a_circuit", "G_a", "Z_v", "Z_p", "damping_index", "valve_resistance", "ratio_grid",
-    "FrequencyResult", "frequency_response", "figure5_6_data", "figure7_data",
-    "figure8_data", "FREQUENCY_UNITS", "LINEARISATIONS", "CAPACITANCES",
+    "CAPACITANCES",
+    "FREQUENCY_UNITS",
+    "LINEARISATIONS",
+    "FrequencyResult",
+    "G_a",
+    "Z_a",
+    "Z_a_circuit",
+    "Z_p",
+    "Z_v",
+    "damping_index",
+    "figure5_6_data",
+    "figure7_data",
+    "figure8_data",
+    "frequency_response",
+    "ratio_grid",
+    "valve_resistance",
 ]

@@ -10,7 +10,7 @@ simulation (:mod:`hydraulics.simulate`) and the closed-loop driver
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -157,4 +157,4 @@ def map_rows(fun: ca.Function, args, *, cache: dict, key, compile: Callable | No
     return out[:N]
 
 
-__all__ = ["CHUNK", "pieces", "call", "piece_function", "run_horizon", "map_rows"]
+__all__ = ["CHUNK", "call", "map_rows", "piece_function", "pieces", "run_horizon"]

@@ -213,8 +213,8 @@ def step_function(model: Plant, dt: float, substeps: int = 2, *, newton: int = 2
 
 def cache_dir() -> Path:
     """Folder of the compiled-function cache (``$XDG_CACHE_HOME/rbs-hsd/casadi``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "rbs-hsd" / "casadi"
+    base = os.environ.get("XDG_CACHE_HOME")
+    return (Path(base) if base else Path.home() / ".cache") / "rbs-hsd" / "casadi"
 
 
 def _compiler() -> str | None:
@@ -249,7 +249,7 @@ def compiled(fun: ca.Function) -> ca.Function:
                 out = Path(tmp) / "f.so"
                 subprocess.run([cc, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
                                check=True, capture_output=True, timeout=300)
-                os.replace(out, so)
+                out.replace(so)
         return ca.external(name, str(so))
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return fun

@@ -33,8 +33,8 @@ The accumulator laws and the valve laws are those of :mod:`hydraulics.model` and
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -218,5 +218,12 @@ class LegSubsystem:
         return x
 
 
-__all__ = ["LegSubsystem", "LegEquations", "LEG_SCALE", "LEG_OUTPUTS", "LEG_OUTPUT_UNITS",
-           "LEG_POWERS", "LEG_INVARIANTS"]
+__all__ = [
+    "LEG_INVARIANTS",
+    "LEG_OUTPUTS",
+    "LEG_OUTPUT_UNITS",
+    "LEG_POWERS",
+    "LEG_SCALE",
+    "LegEquations",
+    "LegSubsystem",
+]

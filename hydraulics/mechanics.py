@@ -77,4 +77,4 @@ class MovingMass:
         return [0.0, 0.0]
 
 
-__all__ = ["MovingMass", "MASS_SCALE"]
+__all__ = ["MASS_SCALE", "MovingMass"]

@@ -337,7 +337,16 @@ def equilibrium(model: HSDModel, *, W: float | None = None, u: float = 5.0) -> n
 
 
 __all__ = [
-    "ModelOptions", "HSDModel", "build_model", "equilibrium", "precharge_check",
-    "AccumulatorInactiveWarning", "OUTPUT_NAMES", "OUTPUT_UNITS", "STATE_UNITS",
-    "DAMPERS", "ACCUMULATORS", "VOLUMES",
+    "ACCUMULATORS",
+    "DAMPERS",
+    "OUTPUT_NAMES",
+    "OUTPUT_UNITS",
+    "STATE_UNITS",
+    "VOLUMES",
+    "AccumulatorInactiveWarning",
+    "HSDModel",
+    "ModelOptions",
+    "build_model",
+    "equilibrium",
+    "precharge_check",
 ]

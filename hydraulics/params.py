@@ -666,7 +666,7 @@ class HSDParams:
         return _scalar_or_array(r)
 
     # ---- conversions ---------------------------------------------------------------
-    def for_leg(self, W: float, *, g: float = GRAVITY) -> "HSDParams":
+    def for_leg(self, W: float, *, g: float = GRAVITY) -> HSDParams:
         """These parameters carrying the static axial load W with the moved mass W / g.
 
         The one owner of a leg's static load and moved mass: a leg fed by ``loads/``
@@ -695,7 +695,7 @@ class HSDParams:
             raise ParameterError(f"static leg load W = {W!r} N must be finite and > 0")
         return self.replace(**{"load.W": W, "load.m": W / float(g)})
 
-    def replace(self, **changes: Any) -> "HSDParams":
+    def replace(self, **changes: Any) -> HSDParams:
         """A new, validated HSDParams with dotted-key changes.
 
         Examples
@@ -781,7 +781,16 @@ DERIVED_UNITS: dict[str, str] = {
 
 
 __all__ = [
-    "Oil", "Tube", "Accumulator", "DampingValve", "Actuator", "MechLoad", "HSDParams",
-    "SECTIONS", "DERIVED_UNITS", "P_TRANSDUCER_MAX", "INDUCTANCE_CHOICES",
+    "DERIVED_UNITS",
+    "INDUCTANCE_CHOICES",
     "OPERATING_META",
+    "P_TRANSDUCER_MAX",
+    "SECTIONS",
+    "Accumulator",
+    "Actuator",
+    "DampingValve",
+    "HSDParams",
+    "MechLoad",
+    "Oil",
+    "Tube",
 ]

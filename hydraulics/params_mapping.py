@@ -9,7 +9,8 @@ and source. Reading and writing the files is :mod:`rbs_hsd.files`.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from hydraulics.params import OPERATING_META, SECTIONS, HSDParams
 from rbs_hsd.errors import InputFileError, ParameterError
@@ -109,4 +110,4 @@ def params_from_mapping(data: Mapping[str, Any], *, source: str = "parameters") 
         raise ParameterError(f"{source}: {exc}") from exc
 
 
-__all__ = ["params_from_mapping", "dumps_params"]
+__all__ = ["dumps_params", "params_from_mapping"]

@@ -262,4 +262,4 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
         chamber_names=tuple(chambers))
 
 
-__all__ = ["Plant", "assemble_plant", "plant_expressions", "STATE_UNITS"]
+__all__ = ["STATE_UNITS", "Plant", "assemble_plant", "plant_expressions"]

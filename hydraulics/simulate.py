@@ -12,8 +12,9 @@ and the benchmark).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -652,5 +653,17 @@ def simulate_scipy(model: HSDModel, *, profile, u=5.0, t_end=None, dt=1e-3,
     return {"t": t, "x": x, "wall_s": wall, "solver": solver}
 
 
-__all__ = ["simulate", "simulate_scipy", "SimResult", "SimMetrics", "step_function", "CavitationError",
-           "settling_time", "compute_metrics", "check_cavitation", "time_grid", "COLUMNS", "UNITS"]
+__all__ = [
+    "COLUMNS",
+    "UNITS",
+    "CavitationError",
+    "SimMetrics",
+    "SimResult",
+    "check_cavitation",
+    "compute_metrics",
+    "settling_time",
+    "simulate",
+    "simulate_scipy",
+    "step_function",
+    "time_grid",
+]

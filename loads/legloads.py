@@ -35,7 +35,7 @@ from rbs_hsd.constants import GRAVITY
 from rbs_hsd.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from typing import Iterable, Iterator
+    from collections.abc import Iterable, Iterator
 
     from robot.model import RobotModel
     from robot.payload import Payload
@@ -85,7 +85,7 @@ class LegLoads:
     @property
     def most_loaded_leg(self) -> int:
         """Number (1-4) of the leg with the largest peak compression max_t leg_i(t)."""
-        return int(np.argmax((self.F.max(axis=0) + self.W))) + 1
+        return int(np.argmax(self.F.max(axis=0) + self.W)) + 1
 
     def profile(self, leg: int) -> LoadProfile:
         """Load profile (t, W, F) of one actuator for the hydraulic model.
@@ -110,7 +110,7 @@ class LegLoads:
         data.update({f"leg{i + 1}": leg[:, i] for i in range(4)})
         return pd.DataFrame(data)
 
-    def iter_dataframes(self, chunk: int = DEFAULT_CHUNK) -> "Iterator[pd.DataFrame]":
+    def iter_dataframes(self, chunk: int = DEFAULT_CHUNK) -> Iterator[pd.DataFrame]:
         """:meth:`to_dataframe` in consecutive pieces of ``chunk`` rows (for
         ``rbs_hsd.io.write_csv_chunks``: long runs without a whole-table copy)."""
         if isinstance(chunk, bool) or not (isinstance(chunk, (int, np.integer)) and chunk >= 1):
@@ -255,7 +255,7 @@ def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench
     return LegLoads(t=t, W=W, F=F, meta=info)
 
 
-def _rest_trajectory(trajectory: "Trajectory") -> "Trajectory":
+def _rest_trajectory(trajectory: Trajectory) -> Trajectory:
     from robot.trajectory import Trajectory
 
     zero = np.zeros_like(trajectory.q[:1])
@@ -265,8 +265,8 @@ def _rest_trajectory(trajectory: "Trajectory") -> "Trajectory":
                       meta={"generator": "rest in the initial pose"})
 
 
-def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
-                              platform: Platform | None = None, payload: "Payload | None" = None,
+def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
+                              platform: Platform | None = None, payload: Payload | None = None,
                               chunk: int = DEFAULT_CHUNK, method: str = "fixed",
                               gravity: float = G, n_threads: int = 1) -> LegLoads:
     """Leg loads over a joint trajectory, computed chunk by chunk.
@@ -325,10 +325,10 @@ def leg_loads_from_trajectory(robot: "RobotModel", trajectory: "Trajectory", *,
                     F=F, meta=meta)
 
 
-def iter_leg_loads(robot: "RobotModel", trajectories: "Iterable[Trajectory]", *,
-                   platform: Platform | None = None, payload: "Payload | None" = None,
+def iter_leg_loads(robot: RobotModel, trajectories: Iterable[Trajectory], *,
+                   platform: Platform | None = None, payload: Payload | None = None,
                    method: str = "fixed", gravity: float = G,
-                   n_threads: int = 1) -> "Iterator[LegLoads]":
+                   n_threads: int = 1) -> Iterator[LegLoads]:
     """Leg loads of a long trajectory given as consecutive pieces (bounded memory).
 
     Same results as :func:`leg_loads_from_trajectory` on the joined trajectory: W comes

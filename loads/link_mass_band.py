@@ -7,8 +7,9 @@ trajectory at every corner. SI units (s, N, kg).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -57,7 +58,7 @@ class LegLoadBand:
     """
 
     t: np.ndarray
-    nominal: "LegLoads"
+    nominal: LegLoads
     leg_min: np.ndarray
     leg_max: np.ndarray
     cases: pd.DataFrame
@@ -83,10 +84,10 @@ class LegLoadBand:
         return pd.DataFrame(rows)
 
 
-def leg_load_band(robot: "RobotModel", trajectory: "Trajectory", *,
+def leg_load_band(robot: RobotModel, trajectory: Trajectory, *,
                   links: Sequence[str] = UNCERTAIN_LINKS, spread: float = LINK_MASS_SPREAD,
                   rebalance: Sequence[str] = REBALANCE_LINKS,
-                  platform: "Platform | None" = None, payload: "Payload | None" = None
+                  platform: Platform | None = None, payload: Payload | None = None
                   ) -> LegLoadBand:
     """Leg loads over a trajectory for every corner of the link-mass box.
 

@@ -153,5 +153,14 @@ def load_cases(*, W: float, forces=FORCES, include_irregular: bool = True,
     return out
 
 
-__all__ = ["LoadCase", "robot_window", "cached_robot_window", "load_cases", "MOTIONS",
-           "FORCES", "FORCE_T_END", "IRREGULAR_T_END", "ROBOT_WINDOW"]
+__all__ = [
+    "FORCES",
+    "FORCE_T_END",
+    "IRREGULAR_T_END",
+    "MOTIONS",
+    "ROBOT_WINDOW",
+    "LoadCase",
+    "cached_robot_window",
+    "load_cases",
+    "robot_window",
+]

@@ -500,7 +500,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ParameterError(f"seed = {seed!r} must be an integer")
     plant = plant_model(design, actuator)
-    tp, FLp, _ = profile_arrays(profile)
+    _, FLp, _ = profile_arrays(profile)
     u0 = design.semiactive.u_nom
     if x0 is None:
         base = design.model if actuator == "ideal" else plant

@@ -22,27 +22,9 @@ wrong-sign requests and has no flow dead band (with the nominal fall-back the de
 band only kept requests from being realised at small flows; measured on force_5000:
 J/J_best 1.011 with the 0.05 L/min dead band, 0.999 without).
 
-Where LQG sits on the trade-off curve (delta_p against peak |dy|, one point per fixed
-command; :func:`tradeoff`). Linearised, the load's force balance is
-``m y'' + b y' = dF - A_A dp_A - k_B dy`` (closed rod side, k_B = A_B^2 / C_B =
-3.35e6 N/m at the default leg), so once a 0.2 s pulse has reached its plateau
-(y'' = y' = 0) every controller has A_A dp_A + k_B dy = dF: the line of docs/model.md §4.
-The peaks of a run therefore satisfy r = (A_A dp_A,peak + k_B dy_peak) / dF >= 1, and
-no controller can put a point below the line r = 1; r - 1 is the dynamic overshoot of
-the load mass on the oil springs. Measured (``rbs-hsd lqg compare``, seed 0): no
-damper r = 1.96 on every pulse; the passive grid 1.76..1.93, its least r 1.76..1.78
-and its least-J command 1.76..1.83; LQG 1.76, 1.90, 1.76, 1.79, 1.80, 1.80 at 250 N,
-500 N, 1, 2, 3, 5 kN. LQG sits on the envelope of the passive curves, not below it:
-its r is a little below the least-J command's except at 500 N (1.76 vs 1.78 at
-250 N, 1.76 vs 1.80 at 1 kN, 1.80 vs 1.83 at 5 kN; 1.90 vs 1.76 at 500 N), it reaches
-the grid's least r at 250 N and 1 kN only, and it trades one peak for the other
-(less dy for more dp from 250 N to 3 kN, the reverse at 5 kN) rather than lowering
-both. Why no lower: the valve acts only through the accumulator branch (open, the
-leg's piston side has k_A = A_A^2 / (C_A + C_a) = 5.7e4 N/m, 1.7 % of the rod
-side's), so it can shape how the leg relaxes from the closed-valve stiffness
-(k_A + k_B = 8.8e6 N/m) to the open one (3.4e6 N/m) but it can neither push nor take
-the inertial overshoot out of the stiff rod-side spring; the controller's choice is
-where on the envelope to sit, which its J (weights of :mod:`lqg.weights`) decides.
+Where LQG sits on the trade-off curve (delta_p against peak |dy|, :func:`tradeoff`), with the
+force-balance bound r = (A_A dp_A,peak + k_B dy_peak) / dF >= 1 and the measured r of every
+setting: ``docs/design-notes/lqg.md``.
 """
 
 from __future__ import annotations

@@ -119,7 +119,7 @@ class KalmanFilter:
     gains: KalmanGains
 
     @classmethod
-    def design(cls, *, A, B, G, H, Qn, Rn) -> "KalmanFilter":
+    def design(cls, *, A, B, G, H, Qn, Rn) -> KalmanFilter:
         """Build the filter and its steady-state gains (``control.dlqe``).
 
         Parameters

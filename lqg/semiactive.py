@@ -15,25 +15,8 @@ drop only **in the direction of the flow** and only between the fully open valve
 * |q_c| < q_deadband (no flow to act on; an estimated flow that small is noise, and
   switching on its sign would chatter): the nominal command u_nom.
 
-Chatter at rest (known, kept). With no flow dead band (``q_deadband = 0``, the
-comparison study's :data:`lqg.compare.SEMIACTIVE`) the sensor noise moves the estimated
-flow about zero at rest (std 0.06 L/min at u_nom = 1 V, 0.11 L/min at 2.5 V on a 1 kN
-pulse, seed 0, against 0.02 / 0.05 L/min from the filter's steady P: the noise-driven
-loop, not the shock model, sets it), so the request's sign decision switches the
-command between the fall-back and a limit, 0 <-> 10 V, many times a second (35 jumps
-> 1 V in the 0.1 s rest before the pulse at 2.5 V). At rest the true flow is ~0, so the
-drop and the states barely move (flow blips ~0.5 L/min after a shock), but a real
-proportional valve would chatter and wear. The dead band is the remedy measured
-(``rbs-hsd lqg compare`` defaults, seed 0, LQG J / best passive J without -> with a
-band of 0.05, 0.1, 0.2 L/min, about 1..4 estimation std): force_250 0.649 -> 0.686,
-0.702, 0.757; force_1000 0.889 -> 0.905, 0.899, 0.902; force_5000 0.995 -> 1.001,
-1.001, 0.999; robot 0.944 -> 0.956, 0.944, 0.909; irregular 0.861 -> 0.862, 0.867,
-0.876; delta_p / no damper 0.548 -> 0.529..0.531 at 250 N, 0.532 -> 0.56 at 500 N,
-0.799 -> 0.82 on the robot. Every band costs more than 0.5 % of J on some scenario
-(up to +17 % at 250 N), so the study keeps no band and the chatter is the price of the
-least J; set ``q_deadband`` (e.g. 0.1 L/min) where valve wear matters more. Not yet
-measured: hysteresis on the sign decision and a command rate limit (both need a
-controller state beyond the spool estimate).
+Chatter at rest: with no flow dead band the sign decision switches the command between its
+limits on sensor noise; the measured cost of dead bands is in ``docs/design-notes/lqg.md``.
 
 The spool's command lag (tau, docs/model.md §3) stays in the plant; :meth:`ClippedOptimal.
 lag_step` propagates the spool position the controller expects, and with
@@ -147,7 +130,7 @@ class ClippedOptimal:
             raise DesignError(f"tau = {self.tau!r} s must be >= 0")
 
     @classmethod
-    def from_model(cls, model, **kw) -> "ClippedOptimal":
+    def from_model(cls, model, **kw) -> ClippedOptimal:
         """Mapping matched to a :class:`hydraulics.model.HSDModel`'s valve law and lag.
 
         Keyword arguments override the fields (u_nom, fallback, q_deadband, Tp, ...).

@@ -37,79 +37,8 @@ requirement, not from the outcome of a test:
 * **pB, pa**: unweighted (inf); they follow from y, pA through the closed-chamber
   invariants and weighting them would count the same deviation twice.
 
-The previous defaults (y 1 mm, v 10 mm/s, pA 1 MPa, qc 2 L/min, dp 1 MPa) had no stated
-requirement behind v and qc; with qc at 2 L/min the flow through the valve, the very
-thing that lets the accumulator absorb the shock, was the dominant cost, and the least-J
-fixed command was the nearly closed valve (0.5 V) in every scenario, halving nothing.
-
-Alternatives, measured (``lqg.compare`` study, seed 0; per scenario: least-J fixed
-command, J_lqg / J_best, delta_p_lqg / delta_p_none; v_max scaled with y_max as above)::
-
-    limits (y, pA)        force_250        force_1000       force_5000       irregular        robot (2 s)
-    old 1mm,1MPa,2L/min   0.5V .44 .57     0.5V .78 .58     0.5V 1.00 .58    0.5V .84 .40     0.5V .88 1.88
-    0.5 mm, 0.31 MPa      0.5V .69 .55     0.5V 1.08 .55    2V 1.01 .32      0.5V 1.00 .30    0.5V .97 .80
-    0.88 mm, 0.2 MPa      0.5V .89 .41     1.5V .99 .22     4V .99 .14       1.5V .95 .22     1V 1.05 .41
-    0.88 mm, 0.31 MPa *   0.5V .65 .55     1V .89 .40       2.5V 1.00 .24    1V .86 .27       0.5V .94 .80
-    0.88 mm, 1 MPa        0.5V .22 .77     0.5V .47 .78     0.5V .89 .79     0.5V .43 .57     0.5V .46 1.11
-    2 mm, 0.2 MPa         0.5V 1.01 .27    1.5V 1.01 .17    6.5V .98 .08     2.5V .94 .12     7V 1.01 .09
-
-(* the default). The default misses "halve delta_p" on the 250 N and 500 N pulses
-(0.55, 0.53): their undamped overshoot, 1.5 % and 3 % of p_set, is within the 3 % the
-requirement accepts, so the cost spends nothing more on pressure there and buys
-leveling (peak dy 0.08 mm at 250 N against 0.10 mm for the best fixed 0.5 V).
-
-Why the small-pulse miss is a conflict of the targets for a J-judged controller, not a
-missing feature (measured, seed 0, full 0.5-10 V grid, each design about its least-J
-fixed command; "J" = J_lqg / J_best with the design's own weights, "dp" = delta_p_lqg /
-delta_p_none):
-
-1. *Disturbance observer* (:mod:`lqg.disturbance`: the shock force as a random-walk
-   state of the filter, 1 kN change per sample allowed, and its LQ-optimal
-   feed-forward), default weights::
-
-                  force_250  force_500  force_1000 force_5000 irregular  robot
-       plain      .649 .548  .914 .532  .889 .401  .995 .242  .861 .269  .944 .799
-       + force    .638 .556  .807 .571  .887 .415  .981 .261  .850 .277  .943 .799
-
-   It is the better LQ controller (J lower everywhere, by 12 % at 500 N) and moves
-   delta_p the wrong way: K_d = -0.029 MPa/kN (0.5 V; -0.047 at 1 V, -0.053 at
-   2.5 V), i.e. the cost-optimal answer to a known persistent push is *more* valve
-   resistance (w = -K_d F > 0): leveling bought with pressure. So it stays an option
-   (``design_lqg(disturbance=DisturbanceModel())``), not the default.
-2. *Scale-aware pressure limit* (pA_max = half the undamped overshoot of the shock at
-   hand, 3 % p_set x |F| / 1 kN: 0.078 MPa at 250 N, 0.155 MPa at 500 N), evaluated
-   frozen at the pulse's own amplitude (the best a schedule on the estimated force can
-   do once the estimate has settled) and judged by the default fixed-weight J:
-   force_250 J .929 dp .356 (both targets met), but force_500 J 1.140 dp .370 (J
-   target lost); the robot window (|dF| up to 0.69 kN, so pA_max 0.07..0.21 MPa),
-   frozen at 0.1 / 0.155 / 0.2 MPa: J 1.053 / 1.010 / 0.982. The fixed-weight J is lost
-   wherever the schedule leaves the design weights by much; the rule was not turned
-   into a scheduled controller.
-3. *Weight grid* (y_max 0.5/0.88/1.5/2 mm x pA_max 0.1/0.15/0.2/0.31/0.5 MPa, v_max =
-   omega y_max, each plain and with the force state: 40 designs, own-weight J): 24
-   halve delta_p at both 250 N and 500 N; 4 of those also keep J <= 1.01 on both
-   pulses, and their robot J is 1.043, 1.036, 1.014, 1.005 (target: < 1); the one
-   halving set with robot J < 1 (2 mm, 0.1 MPa: 0.995, dp .04) has pulse J 1.039 /
-   1.025. Pareto front of (robot J, dp at 250 N) over the 40: (0.659, .685),
-   (0.675, .676), (0.677, .648), (0.844, .560), (0.918, .534), (0.964, .524),
-   (0.995, .042): below J_robot 0.995 nothing reaches dp .5.
-
-   Why: the 250 N and 500 N pulses overshoot 1.5 % and 3 % undamped, within the 3 %
-   limit a fixed quadratic cost accepts, so halving them is worth nothing to J, while
-   the extra valve opening it needs costs position deviation that J does count. A
-   fixed valve can meet both on one pulse (0.5 V at 250 N: J 1.0, dp .34) only because
-   it is the reference J is measured against; a controller that lowers J below it does
-   so by closing the valve on small flows. Tighter pressure limits (pA_max <= 0.2 MPa)
-   or a looser leveling limit make pressure count at 250 N, but the quasi-static robot
-   load (docs/model.md §4: its pressure change is set by the quasi-static line, not by
-   control) then costs more than the best fixed valve. The xfail in
-   ``tests/test_lqg_compare.py`` records this; the grid is a sample, not a proof.
-
-J and the quasi-static offsets: J sums deviations from the design operating point.
-A slow load change dF moves the leg along the quasi-static line
-A_A dp_A + k_B dy = dF (docs/model.md §4), whatever an open valve does; only a closed
-valve (accumulator cut off) changes that line, to a stiffer leg with a larger pressure
-change. :func:`lqg.cost.quasi_static_cost` evaluates that floor.
+Measured alternatives, the previous defaults and why the small-pulse target is missed:
+``docs/design-notes/lqg.md``.
 
 The paper's Eq. (59), Q = diag(1, 0.1, 0.01, 0.01, 1, 0.01), R = 1, gives no units; in
 raw SI it is meaningless (a pressure in Pa would dominate by 1e12). This project reads
@@ -122,8 +51,8 @@ deviation, 1 L/min of damper flow and 1 MPa of valve pressure drop.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, fields
-from typing import Iterable, Mapping
 
 import numpy as np
 
@@ -239,7 +168,7 @@ class BrysonLimits:
             raise DesignError("Bryson limit dp_v must be finite: the input weight R must be > 0")
 
     @classmethod
-    def from_engineering(cls, items: Iterable[str] | Mapping[str, float]) -> "BrysonLimits":
+    def from_engineering(cls, items: Iterable[str] | Mapping[str, float]) -> BrysonLimits:
         """Parse ``KEY=VALUE`` pairs in engineering units (CLI ``--bryson``).
 
         Keys: ``y_mm``, ``v_mm_s``, ``pA_MPa``, ``pB_MPa``, ``qc_L_min``, ``pa_MPa``,

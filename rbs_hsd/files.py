@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import pandas as pd
@@ -343,5 +343,14 @@ def load_params(path: str | os.PathLike) -> HSDParams:
     return params_from_mapping(data, source=str(path))
 
 
-__all__ = ["load_params", "dump_params", "legloads_sidecar", "trajectory_from_csv", "iter_trajectory_csv", "trajectory_to_csv",
-           "DEFAULT_CHUNK_ROWS", "write_profile", "read_profile"]
+__all__ = [
+    "DEFAULT_CHUNK_ROWS",
+    "dump_params",
+    "iter_trajectory_csv",
+    "legloads_sidecar",
+    "load_params",
+    "read_profile",
+    "trajectory_from_csv",
+    "trajectory_to_csv",
+    "write_profile",
+]

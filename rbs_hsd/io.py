@@ -19,8 +19,9 @@ import math
 import os
 import subprocess
 import tempfile
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -138,16 +139,16 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = ""):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name, suffix=suffix, dir=path.parent)
+    fd, name = tempfile.mkstemp(prefix="." + path.name, suffix=suffix, dir=path.parent)
     os.close(fd)
+    tmp = Path(name)
     try:
-        yield Path(tmp)
+        yield tmp
         # mkstemp creates the file 0600; give it the mode a plain open() would.
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
+        tmp.chmod(0o666 & ~_umask())
+        tmp.replace(path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -155,7 +156,7 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = ""):
 def atomic_text_file(path: str | os.PathLike):
     """A text handle whose contents replace ``path`` only when the block completes
     (:func:`atomic_path`)."""
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
         yield fh
 
 

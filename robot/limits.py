@@ -118,7 +118,7 @@ class JointLimits:
             return f"q{i + 1} ({self.joint_names[i]})"
         return f"q{i + 1}"
 
-    def with_acceleration(self, acceleration) -> "JointLimits":
+    def with_acceleration(self, acceleration) -> JointLimits:
         """A copy with other acceleration limits (rad/s^2, shape (n,) or scalar)."""
         acc = np.broadcast_to(np.asarray(acceleration, dtype=float), self.lower.shape)
         return JointLimits(
@@ -127,7 +127,7 @@ class JointLimits:
             source=self.source + "; acceleration overridden",
         )
 
-    def scaled(self, fraction: float) -> "JointLimits":
+    def scaled(self, fraction: float) -> JointLimits:
         """Limits shrunk to ``fraction`` of the range (about its middle), speed and
         acceleration; useful to keep a generated trajectory well inside the robot's limits.
         """

@@ -11,7 +11,8 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import xml.etree.ElementTree as ET
-from typing import TYPE_CHECKING, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -99,12 +100,12 @@ def _body_slot(model: pin.Model, link: str) -> tuple[int, pin.SE3]:
     return int(frame.parentJoint), frame.placement
 
 
-def link_mass(robot: "RobotModel", link: str) -> float:
+def link_mass(robot: RobotModel, link: str) -> float:
     return float(urdf_link_inertia(robot.urdf_path, link).mass)
 
 
-def perturb_link_masses(robot: "RobotModel", *, factors: Mapping[str, float],
-                        rebalance: Sequence[str] = REBALANCE_LINKS) -> "RobotModel":
+def perturb_link_masses(robot: RobotModel, *, factors: Mapping[str, float],
+                        rebalance: Sequence[str] = REBALANCE_LINKS) -> RobotModel:
     """A copy of a robot with some link masses scaled and the total mass kept.
 
     Each link named in ``factors`` gets f times its URDF mass and f times its rotational
@@ -212,5 +213,12 @@ def link_mass_corners(*, links: Sequence[str] = UNCERTAIN_LINKS,
     return pd.DataFrame(rows)
 
 
-__all__ = ["UNCERTAIN_LINKS", "LINK_MASS_SPREAD", "REBALANCE_LINKS", "urdf_link_inertia", "link_mass",
-           "perturb_link_masses", "link_mass_corners"]
+__all__ = [
+    "LINK_MASS_SPREAD",
+    "REBALANCE_LINKS",
+    "UNCERTAIN_LINKS",
+    "link_mass",
+    "link_mass_corners",
+    "perturb_link_masses",
+    "urdf_link_inertia",
+]

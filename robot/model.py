@@ -77,7 +77,7 @@ class RobotModel:
     base_link: str
     base_inertia: pin.Inertia
     limits: JointLimits
-    payload: "Payload | None" = None
+    payload: Payload | None = None
 
     @property
     def n_joints(self) -> int:

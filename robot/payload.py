@@ -71,7 +71,7 @@ class Payload:
 
     @classmethod
     def box(cls, mass: float, size=BRICK_SIZE, com=(0.0, 0.0, 0.0), name: str = "box"
-            ) -> "Payload":
+            ) -> Payload:
         """A solid homogeneous box.
 
         Parameters
@@ -104,7 +104,7 @@ class Payload:
 
     @classmethod
     def brick(cls, mass: float = BRICK_MASS, size=BRICK_SIZE, com=(0.0, 0.0, 0.0)
-              ) -> "Payload":
+              ) -> Payload:
         """The default brick (:data:`BRICK_SIZE`, :data:`BRICK_MASS`; an assumption).
 
         Parameters
@@ -124,7 +124,7 @@ class Payload:
         return cls.box(mass, size=size, com=com, name="brick")
 
     @classmethod
-    def point(cls, mass: float, com=(0.0, 0.0, 0.0)) -> "Payload":
+    def point(cls, mass: float, com=(0.0, 0.0, 0.0)) -> Payload:
         """A point mass (zero inertia about its centre).
 
         Parameters
@@ -140,7 +140,7 @@ class Payload:
         """
         return cls(mass=mass, com=np.asarray(com, dtype=float), name="point mass")
 
-    def with_mass(self, mass: float) -> "Payload":
+    def with_mass(self, mass: float) -> Payload:
         """The same shape and COM with another mass (inertia scales with the mass, as for
         a change of density)."""
         if self.mass > 0:

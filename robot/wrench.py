@@ -36,8 +36,8 @@ trajectories (:func:`iter_base_wrench`).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 import pandas as pd

@@ -7,6 +7,7 @@ test), or are exact properties of the equations (linearity, definitions of the m
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -47,7 +48,7 @@ def _ringing(t, v, t_from):
     omega = 2 * math.pi / np.mean(np.diff(tz))
     zc = np.nonzero(np.sign(v[:-1]) != np.sign(v[1:]))[0]
     peaks_t, peaks_a = [], []
-    for a, b in zip(zc[:-1], zc[1:], strict=True):
+    for a, b in itertools.pairwise(zc):
         k = a + 1 + int(np.argmax(np.abs(v[a + 1:b + 1])))
         peaks_t.append(t[k])
         peaks_a.append(abs(v[k]))

@@ -251,7 +251,7 @@ def test_legloads_cli_chunked_equals_in_memory(tmp_path, capsys):
     texts = []
     for chunk in (9, 100_000):
         out = tmp_path / f"L{chunk}.csv"
-        code, msg, err = _run(capsys, "legloads", "--trajectory", t, "--chunk", chunk,
+        code, _msg, err = _run(capsys, "legloads", "--trajectory", t, "--chunk", chunk,
                               "-o", out)
         assert code == 0, err
         texts.append(out.read_text())

@@ -76,7 +76,7 @@ def test_bad_requirements(kw, msg):
 def test_quasi_static_line_by_hand():
     """The design model's rest state under a constant force is the quasi-static line
     A_A dp_A + k_B dy = dF with k_A = A_A^2/(C_A + C_a) (open) or A_A^2/C_A (closed)."""
-    p, A_A, A_B, p_A0, C_A, C_B = _hand_leg()
+    _p, A_A, A_B, p_A0, C_A, C_B = _hand_leg()
     d = design_lqg(u0=1.0)
     kap, p0, V0 = 1.4, 10e6 + 101325.0, 1e-3
     C_a = V0 * p0 ** (1 / kap) / (kap * (p_A0 + 101325.0) ** (1 + 1 / kap))

@@ -9,6 +9,8 @@ and a feedback law written twice (CasADi and Python).
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -238,7 +240,7 @@ class _PGain:
     Tp = 1e-3
     measurements = ("pA",)
     preview = 2
-    plant_options = {"valve_lag": True}
+    plant_options: ClassVar[dict] = {"valve_lag": True}
 
     def noise(self, n, seed):
         return np.random.default_rng(seed).standard_normal((n, 1)) * 2e4

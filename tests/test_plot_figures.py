@@ -14,17 +14,17 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.image as mpimg  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
 
-from rbs_hsd.cli import main  # noqa: E402
-from rbs_hsd.errors import InputFileError  # noqa: E402
-from rbs_hsd.io import make_sidecar, write_csv  # noqa: E402
-from rbs_hsd.plotting import figures as F  # noqa: E402
-from rbs_hsd.plotting import read_plot_input  # noqa: E402
-from robot.trajectory import Trajectory  # noqa: E402
+from rbs_hsd.cli import main
+from rbs_hsd.errors import InputFileError
+from rbs_hsd.io import make_sidecar, write_csv
+from rbs_hsd.plotting import figures as F
+from rbs_hsd.plotting import read_plot_input
+from robot.trajectory import Trajectory
 
 OMEGA = 2.0 * math.pi * 0.5  # rad/s, joint motion frequency of the synthetic trajectory
 
@@ -294,7 +294,7 @@ def test_figure_functions_return_figures_with_the_expected_axes(kind):
 def test_trajectory_figure_lines_and_degrees():
     frame = trajectory_frame(n=3)
     fig = F.trajectory_figure(frame)
-    q_ax, dq_ax, ddq_ax, payload_ax = fig.axes
+    q_ax, dq_ax, _ddq_ax, payload_ax = fig.axes
     assert [len(a.get_lines()) for a in fig.axes] == [3, 3, 3, 1]
     np.testing.assert_allclose(ydata(q_ax, 2), frame["q3"] * 180 / math.pi, rtol=1e-12)
     np.testing.assert_allclose(ydata(dq_ax, 0), frame["dq1"] * 180 / math.pi, rtol=1e-12)
@@ -402,7 +402,7 @@ def test_compare_figure_panels_and_least_j_passive_line():
     # J is least at 5 V by construction, so the line is the 5 V delta_p, in %
     np.testing.assert_allclose(best.get_ydata(),
                                [100 * 3e-5 * f / 5.0**0.3 for f in (250.0, 1000.0, 5000.0)])
-    lqg = [ln for ln in force_ax.get_lines() if ln.get_label() == "LQG"][0]
+    lqg = next(ln for ln in force_ax.get_lines() if ln.get_label() == "LQG")
     np.testing.assert_allclose(lqg.get_ydata(), [100 * 1.5e-5 * f for f in (250, 1000, 5000)])
     assert force_ax.get_xscale() == "log"
     # bars: irregular and robot x (none, passive least J, LQG)

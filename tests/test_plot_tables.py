@@ -8,13 +8,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
+import pandas as pd
+import pytest
 
-from rbs_hsd.cli import main  # noqa: E402
-from rbs_hsd.errors import InputFileError  # noqa: E402
-from rbs_hsd.plotting import kind_from_columns, plot_file  # noqa: E402
-from rbs_hsd.plotting.figures import demo_summary_figure, sensitivity_figure  # noqa: E402
+from rbs_hsd.cli import main
+from rbs_hsd.errors import InputFileError
+from rbs_hsd.plotting import kind_from_columns, plot_file
+from rbs_hsd.plotting.figures import demo_summary_figure, sensitivity_figure
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

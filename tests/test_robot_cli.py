@@ -147,7 +147,7 @@ def test_chunked_output_equals_in_memory_wrench(tmp_path, method):
 
 
 def test_chunked_bad_rows_late_in_the_file(tmp_path, capsys):
-    _, tr, t = _fourier_file(tmp_path)
+    _, _tr, t = _fourier_file(tmp_path)
     df = pd.read_csv(t)
     df.loc[23, "q3"] = np.nan
     df.to_csv(tmp_path / "nan.csv", index=False)

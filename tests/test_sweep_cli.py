@@ -7,11 +7,11 @@ import json
 import matplotlib
 
 matplotlib.use("Agg")
-import pandas as pd  # noqa: E402
-import pytest  # noqa: E402
+import pandas as pd
+import pytest
 
-from rbs_hsd.cli import main  # noqa: E402
-from rbs_hsd.sweep.runs import static_stiffness_run  # noqa: E402
+from rbs_hsd.cli import main
+from rbs_hsd.sweep.runs import static_stiffness_run
 
 
 def test_grid_sweep_writes_rows_and_sidecar(tmp_path):

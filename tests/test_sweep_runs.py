@@ -7,16 +7,16 @@ import math
 import matplotlib
 
 matplotlib.use("Agg")
-import pytest  # noqa: E402
+import pytest
 
-from rbs_hsd.errors import ParameterError  # noqa: E402
-from rbs_hsd.sweep.runs import (  # noqa: E402
+from rbs_hsd.errors import ParameterError
+from rbs_hsd.sweep.runs import (
     RUNS,
     get_run,
     passive_shock_run,
     static_stiffness_run,
 )
-from rbs_hsd.sweep.sensitivity import sensitivity, sensitivity_for_run, tornado_png  # noqa: E402
+from rbs_hsd.sweep.sensitivity import sensitivity, sensitivity_for_run, tornado_png
 
 # Paper Sec. 2.3 / 3.1 numbers and the assumed defaults of hydraulics.params
 K = 1.8e9

@@ -8,8 +8,8 @@ sets are the CLI's file contracts (README); every column is in SI units.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Iterable, Mapping
 
 from rbs_hsd.errors import InputFileError
 

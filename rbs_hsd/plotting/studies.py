@@ -7,7 +7,8 @@ table in display units). Inputs are SI; the figures show kN, mm, mm/s and MPa.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -35,7 +36,7 @@ def _thin(t: np.ndarray, *series: np.ndarray) -> np.ndarray:
 
 
 def band_figure(band: LegLoadBand, *, title: str | None = None,
-                figsize: tuple[float, float] = (10.0, 6.5)) -> "Figure":
+                figsize: tuple[float, float] = (10.0, 6.5)) -> Figure:
     """The four leg forces of the nominal robot with the link-mass band.
 
     Parameters
@@ -88,7 +89,7 @@ RUN_QUANTITIES = {
 
 def runs_figure(runs: Mapping[str, object], *, quantities: Sequence[str] = ("y", "v", "pL", "pA"),
                 title: str | None = None, figsize: tuple[float, float] | None = None
-                ) -> "Figure":
+                ) -> Figure:
     """Several hydraulic runs overlaid, one axis per quantity.
 
     Parameters

@@ -32,9 +32,10 @@ import json
 import math
 import numbers
 import os
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -76,7 +77,7 @@ class SweepFiles:
     sidecar: Path
 
     @classmethod
-    def for_output(cls, out: str | os.PathLike) -> "SweepFiles":
+    def for_output(cls, out: str | os.PathLike) -> SweepFiles:
         """Files of a sweep written to ``out``; raises ParameterError for a bad suffix."""
         p = Path(out)
         if p.suffix.lower() not in OUTPUT_SUFFIXES:
@@ -339,7 +340,7 @@ def run_sweep(
     if files is not None and todo:
         fresh = not files.journal.exists()
         files.journal.parent.mkdir(parents=True, exist_ok=True)
-        journal = open(files.journal, "a", encoding="utf-8")
+        journal = Path(files.journal).open("a", encoding="utf-8")
         if fresh:
             journal.write(json.dumps({"format": JOURNAL_FORMAT, "run": run_text,
                                       "inputs": list(space.names)}) + "\n")

@@ -32,8 +32,10 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Any, Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
 
 from rbs_hsd.errors import ParameterError, RbsHsdError
 
@@ -61,7 +63,7 @@ def physical_cores() -> int:
     (psutil is not a dependency).
     """
     try:
-        text = open("/proc/cpuinfo").read()
+        text = Path("/proc/cpuinfo").read_text()
     except OSError:
         return os.cpu_count() or 1
     cores = set()

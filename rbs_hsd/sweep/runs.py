@@ -49,8 +49,9 @@ from __future__ import annotations
 
 import importlib
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from loads.scenarios import MOTIONS
 from rbs_hsd.errors import ParameterError

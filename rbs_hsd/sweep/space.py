@@ -24,8 +24,9 @@ import json
 import math
 import numbers
 import zlib
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -169,7 +170,7 @@ class ParameterSpace:
 
     # --- constructors -------------------------------------------------------------------
     @classmethod
-    def grid(cls, **values: Sequence[Any]) -> "ParameterSpace":
+    def grid(cls, **values: Sequence[Any]) -> ParameterSpace:
         """Cartesian product of value lists; the first name varies slowest.
 
         Parameters
@@ -200,7 +201,7 @@ class ParameterSpace:
         return cls(names=tuple(cols), rows=rows, spec=spec)
 
     @classmethod
-    def random(cls, n: int, seed: int, **dists: Any) -> "ParameterSpace":
+    def random(cls, n: int, seed: int, **dists: Any) -> ParameterSpace:
         """Seeded random sample of ``n`` points.
 
         Parameters
@@ -252,7 +253,7 @@ class ParameterSpace:
         return cls(names=tuple(cols), rows=tuple(rows), spec=spec)
 
     @classmethod
-    def from_points(cls, points: Sequence[Mapping[str, Any]], **spec: Any) -> "ParameterSpace":
+    def from_points(cls, points: Sequence[Mapping[str, Any]], **spec: Any) -> ParameterSpace:
         """Space from an explicit list of points (all with the same names).
 
         Parameters
