@@ -35,7 +35,6 @@ import numpy as np
 
 from hydraulics.horizon import map_rows
 from hydraulics.integrator import compiled
-from hydraulics.model import HSDModel
 from hydraulics.plant import Plant
 
 
@@ -45,35 +44,24 @@ def _cumtrapz(t: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def _volumes(model: HSDModel, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    p = model.params
-    act = p.actuator
-    if model.options.volumes == "varying":
-        return (act.V_A0 + p.A_A * (act.y_s - y), act.V_B0 + p.A_B * (act.h - act.y_s + y))
-    return (np.full(y.shape, float(p.V_A(0.0))), np.full(y.shape, float(p.V_B(0.0))))
+def gas_energy(model: Plant, pa: np.ndarray, *, p_ref: float, nodes: int = 64,
+               leg: int = 0) -> np.ndarray:
+    """Gas energy int_{p_ref}^{pa} p dV_oil(p) of a leg's accumulator, J.
 
-
-def _V_oil(model: HSDModel, pa: np.ndarray) -> np.ndarray:
-    return np.asarray(model.oil_volume_acc.map(pa.size)(pa.reshape(1, -1)), dtype=float).ravel()
-
-
-def gas_energy(model: HSDModel, pa: np.ndarray, *, p_ref: float, nodes: int = 64) -> np.ndarray:
-    """Gas energy int_{p_ref}^{pa} p dV_oil(p) for each entry of ``pa``, J.
-
-    Integrated by parts, [p V_oil] - int V_oil dp, with Gauss-Legendre quadrature of
-    the (smooth) oil-volume law ``model.oil_volume_acc``.
+    :meth:`hydraulics.leg.LegSubsystem.gas_energy` of ``model.legs[leg]``.
 
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run (its parameters and options select the
-        volume, accumulator and damper laws).
+    model : Plant
+        The plant (its leg's accumulator law).
     pa : array_like
         Accumulator gas pressures, Pa gauge (scalar or 1-D).
     p_ref : float
         Reference pressure at which the energy is zero, Pa gauge.
     nodes : int
         Number of Gauss-Legendre nodes per integral.
+    leg : int
+        Index of the leg (0 for the one-leg plant).
 
     Returns
     -------
@@ -81,14 +69,7 @@ def gas_energy(model: HSDModel, pa: np.ndarray, *, p_ref: float, nodes: int = 64
         Energy taken in by the accumulator from p_ref to each pa, J (negative below
         p_ref).
     """
-    pa = np.atleast_1d(np.asarray(pa, dtype=float))
-    xg, wg = np.polynomial.legendre.leggauss(nodes)
-    half = 0.5 * (pa - p_ref)
-    mid = 0.5 * (pa + p_ref)
-    pts = mid[:, None] + half[:, None] * xg[None, :]
-    Vq = _V_oil(model, pts.ravel()).reshape(pts.shape)
-    integral = half * (Vq @ wg)
-    return pa * _V_oil(model, pa) - p_ref * _V_oil(model, np.array([p_ref]))[0] - integral
+    return model.legs[leg].gas_energy(pa, p_ref=p_ref, nodes=nodes)
 
 
 def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
@@ -146,95 +127,75 @@ def _mapped(model, key: str, fun, x: np.ndarray, *, zeros_inputs: bool = False,
                     compile=compiled if compile else None)
 
 
-def _phi(p: np.ndarray, K: float) -> np.ndarray:
-    """Barotropic compression energy per unit volume K (exp(p/K) - 1) - p, J/m^3."""
-    return K * np.expm1(p / K) - p
+def _leg_motion(model: Plant, x: np.ndarray) -> np.ndarray:
+    """Each leg's axial (y_1..y_n, v_1..v_n) per sample, (N, 2 n)."""
+    return _mapped(model, "leg_motion_map", model.leg_motion, x)
 
 
-def stored_energy(model: HSDModel, x: np.ndarray, *, pa_ref: float | None = None) -> dict[str, np.ndarray]:
-    """Stored energies, J, per sample (module docstring).
+def stored_energy(model: Plant, x: np.ndarray, *, pa_ref: float | None = None) -> dict[str, np.ndarray]:
+    """Stored energies, J, per sample (module docstring), summed over the plant's legs.
 
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run (its parameters and options select the
-        volume, accumulator and damper laws).
+    model : Plant
+        The plant that produced the run (any plant; the one-leg ``HSDModel``).
     x : ndarray (N, nx)
-        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
-        Pa gauge[, m^3/s, Pa gauge[, V]]).
+        States per sample, SI, ordered as ``model.state_names``.
     pa_ref : float, optional
-        Gas pressure at which the gas energy is zero, Pa gauge (default the first
-        sample's pa).
+        Gas pressure at which the gas energy is zero, Pa gauge (default each
+        accumulator's first sample).
 
     Returns
     -------
     dict
-        ``kinetic``, ``line``, ``oil`` (chambers A + B), ``oil_acc`` (the oil on the
-        accumulator's oil side; nonzero only with varying volumes, where the model
-        treats that oil as compressible) and ``gas`` (counted from ``pa_ref``,
-        default the first sample's pa); arrays (N,).
+        ``kinetic`` (the bodies'), ``line``, ``oil`` (chambers A + B), ``oil_acc`` (the
+        oil on the accumulator's oil side; nonzero only with varying volumes, where the
+        model treats that oil as compressible) and ``gas``; arrays (N,).
     """
-    p = model.params
-    K = p.oil.K
-    y, v, pA, pB = x[:, 0], x[:, 1], x[:, 2], x[:, 3]
-    V_A, V_B = _volumes(model, y)
-    if model.options.volumes == "varying":
-        oil = V_A * _phi(pA, K) + V_B * _phi(pB, K)
-    else:
-        oil = 0.5 * V_A / K * pA**2 + 0.5 * V_B / K * pB**2
-    out = {"kinetic": 0.5 * p.load.m * v**2, "oil": oil}
-    if model.options.damper == "passive":
-        qc, pa = x[:, 4], x[:, 5]
-        out["line"] = 0.5 * p.L_h * qc**2
-        out["gas"] = gas_energy(model, pa, p_ref=float(pa[0]) if pa_ref is None else pa_ref)
-        if model.options.volumes == "varying":
-            out["oil_acc"] = _V_oil(model, pa) * _phi(pa, K)
-        else:
-            out["oil_acc"] = np.zeros_like(v)
-    else:
-        out["line"] = np.zeros_like(v)
-        out["gas"] = np.zeros_like(v)
-        out["oil_acc"] = np.zeros_like(v)
+    x = np.asarray(x, dtype=float)
+    nb = len(model.load.state_names)
+    out = {"kinetic": model.load.kinetic_energy(x[:, :nb])}
+    yv = _leg_motion(model, x)
+    for i, (leg, sl) in enumerate(zip(model.legs, model.leg_slices, strict=True)):
+        for k, arr in leg.stored_energy(yv[:, i], x[:, sl], pa_ref=pa_ref).items():
+            out[k] = out.get(k, 0.0) + arr
     return out
 
 
-def line_defect(model: HSDModel, *, t: np.ndarray, x: np.ndarray) -> np.ndarray:
+def line_defect(model: Plant, *, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Cumulative energy defect of the volumetric line equation, J (module docstring).
 
-    int qc [K expm1((pA - pa)/K) - (pA - pa)] dt by the trapezoidal rule; zero with
-    constant volumes or without damper (where the model's balance is exact).
+    int q_c [K expm1((p_A - p_a)/K) - (p_A - p_a)] dt by the trapezoidal rule, summed over
+    the legs; zero with constant volumes or without damper (where the balance is exact).
 
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run (its parameters and options select the
-        volume, accumulator and damper laws).
+    model : Plant
+        The plant that produced the run.
     t : ndarray (N,)
         Sample times, s.
     x : ndarray (N, nx)
-        States per sample, SI, ordered as ``model.state_names`` (m, m/s, Pa gauge,
-        Pa gauge[, m^3/s, Pa gauge[, V]]).
+        States per sample, SI, ordered as ``model.state_names``.
 
     Returns
     -------
     ndarray (N,)
         Cumulative defect from t[0], J.
     """
-    if model.options.damper != "passive" or model.options.volumes != "varying":
-        return np.zeros(t.shape)
-    dp = x[:, 2] - x[:, 5]
-    return _cumtrapz(t, x[:, 4] * _phi(dp, model.params.oil.K))
+    x = np.asarray(x, dtype=float)
+    power = sum(leg.line_defect_power(x[:, sl])
+                for leg, sl in zip(model.legs, model.leg_slices, strict=True))
+    return _cumtrapz(t, power)
 
 
-def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np.ndarray,
+def energy_balance(model: Plant, *, t: np.ndarray, x: np.ndarray, outputs: np.ndarray,
                    F_L: np.ndarray) -> dict[str, float]:
-    """Energy balance over a run, J.
+    """Energy balance over a run, J: the loads' work = stored changes + dissipation.
 
     Parameters
     ----------
-    model : HSDModel
-        The model that produced the run (its parameters and options select the
-        volume, accumulator and damper laws).
+    model : Plant
+        The plant that produced the run (any plant; the one-leg ``HSDModel``).
     t : ndarray (N,)
         Sample times, s.
     x : ndarray (N, nx)
@@ -242,19 +203,23 @@ def energy_balance(model: HSDModel, *, t: np.ndarray, x: np.ndarray, outputs: np
         Pa gauge[, m^3/s, Pa gauge[, V]]).
     outputs : ndarray (N, 6)
         Model outputs (``model.output_names``; P_valve, W, in column 5).
-    F_L : ndarray (N,)
-        Total load along the cylinder axis, N.
+    F_L : ndarray (N,) or (N, nF)
+        External loads (``model.load_names``), N.
 
     Returns
     -------
     dict
-        ``work`` (int F_L v dt), the changes ``d_kinetic``, ``d_line``, ``d_oil``,
+        ``work`` (the integral of the loads' input power; F_L v for the moving mass), the changes ``d_kinetic``, ``d_line``, ``d_oil``,
         ``d_gas``, ``d_oil_acc``, the dissipated ``valve``, ``tube``, ``viscous``, the
         ``line_defect`` of the volumetric line equation (module docstring), the
         ``residual`` = work - (changes + dissipated + line_defect) and ``relative`` =
         |residual| / (dissipated + sum of |changes|).
     """
-    work = float(_cumtrapz(t, F_L * x[:, 1])[-1])
+    x = np.asarray(x, dtype=float)
+    F = np.asarray(F_L, dtype=float).reshape(x.shape[0], -1)
+    P_in = map_rows(model.power, [x, np.zeros((x.shape[0], model.nu)), F],
+                    cache=model.cache, key=("power_in_map",))[:, 0]
+    work = float(_cumtrapz(t, P_in)[-1])
     st = stored_energy(model, x)
     diss = dissipated_energy(model, t=t, x=x, outputs=outputs)
     out = {"work": work}

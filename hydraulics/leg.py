@@ -53,6 +53,11 @@ LEG_POWERS = ("valve", "tube", "viscous")
 LEG_INVARIANTS = ("side_A", "side_B")
 
 
+def _phi(p, K: float):
+    """Barotropic compression energy per unit volume K (exp(p/K) - 1) - p, J/m^3."""
+    return K * np.expm1(p / K) - p
+
+
 def _smoothmax0(x, w: float):
     """Smooth max(x, 0) with a hyperbolic joint of width w (same unit as x)."""
     return 0.5 * (x + ca.sqrt(x * x + w * w))
@@ -202,6 +207,74 @@ class LegSubsystem:
             outputs=ca.vertcat(pA, pB, pL, qv, dp_v, P_valve),
             power=ca.vertcat(P_valve, P_tube, b * v * v),
             invariants=ca.vertcat(side_A, side_B))
+
+    # -- stored energy (NumPy, per sample) -----------------------------------------
+    def oil_volume(self, pa) -> np.ndarray:
+        """Accumulator oil-side volume V_oil(pa), m^3, for gauge pressures pa (1-D)."""
+        pa = np.atleast_1d(np.asarray(pa, dtype=float))
+        return np.asarray(self.oil_volume_acc.map(pa.size)(pa.reshape(1, -1)),
+                          dtype=float).ravel()
+
+    def gas_energy(self, pa, *, p_ref: float, nodes: int = 64) -> np.ndarray:
+        """Gas energy int_{p_ref}^{pa} p dV_oil(p) for each entry of ``pa``, J.
+
+        Integrated by parts, [p V_oil] - int V_oil dp, with Gauss-Legendre quadrature
+        (``nodes`` points) of the smooth oil-volume law; negative below p_ref.
+        """
+        pa = np.atleast_1d(np.asarray(pa, dtype=float))
+        xg, wg = np.polynomial.legendre.leggauss(nodes)
+        half = 0.5 * (pa - p_ref)
+        mid = 0.5 * (pa + p_ref)
+        pts = mid[:, None] + half[:, None] * xg[None, :]
+        Vq = self.oil_volume(pts.ravel()).reshape(pts.shape)
+        integral = half * (Vq @ wg)
+        return pa * self.oil_volume(pa) - p_ref * self.oil_volume(p_ref)[0] - integral
+
+    def stored_energy(self, y: np.ndarray, xl: np.ndarray, *,
+                      pa_ref: float | None = None) -> dict[str, np.ndarray]:
+        """The leg's stored energies per sample, J (``hydraulics.energy``'s docstring).
+
+        Parameters
+        ----------
+        y : ndarray (N,)
+            The leg's axial displacement, m.
+        xl : ndarray (N, nx)
+            The leg's states (:attr:`state_names`), SI.
+        pa_ref : float, optional
+            Gas pressure of zero gas energy, Pa gauge (default the first sample's).
+
+        Returns
+        -------
+        dict
+            ``oil`` (chambers A + B), ``line`` (1/2 L_h q_c^2), ``gas`` and ``oil_acc``
+            (the accumulator's oil, compressible with varying volumes), arrays (N,).
+        """
+        p = self.params
+        K = p.oil.K
+        pA, pB = xl[:, 0], xl[:, 1]
+        V_A, V_B = self.volumes(y)
+        if self.options.volumes == "varying":
+            oil = V_A * _phi(pA, K) + V_B * _phi(pB, K)
+        else:
+            oil = 0.5 * V_A / K * pA**2 + 0.5 * V_B / K * pB**2
+        zero = np.zeros_like(pA)
+        out = {"oil": oil, "line": zero, "gas": zero, "oil_acc": zero}
+        if self.passive:
+            qc, pa = xl[:, 2], xl[:, 3]
+            out["line"] = 0.5 * p.L_h * qc**2
+            out["gas"] = self.gas_energy(pa, p_ref=float(pa[0]) if pa_ref is None else pa_ref)
+            if self.options.volumes == "varying":
+                out["oil_acc"] = self.oil_volume(pa) * _phi(pa, K)
+        return out
+
+    def line_defect_power(self, xl: np.ndarray) -> np.ndarray:
+        """Power defect of the volumetric line equation, q_c phi(p_A - p_a), W (N,).
+
+        Zero with constant volumes or without damper (the model's balance is exact).
+        """
+        if not self.passive or self.options.volumes != "varying":
+            return np.zeros(xl.shape[0])
+        return xl[:, 2] * _phi(xl[:, 0] - xl[:, 3], self.params.oil.K)
 
     def rest_state(self, *, W: float, u: float) -> list[float]:
         """Leg states at rest under the axial static load W (N) and command u (V).

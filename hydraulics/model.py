@@ -193,12 +193,10 @@ class HSDModel(Plant):
             valve drop at (x0, u0) used for the dp-model's A.
         """
         F0 = self.params.load.W if F0 is None else float(F0)
-        A = np.asarray(self.jac_x(x0, u0, F0), dtype=float)
-        Bu = np.asarray(self.jac_u(x0, u0, F0), dtype=float)
-        E = np.asarray(self.jac_F(x0, u0, F0), dtype=float)
+        out = super().linearize(x0, u0=u0, F0=F0)
         dp0 = float(self.outputs(x0, u0, F0)[4]) if self.options.damper == "passive" else 0.0
-        Bdp = np.asarray(self.jac_dp(x0, dp0, F0), dtype=float)
-        return {"A": A, "B_u": Bu, "B_dp": Bdp, "E": E}
+        out["B_dp"] = np.asarray(self.jac_dp(x0, dp0, F0), dtype=float)
+        return out
 
 
 def _build(params: HSDParams, options: ModelOptions) -> HSDModel:

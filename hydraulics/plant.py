@@ -66,6 +66,11 @@ class Plant:
         tube and viscous dissipation, W (:attr:`power_names`).
     invariants : casadi.Function
         ``(x) -> c``: the conserved oil quantities of each leg, m^3 (:attr:`invariant_names`).
+    leg_motion : casadi.Function
+        ``(x) -> [y_1..y_n, v_1..v_n]``: each leg's axial displacement (m) and velocity
+        (m/s) from the body's state (the load's leg kinematics).
+    leg_slices : tuple of slice
+        Where each leg's states sit in x.
     pressure_index : tuple of int
         State indices of every chamber pressure (p_A, p_B of each leg), for the
         cavitation guard.
@@ -92,6 +97,8 @@ class Plant:
     power_names: tuple
     invariants: ca.Function
     invariant_names: tuple
+    leg_motion: ca.Function
+    leg_slices: tuple
     pressure_index: tuple
     chamber_names: tuple
     cache: dict = field(default_factory=dict, repr=False)
@@ -141,6 +148,27 @@ class Plant:
             dx/dt in SI per second.
         """
         return np.asarray(self.f(x, u, F_L), dtype=float).ravel()
+
+    def linearize(self, x0, *, u0, F0) -> dict[str, np.ndarray]:
+        """Jacobians of the right-hand side at (x0, u0, F0), SI.
+
+        Parameters
+        ----------
+        x0 : array_like (nx,)
+            Operating state, SI.
+        u0 : float or array_like (nu,)
+            Inputs at the operating point (V).
+        F0 : float or array_like (nF,)
+            Loads at the operating point (N).
+
+        Returns
+        -------
+        dict
+            ``A`` (nx, nx), ``B_u`` (nx, nu), ``E`` (nx, nF).
+        """
+        return {"A": np.asarray(self.jac_x(x0, u0, F0), dtype=float),
+                "B_u": np.asarray(self.jac_u(x0, u0, F0), dtype=float),
+                "E": np.asarray(self.jac_F(x0, u0, F0), dtype=float)}
 
     def rest_state(self, *, W, u) -> np.ndarray:
         """Rest state for the static leg loads W (N, one per leg) and commands u (V)."""
@@ -202,6 +230,12 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
     return xdot, ca.vertcat(*outs), power, ca.vertcat(*invs)
 
 
+def _leg_motion(load, x, nx) -> ca.Function:
+    kin = load.leg_kinematics(x[:len(load.state_names)])
+    out = ca.vertcat(*[k[0] for k in kin], *[k[1] for k in kin])
+    return ca.Function("leg_motion", [x], [out], ["x"], ["yv"])
+
+
 def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
     """Join a mechanical load and its legs into one :class:`Plant`.
 
@@ -239,6 +273,8 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
         invs += _prefix(LEG_INVARIANTS, i, n)
         inputs += _prefix(("u",) if drop_source is None else ("dp_v",), i, n)
     nx = len(names)
+    starts = np.cumsum([len(load.state_names)] + [g.nx for g in legs])
+    slices = tuple(slice(int(a), int(a) + g.nx) for a, g in zip(starts[:-1], legs, strict=True))
     x = ca.SX.sym("x", nx)
     u = ca.SX.sym("u", n)
     F = ca.SX.sym("F_L", len(load.load_names))
@@ -258,7 +294,8 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
         jac_F=fun("jac_F", ca.jacobian(xdot, F), "jac_F"),
         power=fun("power", P, "P"), power_names=tuple(powers),
         invariants=ca.Function("invariants", [x], [c], ["x"], ["c"]),
-        invariant_names=tuple(invs), pressure_index=tuple(pidx),
+        invariant_names=tuple(invs), leg_motion=_leg_motion(load, x, len(names)),
+        leg_slices=slices, pressure_index=tuple(pidx),
         chamber_names=tuple(chambers))
 
 

@@ -114,7 +114,7 @@ def test_target_halves_delta_p_against_no_damper(study, sc):
     "leveling (peak dy 0.08 mm against 0.10 mm at the best fixed 0.5 V) with pressure: "
     "delta_p ratio 0.55 (passive 0.5 V: 0.34); a force state in the filter lowers J but "
     "not delta_p (0.56), and no weight set of a 40-design grid meets all targets: see "
-    "the conflict notes in lqg.weights; force_500 likewise, 0.53 (undamped 3 %)"))
+    "docs/design-notes/lqg.md; force_500 likewise, 0.53 (undamped 3 %)"))
 @pytest.mark.parametrize("sc", ["force_250", "force_500"])
 def test_target_halves_delta_p_on_a_small_pulse(study, sc):
     assert _ratios(study, sc)[1] <= 0.5

@@ -158,6 +158,9 @@ class TwoMasses:
     def input_power(self, x, F):
         return F[0] * x[1] + F[1] * x[3]
 
+    def kinetic_energy(self, x):
+        return 0.5 * self.m[0] * x[:, 1] ** 2 + 0.5 * self.m[1] * x[:, 3] ** 2
+
     def rest_state(self):
         return [0.0] * 4
 
@@ -196,12 +199,24 @@ def test_two_uncoupled_legs_equal_two_one_leg_runs():
     np.testing.assert_allclose(both / scale, r1.x / scale, rtol=0, atol=1e-12)
     np.testing.assert_allclose(X[:, [2, 3, 8, 9, 10, 11]] / np.abs(r2.x).max(axis=0),
                                r2.x / np.abs(r2.x).max(axis=0), rtol=0, atol=1e-12)
-    from hydraulics.energy import invariants
+    from hydraulics.energy import energy_balance, invariants
 
     c = invariants(plant, X)
     assert set(c) == {"leg1.side_A", "leg1.side_B", "leg2.side_A", "leg2.side_B"}
     for v in c.values():
         assert np.ptp(v) / abs(v[0]) < 1e-9
+    # energy in = stored + dissipated on the two-leg plant, and its parts are the sums of
+    # the two one-leg balances
+    F2 = np.column_stack([r1.F_L, r2.F_L])
+    outs = np.asarray(plant.outputs.map(X.shape[0])(X.T, np.tile(u[:, None], X.shape[0]),
+                                                   F2.T)).T
+    both_bal = energy_balance(plant, t=r1.t, x=X, outputs=outs, F_L=F2)
+    b1 = energy_balance(build_model(p1, o), t=r1.t, x=r1.x, outputs=r1.outputs, F_L=r1.F_L)
+    b2 = energy_balance(build_model(p2, o), t=r2.t, x=r2.x, outputs=r2.outputs, F_L=r2.F_L)
+    assert both_bal["relative"] < 1e-3
+    for k in ("work", "d_kinetic", "d_oil", "d_gas", "valve", "tube", "viscous"):
+        assert both_bal[k] == pytest.approx(b1[k] + b2[k], rel=1e-8, abs=1e-12)
+    assert both_bal["valve"] > 0.05  # the dampers did dissipate (not a rest)
 
 
 def test_for_leg_owns_load_and_mass():
