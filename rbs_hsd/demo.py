@@ -166,11 +166,234 @@ def leg_and_wrench_table(*, legs, wrench) -> pd.DataFrame:
 
 
 def _save_fig(fig, path: Path, files: list) -> None:
-    import matplotlib.pyplot as plt
-
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     files.append(path)
+
+
+def check_demo_arguments(*, out_dir, n_bricks, t_end, passive_grid, seed) -> None:
+    """Refuse bad demo arguments before any work (ParameterError naming the flag).
+
+    Parameters
+    ----------
+    out_dir : path-like
+        Output folder: may exist (as a folder), must not be a file.
+    n_bricks : int or None
+        Bricks of the default wall, 1..the wall's count.
+    t_end : float or None
+        Hydraulic horizon, s (> 0, finite).
+    passive_grid : sequence of float
+        Fixed commands, V, in (0, 10].
+    seed : int
+        Noise seed (an integer >= 0).
+
+    Raises
+    ------
+    ParameterError
+    """
+    from rbs_hsd.errors import ParameterError
+    from robot.bricklaying import WallPlan
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"-o {out}: exists and is not a folder")
+    if n_bricks is not None:
+        total = WallPlan().n_bricks
+        if isinstance(n_bricks, bool) or not isinstance(n_bricks, (int, np.integer)) \
+                or not 1 <= n_bricks <= total:
+            raise ParameterError(f"--n-bricks {n_bricks!r}: must be an integer 1..{total} "
+                                 "(the default wall's bricks)")
+    if t_end is not None and not (np.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"--t-end {t_end!r} s: must be > 0 (the hydraulic horizon)")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"--seed {seed!r}: must be an integer >= 0")
+    grid = np.asarray(passive_grid, dtype=float)
+    if grid.size == 0 or not np.all((grid > 0) & (grid <= 10.0)):
+        raise ParameterError("passive grid: every fixed command must be in (0, 10] V")
+
+
+@dataclass
+class CycleStage:
+    """The robot side of the demo: cycle, base wrench, leg loads, the leg simulated."""
+
+    robot: object
+    trajectory: object
+    platform: object
+    wrench: object
+    legs: object
+    leg: int
+    profile: object
+    loads_table: pd.DataFrame
+    endurance: pd.DataFrame
+
+
+@dataclass
+class PassiveStage:
+    """The leg without damper and at every fixed command of the grid."""
+
+    params: object
+    model: object
+    sim_none: object
+    passive_runs: dict
+
+
+@dataclass
+class LQGStage:
+    """The LQG design about the least-J fixed command, the grid's J and the LQG run."""
+
+    design: object
+    passive_table: pd.DataFrame
+    u_best: float
+    J_best: float
+    J_none: float
+    J_lqg: float
+    lqg_run: object
+
+
+def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:
+    from loads.legloads import leg_loads_from_trajectory
+    from loads.platform import default_platform
+    from rbs_hsd.files import legloads_sidecar, trajectory_to_csv, write_profile
+    from rbs_hsd.io import make_sidecar, write_csv
+    from robot.bricklaying import bricklaying_cycle
+    from robot.foundation import cycle_endurance
+    from robot.model import load_robot
+    from robot.wrench import UNITS as WRENCH_UNITS
+    from robot.wrench import base_wrench
+
+    robot = load_robot("irb4600")
+    traj = bricklaying_cycle(robot, n_bricks=n_bricks)
+    platform = default_platform()
+    robot_info = robot.describe()
+    files.append(trajectory_to_csv(traj, out / "trajectory.csv", robot=robot_info))
+    wrench = base_wrench(robot, traj)
+    side = make_sidecar(kind="basewrench", units=WRENCH_UNITS,
+                        parameters={"gravity_m_s2": GRAVITY, "method": wrench.method},
+                        robot=robot_info, frame=wrench.frame)
+    files.append(write_csv(out / "basewrench.csv", wrench.to_dataframe(), sidecar=side))
+    legs = leg_loads_from_trajectory(robot, traj, platform=platform)
+    side = legloads_sidecar(loads=legs, robot=robot, platform=platform,
+                            parameters={"method": "fixed", "trajectory": "trajectory.csv"})
+    files.append(write_csv(out / "legloads.csv", legs.to_dataframe(), sidecar=side))
+    leg = int(legs.most_loaded_leg)
+    profile = legs.profile(leg)
+    if t_end is not None:
+        keep = profile.t <= t_end
+        if keep.sum() < 2:
+            from rbs_hsd.errors import ParameterError
+
+            raise ParameterError(f"--t-end {t_end!r} s: shorter than two load samples "
+                                 f"({profile.t[1] - profile.t[0]:g} s apart)")
+        profile = type(profile)(t=profile.t[keep], W=profile.W, F=profile.F[keep],
+                                meta=profile.meta)
+    files.append(write_profile(profile, out / f"profile_leg{leg}.csv",
+                               parameters={"leg": leg, "source": "legloads.csv"}))
+    return CycleStage(robot=robot, trajectory=traj, platform=platform, wrench=wrench,
+                      legs=legs, leg=leg, profile=profile,
+                      loads_table=leg_and_wrench_table(legs=legs, wrench=wrench),
+                      endurance=cycle_endurance(robot, traj).as_table())
+
+
+def _passive_stage(profile, *, passive_grid, steps, leg) -> PassiveStage:
+    from controllers.registry import controller_info
+    from hydraulics.model import ModelOptions, build_model
+
+    params = leg_hydraulic_params(profile.W)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        with steps(f"actuator of leg {leg}: no damper"):
+            sim_none = controller_info("none").run(params, profile)
+        with steps(f"actuator of leg {leg}: passive damper, {len(passive_grid)} fixed commands"):
+            model = build_model(params, ModelOptions())
+            passive = controller_info("passive")
+            runs = {float(u): passive.run(params, profile, u=float(u), model=model)
+                    for u in passive_grid}
+    return PassiveStage(params=params, model=model, sim_none=sim_none, passive_runs=runs)
+
+
+def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: PassiveStage,
+                  lqg: LQGStage, step_runs: dict, F_step: float):
+    """The summary, the simulation CSVs and the comparison table; returns (summary, cases)."""
+    from hydraulics.simulate import UNITS as SIM_UNITS
+    from lqg.closed_loop import EXTRA_UNITS as LQG_EXTRA_UNITS
+    from lqg.compare import UNITS as COMPARE_UNITS
+    from rbs_hsd.io import make_sidecar, write_csv
+
+    leg, profile, params = cycle.leg, cycle.profile, passive.params
+    cases = [("none", passive.sim_none, np.nan, lqg.J_none),
+             ("passive", passive.passive_runs[lqg.u_best], lqg.u_best, lqg.J_best),
+             ("lqg", lqg.lqg_run.sim, np.nan, lqg.J_lqg)]
+    peak_leg = float(np.max(profile.F_L))
+    rows = []
+    for name, sim, u, J in cases:
+        m = sim.metrics
+        rows.append({
+            "case": name, "u_V": u, "peak_leg_N": peak_leg,
+            "peak_pA_MPa": m.peak_pA / 1e6, "delta_p": m.delta_p,
+            "settling_shock_s": step_runs[name].metrics.settling_s,
+            "settling_cycle_s": m.settling_s,
+            "leveling_error_mm": 1e3 * m.peak_dy_m,
+            "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J": J,
+        })
+    summary = pd.DataFrame(rows)
+    for name, sim, _, _ in cases:
+        side = make_sidecar(kind="simulation", units=SIM_UNITS,
+                            parameters=params.to_dict(), case=name, leg=leg,
+                            solver=sim.solver, solver_wall_s=sim.solver_wall_s,
+                            options=sim.options)
+        frame = sim.to_dataframe()
+        if name == "lqg":
+            # the LQG file also holds the valve command and the estimates
+            side["kind"] = "lqg_run"
+            side["units"] = {**SIM_UNITS, **LQG_EXTRA_UNITS}
+            frame = lqg.lqg_run.to_dataframe()
+        files.append(write_csv(out / f"sim_{name}.csv", frame, sidecar=side))
+    side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg,
+                        columns=_SUMMARY_MEANING, step_force_N=F_step,
+                        step_start_s=STEP_START, step_horizon_s=STEP_HORIZON)
+    files.append(write_csv(out / "summary.csv", summary, sidecar=side,
+                           allow_empty=("u_V", "J")))
+    compare_table = _compare_table(leg=leg, F_step=F_step, passive=passive, lqg=lqg,
+                                   step_runs=step_runs)
+    side = make_sidecar(kind="compare", units=COMPARE_UNITS, leg=leg,
+                        scenarios={f"cycle_leg{leg}": "the bricklaying cycle's load on "
+                                   f"leg {leg}",
+                                   f"step_{F_step:.0f}N": "isolated step of the cycle's "
+                                   "largest shock force on the leg's static load"},
+                        note="J of every row: the LQR cost of the demo's LQG design")
+    files.append(write_csv(out / "compare.csv", compare_table, sidecar=side,
+                           allow_empty=("u_V",)))
+    return summary, cases
+
+
+def _figures_stage(out: Path, files: list, *, cycle: CycleStage, passive: PassiveStage,
+                   lqg: LQGStage, step_runs: dict, cases: list, F_step: float) -> None:
+    from hydraulics.frequency import frequency_response
+    from rbs_hsd.plotting import demo_figures
+    from rbs_hsd.plotting import figures as figs
+
+    params, leg = passive.params, cycle.leg
+    _save_fig(figs.trajectory_figure(cycle.trajectory, title="Bricklaying cycle: joint trajectory"),
+              out / "trajectory.png", files)
+    _save_fig(figs.basewrench_figure(cycle.wrench.to_dataframe(), title="Base wrench"),
+              out / "basewrench.png", files)
+    _save_fig(figs.legloads_figure(cycle.legs.to_dataframe(), title="Leg cylinder forces"),
+              out / "legloads.png", files)
+    _save_fig(demo_figures.cases_pressure_figure([c[:3] for c in cases], leg=leg),
+              out / "pA_cases.png", files)
+    _save_fig(demo_figures.step_pressure_figure(step_runs, leg=leg, F_step=F_step,
+                                                u_best=lqg.u_best, start=STEP_START,
+                                                horizon=STEP_HORIZON),
+              out / "pA_step.png", files)
+    freq = frequency_response(params, u=(1.0, 2.0, 5.0, 10.0), pA=(1e6,))  # Figure 7
+    _save_fig(figs.frequency_figure(
+        freq.to_frame(), sidecar={"inductance": params.tube.inductance},
+        title=("Damping index D(omega), paper Figure 7 (p_A = 1 MPa), "
+               f"{params.tube.inductance} inductance, omega_n = {params.omega_n:.0f} rad/s")),
+              out / "damping_index.png", files)
+    _save_fig(demo_figures.tradeoff_figure(
+        lqg.passive_table, {"lqg": (lqg.lqg_run.sim, lqg.J_lqg),
+                            "none": (passive.sim_none, lqg.J_none)}),
+              out / "tradeoff.png", files)
 
 
 def run_demo(
@@ -178,6 +401,11 @@ def run_demo(
     passive_grid=PASSIVE_GRID, seed: int = 0, log: Callable[[str], None] | None = print,
 ) -> DemoResult:
     """Run the main job and write its files.
+
+    Every argument is checked first (:func:`check_demo_arguments`). The files are
+    written into a staging folder inside ``out_dir`` and moved into place together at
+    the end (:func:`rbs_hsd.io.replace_files`), so a failed or interrupted run leaves
+    the previous run's files as they were.
 
     Parameters
     ----------
@@ -197,166 +425,53 @@ def run_demo(
     Returns
     -------
     DemoResult
+
+    Raises
+    ------
+    ParameterError
+        A bad argument (before any work).
     """
     import matplotlib
 
     matplotlib.use("Agg")
+    from rbs_hsd.io import replace_files, staging_folder
 
-    from controllers.registry import controller_info
-    from hydraulics.frequency import frequency_response
-    from hydraulics.model import ModelOptions, build_model
-    from hydraulics.simulate import UNITS as SIM_UNITS
-    from loads.legloads import leg_loads_from_trajectory
-    from loads.platform import default_platform
-    from lqg.closed_loop import EXTRA_UNITS as LQG_EXTRA_UNITS
-    from lqg.compare import UNITS as COMPARE_UNITS
-    from rbs_hsd.files import legloads_sidecar, trajectory_to_csv, write_profile
-    from rbs_hsd.io import make_sidecar, write_csv
-    from rbs_hsd.plotting import figures as figs
-    from robot.bricklaying import bricklaying_cycle
-    from robot.foundation import cycle_endurance
-    from robot.model import load_robot
-    from robot.wrench import UNITS as WRENCH_UNITS
-    from robot.wrench import base_wrench
-
+    check_demo_arguments(out_dir=out_dir, n_bricks=n_bricks, t_end=t_end,
+                         passive_grid=passive_grid, seed=seed)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
-    steps = _Steps(log, total=8)
-    objects: dict = {}
-
-    with steps("bricklaying cycle (IK + timing)"):
-        robot = load_robot("irb4600")
-        traj = bricklaying_cycle(robot, n_bricks=n_bricks)
-        platform = default_platform()
-        robot_info = robot.describe()
-        files.append(trajectory_to_csv(traj, out / "trajectory.csv", robot=robot_info))
-        objects["trajectory"] = traj
-
-    with steps("base wrench and leg loads"):
-        wrench = base_wrench(robot, traj)
-        side = make_sidecar(kind="basewrench", units=WRENCH_UNITS,
-                            parameters={"gravity_m_s2": GRAVITY, "method": wrench.method},
-                            robot=robot_info, frame=wrench.frame)
-        files.append(write_csv(out / "basewrench.csv", wrench.to_dataframe(), sidecar=side))
-        legs = leg_loads_from_trajectory(robot, traj, platform=platform)
-        side = legloads_sidecar(loads=legs, robot=robot, platform=platform,
-                                parameters={"method": "fixed", "trajectory": "trajectory.csv"})
-        files.append(write_csv(out / "legloads.csv", legs.to_dataframe(), sidecar=side))
-        loads_table = leg_and_wrench_table(legs=legs, wrench=wrench)
-        endurance = cycle_endurance(robot, traj).as_table()
-        leg = int(legs.most_loaded_leg)
-        profile = legs.profile(leg)
-        if t_end is not None:
-            keep = profile.t <= t_end
-            profile = type(profile)(t=profile.t[keep], W=profile.W, F=profile.F[keep],
-                                    meta=profile.meta)
-        files.append(write_profile(profile, out / f"profile_leg{leg}.csv",
-                                    parameters={"leg": leg, "source": "legloads.csv"}))
-        objects.update(wrench=wrench, legs=legs, profile=profile)
-
-    params = leg_hydraulic_params(profile.W)
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        with steps(f"actuator of leg {leg}: no damper"):
-            sim_none = controller_info("none").run(params, profile)
-        with steps(f"actuator of leg {leg}: passive damper, {len(passive_grid)} fixed commands"):
-            model = build_model(params, ModelOptions())
-            passive = controller_info("passive")
-            passive_runs = {float(u): passive.run(params, profile, u=float(u), model=model)
-                            for u in passive_grid}
-    objects.update(sim_none=sim_none, passive_runs=passive_runs, params=params)
-
-    with steps("LQG design and closed loop on the nonlinear plant"):
-        lqg_part = _lqg_stage(params=params, profile=profile, seed=seed,
-                              passive_runs=passive_runs, sim_none=sim_none)
-    objects.update(lqg_part)
-    u_best = float(lqg_part["u_best"])
-    design = lqg_part["design"]
-
-    # the signed force of largest magnitude: an unloading shock stays one
-    F_step = float(profile.F[np.argmax(np.abs(profile.F))])
-    with warnings.catch_warnings():
-        warnings.simplefilter("always")
-        with steps(f"isolated step of the largest shock ({F_step:.0f} N): settling"):
-            step_runs = _step_stage(params=params, W=profile.W, F_step=F_step, u_best=u_best,
-                                    design=design, model=model, seed=seed)
-    objects["step_runs"] = step_runs
-
-    with steps("summary table and CSVs"):
-        passive_table = lqg_part["passive_table"]
-        sim_best = passive_runs[u_best]
-        lqg_run = lqg_part.get("lqg_run")
-        cases = [("none", sim_none, np.nan, lqg_part["J_none"]),
-                 ("passive", sim_best, u_best, lqg_part["J_best"])]
-        if lqg_run is not None:
-            cases.append(("lqg", lqg_run.sim, np.nan, lqg_part["J_lqg"]))
-        peak_leg = float(np.max(profile.F_L))
-        rows = []
-        for name, sim, u, J in cases:
-            m = sim.metrics
-            rows.append({
-                "case": name, "u_V": u, "peak_leg_N": peak_leg,
-                "peak_pA_MPa": m.peak_pA / 1e6, "delta_p": m.delta_p,
-                "settling_shock_s": step_runs[name].metrics.settling_s,
-                "settling_cycle_s": m.settling_s,
-                "leveling_error_mm": 1e3 * m.peak_dy_m,
-                "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J": J,
-            })
-        summary = pd.DataFrame(rows)
-        for name, sim, _, _ in cases:
-            side = make_sidecar(kind="simulation", units=SIM_UNITS,
-                                parameters=params.to_dict(), case=name, leg=leg,
-                                solver=sim.solver, solver_wall_s=sim.solver_wall_s,
-                                options=sim.options)
-            frame = sim.to_dataframe()
-            if name == "lqg":
-                # the LQG file also holds the valve command and the estimates
-                side["kind"] = "lqg_run"
-                side["units"] = {**SIM_UNITS, **LQG_EXTRA_UNITS}
-                frame = lqg_run.to_dataframe()
-            files.append(write_csv(out / f"sim_{name}.csv", frame, sidecar=side))
-        side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg,
-                            columns=_SUMMARY_MEANING, step_force_N=F_step,
-                            step_start_s=STEP_START, step_horizon_s=STEP_HORIZON)
-        files.append(write_csv(out / "summary.csv", summary, sidecar=side,
-                               allow_empty=("u_V", "J")))
-        compare_table = _compare_table(leg=leg, F_step=F_step, design=design,
-                                       passive_table=passive_table, lqg_part=lqg_part,
-                                       step_runs=step_runs)
-        side = make_sidecar(kind="compare", units=COMPARE_UNITS, leg=leg,
-                            scenarios={f"cycle_leg{leg}": "the bricklaying cycle's load on "
-                                       f"leg {leg}",
-                                       f"step_{F_step:.0f}N": "isolated step of the cycle's "
-                                       "largest shock force on the leg's static load"},
-                            note="J of every row: the LQR cost of the demo's LQG design")
-        files.append(write_csv(out / "compare.csv", compare_table, sidecar=side,
-                               allow_empty=("u_V",)))
-
-    with steps("figures"):
-        _save_fig(figs.trajectory_figure(traj, title="Bricklaying cycle: joint trajectory"),
-                  out / "trajectory.png", files)
-        _save_fig(figs.basewrench_figure(wrench.to_dataframe(), title="Base wrench"),
-                  out / "basewrench.png", files)
-        _save_fig(figs.legloads_figure(legs.to_dataframe(), title="Leg cylinder forces"),
-                  out / "legloads.png", files)
-        _save_fig(_pa_overlay(cases, leg), out / "pA_cases.png", files)
-        _save_fig(_step_overlay(step_runs, leg=leg, F_step=F_step, u_best=u_best),
-                  out / "pA_step.png", files)
-        freq = frequency_response(params, u=(1.0, 2.0, 5.0, 10.0), pA=(1e6,))  # Figure 7
-        _save_fig(figs.frequency_figure(
-            freq.to_frame(), sidecar={"inductance": params.tube.inductance},
-            title=("Damping index D(omega), paper Figure 7 (p_A = 1 MPa), "
-                   f"{params.tube.inductance} inductance, omega_n = {params.omega_n:.0f} rad/s")),
-                  out / "damping_index.png", files)
-        if passive_table is not None:
-            _save_fig(_tradeoff_figure(passive_table, lqg_part, sim_none=sim_none),
-                      out / "tradeoff.png", files)
-
-    timings = dict(steps.timings)
-    return DemoResult(out_dir=out, summary=summary, files=files, leg=leg, endurance=endurance,
-                      loads_table=loads_table,
-                      passive_table=passive_table, timings=timings, objects=objects)
+    steps = _Steps(log, total=7)
+    with staging_folder(out, prefix=".rbs-hsd-demo-") as stage:
+        with steps("bricklaying cycle (IK + timing), base wrench and leg loads"):
+            cycle = _cycle_stage(stage, files, n_bricks=n_bricks, t_end=t_end)
+        passive = _passive_stage(cycle.profile, passive_grid=passive_grid, steps=steps,
+                                 leg=cycle.leg)
+        with steps("LQG design and closed loop on the nonlinear plant"):
+            lqg = _lqg_stage(params=passive.params, profile=cycle.profile, seed=seed,
+                             passive=passive)
+        # the signed force of largest magnitude: an unloading shock stays one
+        F_step = float(cycle.profile.F[np.argmax(np.abs(cycle.profile.F))])
+        with warnings.catch_warnings():
+            warnings.simplefilter("always")
+            with steps(f"isolated step of the largest shock ({F_step:.0f} N): settling"):
+                step_runs = _step_stage(params=passive.params, W=cycle.profile.W,
+                                        F_step=F_step, u_best=lqg.u_best, design=lqg.design,
+                                        model=passive.model, seed=seed)
+        with steps("summary table and CSVs"):
+            summary, cases = _tables_stage(stage, files, cycle=cycle, passive=passive,
+                                           lqg=lqg, step_runs=step_runs, F_step=F_step)
+        with steps("figures"):
+            _figures_stage(stage, files, cycle=cycle, passive=passive, lqg=lqg,
+                           step_runs=step_runs, cases=cases, F_step=F_step)
+        files = replace_files(stage, out, files)
+    objects = {"trajectory": cycle.trajectory, "wrench": cycle.wrench, "legs": cycle.legs,
+               "profile": cycle.profile, "params": passive.params, "sim_none": passive.sim_none,
+               "passive_runs": passive.passive_runs, "design": lqg.design,
+               "lqg_run": lqg.lqg_run, "step_runs": step_runs}
+    return DemoResult(out_dir=out, summary=summary, files=files, leg=cycle.leg,
+                      endurance=cycle.endurance, loads_table=cycle.loads_table,
+                      passive_table=lqg.passive_table, timings=dict(steps.timings),
+                      objects=objects)
 
 
 _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MPa",
@@ -375,7 +490,7 @@ _SUMMARY_MEANING = {
 }
 """What each summary column means (also in the summary's sidecar)."""
 
-def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
+def _lqg_stage(*, params, profile, seed, passive: PassiveStage) -> LQGStage:
     """LQG design about the best fixed command, the passive grid's J, and the LQG run.
 
     The design's nominal valve command is the fixed command of least J under that same
@@ -386,10 +501,10 @@ def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     from lqg.compare import design_about_best_passive
     from lqg.cost import lqr_cost
 
-    chosen = design_about_best_passive(params, passive_runs, W=profile.W)
+    chosen = design_about_best_passive(params, passive.passive_runs, W=profile.W)
     design, Js = chosen.design, chosen.J_passive
     table = []
-    for u, sim in passive_runs.items():
+    for u, sim in passive.passive_runs.items():
         m = sim.metrics
         table.append({"u_V": u, "J": Js[u], "delta_p": m.delta_p,
                       "peak_pA": m.peak_pA, "peak_dy_m": m.peak_dy_m,
@@ -397,10 +512,9 @@ def _lqg_stage(*, params, profile, seed, passive_runs, sim_none) -> dict:
     passive_table = pd.DataFrame(table)
     best = passive_table.loc[passive_table["J"].idxmin()]
     lqg_run = simulate_lqg(design, profile=profile, seed=seed)
-    return {"design": design, "passive_table": passive_table, "u_best": float(best["u_V"]),
-            "passive_runs": passive_runs, "sim_none": sim_none,
-            "J_best": float(best["J"]), "J_none": lqr_cost(design, sim_none),
-            "lqg_sim": lqg_run.sim, "J_lqg": float(lqg_run.J), "lqg_run": lqg_run}
+    return LQGStage(design=design, passive_table=passive_table, u_best=float(best["u_V"]),
+                    J_best=float(best["J"]), J_none=lqr_cost(design, passive.sim_none),
+                    J_lqg=float(lqg_run.J), lqg_run=lqg_run)
 
 
 def _step_stage(*, params, W, F_step, u_best, design, model, seed) -> dict:
@@ -419,7 +533,8 @@ def _step_stage(*, params, W, F_step, u_best, design, model, seed) -> dict:
             for name in ("none", "passive", "lqg")}
 
 
-def _compare_table(*, leg, F_step, design, passive_table, lqg_part, step_runs) -> pd.DataFrame:
+def _compare_table(*, leg, F_step, passive: PassiveStage, lqg: LQGStage,
+                   step_runs) -> pd.DataFrame:
     """The demo's runs as a ``compare`` table (the columns of ``rbs-hsd lqg compare``).
 
     Scenario ``cycle_leg<N>``: no damper, every fixed command of the passive grid, LQG;
@@ -434,82 +549,14 @@ def _compare_table(*, leg, F_step, design, passive_table, lqg_part, step_runs) -
                 **run_metrics(sim, J=J).to_dict()}
 
     cycle = f"cycle_leg{leg}"
-    objects = lqg_part
-    rows = [row(cycle, "none", np.nan, objects["sim_none"], objects["J_none"])]
-    for u, sim in objects["passive_runs"].items():
+    table = lqg.passive_table
+    rows = [row(cycle, "none", np.nan, passive.sim_none, lqg.J_none)]
+    for u, sim in passive.passive_runs.items():
         rows.append(row(cycle, "passive", float(u), sim,
-                        float(passive_table.loc[passive_table["u_V"] == u, "J"].iloc[0])))
-    if objects.get("lqg_run") is not None:
-        rows.append(row(cycle, "lqg", np.nan, objects["lqg_run"].sim, objects["J_lqg"]))
+                        float(table.loc[table["u_V"] == u, "J"].iloc[0])))
+    rows.append(row(cycle, "lqg", np.nan, lqg.lqg_run.sim, lqg.J_lqg))
     step_name = f"step_{F_step:.0f}N"
     for controller, sim in step_runs.items():
-        u = float(objects["u_best"]) if controller == "passive" else np.nan
-        rows.append(row(step_name, controller, u, sim, lqr_cost(design, sim)))
+        u = lqg.u_best if controller == "passive" else np.nan
+        rows.append(row(step_name, controller, u, sim, lqr_cost(lqg.design, sim)))
     return pd.DataFrame(rows)[list(COMPARE_COLUMNS)]
-
-
-def _step_overlay(step_runs: dict, *, leg: int, F_step: float, u_best: float):
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, layout="constrained")
-    styles = {"none": "-", "passive": "--", "lqg": "-"}
-    for name, sim in step_runs.items():
-        label = f"{name} ({u_best:g} V)" if name == "passive" else name
-        label += f": settles in {sim.metrics.settling_s:.2f} s"
-        ls = styles.get(name, "-")
-        axes[0].plot(sim.t, sim.state("pA") / 1e6, ls, lw=0.9, label=label)
-        axes[1].plot(sim.t, 1e3 * (sim.state("y") - sim.state("y")[0]), ls, lw=0.9, label=name)
-    slowest = max(sim.metrics.settling_s for sim in step_runs.values())
-    axes[1].set_xlim(0.0, min(STEP_HORIZON, STEP_START + 1.3 * slowest + 0.3))
-    axes[0].set_ylabel("p_A (MPa, gauge)")
-    axes[1].set_ylabel("y - y(0) (mm)")
-    axes[1].set_xlabel("t (s)")
-    axes[0].set_title(f"Leg {leg}: isolated step of the cycle's largest shock, {F_step:.0f} N "
-                      "(settling: p_A within 2 % of its peak excursion)", fontsize=10)
-    axes[0].legend(fontsize=8)
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    return fig
-
-
-def _pa_overlay(cases, leg: int):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(9, 4.5), layout="constrained")
-    for name, sim, u, _ in cases:
-        label = name if not np.isfinite(u) else f"{name} ({u:g} V)"
-        ax.plot(sim.t, sim.state("pA") / 1e6, label=label, lw=0.9)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("p_A (MPa, gauge)")
-    ax.set_title(f"Actuator pressure of leg {leg}: no damper, best passive command, LQG")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    return fig
-
-
-def _tradeoff_figure(passive_table: pd.DataFrame, lqg_part: dict, *, sim_none=None):
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7.5, 5), layout="constrained")
-    ax.plot(1e3 * passive_table["peak_dy_m"], 100 * passive_table["delta_p"], "o-", ms=3,
-            label="passive, one point per fixed command")
-    for _, r in passive_table.iloc[[0, -1]].iterrows():
-        ax.annotate(f"{r['u_V']:g} V", (1e3 * r["peak_dy_m"], 100 * r["delta_p"]), fontsize=8,
-                    xytext=(4, 2), textcoords="offset points")
-    best = passive_table.loc[passive_table["J"].idxmin()]
-    ax.plot(1e3 * best["peak_dy_m"], 100 * best["delta_p"], "o", ms=9, mfc="none", mec="k",
-            label=f"passive, least J ({best['u_V']:g} V, J = {best['J']:.4g})")
-    sim = lqg_part.get("lqg_sim")
-    if sim is not None:
-        ax.plot(1e3 * sim.metrics.peak_dy_m, 100 * sim.metrics.delta_p, "r*", ms=12,
-                label=f"LQG (J = {lqg_part['J_lqg']:.4g})")
-    if sim_none is not None:
-        ax.plot(1e3 * sim_none.metrics.peak_dy_m, 100 * sim_none.metrics.delta_p, "kx", ms=8,
-                label=f"no damper (J = {lqg_part['J_none']:.4g})")
-    ax.set_xlabel("peak position deviation |y - y(0)|max over the cycle (mm)")
-    ax.set_ylabel("delta_p = (p_A,peak - p_set)/p_set (%)")
-    ax.set_title("Bricklaying cycle: passive trade-off, LQG and no damper\n"
-                 "(J = LQR cost of the LQG design, lower is better)", fontsize=10)
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    return fig

@@ -17,6 +17,7 @@ import datetime as _dt
 import json
 import math
 import os
+import shutil
 import subprocess
 import tempfile
 from collections.abc import Callable, Iterable, Mapping
@@ -158,6 +159,59 @@ def atomic_text_file(path: str | os.PathLike):
     (:func:`atomic_path`)."""
     with atomic_path(path) as tmp, tmp.open("w", newline="") as fh:
         yield fh
+
+
+@contextlib.contextmanager
+def staging_folder(out: str | os.PathLike, *, prefix: str):
+    """A fresh folder inside ``out`` for a run's files, removed when the block ends.
+
+    ``out`` is created if needed. A run interrupted earlier (even by SIGKILL) left a
+    staging folder and maybe a commit record (:func:`replace_files`): a recorded commit
+    is completed first (its files moved into ``out``), then every leftover folder with
+    ``prefix`` is removed.
+
+    Parameters
+    ----------
+    out : path-like
+        The output folder.
+    prefix : str
+        Name prefix of the staging folders of this kind of run (e.g. ``.rbs-hsd-demo-``).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for record in sorted(out.glob(prefix + "*.commit")):
+        _finish_commit(out, record)
+    for old in out.glob(prefix + "*"):
+        if old.is_dir():
+            shutil.rmtree(old, ignore_errors=True)
+    stage = Path(tempfile.mkdtemp(prefix=prefix, dir=out))
+    try:
+        yield stage
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _finish_commit(out: Path, record: Path) -> None:
+    stage = out / json.loads(record.read_text())["stage"]
+    if stage.is_dir():
+        for f in stage.iterdir():
+            f.replace(out / f.name)
+    record.unlink(missing_ok=True)
+
+
+def replace_files(stage: Path, out: Path, files) -> list[Path]:
+    """Move every file of ``stage`` into ``out`` as one commit; the new paths of ``files``.
+
+    A commit record is written (atomically) before the first move and removed after the
+    last; a run killed in between leaves the record, and the next
+    :func:`staging_folder` on ``out`` completes the moves before anything else. Renames
+    within one file system: no file is ever half-written in ``out``.
+    """
+    stage, out = Path(stage), Path(out)
+    record = out / f"{stage.name}.commit"
+    _atomic_write_text(record, json.dumps({"stage": stage.name}))
+    _finish_commit(out, record)
+    return [out / Path(f).relative_to(stage) for f in files]
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

@@ -22,8 +22,10 @@ import pytest
 from rbs_hsd.cli import main
 from rbs_hsd.errors import InputFileError
 from rbs_hsd.io import make_sidecar, write_csv
+from rbs_hsd.plotting import common as C
 from rbs_hsd.plotting import figures as F
 from rbs_hsd.plotting import read_plot_input
+from rbs_hsd.plotting import sweep_figures as SF
 from robot.trajectory import Trajectory
 
 OMEGA = 2.0 * math.pi * 0.5  # rad/s, joint motion frequency of the synthetic trajectory
@@ -424,7 +426,7 @@ def test_compare_figure_without_other_scenarios_has_no_bar_panel():
 
 def test_sweep_axes_from_metric_names_and_from_the_sidecar():
     frame = sweep_frame()
-    ins, mets = F.sweep_axes_names(frame)
+    ins, mets = SF.sweep_axes_names(frame)
     # run and seed are bookkeeping; seed is also constant
     assert ins == ["u_V", "shock_force_N", "motion"]
     assert mets == ["J", "delta_p", "peak_pA"]
@@ -484,8 +486,8 @@ def test_read_plot_input_reads_a_parquet_sweep(tmp_path):
 # ----------------------------------------------------------------- long series
 
 def test_envelope_keeps_every_sample_of_a_short_line():
-    np.testing.assert_array_equal(F.envelope_indices(np.zeros(F.MAX_LINE_POINTS)),
-                                  np.arange(F.MAX_LINE_POINTS))
+    np.testing.assert_array_equal(C.envelope_indices(np.zeros(C.MAX_LINE_POINTS)),
+                                  np.arange(C.MAX_LINE_POINTS))
 
 
 def test_long_line_is_thinned_but_keeps_its_peaks_and_ends():
@@ -497,7 +499,7 @@ def test_long_line_is_thinned_but_keeps_its_peaks_and_ends():
     frame = pd.DataFrame({"t": t, "W": 7500.0, "F": f})
     line = F.profile_figure(frame).axes[0].get_lines()[0]
     x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
-    assert len(y) <= F.MAX_LINE_POINTS + 2
+    assert len(y) <= C.MAX_LINE_POINTS + 2
     assert y.max() == pytest.approx(4.0) and y.min() == pytest.approx(-2.5)  # kN
     assert x[0] == 0.0 and x[-1] == 200.0 and np.all(np.diff(x) > 0)
     # the envelope is kept everywhere: in every 10 s window (several periods, many

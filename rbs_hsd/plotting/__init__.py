@@ -23,7 +23,6 @@ from rbs_hsd.plotting.figures import (
     profile_figure,
     sensitivity_figure,
     simulation_figure,
-    sweep_axes_names,
     sweep_figure,
     trajectory_figure,
 )
@@ -36,6 +35,7 @@ from rbs_hsd.plotting.files import (
     read_plot_input,
 )
 from rbs_hsd.plotting.kinds import KINDS, Detection, KindSpec, detect_kind, kind_from_columns
+from rbs_hsd.plotting.sweep_figures import sweep_axes_names
 
 __all__ = [
     "DEFAULT_DPI",

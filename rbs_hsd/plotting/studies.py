@@ -29,7 +29,7 @@ _LEG_NAMES = {1: "left front", 2: "right front", 3: "left rear", 4: "right rear"
 
 def _thin(t: np.ndarray, *series: np.ndarray) -> np.ndarray:
     """Sample indices keeping the envelope of every series (long cycles plot fast)."""
-    from rbs_hsd.plotting.figures import envelope_indices
+    from rbs_hsd.plotting.common import envelope_indices
 
     keep = np.unique(np.concatenate([envelope_indices(np.asarray(s)) for s in series]))
     return keep
@@ -52,7 +52,7 @@ def band_figure(band: LegLoadBand, *, title: str | None = None,
         2 x 2 grid laid out as the legs stand (front row 1, 2; rear row 3, 4): nominal
         W_i + F_i (kN, line) and the band min..max over the cases (kN, shaded).
     """
-    from rbs_hsd.plotting.figures import NotebookFigure
+    from rbs_hsd.plotting.common import NotebookFigure
 
     fig = NotebookFigure(figsize=figsize, layout="constrained")
     axes = fig.subplots(2, 2, sharex=True, sharey=True, squeeze=False)
@@ -107,7 +107,7 @@ def runs_figure(runs: Mapping[str, object], *, quantities: Sequence[str] = ("y",
     -------
     matplotlib.figure.Figure
     """
-    from rbs_hsd.plotting.figures import NotebookFigure
+    from rbs_hsd.plotting.common import NotebookFigure
 
     bad = [q for q in quantities if q not in RUN_QUANTITIES]
     if bad or not quantities:

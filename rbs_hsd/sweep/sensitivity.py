@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from rbs_hsd.errors import ParameterError, SolverError
@@ -177,74 +176,6 @@ def sensitivity(
     return SensitivityResult(table=table, runs=rows, baseline=baseline)
 
 
-def _fmt(v: float) -> str:
-    return f"{v:.3g}"
-
-
-def tornado_figure(table: pd.DataFrame, *, title: str | None = None,
-                   figsize: tuple[float, float] | None = None):
-    """Tornado chart of a sensitivity table, one panel per metric.
-
-    Two bars per parameter, side by side: the relative change of the metric (percent of
-    its baseline) with the parameter at the low end (blue) and at the high end (orange)
-    of its range, each labelled with its value; largest swing on top. A change beyond
-    +/-1000 % is drawn clipped there (its label gives the value); a range end whose run
-    failed is labelled "failed".
-
-    Parameters
-    ----------
-    table : pandas.DataFrame
-        :attr:`SensitivityResult.table` (or the CSV written from it).
-    title : str, optional
-        Figure title.
-    figsize : (float, float), optional
-        Figure size, inches.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    from matplotlib.figure import Figure
-
-    metrics = list(dict.fromkeys(table["metric"]))
-    n_par = table["parameter"].nunique()
-    fig = Figure(figsize=figsize or (4.8 * len(metrics), 0.55 * n_par + 1.8),
-                 layout="constrained")
-    axes = fig.subplots(1, len(metrics), squeeze=False)[0]
-    clip = 10.0  # relative change drawn at most +/-1000 %
-    for ax, m in zip(axes, metrics, strict=True):
-        t = table[table["metric"] == m].iloc[::-1]  # largest swing at the top
-        y = np.arange(len(t))
-        h = 0.38
-        for off, col, color, label in ((h / 2, "change_low", "tab:blue", "low end"),
-                                       (-h / 2, "change_high", "tab:orange", "high end")):
-            raw = pd.to_numeric(t[col], errors="coerce").to_numpy(float)
-            shown = 100 * np.clip(np.nan_to_num(raw, nan=0.0), -clip, clip)
-            ax.barh(y + off, shown, height=h, color=color, label=label)
-            for yy, v, s in zip(y + off, raw, shown, strict=True):
-                text = "failed" if not np.isfinite(v) else f"{100 * v:+.3g} %"
-                ax.annotate(text, (s, yy), xytext=(3 if s >= 0 else -3, 0),
-                            textcoords="offset points", va="center",
-                            ha="left" if s >= 0 else "right", fontsize=6.5)
-        ax.axvline(0, color="k", lw=0.8)
-        labels = [f"{r.parameter}: {_fmt(r.low)} .. {_fmt(r.high)} {r.unit}".rstrip()
-                  for r in t.itertuples()]
-        ax.set_yticks(y, labels, fontsize=8)
-        unit = str(t["metric_unit"].iloc[0]) if len(t) else ""
-        unit = "" if unit in ("1", "-", "nan") else f" {unit}"
-        base = float(t["baseline"].iloc[0]) if len(t) else float("nan")
-        ax.set_title(f"{m} (baseline {base:.4g}{unit})", fontsize=9)
-        ax.set_xlabel("change from baseline [%]")
-        ax.grid(axis="x", alpha=0.3)
-        lo, hi = ax.get_xlim()
-        pad = 0.25 * (hi - lo)  # room for the value labels
-        ax.set_xlim(lo - (pad if lo < 0 else 0.0), hi + pad)
-    axes[0].legend(fontsize=8, loc="lower right")
-    if title:
-        fig.suptitle(title)
-    return fig
-
-
 def tornado_png(result: SensitivityResult, path: str | os.PathLike, *,
                 title: str | None = None) -> Path:
     """Tornado chart (:func:`tornado_figure`) of a sensitivity result, as a PNG.
@@ -263,6 +194,8 @@ def tornado_png(result: SensitivityResult, path: str | os.PathLike, *,
     Path
         ``path``.
     """
+    from rbs_hsd.plotting.sweep_figures import tornado_figure
+
     fig = tornado_figure(result.table, title=title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

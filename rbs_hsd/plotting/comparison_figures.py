@@ -1,0 +1,233 @@
+"""Figures that compare settings and controllers: the comparison table and the demo summary."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from controllers.registry import controller_names, style_of
+from rbs_hsd.plotting.common import (  # noqa: F401
+    _FORCE_SCENARIO,
+    _LEG_NAMES,
+    _UNIT_SUFFIX,
+    BOOKKEEPING,
+    DEG_PER_RAD,
+    KN_PER_N,
+    KNOWN_METRICS,
+    LPM_PER_M3S,
+    MM_PER_M,
+    MPA_PER_PA,
+    PERCENT,
+    NotebookFigure,
+    _as_frame,
+    _col,
+    _decorate,
+    _figure,
+    _find_key,
+    _trace,
+    _trajectory_to_frame,
+    envelope_indices,
+)
+
+# --------------------------------------------------------------------------- compare
+
+def _feedback_controllers(frame: pd.DataFrame) -> list[str]:
+    """The non-fixed controllers of a comparison frame: registry order, then the rest."""
+    present = [c for c in dict.fromkeys(frame["controller"]) if c != "passive"]
+    known = [c for c in controller_names() if c in present]
+    return known + [c for c in present if c not in known]
+
+
+def _passive_best(passive: pd.DataFrame) -> pd.DataFrame:
+    """Per scenario, the passive row with the least J (the 'best fixed command')."""
+    scored = passive[np.isfinite(passive["J"].to_numpy(float))]
+    idx = scored.groupby("scenario", sort=False)["J"].idxmin()
+    return scored.loc[idx]
+
+
+def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
+                   figsize: tuple[float, float] | None = None) -> Figure:
+    """Controller comparison: delta_p against shock force, and the trade-off curve.
+
+    Parameters
+    ----------
+    data : DataFrame
+        One row per (scenario, controller, fixed command): ``scenario`` (``force_<N>``,
+        ``irregular``, ``robot``), ``controller`` (``none``, ``passive``, ``lqg``),
+        ``u_V`` (V, passive only), ``J`` (1), ``delta_p`` (1, Eq. 79 on p_A),
+        ``peak_pA`` (Pa), ``peak_dy_m`` (m), ``settling_s`` (s), ``rms_y`` (m),
+        ``min_pB`` (Pa), ``energy_J`` (J).
+    sidecar, title, figsize
+        As in :func:`trajectory_figure`.
+
+    Returns
+    -------
+    Figure
+        First axes (when there are ``force_<N>`` scenarios), the Figure 22 analogue:
+        delta_p (%) against shock force (N, log), one thin line per fixed command
+        (coloured by u, with a colour bar), a bold line for the passive setting of
+        least J, and lines for ``none`` and ``lqg``. Next (when there are other
+        scenarios) grouped bars of delta_p for them. Last, the passive trade-off:
+        delta_p (%) against peak position deviation (mm), one curve per scenario
+        (one point per fixed command), the LQG point as a star and no damper as a
+        cross, in the scenario's colour.
+    """
+    frame = _as_frame(data, "compare").copy()
+    frame["scenario"] = frame["scenario"].astype(str)
+    frame["controller"] = frame["controller"].astype(str)
+    force = frame["scenario"].map(
+        lambda s: float(m.group(1)) if (m := _FORCE_SCENARIO.match(s)) else np.nan)
+    frame["force_N"] = force
+    frame["u_V"] = pd.to_numeric(frame["u_V"], errors="coerce")  # empty for none / lqg
+    shocks = frame[force.notna()]
+    others = frame[force.isna()]
+    panels = int(len(shocks) > 0) + int(len(others) > 0) + 1
+    fig, axes = _figure(panels, figsize=figsize, default=(9.0, 3.6 * panels), sharex=False)
+    axes = list(axes[:, 0])
+    dp = "delta_p = (p_A,peak − p_set)/p_set [%]"
+
+    if len(shocks):
+        ax = axes.pop(0)
+        passive = shocks[shocks["controller"] == "passive"]
+        if len(passive):
+            import matplotlib as mpl
+
+            u_values = np.sort(passive["u_V"].unique())
+            norm = mpl.colors.Normalize(vmin=u_values.min(), vmax=max(u_values.max(),
+                                                                      u_values.min() + 1e-9))
+            cmap = mpl.colormaps["viridis"]
+            for u in u_values:
+                g = passive[passive["u_V"] == u].sort_values("force_N")
+                ax.plot(g["force_N"], g["delta_p"] * PERCENT, color=cmap(norm(u)), lw=0.7,
+                        alpha=0.8)
+            fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
+                         label="passive u [V]")
+            best = _passive_best(passive).sort_values("force_N")
+            ax.plot(best["force_N"], best["delta_p"] * PERCENT, "o-", color="tab:blue", lw=2.0,
+                    label="passive, least J")
+        for i, ctrl in enumerate(_feedback_controllers(shocks)):
+            g = shocks[shocks["controller"] == ctrl].sort_values("force_N")
+            label, style = style_of(ctrl, i)
+            ax.plot(g["force_N"], g["delta_p"] * PERCENT, lw=1.6, label=label, **style)
+        ax.set_xscale("log")
+        ax.set_xlabel("shock force (rectangular pulse) [N]")
+        ax.set_ylabel(dp)
+        ax.set_title("pressure rise against shock force (Figure 22 analogue)", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+        ax.grid(True, which="both", alpha=0.3)
+
+    if len(others):
+        ax = axes.pop(0)
+        names = list(dict.fromkeys(others["scenario"]))
+        ctrls = _feedback_controllers(others)
+        cases = [("passive", "passive, least J")] + [(c, style_of(c, i)[0])
+                                                     for i, c in enumerate(ctrls)]
+        best = _passive_best(others[others["controller"] == "passive"])
+        width = 0.8 / len(cases)
+        for k, (ctrl, label) in enumerate(cases):
+            rows = best if ctrl == "passive" else others[others["controller"] == ctrl]
+            vals = [rows.loc[rows["scenario"] == s, "delta_p"] for s in names]
+            vals = [float(v.iloc[0]) * PERCENT if len(v) else np.nan for v in vals]
+            color = style_of(ctrl, k)[1]["color"]
+            ax.bar(np.arange(len(names)) + (k - (len(cases) - 1) / 2) * width, vals, width,
+                   label=label, color=color)
+        ax.set_xticks(np.arange(len(names)), names)
+        ax.set_ylabel(dp)
+        ax.set_title("other load scenarios", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+        ax.grid(True, axis="y", alpha=0.3)
+
+    ax = axes.pop(0)
+    colors = [f"C{i}" for i in range(10)]
+    scen_names = list(dict.fromkeys(frame["scenario"]))
+    for i, s in enumerate(scen_names):
+        c = colors[i % len(colors)]
+        g = frame[frame["scenario"] == s]
+        pas = g[g["controller"] == "passive"].sort_values("u_V")
+        if len(pas):
+            ax.plot(pas["peak_dy_m"].abs() * MM_PER_M, pas["delta_p"] * PERCENT, ".-", color=c,
+                    lw=1.0, label=s)
+            first, last = pas.iloc[0], pas.iloc[-1]
+            for row in (first, last):
+                ax.annotate(f"{float(row['u_V']):g} V",
+                            (abs(row["peak_dy_m"]) * MM_PER_M, row["delta_p"] * PERCENT),
+                            fontsize=6, color=c, xytext=(3, 3), textcoords="offset points")
+        for j, ctrl in enumerate(_feedback_controllers(g)):
+            r = g[g["controller"] == ctrl]
+            style = style_of(ctrl, j)[1]
+            ax.plot(r["peak_dy_m"].abs() * MM_PER_M, r["delta_p"] * PERCENT, ls="none",
+                    marker=style["marker"], ms=style["ms"], color=c,
+                    label=None if len(pas) else f"{s} ({ctrl})")
+    x = frame["peak_dy_m"].abs().to_numpy(float)
+    y = frame["delta_p"].to_numpy(float)
+    if (x > 0).all() and (y > 0).all() and x.max() / x.min() > 20 and y.max() / y.min() > 20:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.set_xlabel("peak position deviation |Δy|max [mm]")
+    ax.set_ylabel(dp)
+    ax.set_title("passive trade-off (one point per fixed command; ★ LQG, × no damper)",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="best", ncol=2)
+    ax.grid(True, which="both", alpha=0.3)
+    _decorate(fig, title=title, sidecar=sidecar)
+    return fig
+
+
+
+
+def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
+                        title: str | None = None,
+                        figsize: tuple[float, float] | None = None) -> Figure:
+    """The demo's summary: one bar panel per figure of merit, one bar per case.
+
+    Parameters
+    ----------
+    data : DataFrame
+        ``rbs-hsd demo``'s ``summary.csv``: ``case`` (none, passive, lqg), ``u_V`` (V),
+        ``peak_pA_MPa`` (MPa), ``delta_p`` (1), ``settling_shock_s`` and
+        ``settling_cycle_s`` (s, when present), ``leveling_error_mm`` (mm),
+        ``min_pB_MPa`` (MPa), ``energy_J`` (J), ``J`` (1, LQR cost).
+    sidecar, title, figsize
+        As in :func:`trajectory_figure`.
+
+    Returns
+    -------
+    Figure
+        Bars of delta_p (%), settling after the isolated step (s), leveling error (mm),
+        minimum p_B (MPa), dissipated energy (J) and J (log scale), each bar labelled.
+    """
+    frame = _as_frame(data, "demo_summary")
+    panels = [("delta_p", "delta_p on p_A [%]", PERCENT),
+              ("settling_shock_s", "settling after the step [s]", 1.0),
+              ("leveling_error_mm", "leveling error [mm]", 1.0),
+              ("min_pB_MPa", "min p_B [MPa]", 1.0),
+              ("energy_J", "dissipated energy [J]", 1.0),
+              ("J", "J (LQR cost) [-]", 1.0)]
+    panels = [p for p in panels if p[0] in frame.columns]
+    ncols = 3
+    nrows = math.ceil(len(panels) / ncols)
+    fig, axes = _figure(nrows, ncols, figsize=figsize, default=(10.0, 3.0 * nrows + 0.6),
+                        sharex=False)
+    cases = [str(c) for c in frame["case"]]
+    u = pd.to_numeric(frame.get("u_V", pd.Series([np.nan] * len(frame))), errors="coerce")
+    labels = [f"{c}\n({v:g} V)" if np.isfinite(v) else c for c, v in zip(cases, u, strict=True)]
+    colors = [style_of(c, i)[1]["color"] for i, c in enumerate(cases)]
+    flat = list(axes.ravel())
+    for ax, (col, label, scale) in zip(flat, panels, strict=False):
+        vals = pd.to_numeric(frame[col], errors="coerce").to_numpy(float) * scale
+        bars = ax.bar(range(len(cases)), vals, color=colors)
+        ax.bar_label(bars, labels=[f"{v:.3g}" for v in vals], fontsize=7)
+        ax.set_xticks(range(len(cases)), labels, fontsize=8)
+        ax.set_title(label, fontsize=9)
+        if col == "J" and np.all(vals > 0):
+            ax.set_yscale("log")
+        ax.grid(True, axis="y", alpha=0.3)
+    for ax in flat[len(panels):]:
+        ax.set_visible(False)
+    _decorate(fig, title=title, sidecar=sidecar)
+    return fig
