@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -57,6 +58,9 @@ from hydraulics.plant import assemble_plant
 from hydraulics.simulate import SimResult, profile_arrays
 from hydraulics.valve import ValveLaw
 from rbs_hsd.errors import DesignError, ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from lqg.cost import RunMetrics
 
 #: Largest valve resistance the estimator's time update believes, in units of R_nom.
 ESTIMATOR_R_MAX = 1.5
@@ -105,7 +109,7 @@ class LQGRun:
     w: np.ndarray
     w_realised: np.ndarray
     J: float
-    metrics: object
+    metrics: RunMetrics
     seed: int
     settings: dict
 

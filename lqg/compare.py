@@ -33,6 +33,7 @@ import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -41,6 +42,9 @@ from hydraulics.params import HSDParams
 from loads.profiles import LoadProfile
 from loads.scenarios import FORCES, ROBOT_WINDOW, load_cases, robot_window
 from rbs_hsd.errors import ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from lqg.design import LQGDesign
 
 COLUMNS = ("scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
            "settling_s", "rms_y", "min_pB", "energy_J")
@@ -145,7 +149,7 @@ class BestPassiveDesign:
         Fixed command (V) -> J (-) of its passive run under ``design``.
     """
 
-    design: object
+    design: LQGDesign
     J_passive: dict
 
 

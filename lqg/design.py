@@ -20,7 +20,7 @@ The loop a simulation runs each sample k (filter form, the default)::
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import control
 import numpy as np
@@ -47,6 +47,9 @@ from lqg.riccati import KalmanGains, LQRResult, check_symmetric_psd, dlqe_checke
 from lqg.semiactive import ClippedOptimal
 from lqg.weights import Weights, bryson
 from rbs_hsd.errors import DesignError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from hydraulics.model import HSDModel
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,7 @@ class LQGDesign:
         design states.
     """
 
-    model: object
+    model: HSDModel
     op: OperatingPoint
     lin: Linearisation
     red: ReducedModel

@@ -26,12 +26,26 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from lqg.compare import PASSIVE_GRID as COMPARE_PASSIVE_GRID
 from rbs_hsd.constants import GRAVITY
+
+if TYPE_CHECKING:  # pragma: no cover
+    from hydraulics.model import HSDModel
+    from hydraulics.params import HSDParams
+    from hydraulics.simulate import SimResult
+    from loads.legloads import LegLoads
+    from loads.platform import Platform
+    from loads.profiles import LoadProfile
+    from lqg.closed_loop import LQGRun
+    from lqg.design import LQGDesign
+    from robot.model import RobotModel
+    from robot.trajectory import Trajectory
+    from robot.wrench import BaseWrench
 
 """Gravity, m/s^2 (Pinocchio's default, as in the base wrench)."""
 
@@ -215,13 +229,13 @@ def check_demo_arguments(*, out_dir, n_bricks, t_end, passive_grid, seed) -> Non
 class CycleStage:
     """The robot side of the demo: cycle, base wrench, leg loads, the leg simulated."""
 
-    robot: object
-    trajectory: object
-    platform: object
-    wrench: object
-    legs: object
+    robot: RobotModel
+    trajectory: Trajectory
+    platform: Platform
+    wrench: BaseWrench
+    legs: LegLoads
     leg: int
-    profile: object
+    profile: LoadProfile
     loads_table: pd.DataFrame
     endurance: pd.DataFrame
 
@@ -230,9 +244,9 @@ class CycleStage:
 class PassiveStage:
     """The leg without damper and at every fixed command of the grid."""
 
-    params: object
-    model: object
-    sim_none: object
+    params: HSDParams
+    model: HSDModel
+    sim_none: SimResult
     passive_runs: dict
 
 
@@ -240,13 +254,13 @@ class PassiveStage:
 class LQGStage:
     """The LQG design about the least-J fixed command, the grid's J and the LQG run."""
 
-    design: object
+    design: LQGDesign
     passive_table: pd.DataFrame
     u_best: float
     J_best: float
     J_none: float
     J_lqg: float
-    lqg_run: object
+    lqg_run: LQGRun
 
 
 def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:

@@ -11,27 +11,13 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from controllers.registry import controller_names, style_of
-from rbs_hsd.plotting.common import (  # noqa: F401
+from rbs_hsd.plotting.common import (
     _FORCE_SCENARIO,
-    _LEG_NAMES,
-    _UNIT_SUFFIX,
-    BOOKKEEPING,
-    DEG_PER_RAD,
-    KN_PER_N,
-    KNOWN_METRICS,
-    LPM_PER_M3S,
     MM_PER_M,
-    MPA_PER_PA,
     PERCENT,
-    NotebookFigure,
     _as_frame,
-    _col,
     _decorate,
     _figure,
-    _find_key,
-    _trace,
-    _trajectory_to_frame,
-    envelope_indices,
 )
 
 # --------------------------------------------------------------------------- compare

@@ -9,27 +9,18 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from rbs_hsd.plotting.common import (  # noqa: F401
-    _FORCE_SCENARIO,
-    _LEG_NAMES,
-    _UNIT_SUFFIX,
-    BOOKKEEPING,
+from rbs_hsd.plotting.common import (
     DEG_PER_RAD,
     KN_PER_N,
-    KNOWN_METRICS,
     LPM_PER_M3S,
     MM_PER_M,
     MPA_PER_PA,
-    PERCENT,
-    NotebookFigure,
     _as_frame,
     _col,
     _decorate,
     _figure,
     _find_key,
     _trace,
-    _trajectory_to_frame,
-    envelope_indices,
 )
 
 # --------------------------------------------------------------------------- frequency

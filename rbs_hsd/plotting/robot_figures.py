@@ -8,27 +8,15 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from rbs_hsd.errors import InputFileError
-from rbs_hsd.plotting.common import (  # noqa: F401
-    _FORCE_SCENARIO,
+from rbs_hsd.plotting.common import (
     _LEG_NAMES,
-    _UNIT_SUFFIX,
-    BOOKKEEPING,
     DEG_PER_RAD,
     KN_PER_N,
-    KNOWN_METRICS,
-    LPM_PER_M3S,
-    MM_PER_M,
-    MPA_PER_PA,
-    PERCENT,
-    NotebookFigure,
     _as_frame,
     _col,
     _decorate,
     _figure,
-    _find_key,
     _trace,
-    _trajectory_to_frame,
-    envelope_indices,
 )
 from rbs_hsd.plotting.kinds import joint_count
 
