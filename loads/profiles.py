@@ -70,7 +70,7 @@ class LoadProfile:
         if t.size > 1 and (np.diff(t) <= 0).any():
             raise ParameterError("t must be strictly increasing")
         object.__setattr__(self, "t", t)
-        object.__setattr__(self, "F", F)
+        object.__setattr__(self, "F", F + 0.0)  # -0.0 (a negative amplitude times 0) -> 0.0
         object.__setattr__(self, "W", float(self.W))
 
     @property

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import re
 import sys
 
 from rbs_hsd import __version__
@@ -41,9 +43,22 @@ def _available() -> dict[str, tuple[str, str]]:
     return out
 
 
+class Parser(argparse.ArgumentParser):
+    """ArgumentParser that reads every negative number as a value, ``-1e5`` included.
+
+    argparse takes a token that starts with ``-`` for an option unless it looks like a
+    negative number, and its test misses the exponent form; the sub-command parsers
+    inherit this class (``add_subparsers`` uses the parent's class).
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$")
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The argument parser; with ``only`` just that sub-command is built (imported)."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="rbs-hsd",
         description=(
             "Hydraulic lifting-and-leveling legs of a robotic bricklaying system. "
@@ -70,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0 if not argv else 2
     try:
+        _check_paths(args)
         return int(args.func(args) or 0)
     except RbsHsdError as exc:
         print(f"rbs-hsd {args.command}: error: {exc}", file=sys.stderr)
@@ -77,6 +93,31 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (``rbs-hsd lqg design | head -1``): stop quietly, as Unix
+        # tools do; point stdout at /dev/null so the interpreter's final flush is silent
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    except OSError as exc:
+        # a file the command could not read or write (permissions, a full disk, ...)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"rbs-hsd {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+#: Flags of input files, checked before any work (a folder, or the output itself).
+_INPUT_FLAGS = {"trajectory": "--trajectory", "loads": "--loads", "profile": "--profile",
+                "platform": "--platform", "params": "--params", "urdf": "--urdf",
+                "check": "--check", "file": "FILE"}
+
+
+def _check_paths(args) -> None:
+    from rbs_hsd.io import check_paths
+
+    inputs = {flag: getattr(args, name) for name, flag in _INPUT_FLAGS.items()
+              if isinstance(getattr(args, name, None), str)}
+    check_paths(output=getattr(args, "output", None), inputs=inputs)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,7 +3,8 @@
 Every file the project writes gets a sidecar ``<name>.json`` (so ``L.csv`` ->
 ``L.csv.json``) recording the units of each column, the package version, the git
 commit when run from a checkout, and every parameter used, so a run can be repeated.
-CSV floats are written in full round-trip precision (``%.17g``).
+CSV floats are written in their shortest round-trip form (``0.511``, not
+``0.51100000000000001``; Python's ``repr``), negative zero as ``0``.
 
 Writes are atomic: the data go to a temporary file in the same folder that is renamed
 into place only when complete, so a failing run leaves no partial output.
@@ -30,7 +31,58 @@ import pandas as pd
 from rbs_hsd import __version__
 from rbs_hsd.errors import InputFileError
 
-FLOAT_FORMAT = "%.17g"
+FLOAT_FORMAT = None
+"""pandas ``float_format`` of every CSV: None is the shortest round-trip repr."""
+
+
+def _plain_zero(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with -0.0 written as 0.0 (adding +0.0 turns -0.0 into +0.0, IEEE 754)."""
+    floats = frame.select_dtypes(include="floating").columns
+    if len(floats) == 0:
+        return frame
+    out = frame.copy()
+    out[floats] = out[floats] + 0.0
+    return out
+
+
+def check_paths(*, output: str | os.PathLike | None, inputs: Mapping[str, Any],
+                output_flag: str = "-o") -> None:
+    """Refuse an output or input path a command cannot use, before any work.
+
+    Parameters
+    ----------
+    output : path-like or None
+        The file the command will write.
+    inputs : mapping
+        Flag -> path of each input file given (None values are skipped).
+    output_flag : str
+        How the output is named in messages.
+
+    Raises
+    ------
+    InputFileError
+        An input that is a folder; an output that is a folder, that is one of the inputs
+        (the same file by any path), or whose folder cannot be written.
+    """
+    given = {flag: Path(p) for flag, p in inputs.items() if p is not None}
+    for flag, p in given.items():
+        if p.is_dir():
+            raise InputFileError(f"{flag} {p}: is a folder, not a file")
+    if output is None:
+        return
+    out = Path(output)
+    if out.is_dir():
+        raise InputFileError(f"{output_flag} {out}: is a folder; give a file name")
+    for flag, p in given.items():
+        same = out.exists() and p.exists() and out.samefile(p)
+        if same or out.resolve() == p.resolve():
+            raise InputFileError(f"{output_flag} {out}: is the input {flag} {p}; "
+                                 "write the result to another file")
+    folder = out.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise InputFileError(f"{output_flag} {out}: cannot write in {folder}")
 
 
 def sidecar_path(path: str | os.PathLike) -> Path:
@@ -264,7 +316,8 @@ def write_csv(
     bad = [c for c in nan_cols if c not in set(allow_empty)]
     if bad:
         raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
-    text = frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n")
+    text = _plain_zero(frame).to_csv(index=False, float_format=FLOAT_FORMAT,
+                                     lineterminator="\n")
     _atomic_write_text(path, text)
     _atomic_write_text(sidecar_path(path), json.dumps(to_jsonable(sidecar), indent=2) + "\n")
     return path
@@ -308,8 +361,8 @@ def write_csv_chunks(
             if frame.select_dtypes(include="number").isna().any().any():
                 bad = frame.columns[frame.isna().any()].tolist()
                 raise ValueError(f"refusing to write NaN values to {path} (columns {bad})")
-            frame.to_csv(fh, index=False, header=fh.tell() == 0,
-                         float_format=FLOAT_FORMAT, lineterminator="\n")
+            _plain_zero(frame).to_csv(fh, index=False, header=fh.tell() == 0,
+                                      float_format=FLOAT_FORMAT, lineterminator="\n")
         if columns is None:
             raise ValueError(f"{path}: no data to write (no chunks)")
         side = sidecar() if callable(sidecar) else sidecar

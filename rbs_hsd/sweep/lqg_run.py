@@ -51,7 +51,7 @@ LQG_PARAMETERS: dict[str, ParamInfo] = {
     "payload": ParamInfo("kg", "brick mass carried by the robot (robot pipeline)", None,
                          (0.0, 25.0)),
     "profile": ParamInfo("-", "robot velocity profile: none (pulse), quintic, minimum_jerk, "
-                              "trapezoidal", None),
+                              "trapezoidal", None, choices=MOTION_PROFILES),
     **HYDRAULIC_PARAMETERS,
     "tau": ParamInfo("s", "valve spool lag (assumed)", "valve.tau", (0.0, 0.1), (0.0, 0.02)),
 }

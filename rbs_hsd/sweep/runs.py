@@ -87,6 +87,8 @@ class ParamInfo:
     plausible : (float, float) or None
         Plausible range of an assumed (unknown) parameter, for the sensitivity study;
         None for parameters the paper gives.
+    choices : tuple of str or None
+        The values of a named (non-numeric) parameter; None for a number.
     """
 
     unit: str
@@ -94,6 +96,7 @@ class ParamInfo:
     target: str | None
     bounds: tuple[float, float] = (-math.inf, math.inf)
     plausible: tuple[float, float] | None = None
+    choices: tuple[str, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -169,9 +172,18 @@ class RunSpec:
         for name, v in point.items():
             self.check_name(name)
             info = self.parameters.get(name)
-            if info is not None and not isinstance(v, str):
+            if info is not None and info.choices is not None:
+                if str(v) not in info.choices:
+                    raise ParameterError(f"parameter {name} = {v!r} is not one of "
+                                         f"{', '.join(info.choices)}")
+            elif info is not None:
+                try:
+                    fv = float(v)
+                except (TypeError, ValueError):
+                    raise ParameterError(f"parameter {name} = {v!r} must be a number "
+                                         f"({info.unit})") from None
                 lo, hi = info.bounds
-                if not (lo <= float(v) <= hi):
+                if not (lo <= fv <= hi):
                     raise ParameterError(
                         f"parameter {name} = {v!r} {info.unit} is outside its admissible range "
                         f"[{lo:g}, {hi:g}] {info.unit}"
@@ -337,7 +349,7 @@ PASSIVE_PARAMETERS: dict[str, ParamInfo] = {
     "payload": ParamInfo("kg", "brick mass carried by the robot (robot window; > 0)", None,
                          (1e-3, 25.0)),
     "profile": ParamInfo("-", "robot velocity profile: none (rectangular pulse), quintic, "
-                              "minimum_jerk, trapezoidal", None),
+                              "minimum_jerk, trapezoidal", None, choices=MOTION_PROFILES),
     "F": ParamInfo("N", "shock force amplitude (rectangular pulse)", None, (-1e5, 1e5)),
     "t_end": ParamInfo("s", "simulated horizon", None, (0.2, 60.0)),
     "pulse_s": ParamInfo("s", "duration of the shock pulse", None, (1e-3, 60.0)),
