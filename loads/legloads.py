@@ -22,6 +22,7 @@ to the wrench samples: no per-sample Python work.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -206,7 +207,47 @@ def _as_wrench(wrench) -> np.ndarray:
     return w
 
 
+
+class TensionWarning(UserWarning):
+    """A leg carries a tension (negative) static load: it would lift off its foot."""
+
+
+def check_static_loads(W: np.ndarray, *, platform: Platform, allow_tension: bool = False) -> None:
+    """Refuse (or warn about) static leg loads that put a leg in tension.
+
+    A leg's foot can only push: a negative static load W_i (N, compression positive) means
+    the weight sits outside the support polygon of the legs for this platform and robot
+    pose, and the platform would tip.
+
+    Parameters
+    ----------
+    W : ndarray (4,)
+        Static leg loads, N.
+    platform : Platform
+        Named in the message (its source file).
+    allow_tension : bool
+        Warn (:class:`TensionWarning`) instead of raising.
+
+    Raises
+    ------
+    ParameterError
+        A leg in tension (leg, load in kN, the platform's source).
+    """
+    bad = [i for i in range(4) if not W[i] > 0.0]
+    if not bad:
+        return
+    names = {1: "left front", 2: "right front", 3: "left rear", 4: "right rear"}
+    which = ", ".join(f"leg {i + 1} ({names[i + 1]}) W{i + 1} = {W[i] / 1e3:.3g} kN" for i in bad)
+    src = getattr(platform, "source", None) or "the platform"
+    msg = (f"{src}: the static loads put {which} in tension (a foot can only push): the "
+           "weight lies outside the legs; check the masses' positions and the robot base")
+    if allow_tension:
+        warnings.warn(msg, TensionWarning, stacklevel=3)
+        return
+    raise ParameterError(msg)
+
 def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench=None,
+              allow_tension: bool = False,
               g: float = G, meta: dict | None = None) -> LegLoads:
     """Leg loads from base wrench samples.
 
@@ -249,6 +290,7 @@ def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench
         raise ParameterError(f"static_wrench must have shape (6,), got {w0.shape}")
     lm = leg_load_map(platform=platform, g=g)
     W = lm.gain @ w0 + lm.offset
+    check_static_loads(W, platform=platform, allow_tension=allow_tension)
     F = (w - w0) @ lm.gain.T
     info = {"platform": platform.to_dict(), "g": g, "static_wrench": w0.tolist()}
     info.update(meta or {})
@@ -268,7 +310,8 @@ def _rest_trajectory(trajectory: Trajectory) -> Trajectory:
 def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
                               platform: Platform | None = None, payload: Payload | None = None,
                               chunk: int = DEFAULT_CHUNK, method: str = "fixed",
-                              gravity: float = G, n_threads: int = 1) -> LegLoads:
+                              gravity: float = G, n_threads: int = 1,
+                              allow_tension: bool = False) -> LegLoads:
     """Leg loads over a joint trajectory, computed chunk by chunk.
 
     Parameters
@@ -293,6 +336,9 @@ def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
         m/s^2, for the robot and the platform's own weight.
     n_threads : int
         Threads of the free-flyer RNEA.
+    allow_tension : bool
+        Warn instead of refusing static loads that put a leg in tension
+        (:func:`check_static_loads`).
 
     Returns
     -------
@@ -308,6 +354,7 @@ def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
     lm = leg_load_map(platform=platform, g=gravity)
     w0 = base_wrench(robot, _rest_trajectory(trajectory), payload=payload, method=method,
                      gravity=gravity).wrench[0]
+    check_static_loads(lm.gain @ w0 + lm.offset, platform=platform, allow_tension=allow_tension)
     F = np.empty((trajectory.n_samples, 4))
     gain_t = lm.gain.T
     lo = 0
@@ -328,7 +375,7 @@ def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
 def iter_leg_loads(robot: RobotModel, trajectories: Iterable[Trajectory], *,
                    platform: Platform | None = None, payload: Payload | None = None,
                    method: str = "fixed", gravity: float = G,
-                   n_threads: int = 1) -> Iterator[LegLoads]:
+                   n_threads: int = 1, allow_tension: bool = False) -> Iterator[LegLoads]:
     """Leg loads of a long trajectory given as consecutive pieces (bounded memory).
 
     Same results as :func:`leg_loads_from_trajectory` on the joined trajectory: W comes
@@ -359,6 +406,7 @@ def iter_leg_loads(robot: RobotModel, trajectories: Iterable[Trajectory], *,
             w0 = base_wrench(robot, _rest_trajectory(piece), payload=payload, method=method,
                              gravity=gravity).wrench[0]
             W = lm.gain @ w0 + lm.offset
+            check_static_loads(W, platform=platform, allow_tension=allow_tension)
             meta = {"platform": platform.to_dict(), "g": gravity, "method": method,
                     "robot": robot.describe(), "static_wrench": w0.tolist(),
                     "payload": None if payload is None else payload.describe()}

@@ -444,6 +444,12 @@ def reduce_invariants(lin: Linearisation) -> ReducedModel:
                         output_units=out_units, A=Az, B=Bz, G=Gz, H=Hz, sys=sysz)
 
 
+#: Largest time constant of a mode exempt from the T_p check because it decays within a
+#: sample, s: faster than the default real-time sample (1 ms), such a mode (e.g. the stiff
+#: closed-chamber actuator mode, -7200 +/- 12900j 1/s, when the accumulator sits on its
+#: seat) settles by itself before any sampled controller could act on it.
+FAST_MODE_TAU = 1e-3
+
 def classify_modes(red: ReducedModel, lin: Linearisation, Tp: float) -> tuple[Mode, ...]:
     """Label the continuous modes of the design model (for the T_p check and reports).
 
@@ -495,8 +501,9 @@ def check_sampling(modes: tuple[Mode, ...], Tp: float) -> None:
     Parameters
     ----------
     modes : tuple of Mode
-        From :func:`classify_modes` (eigenvalues in 1/s); the "line/valve" mode and
-        modes flagged ``decays_within_sample`` are exempt.
+        From :func:`classify_modes` (eigenvalues in 1/s); the "line/valve" mode is
+        exempt, and so is a mode that decays within a sample with a time constant of
+        at most :data:`FAST_MODE_TAU`.
     Tp : float
         Sampling time, s.
 
@@ -507,8 +514,8 @@ def check_sampling(modes: tuple[Mode, ...], Tp: float) -> None:
     Raises
     ------
     DesignError
-        T_p not positive/finite, or an actuator or accumulator mode that does not
-        decay within a sample has |lambda| T_p > TP_RULE (the message names every such
+        T_p not positive/finite, or a non-exempt actuator or accumulator mode has
+        |lambda| T_p > TP_RULE (the message names every such
         mode and the longest admissible T_p).
     """
     if not (np.isfinite(Tp) and Tp > 0):
@@ -516,7 +523,13 @@ def check_sampling(modes: tuple[Mode, ...], Tp: float) -> None:
     # The line/valve mode is exempt at every T_p, not only when it decays within a
     # sample: it is a stable real mode the controller does not act on, and ZOH is exact
     # for it; refusing it would refuse T_p = 0.1 ms while accepting 1 ms.
-    bad = [m for m in modes if m.kind != "line/valve" and not m.decays_within_sample
+    # A mode that decays within a sample is exempt only if it is also fast in absolute
+    # terms (time constant <= FAST_MODE_TAU): otherwise a long T_p would make the modes
+    # the controller must act on "decay within a sample" (at T_p = 1 s the actuator mode,
+    # -8 +/- 107j 1/s, turns 17 times per sample) and pass the check that T_p = 0.1 s
+    # fails. With the bound the check is monotone in T_p.
+    bad = [m for m in modes if m.kind != "line/valve"
+           and not (m.decays_within_sample and -m.eigenvalue.real * FAST_MODE_TAU >= 1.0)
            and abs(m.eigenvalue) * Tp > TP_RULE]
     if bad:
         bad = sorted(bad, key=lambda m: -abs(m.eigenvalue))

@@ -88,3 +88,51 @@ def test_a_closed_pipe_stops_quietly():
     code = p.wait(timeout=120)
     assert "Traceback" not in err and "BrokenPipe" not in err, err
     assert code == 141  # 128 + SIGPIPE, as a Unix tool killed by the closed pipe
+
+
+def test_output_step_longer_than_the_profile_step_is_refused(capsys, pulse, tmp_path):
+    out = tmp_path / "r.csv"
+    assert main(["simulate", "--profile", str(pulse), "--dt", "1", "-o", str(out)]) == 2
+    err = _err(capsys)
+    assert len(err) == 1 and "--dt 1 s" in err[0] and "0.001 s" in err[0]
+    assert not out.exists()
+
+
+def test_sampling_time_check_is_monotone_in_Tp(capsys):
+    """A T_p too long for the modes the controller acts on is refused by every command,
+    and a longer T_p is never accepted after a shorter one was refused."""
+    codes = {}
+    for tp in ("1e-4", "1e-3", "1e-2", "0.1", "1"):
+        codes[tp] = main(["lqg", "design", "--Tp", tp])
+        capsys.readouterr()
+    assert codes["1e-4"] == 0 and codes["1e-3"] == 0
+    assert codes["1e-2"] == codes["0.1"] == codes["1"] == 2
+
+
+def test_platform_that_puts_a_leg_in_tension_is_refused(tmp_path, capsys):
+    from importlib import resources
+
+    text = resources.files("loads").joinpath("data", "platform.toml").read_text()
+    assert "\nx_m = -0.4" in text
+    far = tmp_path / "far.toml"
+    far.write_text(text.replace("\nx_m = -0.4", "\nx_m = -30.0", 1))
+    assert main(["profile", "fourier", "--t-end", "0.2", "-o", str(tmp_path / "f.csv")]) == 0
+    traj = tmp_path / "f.trajectory.csv"
+    out = tmp_path / "l.csv"
+    assert main(["legloads", "--trajectory", str(traj), "--platform", str(far),
+                 "-o", str(out)]) == 2
+    err = _err(capsys)
+    assert len(err) == 1 and "in tension" in err[0] and str(far) in err[0]
+    assert not out.exists()
+    assert main(["legloads", "--trajectory", str(traj), "--platform", str(far),
+                 "--allow-tension", "-o", str(out)]) == 0
+    err = _err(capsys)
+    assert len(err) == 1 and err[0].startswith("warning:") and out.exists()
+
+
+def test_a_request_beyond_the_available_memory_is_refused(tmp_path, capsys):
+    out = tmp_path / "f.csv"
+    assert main(["frequency", "--points", "100000000", "-o", str(out)]) == 2
+    err = _err(capsys)
+    assert len(err) == 1 and "GiB" in err[0] and "available" in err[0]
+    assert not out.exists()

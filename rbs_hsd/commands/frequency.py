@@ -62,11 +62,17 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+#: Memory per row of the frequency table while it is computed and written, bytes.
+BYTES_PER_ROW = 500
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hydraulics.frequency import FREQUENCY_UNITS, frequency_response, ratio_grid
+    from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.resources import check_memory
 
     params = params_from_args(args)
     if args.inductance is not None:
@@ -77,6 +83,13 @@ def run(args: argparse.Namespace) -> int:
             f"--u {u[u <= 0][0]:g} V: u must be in (0, {params.valve.u_max:g}] V; u = 0 closes "
             "the valve and makes |Z_p| infinite"
         )
+    if args.points < 2:
+        raise ParameterError(f"--points {args.points}: at least 2 frequency points")
+    rows = (args.points + 1) * len(u) * len(args.pA)
+    # per row: the complex impedances and the float columns (~10 x 16 B), the table
+    # (8 x 8 B) and its CSV text (~150 B); measured: 450 B per row at 800k rows
+    check_memory(rows * BYTES_PER_ROW, what=f"--points {args.points} with {len(u)} commands "
+                 f"and {len(args.pA)} pressures ({rows} rows)")
     ratio = ratio_grid(args.ratio_min, args.ratio_max, args.points)
     res = frequency_response(
         params, u=u, pA=args.pA, ratio=ratio, T=args.valve_T, linearisation=args.linearisation,

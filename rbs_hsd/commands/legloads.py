@@ -106,15 +106,21 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="samples read, computed and written at a time (default 100000; "
                         "bounds the memory for long files; a file without dq/ddq columns "
                         "is read whole for its global spline)")
+    p.add_argument("--allow-tension", action="store_true",
+                   help="warn instead of refusing a platform whose static loads put a leg in "
+                        "tension (a foot can only push)")
     p.add_argument("-o", "--output", required=True, metavar="L.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+    import warnings
+
     import numpy as np
 
-    from loads.legloads import iter_leg_loads
+    from loads.legloads import TensionWarning, iter_leg_loads
     from rbs_hsd.errors import ParameterError
     from rbs_hsd.files import iter_trajectory_csv, legloads_sidecar
     from rbs_hsd.io import write_csv_chunks
@@ -135,7 +141,8 @@ def run(args: argparse.Namespace) -> int:
 
     def frames():
         # One chunk of the file at a time: read, check, compute, write (bounded memory).
-        for part in iter_leg_loads(robot, pieces(), platform=platform, method=args.method):
+        for part in iter_leg_loads(robot, pieces(), platform=platform, method=args.method,
+                                   allow_tension=args.allow_tension):
             seen["first"] = part if seen["first"] is None else seen["first"]
             seen["peak"] = np.maximum(seen["peak"], part.leg.max(axis=0))
             yield part.to_dataframe()
@@ -143,11 +150,15 @@ def run(args: argparse.Namespace) -> int:
     params = {"trajectory": str(Path(args.trajectory)), "payload_kg": args.payload_kg,
               "method": args.method, "platform_file": args.platform,
               "robot_source": robot.source, "chunk_samples": args.chunk}
-    path = write_csv_chunks(
-        args.output, frames(),
-        sidecar=lambda: legloads_sidecar(
-            loads=seen["first"], robot=robot, platform=platform, parameters=params,
-            most_loaded_leg=int(np.argmax(seen["peak"])) + 1))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TensionWarning)
+        path = write_csv_chunks(
+            args.output, frames(),
+            sidecar=lambda: legloads_sidecar(
+                loads=seen["first"], robot=robot, platform=platform, parameters=params,
+                most_loaded_leg=int(np.argmax(seen["peak"])) + 1))
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
     leg = int(np.argmax(seen["peak"])) + 1
     print(f"wrote {path}: {seen['n']} samples; W = "
           + ", ".join(f"{w:.1f}" for w in seen["first"].W)

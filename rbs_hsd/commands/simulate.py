@@ -81,13 +81,23 @@ def run(args: argparse.Namespace) -> int:
     import sys
     import warnings
 
+    import numpy as np
+
     from hydraulics.model import AccumulatorInactiveWarning, ModelOptions, build_model
     from hydraulics.simulate import UNITS, simulate
     from rbs_hsd.commands.params import params_from_args
+    from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
 
     params = params_from_args(args)
     prof = _read_profile(args)
+    source = args.profile if args.profile is not None else args.loads
+    step = float(np.min(np.diff(prof.t))) if prof.t.size > 1 else float("inf")
+    if args.dt > step * (1.0 + 1e-6):
+        # the load is linear between output samples: a coarser grid steps over the
+        # profile's detail (a 0.2 s pulse falls between two samples 1 s apart)
+        raise ParameterError(f"--dt {args.dt:g} s is longer than the sample step {step:g} s "
+                             f"of {source}; use --dt <= {step:g} s")
     opts = ModelOptions(damper=args.damper, valve=args.valve, accumulator=args.accumulator,
                         volumes=args.volumes)
     if args.damper == "passive":
