@@ -233,7 +233,7 @@ def check_static_loads(W: np.ndarray, *, platform: Platform, allow_tension: bool
     ParameterError
         A leg in tension (leg, load in kN, the platform's source).
     """
-    bad = [i for i in range(4) if not W[i] > 0.0]
+    bad = [i for i in range(4) if not W[i] >= 0.0]  # NaN counts as bad
     if not bad:
         return
     names = {1: "left front", 2: "right front", 3: "left rear", 4: "right rear"}
