@@ -171,7 +171,7 @@ def profile_arrays(profile) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if (np.diff(t) <= 0).any():
         i = int(np.argmax(np.diff(t) <= 0))
         raise ParameterError(f"profile time must be strictly increasing (sample {i + 1}: "
-                             f"{t[i + 1]!r} s after {t[i]!r} s)")
+                             f"{float(t[i + 1])!r} s after {float(t[i])!r} s)")
     return t, F_L, F
 
 

@@ -307,6 +307,9 @@ def irregular(*, count: int = 10, amplitude_range: tuple[float, float] = (-1000.
     t = _grid(t_end, rate)
     if not (isinstance(count, (int, np.integer)) and count >= 1):
         raise ParameterError(f"count = {count!r} must be an integer >= 1")
+    if count > t.size:
+        raise ParameterError(f"count = {count} shocks is more than the {t.size} samples of "
+                             f"t_end = {t_end:g} s at {rate:g} Hz")
     a_lo, a_hi = (float(v) for v in amplitude_range)
     d_lo, d_hi = (float(v) for v in duration_range)
     if not (math.isfinite(a_lo) and math.isfinite(a_hi) and a_lo <= a_hi):
@@ -315,6 +318,8 @@ def irregular(*, count: int = 10, amplitude_range: tuple[float, float] = (-1000.
         raise ParameterError(f"duration_range = {duration_range!r} s must satisfy 0 < low <= high")
     if d_hi >= t_end:
         raise ParameterError(f"longest duration {d_hi} s must be < t_end = {t_end} s")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed = {seed!r} must be an integer >= 0")
     rng = np.random.default_rng(seed)
     amps = rng.uniform(a_lo, a_hi, count)
     durs = rng.uniform(d_lo, d_hi, count)

@@ -440,6 +440,8 @@ def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
     ndarray, shape (n, 2)
         Position noise (mm) and pressure noise (MPa).
     """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed = {seed!r} must be an integer >= 0")
     rng = np.random.default_rng(seed)
     sig = np.array([design.noise.position_std, design.noise.pressure_std]) / \
         design.red.output_units

@@ -337,10 +337,14 @@ class SensorNoise:
     shock_force_std: float = 1000.0
 
     def __post_init__(self) -> None:
-        for name in ("position_accuracy", "pressure_accuracy", "sigmas", "shock_force_std"):
+        what = {"position_accuracy": "position transducer accuracy (m)",
+                "pressure_accuracy": "pressure transducer accuracy (Pa)",
+                "sigmas": "standard deviations per datasheet accuracy (--sigmas)",
+                "shock_force_std": "shock force standard deviation (N, --shock-std)"}
+        for name, desc in what.items():
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise DesignError(f"SensorNoise.{name} = {v!r} must be finite and > 0")
+                raise DesignError(f"{desc} = {v!r} must be finite and > 0")
 
     @property
     def position_std(self) -> float:

@@ -10,7 +10,15 @@ from __future__ import annotations
 
 
 class RbsHsdError(Exception):
-    """Base class of all input and model errors raised by rbs-hsd."""
+    """Base class of all input and model errors raised by rbs-hsd.
+
+    Its message is always one line: a message that quotes another library's text (a CSV
+    parser's, an XML parser's) keeps its words, with every line break and run of
+    whitespace turned into one space.
+    """
+
+    def __str__(self) -> str:
+        return " ".join(super().__str__().split())
 
 
 class InputFileError(RbsHsdError, ValueError):

@@ -164,7 +164,7 @@ def _check_chunk(df: pd.DataFrame, *, path: Path, first: int, t_prev: float | No
             row = first + i + (0 if t_prev is not None else 1)
             raise InputFileError(
                 f"{path}: time column 't' is not strictly increasing (row {row + 1}: "
-                f"{t[i + 1]!r} after {t[i]!r})")
+                f"{float(t[i + 1])!r} after {float(t[i])!r})")
 
 
 def trajectory_to_csv(

@@ -452,7 +452,8 @@ def read_csv_checked(
     if df.isna().any().any():
         cols = df.columns[df.isna().any()].tolist()
         row = int(np.argmax(df.isna().any(axis=1).to_numpy()))
-        raise InputFileError(f"{path}: NaN or empty value in column(s) {cols} (first at data row {row + 1})")
+        raise InputFileError(f"{path}: NaN or empty value in column(s) {', '.join(map(str, cols))} "
+                             f"(first at data row {row + 1})")
     if not np.isfinite(df.to_numpy(dtype=float)).all():
         raise InputFileError(f"{path}: infinite value")
     if time_column is not None and time_column in df.columns and len(df) > 1:
@@ -461,6 +462,6 @@ def read_csv_checked(
             i = int(np.argmax(dt <= 0))
             raise InputFileError(
                 f"{path}: time column '{time_column}' is not strictly increasing "
-                f"(row {i + 2}: {df[time_column].iloc[i + 1]!r} after {df[time_column].iloc[i]!r})"
+                f"(row {i + 2}: {float(df[time_column].iloc[i + 1])!r} after {float(df[time_column].iloc[i])!r})"
             )
     return df

@@ -138,21 +138,23 @@ def fourier_for_limits(
     limits = robot.limits if isinstance(robot, RobotModel) else robot
     names = robot.joint_names if isinstance(robot, RobotModel) else limits.joint_names
     if not 0 < fraction <= 1:
-        raise ParameterError(f"fourier_for_limits: fraction must be in (0, 1], got {fraction}")
+        raise ParameterError(f"fraction = {fraction!r} of the joint ranges must be in (0, 1]")
     if int(harmonics) < 1:
-        raise ParameterError(f"fourier_for_limits: harmonics must be >= 1, got {harmonics}")
+        raise ParameterError(f"harmonics = {harmonics!r} must be an integer >= 1")
     if not (period > 0 and dt > 0 and dt < period):
         raise ParameterError(
-            f"fourier_for_limits: need period > dt > 0 s, got period {period}, dt {dt}"
+            f"period = {period!r} s and sample step dt = {dt!r} s must satisfy period > dt > 0"
         )
     duration = period if duration is None else float(duration)
     if duration <= 0:
-        raise ParameterError(f"fourier_for_limits: duration must be > 0 s, got {duration}")
+        raise ParameterError(f"duration = {duration!r} s must be > 0")
     harmonics = int(harmonics)
     lower = np.where(np.isfinite(limits.lower), limits.lower, -np.pi)
     upper = np.where(np.isfinite(limits.upper), limits.upper, np.pi)
     q0 = 0.5 * (lower + upper)
     half = 0.5 * (upper - lower)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParameterError(f"seed = {seed!r} must be an integer >= 0")
     rng = np.random.default_rng(seed)
     n = limits.n_joints
     a = rng.uniform(0.0, 1.0, (n, harmonics))

@@ -172,7 +172,7 @@ def trajectory_from_dataframe(
         i = int(np.argmax(np.diff(t) <= 0))
         raise InputFileError(
             f"{source}: time column 't' is not strictly increasing (row {i + 2}: "
-            f"{t[i + 1]!r} after {t[i]!r})"
+            f"{float(t[i + 1])!r} after {float(t[i])!r})"
         )
 
     def block(prefix: str) -> np.ndarray | None:

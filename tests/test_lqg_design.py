@@ -189,7 +189,7 @@ def test_cli_design_text_and_errors(capsys):
     (["--u0", "0"], "u0"),
     (["--bryson", "dp_MPa=inf"], "R must be > 0"),  # input weight not definite
     (["--bryson", "y_mm=-1"], "must be > 0"),  # a negative "limit": Q not PSD
-    (["--shock-std", "0"], "shock_force_std"),
+    (["--shock-std", "0"], "--shock-std"),
     (["--sigmas", "-1"], "sigmas"),
 ])
 def test_cli_design_errors_exit_2_with_one_line(argv, msg, capsys):

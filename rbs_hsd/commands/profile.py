@@ -126,12 +126,43 @@ def _given(args: argparse.Namespace) -> dict:
     return {k: getattr(args, k) for k in _APPLIES if getattr(args, k, None) is not None}
 
 
+#: Peak memory per sample while a profile is made and written, bytes (measured: a one-hour
+#: 1 kHz 'profile fourier' peaks at 1.2 GB, 330 B per sample; a synthetic profile ~80 B).
+BYTES_PER_SAMPLE = {"robot": 400, "synthetic": 100}
+
+
+def _check_size(args: argparse.Namespace, given: dict) -> None:
+    """Refuse a --t-end x --rate the machine cannot hold, before any work."""
+    import inspect
+    import math
+
+    from loads import profiles
+    from rbs_hsd.resources import check_memory
+
+    rate = args.rate
+    if args.kind == "fourier":
+        t_end = given.get("t_end", given.get("period", 10.0))
+    elif args.kind in ROBOT_KINDS:
+        t_end = None  # the cycle's length follows from the wall plan
+    else:
+        default = inspect.signature(getattr(profiles, args.kind)).parameters["t_end"].default
+        t_end = given.get("t_end", default)
+    if t_end is None or not (math.isfinite(rate) and math.isfinite(t_end)) or rate <= 0 \
+            or t_end <= 0:
+        return  # the generators name the bad value themselves
+    kind = "robot" if args.kind in ROBOT_KINDS else "synthetic"
+    n = t_end * rate + 1
+    check_memory(n * BYTES_PER_SAMPLE[kind],
+                 what=f"--t-end {t_end:g} s at --rate {rate:g} Hz ({n:.3g} samples)")
+
+
 def run(args: argparse.Namespace) -> int:
     given = _given(args)
     for key in given:
         if args.kind not in _APPLIES[key]:
             flag = "--" + key.replace("_", "-")
             raise ParameterError(f"option {flag} does not apply to KIND {args.kind}")
+    _check_size(args, given)
     if args.kind in ROBOT_KINDS:
         return _robot_profile(args, given)
     return _synthetic(args, given)

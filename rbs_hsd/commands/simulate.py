@@ -66,7 +66,9 @@ def _read_profile(args):
             raise InputFileError("--leg applies to --loads only, not to --profile")
         return read_profile(args.profile)
     if args.leg is None or args.leg not in (1, 2, 3, 4):
-        raise InputFileError(f"--leg must be 1, 2, 3 or 4 with --loads (got {args.leg!r})")
+        if args.leg is None:
+            raise InputFileError("--loads needs --leg 1, 2, 3 or 4 (the leg to simulate)")
+        raise InputFileError(f"--leg {args.leg}: must be 1, 2, 3 or 4 with --loads")
     n = args.leg
     df = read_csv_checked(args.loads, required=["t", f"W{n}", f"F{n}"])
     W = df[f"W{n}"].to_numpy(dtype=float)

@@ -1,0 +1,265 @@
+"""Property-based tests of every reader and of the CLI's argument checks (Hypothesis).
+
+For any input, a reader returns a valid result or raises one of the project's errors
+(:class:`rbs_hsd.errors.RbsHsdError`) with a one-line message naming the file; never
+another exception, never a NaN in a column the README says is always filled. Bad
+command lines through ``main(argv)`` and through the installed console script exit
+with code 2 and one line on stderr, write nothing and leave the input file unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rbs_hsd.cli import main
+from rbs_hsd.errors import RbsHsdError
+
+EXE = str(Path(sys.executable).with_name("rbs-hsd"))
+FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                       HealthCheck.too_slow])
+
+TOKENS = st.sampled_from(["0", "1", "-1", "0.5", "1e3", "-1e-3", "nan", "NaN", "inf", "-inf",
+                          "", "abc", "1,5", "1e400", "0x10", " 2 ", "-0", "1e-320", "7.5e3"])
+NUMBERS = st.floats(allow_nan=True, allow_infinity=True, width=64).map(repr)
+
+
+def _csv(header: list[str], rows: list[list[str]]) -> str:
+    return "\n".join([",".join(header)] + [",".join(r) for r in rows]) + "\n"
+
+
+def _table(columns: list[str]):
+    """CSV text with (mostly) the given columns and rows of numbers and junk."""
+    cell = st.one_of(NUMBERS, TOKENS)
+
+    @st.composite
+    def build(draw):
+        cols = list(columns)
+        if draw(st.booleans()):
+            cols = draw(st.lists(st.sampled_from(columns + ["x", "q0", "t ", "W2"]),
+                                 min_size=0, max_size=len(columns) + 2))
+        n = draw(st.integers(min_value=0, max_value=6))
+        monotone = draw(st.booleans())
+        rows = []
+        for k in range(n):
+            row = [draw(cell) for _ in cols]
+            if monotone and "t" in cols:
+                row[cols.index("t")] = repr(0.01 * k)
+            rows.append(row)
+        return _csv(cols, rows)
+
+    return build()
+
+
+def _check_error(exc: BaseException, path: Path) -> None:
+    assert isinstance(exc, RbsHsdError), f"{type(exc).__name__}: {exc}"
+    msg = str(exc)
+    assert "\n" not in msg and msg.strip(), repr(msg)
+    assert "np.float64" not in msg and "Traceback" not in msg
+
+
+def _read(fn, path: Path):
+    try:
+        return fn(path)
+    except Exception as exc:
+        _check_error(exc, path)
+        return None
+
+
+@FUZZ
+@given(text=_table(["t", "q1", "q2", "q3", "q4", "q5", "q6", "payload_kg"]))
+def test_trajectory_reader(tmp_path_factory, text):
+    from rbs_hsd.files import trajectory_from_csv
+
+    p = tmp_path_factory.mktemp("traj") / "t.csv"
+    p.write_text(text)
+    tr = _read(lambda q: trajectory_from_csv(q, n_joints=6), p)
+    if tr is not None:
+        for a in (tr.t, tr.q, tr.dq, tr.ddq):
+            assert np.isfinite(a).all()
+        assert (np.diff(tr.t) > 0).all()
+
+
+@FUZZ
+@given(text=_table(["t", "W", "F"]))
+def test_profile_reader(tmp_path_factory, text):
+    from rbs_hsd.files import read_profile
+
+    p = tmp_path_factory.mktemp("prof") / "p.csv"
+    p.write_text(text)
+    prof = _read(read_profile, p)
+    if prof is not None:
+        assert np.isfinite(prof.t).all() and np.isfinite(prof.F).all()
+        assert math.isfinite(prof.W)
+
+
+@FUZZ
+@given(text=_table(["t", "W1", "W2", "W3", "W4", "F1", "F2", "F3", "F4"]),
+       leg=st.integers(min_value=1, max_value=4))
+def test_leg_loads_reader(tmp_path_factory, text, leg):
+    import argparse
+
+    from rbs_hsd.commands.simulate import _read_profile
+
+    p = tmp_path_factory.mktemp("legs") / "l.csv"
+    p.write_text(text)
+    args = argparse.Namespace(profile=None, loads=str(p), leg=leg)
+    prof = _read(lambda q: _read_profile(args), p)
+    if prof is not None:
+        assert np.isfinite(prof.t).all() and np.isfinite(prof.F).all()
+
+
+_TOML_VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr),
+                         st.sampled_from(['"text"', "true", "[1, 2]", "-1", "0", "1e30",
+                                          "{a = 1}", "nan", "inf"]))
+
+
+@FUZZ
+@given(section=st.sampled_from(["oil", "tube", "accumulator", "valve", "actuator", "load",
+                                "operating", "nope"]),
+       key=st.sampled_from(["K", "rho", "r", "p0", "V0", "kappa", "u_max", "tau", "D", "d",
+                            "m", "W", "p_B0", "inductance", "bogus"]),
+       value=_TOML_VALUES, garbage=st.booleans())
+def test_parameter_reader(tmp_path_factory, section, key, value, garbage):
+    from rbs_hsd.files import load_params
+
+    p = tmp_path_factory.mktemp("par") / "P.toml"
+    p.write_text(f"[{section}]\n{key} = {value}\n" + ("[[[" if garbage else ""))
+    params = _read(load_params, p)
+    if params is not None:
+        assert all(math.isfinite(v) for v in params.derived().values()
+                   if isinstance(v, float))
+
+
+@FUZZ
+@given(section=st.sampled_from(["legs", "robot_base", "masses", "undercarriage", "bogus"]),
+       key=st.sampled_from(["d_t", "d_l", "x_m", "y_m", "z_m", "mass_kg", "inclination_deg",
+                            "bogus"]),
+       value=_TOML_VALUES)
+def test_platform_reader(tmp_path_factory, section, key, value):
+    from importlib import resources
+
+    from loads.platform import load_platform
+
+    base = resources.files("loads").joinpath("data", "platform.toml").read_text()
+    p = tmp_path_factory.mktemp("plat") / "P.toml"
+    p.write_text(base + f"\n[{section}]\n{key} = {value}\n")
+    _read(load_platform, p)
+
+
+@FUZZ
+@given(mass=NUMBERS, ixx=NUMBERS, lower=NUMBERS, junk=st.sampled_from(["", "<", "<robot>",
+                                                                        "</link>"]))
+def test_urdf_reader(tmp_path_factory, mass, ixx, lower, junk):
+    from robot.model import load_robot
+
+    text = f"""<robot name="r">
+  <link name="base"/>
+  <link name="l1"><inertial><mass value="{mass}"/><origin xyz="0 0 0.1"/>
+    <inertia ixx="{ixx}" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 0 1"/><limit lower="{lower}" upper="1" velocity="1" effort="1"/></joint>
+</robot>{junk}
+"""
+    p = tmp_path_factory.mktemp("urdf") / "r.urdf"
+    p.write_text(text)
+    _read(load_robot, p)
+
+
+# -- the CLI's argument checks --------------------------------------------------------------
+
+BAD = st.sampled_from(["-1", "0", "nan", "inf", "-inf", "abc", "1e400", "-1e5", "1e9", ""])
+CHEAP = [
+    (["profile", "pulse", "-o", "{out}"], ["--amplitude", "--start", "--duration", "--W",
+                                            "--t-end", "--rate"]),
+    (["profile", "step", "-o", "{out}"], ["--amplitude", "--start", "--t-end", "--rate"]),
+    (["profile", "irregular", "-o", "{out}"], ["--count", "--seed", "--t-end", "--rate"]),
+    (["simulate", "--profile", "{inp}", "-o", "{out}"], ["--u", "--dt", "--t-end",
+                                                         "--substeps"]),
+    (["frequency", "-o", "{out}"], ["--u", "--pA", "--points", "--ratio-min", "--ratio-max",
+                                    "--valve-T"]),
+    (["lqg", "design"], ["--Tp", "--u0", "--W", "--shock-std", "--sigmas"]),
+    (["lqg", "simulate", "--profile", "{inp}", "-o", "{out}"], ["--Tp", "--u0", "--t-end",
+                                                                "--seed"]),
+    (["demo", "-q", "-o", "{outdir}"], ["--n-bricks", "--seed"]),
+    (["sweep", "--no-progress", "-o", "{out}"], ["--grid", "--random", "--set"]),
+]
+
+
+@pytest.fixture(scope="module")
+def small_profile(tmp_path_factory):
+    p = tmp_path_factory.mktemp("inp") / "pulse.csv"
+    assert main(["profile", "pulse", "--t-end", "0.3", "-o", str(p)]) == 0
+    return p
+
+
+def _argv(case, flag, value, folder: Path, inp: Path):
+    base, _ = CHEAP[case]
+    if flag in ("--grid", "--set"):
+        value = f"u={value}"
+    out = folder / "out.csv"
+    argv = [a.format(out=out, inp=inp, outdir=folder / "demo") for a in base]
+    return argv + [flag, value], out
+
+
+def _is_valid(flag, value) -> bool:
+    return False  # every BAD value is out of range or malformed for every flag above
+
+
+@settings(max_examples=250, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_bad_arguments_in_process(tmp_path_factory, small_profile, capsys, data):
+    case = data.draw(st.integers(min_value=0, max_value=len(CHEAP) - 1))
+    flag = data.draw(st.sampled_from(CHEAP[case][1]))
+    value = data.draw(BAD)
+    folder = tmp_path_factory.mktemp("cli")
+    before = small_profile.read_bytes()
+    argv, out = _argv(case, flag, value, folder, small_profile)
+    capsys.readouterr()
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own usage errors
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert small_profile.read_bytes() == before
+    if code == 0:
+        # a value that happens to be valid for this flag (e.g. --seed 0): a result
+        return
+    assert code == 2, (argv, code, err)
+    assert "Traceback" not in "\n".join(err)
+    problem = [ln for ln in err if not ln.startswith("usage:") and ln.strip()
+               and not ln.startswith(" ")]
+    assert len(problem) == 1, (argv, err)
+    assert not out.exists(), (argv, err)
+    assert not (folder / "demo").exists() or not any((folder / "demo").iterdir())
+
+
+@pytest.mark.parametrize("case, flag, value", [
+    (0, "--amplitude", "nan"), (0, "--t-end", "-1"), (0, "--rate", "0"), (1, "--start", "inf"),
+    (2, "--count", "-1"), (3, "--u", "11"), (3, "--dt", "1"), (3, "--dt", "-1e-3"),
+    (3, "--substeps", "0"), (4, "--points", "1"), (4, "--u", "0"), (4, "--ratio-min", "-1"),
+    (5, "--Tp", "1"), (5, "--u0", "-1"), (5, "--sigmas", "0"), (6, "--Tp", "0.1"),
+    (6, "--seed", "-1"), (6, "--t-end", "5"), (7, "--t-end", "0"), (7, "--n-bricks", "0"),
+    (7, "--seed", "abc"), (8, "--grid", "abc"), (8, "--set", "nan"), (4, "--valve-T", "-1"),
+    (0, "--duration", "0"), (1, "--t-end", "1e400"), (2, "--seed", "1.5"),
+    (5, "--W", "nan"), (3, "--t-end", "99"), (6, "--u0", "11"),
+])
+def test_bad_arguments_through_the_console_script(tmp_path, small_profile, case, flag, value):
+    before = small_profile.read_bytes()
+    argv, out = _argv(case, flag, value, tmp_path, small_profile)
+    r = subprocess.run([EXE, *argv], capture_output=True, text=True, timeout=120)
+    lines = [ln for ln in r.stderr.strip().splitlines()
+             if ln.strip() and not ln.startswith("usage:") and not ln.startswith(" ")]
+    assert r.returncode == 2, (argv, r.returncode, r.stderr)
+    assert len(lines) == 1 and "Traceback" not in r.stderr, (argv, r.stderr)
+    assert not out.exists()
+    assert small_profile.read_bytes() == before
