@@ -149,9 +149,11 @@ def trajectory_from_dataframe(
     n = max(groups["q"])
     if sorted(groups["q"]) != list(range(1, n + 1)):
         missing = sorted(set(range(1, n + 1)) - set(groups["q"]))
-        raise InputFileError(
-            f"{source}: missing column(s) {', '.join(f'q{i}' for i in missing)}"
-        )
+        extra = sorted(i for i in set(groups["q"]) if i < 1)
+        parts = ([f"missing column(s) {', '.join(f'q{i}' for i in missing)}"] if missing else []) \
+            + ([f"column(s) {', '.join(f'q{i}' for i in extra)} not allowed"] if extra else [])
+        raise InputFileError(f"{source}: joint columns are numbered from 1 (q1..q{n}): "
+                             + "; ".join(parts))
     if n_joints is not None and n != n_joints:
         raise InputFileError(
             f"{source}: wrong joint count: the file has {n} joint columns (q1..q{n}), the "

@@ -133,6 +133,17 @@ def _clean_metrics(index: int, point: Mapping, metrics: Any, names: tuple[str, .
     return out
 
 
+def _drop_torn_line(path: Path) -> None:
+    """Cut a journal back to its last complete line (a run killed while writing a row).
+
+    Appending after a torn fragment would glue the next row to it and lose both.
+    """
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with path.open("r+b") as fh:
+            fh.truncate(data.rfind(b"\n") + 1)
+
+
 def _read_journal(path: Path, run_text: str) -> dict[str, dict]:
     """Finished rows in a journal: run_id -> metrics. A torn last line is ignored."""
     done: dict[str, dict] = {}
@@ -176,8 +187,12 @@ def _read_output(files: SweepFiles, run_text: str, names: tuple[str, ...]) -> di
             df = pd.read_csv(files.out, dtype={RUN_ID_COLUMN: str})
     except Exception as exc:
         raise InputFileError(f"{files.out}: cannot read the existing sweep table ({exc})") from exc
+    if RUN_ID_COLUMN not in df.columns or side.get("kind", "sweep") != "sweep":
+        raise ParameterError(
+            f"{files.out} exists and is not a sweep table (no {RUN_ID_COLUMN!r} column); "
+            "choose another output file (nothing was written)")
     inputs = tuple(side.get("inputs", names))
-    if RUN_ID_COLUMN not in df.columns or tuple(inputs) != names:
+    if tuple(inputs) != names:
         raise ParameterError(
             f"{files.out} holds a sweep over {list(inputs)}, this one is over {list(names)}; "
             "use another output file or start afresh (resume=False / --no-resume)"
@@ -340,6 +355,8 @@ def run_sweep(
     if files is not None and todo:
         fresh = not files.journal.exists()
         files.journal.parent.mkdir(parents=True, exist_ok=True)
+        if not fresh:
+            _drop_torn_line(files.journal)
         journal = Path(files.journal).open("a", encoding="utf-8")
         if fresh:
             journal.write(json.dumps({"format": JOURNAL_FORMAT, "run": run_text,
