@@ -29,9 +29,13 @@ executor records the same text; other exceptions (bugs) still propagate.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import multiprocessing
 import os
 import pickle
+import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
@@ -174,10 +178,18 @@ def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int |
     if isinstance(scheduler, distributed.Client):
         client, own_client = scheduler, False
     elif scheduler is None:
-        cluster = distributed.LocalCluster(
-            n_workers=n_workers or usable_cores(), threads_per_worker=1, processes=True,
-            dashboard_address=None,
-        )
+        # The worker processes start with SIGINT ignored (an ignored signal stays ignored
+        # across fork and exec, and Python then installs no KeyboardInterrupt handler):
+        # Ctrl-C reaches the whole foreground process group, and only this process should
+        # answer it (it cancels the futures and closes the cluster), not every worker
+        # with a traceback of its own.
+        # The private cluster logs errors only: a cancelled task (Ctrl-C, a failing row
+        # with on_error="raise") is not news to the user, who sees the sweep's own message.
+        with _sigint_ignored(), _env(DASK_LOGGING__DISTRIBUTED="error"):
+            cluster = distributed.LocalCluster(
+                n_workers=n_workers or usable_cores(), threads_per_worker=1, processes=True,
+                dashboard_address=None,
+            )
         client = distributed.Client(cluster)
     else:
         try:
@@ -197,11 +209,44 @@ def _dask(run: Callable, tasks: Sequence[Task], scheduler: Any, n_workers: int |
                 yield fut.result()
         finally:
             client.cancel(futures)
+    except KeyboardInterrupt:
+        # closing a cluster in the middle of tasks makes distributed log each worker's
+        # shutdown; the user asked to stop, so the one line "interrupted" is the answer
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        raise
     finally:
         if own_client:
             client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextlib.contextmanager
+def _env(**values):
+    """Environment variables set while the block runs (inherited by started processes)."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored in this process while the block runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def run_tasks(
