@@ -359,7 +359,8 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
              u: float | np.ndarray | Callable[[float], float] = 5.0,
              t_end: float | None = None, dt: float = 1e-3, method: str = "sdirk3",
              substeps: int = 2, newton: int = 2, compile: bool = True, fallback: bool = True,
-             options: ModelOptions | None = None, x0: np.ndarray | None = None) -> SimResult:
+             options: ModelOptions | None = None, x0: np.ndarray | None = None,
+             progress: Callable[[int, int], None] | None = None) -> SimResult:
     """Simulate the actuator + damper over a load profile.
 
     Parameters
@@ -396,6 +397,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         Only with ``HSDParams``.
     x0 : ndarray, optional
         Initial state (SI); default the rest state of the first sample's load.
+    progress : callable, optional
+        ``progress(done, total)`` after each horizon piece (output intervals done of
+        the run's total; sdirk3 only), e.g. to drive a progress bar.
 
     Returns
     -------
@@ -446,7 +450,7 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
             try:
                 x, wall, solver, pmin = _sdirk_refined(model, t, x0, uu, F_L, refine=refine,
                                                        substeps=int(substeps), newton=nw,
-                                                       compile=compile)
+                                                       compile=compile, progress=progress)
                 solver["fallback_used"] = i > 0
                 break
             except CavitationError:
@@ -494,7 +498,7 @@ def _cached(model: HSDModel, key, build):
 
 
 def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: int,
-                   newton: int, compile: bool):
+                   newton: int, compile: bool, progress=None):
     """:func:`_sdirk_run` on the output grid refined ``refine``-fold, decimated back.
 
     The load is linear and the command constant within each output interval, so the
@@ -503,7 +507,7 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
     """
     if refine == 1:
         return _sdirk_run(model, t, x0, uu, F_L, substeps=substeps, newton=newton,
-                          compile=compile)
+                          compile=compile, progress=progress)
     N = t.size - 1
     dt = float(t[1] - t[0])
     tf = t[0] + (dt / refine) * np.arange(N * refine + 1)
@@ -511,6 +515,7 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
     Ff = np.interp(tf, t, F_L)
     xf, wall, solver, pminf = _sdirk_run(
         model, tf, x0, uf, Ff, substeps=substeps, newton=newton, compile=compile,
+        progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),
         describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
                  f"grid) and {newton} Newton iterations")
     solver.update(dt=dt, substeps=refine * substeps, grid_refinement=refine)
@@ -518,7 +523,7 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
 
 
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
-               compile: bool, describe: str | None = None) -> tuple:
+               compile: bool, describe: str | None = None, progress=None) -> tuple:
     """The SDIRK horizon in ``mapaccum`` pieces; SolverError on NaN or unconverged Newton.
 
     The interval function (compiled to C when asked) tracks the smallest chamber
@@ -574,6 +579,8 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
                 f"integration failed in the interval {t[k]:.6g}..{t[k + 1]:.6g} s "
                 f"(reached t = {t[k]:.6g} s of {t[-1]:.6g} s) with "
                 f"{describe or f'{substeps} substeps and {newton} Newton iterations'}: {why}")
+        if progress is not None:
+            progress(i0 + n, N)
         t_piece[0] = time.perf_counter()
 
     def cached_piece(n):

@@ -183,7 +183,7 @@ def test_cli_design_text_and_errors(capsys):
 
 
 @pytest.mark.parametrize("argv, msg", [
-    (["--Tp", "0.01"], "accumulator mode"),  # too long for the modes acted on
+    (["--Tp", "0.01", "--u0", "5"], "accumulator mode"),  # too long for the modes acted on
     (["--W", "-50000"], "no admissible operating point"),  # p_A0 below vacuum
     (["--W", "1e5"], "no admissible operating point"),  # p_A0 above the rating
     (["--u0", "0"], "u0"),

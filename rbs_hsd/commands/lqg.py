@@ -57,8 +57,8 @@ def _register_design(sub) -> argparse.ArgumentParser:
                    help="Bryson maximum deviations in engineering units, e.g. y_mm=0.5 dp_MPa=2")
     g.add_argument("--paper-weights", action="store_true",
                    help="use the paper's Q and R of Eq. (59) (units in the description)")
-    p.add_argument("--u0", type=float, default=5.0, metavar="V",
-                   help="nominal valve command, V, in (0, 10] (default 5)")
+    p.add_argument("--u0", type=float, default=DEFAULT_U0, metavar="V",
+                   help=f"nominal valve command, V, in (0, 10] (default {DEFAULT_U0:g}: {U0_WHY})")
     p.add_argument("--W", type=float, default=None, metavar="N",
                    help="static load along the cylinder axis, N (default: params load.W)")
     p.add_argument("--shock-std", type=float, default=1000.0, metavar="N",
@@ -122,9 +122,8 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-noise", action="store_true", help="noise-free sensors")
     p.add_argument("--Tp", type=float, default=1e-3, metavar="S",
                    help="sampling time, s (default 0.001)")
-    p.add_argument("--u0", type=float, default=0.5, metavar="V",
-                   help="nominal valve command, V, in (0, 10] (default 0.5, the least-J "
-                        "fixed command of the default study)")
+    p.add_argument("--u0", type=float, default=DEFAULT_U0, metavar="V",
+                   help=f"nominal valve command, V, in (0, 10] (default {DEFAULT_U0:g}: {U0_WHY})")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="end time, s (default: the last row)")
     add_params_argument(p)
@@ -160,6 +159,14 @@ def _register_compare(sub) -> argparse.ArgumentParser:
 #: name -> registration function.
 SUBCOMMANDS = {"design": _register_design, "simulate": _register_simulate,
                "compare": _register_compare}
+
+
+#: Nominal valve command of ``lqg design`` and ``lqg simulate``, V: the fixed command of
+#: least J on the default pulse (``rbs-hsd profile pulse``, 1 kN for 0.2 s), found by
+#: ``lqg.compare.design_about_best_passive`` over the 0.5..10 V grid. J_design values of
+#: designs about different commands are not comparable.
+DEFAULT_U0 = 1.0
+U0_WHY = "the least-J fixed command on the default 1 kN pulse"
 
 
 def register(subparsers) -> argparse.ArgumentParser:

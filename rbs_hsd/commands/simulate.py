@@ -79,7 +79,21 @@ def _read_profile(args):
                        meta={"source": str(args.loads), "leg": n})
 
 
+#: Runs of at least this many output steps say their expected time (and show a progress
+#: bar on a terminal).
+LONG_RUN_STEPS = 1_000_000
+#: Wall time of one implicit substep, s (measured, benchmarks/bench_hydraulics.py: about
+#: 540x real time at 1 ms with 2 substeps, i.e. ~0.9 us per substep; rounded up).
+SECONDS_PER_SUBSTEP = 1.2e-6
+#: Wall time of writing one output row of the CSV (9 columns), s (measured: 1e6 rows of
+#: 9 floats take 12 s with pandas' shortest round-trip formatting).
+SECONDS_PER_ROW = 1.4e-5
+#: Memory per output step of a run (states, outputs, the table and its CSV text), bytes.
+BYTES_PER_STEP = 600
+
+
 def run(args: argparse.Namespace) -> int:
+    import math
     import sys
     import warnings
 
@@ -90,7 +104,14 @@ def run(args: argparse.Namespace) -> int:
     from rbs_hsd.commands.params import params_from_args
     from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.resources import check_memory
 
+    if not (math.isfinite(args.dt) and args.dt > 0):
+        raise ParameterError(f"--dt {args.dt!r} s: the output step must be > 0")
+    if args.t_end is not None and not (math.isfinite(args.t_end) and args.t_end > 0):
+        raise ParameterError(f"--t-end {args.t_end!r} s: must be > 0")
+    if args.substeps < 1:
+        raise ParameterError(f"--substeps {args.substeps}: at least 1 implicit step per output step")
     params = params_from_args(args)
     prof = _read_profile(args)
     source = args.profile if args.profile is not None else args.loads
@@ -105,10 +126,30 @@ def run(args: argparse.Namespace) -> int:
     if args.damper == "passive":
         params.check_u(args.u)
     model = build_model(params, opts)
+    t_end = float(prof.t[-1]) if args.t_end is None else float(args.t_end)
+    steps = int((t_end - float(prof.t[0])) / args.dt)
+    check_memory(steps * BYTES_PER_STEP, what=f"--dt {args.dt:g} s over {t_end:g} s "
+                 f"({steps} output steps)")
+    bar = None
+    if steps >= LONG_RUN_STEPS:
+        integrate = steps * args.substeps * SECONDS_PER_SUBSTEP
+        write = steps * SECONDS_PER_ROW
+        print(f"simulating {steps} output steps of {args.dt:g} s: about "
+              f"{integrate + write:.0f} s on a 2-core machine (integration ~{integrate:.0f} s, "
+              f"writing the CSV ~{write:.0f} s)", file=sys.stderr)
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            bar = tqdm(total=steps, unit="step", desc="simulate", leave=False)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", AccumulatorInactiveWarning)
-        res = simulate(model, profile=prof, u=args.u, t_end=args.t_end, dt=args.dt,
-                       substeps=args.substeps)
+        try:
+            res = simulate(model, profile=prof, u=args.u, t_end=args.t_end, dt=args.dt,
+                           substeps=args.substeps,
+                           progress=None if bar is None else lambda d, n: bar.update(d - bar.n))
+        finally:
+            if bar is not None:
+                bar.close()
     notes = [str(w.message) for w in caught if issubclass(w.category, AccumulatorInactiveWarning)]
     for note in notes:
         print(f"warning: {note}", file=sys.stderr)
