@@ -384,7 +384,7 @@ def test_simulation_figure_units():
 def test_lqg_run_figure_overlays_estimates_and_shows_the_command():
     frame = simulation_frame(lqg=True)
     fig = F.lqg_run_figure(frame)
-    assert [len(a.get_lines()) for a in fig.axes] == [2, 1, 3, 2, 1, 1, 1]
+    assert [len(a.get_lines()) for a in fig.axes] == [2, 1, 3, 2, 1, 1, 3]  # u and the 0 V, 10 V range lines
     np.testing.assert_allclose(ydata(fig.axes[0], 1), (frame["yhat"] - 0.6) * 1000, atol=1e-12)
     np.testing.assert_allclose(ydata(fig.axes[2], 1), frame["pAhat"] / 1e6)
     np.testing.assert_allclose(ydata(fig.axes[6]), frame["u"])

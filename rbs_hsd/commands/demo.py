@@ -48,8 +48,11 @@ def run(args) -> int:
         print(res.loads_table.to_string(index=False))
         print("\nABB foundation endurance check of the cycle:")
         print(res.endurance.to_string(index=False))
-        print("\nSummary (pressures gauge; delta_p on p_A, Eq. 79; J = LQR cost of the design):")
-        print(res.summary.to_string(index=False, na_rep="-"))
+        print("\nSummary (pressures gauge; delta_p on p_A, Eq. 79; J_LQR = the LQR cost of the "
+              "demo's LQG design, not comparable with another design's):")
+        table = printed_summary(res.summary)
+        print(table.to_string(index=False, na_rep="-"))
+        print(best_lines(table))
     print(SUMMARY_NOTES)
     total = sum(res.timings.values())
     sidecars = sum(1 for f in res.files if f.suffix == ".csv")
@@ -58,12 +61,52 @@ def run(args) -> int:
     return 0
 
 
+#: Printed columns: summary.csv column -> (header with unit, factor, lower is better).
+PRINTED = {
+    "case": ("case", None, None),
+    "u_V": ("u [V]", 1.0, None),
+    "peak_leg_N": ("peak leg force [kN]", 1e-3, None),
+    "peak_pA_MPa": ("peak p_A [MPa]", 1.0, True),
+    "delta_p": ("delta_p [%]", 100.0, True),
+    "settling_shock_s": ("settling after step [s]", 1.0, True),
+    "leveling_error_mm": ("leveling error [mm]", 1.0, True),
+    "min_pB_MPa": ("min p_B [MPa]", 1.0, False),
+    "energy_J": ("dissipated [J]", 1.0, None),
+    "J": ("J_LQR [-]", 1.0, True),
+}
+
+
+def printed_summary(summary: pd.DataFrame) -> pd.DataFrame:
+    """The summary in display units with the unit in each header; settling_cycle_s left
+    out (it is about the cycle's length by definition; it stays in summary.csv)."""
+    out = {}
+    for col, (head, factor, _) in PRINTED.items():
+        if col in summary.columns:
+            out[head] = summary[col] if factor is None else summary[col] * factor
+    return pd.DataFrame(out)
+
+
+def best_lines(table: pd.DataFrame) -> str:
+    """One line naming the best case on each judged metric (its direction stated)."""
+    parts = []
+    for head, _, lower in PRINTED.values():
+        if lower is None or head not in table.columns:
+            continue
+        vals = pd.to_numeric(table[head], errors="coerce")
+        if vals.notna().sum() < 2:
+            continue
+        k = vals.idxmin() if lower else vals.idxmax()
+        parts.append(f"{head.split(' [')[0]}: {table.loc[k, 'case']}")
+    return ("Best (lower is better; min p_B: higher, the cavitation margin): "
+            + "; ".join(parts)) if parts else ""
+
+
 SUMMARY_NOTES = """\
-  peak_leg_N         largest force on the leg over the cycle (the input, the same for each case)
-  delta_p, peak_pA   over the whole cycle, p_set = p_A at t = 0
-  settling_shock_s   p_A settling (2 % of its peak excursion, docs/model.md §5) after an isolated
-                     step of the cycle's largest shock force on the leg: the damping figure
-  settling_cycle_s   the same definition on the cycle, from its first load change; the load
-                     never rests, so it is about the cycle's length for every case
-  leveling_error_mm  largest |y - y(0)| over the cycle
-  energy_J           dissipated in valve, tube and friction over the cycle"""
+  peak leg force     largest force on the leg over the cycle (the input, the same for each case)
+  delta_p, peak p_A  over the whole cycle, p_set = p_A at t = 0 (a fraction in summary.csv)
+  settling after step p_A settling (2 % of its peak excursion, docs/model.md §5) after an
+                     isolated step of the cycle's largest shock force on the leg
+  leveling error     largest |y - y(0)| over the cycle
+  dissipated         energy dissipated in valve, tube and friction over the cycle
+  (summary.csv also holds settling_cycle_s: the same settling definition on the cycle, which
+  never rests, so it is about the cycle's length for every case)"""

@@ -100,7 +100,12 @@ def _figure(nrows: int, ncols: int = 1, *, figsize: tuple[float, float] | None,
 
 def _decorate(fig: Figure, *, title: str | None, sidecar: Mapping | None) -> None:
     if title:
-        fig.suptitle(title)
+        # wrapped to the figure's width (about 7.5 characters per inch at the title's
+        # size), so that a long title is never cut at the edges
+        import textwrap
+
+        width = max(30, int(7.5 * fig.get_figwidth()))
+        fig.suptitle("\n".join(textwrap.wrap(title, width)))
     if isinstance(sidecar, Mapping):
         # Provenance in the corner, so a PNG found later says what made it.
         bits = [str(sidecar.get("package", "rbs-hsd")), str(sidecar.get("version", ""))]

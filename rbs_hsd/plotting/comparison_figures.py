@@ -124,7 +124,8 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
                    label=label, color=color)
         ax.set_xticks(np.arange(len(names)), names)
         ax.set_ylabel(dp)
-        ax.set_title("other load scenarios", fontsize=9)
+        ax.set_title("delta_p per load scenario" if not len(shocks) else
+                     "other load scenarios (not pulses)", fontsize=9)
         ax.legend(fontsize=7, loc="best")
         ax.grid(True, axis="y", alpha=0.3)
 
@@ -136,8 +137,8 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
         g = frame[frame["scenario"] == s]
         pas = g[g["controller"] == "passive"].sort_values("u_V")
         if len(pas):
-            ax.plot(pas["peak_dy_m"].abs() * MM_PER_M, pas["delta_p"] * PERCENT, ".-", color=c,
-                    lw=1.0, label=s)
+            ax.plot(pas["peak_dy_m"].abs() * MM_PER_M, pas["delta_p"] * PERCENT, "o-", ms=3,
+                    color=c, lw=1.0, label=s)
             first, last = pas.iloc[0], pas.iloc[-1]
             for row in (first, last):
                 ax.annotate(f"{float(row['u_V']):g} V",
@@ -210,8 +211,8 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
         ax.bar_label(bars, labels=[f"{v:.3g}" for v in vals], fontsize=7)
         ax.set_xticks(range(len(cases)), labels, fontsize=8)
         ax.set_title(label, fontsize=9)
-        if col == "J" and np.all(vals > 0):
-            ax.set_yscale("log")
+        # linear axes only: a bar's length is its value (a log axis makes ratios look
+        # like differences); the value is written on each bar
         ax.grid(True, axis="y", alpha=0.3)
     for ax in flat[len(panels):]:
         ax.set_visible(False)

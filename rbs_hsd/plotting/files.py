@@ -9,6 +9,7 @@ tables may also be Parquet files (``X.parquet``, sidecar ``X.parquet.json``).
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -177,6 +178,51 @@ def default_output(path: str | os.PathLike) -> Path:
     return Path(path).with_suffix(".png")
 
 
+def run_title(path: Path, kind: str, sidecar: Mapping | None) -> str:
+    """A figure title that says what the run was, from the file's sidecar.
+
+    The file name, then what the sidecar records: the case or controller and the leg, the
+    damper and the valve command, the scenarios of a comparison, the inputs of a sweep.
+
+    Parameters
+    ----------
+    path : Path
+        The plotted file.
+    kind : str
+        Its kind (:mod:`rbs_hsd.plotting.kinds`).
+    sidecar : mapping or None
+        Its sidecar.
+
+    Returns
+    -------
+    str
+    """
+    side = sidecar if isinstance(sidecar, Mapping) else {}
+    bits = []
+    options = side.get("options") if isinstance(side.get("options"), Mapping) else {}
+    inp = side.get("input") if isinstance(side.get("input"), Mapping) else {}
+    if side.get("case"):
+        bits.append(f"case {side['case']}")
+    if side.get("leg") or inp.get("leg"):
+        bits.append(f"leg {side.get('leg') or inp.get('leg')}")
+    if kind in ("simulation", "lqg_run") and options.get("damper"):
+        bits.append("no damper" if options["damper"] == "none" else
+                    f"{options['damper']} damper, {options.get('valve', '')} valve".strip(", "))
+    if inp.get("u_V") is not None and kind == "simulation":
+        bits.append(f"u = {float(inp['u_V']):g} V")
+    if kind == "lqg_run" and isinstance(side.get("design"), Mapping):
+        u0 = side["design"].get("u0_V")
+        if u0 is not None:
+            bits.append(f"LQG about u0 = {float(u0):g} V")
+    if kind == "compare" and isinstance(side.get("scenarios"), Mapping):
+        bits.append("scenarios " + ", ".join(side["scenarios"]))
+    if kind == "sweep" and side.get("run"):
+        bits.append(f"sweep of run {side['run']}")
+    if inp.get("file"):
+        bits.append(f"load {Path(str(inp['file'])).name}")
+    return path.name + (": " + "; ".join(bits) if bits else "")
+
+
 def plot_file(path: str | os.PathLike, *, output: str | os.PathLike | None = None,
               kind: str | None = None, dpi: int = DEFAULT_DPI) -> PlotResult:
     """Draw a project file to an image.
@@ -210,7 +256,8 @@ def plot_file(path: str | os.PathLike, *, output: str | os.PathLike | None = Non
         raise InputFileError(f"{out}: unsupported image format {out.suffix or '(none)'!r}; "
                              f"use one of {', '.join('.' + f for f in IMAGE_FORMATS)}")
     data = read_plot_input(path, kind=kind)
-    fig = figure_for(data.kind, data.frame, sidecar=data.sidecar, title=data.path.name)
+    fig = figure_for(data.kind, data.frame, sidecar=data.sidecar,
+                     title=run_title(data.path, data.kind, data.sidecar))
     with atomic_path(out, suffix=out.suffix) as tmp:
         fig.savefig(tmp, dpi=dpi, format=fmt)
     return PlotResult(input=data.path, output=out, detection=data.detection)

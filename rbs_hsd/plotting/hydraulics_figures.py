@@ -80,7 +80,7 @@ def frequency_figure(data: Any, *, sidecar: Mapping | None = None, title: str | 
         ax.axvline(1.0, color="0.6", lw=0.8, ls=":")
     inductance = _find_key(sidecar, "inductance")
     head = title or ""
-    if inductance is not None:
+    if inductance is not None and "inductance" not in head:
         head = f"{head}  (inductance: {inductance})".strip()
     _decorate(fig, title=head or None, sidecar=sidecar)
     return fig
@@ -172,8 +172,12 @@ def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     _draw_time_domain(axes[:6, 0], frame, estimates=True)
     ax_u = axes[6, 0]
     t = _col(frame, "t")
-    _trace(ax_u, t, _col(frame, "u"), lw=1.0, drawstyle="steps-post")
-    ax_u.axhspan(0.0, 10.0, color="0.9", zorder=0)
+    _trace(ax_u, t, _col(frame, "u"), lw=1.0, drawstyle="steps-post", label="command u")
+    for lim in (0.0, 10.0):
+        ax_u.axhline(lim, color="0.5", lw=0.8, ls="--")
+    ax_u.set_ylim(-0.5, 10.5)
+    ax_u.text(1.0, 1.0, "dashed: the valve's range 0..10 V", transform=ax_u.transAxes,
+              ha="right", va="bottom", fontsize=7, color="0.4")
     ax_u.set_ylabel("valve command u [V]")
     ax_u.grid(True, alpha=0.3)
     axes[5, 0].set_xlabel("")

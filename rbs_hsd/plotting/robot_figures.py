@@ -118,7 +118,8 @@ def basewrench_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
         for c in names:
             _trace(ax, t, _col(frame, c), label=c, lw=1.0)
         ax.set_ylabel(f"{'force' if unit == 'N' else 'moment'} [{unit}]")
-        ax.legend(loc="upper right", fontsize=8)
+        # beside the axes, so the legend never covers a curve (fz runs along the top)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8, borderaxespad=0.0)
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_title("base reaction wrench (platform on robot, root-link frame)",
                          fontsize=9)

@@ -130,11 +130,23 @@ def sweep_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None
     """
     frame = _as_frame(data, "sweep")
     ins, mets = sweep_axes_names(frame, sidecar=sidecar, inputs=inputs, metrics=metrics)
+
+    def informative(c):
+        col = frame[c]
+        if pd.api.types.is_bool_dtype(col) or set(col.dropna().unique()) <= {True, False}:
+            return False  # a true/false column is a flag, not a metric to scatter
+        return col.nunique(dropna=True) > 1
+
+    # constant columns and flags say nothing in a scatter: left out (explicitly named
+    # ones too, unless nothing would remain)
+    ins = [c for c in ins if frame[c].nunique(dropna=True) > 1] or ins
+    mets = [c for c in mets if informative(c)] or mets
     units = sidecar.get("units", {}) if isinstance(sidecar, Mapping) else {}
     units = units if isinstance(units, Mapping) else {}
     ni, nm = len(ins), len(mets)
     fig, axes = _figure(nm, ni, figsize=figsize,
-                        default=(min(2.8 * ni + 1.0, 20.0), min(2.2 * nm + 1.0, 20.0)),
+                        # a screen: at most 16 x 10 inches, the panels shrink to fit
+                        default=(min(2.8 * ni + 1.0, 16.0), min(2.2 * nm + 1.0, 10.0)),
                         sharex="col", sharey="row")
     for j, cin in enumerate(ins):
         col = frame[cin]
