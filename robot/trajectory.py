@@ -284,7 +284,7 @@ def check_limits(trajectory: Trajectory, limits, *, rtol: float = 1e-9,
         pm = "+-" if label in ("speed limit", "acceleration limit") else ""
         raise LimitError(
             f"joint {limits.joint_label(j)} breaks its {label} {pm}{lim:g} {unit} at "
-            f"t = {t[i]:.6g} s (sample {i + sample_offset}): value {value:.6g} {unit}"
+            f"t = {t[i]:.6g} s (data row {i + sample_offset + 1}): value {value:.6g} {unit}"
         )
     mid = 0.5 * (limits.lower + limits.upper)
     half = np.where(span > 0, 0.5 * span, np.inf)

@@ -64,6 +64,7 @@ def _check_error(exc: BaseException, path: Path) -> None:
     msg = str(exc)
     assert "\n" not in msg and msg.strip(), repr(msg)
     assert "np.float64" not in msg and "Traceback" not in msg
+    assert path.name in msg, f"the file is not named: {msg}"
 
 
 def _read(fn, path: Path):

@@ -164,7 +164,7 @@ def test_chunked_bad_rows_late_in_the_file(tmp_path, capsys):
     df.loc[30, "dq2"] = 5.0
     df.to_csv(tmp_path / "lim.csv", index=False)
     err = _bad(tmp_path, capsys, ["--trajectory", str(tmp_path / "lim.csv"), "--chunk", "7"])
-    assert "speed limit" in err and "(sample 30)" in err and "t = 0.3 s" in err
+    assert "speed limit" in err and "(data row 31)" in err and "t = 0.3 s" in err
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     err = _bad(tmp_path, capsys, ["--trajectory", str(t), "--chunk", "0"])
     assert "--chunk" in err

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.errors import LimitError, ParameterError
     from rbs_hsd.files import iter_trajectory_csv
     from rbs_hsd.io import make_sidecar, write_csv_chunks
     from robot.model import load_robot
@@ -97,7 +97,11 @@ def run(args: argparse.Namespace) -> int:
         for traj in iter_trajectory_csv(args.trajectory, n_joints=robot.n_joints,
                                         joint_names=robot.joint_names, chunk=args.chunk):
             if not args.no_limit_check:
-                check_limits(traj, robot.limits, sample_offset=seen["n"])
+                try:
+                    check_limits(traj, robot.limits, sample_offset=seen["n"])
+                except LimitError as exc:
+                    raise LimitError(f"{args.trajectory}: {exc} (--no-limit-check skips the "
+                                     "check)") from None
             if args.payload_kg is not None:
                 traj = dataclasses.replace(
                     traj, payload_kg=np.full(traj.n_samples, args.payload_kg))

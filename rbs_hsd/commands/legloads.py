@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from loads.legloads import TensionWarning, iter_leg_loads
-    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.errors import LimitError, ParameterError
     from rbs_hsd.files import iter_trajectory_csv, legloads_sidecar
     from rbs_hsd.io import write_csv_chunks
     from robot.trajectory import check_limits
@@ -135,7 +135,10 @@ def run(args: argparse.Namespace) -> int:
     def pieces():
         for traj in iter_trajectory_csv(args.trajectory, n_joints=robot.n_joints,
                                         joint_names=robot.joint_names, chunk=args.chunk):
-            check_limits(traj, robot.limits, sample_offset=seen["n"])
+            try:
+                check_limits(traj, robot.limits, sample_offset=seen["n"])
+            except LimitError as exc:
+                raise LimitError(f"{args.trajectory}: {exc}") from None
             seen["n"] += traj.n_samples
             yield with_payload(traj, args.payload_kg)
 
