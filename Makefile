@@ -29,6 +29,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_hydraulics.py
 	$(PY) benchmarks/bench_lqg.py
 	$(PY) benchmarks/bench_sweep.py
+	$(PY) benchmarks/bench_controllers.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
