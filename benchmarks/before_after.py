@@ -35,7 +35,9 @@ RUNS = {
     "simulate": ["simulate", "--profile", "{out}/pulse.csv", "-o", "{out}/sim.csv"],
     "simulate_u2": ["simulate", "--profile", "{out}/pulse.csv", "--u", "2", "-o",
                     "{out}/sim_u2.csv"],
-    "lqg_simulate": ["lqg", "simulate", "--profile", "{out}/pulse.csv", "-o",
+    # --u0 pinned at 0.5 V, the default of lqg simulate before it became 1 V (one default
+    # for design and simulate): the check is of the code, not of the defaults
+    "lqg_simulate": ["lqg", "simulate", "--profile", "{out}/pulse.csv", "--u0", "0.5", "-o",
                      "{out}/lqg_sim.csv"],
     "compare": ["lqg", "compare", "--forces", "250", "1000", "5000", "--grid-step", "1",
                 "--no-progress", "-o", "{out}/compare.csv"],
