@@ -13,7 +13,10 @@ $(PY):
 
 $(STAMP): $(PY) pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev]"
+	@# the editable install's notice "Editable installation. Please be careful with folders
+	@# in your working directory ..." is setuptools' note on every flat-layout editable
+	@# install, not a problem of this package: filtered by its text, nothing else is
+	PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -205,7 +205,9 @@ def run_title(path: Path, kind: str, sidecar: Mapping | None) -> str:
         bits.append(f"case {side['case']}")
     if side.get("leg") or inp.get("leg"):
         bits.append(f"leg {side.get('leg') or inp.get('leg')}")
-    if kind in ("simulation", "lqg_run") and options.get("damper"):
+    if kind == "lqg_run":
+        bits.append("LQG on the damping valve")
+    elif kind == "simulation" and options.get("damper"):
         bits.append("no damper" if options["damper"] == "none" else
                     f"{options['damper']} damper, {options.get('valve', '')} valve".strip(", "))
     if inp.get("u_V") is not None and kind == "simulation":
