@@ -50,7 +50,7 @@ RETRY_SUBSTEPS = 16
 #: shorter than T_p): the simplified Newton keeps the Jacobian of the substep's start,
 #: whose orifice slope dp/dq ~ 2|q|/G(u)^2 at the old flow is far from that at the new
 #: quasi-static flow of a closing valve, so it converges only linearly
-#: (``docs/design-notes/closed-loop.md`` has the measurements behind 16 and 12).
+#: (``docs/design-notes/lqg.md`` has the measurements behind 16 and 12).
 RETRY_NEWTON = 12
 
 
