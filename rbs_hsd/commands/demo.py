@@ -102,11 +102,12 @@ def best_lines(table: pd.DataFrame) -> str:
 
 
 SUMMARY_NOTES = """\
-  peak leg force     largest force on the leg over the cycle (the input, the same for each case)
-  delta_p, peak p_A  over the whole cycle, p_set = p_A at t = 0 (a fraction in summary.csv)
-  settling after step p_A settling (2 % of its peak excursion, docs/model.md §5) after an
-                     isolated step of the cycle's largest shock force on the leg
-  leveling error     largest |y - y(0)| over the cycle
-  dissipated         energy dissipated in valve, tube and friction over the cycle
-  (summary.csv also holds settling_cycle_s: the same settling definition on the cycle, which
-  never rests, so it is about the cycle's length for every case)"""
+  peak leg force        largest force on the leg over the cycle (the input, the same for
+                        each case)
+  delta_p, peak p_A     over the whole cycle, p_set = p_A at t = 0 (a fraction in summary.csv)
+  settling after step   p_A settling (2 % of its peak excursion, docs/model.md §5) after an
+                        isolated step of the cycle's largest shock force on the leg
+  leveling error        largest |y - y(0)| over the cycle
+  dissipated            energy dissipated in valve, tube and friction over the cycle
+  (summary.csv also holds settling_cycle_s: the same settling definition on the cycle,
+  which never rests, so it is about the cycle's length for every case)"""
