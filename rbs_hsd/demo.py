@@ -127,27 +127,6 @@ class _Steps:
         return _Ctx()
 
 
-def leg_hydraulic_params(W: float, *, params=None):
-    """Hydraulic parameters for one leg fed by ``loads/``.
-
-    The static load W (N along the cylinder axis) replaces the stand-alone default
-    7.5 kN, and the moved mass becomes m = W / g (the share of the platform and robot
-    that the leg carries; an assumption, stated in the README). Everything else keeps
-    its default, so the rod-side pressure p_B0 sets p_A0 = (W + A_B p_B0) / A_A.
-
-    Parameters
-    ----------
-    W : float
-        Static leg load along the cylinder axis, N (> 0).
-    params : HSDParams, optional
-        Base parameters (default ``HSDParams()``).
-    """
-    from hydraulics.params import HSDParams
-
-    base = params if params is not None else HSDParams()
-    return base.for_leg(W)
-
-
 def leg_and_wrench_table(*, legs, wrench) -> pd.DataFrame:
     """Peaks of a cycle's loads, one row per quantity.
 
@@ -310,8 +289,9 @@ def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:
 def _passive_stage(profile, *, passive_grid, steps, leg) -> PassiveStage:
     from controllers.registry import controller_info
     from hydraulics.model import ModelOptions, build_model
+    from hydraulics.params import HSDParams
 
-    params = leg_hydraulic_params(profile.W)
+    params = HSDParams().for_leg(profile.W)
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         with steps(f"actuator of leg {leg}: no damper"):

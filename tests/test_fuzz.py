@@ -211,10 +211,6 @@ def _argv(case, flag, value, folder: Path, inp: Path):
     return argv + [flag, value], out
 
 
-def _is_valid(flag, value) -> bool:
-    return False  # every BAD value is out of range or malformed for every flag above
-
-
 @settings(max_examples=250, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
