@@ -58,8 +58,24 @@ def _check_steps(dt: float, substeps: int, newton: int) -> None:
 LINSOLVES = ("lu", "inv")
 
 
-def _lu_solver(M: ca.SX):
-    """Solve M z = b for SX b by a symbolic LU of M without pivoting (module docstring)."""
+def _lu_solver(M: ca.SX, order=None):
+    """Solve M z = b for SX b by a symbolic LU of M without pivoting (module docstring).
+
+    ``order`` eliminates the unknowns in that order (a symmetric permutation, which
+    keeps the positive definite symmetric part): a plant's ``elimination_order``.
+    """
+    if order is not None:
+        order = list(order)
+        inner = _lu_solver(M[order, order])
+
+        def solve_permuted(b):
+            zp = inner(b[order])
+            z = [None] * len(order)
+            for k, i in enumerate(order):
+                z[i] = zp[k]
+            return ca.vertcat(*z)
+
+        return solve_permuted
     n = M.shape[0]
     U = [[M[i, j] for j in range(n)] for i in range(n)]
     L = [[None] * n for _ in range(n)]
@@ -155,7 +171,7 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
             def solve(G, Minv=Minv):
                 return Minv @ G
         else:
-            solve = _lu_solver(I - h * _GAMMA * Js)
+            solve = _lu_solver(I - h * _GAMMA * Js, model.elimination_order)
         Ks = []
         Y = xi
         for i in range(3):
@@ -173,13 +189,16 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
             # Stage slope from the stage equation, not a new f call: stabler when stiff.
             Ks.append((Y - base) / (h * _GAMMA))
         xi = Y
+    # common subexpressions merged with several legs (9 % fewer operations on the
+    # platform; the same operations, so the same results); one leg as before
+    opts = {"cse": True} if len(model.legs) > 1 else {}
     if track_min:
         fun = ca.Function("hsd_interval_tracked", [x0, u, F0, F1],
                           [xi * s, corr, ca.vertcat(*pmin)],
-                          ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"])
+                          ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"], opts)
     else:
         fun = ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
-                          ["x0", "u", "F0", "F1"], ["x1", "corr"])
+                          ["x0", "u", "F0", "F1"], ["x1", "corr"], opts)
     model.cache[key] = fun
     return fun
 
@@ -224,6 +243,12 @@ def _compiler() -> str | None:
     return None
 
 
+#: C compiler flags of :func:`compiled` (part of the cache key). IEEE arithmetic is kept
+#: (no -ffast-math). -O3 and -fno-math-errno were measured on the platform's 80 s cycle
+#: (benchmarks/bench_platform.py): within the run-to-run spread of -O2.
+_CFLAGS = ("-O2",)
+
+
 def compiled(fun: ca.Function) -> ca.Function:
     """``fun`` compiled to C and loaded as a CasADi external, or ``fun`` itself on failure.
 
@@ -238,7 +263,7 @@ def compiled(fun: ca.Function) -> ca.Function:
         cg = ca.CodeGenerator(name + ".c", {"with_header": False})
         cg.add(fun)
         src = cg.dump()
-        digest = hashlib.sha1((src + ca.__version__).encode()).hexdigest()[:20]
+        digest = hashlib.sha1((src + ca.__version__ + " ".join(_CFLAGS)).encode()).hexdigest()[:20]
         d = cache_dir()
         d.mkdir(parents=True, exist_ok=True)
         so = d / f"{name}_{digest}.so"
@@ -247,7 +272,7 @@ def compiled(fun: ca.Function) -> ca.Function:
                 c_file = Path(tmp) / f"{name}.c"
                 c_file.write_text(src)
                 out = Path(tmp) / "f.so"
-                subprocess.run([cc, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
+                subprocess.run([cc, *_CFLAGS, "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
                                check=True, capture_output=True, timeout=300)
                 out.replace(so)
         return ca.external(name, str(so))

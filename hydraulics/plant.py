@@ -29,7 +29,8 @@ from rbs_hsd.errors import ModelError, ParameterError
 
 #: Units of the states a plant can have.
 STATE_UNITS = {"y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge", "qc": "m^3/s",
-               "pa": "Pa gauge", "u_eff": "V"}
+               "pa": "Pa gauge", "u_eff": "V", "z": "m", "roll": "rad", "pitch": "rad",
+               "vz": "m/s", "wroll": "rad/s", "wpitch": "rad/s"}
 _CHAMBERS = ("A (piston side)", "B (rod side)")
 
 
@@ -76,6 +77,13 @@ class Plant:
         cavitation guard.
     chamber_names : tuple of str
         A label per entry of :attr:`pressure_index`.
+    leg_forces : casadi.Function
+        ``(x) -> [F_1..F_n]``: each leg's axial force on the load, N (compression
+        positive: A_A p_A - A_B p_B + b v).
+    elimination_order : tuple of int or None
+        Order of the states in the integrators' Newton elimination: None (as stored)
+        for one leg; with several legs each leg's states first and the body's last, so
+        that the arrow-shaped Jacobian factors without fill-in.
     cache : dict
         Built integrator functions of this plant.
     """
@@ -101,6 +109,8 @@ class Plant:
     leg_slices: tuple
     pressure_index: tuple
     chamber_names: tuple
+    leg_forces: ca.Function
+    elimination_order: tuple | None = None
     cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -230,6 +240,16 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
     return xdot, ca.vertcat(*outs), power, ca.vertcat(*invs)
 
 
+def _leg_forces(load, legs, x) -> ca.Function:
+    kin = load.leg_kinematics(x[:len(load.state_names)])
+    k = len(load.state_names)
+    out = []
+    for leg, (y, v) in zip(legs, kin, strict=True):
+        out.append(leg.equations(y, v, x[k:k + leg.nx], 0.0).force)
+        k += leg.nx
+    return ca.Function("leg_forces", [x], [ca.vertcat(*out)], ["x"], ["F_leg"])
+
+
 def _leg_motion(load, x, nx) -> ca.Function:
     kin = load.leg_kinematics(x[:len(load.state_names)])
     out = ca.vertcat(*[k[0] for k in kin], *[k[1] for k in kin])
@@ -296,7 +316,9 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
         invariants=ca.Function("invariants", [x], [c], ["x"], ["c"]),
         invariant_names=tuple(invs), leg_motion=_leg_motion(load, x, len(names)),
         leg_slices=slices, pressure_index=tuple(pidx),
-        chamber_names=tuple(chambers))
+        chamber_names=tuple(chambers), leg_forces=_leg_forces(load, legs, x),
+        elimination_order=None if n == 1 else tuple(
+            list(range(len(load.state_names), nx)) + list(range(len(load.state_names)))))
 
 
 __all__ = ["STATE_UNITS", "Plant", "assemble_plant", "plant_expressions"]

@@ -23,6 +23,7 @@ from hydraulics.horizon import CHUNK, map_rows, piece_function, pieces, run_hori
 from hydraulics.integrator import compiled, interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
 from hydraulics.params import HSDParams
+from hydraulics.plant import Plant
 from rbs_hsd.errors import ParameterError, SolverError
 
 COLUMNS = ("t", "y", "v", "pA", "pB", "qc", "pacc", "pL", "F")
@@ -436,32 +437,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
             raise ParameterError(f"x0 must have {model.nx} entries {model.state_names}")
     precharge_check(model, p_work=float(x0[2]))
     if method == "sdirk3":
-        # (refinement of the output grid, Newton iterations); refining the grid r-fold
-        # with the same substeps is r x the substeps per output interval (same loads,
-        # same command, same steps) without compiling an r x larger function
-        attempts = [(1, int(newton))]
-        if fallback:
-            # the second rescue level is for the turbulent orifice at a nearly closed
-            # valve (u ~ 0.1 V) under a multi-kN shock: it needs ~16x the default
-            # substeps where the load steps (measured: 4 kN at 0.1 V, 8 kN at 0.03-0.2 V)
-            attempts += [(4, int(newton) + 1), (16, int(newton) + 2)]
-        failures = []
-        for i, (refine, nw) in enumerate(attempts):
-            try:
-                x, wall, solver, pmin = _sdirk_refined(model, t, x0, uu, F_L, refine=refine,
-                                                       substeps=int(substeps), newton=nw,
-                                                       compile=compile, progress=progress)
-                solver["fallback_used"] = i > 0
-                break
-            except CavitationError:
-                raise  # physics, not numerics: finer steps do not help
-            except SolverError as exc:
-                if i == len(attempts) - 1:
-                    if not failures:
-                        raise
-                    raise SolverError(f"{exc} (earlier attempts: {'; '.join(failures)})") from exc
-                failures.append(str(exc))
-        check_cavitation(model, t, x, pmin=pmin)
+        x, wall, solver = integrate(model, t=t, x0=x0, u=uu, loads=F_L, substeps=substeps,
+                                    newton=newton, compile=compile, fallback=fallback,
+                                    progress=progress)
     elif method in ("bdf", "radau"):
         # solve_ivp's names are "BDF" and "Radau" (method.upper() gave "RADAU": fixed)
         x, wall, solver = _scipy_run(model, t, x0, uu, F_L,
@@ -475,6 +453,64 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
     return SimResult(t=t, x=x, outputs=outs, u=uu, F_L=F_L, F=F, state_names=model.state_names,
                      output_names=model.output_names, metrics=metrics, solver_wall_s=wall,
                      solver=solver, options=model.options, params=model.params)
+
+
+def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loads: np.ndarray,
+              substeps: int = 2, newton: int = 2, compile: bool = True, fallback: bool = True,
+              progress: Callable[[int, int], None] | None = None) -> tuple:
+    """Integrate any plant over the output grid t with the SDIRK3 horizon and its fallback.
+
+    Parameters
+    ----------
+    plant : Plant
+    t : ndarray (N,)
+        Uniform output grid, s.
+    x0 : ndarray (nx,)
+        Initial state, SI.
+    u : ndarray (N,) or (N, nu)
+        Inputs per sample (held over each interval), V.
+    loads : ndarray (N,) or (N, nF)
+        Loads per sample (linear in between), the plant's load units.
+    substeps, newton, compile, fallback, progress
+        As :func:`simulate`.
+
+    Returns
+    -------
+    tuple
+        ``(x (N, nx), solver_wall_s, solver dict)``.
+
+    Raises
+    ------
+    SolverError, CavitationError
+        As :func:`simulate`.
+    """
+    # (refinement of the output grid, Newton iterations); refining the grid r-fold
+    # with the same substeps is r x the substeps per output interval (same loads,
+    # same command, same steps) without compiling an r x larger function
+    attempts = [(1, int(newton))]
+    if fallback:
+        # the second rescue level is for the turbulent orifice at a nearly closed
+        # valve (u ~ 0.1 V) under a multi-kN shock: it needs ~16x the default
+        # substeps where the load steps (measured: 4 kN at 0.1 V, 8 kN at 0.03-0.2 V)
+        attempts += [(4, int(newton) + 1), (16, int(newton) + 2)]
+    failures = []
+    for i, (refine, nw) in enumerate(attempts):
+        try:
+            x, wall, solver, pmin = _sdirk_refined(plant, t, x0, u, loads, refine=refine,
+                                                   substeps=int(substeps), newton=nw,
+                                                   compile=compile, progress=progress)
+            solver["fallback_used"] = i > 0
+            break
+        except CavitationError:
+            raise  # physics, not numerics: finer steps do not help
+        except SolverError as exc:
+            if i == len(attempts) - 1:
+                if not failures:
+                    raise
+                raise SolverError(f"{exc} (earlier attempts: {'; '.join(failures)})") from exc
+            failures.append(str(exc))
+    check_cavitation(plant, t, x, pmin=pmin)
+    return x, wall, solver
 
 
 def _outputs(model: HSDModel, x: np.ndarray, uu: np.ndarray, F_L: np.ndarray, *,
@@ -511,8 +547,10 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
     N = t.size - 1
     dt = float(t[1] - t[0])
     tf = t[0] + (dt / refine) * np.arange(N * refine + 1)
-    uf = np.append(np.repeat(uu[:-1], refine), uu[-1])
-    Ff = np.interp(tf, t, F_L)
+    uu, F_L = np.asarray(uu, dtype=float), np.asarray(F_L, dtype=float)
+    uf = np.concatenate([np.repeat(uu[:-1], refine, axis=0), uu[-1:]])
+    Ff = np.interp(tf, t, F_L) if F_L.ndim == 1 else np.column_stack(
+        [np.interp(tf, t, F_L[:, j]) for j in range(F_L.shape[1])])
     xf, wall, solver, pminf = _sdirk_run(
         model, tf, x0, uf, Ff, substeps=substeps, newton=newton, compile=compile,
         progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),

@@ -297,7 +297,8 @@ def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench
     return LegLoads(t=t, W=W, F=F, meta=info)
 
 
-def _rest_trajectory(trajectory: Trajectory) -> Trajectory:
+def rest_trajectory(trajectory: Trajectory) -> Trajectory:
+    """The first sample of a trajectory, at rest (zero speed and acceleration)."""
     from robot.trajectory import Trajectory
 
     zero = np.zeros_like(trajectory.q[:1])
@@ -352,7 +353,7 @@ def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
         raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1")
     platform = default_platform() if platform is None else platform
     lm = leg_load_map(platform=platform, g=gravity)
-    w0 = base_wrench(robot, _rest_trajectory(trajectory), payload=payload, method=method,
+    w0 = base_wrench(robot, rest_trajectory(trajectory), payload=payload, method=method,
                      gravity=gravity).wrench[0]
     check_static_loads(lm.gain @ w0 + lm.offset, platform=platform, allow_tension=allow_tension)
     F = np.empty((trajectory.n_samples, 4))
@@ -403,7 +404,7 @@ def iter_leg_loads(robot: RobotModel, trajectories: Iterable[Trajectory], *,
     w0 = W = meta = None
     for piece in trajectories:
         if w0 is None:
-            w0 = base_wrench(robot, _rest_trajectory(piece), payload=payload, method=method,
+            w0 = base_wrench(robot, rest_trajectory(piece), payload=payload, method=method,
                              gravity=gravity).wrench[0]
             W = lm.gain @ w0 + lm.offset
             check_static_loads(W, platform=platform, allow_tension=allow_tension)

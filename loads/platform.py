@@ -54,11 +54,16 @@ class MassItem:
         Mass, kg (>= 0).
     com : tuple of 3 float
         Centre of mass in the platform frame, m.
+    inertia : tuple of 3 tuples of 3 float, optional
+        Inertia tensor about the item's own centre of mass in platform axes, kg m^2
+        (from the file's ``box_m`` or ``inertia_kg_m2``); None when the file gives
+        neither (only the platform dynamics need it).
     """
 
     name: str
     mass: float
     com: tuple[float, float, float]
+    inertia: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -133,6 +138,8 @@ class Platform:
                 raise ParameterError(f"mass.{m.name}.mass_kg = {m.mass:g} must be >= 0 kg")
             if len(m.com) != 3 or not all(math.isfinite(v) for v in m.com):
                 raise ParameterError(f"mass.{m.name}.com_m must be 3 finite numbers (m)")
+            if m.inertia is not None:
+                _check_inertia(m)
 
     @property
     def leg_xy(self) -> np.ndarray:
@@ -173,6 +180,23 @@ class Platform:
             return np.zeros(3)
         return sum(m.mass * np.asarray(m.com, dtype=float) for m in self.masses) / total
 
+    def mass_properties(self) -> MassProperties:
+        """Mass, centre of mass and inertia of the platform's own masses (robot excluded).
+
+        Raises
+        ------
+        ParameterError
+            An item without an inertia (``box_m`` or ``inertia_kg_m2``), naming it.
+        """
+        missing = [m.name for m in self.masses if m.inertia is None]
+        if missing:
+            raise ParameterError(
+                f"mass.{missing[0]}: no inertia (give box_m = [lx, ly, lz] or inertia_kg_m2); "
+                "the platform dynamics need one for every [[mass]] item")
+        return mass_properties(
+            masses=[m.mass for m in self.masses], coms=[m.com for m in self.masses],
+            inertias=[m.inertia for m in self.masses])
+
     def to_dict(self) -> dict:
         """Every field in file units and SI, for sidecars."""
         return {
@@ -184,12 +208,105 @@ class Platform:
             "lean_azimuth_deg": [math.degrees(a) for a in self.lean_azimuth],
             "stiffness_weights": list(self.stiffness_weights),
             "robot_base_m": list(self.base_position),
-            "masses": [{"name": m.name, "mass_kg": m.mass, "com_m": list(m.com)}
+            "masses": [{"name": m.name, "mass_kg": m.mass, "com_m": list(m.com),
+                        **({} if m.inertia is None else
+                           {"inertia_kg_m2": [list(r) for r in m.inertia]})}
                        for m in self.masses],
             "total_mass_kg": self.mass,
             "com_m": self.com.tolist(),
             "leg_xy_m": self.leg_xy.tolist(),
         }
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Rigid-body mass properties about the centre of the leg-pivot plane.
+
+    Attributes
+    ----------
+    mass : float
+        Total mass, kg.
+    com : ndarray (3,)
+        Centre of mass in the platform frame, m.
+    inertia_origin : ndarray (3, 3)
+        Inertia tensor about the origin (the pivot-plane centre), platform axes, kg m^2.
+    generalized : ndarray (3, 3)
+        Mass matrix on the small-motion coordinates (heave z m, roll rad, pitch rad):
+        kinetic energy 1/2 qdot^T M qdot with qdot = (vz, w_roll, w_pitch) (kg, kg m,
+        kg m^2 entries; ``docs/platform.md``).
+    """
+
+    mass: float
+    com: np.ndarray
+    inertia_origin: np.ndarray
+    generalized: np.ndarray
+
+    def to_dict(self) -> dict:
+        """SI lists for sidecars."""
+        return {"mass_kg": self.mass, "com_m": self.com.tolist(),
+                "inertia_about_pivot_centre_kg_m2": self.inertia_origin.tolist(),
+                "mass_matrix_z_roll_pitch": self.generalized.tolist()}
+
+
+def box_inertia(*, mass: float, size) -> tuple:
+    """Inertia of a uniform box about its centre, kg m^2, for edge lengths (lx, ly, lz) m."""
+    lx, ly, lz = (float(v) for v in size)
+    c = mass / 12.0
+    return ((c * (ly**2 + lz**2), 0.0, 0.0), (0.0, c * (lx**2 + lz**2), 0.0),
+            (0.0, 0.0, c * (lx**2 + ly**2)))
+
+
+def mass_properties(*, masses, coms, inertias) -> MassProperties:
+    """Combine point masses with their own inertias (parallel-axis theorem).
+
+    Parameters
+    ----------
+    masses : sequence of float
+        kg.
+    coms : sequence of (3,)
+        Each centre of mass in the platform frame, m.
+    inertias : sequence of (3, 3)
+        Each inertia about its own centre of mass, platform axes, kg m^2.
+
+    Returns
+    -------
+    MassProperties
+    """
+    m = np.asarray(masses, dtype=float)
+    c = np.asarray(coms, dtype=float).reshape(-1, 3)
+    inertia = np.asarray(inertias, dtype=float).reshape(-1, 3, 3)
+    total = float(m.sum())
+    com = (m[:, None] * c).sum(axis=0) / total if total > 0 else np.zeros(3)
+    I_o = np.zeros((3, 3))
+    for mk, ck, Ik in zip(m, c, inertia, strict=True):
+        I_o += Ik + mk * (ck @ ck * np.eye(3) - np.outer(ck, ck))
+    # the pivot-plane centre moves by (vz + w_roll y - w_pitch x) e_z plus the rotation's
+    # horizontal part: T = 1/2 m vz^2 + m vz (w x c)_z + 1/2 w^T I_o w, w = (w_roll, w_pitch, 0)
+    first = total * com
+    G = np.array([[total, first[1], -first[0]],
+                  [first[1], I_o[0, 0], I_o[0, 1]],
+                  [-first[0], I_o[1, 0], I_o[1, 1]]])
+    return MassProperties(mass=total, com=com, inertia_origin=I_o, generalized=G)
+
+
+def _check_inertia(item: MassItem) -> None:
+    inertia = np.asarray(item.inertia, dtype=float)
+    key = f"mass.{item.name}.inertia"
+    if inertia.shape != (3, 3) or not np.isfinite(inertia).all():
+        raise ParameterError(f"{key} must be a finite 3 x 3 tensor (kg m^2)")
+    if not np.allclose(inertia, inertia.T, rtol=1e-12, atol=1e-12 * max(1.0, abs(inertia).max())):
+        raise ParameterError(f"{key} = {inertia.tolist()} is not symmetric")
+    if item.mass > 0:
+        ev = np.linalg.eigvalsh(inertia)
+        if ev.min() <= 0:
+            raise ParameterError(
+                f"{key} = {inertia.tolist()} kg m^2 is not positive definite "
+                f"(smallest principal moment {ev.min():g} kg m^2)")
+        # a rigid body's principal moments obey the triangle inequality
+        if ev[0] + ev[1] < ev[2] * (1 - 1e-9):
+            raise ParameterError(
+                f"{key}: principal moments {ev.tolist()} kg m^2 break the triangle "
+                "inequality I1 + I2 >= I3 of any rigid body")
 
 
 def _check_positive(key: str, value: float, unit: str) -> None:
@@ -208,7 +325,7 @@ _TOP_KEYS = {"name", "legs", "robot_base", "mass"}
 _LEG_KEYS = {"transverse_spacing_m", "longitudinal_spacing_m", "inclination_deg",
              "lean_azimuth_deg", "stiffness_weights"}
 _BASE_KEYS = {"x_m", "y_m", "height_m"}
-_MASS_KEYS = {"name", "mass_kg", "com_m"}
+_MASS_KEYS = {"name", "mass_kg", "com_m", "box_m", "inertia_kg_m2"}
 
 
 def _is_number(v: Any) -> bool:
@@ -293,11 +410,10 @@ def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
         if not isinstance(m.get("name"), str) or not m["name"]:
             raise ParameterError(f"missing key '{where}.name' (a non-empty string)")
         where = f"mass.{m['name']}"
+        mass = _number(m, "mass_kg", where)
         masses.append(MassItem(
-            name=m["name"],
-            mass=_number(m, "mass_kg", where),
-            com=_numbers(m, "com_m", where, 3, scalar_ok=False),
-        ))
+            name=m["name"], mass=mass, com=_numbers(m, "com_m", where, 3, scalar_ok=False),
+            inertia=_item_inertia(m, where, mass)))
     stiff = legs.get("stiffness_weights", [1.0, 1.0, 1.0, 1.0])
     legs = {**legs, "stiffness_weights": stiff}
     name = doc.get("name", "")
@@ -317,6 +433,24 @@ def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
         name=name,
         source=source,
     )
+
+
+def _item_inertia(m: dict, where: str, mass: float) -> tuple | None:
+    if "box_m" in m and "inertia_kg_m2" in m:
+        raise ParameterError(f"{where}: give box_m or inertia_kg_m2, not both")
+    if "box_m" in m:
+        size = _numbers(m, "box_m", where, 3, scalar_ok=False)
+        if not all(math.isfinite(v) and v > 0 for v in size):
+            raise ParameterError(f"{where}.box_m = {list(size)} must be 3 lengths > 0 m")
+        return box_inertia(mass=mass, size=size)
+    if "inertia_kg_m2" in m:
+        rows = m["inertia_kg_m2"]
+        if not (isinstance(rows, list) and len(rows) == 3 and all(
+                isinstance(r, list) and len(r) == 3 and all(_is_number(v) for v in r)
+                for r in rows)):
+            raise ParameterError(f"{where}.inertia_kg_m2 must be a 3 x 3 list of numbers (kg m^2)")
+        return tuple(tuple(float(v) for v in r) for r in rows)
+    return None
 
 
 def load_platform(path: str | os.PathLike | None = None) -> Platform:

@@ -103,7 +103,11 @@ def _check_numeric(path: Path, frame: pd.DataFrame, columns: list[str],
 
 #: Text columns of the non-numeric tables other than ``compare``.
 _TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
-                       "sensitivity": ("parameter", "unit", "metric", "metric_unit")}
+                       "sensitivity": ("parameter", "unit", "metric", "metric_unit"),
+                       "platform_modes": ("mode",)}
+#: Time-series columns that may be empty (NaN): a platform run without dampers has no
+#: accumulator pressure.
+_MAY_BE_EMPTY = {"platform": tuple(f"pacc{i}" for i in range(1, 5))}
 
 
 def _check_compare(path: Path, frame: pd.DataFrame) -> None:
@@ -164,7 +168,8 @@ def read_plot_input(path: str | os.PathLike, *, kind: str | None = None) -> Plot
             # NaN stands for "not applicable" (no u_V without a fixed command) or a failed run
             _check_numeric(path, frame, numeric, allow_nan=tuple(numeric))
         elif spec.required:
-            _check_numeric(path, frame, [str(c) for c in frame.columns])
+            _check_numeric(path, frame, [str(c) for c in frame.columns],
+                           allow_nan=_MAY_BE_EMPTY.get(detection.kind, ()))
             if spec.time_series:
                 dt = np.diff(frame["t"].to_numpy(float))
                 if (dt <= 0).any():

@@ -79,6 +79,17 @@ KINDS: dict[str, KindSpec] = {
                   "change_low", "change_high", "swing"),
                  "parameter, unit, low, high, metric, metric_unit, baseline, change_low, "
                  "change_high, swing (rbs-hsd sweep --sensitivity)", time_series=False),
+        KindSpec("platform",
+                 ("t", "z", "roll", "pitch", *(f"pA{i}" for i in range(1, 5)),
+                  *(f"foot{i}" for i in range(1, 5)), "tool_dx", "tool_dy", "tool_dz",
+                  "tool_err"),
+                 "t, z, roll, pitch, y1..y4, pA1..pA4, pB1..pB4, qc1..qc4, pacc1..pacc4, "
+                 "u1..u4, foot1..foot4, tool_dx, tool_dy, tool_dz, tool_err "
+                 "(rbs-hsd platform simulate)"),
+        KindSpec("platform_modes",
+                 ("mode", "omega_rad_s", "frequency_hz", "zeta", "heave", "roll", "pitch"),
+                 "mode, omega_rad_s, frequency_hz, zeta, heave, roll, pitch "
+                 "(rbs-hsd platform modes)", time_series=False),
         KindSpec("sweep", (), "any table, with sidecar kind 'sweep'", time_series=False,
                  by_columns=False),
     )

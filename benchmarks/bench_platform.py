@@ -1,0 +1,67 @@
+"""Benchmark of the coupled platform against four one-leg runs (a script, not a test).
+
+The default bricklaying cycle (about 80 s at 1 kHz): the rigid platform on four legs
+(``hydraulics.platform_sim.simulate_platform``, 22 states) against the four one-leg runs
+of the same cycle (``hydraulics.simulate.simulate`` on each leg's load from
+``loads.legloads``, each with m = W/g), passive dampers at 5 V. Compiled functions are
+built and cached before the clock starts. Printed: the integration wall time of each
+(median of REPEAT runs), the ratio coupled / sum of the four, and the real-time factor
+of the coupled run (simulated s per wall s). Targets: ratio <= 1.5, real time >= 150x
+on a 2-core machine.
+
+Run: .venv/bin/python benchmarks/bench_platform.py
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+
+from hydraulics.params import HSDParams
+from hydraulics.platform_sim import simulate_platform
+from hydraulics.simulate import simulate
+from loads.legloads import leg_loads_from_trajectory
+from loads.platform import default_platform
+from loads.platform_case import platform_case
+from robot.bricklaying import bricklaying_cycle
+from robot.model import load_robot
+
+REPEAT = 5
+U = 5.0
+
+
+def main() -> None:
+    robot = load_robot("irb4600")
+    traj = bricklaying_cycle(robot)
+    platform = default_platform()
+    case = platform_case(robot=robot, trajectory=traj, platform=platform)
+    legs = leg_loads_from_trajectory(robot, traj, platform=platform)
+    span = float(traj.t[-1] - traj.t[0])
+
+    def coupled():
+        return simulate_platform(platform=platform, case=case, u=U).solver_wall_s
+
+    def four():
+        return sum(simulate(HSDParams().for_leg(legs.W[i]), profile=legs.profile(i + 1),
+                            u=U).solver_wall_s for i in range(4))
+
+    coupled()
+    four()  # compile and cache
+    t_c, t_4 = [], []
+    for _ in range(REPEAT):
+        t_c.append(coupled())
+        t_4.append(four())
+    c, f = statistics.median(t_c), statistics.median(t_4)
+    print(f"machine: {os.cpu_count()} cores; cycle {span:.1f} s at 1 kHz, passive {U:g} V")
+    print(f"coupled platform (22 states): {c:.3f} s  ({span / c:.0f}x real time; target >= 150x)")
+    print(f"four one-leg runs (4 x 6 states): {f:.3f} s  ({span / f:.0f}x real time)")
+    print(f"ratio coupled / four one-leg: {c / f:.2f}  (target <= 1.5)")
+    t0 = time.perf_counter()
+    simulate_platform(platform=platform, case=case, u=U)
+    print(f"whole platform call (case given; integration, foot forces, tool error, "
+          f"coupling): {time.perf_counter() - t0:.2f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,270 @@
+"""Simulating the platform on four legs over a load case: pose, legs, feet, tool error.
+
+:func:`simulate_platform` builds the coupled plant (:mod:`hydraulics.platform`), puts it
+at rest under the case's static generalised force with the chosen static leg forces,
+integrates it with the same SDIRK3 horizon as the one-leg model
+(:func:`hydraulics.simulate.integrate`) and derives what a user judges it on: the
+platform's pose, each leg's pressures and foot force, the displacement of the tool
+point caused by the platform's motion, the error at each brick placement, and the size
+of the inertial coupling that the fixed-base load model leaves out.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from hydraulics.model import AccumulatorInactiveWarning, ModelOptions
+from hydraulics.params import HSDParams
+from hydraulics.plant import Plant
+from hydraulics.platform import StaticState, build_platform_plant, static_leg_forces
+from hydraulics.simulate import integrate, time_grid
+from loads.platform import MassProperties, Platform
+from loads.platform_case import PlatformCase
+from rbs_hsd.errors import ParameterError
+
+#: Columns of a platform run and their units.
+PLATFORM_UNITS = {
+    "t": "s", "z": "m", "roll": "rad", "pitch": "rad",
+    **{f"y{i}": "m" for i in range(1, 5)}, **{f"pA{i}": "Pa gauge" for i in range(1, 5)},
+    **{f"pB{i}": "Pa gauge" for i in range(1, 5)}, **{f"qc{i}": "m^3/s" for i in range(1, 5)},
+    **{f"pacc{i}": "Pa gauge" for i in range(1, 5)}, **{f"u{i}": "V" for i in range(1, 5)},
+    **{f"foot{i}": "N" for i in range(1, 5)},
+    "tool_dx": "m", "tool_dy": "m", "tool_dz": "m", "tool_err": "m",
+}
+
+
+def tool_displacement(*, q: np.ndarray, tool: np.ndarray) -> np.ndarray:
+    """Displacement of the tool point by the platform's small motion, m, (N, 3).
+
+    dz e_z + (roll, pitch, 0) x p for the tool point p (platform frame, m) and
+    q = (z m, roll rad, pitch rad) per sample.
+    """
+    z, phi, theta = q[:, 0], q[:, 1], q[:, 2]
+    px, py, pz = tool[:, 0], tool[:, 1], tool[:, 2]
+    return np.column_stack([theta * pz, -phi * pz, z + phi * py - theta * px])
+
+
+@dataclass(frozen=True, eq=False)
+class PlatformRun:
+    """A platform simulation.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        s.
+    x : ndarray (N, nx)
+        Plant states, SI (``plant.state_names``).
+    u : ndarray (N, 4)
+        Valve commands, V.
+    Q : ndarray (N, 3)
+        Generalised force applied, N, N m, N m.
+    foot : ndarray (N, 4)
+        Axial leg forces, N, compression positive.
+    tool_d : ndarray (N, 3) or None
+        Tool displacement, m, platform frame.
+    plant : Plant
+    static : StaticState
+    mass : MassProperties
+        The moving platform's (robot excluded: one-way coupling).
+    damper : str
+    solver_wall_s : float
+    solver : dict
+    coupling : dict
+        The neglected robot inertia term (:func:`coupling_term`), if the case has the
+        robot's centre of mass.
+    placements : list of dict
+        Tool error at each brick placement.
+    warnings : list of str
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    Q: np.ndarray
+    foot: np.ndarray
+    tool_d: np.ndarray | None
+    plant: Plant
+    static: StaticState
+    mass: MassProperties
+    damper: str
+    solver_wall_s: float
+    solver: dict
+    coupling: dict = field(default_factory=dict)
+    placements: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+
+    def state(self, name: str) -> np.ndarray:
+        """One state column by plant name (e.g. ``"pitch"``, ``"leg2.pA"``), SI."""
+        return self.x[:, self.plant.index(name)]
+
+    @property
+    def tool_err(self) -> np.ndarray | None:
+        """|tool displacement|, m, (N,)."""
+        return None if self.tool_d is None else np.linalg.norm(self.tool_d, axis=1)
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """The run as the columns of :data:`PLATFORM_UNITS` (SI)."""
+        cols = {"t": self.t, "z": self.state("z"), "roll": self.state("roll"),
+                "pitch": self.state("pitch")}
+        yv = np.asarray(self.plant.leg_motion.map(self.t.size)(self.x.T)).T
+        for i in range(4):
+            cols[f"y{i + 1}"] = yv[:, i]
+        passive = self.damper == "passive"
+        nan = np.full(self.t.size, np.nan)
+        for key, state in (("pA", "pA"), ("pB", "pB"), ("qc", "qc"), ("pacc", "pa")):
+            for i in range(4):
+                name = f"leg{i + 1}.{state}"
+                cols[f"{key}{i + 1}"] = self.state(name) if name in self.plant.state_names \
+                    else (np.zeros(self.t.size) if key == "qc" else nan)
+        for i in range(4):
+            cols[f"u{i + 1}"] = self.u[:, i] if passive else np.zeros(self.t.size)
+        for i in range(4):
+            cols[f"foot{i + 1}"] = self.foot[:, i]
+        d = self.tool_d if self.tool_d is not None else np.full((self.t.size, 3), np.nan)
+        cols.update(tool_dx=d[:, 0], tool_dy=d[:, 1], tool_dz=d[:, 2],
+                    tool_err=np.linalg.norm(d, axis=1))
+        return pd.DataFrame(cols)
+
+
+def coupling_term(*, t, x, plant: Plant, robot_com: np.ndarray, robot_mass: float,
+                  Q_robot: np.ndarray) -> dict:
+    """The robot inertia the fixed-base load model neglects, beside the wrench it keeps.
+
+    The robot rides on the platform: its mass m_r at its centre of mass c (platform
+    frame) would add -m_r a_c with a_c = zdd e_z + (rolldd, pitchdd, 0) x c (the
+    platform's acceleration there; the robot's own rotational inertia is left out),
+    i.e. the generalised force -m_r (a_cz, c_y a_cz - c_z a_cy, c_z a_cx - c_x a_cz).
+
+    Returns
+    -------
+    dict
+        ``robot_mass_kg``; ``peak_force_N`` / ``peak_moment_Nm`` of that term (vertical
+        force; largest of the two moments); ``peak_dynamic_wrench_force_N`` /
+        ``peak_dynamic_wrench_moment_Nm`` of the robot's generalised force minus its
+        start value; their ratios.
+    """
+    acc = np.gradient(x[:, 3:6], t, axis=0)
+    c = robot_com
+    a = np.column_stack([acc[:, 2] * c[:, 2], -acc[:, 1] * c[:, 2],
+                         acc[:, 0] + acc[:, 1] * c[:, 1] - acc[:, 2] * c[:, 0]])
+    f = -robot_mass * a
+    Qn = np.column_stack([f[:, 2], c[:, 1] * f[:, 2] - c[:, 2] * f[:, 1],
+                          c[:, 2] * f[:, 0] - c[:, 0] * f[:, 2]])
+    dQ = Q_robot - Q_robot[0]
+    peak_f, peak_m = float(np.abs(Qn[:, 0]).max()), float(np.abs(Qn[:, 1:]).max())
+    ref_f, ref_m = float(np.abs(dQ[:, 0]).max()), float(np.abs(dQ[:, 1:]).max())
+    return {"robot_mass_kg": float(robot_mass), "peak_force_N": peak_f,
+            "peak_moment_Nm": peak_m, "peak_dynamic_wrench_force_N": ref_f,
+            "peak_dynamic_wrench_moment_Nm": ref_m,
+            "force_ratio": peak_f / ref_f if ref_f > 0 else float("nan"),
+            "moment_ratio": peak_m / ref_m if ref_m > 0 else float("nan")}
+
+
+def _commands(u, n: int) -> np.ndarray:
+    arr = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
+    if arr.size == 1:
+        arr = np.repeat(arr, 4)
+    if arr.shape != (4,) or not np.isfinite(arr).all():
+        raise ParameterError(f"valve commands must be one value or four (V), got {arr.tolist()}")
+    return np.tile(arr, (n, 1))
+
+
+def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
+                      damper: str = "passive", u=5.0, valve_lag: bool = False,
+                      twist: float | None = None, static_loads=None, t_end: float | None = None,
+                      dt: float = 1e-3, compile: bool = True,
+                      progress: Callable[[int, int], None] | None = None) -> PlatformRun:
+    """Simulate the rigid platform on four legs over a load case.
+
+    Parameters
+    ----------
+    platform : Platform
+        Geometry and masses (each mass item with an inertia).
+    case : PlatformCase
+        Generalised force history, tool point, robot centre of mass, placements.
+    params : HSDParams, optional
+        One leg's hydraulics, used for all four (``load`` section unused).
+    damper : {"passive", "none"}
+        Shock dampers on the legs, or chamber A sealed.
+    u : float or sequence of 4 float
+        Damping-valve command per leg, V (0..u_max), held over the run.
+    valve_lag : bool
+        The spool's first-order lag.
+    twist, static_loads
+        Static state (:func:`hydraulics.platform.static_leg_forces`): twist N, or the
+        four axial loads N (compression positive).
+    t_end : float, optional
+        End time, s (default the case's end).
+    dt : float
+        Output step, s.
+    compile : bool
+        Compile the integrator to C.
+    progress : callable, optional
+        ``progress(done, total)``.
+
+    Returns
+    -------
+    PlatformRun
+
+    Raises
+    ------
+    ParameterError
+        Bad commands, static state or time settings; a leg in tension at rest.
+    CavitationError, SolverError
+        As :func:`hydraulics.simulate.simulate` (the chamber named with its leg).
+    """
+    params = HSDParams() if params is None else params
+    options = ModelOptions(damper=damper, valve_lag=valve_lag)
+    t = time_grid(case.t, dt=dt, t_end=t_end)
+    uu = _commands(u, t.size)
+    u_max = params.valve.u_max
+    if damper == "passive" and ((uu < 0) | (uu > u_max)).any():
+        raise ParameterError(f"valve commands {uu[0].tolist()} V must be in 0..{u_max:g} V")
+    static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
+                               static_loads=static_loads)
+    mass = platform.mass_properties()
+    plant = build_platform_plant(platform=platform, params=params, options=options)
+    Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])
+    # the robot at rest in its initial pose defines the static state; a trajectory that
+    # starts moving shows as the difference
+    notes = []
+    for i, W in enumerate(static.forces):
+        msg = params.for_leg(W).precharge_warning() if damper == "passive" else None
+        if msg:
+            notes.append(f"leg {i + 1}: {msg}")
+            warnings.warn(f"leg {i + 1}: {msg}", AccumulatorInactiveWarning, stacklevel=2)
+    x0 = plant.rest_state(W=static.forces, u=uu[0])
+    x, wall, solver = integrate(plant, t=t, x0=x0, u=uu, loads=Q, compile=compile,
+                                progress=progress)
+    foot = np.asarray(plant.leg_forces.map(t.size)(x.T)).T
+    tool_d = None
+    placements = []
+    if case.tool is not None:
+        tool = np.column_stack([np.interp(t, case.t, case.tool[:, j]) for j in range(3)])
+        tool_d = tool_displacement(q=x[:, :3], tool=tool)
+        err = np.linalg.norm(tool_d, axis=1)
+        for p in case.placements:
+            if p["t_s"] <= t[-1]:
+                k = int(round((p["t_s"] - t[0]) / dt))
+                placements.append({"brick": p["brick"], "t_s": float(t[k]),
+                                   "tool_err_m": float(err[k]),
+                                   "tool_d_m": tool_d[k].tolist()})
+    coupling = {}
+    if case.robot_com is not None:
+        com = np.column_stack([np.interp(t, case.t, case.robot_com[:, j]) for j in range(3)])
+        Qr = np.column_stack([np.interp(t, case.t, case.Q_robot[:, j]) for j in range(3)])
+        coupling = coupling_term(t=t, x=x, plant=plant, robot_com=com,
+                                 robot_mass=case.robot_mass, Q_robot=Qr)
+    return PlatformRun(t=t, x=x, u=uu, Q=Q, foot=foot, tool_d=tool_d, plant=plant,
+                       static=static, mass=mass, damper=damper, solver_wall_s=wall,
+                       solver=solver, coupling=coupling, placements=placements,
+                       warnings=notes)
+
+
+__all__ = ["PLATFORM_UNITS", "PlatformRun", "coupling_term", "simulate_platform",
+           "tool_displacement"]

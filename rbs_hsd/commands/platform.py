@@ -1,0 +1,275 @@
+"""``rbs-hsd platform``: the rigid platform on four coupled legs (simulate, modes)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from rbs_hsd.commands.params import add_params_argument, params_from_args
+
+DESCRIPTION = """\
+The robot platform as a rigid body (heave z, roll, pitch of the leg-pivot-plane
+centre; small rotations) on four servo-hydraulic legs with their shock dampers, loaded
+by the platform's own weight and minus the robot's base wrench (fixed-base RNEA).
+
+  rbs-hsd platform simulate (--trajectory T.csv | --scenario cycle) [--u V | --u V1 V2 V3 V4]
+                            [--twist N | --static-loads N1 N2 N3 N4] -o P.csv
+  rbs-hsd platform modes [--u V] -o M.csv
+"""
+
+SIMULATE_DESCRIPTION = """\
+Simulate the platform on four legs over a robot trajectory (--trajectory T.csv: t [s],
+q1..q6 [rad], optional dq, ddq, payload_kg) or the default bricklaying cycle
+(--scenario cycle). The run starts at rest: level platform, each leg's static axial
+force from the least-squares split (zero twist), or with --twist N (f1 - f2 - f3 + f4,
+N) or --static-loads N1 N2 N3 N4 (axial, compression positive, N; must carry the
+weight to 0.1 %).
+
+Output CSV (SI): t [s]; z [m, heave, up positive, from the static pose]; roll, pitch
+[rad, roll raises the left side, pitch lowers the front]; y1..y4 [m, leg compression];
+pA1..pA4, pB1..pB4 [Pa gauge]; qc1..qc4 [m^3/s]; pacc1..pacc4 [Pa gauge]; u1..u4 [V];
+foot1..foot4 [N, axial leg force, compression positive]; tool_dx, tool_dy, tool_dz
+[m, platform frame: the tool point's displacement by the platform's motion]; tool_err
+[m, its norm]. The sidecar holds every parameter, the mass properties, the static leg
+forces, solver_wall_s, the tool error at each brick placement and the inertial coupling
+the fixed-base load model neglects (beside the wrench it keeps).
+"""
+
+MODES_DESCRIPTION = """\
+The lightly damped modes (damping ratio < 0.5) of the platform on four legs, linearised
+at rest (static loads of the robot at rest in the default cycle's first pose).
+
+Output CSV: mode (heave, roll, pitch: the dominant coordinate, by the largest of |heave|,
+|roll| d_t/2, |pitch| d_l/2; other modes hydraulic_<k>), omega_rad_s, frequency_hz,
+zeta, heave [m], roll [rad], pitch [rad] (mode shape, the largest of the three scaled
+to 1).
+"""
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--platform", metavar="P.toml", default=None,
+                   help="platform TOML (geometry, masses with box_m or inertia_kg_m2; "
+                        "default: the shipped loads/data/platform.toml)")
+    add_params_argument(p)
+    p.add_argument("--damper", choices=("passive", "none"), default="passive",
+                   help="shock dampers on the legs (default) or chamber A closed")
+    p.add_argument("--u", type=float, nargs="+", default=[5.0], metavar="V",
+                   help="damping-valve command, V, 0..10: one for all legs or four (default 5)")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.csv", help="output CSV file")
+
+
+def _register_simulate(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("simulate", help="platform on four legs over a trajectory -> CSV",
+                       description=SIMULATE_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--trajectory", metavar="T.csv", help="joint trajectory CSV (s, rad)")
+    src.add_argument("--scenario", choices=("cycle",),
+                     help="cycle: the default bricklaying cycle (robot.bricklaying)")
+    st = p.add_mutually_exclusive_group()
+    st.add_argument("--twist", type=float, default=None, metavar="N",
+                    help="static twist f1 - f2 - f3 + f4, N (default 0)")
+    st.add_argument("--static-loads", type=float, nargs=4, default=None,
+                    metavar=("N1", "N2", "N3", "N4"),
+                    help="static axial leg loads, N, compression positive")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="end time, s (default the trajectory's end)")
+    _add_common(p)
+    p.set_defaults(func=run_simulate)
+    return p
+
+
+def _register_modes(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("modes", help="lightly damped modes of the platform on four legs",
+                       description=MODES_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(p)
+    p.set_defaults(func=run_modes)
+    return p
+
+
+SUBCOMMANDS = {"simulate": _register_simulate, "modes": _register_modes}
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("platform", help="rigid platform on four coupled legs",
+                              description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="platform_command", metavar="SUBCOMMAND")
+    for reg in SUBCOMMANDS.values():
+        reg(sub)
+    p.set_defaults(func=lambda args: _no_subcommand(p))
+    return p
+
+
+def _no_subcommand(p: argparse.ArgumentParser) -> int:
+    p.print_help(sys.stderr)
+    return 2
+
+
+def _commands(args, params) -> list[float]:
+    from rbs_hsd.errors import ParameterError
+
+    u = list(args.u)
+    if len(u) not in (1, 4):
+        raise ParameterError(f"--u takes one command or four (V), got {len(u)}")
+    if args.damper == "passive":
+        for v in u:
+            params.check_u(v)
+    return u * 4 if len(u) == 1 else u
+
+
+def _robot_and_trajectory(args):
+    from robot.bricklaying import bricklaying_cycle
+    from robot.model import load_robot
+
+    robot = load_robot("irb4600")
+    if getattr(args, "trajectory", None):
+        from rbs_hsd.errors import InputFileError, LimitError
+        from rbs_hsd.files import trajectory_from_csv
+        from robot.trajectory import check_limits
+
+        traj = trajectory_from_csv(args.trajectory, n_joints=robot.n_joints,
+                                   joint_names=robot.joint_names)
+        if traj.n_samples < 2:
+            raise InputFileError(f"{args.trajectory}: needs at least 2 samples")
+        try:
+            check_limits(traj, robot.limits)
+        except LimitError as exc:
+            raise LimitError(f"{args.trajectory}: {exc}") from None
+        return robot, traj, str(args.trajectory)
+    return robot, bricklaying_cycle(robot), "scenario cycle (robot.bricklaying default)"
+
+
+def _check_static(args, platform) -> None:
+    from rbs_hsd.errors import ParameterError
+
+    if args.twist is not None and not np.isfinite(args.twist):
+        raise ParameterError(f"--twist {args.twist!r} N must be finite")
+    if args.static_loads is not None and not np.isfinite(args.static_loads).all():
+        raise ParameterError(f"--static-loads {args.static_loads} N must be finite")
+    if args.t_end is not None and not (np.isfinite(args.t_end) and args.t_end > 0):
+        raise ParameterError(f"--t-end {args.t_end!r} s must be > 0")
+    platform.mass_properties()  # every mass item needs an inertia: fail before the work
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    import warnings
+
+    from hydraulics.model import AccumulatorInactiveWarning
+    from hydraulics.platform_sim import PLATFORM_UNITS, simulate_platform
+    from loads.platform_case import platform_case
+    from rbs_hsd.commands.legloads import platform_from_args
+    from rbs_hsd.io import make_sidecar, write_csv
+
+    params = params_from_args(args)
+    platform = platform_from_args(args)
+    _check_static(args, platform)
+    u = _commands(args, params)
+    robot, traj, source = _robot_and_trajectory(args)
+    if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
+        from rbs_hsd.errors import ParameterError
+
+        raise ParameterError(f"--t-end {args.t_end:g} s is beyond the trajectory's "
+                             f"{traj.t[-1] - traj.t[0]:g} s")
+    case = platform_case(robot=robot, trajectory=traj, platform=platform)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", AccumulatorInactiveWarning)
+        run = simulate_platform(platform=platform, case=case, params=params,
+                                damper=args.damper, u=u, twist=args.twist,
+                                static_loads=args.static_loads,
+                                t_end=None if args.t_end is None else traj.t[0] + args.t_end)
+    for note in run.warnings:
+        print(f"warning: {note}", file=sys.stderr)
+    df = run.to_dataframe()
+    supported = run.mass.mass + robot.total_mass
+    side = make_sidecar(
+        kind="platform", units=PLATFORM_UNITS, parameters=params.to_dict(),
+        platform=platform.to_dict(), robot=robot.describe(),
+        input={"source": source, "damper": args.damper,
+               "u_V": u if args.damper == "passive" else None,
+               "twist_N": args.twist, "static_loads_N": args.static_loads},
+        mass_properties={"platform": run.mass.to_dict(),
+                         "supported_mass_kg": supported,
+                         "note": "the moving body is the platform's own masses; the robot "
+                                 "acts through its base wrench (one-way coupling)"},
+        **run.static.to_dict(), solver=run.solver, solver_wall_s=run.solver_wall_s,
+        placements=run.placements, coupling=run.coupling, warnings=run.warnings,
+        metrics=platform_metrics(run))
+    write_csv(args.output, df, sidecar=side)
+    m = platform_metrics(run)
+    print(f"platform: peak |z| {m['peak_abs_z_m'] * 1e3:.4f} mm, |roll| "
+          f"{m['peak_abs_roll_rad'] * 1e3:.4f} mrad, |pitch| {m['peak_abs_pitch_rad'] * 1e3:.4f} "
+          f"mrad; tool error peak {m['tool_err_peak_m'] * 1e3:.4f} mm, at placements max "
+          f"{m['placement_err_max_m'] * 1e3:.4f} mm; worst delta_p "
+          f"{m['delta_p_worst'] * 100:.3f} % (leg {m['delta_p_worst_leg']}); neglected "
+          f"robot inertia {run.coupling.get('force_ratio', float('nan')) * 100:.1f} % of the "
+          f"dynamic force, {run.coupling.get('moment_ratio', float('nan')) * 100:.1f} % of "
+          f"the moment (solver {run.solver_wall_s:.2f} s) -> {args.output}")
+    return 0
+
+
+def platform_metrics(run) -> dict:
+    """Peak pose, tool error, per-leg delta_p of a platform run (SI)."""
+    dp = []
+    for i in range(4):
+        name = f"leg{i + 1}.pA"
+        pA = run.state(name)
+        dp.append(float((pA.max() - pA[0]) / pA[0]))
+    err = run.tool_err
+    place = [p["tool_err_m"] for p in run.placements]
+    return {"peak_abs_z_m": float(np.abs(run.state("z")).max()),
+            "peak_abs_roll_rad": float(np.abs(run.state("roll")).max()),
+            "peak_abs_pitch_rad": float(np.abs(run.state("pitch")).max()),
+            "tool_err_peak_m": float(err.max()) if err is not None else float("nan"),
+            "placement_err_max_m": float(max(place)) if place else float("nan"),
+            "delta_p_legs": dp, "delta_p_worst": float(max(dp)),
+            "delta_p_worst_leg": int(np.argmax(dp)) + 1,
+            "foot_peak_N": np.abs(run.foot).max(axis=0).tolist()}
+
+
+#: Units of the modes table.
+MODE_UNITS = {"mode": "-", "omega_rad_s": "rad/s", "frequency_hz": "Hz", "zeta": "-",
+              "heave": "m", "roll": "rad", "pitch": "rad"}
+
+
+def run_modes(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from hydraulics.model import ModelOptions
+    from hydraulics.platform import build_platform_plant, platform_modes, static_leg_forces
+    from loads.legloads import platform_loads, rest_trajectory
+    from loads.platform_case import generalized_force
+    from rbs_hsd.commands.legloads import platform_from_args
+    from rbs_hsd.io import make_sidecar, write_csv
+    from robot.bricklaying import bricklaying_cycle
+    from robot.model import load_robot
+    from robot.wrench import base_wrench
+
+    params = params_from_args(args)
+    platform = platform_from_args(args)
+    platform.mass_properties()
+    u = _commands(args, params)
+    robot = load_robot("irb4600")
+    w0 = base_wrench(robot, rest_trajectory(bricklaying_cycle(robot, n_bricks=1))).wrench[0]
+    Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
+    static = static_leg_forces(platform=platform, Q0=Q0)
+    plant = build_platform_plant(platform=platform, params=params,
+                                 options=ModelOptions(damper=args.damper))
+    x0 = plant.rest_state(W=static.forces, u=u)
+    modes = platform_modes(plant, x0, u=u, Q0=Q0,
+                           lever=(platform.transverse_spacing / 2, platform.longitudinal_spacing / 2))
+    df = pd.DataFrame([{"mode": m.name, "omega_rad_s": m.omega, "frequency_hz": m.frequency_hz,
+                        "zeta": m.zeta, "heave": m.shape[0], "roll": m.shape[1],
+                        "pitch": m.shape[2]} for m in modes], columns=list(MODE_UNITS))
+    side = make_sidecar(kind="platform_modes", units=MODE_UNITS, parameters=params.to_dict(),
+                        platform=platform.to_dict(), mass_properties=platform.mass_properties().to_dict(),
+                        input={"damper": args.damper, "u_V": u}, **static.to_dict())
+    write_csv(args.output, df, sidecar=side)
+    for m in modes:
+        print(f"{m.name:12s} {m.frequency_hz:8.3f} Hz  zeta {m.zeta:.4f}  shape "
+              f"(heave {m.shape[0]:+.3f} m, roll {m.shape[1]:+.3f} rad, pitch {m.shape[2]:+.3f} rad)")
+    print(f"-> {args.output}")
+    return 0
