@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_lqg.py
 	$(PY) benchmarks/bench_sweep.py
 	$(PY) benchmarks/bench_controllers.py
+	$(PY) benchmarks/bench_platform.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -161,7 +161,8 @@ def test_energy_balance_of_the_coupled_plant_closes(case):
     plant = run.plant
     outs = np.asarray(plant.outputs.map(run.t.size)(run.x.T, run.u.T, run.Q.T)).T
     eb = energy_balance(plant, t=run.t, x=run.x, outputs=outs, F_L=run.Q)
-    assert eb["relative"] < 1e-3
+    # the requirement is 1e-3; measured 1.5e-6 (trapezoidal quadrature at 0.2 ms)
+    assert eb["relative"] < 1e-4
     assert eb["valve"] > 0 and eb["viscous"] > 0 and abs(eb["d_kinetic"]) < eb["valve"] * 10
 
 
