@@ -108,3 +108,15 @@ def test_bad_arguments_are_one_line_errors(tmp_path, capsys, argv, match):
     assert code == 2, se
     assert match in se and len(se.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_plot_draws_platform_runs_and_modes(tmp_path, capsys):
+    traj = _traj_csv(tmp_path / "T.csv")
+    run, modes = tmp_path / "P.csv", tmp_path / "M.csv"
+    assert _run(capsys, "platform", "simulate", "--trajectory", traj, "-o", run)[0] == 0
+    assert _run(capsys, "platform", "modes", "--damper", "none", "-o", modes)[0] == 0
+    for f in (run, modes):
+        code, so, se = _run(capsys, "plot", f, "-o", f.with_suffix(".png"))
+        assert code == 0, se
+        assert f.with_suffix(".png").stat().st_size > 10_000
+        assert "platform" in so
