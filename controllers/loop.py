@@ -105,6 +105,59 @@ def plant_for(controller: SampledController, params=None, options: ModelOptions 
     return build_model(params, replace(options, **dict(controller.plant_options)))
 
 
+def controller_step_times(controller: CasadiController, sim, *, max_steps: int = 20000
+                          ) -> np.ndarray:
+    """Wall time of each step of a CasADi controller, replayed on a run, s (one core).
+
+    The controller's step function, compiled to C as the driver runs it, is called once
+    per sample of ``sim`` (at most ``max_steps``) on that run's measured states (no
+    noise) and its own state, through CasADi's numeric buffers; each call is timed
+    with ``time.perf_counter_ns``. It is the controller's compute time alone (the plant
+    step is not included), what a real-time target would have to run every T_p.
+
+    Parameters
+    ----------
+    controller : CasadiController
+    sim : hydraulics.simulate.SimResult
+        A run on the controller's plant (its params and options).
+    max_steps : int
+        Most samples timed.
+
+    Returns
+    -------
+    ndarray (n,)
+        s per step.
+    """
+    plant = build_model(sim.params, sim.options)
+    step = controller.casadi_step(plant, sim.x[0])
+    fun = compiled(step.function)
+    midx = [plant.index(m) for m in controller.measurements]
+    n = min(int(max_steps), sim.x.shape[0])
+    npv = max(int(getattr(controller, "preview", 0)), 1) * plant.nF
+    y = np.zeros(len(midx))
+    noise = np.zeros(fun.size1_in(1))
+    z = np.ascontiguousarray(step.z0, dtype=float).copy()
+    pv = np.zeros(npv)
+    P = np.ascontiguousarray(step.parameters, dtype=float)
+    u = np.zeros(fun.size1_out(0))
+    z_next = np.zeros_like(z)
+    log = np.zeros(max(fun.size1_out(2), 1))
+    buf, trigger = fun.buffer()
+    for i, a in enumerate((y, noise, z, pv, P)):
+        buf.set_arg(i, memoryview(a))
+    for i, r in enumerate((u, z_next, log)):
+        buf.set_res(i, memoryview(r))
+    out = np.empty(n)
+    clock = time.perf_counter_ns
+    for k in range(n):
+        y[:] = sim.x[k, midx]
+        t0 = clock()
+        trigger()
+        out[k] = clock() - t0
+        z[:] = z_next
+    return out * 1e-9
+
+
 def retry_step(plant, *, dt: float, substeps: int, newton: int,
                retry: bool = True) -> ca.Function:
     """One plant sample with an in-loop retry on a non-converged Newton iteration.

@@ -129,9 +129,26 @@ register(ControllerInfo(
 register(ControllerInfo(
     "passive", "passive", "the damping valve held at one fixed command u (V)",
     _make_passive, _run_fixed, style=dict(color="tab:blue", marker="o", ms=5), fixed=True))
+def _make_optimal(**_):
+    raise ParameterError("optimal is the offline bound, not a causal controller: it is "
+                         "computed for a known load (controllers.optimal.optimal_schedule)")
+
+
+def _run_optimal(params, profile, *, starts=None, horizon=None, **_):
+    from controllers.optimal import optimal_schedule
+
+    span = float(profile.t[-1] - profile.t[0])
+    return optimal_schedule(params, profile, horizon=span if horizon is None else horizon,
+                            starts=starts or {"passive 1 V": 1.0}).sim
+
+
 register(ControllerInfo(
     "lqg", "LQG", "sampled LQG with Kalman filter and clipped-optimal semi-active valve "
     "mapping", _make_lqg, _run_lqg, style=dict(color="tab:red", marker="*", ms=11)))
+register(ControllerInfo(
+    "optimal", "bound (offline optimum)", "the valve schedule of least J_eval for the known "
+    "load (not causal: the reference every controller is judged against)", _make_optimal,
+    _run_optimal, style=dict(color="k", marker="D", ms=7)))
 
 
 def controller_info(name: str) -> ControllerInfo:

@@ -23,9 +23,10 @@ from robot.timing import PROFILES
 MOTIONS = PROFILES
 #: Pulse amplitudes of the comparison study, N.
 FORCES = (250.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0)
-#: Horizon of the pulse scenarios, s (the slowest passive mode, -18 1/s, has decayed to
-#: 2 % by then).
-FORCE_T_END = 1.0
+#: Horizon of the pulse scenarios, s: open-valve runs of the orifice-law leg settle in
+#: 1.5-1.8 s (its actuator mode at rest is about -2.5 +- 67j 1/s), so 2 s holds the
+#: whole response (1 s cut the open-valve runs short).
+FORCE_T_END = 2.0
 #: Length of the irregular train, s.
 IRREGULAR_T_END = 5.0
 #: Length of the robot window, s (it starts 0.5 s before the largest |F|).

@@ -127,7 +127,7 @@ class LQGRun:
 
 #: Numeric fields of the mapping that the loop function takes as parameters.
 _SA_FIELDS = ("Kv", "dp_n", "dp_laminar", "u_leak", "u_min", "u_max", "u_nom", "u_fb",
-              "q_deadband", "lag_a", "lag_m")
+              "q_deadband", "lag_a", "lag_m", "rest_flow", "rest_release", "rate_limit")
 
 
 def mapping_numbers(sa) -> dict:
@@ -142,7 +142,8 @@ def mapping_numbers(sa) -> dict:
                 u_min=sa.u_min, u_max=sa.u_max, u_nom=sa.u_nom,
                 u_fb=sa.u_max if sa.fallback == "open" else sa.u_nom,
                 q_deadband=sa.q_deadband, lag_a=a,
-                lag_m=sa.tau / sa.Tp * (1.0 - a) if sa.tau > 0 else 0.0)
+                lag_m=sa.tau / sa.Tp * (1.0 - a) if sa.tau > 0 else 0.0,
+                rest_flow=sa.rest_flow, rest_release=sa.rest_release, rate_limit=sa.rate_limit)
 
 
 def casadi_command(v, dp_request, q_c, u_eff, *, law: str, compensate: bool):
@@ -286,7 +287,8 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     ``(y, n, z, pv, P) -> (act, z_next, log)``: the measured states y = (y in m, p_A in
     Pa gauge), the sensor noise n (mm, MPa: :func:`measurement_noise`), the controller
     state z = (prior estimate xp in design
-    units, the controller's spool estimate ue in V), the (unused) preview pv, the
+    units, the controller's spool estimate ue in V, the rest-band flag, the last command
+    in V), the (unused) preview pv, the
     design's numbers P (:func:`controller_parameters`); ``act`` is what the plant
     receives (the command in V, or w in Pa for the ideal actuator) and
     ``log = [xhat (design units); u (V); dp_req (Pa); w; w_real (MPa)]``. Only the
@@ -319,10 +321,10 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     n_p = sum(r * c for _, (r, c) in layout)
     ym_si = ca.SX.sym("y", 2)
     n = ca.SX.sym("n", 2)
-    z = ca.SX.sym("z", nz + 1)
+    z = ca.SX.sym("z", nz + 3)
     pv = ca.SX.sym("pv", 1)
     P = ca.SX.sym("P", n_p)
-    xp, ue = z[:nz], z[nz]
+    xp, ue, rest, u_prev = z[:nz], z[nz], z[nz + 1], z[nz + 2]
     v = _unpack(P, layout)
     ou = d.red.output_units
     y0, pA0, q0, R_nom, s_u = (v["ref"][i] for i in range(5))
@@ -335,9 +337,19 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     sa = d.semiactive
     if actuator == "ideal":
         u, act, ue_next, w_real = ca.SX(np.nan), s_u * w, ue, w
+        rest_next, u_next = rest, u_prev
     else:
         u = casadi_command(v, dp_req, q_hat, ue, law=sa.law,
                            compensate=bool(sa.compensate_lag and sa.tau > 0))
+        # rest band with hysteresis, then the rate limit (both off when their number is 0)
+        q_abs = ca.fabs(q_hat)
+        band = v["rest_flow"]
+        rest_next = ca.if_else(q_abs < band, 1.0,
+                               ca.if_else(q_abs > v["rest_release"] * band, 0.0, rest))
+        u = ca.if_else(ca.logic_and(band > 0, rest_next > 0.5), v["u_nom"], u)
+        rl = v["rate_limit"]
+        u = ca.if_else(rl > 0, u_prev + ca.fmin(ca.fmax(u - u_prev, -rl), rl), u)
+        u_next = u
         if sa.tau > 0:
             u_mean = u + (ue - u) * v["lag_m"]
             ue_next = u + (ue - u) * v["lag_a"]
@@ -357,7 +369,7 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     else:
         xp_next = v["A"] @ xp + v["B"] @ w_real + v["gain"] @ innov
     return ca.Function("lqg_controller", [ym_si, n, z, pv, P],
-                       [act, ca.vertcat(xp_next, ue_next),
+                       [act, ca.vertcat(xp_next, ue_next, rest_next, u_next),
                         ca.vertcat(xhat, u, dp_req, w, w_real)],
                        ["y", "n", "z", "pv", "P"], ["u", "z_next", "log"])
 
@@ -416,7 +428,7 @@ class LQGController(CasadiController):
         names = tuple(f"xhat{i}" for i in range(d.n_est)) + ("u", "dp_req", "w", "w_real")
         units = {"u": "V", "dp_req": "Pa", "w": "MPa", "w_real": "MPa"}
         return ControllerStep(function=fun, parameters=controller_parameters(d),
-                              z0=np.concatenate([xp0, [ue0]]), log_names=names,
+                              z0=np.concatenate([xp0, [ue0, 1.0, ue0]]), log_names=names,
                               log_units=units)
 
 

@@ -1,30 +1,34 @@
-"""Comparison study (paper Figure 22 analogue): no damper vs every fixed command vs LQG.
+"""Comparison study: no damper, every fixed command, the LQG, other controllers, the bound.
 
-Scenarios (one LQG design each, all runs of a scenario judged by that design's J):
+Every run is judged on the same cost, J_eval (:mod:`controllers.evaluation`: the state
+part of the Bryson-weighted cost over a fixed horizon per scenario), and on physical
+metrics (delta_p, peak and RMS deflection, settling, minimum p_B, dissipated energy,
+valve jumps per second, the controller's step time). ``J_design`` is the LQG design's
+own cost (Eq. 52 with its input term) of every run, kept for the record: it charges a
+fixed orifice valve for not being the design's linear nominal resistor (43-94 % of its
+J), which made the LQG look better than the best fixed valve (``docs/control.md``).
+
+Scenarios (:func:`scenarios`):
 
 * ``force_<N>``: rectangular pulses of N newton for 0.2 s (start 0.1 s) on the default
-  leg (W = 7.5 kN), horizon ``t_end`` (default 1 s: the slowest passive mode,
-  -18 1/s, has decayed to 2 % by then);
+  leg (W = 7.5 kN), horizon 2 s (:data:`loads.scenarios.FORCE_T_END`);
 * ``irregular``: :func:`loads.profiles.irregular` with ``seed`` (10 shocks of
   -1..+1 kN, 5 s);
 * ``robot``: the default bricklaying cycle's most loaded leg (loads/), a window of
-  ``ROBOT_WINDOW`` s starting 0.5 s before its largest |F| (the whole 80 s cycle is
-  kept out of the default study for speed). The window's load at its start becomes the
-  static load W (the run starts at rest there), and the moved mass is W / g
+  ``ROBOT_WINDOW`` s starting 0.5 s before its largest |F|; the window's load at its
+  start is the static load W and the moved mass W / g
   (:meth:`hydraulics.params.HSDParams.for_leg`).
 
-LQG design per scenario: clipped-optimal control about the best passive command
-(docs/model.md §6: "best" = least J). J depends on the design's nominal valve (its input
-is the drop above R_nom q_c), so the nominal is found as a fixed point: design at
-u0 = 5 V, u0 <- the grid command of least J, redesign, until u0 repeats (at most
-``MAX_NOMINAL_ITER`` designs). The mapping falls back to the nominal command on
-wrong-sign requests and has no flow dead band (with the nominal fall-back the dead
-band only kept requests from being realised at small flows; measured on force_5000:
-J/J_best 1.011 with the 0.05 L/min dead band, 0.999 without).
+The LQG of a scenario is designed about its least-J_design fixed command
+(:func:`design_about_best_passive`, a fixed point: J_design depends on the nominal).
+The bound ``optimal`` (:mod:`controllers.optimal`) starts from the least-J_eval fixed
+command and from every other controller's u(t). :func:`gap_summary` adds the two passive
+baselines: the best fixed command per scenario (an oracle) and the best single setting
+for all scenarios, and reports each controller as the fraction of the gap, best
+single setting -> bound, that it closes.
 
-Where LQG sits on the trade-off curve (delta_p against peak |dy|, :func:`tradeoff`), with the
-force-balance bound r = (A_A dp_A,peak + k_B dy_peak) / dF >= 1 and the measured r of every
-setting: ``docs/design-notes/lqg.md``.
+Where every run sits on the trade-off (delta_p against peak |dy|, :func:`tradeoff`):
+``docs/design-notes/lqg.md``.
 """
 
 from __future__ import annotations
@@ -46,15 +50,26 @@ from rbs_hsd.errors import ParameterError
 if TYPE_CHECKING:  # pragma: no cover
     from lqg.design import LQGDesign
 
-COLUMNS = ("scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
-           "settling_s", "rms_y", "min_pB", "energy_J")
-UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J": "-", "delta_p": "-",
-         "peak_pA": "Pa gauge", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
-         "min_pB": "Pa gauge", "energy_J": "J"}
+COLUMNS = ("scenario", "controller", "u_V", "J_eval", "J_design", "delta_p", "peak_pA",
+           "peak_dy_m", "settling_s", "rms_y", "min_pB", "energy_J", "valve_jumps_per_s",
+           "step_time_median_s", "step_time_p99_s")
+UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J_eval": "-", "J_design": "-",
+         "delta_p": "-", "peak_pA": "Pa gauge", "peak_dy_m": "m", "settling_s": "s",
+         "rms_y": "m", "min_pB": "Pa gauge", "energy_J": "J", "valve_jumps_per_s": "1/s",
+         "step_time_median_s": "s", "step_time_p99_s": "s"}
+#: Controllers of ``rbs-hsd lqg compare``.
+LQG_CONTROLLERS = ("none", "passive", "lqg")
+#: Controllers ``compare`` knows besides the registry's causal ones: the bound.
+BOUND = "optimal"
 PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
 MAX_NOMINAL_ITER = 4
-#: Semi-active mapping of the study's LQG (see module docstring).
-SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0}
+#: Semi-active mapping of the study's LQG: the nominal command on wrong-sign requests,
+#: no flow dead band, and against the rest chatter (the valve switching 0 <-> 10 V on
+#: sensor noise) a rest band of 0.3 L/min with release at 0.6 L/min and a rate limit of
+#: 1 V per sample. Measured on the eight scenarios (docs/control.md): no command jump
+#: > 1 V anywhere, J_eval -35 % (250 N) .. +0.2 % (5 kN) against the mapping without them.
+SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0, "rest_flow": 0.3e-3 / 60.0,
+              "rest_release": 2.0, "rate_limit": 1.0}
 
 
 @dataclass(frozen=True)
@@ -198,27 +213,32 @@ def design_about_best_passive(params, passive_runs: dict, *, W: float | None = N
     return BestPassiveDesign(design=d, J_passive=Js)
 
 
-def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> list[dict]:
-    """All rows of one scenario: none, passive (one per command), lqg.
+def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0,
+                 controllers=LQG_CONTROLLERS) -> list[dict]:
+    """All rows of one scenario, judged on J_eval and the physical metrics.
 
-    Every run is judged by the J of the scenario's LQG design, which is designed about
-    the least-J passive command (:func:`design_about_best_passive`).
+    The fixed commands of ``passive_grid`` always run (the best fixed command is the
+    oracle baseline and the bound's first start); their rows are kept when ``passive``
+    is among the controllers. The LQG is designed about its least-J_design fixed command
+    (:func:`design_about_best_passive`); ``J_design`` is that design's J of each run
+    (NaN without the LQG). ``optimal`` (the bound, :mod:`controllers.optimal`) is
+    started from the best fixed command and from every other controller's u(t).
 
     Parameters
     ----------
     sc : Scenario
         The load case.
     passive_grid : sequence of float
-        Fixed valve commands of the passive runs, V (not checked here; see
-        :func:`compare`).
+        Fixed valve commands, V.
     seed : int
-        Seed of the LQG run's measurement noise.
+        Seed of the LQG's measurement noise.
+    controllers : sequence of str
+        Registered controller names and ``optimal``, in row order.
 
     Returns
     -------
     list of dict
-        One dict per row with the keys :data:`COLUMNS` (units :data:`UNITS`):
-        the no-damper run, one passive run per command, then the LQG run.
+        One dict per row with the keys :data:`COLUMNS` (units :data:`UNITS`).
 
     Raises
     ------
@@ -227,37 +247,98 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0) -> l
     """
     import warnings
 
+    from controllers.evaluation import eval_horizon, evaluate
     from controllers.registry import controller_info
     from hydraulics.model import ModelOptions, build_model
-    from lqg.cost import lqr_cost, run_metrics
+    from lqg.cost import lqr_cost
 
-    passive, none, lqg = (controller_info(n) for n in ("passive", "none", "lqg"))
+    span = float(sc.profile.t[-1] - sc.profile.t[0])
+    # a horizon cut shorter than the scenario's (t_end) is the user's choice: judged on it
+    horizon = min(eval_horizon(sc.name, span), span)
+    rows, sims = [], {}
+    design = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        passive = controller_info("passive")
         model = build_model(sc.params, ModelOptions())
         runs = {float(u): passive.run(sc.params, sc.profile, u=float(u), model=model)
                 for u in passive_grid}
-        none_run = none.run(sc.params, sc.profile)
-        best = design_about_best_passive(sc.params, runs, W=sc.profile.W)
-        design, Js = best.design, best.J_passive
-        lqg_run = lqg.run(sc.params, sc.profile, design=design, seed=seed)
-    rows = [{"scenario": sc.name, "controller": none.name, "u_V": np.nan,
-             **run_metrics(none_run, J=lqr_cost(design, none_run)).to_dict()}]
-    rows += [{"scenario": sc.name, "controller": passive.name, "u_V": u,
-              **run_metrics(s, J=Js[u]).to_dict()} for u, s in runs.items()]
-    rows.append({"scenario": sc.name, "controller": lqg.name, "u_V": np.nan,
-                 **run_metrics(lqg_run, J=lqr_cost(design, lqg_run)).to_dict()})
+        J_runs = {u: evaluate(r, horizon=horizon).J_eval for u, r in runs.items()}
+        u_best = min(J_runs, key=J_runs.get)
+        Js_design = {}
+        if "lqg" in controllers:
+            best = design_about_best_passive(sc.params, runs, W=sc.profile.W)
+            design, Js_design = best.design, best.J_passive
+
+        def J_design(sim):
+            return lqr_cost(design, sim) if design is not None else float("nan")
+
+        def row(name, sim, u=np.nan, J_d=None, step_times=None):
+            ev = evaluate(sim, horizon=horizon, step_times=step_times,
+                          J_design=J_design(sim) if J_d is None else J_d)
+            return {"scenario": sc.name, "controller": name, "u_V": u, **ev.to_dict()}
+
+        for name in controllers:
+            if name == "passive":
+                rows += [row("passive", r, u=u, J_d=Js_design.get(u, float("nan")))
+                         for u, r in runs.items()]
+            elif name == "none":
+                sims[name] = controller_info("none").run(sc.params, sc.profile)
+                rows.append(row(name, sims[name]))
+            elif name == "lqg":
+                from controllers.loop import controller_step_times
+                from lqg.closed_loop import LQGController
+
+                sims[name] = controller_info("lqg").run(sc.params, sc.profile, design=design,
+                                                        seed=seed)
+                times = controller_step_times(LQGController(design), sims[name])
+                rows.append(row(name, sims[name], step_times=times))
+            elif name == BOUND:
+                continue
+            else:
+                info = controller_info(name)
+                sims[name] = info.run(sc.params, sc.profile, seed=seed)
+                rows.append(row(name, sims[name]))
+        if BOUND in controllers:
+            from controllers.optimal import optimal_schedule
+
+            starts = {f"passive {u_best:g} V": u_best}
+            for name, sim in sims.items():
+                if name != "none" and "qc" in sim.state_names:
+                    starts[name] = np.asarray(sim.u, dtype=float).reshape(-1)
+            opt = optimal_schedule(sc.params, sc.profile, horizon=horizon, starts=starts)
+            at = [i for i, n in enumerate(controllers) if n == BOUND][0]
+            before = sum(len(runs) if n == "passive" else 1 for n in controllers[:at]
+                         if n != BOUND)
+            rows.insert(before, row(BOUND, opt.sim))
     return [{k: r[k] for k in COLUMNS} for r in rows]
 
 
 def _run_one(args):
-    sc, grid, seed = args
-    return run_scenario(sc, passive_grid=grid, seed=seed)
+    sc, grid, seed, controllers = args
+    return run_scenario(sc, passive_grid=grid, seed=seed, controllers=controllers)
+
+
+def check_controllers(controllers) -> tuple[str, ...]:
+    """The controller names of a comparison, checked against the registry (and ``optimal``)."""
+    from controllers.registry import controller_names
+
+    names = tuple(controllers)
+    known = tuple(dict.fromkeys((*controller_names(), BOUND)))
+    if not names:
+        raise ParameterError(f"no controller given; known: {', '.join(known)}")
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise ParameterError(f"unknown controller {bad[0]!r}; known: {', '.join(known)}")
+    if len(set(names)) != len(names):
+        raise ParameterError(f"controller listed twice in {list(names)}")
+    return names
 
 
 def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool = True,
             include_robot: bool = True, seed: int = 0, t_end: float | None = None,
-            progress: bool = True, workers: int | None = None, params=None) -> pd.DataFrame:
+            progress: bool = True, workers: int | None = None, params=None,
+            controllers=LQG_CONTROLLERS, scenario_names=None) -> pd.DataFrame:
     """Run the comparison study.
 
     Parameters
@@ -278,6 +359,10 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
         Processes (default min(2, cores)); 1 runs in this process.
     params : HSDParams, optional
         Base parameters.
+    controllers : sequence of str
+        Registered controllers and ``optimal`` (the bound), in row order.
+    scenario_names : sequence of str, optional
+        Keep only these scenarios (``force_<N>``, ``irregular``, ``robot``).
 
     Returns
     -------
@@ -297,12 +382,20 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
     bad = [u for u in grid if not (np.isfinite(u) and 0.0 < u <= 10.0)]
     if bad:
         raise ParameterError(f"passive_grid commands {bad} V are outside (0, 10] V")
+    controllers = check_controllers(controllers)
     scs = scenarios(forces=forces, include_irregular=include_irregular,
                     include_robot=include_robot, seed=seed, t_end=t_end, params=params)
+    if scenario_names is not None:
+        wanted = list(scenario_names)
+        names = [sc.name for sc in scs]
+        bad = [n for n in wanted if n not in names]
+        if bad:
+            raise ParameterError(f"unknown scenario {bad[0]!r}; known: {', '.join(names)}")
+        scs = [sc for sc in scs if sc.name in wanted]
     if not scs:
         raise ParameterError("no scenario selected (no forces, no irregular, no robot)")
     n = min(len(scs), workers if workers is not None else min(2, os.cpu_count() or 1))
-    jobs = [(sc, grid, seed) for sc in scs]
+    jobs = [(sc, grid, seed, controllers) for sc in scs]
     bar = tqdm(total=len(jobs), desc="compare", unit="scenario", disable=not progress)
     results: dict[str, list] = {}
     try:
@@ -322,6 +415,71 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
         bar.close()
     rows = [r for sc in scs for r in results[sc.name]]
     return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+#: Columns of :func:`gap_summary`.
+GAP_COLUMNS = ("scenario", "controller", "J_eval", "J_best_fixed", "u_best_fixed_V",
+               "J_single", "u_single_V", "J_bound", "ratio_to_best_fixed", "gap_closed",
+               "delta_p", "peak_dy_m", "valve_jumps_per_s")
+
+
+def best_single_setting(table: pd.DataFrame) -> float:
+    """The fixed command (V) best for all of a table's scenarios at once.
+
+    What a user who sets a passive damper once gets: the command of the grid with the
+    least mean over scenarios of J_eval / (that scenario's least passive J_eval)
+    (normalised, so no scenario dominates by its size).
+    """
+    pas = table[table["controller"] == "passive"]
+    if pas.empty:
+        raise ParameterError("the table has no passive rows: no fixed setting to choose")
+    best = pas.groupby("scenario")["J_eval"].transform("min")
+    score = (pas["J_eval"] / best).groupby(pas["u_V"]).mean()
+    return float(score.idxmin())
+
+
+def gap_summary(table: pd.DataFrame) -> pd.DataFrame:
+    """Each controller against the two passive baselines and the bound, per scenario.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A :func:`compare` table with passive rows (and an ``optimal`` row per scenario
+        for ``gap_closed``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        :data:`GAP_COLUMNS`: J_eval of the controller, of the best fixed command (and
+        that command), of the best single setting for all scenarios (and that setting),
+        of the bound (NaN without it); J_eval / J_best_fixed; and gap_closed =
+        (J_single - J_eval) / (J_single - J_bound): 0 for the single setting, 1 at the
+        bound, negative when worse than the single setting; and the entry's delta_p (-),
+        peak_dy_m (m), valve_jumps_per_s (1/s).
+    """
+    u_single = best_single_setting(table)
+    rows = []
+    for sc, g in table.groupby("scenario", sort=False):
+        pas = g[g["controller"] == "passive"]
+        ib = pas["J_eval"].idxmin()
+        J_best, u_best = float(pas.loc[ib, "J_eval"]), float(pas.loc[ib, "u_V"])
+        J_single = float(pas.loc[np.isclose(pas["u_V"], u_single), "J_eval"].iloc[0])
+        bound = g[g["controller"] == BOUND]
+        J_bound = float(bound["J_eval"].iloc[0]) if not bound.empty else float("nan")
+        single = pas.loc[np.isclose(pas["u_V"], u_single)].iloc[0]
+        entries = [("passive (best fixed)", pas.loc[ib]), ("passive (single setting)", single)]
+        entries += [(r["controller"], r) for _, r in g.iterrows() if r["controller"] != "passive"]
+        for name, r in entries:
+            J = float(r["J_eval"])
+            gap = J_single - J_bound
+            rows.append({"scenario": sc, "controller": name, "J_eval": J,
+                         "delta_p": float(r["delta_p"]), "peak_dy_m": float(r["peak_dy_m"]),
+                         "valve_jumps_per_s": float(r["valve_jumps_per_s"]),
+                         "J_best_fixed": J_best, "u_best_fixed_V": u_best,
+                         "J_single": J_single, "u_single_V": u_single, "J_bound": J_bound,
+                         "ratio_to_best_fixed": J / J_best,
+                         "gap_closed": (J_single - J) / gap if gap > 0 else float("nan")})
+    return pd.DataFrame(rows, columns=list(GAP_COLUMNS))
 
 
 def tradeoff(table: pd.DataFrame, *, params=None) -> pd.DataFrame:

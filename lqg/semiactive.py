@@ -93,6 +93,15 @@ class ClippedOptimal:
         Sampling time, s (for the lag).
     compensate_lag : bool
         Pre-distort the command for the lag (default False).
+    rest_flow : float
+        Rest band of the sampled controller, m^3/s (0: none): once the estimated |q_c|
+        falls below it the nominal command is held until |q_c| exceeds
+        ``rest_release`` times it (hysteresis, so that sensor noise at rest does not
+        switch the valve between its limits).
+    rest_release : float
+        Release factor of the rest band (> 1).
+    rate_limit : float
+        Largest command change per sample of the sampled controller, V (0: none).
     """
 
     law: str
@@ -108,6 +117,9 @@ class ClippedOptimal:
     tau: float = 0.0
     Tp: float = 1e-3
     compensate_lag: bool = False
+    rest_flow: float = 0.0
+    rest_release: float = 2.0
+    rate_limit: float = 0.0
 
     def __post_init__(self) -> None:
         if self.law not in ("orifice", "linear"):
@@ -128,6 +140,12 @@ class ClippedOptimal:
             raise DesignError(f"q_deadband = {self.q_deadband!r} m^3/s must be >= 0")
         if not (math.isfinite(self.tau) and self.tau >= 0):
             raise DesignError(f"tau = {self.tau!r} s must be >= 0")
+        for name in ("rest_flow", "rate_limit"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise DesignError(f"ClippedOptimal.{name} = {v!r} must be finite and >= 0")
+        if not (math.isfinite(self.rest_release) and self.rest_release > 1):
+            raise DesignError(f"rest_release = {self.rest_release!r} must be > 1")
 
     @classmethod
     def from_model(cls, model, **kw) -> ClippedOptimal:

@@ -231,7 +231,11 @@ class PassiveStage:
 
 @dataclass
 class LQGStage:
-    """The LQG design about the least-J fixed command, the grid's J and the LQG run."""
+    """The LQG design, the grid's costs and the LQG run.
+
+    ``J_best``, ``J_none``, ``J_lqg`` are J_eval (:mod:`controllers.evaluation`) over the
+    cycle; ``J_design`` holds the LQG design's own cost of the three cases.
+    """
 
     design: LQGDesign
     passive_table: pd.DataFrame
@@ -240,6 +244,7 @@ class LQGStage:
     J_none: float
     J_lqg: float
     lqg_run: LQGRun
+    J_design: dict
 
 
 def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:
@@ -316,6 +321,8 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
     cases = [("none", passive.sim_none, np.nan, lqg.J_none),
              ("passive", passive.passive_runs[lqg.u_best], lqg.u_best, lqg.J_best),
              ("lqg", lqg.lqg_run.sim, np.nan, lqg.J_lqg)]
+    from controllers.evaluation import valve_jumps_per_s
+
     peak_leg = float(np.max(profile.F_L))
     rows = []
     for name, sim, u, J in cases:
@@ -326,7 +333,9 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
             "settling_shock_s": step_runs[name].metrics.settling_s,
             "settling_cycle_s": m.settling_s,
             "leveling_error_mm": 1e3 * m.peak_dy_m,
-            "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J": J,
+            "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J_eval": J,
+            "J_design": lqg.J_design[name],
+            "valve_jumps_per_s": valve_jumps_per_s(sim.t, sim.u) if name != "none" else 0.0,
         })
     summary = pd.DataFrame(rows)
     for name, sim, _, _ in cases:
@@ -345,7 +354,7 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
                         columns=_SUMMARY_MEANING, step_force_N=F_step,
                         step_start_s=STEP_START, step_horizon_s=STEP_HORIZON)
     files.append(write_csv(out / "summary.csv", summary, sidecar=side,
-                           allow_empty=("u_V", "J")))
+                           allow_empty=("u_V",)))
     compare_table = _compare_table(leg=leg, F_step=F_step, passive=passive, lqg=lqg,
                                    step_runs=step_runs)
     side = make_sidecar(kind="compare", units=COMPARE_UNITS, leg=leg,
@@ -353,9 +362,10 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
                                    f"leg {leg}",
                                    f"step_{F_step:.0f}N": "isolated step of the cycle's "
                                    "largest shock force on the leg's static load"},
-                        note="J of every row: the LQR cost of the demo's LQG design")
+                        note="J_eval of every row over the scenario; J_design: the LQR cost "
+                             "of the demo's LQG design")
     files.append(write_csv(out / "compare.csv", compare_table, sidecar=side,
-                           allow_empty=("u_V",)))
+                           allow_empty=("u_V", "step_time_median_s", "step_time_p99_s")))
     return summary, cases
 
 
@@ -470,7 +480,8 @@ def run_demo(
 
 _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MPa",
                   "delta_p": "-", "settling_shock_s": "s", "settling_cycle_s": "s",
-                  "leveling_error_mm": "mm", "min_pB_MPa": "MPa", "energy_J": "J", "J": "-"}
+                  "leveling_error_mm": "mm", "min_pB_MPa": "MPa", "energy_J": "J",
+                  "J_eval": "-", "J_design": "-", "valve_jumps_per_s": "1/s"}
 _SUMMARY_MEANING = {
     "peak_leg_N": "largest force on the leg over the cycle (the same load for every case)",
     "delta_p": "(peak p_A - p_set) / p_set over the cycle, p_set = p_A at t = 0 (Eq. 79)",
@@ -480,35 +491,45 @@ _SUMMARY_MEANING = {
                         "load never rests, so this is about the cycle's length",
     "leveling_error_mm": "largest |y - y(0)| over the cycle",
     "energy_J": "energy dissipated in valve, tube and viscous friction over the cycle",
-    "J": "LQR cost (Eq. 52) of the demo's LQG design evaluated on the cycle run",
+    "J_eval": "the common cost of every case (state part of the Bryson-weighted cost over "
+              "the cycle, docs/control.md)",
+    "J_design": "the LQG design's own cost (Eq. 52, with its input term) of the case: it "
+                "charges a fixed valve for not being the design's nominal resistor",
+    "valve_jumps_per_s": "samples with a command change > 1 V, per second",
 }
 """What each summary column means (also in the summary's sidecar)."""
 
 def _lqg_stage(*, params, profile, seed, passive: PassiveStage) -> LQGStage:
-    """LQG design about the best fixed command, the passive grid's J, and the LQG run.
+    """LQG design, the passive grid's costs and the LQG run.
 
-    The design's nominal valve command is the fixed command of least J under that same
-    design (a fixed point, :func:`lqg.compare.design_about_best_passive`), so the LQG and
-    the passive settings are judged on one cost.
+    The design's nominal valve command is the fixed command of least J_design under that
+    design (a fixed point, :func:`lqg.compare.design_about_best_passive`); every case is
+    judged on J_eval over the cycle, and the best fixed command is the one of least J_eval.
     """
+    from controllers.evaluation import sim_j_eval
     from lqg.closed_loop import simulate_lqg
     from lqg.compare import design_about_best_passive
     from lqg.cost import lqr_cost
 
     chosen = design_about_best_passive(params, passive.passive_runs, W=profile.W)
     design, Js = chosen.design, chosen.J_passive
+    horizon = float(profile.t[-1] - profile.t[0])
     table = []
     for u, sim in passive.passive_runs.items():
         m = sim.metrics
-        table.append({"u_V": u, "J": Js[u], "delta_p": m.delta_p,
-                      "peak_pA": m.peak_pA, "peak_dy_m": m.peak_dy_m,
+        table.append({"u_V": u, "J_eval": sim_j_eval(sim, horizon=horizon), "J_design": Js[u],
+                      "delta_p": m.delta_p, "peak_pA": m.peak_pA, "peak_dy_m": m.peak_dy_m,
                       "settling_s": m.settling_s, "min_pB": m.min_pB, "energy_J": m.energy_J})
     passive_table = pd.DataFrame(table)
-    best = passive_table.loc[passive_table["J"].idxmin()]
+    best = passive_table.loc[passive_table["J_eval"].idxmin()]
     lqg_run = simulate_lqg(design, profile=profile, seed=seed)
-    return LQGStage(design=design, passive_table=passive_table, u_best=float(best["u_V"]),
-                    J_best=float(best["J"]), J_none=lqr_cost(design, passive.sim_none),
-                    J_lqg=float(lqg_run.J), lqg_run=lqg_run)
+    u_best = float(best["u_V"])
+    return LQGStage(design=design, passive_table=passive_table, u_best=u_best,
+                    J_best=float(best["J_eval"]),
+                    J_none=sim_j_eval(passive.sim_none, horizon=horizon),
+                    J_lqg=sim_j_eval(lqg_run.sim, horizon=horizon), lqg_run=lqg_run,
+                    J_design={"none": lqr_cost(design, passive.sim_none),
+                              "passive": float(Js[u_best]), "lqg": float(lqg_run.J)})
 
 
 def _step_stage(*, params, W, F_step, u_best, design, model, seed) -> dict:
@@ -529,28 +550,29 @@ def _step_stage(*, params, W, F_step, u_best, design, model, seed) -> dict:
 
 def _compare_table(*, leg, F_step, passive: PassiveStage, lqg: LQGStage,
                    step_runs) -> pd.DataFrame:
-    """The demo's runs as a ``compare`` table (the columns of ``rbs-hsd lqg compare``).
+    """The demo's runs as a ``compare`` table (the columns of ``rbs-hsd control compare``).
 
     Scenario ``cycle_leg<N>``: no damper, every fixed command of the passive grid, LQG;
-    scenario ``step_<F>N``: the three settings on the isolated step. Every J is the LQR
-    cost of the demo's design, so ``rbs-hsd plot compare.csv`` draws the trade-off.
+    scenario ``step_<F>N``: the three settings on the isolated step. J_eval over each
+    scenario, J_design the LQR cost of the demo's design, so ``rbs-hsd plot compare.csv``
+    draws the trade-off.
     """
+    from controllers.evaluation import evaluate
     from lqg.compare import COLUMNS as COMPARE_COLUMNS
-    from lqg.cost import lqr_cost, run_metrics
+    from lqg.cost import lqr_cost
 
-    def row(scenario, controller, u, sim, J):
-        return {"scenario": scenario, "controller": controller, "u_V": u,
-                **run_metrics(sim, J=J).to_dict()}
+    def row(scenario, controller, u, sim):
+        horizon = float(sim.t[-1] - sim.t[0])
+        ev = evaluate(sim, horizon=horizon, J_design=lqr_cost(lqg.design, sim))
+        return {"scenario": scenario, "controller": controller, "u_V": u, **ev.to_dict()}
 
     cycle = f"cycle_leg{leg}"
-    table = lqg.passive_table
-    rows = [row(cycle, "none", np.nan, passive.sim_none, lqg.J_none)]
+    rows = [row(cycle, "none", np.nan, passive.sim_none)]
     for u, sim in passive.passive_runs.items():
-        rows.append(row(cycle, "passive", float(u), sim,
-                        float(table.loc[table["u_V"] == u, "J"].iloc[0])))
-    rows.append(row(cycle, "lqg", np.nan, lqg.lqg_run.sim, lqg.J_lqg))
+        rows.append(row(cycle, "passive", float(u), sim))
+    rows.append(row(cycle, "lqg", np.nan, lqg.lqg_run.sim))
     step_name = f"step_{F_step:.0f}N"
     for controller, sim in step_runs.items():
         u = lqg.u_best if controller == "passive" else np.nan
-        rows.append(row(step_name, controller, u, sim, lqr_cost(lqg.design, sim)))
+        rows.append(row(step_name, controller, u, sim))
     return pd.DataFrame(rows)[list(COMPARE_COLUMNS)]

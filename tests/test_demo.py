@@ -39,9 +39,9 @@ def test_demo_summary_has_the_three_cases_and_consistent_metrics(demo):
     assert list(s.index) == ["none", "passive", "lqg"]
     assert s.loc["passive", "u_V"] in (0.5, 2.0, 10.0)
     # The passive row is the least-J fixed command under the same design.
-    assert s.loc["passive", "J"] == pytest.approx(demo.passive_table["J"].min())
+    assert s.loc["passive", "J_eval"] == pytest.approx(demo.passive_table["J_eval"].min())
     for case in s.index:
-        assert np.isfinite(s.loc[case, ["peak_pA_MPa", "delta_p", "min_pB_MPa", "J"]]
+        assert np.isfinite(s.loc[case, ["peak_pA_MPa", "delta_p", "min_pB_MPa", "J_eval"]]
                            .astype(float)).all()
 
 
@@ -120,4 +120,5 @@ def test_every_csv_the_demo_writes_can_be_plotted(demo, tmp_path):
     # the passive rows are the demo's grid, scored by the same J as the summary
     assert sorted(cycle.loc[cycle["controller"] == "passive", "u_V"]) == [0.5, 2.0, 10.0]
     s = demo.summary.set_index("case")
-    assert cycle.loc[cycle["controller"] == "lqg", "J"].iloc[0] == pytest.approx(s.loc["lqg", "J"])
+    assert cycle.loc[cycle["controller"] == "lqg", "J_eval"].iloc[0] == \
+        pytest.approx(s.loc["lqg", "J_eval"])

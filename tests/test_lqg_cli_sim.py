@@ -72,8 +72,12 @@ def test_compare_cli(tmp_path):
                  "--no-irregular", "--t-end", "0.4", "--workers", "1", "--no-progress",
                  "-o", str(out)]) == 0
     df = pd.read_csv(out)
-    assert list(df.columns) == ["scenario", "controller", "u_V", "J", "delta_p", "peak_pA",
-                                "peak_dy_m", "settling_s", "rms_y", "min_pB", "energy_J"]
+    assert list(df.columns) == ["scenario", "controller", "u_V", "J_eval", "J_design",
+                                "delta_p", "peak_pA", "peak_dy_m", "settling_s", "rms_y",
+                                "min_pB", "energy_J", "valve_jumps_per_s",
+                                "step_time_median_s", "step_time_p99_s"]
+    # step times only where there is an online step (the LQG)
+    assert df["step_time_median_s"].notna().tolist() == [False, False, False, True]
     assert df["controller"].tolist() == ["none", "passive", "passive", "lqg"]
     assert df["u_V"].isna().tolist() == [True, False, False, True]
     assert json.loads((tmp_path / "c.csv.json").read_text())["kind"] == "compare"

@@ -105,19 +105,19 @@ COMPARE_U = (1.0, 5.0, 10.0)
 
 def compare_frame():
     """Scenarios and numbers shaped like Figure 22: delta_p grows with force, the open
-    valve gives the lowest delta_p and the largest deviation; least J is at 5 V."""
+    valve gives the lowest delta_p and the largest deviation; least J_eval is at 5 V."""
     rows = []
     scen = [("force_250", 250.0), ("force_1000", 1000.0), ("force_5000", 5000.0),
             ("irregular", 1500.0), ("robot", 800.0)]
     for name, f in scen:
         base = dict(scenario=name, peak_pA=1e7, settling_s=0.3, rms_y=1e-5, min_pB=9e6,
-                    energy_J=1.0)
-        rows.append(dict(base, controller="none", u_V=None, J=3.0 * f, delta_p=4e-5 * f,
+                    energy_J=1.0, J_design=1.0, valve_jumps_per_s=0.0)
+        rows.append(dict(base, controller="none", u_V=None, J_eval=3.0 * f, delta_p=4e-5 * f,
                          peak_dy_m=2e-8 * f))
         for u in COMPARE_U:
-            rows.append(dict(base, controller="passive", u_V=u, J=f * (1.0 + abs(u - 5.0)),
+            rows.append(dict(base, controller="passive", u_V=u, J_eval=f * (1.0 + abs(u - 5.0)),
                              delta_p=3e-5 * f / u**0.3, peak_dy_m=3e-8 * f * u**0.2))
-        rows.append(dict(base, controller="lqg", u_V=None, J=0.9 * f, delta_p=1.5e-5 * f,
+        rows.append(dict(base, controller="lqg", u_V=None, J_eval=0.9 * f, delta_p=1.5e-5 * f,
                          peak_dy_m=3.5e-8 * f))
     frame = pd.DataFrame(rows)
     frame["u_V"] = frame["u_V"].astype(object)  # empty for none/lqg, as the LQG CLI writes
@@ -399,7 +399,7 @@ def test_compare_figure_panels_and_least_j_passive_line():
     # one thin line per fixed command, least-J passive, no damper, LQG
     assert len(force_ax.get_lines()) == len(COMPARE_U) + 3
     best = force_ax.get_lines()[len(COMPARE_U)]
-    assert best.get_label() == "passive, least J"
+    assert best.get_label() == "passive, least J_eval"
     np.testing.assert_allclose(best.get_xdata(), [250.0, 1000.0, 5000.0])
     # J is least at 5 V by construction, so the line is the 5 V delta_p, in %
     np.testing.assert_allclose(best.get_ydata(),
@@ -524,8 +524,8 @@ def test_figures_show_themselves_in_jupyter_without_pyplot():
 def test_compare_least_j_ignores_runs_without_a_cost(tmp_path):
     frame = compare_frame()
     five = (frame["controller"] == "passive") & (frame["u_V"] == 5.0)
-    frame.loc[five & (frame["scenario"] == "force_1000"), "J"] = np.nan
-    csv = write(tmp_path / "C.csv", "compare", frame.assign(J=frame["J"].astype(object)))
+    frame.loc[five & (frame["scenario"] == "force_1000"), "J_eval"] = np.nan
+    csv = write(tmp_path / "C.csv", "compare", frame.assign(J_eval=frame["J_eval"].astype(object)))
     data = read_plot_input(csv)
     best = F.compare_figure(data.frame).axes[0].get_lines()[len(COMPARE_U)]
     # at 1000 N the 5 V run has no J; of 1 V (J = 5000) and 10 V (J = 6000), 1 V wins

@@ -24,8 +24,8 @@ COLUMNS = {
                   "D_dB"],
     "simulation": SIM,
     "lqg_run": SIM + ["u", "yhat", "pAhat"],
-    "compare": ["scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
-                "settling_s", "rms_y", "min_pB", "energy_J"],
+    "compare": ["scenario", "controller", "u_V", "J_eval", "J_design", "delta_p", "peak_pA",
+                "peak_dy_m", "settling_s", "rms_y", "min_pB", "energy_J", "valve_jumps_per_s"],
 }
 
 

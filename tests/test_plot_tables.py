@@ -26,7 +26,8 @@ def _summary() -> pd.DataFrame:
         "delta_p": [0.034, 0.0048, 0.0077], "settling_shock_s": [3.7, 0.17, 0.2],
         "settling_cycle_s": [80.3, 80.0, 80.2], "leveling_error_mm": [0.14, 0.34, 0.33],
         "min_pB_MPa": [9.2, 8.6, 8.7], "energy_J": [0.02, 0.56, 1.09],
-        "J": [1.37e4, 1819.0, 1814.0]})
+        "J_eval": [1.37e4, 1819.0, 1814.0], "J_design": [1.4e4, 1900.0, 1800.0],
+        "valve_jumps_per_s": [0.0, 0.0, 0.0]})
 
 
 def _sensitivity() -> pd.DataFrame:
@@ -50,7 +51,7 @@ def test_tables_are_recognised_by_their_columns():
 def test_summary_figure_has_one_panel_per_metric_with_the_cases():
     fig = demo_summary_figure(_summary())
     shown = [ax for ax in fig.axes if ax.get_visible()]
-    assert len(shown) == 6
+    assert len(shown) == 7
     titles = [ax.get_title() for ax in shown]
     assert "delta_p on p_A [%]" in titles and "settling after the step [s]" in titles
     labels = [t.get_text() for t in shown[0].get_xticklabels()]

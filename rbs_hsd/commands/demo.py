@@ -48,11 +48,12 @@ def run(args) -> int:
         print(res.loads_table.to_string(index=False))
         print("\nABB foundation endurance check of the cycle:")
         print(res.endurance.to_string(index=False))
-        print("\nSummary (pressures gauge; delta_p on p_A, Eq. 79; J_LQR = the LQR cost of the "
-              "demo's LQG design, not comparable with another design's):")
+        print("\nSummary (pressures gauge; delta_p on p_A, Eq. 79; J_eval = the common cost of "
+              "every case, docs/control.md):")
         table = printed_summary(res.summary)
         print(table.to_string(index=False, na_rep="-"))
         print(best_lines(table))
+        print(verdict(res.summary))
     print(SUMMARY_NOTES)
     total = sum(res.timings.values())
     sidecars = sum(1 for f in res.files if f.suffix == ".csv")
@@ -72,7 +73,8 @@ PRINTED = {
     "leveling_error_mm": ("leveling error [mm]", 1.0, True),
     "min_pB_MPa": ("min p_B [MPa]", 1.0, False),
     "energy_J": ("dissipated [J]", 1.0, None),
-    "J": ("J_LQR [-]", 1.0, True),
+    "J_eval": ("J_eval [-]", 1.0, True),
+    "valve_jumps_per_s": ("valve jumps [1/s]", 1.0, True),
 }
 
 
@@ -101,6 +103,21 @@ def best_lines(table: pd.DataFrame) -> str:
             + "; ".join(parts)) if parts else ""
 
 
+def verdict(summary: pd.DataFrame) -> str:
+    """Plainly, who wins on J_eval between the best fixed valve and the LQG, and by how much."""
+    s = summary.set_index("case")
+    if not {"passive", "lqg"} <= set(s.index):
+        return ""
+    Jp, Jl = float(s.loc["passive", "J_eval"]), float(s.loc["lqg", "J_eval"])
+    u = float(s.loc["passive", "u_V"])
+    dp, dl = float(s.loc["passive", "delta_p"]), float(s.loc["lqg", "delta_p"])
+    who = "the best fixed valve" if Jp <= Jl else "the LQG"
+    return (f"On J_eval {who} wins: the LQG's J_eval is {Jl / Jp:.3g} x that of the fixed "
+            f"valve at {u:g} V; delta_p {dl * 100:.3g} % (LQG) against {dp * 100:.3g} % "
+            f"(fixed). A valve that can only add resistance has little to gain over a "
+            f"well-chosen fixed setting on this leg (rbs-hsd control compare: the bound).")
+
+
 SUMMARY_NOTES = """\
   peak leg force        largest force on the leg over the cycle (the input, the same for
                         each case)
@@ -109,5 +126,10 @@ SUMMARY_NOTES = """\
                         isolated step of the cycle's largest shock force on the leg
   leveling error        largest |y - y(0)| over the cycle
   dissipated            energy dissipated in valve, tube and friction over the cycle
+  J_eval                the same cost for every case: the state part of the Bryson-weighted
+                        cost (y, v, p_A, q_c) over the cycle; summary.csv also holds
+                        J_design, the LQG design's own cost, which charges a fixed valve
+                        for not being the design's linear nominal resistor
+  valve jumps           samples with a command change > 1 V, per second (valve wear)
   (summary.csv also holds settling_cycle_s: the same settling definition on the cycle,
   which never rests, so it is about the cycle's length for every case)"""

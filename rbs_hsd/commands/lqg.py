@@ -301,6 +301,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from hydraulics.model import AccumulatorInactiveWarning
     from hydraulics.simulate import UNITS
     from lqg.closed_loop import EXTRA_UNITS, simulate_lqg
+    from lqg.compare import SEMIACTIVE
     from lqg.design import design_lqg
     from rbs_hsd.commands.simulate import _read_profile
     from rbs_hsd.errors import ParameterError
@@ -311,7 +312,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.Tp) and args.Tp > 0):
         raise ParameterError(f"--Tp {args.Tp!r} s must be > 0")
     design = design_lqg(params, W=prof.W, u0=args.u0, Tp=args.Tp,
-                        semiactive={"fallback": "nominal", "q_deadband": 0.0})
+                        semiactive=SEMIACTIVE)
     # a precharge above the working pressure is reported as `rbs-hsd simulate` does:
     # one "warning:" line on stderr and a "warnings" entry in the sidecar
     with warnings.catch_warnings(record=True) as caught:
@@ -359,13 +360,11 @@ def run_compare(args: argparse.Namespace) -> int:
         ``--grid-step`` outside (0, 10] V or ``--workers`` < 1.
     """
     from lqg.compare import FORCES, UNITS, compare
+    from rbs_hsd.commands.control import passive_grid, write_table
     from rbs_hsd.errors import ParameterError
-    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.io import make_sidecar
 
-    step = args.grid_step
-    if not (np.isfinite(step) and 0 < step <= 10):
-        raise ParameterError(f"--grid-step {step!r} V must be in (0, 10]")
-    grid = tuple(np.round(np.arange(step, 10.0 + 1e-9, step), 10))
+    grid = passive_grid(args.grid_step)
     forces = tuple(args.forces) if args.forces is not None else FORCES
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers!r} must be >= 1")
@@ -377,9 +376,7 @@ def run_compare(args: argparse.Namespace) -> int:
                                     "irregular": not args.no_irregular,
                                     "robot": not args.no_robot, "seed": args.seed,
                                     "t_end_s": args.t_end})
-    out = df.copy()
-    # u_V is empty for none / lqg (no fixed command); the CSV writer refuses NaN.
-    out["u_V"] = [("" if not np.isfinite(u) else repr(float(u))) for u in df["u_V"]]
-    write_csv(args.output, out, sidecar=side)
+    # empty where a column does not apply (u_V of none / lqg, step times of fixed settings)
+    write_table(args.output, df, sidecar=side)
     print(f"{len(df)} rows ({df['scenario'].nunique()} scenarios) -> {args.output}")
     return 0

@@ -32,7 +32,7 @@ PERCENT = 100.0
 #: Metric columns of the sweep runs (and a few likely extras); in a sweep table they
 #: are the outputs, everything else that varies is an input.
 KNOWN_METRICS = (
-    "J", "delta_p", "peak_pA", "peak_dy_m", "settling_s", "rms_y", "min_pB", "min_pA",
+    "J", "J_eval", "J_design", "valve_jumps_per_s", "delta_p", "peak_pA", "peak_dy_m", "settling_s", "rms_y", "min_pB", "min_pA",
     "energy_J", "leveling_error_m", "peak_leg_force_N",
 )
 #: Sweep columns that are neither inputs nor metrics.

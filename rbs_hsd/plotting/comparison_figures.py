@@ -30,10 +30,27 @@ def _feedback_controllers(frame: pd.DataFrame) -> list[str]:
 
 
 def _passive_best(passive: pd.DataFrame) -> pd.DataFrame:
-    """Per scenario, the passive row with the least J (the 'best fixed command')."""
-    scored = passive[np.isfinite(passive["J"].to_numpy(float))]
-    idx = scored.groupby("scenario", sort=False)["J"].idxmin()
+    """Per scenario, the passive row with the least J_eval (the 'best fixed command')."""
+    scored = passive[np.isfinite(passive["J_eval"].to_numpy(float))]
+    idx = scored.groupby("scenario", sort=False)["J_eval"].idxmin()
     return scored.loc[idx]
+
+
+def envelope_excess(passive: pd.DataFrame, dy: float, dp: float) -> float:
+    """How far a point (peak |dy| m, delta_p) lies above the passive envelope, relative.
+
+    The envelope is the lower boundary of the passive points in the (peak |dy|,
+    delta_p) plane (the least delta_p reached at or below each deflection), linear in
+    between; the result is dp / envelope(dy) - 1 (0 on it, < 0 below it: a setting no
+    fixed command reaches), NaN outside the passive deflection range.
+    """
+    x = passive["peak_dy_m"].abs().to_numpy(float)
+    y = passive["delta_p"].to_numpy(float)
+    order = np.argsort(x)
+    x, y = x[order], np.minimum.accumulate(y[order])
+    if not (x[0] <= abs(dy) <= x[-1]):
+        return float("nan")
+    return float(dp / np.interp(abs(dy), x, y) - 1.0)
 
 
 def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
@@ -45,7 +62,7 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     data : DataFrame
         One row per (scenario, controller, fixed command): ``scenario`` (``force_<N>``,
         ``irregular``, ``robot``), ``controller`` (``none``, ``passive``, ``lqg``),
-        ``u_V`` (V, passive only), ``J`` (1), ``delta_p`` (1, Eq. 79 on p_A),
+        ``u_V`` (V, passive only), ``J_eval`` (1), ``delta_p`` (1, Eq. 79 on p_A),
         ``peak_pA`` (Pa), ``peak_dy_m`` (m), ``settling_s`` (s), ``rms_y`` (m),
         ``min_pB`` (Pa), ``energy_J`` (J).
     sidecar, title, figsize
@@ -57,11 +74,12 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
         First axes (when there are ``force_<N>`` scenarios), the Figure 22 analogue:
         delta_p (%) against shock force (N, log), one thin line per fixed command
         (coloured by u, with a colour bar), a bold line for the passive setting of
-        least J, and lines for ``none`` and ``lqg``. Next (when there are other
-        scenarios) grouped bars of delta_p for them. Last, the passive trade-off:
-        delta_p (%) against peak position deviation (mm), one curve per scenario
-        (one point per fixed command), the LQG point as a star and no damper as a
-        cross, in the scenario's colour.
+        least J_eval, and lines for the other controllers. Next (when there are other
+        scenarios) grouped bars of delta_p for them. Last, the trade-off: delta_p (%)
+        against peak position deviation (mm), the passive curve of each scenario (one
+        point per fixed command; its envelope dashed), every other controller's point
+        in the scenario's colour, labelled with its distance above the envelope
+        (:func:`envelope_excess`, % of the envelope's delta_p at the same deflection).
     """
     frame = _as_frame(data, "compare").copy()
     frame["scenario"] = frame["scenario"].astype(str)
@@ -95,7 +113,7 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
                          label="passive u [V]")
             best = _passive_best(passive).sort_values("force_N")
             ax.plot(best["force_N"], best["delta_p"] * PERCENT, "o-", color="tab:blue", lw=2.0,
-                    label="passive, least J")
+                    label="passive, least J_eval")
         for i, ctrl in enumerate(_feedback_controllers(shocks)):
             g = shocks[shocks["controller"] == ctrl].sort_values("force_N")
             label, style = style_of(ctrl, i)
@@ -111,7 +129,7 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
         ax = axes.pop(0)
         names = list(dict.fromkeys(others["scenario"]))
         ctrls = _feedback_controllers(others)
-        cases = [("passive", "passive, least J")] + [(c, style_of(c, i)[0])
+        cases = [("passive", "passive, least J_eval")] + [(c, style_of(c, i)[0])
                                                      for i, c in enumerate(ctrls)]
         best = _passive_best(others[others["controller"] == "passive"])
         width = 0.8 / len(cases)
@@ -144,12 +162,22 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
                 ax.annotate(f"{float(row['u_V']):g} V",
                             (abs(row["peak_dy_m"]) * MM_PER_M, row["delta_p"] * PERCENT),
                             fontsize=6, color=c, xytext=(3, 3), textcoords="offset points")
+            env = pas.assign(a=pas["peak_dy_m"].abs()).sort_values("a")
+            ax.plot(env["a"] * MM_PER_M, np.minimum.accumulate(env["delta_p"].to_numpy(float))
+                    * PERCENT, "--", color=c, lw=0.7, alpha=0.6)
         for j, ctrl in enumerate(_feedback_controllers(g)):
             r = g[g["controller"] == ctrl]
             style = style_of(ctrl, j)[1]
             ax.plot(r["peak_dy_m"].abs() * MM_PER_M, r["delta_p"] * PERCENT, ls="none",
                     marker=style["marker"], ms=style["ms"], color=c,
                     label=None if len(pas) else f"{s} ({ctrl})")
+            if len(pas) and len(r):
+                ex = envelope_excess(pas, float(r["peak_dy_m"].iloc[0]),
+                                     float(r["delta_p"].iloc[0]))
+                if np.isfinite(ex):
+                    ax.annotate(f"{ex * 100:+.0f} %", (abs(float(r["peak_dy_m"].iloc[0])) *
+                                MM_PER_M, float(r["delta_p"].iloc[0]) * PERCENT), fontsize=6,
+                                color=c, xytext=(4, -8), textcoords="offset points")
     x = frame["peak_dy_m"].abs().to_numpy(float)
     y = frame["delta_p"].to_numpy(float)
     if (x > 0).all() and (y > 0).all() and x.max() / x.min() > 20 and y.max() / y.min() > 20:
@@ -157,8 +185,10 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
         ax.set_yscale("log")
     ax.set_xlabel("peak position deviation |Δy|max [mm]")
     ax.set_ylabel(dp)
-    ax.set_title("passive trade-off (one point per fixed command; ★ LQG, × no damper)",
-                 fontsize=9)
+    marks = ", ".join(f"{style_of(c, j)[1]['marker']} {style_of(c, j)[0]}"
+                      for j, c in enumerate(_feedback_controllers(frame)))
+    ax.set_title("trade-off: passive curves (dashed: envelope), " + marks +
+                 "; labels: delta_p above the envelope at the same deflection", fontsize=8)
     ax.legend(fontsize=7, loc="best", ncol=2)
     ax.grid(True, which="both", alpha=0.3)
     _decorate(fig, title=title, sidecar=sidecar)
@@ -178,7 +208,7 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
         ``rbs-hsd demo``'s ``summary.csv``: ``case`` (none, passive, lqg), ``u_V`` (V),
         ``peak_pA_MPa`` (MPa), ``delta_p`` (1), ``settling_shock_s`` and
         ``settling_cycle_s`` (s, when present), ``leveling_error_mm`` (mm),
-        ``min_pB_MPa`` (MPa), ``energy_J`` (J), ``J`` (1, LQR cost).
+        ``min_pB_MPa`` (MPa), ``energy_J`` (J), ``J_eval`` (1), ``valve_jumps_per_s`` (1/s).
     sidecar, title, figsize
         As in :func:`trajectory_figure`.
 
@@ -186,7 +216,8 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
     -------
     Figure
         Bars of delta_p (%), settling after the isolated step (s), leveling error (mm),
-        minimum p_B (MPa), dissipated energy (J) and J (log scale), each bar labelled.
+        minimum p_B (MPa), dissipated energy (J), J_eval and the valve jumps, each bar
+        labelled.
     """
     frame = _as_frame(data, "demo_summary")
     panels = [("delta_p", "delta_p on p_A [%]", PERCENT),
@@ -194,7 +225,8 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
               ("leveling_error_mm", "leveling error [mm]", 1.0),
               ("min_pB_MPa", "min p_B [MPa]", 1.0),
               ("energy_J", "dissipated energy [J]", 1.0),
-              ("J", "J (LQR cost) [-]", 1.0)]
+              ("J_eval", "J_eval (common cost) [-]", 1.0),
+              ("valve_jumps_per_s", "valve jumps > 1 V [1/s]", 1.0)]
     panels = [p for p in panels if p[0] in frame.columns]
     ncols = 3
     nrows = math.ceil(len(panels) / ncols)

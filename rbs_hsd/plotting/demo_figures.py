@@ -78,9 +78,9 @@ def tradeoff_figure(passive_table: pd.DataFrame, points: Mapping) -> NotebookFig
     for _, r in passive_table.iloc[[0, -1]].iterrows():
         ax.annotate(f"{r['u_V']:g} V", (MM_PER_M * r["peak_dy_m"], PERCENT * r["delta_p"]),
                     fontsize=8, xytext=(4, 2), textcoords="offset points")
-    best = passive_table.loc[passive_table["J"].idxmin()]
+    best = passive_table.loc[passive_table["J_eval"].idxmin()]
     ax.plot(MM_PER_M * best["peak_dy_m"], PERCENT * best["delta_p"], "o", ms=9, mfc="none",
-            mec="k", label=f"passive, least J ({best['u_V']:g} V, J = {best['J']:.4g})")
+            mec="k", label=f"passive, least J_eval ({best['u_V']:g} V, J_eval = {best['J_eval']:.4g})")
     for i, (name, (sim, J)) in enumerate(points.items()):
         label, style = style_of(name, i)
         ax.plot(MM_PER_M * sim.metrics.peak_dy_m, PERCENT * sim.metrics.delta_p, ls="none",

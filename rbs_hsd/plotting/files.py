@@ -107,7 +107,8 @@ _TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
                        "platform_modes": ("mode",)}
 #: Time-series columns that may be empty (NaN): a platform run without dampers has no
 #: accumulator pressure.
-_MAY_BE_EMPTY = {"platform": tuple(f"pacc{i}" for i in range(1, 5))}
+_MAY_BE_EMPTY = {"platform": tuple(f"pacc{i}" for i in range(1, 5)),
+                 "lqg_run": ("yhat", "pAhat")}
 
 
 def _check_compare(path: Path, frame: pd.DataFrame) -> None:
@@ -115,11 +116,14 @@ def _check_compare(path: Path, frame: pd.DataFrame) -> None:
     metrics = [c for c in KINDS["compare"].required if c not in ("scenario", "controller")]
     # Metrics may be NaN for a run that never settles; u_V is empty except for passive.
     _check_numeric(path, frame, metrics, allow_nan=tuple(metrics))
+    from controllers.registry import controller_names
+
     ctrl = frame["controller"].astype(str)
-    unknown = sorted(set(ctrl) - {"none", "passive", "lqg"})
+    known = controller_names()
+    unknown = sorted(set(ctrl) - set(known))
     if unknown:
-        raise InputFileError(f"{path}: unknown controller(s) {unknown}; expected none, "
-                             f"passive, lqg")
+        raise InputFileError(f"{path}: unknown controller(s) {unknown}; expected one of "
+                             f"{', '.join(known)}")
     no_u = frame.index[(ctrl == "passive") & frame["u_V"].isna()]
     if len(no_u):
         raise InputFileError(f"{path}: passive row(s) without a valve command u_V "

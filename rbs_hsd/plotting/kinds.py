@@ -64,15 +64,18 @@ KINDS: dict[str, KindSpec] = {
         KindSpec("lqg_run", (*_SIM_COLUMNS, "u", "yhat", "pAhat"),
                  ", ".join(_SIM_COLUMNS) + ", u, yhat, pAhat"),
         KindSpec("compare",
-                 ("scenario", "controller", "u_V", "J", "delta_p", "peak_pA", "peak_dy_m",
-                  "settling_s", "rms_y", "min_pB", "energy_J"),
-                 "scenario, controller, u_V, J, delta_p, peak_pA, peak_dy_m, settling_s, "
-                 "rms_y, min_pB, energy_J", time_series=False),
+                 ("scenario", "controller", "u_V", "J_eval", "J_design", "delta_p", "peak_pA",
+                  "peak_dy_m", "settling_s", "rms_y", "min_pB", "energy_J",
+                  "valve_jumps_per_s"),
+                 "scenario, controller, u_V, J_eval, J_design, delta_p, peak_pA, peak_dy_m, "
+                 "settling_s, rms_y, min_pB, energy_J, valve_jumps_per_s, step_time_median_s, "
+                 "step_time_p99_s", time_series=False),
         KindSpec("demo_summary",
                  ("case", "peak_pA_MPa", "delta_p", "leveling_error_mm", "min_pB_MPa",
-                  "energy_J", "J"),
+                  "energy_J", "J_eval"),
                  "case, peak_pA_MPa, delta_p, [settling_shock_s, settling_cycle_s,] "
-                 "leveling_error_mm, min_pB_MPa, energy_J, J (rbs-hsd demo's summary.csv)",
+                 "leveling_error_mm, min_pB_MPa, energy_J, J_eval, J_design, "
+                 "valve_jumps_per_s (rbs-hsd demo's summary.csv)",
                  time_series=False),
         KindSpec("sensitivity",
                  ("parameter", "unit", "low", "high", "metric", "metric_unit", "baseline",
@@ -104,7 +107,8 @@ COLUMN_UNITS: dict[str, str] = {
     "omega_rad_s": "rad/s", "ratio": "1", "u_V": "V", "pA_Pa": "Pa", "Za_abs": "Pa s/m^3",
     "Za_arg_rad": "rad", "Zp_abs": "1", "D_dB": "dB", "J": "1", "delta_p": "1",
     "peak_pA": "Pa", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m", "min_pB": "Pa",
-    "energy_J": "J",
+    "energy_J": "J", "J_eval": "1", "J_design": "1", "valve_jumps_per_s": "1/s",
+    "step_time_median_s": "s", "step_time_p99_s": "s",
 }
 
 _JOINT = re.compile(r"^(q|dq|ddq)(\d+)$")

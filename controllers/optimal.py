@@ -1,0 +1,214 @@
+"""The bound: the valve schedule that minimises J_eval for a known load history.
+
+For a known load F(t), find u(t) in [0, u_max] (one value per T_p = 1 ms sample, held
+over it; the spool follows with its lag) that minimises J_eval
+(:mod:`controllers.evaluation`) on the nonlinear one-leg plant. No causal controller on
+the same plant and load can do better, so it bounds every comparison.
+
+Transcription: single shooting on the ordinary simulator's own step (the L-stable SDIRK3
+interval of :mod:`hydraulics.integrator`, 2 substeps and 2 Newton iterations per 1 ms, a
+smooth explicit map of (x, u)), so the optimiser's trajectory *is* a simulation: J and
+its gradient by CasADi's reverse mode through the horizon's ``mapaccum``, compiled to C
+(once per plant and horizon length, cached); the box-constrained problem is solved by
+SciPy's L-BFGS-B. The problem is not convex: it is started from the best fixed command
+and from every other controller's u(t), and the best result is kept. Horizons longer
+than :data:`WINDOW` s are cut into windows (each overlapping the next by
+:data:`OVERLAP` s, which is re-optimised with the next window) solved in turn from the
+state the previous one reached. The chosen schedule is re-simulated with
+:func:`hydraulics.simulate.simulate` and that J_eval is the one reported.
+
+Why not collocation with ipopt: measured on the 1 kN pulse (2 s), Radau collocation
+with ipopt took 15-46 s per 1 s pulse; this transcription takes 4-8 s per start
+(``docs/control.md``) and reaches the same value.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from controllers.evaluation import EvalWeights, sim_j_eval
+from hydraulics.integrator import compiled, interval_function
+from hydraulics.model import ModelOptions, build_model, equilibrium
+from rbs_hsd.errors import ParameterError, SolverError
+
+#: Longest window of one optimisation, s.
+WINDOW = 5.0
+#: Overlap of consecutive windows, s.
+OVERLAP = 0.5
+#: L-BFGS-B iteration limit per start.
+MAX_ITER = 400
+
+
+@dataclass(frozen=True)
+class OptimalResult:
+    """The bound on one scenario.
+
+    Attributes
+    ----------
+    u : ndarray (N,)
+        Command per output sample, V (the last repeats the one before).
+    J_optimizer : float
+        J_eval the optimiser found (its own trajectory).
+    J_eval : float
+        J_eval of the schedule re-simulated with :func:`hydraulics.simulate.simulate`.
+    sim : hydraulics.simulate.SimResult
+        That re-simulation.
+    starts : dict
+        Start name -> J_eval the optimiser reached from it.
+    best_start : str
+    wall_s : float
+        Optimisation wall time, s (compilation excluded).
+    iterations : int
+        L-BFGS-B iterations of the kept start.
+    """
+
+    u: np.ndarray
+    J_optimizer: float
+    J_eval: float
+    sim: object
+    starts: dict = field(default_factory=dict)
+    best_start: str = ""
+    wall_s: float = 0.0
+    iterations: int = 0
+
+
+def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
+    """Compiled (u (n,), x0, F (n+1,), scale (4,)) -> (J, dJ/du) over n steps (cached)."""
+    key = ("optimal_cost", int(n), float(dt))
+    fun = model.cache.get(key)
+    if fun is not None:
+        return fun
+    f = interval_function(model, dt=dt, substeps=2, newton=2)
+    acc = f.mapaccum("opt_acc", int(n))
+    U = ca.MX.sym("u", n)
+    x0 = ca.MX.sym("x0", model.nx)
+    F = ca.MX.sym("F", n + 1)
+    sc = ca.MX.sym("scale", 4)
+    X, _ = acc(x0, U.T, F[:-1].T, F[1:].T)
+    idx = [model.index(s) for s in ("y", "v", "pA", "qc")]
+    D = X[idx, :] - ca.repmat(x0[idx], 1, n)
+    J = ca.sumsqr(D / ca.repmat(sc, 1, n))  # the k = 0 sample has no deviation
+    fun = compiled(ca.Function("optimal_cost", [U, x0, F, sc], [J, ca.gradient(J, U)],
+                               ["u", "x0", "F", "scale"], ["J", "dJdu"]))
+    model.cache[key] = fun
+    return fun
+
+
+def _solve_window(fun, *, x0, F, scale, u_start, u_max: float):
+    from scipy.optimize import minimize
+
+    def fg(u):
+        J, g = fun(u, x0, F, scale)
+        J = float(J)
+        if not np.isfinite(J):
+            return 1e30, np.zeros_like(u)
+        return J, np.asarray(g, dtype=float).ravel()
+
+    res = minimize(fg, np.clip(u_start, 0.0, u_max), jac=True, method="L-BFGS-B",
+                   bounds=[(0.0, u_max)] * len(u_start),
+                   options={"maxiter": MAX_ITER, "maxcor": 20})
+    return np.asarray(res.x, dtype=float), float(res.fun), int(res.nit)
+
+
+def optimal_schedule(params, profile, *, horizon: float, starts: dict,
+                     weights: EvalWeights | None = None, dt: float = 1e-3) -> OptimalResult:
+    """The J_eval-optimal valve schedule for a known load (module docstring).
+
+    Parameters
+    ----------
+    params : HSDParams
+        The leg.
+    profile : LoadProfile
+        The known load (t s, W N, F N), over at least ``horizon``.
+    horizon : float
+        s (the J_eval horizon).
+    starts : dict
+        Name -> starting schedule: a command (V) or an array per sample (V), e.g. the
+        best fixed command and each controller's u(t).
+    weights : EvalWeights, optional
+    dt : float
+        Sample time, s (1 ms).
+
+    Returns
+    -------
+    OptimalResult
+
+    Raises
+    ------
+    ParameterError
+        No start, or a horizon the profile does not cover.
+    SolverError
+        The re-simulation failed.
+    """
+    from hydraulics.simulate import simulate
+
+    if not starts:
+        raise ParameterError("the bound needs at least one starting schedule")
+    w = EvalWeights() if weights is None else weights
+    model = build_model(params, ModelOptions(valve_lag=True))
+    n_total = int(round(horizon / dt))
+    t = profile.t[0] + dt * np.arange(n_total + 1)
+    if t[-1] > profile.t[-1] + 1e-9:
+        raise ParameterError(f"the profile ends before the horizon {horizon:g} s")
+    F_L = profile.W + np.interp(t, profile.t, profile.F)
+    u_max = float(params.valve.u_max)
+    x_start = equilibrium(model, W=float(F_L[0]), u=0.0)
+    scale = w.scales(float(x_start[model.index("pA")]))
+    win = int(round(WINDOW / dt))
+    ovl = int(round(OVERLAP / dt))
+    t0 = time.perf_counter()
+    results = {}
+    for name, s in starts.items():
+        arr = np.broadcast_to(np.asarray(s, dtype=float), (t.size,)) if np.ndim(s) == 0 \
+            else np.asarray(s, dtype=float)
+        u_init = arr[:n_total]
+        u_opt = u_init.copy()
+        x0 = x_start.copy()
+        x0[model.index("u_eff")] = u_opt[0]
+        k, nit = 0, 0
+        while k < n_total:
+            n = min(win, n_total - k)
+            fun = _cost_function(model, n=n, dt=dt, weights=w)
+            u_w, _, it = _solve_window(fun, x0=x0, F=F_L[k:k + n + 1], scale=scale,
+                                       u_start=u_opt[k:k + n], u_max=u_max)
+            nit += it
+            keep = n if k + n >= n_total else n - ovl
+            u_opt[k:k + n] = u_w
+            # the state after the kept part starts the next window
+            step = interval_function(model, dt=dt, substeps=2, newton=2)
+            for j in range(keep):
+                x0 = np.asarray(step(x0, u_opt[k + j], F_L[k + j], F_L[k + j + 1])[0]).ravel()
+            k += keep
+        full = _cost_function(model, n=n_total, dt=dt, weights=w) if n_total <= win else None
+        if full is not None:
+            x00 = x_start.copy()
+            x00[model.index("u_eff")] = u_opt[0]
+            J = float(full(u_opt, x00, F_L, scale)[0])
+        else:
+            J = float("nan")
+        results[name] = (u_opt, J, nit)
+    wall = time.perf_counter() - t0
+
+    def resim(u):
+        uu = np.append(u, u[-1])
+        x0 = x_start.copy()
+        x0[model.index("u_eff")] = uu[0]
+        return simulate(model, profile=(t, F_L), u=uu, x0=x0)
+
+    sims = {name: resim(r[0]) for name, r in results.items()}
+    Js = {name: sim_j_eval(s, horizon=horizon, weights=w) for name, s in sims.items()}
+    best = min(Js, key=Js.get)
+    u_best, J_opt, nit = results[best]
+    sim = sims[best]
+    if not np.isfinite(Js[best]):
+        raise SolverError("the optimal schedule's re-simulation gave a non-finite J_eval")
+    return OptimalResult(u=np.append(u_best, u_best[-1]), J_optimizer=J_opt if np.isfinite(J_opt)
+                         else Js[best], J_eval=Js[best], sim=sim, starts=Js, best_start=best,
+                         wall_s=wall, iterations=nit)
+
+
+__all__ = ["MAX_ITER", "OVERLAP", "WINDOW", "OptimalResult", "optimal_schedule"]

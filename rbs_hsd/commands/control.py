@@ -1,0 +1,250 @@
+"""``rbs-hsd control``: every controller on the same plant, load, noise and cost."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from rbs_hsd.commands.params import add_params_argument, params_from_args
+
+DESCRIPTION = """\
+Compare valve controllers honestly: the same plant, loads, sensor noise and one cost,
+J_eval (the state part of the Bryson-weighted cost: y 0.88 mm, v 60 mm/s, p_A 3 % of
+p_set, q_c 38 L/min, over 2 s for the pulses and the scenario's length otherwise), with
+the physical metrics beside it and the offline optimum (the bound) as the reference.
+
+  rbs-hsd control compare [--controllers none,passive,lqg,optimal] [--forces N ...]
+                          [--scenarios NAME ...] [--seed K] [--workers N] -o C.csv
+  rbs-hsd control simulate --controller NAME (--profile X.csv | --loads L.csv --leg N) -o R.csv
+"""
+
+COMPARE_DESCRIPTION = """\
+One row per (scenario, controller, fixed command): scenario, controller, u_V [V, fixed
+commands only], J_eval [-], J_design [-, the LQG design's own cost of the run, with its
+input term; empty without the LQG], delta_p [-], peak_pA [Pa gauge], peak_dy_m [m],
+settling_s [s], rms_y [m], min_pB [Pa gauge], energy_J [J, dissipated], valve_jumps_per_s
+[1/s, samples with a command change > 1 V], step_time_median_s, step_time_p99_s [s, one
+controller step on one core; empty without an online step]. Scenarios: force_250 ..
+force_5000 (0.2 s pulses), irregular (10 shocks, 5 s), robot (2 s window of the cycle's
+most loaded leg). Controllers: none, passive (every fixed command of the grid), lqg,
+optimal (the bound: the J_eval-optimal schedule for the known load, started from the
+best fixed command and every other controller's u(t)). Printed: per scenario, the best
+fixed command (an oracle), the best single setting for all scenarios, each controller
+and the fraction of the gap single setting -> bound it closes (also in the sidecar).
+"""
+
+SIMULATE_DESCRIPTION = """\
+One controller over a load history (--profile X.csv: t [s], W [N], F [N]; or --loads
+L.csv --leg N), on the plant it asks for (the LQG: with the spool lag). Output CSV (SI):
+t, y, v, pA, pB, qc, pacc, pL, F (as rbs-hsd simulate), u [V, the command sent], yhat
+[m], pAhat [Pa gauge] (the LQG's estimates; empty for the others). Controllers: none,
+passive (--u V), lqg (designed about --u0 V), optimal (the bound over the profile,
+started from the best fixed command of the 0.5 V grid). The sidecar holds J_eval (over
+the profile), the metrics and the settings.
+"""
+
+
+def _register_compare(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("compare", help="controllers on one cost and the physical metrics -> CSV",
+                       description=COMPARE_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--controllers", default="none,passive,lqg,optimal", metavar="A,B,...",
+                   help="comma-separated controllers (default none,passive,lqg,optimal)")
+    p.add_argument("--forces", type=float, nargs="+", default=None, metavar="N",
+                   help="pulse amplitudes, N (default 250 500 1000 2000 3000 5000)")
+    p.add_argument("--scenarios", nargs="+", default=None, metavar="NAME",
+                   help="keep only these scenarios (force_<N>, irregular, robot)")
+    p.add_argument("--grid-step", type=float, default=0.5, metavar="V",
+                   help="step of the fixed-command grid up to 10 V, V (default 0.5)")
+    p.add_argument("--seed", type=int, default=0, metavar="K",
+                   help="seed of the irregular train and the sensor noise (default 0)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes (default min(2, cores))")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
+    p.set_defaults(func=run_compare)
+    return p
+
+
+def _register_simulate(sub) -> argparse.ArgumentParser:
+    from rbs_hsd.commands.lqg import DEFAULT_U0
+
+    p = sub.add_parser("simulate", help="one controller over a load history -> CSV",
+                       description=SIMULATE_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help="none, passive, lqg or optimal")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4; s, N)")
+    src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
+    p.add_argument("--leg", type=int, default=None, metavar="N", help="leg 1..4 (with --loads)")
+    p.add_argument("--u", type=float, default=None, metavar="V",
+                   help="fixed command of passive, V (0..10)")
+    p.add_argument("--u0", type=float, default=DEFAULT_U0, metavar="V",
+                   help=f"nominal command of the LQG design, V (default {DEFAULT_U0:g})")
+    p.add_argument("--seed", type=int, default=0, metavar="K", help="sensor-noise seed")
+    add_params_argument(p)
+    p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
+    p.set_defaults(func=run_simulate)
+    return p
+
+
+SUBCOMMANDS = {"compare": _register_compare, "simulate": _register_simulate}
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("control", help="controllers compared on one cost; the bound",
+                              description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="control_command", metavar="SUBCOMMAND")
+    for reg in SUBCOMMANDS.values():
+        reg(sub)
+    p.set_defaults(func=lambda args: _no_subcommand(p))
+    return p
+
+
+def _no_subcommand(p: argparse.ArgumentParser) -> int:
+    p.print_help(sys.stderr)
+    return 2
+
+
+def passive_grid(step: float) -> tuple[float, ...]:
+    """Fixed commands step, 2 step, ... up to 10 V (``--grid-step``)."""
+    from rbs_hsd.errors import ParameterError
+
+    if not (np.isfinite(step) and 0 < step <= 10):
+        raise ParameterError(f"--grid-step {step!r} V must be in (0, 10]")
+    return tuple(np.round(np.arange(step, 10.0 + 1e-9, step), 10))
+
+
+def write_table(path, df, *, sidecar) -> None:
+    """Write a comparison table; NaN (not applicable) as empty cells."""
+    from rbs_hsd.io import write_csv
+
+    out = df.copy()
+    for c in out.columns:
+        if out[c].dtype.kind == "f" and out[c].isna().any():
+            out[c] = [("" if not np.isfinite(v) else repr(float(v))) for v in out[c]]
+    write_csv(path, out, sidecar=sidecar)
+
+
+def _print_summary(gap) -> None:
+    print(f"\nJ_eval per scenario (best single setting for all scenarios: "
+          f"{gap['u_single_V'].iloc[0]:g} V); gap closed = (J_single - J) / (J_single - J_bound)")
+    print(f"{'scenario':12s} {'controller':26s} {'J_eval':>10s} {'/best fixed':>12s} "
+          f"{'gap closed':>11s} {'delta_p %':>10s} {'peak dy mm':>11s} {'jumps/s':>8s}")
+    for r in gap.itertuples():
+        gc = "" if not np.isfinite(r.gap_closed) else f"{r.gap_closed:+.2f}"
+        label = r.controller + (f" {r.u_best_fixed_V:g} V" if r.controller ==
+                                "passive (best fixed)" else "")
+        print(f"{r.scenario:12s} {label:26s} {r.J_eval:10.4g} {r.ratio_to_best_fixed:12.3f} "
+              f"{gc:>11s} {r.delta_p * 100:10.3f} {r.peak_dy_m * 1e3:11.4f} "
+              f"{r.valve_jumps_per_s:8.3g}")
+    worse = gap[~gap["controller"].str.startswith("passive") & (gap["controller"] != "optimal")
+                & (gap["ratio_to_best_fixed"] > 1.0)]
+    if not worse.empty:
+        print("\nwhere the best fixed valve wins on J_eval: " + ", ".join(
+            f"{r.controller} on {r.scenario} ({(r.ratio_to_best_fixed - 1) * 100:.0f} % worse)"
+            for r in worse.itertuples()))
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    from lqg.compare import FORCES, UNITS, check_controllers, compare, gap_summary
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import make_sidecar
+
+    names = check_controllers([c.strip() for c in args.controllers.split(",") if c.strip()])
+    grid = passive_grid(args.grid_step)
+    forces = tuple(args.forces) if args.forces is not None else FORCES
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers {args.workers!r} must be >= 1")
+    if args.seed < 0:
+        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    need = names if "passive" in names else ("passive", *names)
+    df = compare(forces=forces, passive_grid=grid, seed=args.seed,
+                 progress=not args.no_progress, workers=args.workers, controllers=need,
+                 scenario_names=args.scenarios)
+    gap = gap_summary(df)
+    if "passive" not in names:
+        df = df[df["controller"] != "passive"]
+    side = make_sidecar(kind="compare", units=UNITS,
+                        parameters={"controllers": list(names), "forces_N": list(forces),
+                                    "scenarios": args.scenarios, "passive_grid_V": list(grid),
+                                    "seed": args.seed},
+                        gap_summary=gap.to_dict(orient="records"))
+    write_table(args.output, df, sidecar=side)
+    _print_summary(gap)
+    print(f"\n{len(df)} rows ({df['scenario'].nunique()} scenarios) -> {args.output}")
+    return 0
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    import warnings
+
+    from controllers.evaluation import evaluate
+    from controllers.registry import controller_info
+    from hydraulics.simulate import UNITS
+    from lqg.closed_loop import EXTRA_UNITS
+    from rbs_hsd.commands.simulate import _read_profile
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import make_sidecar
+
+    known = ("none", "passive", "lqg", "optimal")
+    if args.controller not in known:
+        raise ParameterError(f"--controller {args.controller!r}: one of {', '.join(known)}")
+    params = params_from_args(args)
+    if args.controller == "passive":
+        if args.u is None:
+            raise ParameterError("--controller passive needs --u V (the fixed command)")
+        params.check_u(args.u)
+    elif args.u is not None:
+        raise ParameterError(f"--u applies to --controller passive, not {args.controller}")
+    if args.seed < 0:
+        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    prof = _read_profile(args)
+    span = float(prof.t[-1] - prof.t[0])
+    extra = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if args.controller == "lqg":
+            from lqg.closed_loop import simulate_lqg
+            from lqg.compare import SEMIACTIVE
+            from lqg.design import design_lqg
+
+            design = design_lqg(params, W=prof.W, u0=args.u0,
+                                semiactive=SEMIACTIVE)
+            run = simulate_lqg(design, profile=prof, seed=args.seed)
+            df, sim = run.to_dataframe(), run.sim
+            extra["design"] = design.summary()
+        else:
+            if args.controller == "optimal":
+                from controllers.evaluation import sim_j_eval
+                from controllers.optimal import optimal_schedule
+                fixed = controller_info("passive")
+                Js = {u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span) for u in passive_grid(0.5)}
+                u_best = min(Js, key=Js.get)
+                opt = optimal_schedule(params, prof, horizon=span,
+                                       starts={f"passive {u_best:g} V": u_best})
+                sim = opt.sim
+                extra["optimal"] = {"J_optimizer": opt.J_optimizer, "starts": opt.starts,
+                                    "wall_s": opt.wall_s, "iterations": opt.iterations}
+            else:
+                kw = {"u": args.u} if args.controller == "passive" else {}
+                sim = controller_info(args.controller).run(params, prof, **kw)
+            df = sim.to_dataframe()
+            df["u"] = sim.u if args.controller != "none" else 0.0
+            df["yhat"] = np.nan
+            df["pAhat"] = np.nan
+    ev = evaluate(sim, horizon=span)
+    side = make_sidecar(kind="lqg_run", units={**UNITS, **EXTRA_UNITS},
+                        parameters=params.to_dict(), controller=args.controller,
+                        metrics=ev.to_dict(), solver=sim.solver, solver_wall_s=sim.solver_wall_s,
+                        input={"file": args.loads or args.profile, "leg": args.leg,
+                               "W": prof.W, "u_V": args.u, "seed": args.seed}, **extra)
+    write_table(args.output, df, sidecar=side)
+    print(f"{args.controller}: J_eval = {ev.J_eval:.5g}, delta_p = {ev.delta_p * 100:.3f} %, "
+          f"peak dy = {ev.peak_dy_m * 1e3:.4f} mm, valve jumps {ev.valve_jumps_per_s:.3g}/s "
+          f"-> {args.output}")
+    return 0
