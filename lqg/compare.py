@@ -307,7 +307,7 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0,
                 if name != "none" and "qc" in sim.state_names:
                     starts[name] = np.asarray(sim.u, dtype=float).reshape(-1)
             opt = optimal_schedule(sc.params, sc.profile, horizon=horizon, starts=starts)
-            at = [i for i, n in enumerate(controllers) if n == BOUND][0]
+            at = next(i for i, n in enumerate(controllers) if n == BOUND)
             before = sum(len(runs) if n == "passive" else 1 for n in controllers[:at]
                          if n != BOUND)
             rows.insert(before, row(BOUND, opt.sim))

@@ -27,8 +27,11 @@ def test_columns_and_rows(table):
         assert list(g["controller"]) == ["none"] + ["passive"] * 4 + ["lqg"]
         assert g.loc[g["controller"] == "passive", "u_V"].tolist() == [0.5, 1.0, 5.0, 10.0]
         assert g.loc[g["controller"] != "passive", "u_V"].isna().all()
-    assert np.isfinite(table.drop(columns=["scenario", "controller", "u_V"]).to_numpy(
+    steps = ["step_time_median_s", "step_time_p99_s"]
+    assert np.isfinite(table.drop(columns=["scenario", "controller", "u_V", *steps]).to_numpy(
         dtype=float)).all()
+    # step times only for the controller with an online step
+    assert (table[steps].notna().all(axis=1) == (table["controller"] == "lqg")).all()
 
 
 def test_fully_open_valve_has_the_least_delta_p_and_the_largest_dy(table):
@@ -40,10 +43,12 @@ def test_fully_open_valve_has_the_least_delta_p_and_the_largest_dy(table):
         assert pas.loc[pas["peak_dy_m"].idxmax(), "u_V"] == 10.0
 
 
-def test_lqg_beats_its_best_fixed_command_on_J(table):
+def test_lqg_beats_its_best_fixed_command_on_its_own_design_cost(table):
+    """J_design (Eq. 52 with the input term) favours the LQG: the artifact the common
+    J_eval removes (docs/control.md)."""
     for _, g in table.groupby("scenario"):
-        best = g.loc[g["controller"] == "passive", "J"].min()
-        assert g.loc[g["controller"] == "lqg", "J"].item() < best
+        best = g.loc[g["controller"] == "passive", "J_design"].min()
+        assert g.loc[g["controller"] == "lqg", "J_design"].item() < best
 
 
 def test_default_design_halves_delta_p_against_no_damper():
@@ -82,7 +87,7 @@ def _ratios(study, sc):
     pas = g[g["controller"] == "passive"]
     lqg = g[g["controller"] == "lqg"].iloc[0]
     none = g[g["controller"] == "none"].iloc[0]
-    return lqg.J / pas["J"].min(), lqg.delta_p / none.delta_p
+    return lqg.J_design / pas["J_design"].min(), lqg.delta_p / none.delta_p
 
 
 PULSES = [f"force_{F:g}" for F in FORCES]
@@ -108,13 +113,10 @@ def test_target_halves_delta_p_against_no_damper(study, sc):
     assert _ratios(study, sc)[1] <= 0.5
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known miss with the requirement-derived weights: on a 250 N pulse the undamped "
-    "overshoot is 1.5 % of p_set, under the 3 % the requirements accept, so J buys "
-    "leveling (peak dy 0.08 mm against 0.10 mm at the best fixed 0.5 V) with pressure: "
-    "delta_p ratio 0.55 (passive 0.5 V: 0.34); a force state in the filter lowers J but "
-    "not delta_p (0.56), and no weight set of a 40-design grid meets all targets: see "
-    "docs/design-notes/lqg.md; force_500 likewise, 0.53 (undamped 3 %)"))
+# On the small pulses the target was missed (ratio 0.53-0.55) with the chattering mapping;
+# the rest band that removes the chatter meets it (docs/control.md).
+
+
 @pytest.mark.parametrize("sc", ["force_250", "force_500"])
 def test_target_halves_delta_p_on_a_small_pulse(study, sc):
     assert _ratios(study, sc)[1] <= 0.5

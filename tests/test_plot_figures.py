@@ -410,8 +410,9 @@ def test_compare_figure_panels_and_least_j_passive_line():
     # bars: irregular and robot x (none, passive least J, LQG)
     assert len(bar_ax.patches) == 2 * 3
     assert [t.get_text() for t in bar_ax.get_xticklabels()] == ["irregular", "robot"]
-    # trade-off: per scenario a passive curve (one point per command), an LQG star and a cross
-    assert len(trade_ax.get_lines()) == 5 * 3
+    # trade-off: per scenario a passive curve (one point per command), its envelope
+    # (dashed), an LQG star and a cross
+    assert len(trade_ax.get_lines()) == 5 * 4
     curve = trade_ax.get_lines()[0]
     np.testing.assert_allclose(curve.get_xdata(), [3e-8 * 250 * u**0.2 * 1e3 for u in COMPARE_U])
     assert "[mm]" in trade_ax.get_xlabel() and "[%]" in trade_ax.get_ylabel()
