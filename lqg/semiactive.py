@@ -16,7 +16,9 @@ drop only **in the direction of the flow** and only between the fully open valve
   switching on its sign would chatter): the nominal command u_nom.
 
 Chatter at rest: with no flow dead band the sign decision switches the command between its
-limits on sensor noise; the measured cost of dead bands is in ``docs/design-notes/lqg.md``.
+limits on sensor noise. The sampled controller (:mod:`lqg.closed_loop`) has a rest band
+with hysteresis (``rest_flow``, ``rest_release``) and a rate limit (``rate_limit``) against
+it; their measured cost is in ``docs/control.md`` §4.
 
 The spool's command lag (tau, docs/model.md §3) stays in the plant; :meth:`ClippedOptimal.
 lag_step` propagates the spool position the controller expects, and with

@@ -2,8 +2,8 @@
 
 bricklaying cycle (IRB-4600-like robot, default wall plan) -> base wrench -> leg loads
 on the default platform -> for the most loaded leg, the nonlinear actuator simulated
-with no damper, with the passive damper at the best fixed command (least J, the LQR
-cost of the LQG design evaluated on the run; docs/model.md §5) and with LQG ->
+with no damper, with the passive damper at the best fixed command (least J_eval, the
+common cost of docs/control.md) and with LQG ->
 a summary table and an output folder with CSVs, JSON sidecars and PNG figures.
 
 Settling. docs/model.md §5 measures settling from the first change of the load
@@ -12,7 +12,7 @@ cycle the load never stops changing, so that number (``settling_cycle_s``) is ab
 cycle's length for every case and says nothing about damping. The summary therefore
 also reports ``settling_shock_s``: the same definition on an isolated step of the
 cycle's largest shock force (max |F| of the leg) on the leg's static load, with the
-same three settings (no damper, the passive command of least J, the same LQG design),
+same three settings (no damper, the passive command of least J_eval, the same LQG design),
 over :data:`STEP_HORIZON`.
 
 :func:`run_demo` is the library entry point (``rbs-hsd demo`` calls it); it returns a

@@ -142,7 +142,8 @@ def _print_summary(gap) -> None:
         print(f"{r.scenario:12s} {label:26s} {r.J_eval:10.4g} {r.ratio_to_best_fixed:12.3f} "
               f"{gc:>11s} {r.delta_p * 100:10.3f} {r.peak_dy_m * 1e3:11.4f} "
               f"{r.valve_jumps_per_s:8.3g}")
-    worse = gap[~gap["controller"].str.startswith("passive") & (gap["controller"] != "optimal")
+    worse = gap[~gap["controller"].isin(["passive (best fixed)", "passive (single setting)",
+                                         "optimal", "none"])
                 & (gap["ratio_to_best_fixed"] > 1.0)]
     if not worse.empty:
         print("\nwhere the best fixed valve wins on J_eval: " + ", ".join(

@@ -95,15 +95,18 @@ and any warning (a precharge above the working pressure, also one stderr line).
 
 COMPARE_DESCRIPTION = """\
 Comparison study (paper Fig. 22 analogue): for each scenario, no damper, the passive
-damper at every fixed command of a grid, and LQG (designed about the least-J fixed
-command). Scenarios: force_<N> (rectangular 0.2 s pulses of N newton), irregular
-(seeded shock train), robot (the bricklaying cycle's most loaded leg, a 2 s window
-around its largest shock).
+damper at every fixed command of a grid, and LQG (designed about its least-J_design
+fixed command). Scenarios: force_<N> (rectangular 0.2 s pulses of N newton, 2 s),
+irregular (seeded shock train), robot (the bricklaying cycle's most loaded leg, a 2 s
+window around its largest shock). rbs-hsd control compare runs the same study with
+any controllers and the bound.
 
 Output CSV, one row per (scenario, controller, fixed command), SI: scenario,
-controller (none | passive | lqg), u_V [V, fixed command; empty otherwise], J [-, LQR
-cost], delta_p [-, on p_A], peak_pA [Pa gauge], peak_dy_m [m], settling_s [s],
-rms_y [m], min_pB [Pa gauge], energy_J [J]; sidecar kind "compare".
+controller (none | passive | lqg), u_V [V, fixed command; empty otherwise], J_eval [-,
+the common cost, docs/control.md], J_design [-, the LQG design's own LQR cost of the
+run], delta_p [-, on p_A], peak_pA [Pa gauge], peak_dy_m [m], settling_s [s], rms_y
+[m], min_pB [Pa gauge], energy_J [J], valve_jumps_per_s [1/s], step_time_median_s,
+step_time_p99_s [s; empty without an online step]; sidecar kind "compare".
 """
 
 
@@ -146,7 +149,7 @@ def _register_compare(sub) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="K",
                    help="seed of the irregular train and the LQG noise (default 0)")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
-                   help="horizon of every scenario, s (default 1 s pulses, 5 s irregular, "
+                   help="horizon of every scenario, s (default 2 s pulses, 5 s irregular, "
                         "2 s robot window)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes (default min(2, cores))")

@@ -55,7 +55,7 @@ LQG_PARAMETERS: dict[str, ParamInfo] = {
     **HYDRAULIC_PARAMETERS,
     "tau": ParamInfo("s", "valve spool lag (assumed)", "valve.tau", (0.0, 0.1), (0.0, 0.02)),
 }
-LQG_METRICS = {"delta_p": "1", "J": "1", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
+LQG_METRICS = {"delta_p": "1", "J": "1", "J_eval": "1", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m",
                "min_pB": "Pa", "energy_J": "J"}
 
 
@@ -84,6 +84,7 @@ def lqg_shock_run(point: dict) -> dict:
     """
     import warnings
 
+    from controllers.evaluation import sim_j_eval
     from controllers.registry import controller_info
     from loads.profiles import pulse
     from lqg.compare import SEMIACTIVE
@@ -114,6 +115,8 @@ def lqg_shock_run(point: dict) -> dict:
         design = design_lqg(params, W=prof.W, u0=float(inputs["u"]), semiactive=SEMIACTIVE)
         sim = controller_info("lqg").run(params, prof, design=design, seed=int(seed))
     m = run_metrics(sim, J=lqr_cost(design, sim)).to_dict()
+    span = float(prof.t[-1] - prof.t[0])
+    m["J_eval"] = sim_j_eval(sim, horizon=span)
     return {k: float(m[k]) for k in LQG_METRICS}
 
 
@@ -125,6 +128,6 @@ def _lqg_defaults() -> dict:
 
 RUN_SPEC = RunSpec(
     name="lqg", func=lqg_shock_run, parameters=LQG_PARAMETERS, metrics=LQG_METRICS,
-    defaults=_lqg_defaults, sensitivity_metrics=("delta_p", "J", "peak_dy_m"),
+    defaults=_lqg_defaults, sensitivity_metrics=("delta_p", "J_eval", "peak_dy_m"),
     description="LQG closed loop (semi-active valve) on a shock pulse or a robot leg-load window",
 )
