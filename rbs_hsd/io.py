@@ -404,7 +404,7 @@ def read_sidecar(path: str | os.PathLike) -> dict | None:
 
 def read_csv_checked(
     path: str | os.PathLike, *, required: list[str] | tuple[str, ...] = (),
-    time_column: str | None = "t",
+    time_column: str | None = "t", allow_empty: tuple[str, ...] = (),
 ) -> pd.DataFrame:
     """Read a numeric CSV and check it: file exists, required columns, no NaN,
     strictly increasing time.
@@ -421,6 +421,9 @@ def read_csv_checked(
     time_column : str or None
         Column that must be strictly increasing when present (default ``"t"``, s);
         None skips the check.
+    allow_empty : tuple of str
+        Columns that may hold empty (NaN) cells: "not applicable" (the accumulator
+        pressure of a leg without damper, an estimate a controller does not make).
 
     Returns
     -------
@@ -449,12 +452,13 @@ def read_csv_checked(
     nonnum = [c for c in df.columns if not pd.api.types.is_numeric_dtype(df[c])]
     if nonnum:
         raise InputFileError(f"{path}: non-numeric values in column(s) {', '.join(nonnum)}")
-    if df.isna().any().any():
-        cols = df.columns[df.isna().any()].tolist()
-        row = int(np.argmax(df.isna().any(axis=1).to_numpy()))
+    strict = df[[c for c in df.columns if c not in allow_empty]]
+    if strict.isna().any().any():
+        cols = strict.columns[strict.isna().any()].tolist()
+        row = int(np.argmax(strict.isna().any(axis=1).to_numpy()))
         raise InputFileError(f"{path}: NaN or empty value in column(s) {', '.join(map(str, cols))} "
                              f"(first at data row {row + 1})")
-    if not np.isfinite(df.to_numpy(dtype=float)).all():
+    if not np.isfinite(strict.to_numpy(dtype=float)).all():
         raise InputFileError(f"{path}: infinite value")
     if time_column is not None and time_column in df.columns and len(df) > 1:
         dt = np.diff(df[time_column].to_numpy(dtype=float))

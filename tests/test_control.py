@@ -171,6 +171,8 @@ def test_control_cli_compare_and_simulate(tmp_path, capsys):
         d = pd.read_csv(r)
         assert {"t", "y", "pA", "u", "yhat", "pAhat"} <= set(d.columns)
         assert "J_eval" in json.loads((tmp_path / f"R_{ctrl}.csv.json").read_text())["metrics"]
+        # estimates are empty for the controllers that make none; the file still plots
+        assert main(["plot", str(r), "-o", str(r.with_suffix(".png"))]) == 0, ctrl
     capsys.readouterr()
 
 

@@ -112,10 +112,14 @@ def test_bad_arguments_are_one_line_errors(tmp_path, capsys, argv, match):
 
 def test_plot_draws_platform_runs_and_modes(tmp_path, capsys):
     traj = _traj_csv(tmp_path / "T.csv")
-    run, modes = tmp_path / "P.csv", tmp_path / "M.csv"
+    run, sealed, modes = tmp_path / "P.csv", tmp_path / "S.csv", tmp_path / "M.csv"
     assert _run(capsys, "platform", "simulate", "--trajectory", traj, "-o", run)[0] == 0
+    # without dampers the accumulator columns are empty, and the file still plots
+    assert _run(capsys, "platform", "simulate", "--trajectory", traj, "--damper", "none",
+                "-o", sealed)[0] == 0
+    assert pd.read_csv(sealed)["pacc1"].isna().all()
     assert _run(capsys, "platform", "modes", "--damper", "none", "-o", modes)[0] == 0
-    for f in (run, modes):
+    for f in (run, sealed, modes):
         code, so, se = _run(capsys, "plot", f, "-o", f.with_suffix(".png"))
         assert code == 0, se
         assert f.with_suffix(".png").stat().st_size > 10_000

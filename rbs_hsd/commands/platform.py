@@ -198,7 +198,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         **run.static.to_dict(), solver=run.solver, solver_wall_s=run.solver_wall_s,
         placements=run.placements, coupling=run.coupling, warnings=run.warnings,
         metrics=platform_metrics(run))
-    write_csv(args.output, df, sidecar=side)
+    # no accumulator without damper: its pressure columns are empty
+    write_csv(args.output, df, sidecar=side,
+              allow_empty=tuple(f"pacc{i}" for i in range(1, 5)) if args.damper == "none" else ())
     m = platform_metrics(run)
     print(f"platform: peak |z| {m['peak_abs_z_m'] * 1e3:.4f} mm, |roll| "
           f"{m['peak_abs_roll_rad'] * 1e3:.4f} mrad, |pitch| {m['peak_abs_pitch_rad'] * 1e3:.4f} "

@@ -159,7 +159,8 @@ def read_plot_input(path: str | os.PathLike, *, kind: str | None = None) -> Plot
                             source_name=str(path))
     spec = KINDS[detection.kind]
     if spec.time_series and path.suffix.lower() != ".parquet":
-        frame = read_csv_checked(path, required=list(spec.required))
+        frame = read_csv_checked(path, required=list(spec.required),
+                                 allow_empty=_MAY_BE_EMPTY.get(detection.kind, ()))
     else:
         frame = _read_table(path)
         if len(frame) == 0:
