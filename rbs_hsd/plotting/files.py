@@ -216,7 +216,13 @@ def run_title(path: Path, kind: str, sidecar: Mapping | None) -> str:
     if side.get("leg") or inp.get("leg"):
         bits.append(f"leg {side.get('leg') or inp.get('leg')}")
     if kind == "lqg_run":
-        bits.append("LQG on the damping valve")
+        ctrl = sidecar.get("controller") if isinstance(sidecar, Mapping) else None
+        label = "LQG"
+        if ctrl:
+            from controllers.registry import CONTROLLERS
+
+            label = CONTROLLERS[ctrl].label if ctrl in CONTROLLERS else str(ctrl)
+        bits.append(f"{label} on the damping valve")
     elif kind == "simulation" and options.get("damper"):
         bits.append("no damper" if options["damper"] == "none" else
                     f"{options['damper']} damper, {options.get('valve', '')} valve".strip(", "))
