@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
 
@@ -95,19 +94,10 @@ SUBCOMMANDS = {"compare": _register_compare, "simulate": _register_simulate}
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("control", help="controllers compared on one cost; the bound",
-                              description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="control_command", metavar="SUBCOMMAND")
-    for reg in SUBCOMMANDS.values():
-        reg(sub)
-    p.set_defaults(func=lambda args: _no_subcommand(p))
-    return p
+    from rbs_hsd.commands.groups import register_group
 
-
-def _no_subcommand(p: argparse.ArgumentParser) -> int:
-    p.print_help(sys.stderr)
-    return 2
+    return register_group(subparsers, "control", help="controllers compared on one cost; the bound",
+                          description=DESCRIPTION, subcommands=SUBCOMMANDS)
 
 
 def passive_grid(step: float) -> tuple[float, ...]:

@@ -173,19 +173,10 @@ U0_WHY = "the least-J fixed command on the default 1 kN pulse"
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("lqg", help="LQG design, closed-loop simulation, comparison",
-                              description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="lqg_command", metavar="SUBCOMMAND")
-    for reg in SUBCOMMANDS.values():
-        reg(sub)
-    p.set_defaults(func=lambda args: _no_subcommand(p))
-    return p
+    from rbs_hsd.commands.groups import register_group
 
-
-def _no_subcommand(p: argparse.ArgumentParser) -> int:
-    p.print_help(sys.stderr)
-    return 2
+    return register_group(subparsers, "lqg", help="LQG design, closed-loop simulation, comparison",
+                          description=DESCRIPTION, subcommands=SUBCOMMANDS)
 
 
 def _design_from_args(args: argparse.Namespace):

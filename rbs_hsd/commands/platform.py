@@ -94,19 +94,10 @@ SUBCOMMANDS = {"simulate": _register_simulate, "modes": _register_modes}
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("platform", help="rigid platform on four coupled legs",
-                              description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = p.add_subparsers(dest="platform_command", metavar="SUBCOMMAND")
-    for reg in SUBCOMMANDS.values():
-        reg(sub)
-    p.set_defaults(func=lambda args: _no_subcommand(p))
-    return p
+    from rbs_hsd.commands.groups import register_group
 
-
-def _no_subcommand(p: argparse.ArgumentParser) -> int:
-    p.print_help(sys.stderr)
-    return 2
+    return register_group(subparsers, "platform", help="rigid platform on four coupled legs",
+                          description=DESCRIPTION, subcommands=SUBCOMMANDS)
 
 
 def _commands(args, params) -> list[float]:
