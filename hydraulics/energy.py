@@ -73,7 +73,8 @@ def gas_energy(model: Plant, pa: np.ndarray, *, p_ref: float, nodes: int = 64,
 
 
 def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
-                      outputs: np.ndarray, compile: bool = False) -> dict[str, np.ndarray]:
+                      outputs: np.ndarray, compile: bool = False,
+                      loads: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Cumulative dissipated energy, J, by the trapezoidal rule on the samples.
 
     Summed over the plant's legs: the tube and viscous terms from the plant's
@@ -93,16 +94,27 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
         Model outputs (``model.output_names``); column 5, P_valve, W, is the valve power.
     compile : bool
         Evaluate the power terms through a map compiled to C (worth it for long runs).
+    loads : ndarray (N, nF), optional
+        The run's loads (needed by a load that dissipates itself: the feet's contact
+        damping depends on their static force); default zeros.
 
     Returns
     -------
     dict
-        ``valve`` (dp_v qc), ``tube`` (R_h qc^2), ``viscous`` (b v^2), ``total``;
-        arrays (N,).
+        ``valve`` (dp_v qc), ``tube`` (R_h qc^2), ``viscous`` (b v^2), ``contact``
+        (the load's own damping, when it has any), ``total``; arrays (N,).
     """
-    P = _mapped(model, "power_map", model.power, x, zeros_inputs=True, compile=compile)
+    if loads is None:
+        P = _mapped(model, "power_map", model.power, x, zeros_inputs=True, compile=compile)
+    else:
+        n = x.shape[0]
+        P = map_rows(model.power, [x, np.zeros((n, model.nu)),
+                                   np.asarray(loads, dtype=float).reshape(n, -1)],
+                     cache=model.cache, key=("power_map_loads", bool(compile)),
+                     compile=compiled if compile else None)
     names = model.power_names
     total = {}
+    body = [i for i, n in enumerate(names) if n in getattr(model.load, "power_names", ())]
     for kind in ("tube", "viscous"):
         cols = [i for i, n in enumerate(names) if n.split(".")[-1] == kind]
         total[kind] = _cumtrapz(t, P[:, cols].sum(axis=1))
@@ -110,8 +122,11 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
     vcols = [i for i, n in enumerate(model.output_names) if n.split(".")[-1] == "P_valve"]
     passive = "qc" in {n.split(".")[-1] for n in model.state_names}
     valve = _cumtrapz(t, outputs[:, vcols].sum(axis=1)) if passive else np.zeros(t.shape)
-    return {"valve": valve, "tube": total["tube"], "viscous": total["viscous"],
-            "total": valve + total["tube"] + total["viscous"]}
+    out = {"valve": valve, "tube": total["tube"], "viscous": total["viscous"]}
+    if body:
+        out["contact"] = _cumtrapz(t, P[:, body].sum(axis=1))
+    out["total"] = sum(out.values())
+    return out
 
 
 def _mapped(model, key: str, fun, x: np.ndarray, *, zeros_inputs: bool = False,
@@ -132,7 +147,8 @@ def _leg_motion(model: Plant, x: np.ndarray) -> np.ndarray:
     return _mapped(model, "leg_motion_map", model.leg_motion, x)
 
 
-def stored_energy(model: Plant, x: np.ndarray, *, pa_ref: float | None = None) -> dict[str, np.ndarray]:
+def stored_energy(model: Plant, x: np.ndarray, *, pa_ref: float | None = None,
+                  loads: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Stored energies, J, per sample (module docstring), summed over the plant's legs.
 
     Parameters
@@ -144,6 +160,9 @@ def stored_energy(model: Plant, x: np.ndarray, *, pa_ref: float | None = None) -
     pa_ref : float, optional
         Gas pressure at which the gas energy is zero, Pa gauge (default each
         accumulator's first sample).
+    loads : ndarray (N, nF), optional
+        The run's loads, for a load with its own stored energy (the feet's contact
+        springs, whose static compression is a load channel).
 
     Returns
     -------
@@ -155,6 +174,8 @@ def stored_energy(model: Plant, x: np.ndarray, *, pa_ref: float | None = None) -
     x = np.asarray(x, dtype=float)
     nb = len(model.load.state_names)
     out = {"kinetic": model.load.kinetic_energy(x[:, :nb])}
+    if hasattr(model.load, "stored_energy"):
+        out.update(model.load.stored_energy(x[:, :nb], loads))
     yv = _leg_motion(model, x)
     for i, (leg, sl) in enumerate(zip(model.legs, model.leg_slices, strict=True)):
         for k, arr in leg.stored_energy(yv[:, i], x[:, sl], pa_ref=pa_ref).items():
@@ -220,16 +241,17 @@ def energy_balance(model: Plant, *, t: np.ndarray, x: np.ndarray, outputs: np.nd
     P_in = map_rows(model.power, [x, np.zeros((x.shape[0], model.nu)), F],
                     cache=model.cache, key=("power_in_map",))[:, 0]
     work = float(_cumtrapz(t, P_in)[-1])
-    st = stored_energy(model, x)
-    diss = dissipated_energy(model, t=t, x=x, outputs=outputs)
+    st = stored_energy(model, x, loads=F)
+    diss = dissipated_energy(model, t=t, x=x, outputs=outputs, loads=F)
     out = {"work": work}
     for k, arr in st.items():
         out["d_" + k] = float(arr[-1] - arr[0])
-    for k in ("valve", "tube", "viscous"):
+    kinds = [k for k in diss if k != "total"]
+    for k in kinds:
         out[k] = float(diss[k][-1])
     out["line_defect"] = float(line_defect(model, t=t, x=x)[-1])
     changes = sum(out["d_" + k] for k in st)
-    dissipated = out["valve"] + out["tube"] + out["viscous"]
+    dissipated = sum(out[k] for k in kinds)
     out["residual"] = work - changes - dissipated - out["line_defect"]
     scale = dissipated + sum(abs(out["d_" + k]) for k in st)
     out["relative"] = abs(out["residual"]) / scale if scale > 0 else 0.0

@@ -30,7 +30,7 @@ from rbs_hsd.errors import ModelError, ParameterError
 #: Units of the states a plant can have.
 STATE_UNITS = {"y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge", "qc": "m^3/s",
                "pa": "Pa gauge", "u_eff": "V", "z": "m", "roll": "rad", "pitch": "rad",
-               "vz": "m/s", "wroll": "rad/s", "wpitch": "rad/s"}
+               "vz": "m/s", "wroll": "rad/s", "wpitch": "rad/s", "w": "m", "wd": "m/s"}
 _CHAMBERS = ("A (piston side)", "B (rod side)")
 
 
@@ -63,8 +63,9 @@ class Plant:
     jac_x, jac_u, jac_F : casadi.Function
         Jacobians of ``f`` (same inputs).
     power : casadi.Function
-        ``(x, u, F_L) -> P``: the input power of the loads, then each leg's valve,
-        tube and viscous dissipation, W (:attr:`power_names`).
+        ``(x, u, F_L) -> P``: the input power of the loads, the load's own dissipation
+        (contact damping, if any), then each leg's valve, tube and viscous dissipation,
+        W (:attr:`power_names`).
     invariants : casadi.Function
         ``(x) -> c``: the conserved oil quantities of each leg, m^3 (:attr:`invariant_names`).
     leg_motion : casadi.Function
@@ -236,7 +237,9 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
         powers.append(eq.power)
         invs.append(eq.invariants)
     xdot = ca.vertcat(load.dynamics(xb, forces, F), *leg_dot)
-    power = ca.vertcat(load.input_power(xb, F), *powers)
+    # a load may dissipate too (contact damping): its terms follow the input power
+    body_loss = [load.dissipated_power(xb, F)] if getattr(load, "power_names", ()) else []
+    power = ca.vertcat(load.input_power(xb, F), *body_loss, *powers)
     return xdot, ca.vertcat(*outs), power, ca.vertcat(*invs)
 
 
@@ -280,7 +283,8 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
     n = len(legs)
     names = list(load.state_names)
     scale = [np.asarray(load.state_scale, dtype=float)]
-    pidx, chambers, outs, powers, invs = [], [], [], ["input"], []
+    pidx, chambers, outs, invs = [], [], [], []
+    powers = ["input", *getattr(load, "power_names", ())]
     inputs = []
     for i, leg in enumerate(legs):
         pidx += [len(names), len(names) + 1]

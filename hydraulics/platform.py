@@ -234,7 +234,7 @@ def platform_body(platform: Platform) -> RigidPlatform:
 
 def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
                          options: ModelOptions | None = None,
-                         body: RigidPlatform | None = None) -> Plant:
+                         body: RigidPlatform | None = None, feet=None) -> Plant:
     """The platform on four identical legs (each a :class:`~hydraulics.leg.LegSubsystem`).
 
     Parameters
@@ -247,26 +247,36 @@ def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
         Damper, valve law, accumulator, volumes, spool lag.
     body : RigidPlatform, optional
         Replaces the platform file's body (e.g. a test's).
+    feet : hydraulics.feet.FootParams, optional
+        Feet on the ground through contacts (:class:`hydraulics.feet.FootedPlatform`);
+        None: rigid feet.
 
     Returns
     -------
     Plant
-        States z, roll, pitch, vz, wroll, wpitch, then ``leg<i>.*``; inputs
-        ``leg<i>.u`` (V); loads Q_z, Q_roll, Q_pitch (N, N m, N m).
+        States z, roll, pitch, vz, wroll, wpitch (with feet: ``foot<i>.w``,
+        ``foot<i>.wd``), then ``leg<i>.*``; inputs ``leg<i>.u`` (V); loads Q_z, Q_roll,
+        Q_pitch (N, N m, N m) (with feet: and the static foot forces N0_i, N).
     """
     params = HSDParams() if params is None else params
     options = ModelOptions() if options is None else options
     if body is None:
-        # built once per (platform, parameters, options): the plant carries its compiled
-        # integrator functions in its cache
-        key = (platform, params, options)
+        # built once per (platform, parameters, options, feet): the plant carries its
+        # compiled integrator functions in its cache
+        key = (platform, params, options, feet)
         plant = _PLANTS.get(key)
         if plant is None:
             plant = _PLANTS[key] = build_platform_plant(
-                platform=platform, params=params, options=options, body=platform_body(platform))
+                platform=platform, params=params, options=options, body=platform_body(platform),
+                feet=feet)
         return plant
     legs = [LegSubsystem(params, options) for _ in range(body.n_legs)]
-    return assemble_plant(body, legs)
+    load = body
+    if feet is not None:
+        from hydraulics.feet import FootedPlatform
+
+        load = FootedPlatform(body=body, feet=feet, inclination=platform.inclination_array)
+    return assemble_plant(load, legs)
 
 
 _PLANTS: dict = {}

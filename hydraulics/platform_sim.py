@@ -22,10 +22,14 @@ from hydraulics.model import AccumulatorInactiveWarning, ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
 from hydraulics.platform import StaticState, build_platform_plant, static_leg_forces
-from hydraulics.simulate import integrate, time_grid
+from hydraulics.simulate import PhysicsError, integrate, time_grid
 from loads.platform import MassProperties, Platform
 from loads.platform_case import PlatformCase
 from rbs_hsd.errors import ParameterError
+
+
+class TippingError(PhysicsError):
+    """Two feet off the ground at once: the platform tips about the other two."""
 
 #: Columns of a platform run and their units.
 PLATFORM_UNITS = {
@@ -80,6 +84,13 @@ class PlatformRun:
     placements : list of dict
         Tool error at each brick placement.
     warnings : list of str
+    feet : hydraulics.feet.FootParams or None
+        The feet's contact (None: rigid feet).
+    lift_offs : list of dict
+        Each span a foot was off the ground: ``leg``, ``t_start_s``, ``t_end_s``,
+        ``min_leg_force_N`` (the leg's least axial force in it).
+    loads : ndarray (N, nF)
+        The plant's load channels (Q, and with feet the static foot forces).
     """
 
     t: np.ndarray
@@ -97,6 +108,9 @@ class PlatformRun:
     coupling: dict = field(default_factory=dict)
     placements: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    feet: object = None
+    lift_offs: list = field(default_factory=list)
+    loads: np.ndarray | None = None
 
     def state(self, name: str) -> np.ndarray:
         """One state column by plant name (e.g. ``"pitch"``, ``"leg2.pA"``), SI."""
@@ -174,10 +188,37 @@ def _commands(u, n: int) -> np.ndarray:
     return np.tile(arr, (n, 1))
 
 
+def lift_off_spans(*, t, penetration, leg_force) -> list[dict]:
+    """Spans in which a foot is off the ground (penetration <= 0), per leg.
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        s.
+    penetration : ndarray (N, legs)
+        m.
+    leg_force : ndarray (N, legs)
+        Axial leg forces, N.
+
+    Returns
+    -------
+    list of dict
+        ``leg`` (1-based), ``t_start_s``, ``t_end_s`` (the last sample off), ``min_leg_force_N``.
+    """
+    out = []
+    off = penetration <= 0.0
+    for i in range(off.shape[1]):
+        edges = np.diff(np.concatenate([[0], off[:, i].astype(int), [0]]))
+        for a, b in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True):
+            out.append({"leg": i + 1, "t_start_s": float(t[a]), "t_end_s": float(t[b - 1]),
+                        "min_leg_force_N": float(leg_force[a:b, i].min())})
+    return sorted(out, key=lambda r: r["t_start_s"])
+
+
 def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
                       damper: str = "passive", u=5.0, valve_lag: bool = False,
                       twist: float | None = None, static_loads=None, t_end: float | None = None,
-                      dt: float = 1e-3, compile: bool = True,
+                      dt: float = 1e-3, compile: bool = True, feet=None,
                       progress: Callable[[int, int], None] | None = None) -> PlatformRun:
     """Simulate the rigid platform on four legs over a load case.
 
@@ -204,6 +245,9 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         Output step, s.
     compile : bool
         Compile the integrator to C.
+    feet : hydraulics.feet.FootParams, optional
+        Feet on the ground through unilateral contacts with an unsprung mass each
+        (lift-off reported in ``lift_offs``); None: rigid feet.
     progress : callable, optional
         ``progress(done, total)``.
 
@@ -215,6 +259,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     ------
     ParameterError
         Bad commands, static state or time settings; a leg in tension at rest.
+    TippingError
+        Two feet off the ground at the same time (the time named).
     CavitationError, SolverError
         As :func:`hydraulics.simulate.simulate` (the chamber named with its leg).
     """
@@ -228,8 +274,12 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
                                static_loads=static_loads)
     mass = platform.mass_properties()
-    plant = build_platform_plant(platform=platform, params=params, options=options)
+    plant = build_platform_plant(platform=platform, params=params, options=options, feet=feet)
     Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])
+    loads = Q
+    if feet is not None:
+        N0 = plant.load.static_loads(static.forces)
+        loads = np.column_stack([Q, np.tile(N0, (t.size, 1))])
     # the robot at rest in its initial pose defines the static state; a trajectory that
     # starts moving shows as the difference
     notes = []
@@ -239,9 +289,29 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
             notes.append(f"leg {i + 1}: {msg}")
             warnings.warn(f"leg {i + 1}: {msg}", AccumulatorInactiveWarning, stacklevel=2)
     x0 = plant.rest_state(W=static.forces, u=uu[0])
-    x, wall, solver = integrate(plant, t=t, x0=x0, u=uu, loads=Q, compile=compile,
-                                progress=progress)
+    monitor = None
+    if feet is not None:
+        N0_row = loads[:1]
+
+        def monitor(tk, xk):
+            # two feet off together: the physical cause, reported before any solver failure
+            pen = plant.load.penetration(xk, np.repeat(N0_row, len(tk), axis=0))
+            two = np.nonzero((pen <= 0).sum(axis=1) >= 2)[0]
+            if two.size:
+                k = int(two[0])
+                legs = [int(i) + 1 for i in np.nonzero(pen[k] <= 0)[0]]
+                raise TippingError(
+                    f"legs {legs} are off the ground together at t = {tk[k]:.6g} s: the "
+                    "platform tips about the other two (the load is too large for the "
+                    "machine's footprint)")
+
+    x, wall, solver = integrate(plant, t=t, x0=x0, u=uu, loads=loads, compile=compile,
+                                progress=progress, monitor=monitor)
     foot = np.asarray(plant.leg_forces.map(t.size)(x.T)).T
+    lift = []
+    if feet is not None:
+        pen = plant.load.penetration(x, loads)
+        lift = lift_off_spans(t=t, penetration=pen, leg_force=foot)
     tool_d = None
     placements = []
     if case.tool is not None:
@@ -263,8 +333,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     return PlatformRun(t=t, x=x, u=uu, Q=Q, foot=foot, tool_d=tool_d, plant=plant,
                        static=static, mass=mass, damper=damper, solver_wall_s=wall,
                        solver=solver, coupling=coupling, placements=placements,
-                       warnings=notes)
+                       warnings=notes, feet=feet, lift_offs=lift, loads=loads)
 
 
-__all__ = ["PLATFORM_UNITS", "PlatformRun", "coupling_term", "simulate_platform",
-           "tool_displacement"]
+__all__ = ["PLATFORM_UNITS", "PlatformRun", "TippingError", "coupling_term", "lift_off_spans",
+           "simulate_platform", "tool_displacement"]

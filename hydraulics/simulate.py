@@ -304,7 +304,11 @@ def compute_metrics(model: HSDModel, t, x, outputs, F_L, *, compile: bool = Fals
     )
 
 
-class CavitationError(SolverError):
+class PhysicsError(SolverError):
+    """The run left the model's physical domain: finer steps cannot help, no fallback."""
+
+
+class CavitationError(PhysicsError):
     """A chamber pressure fell below the oil's vapour pressure: the model is not valid."""
 
 
@@ -457,7 +461,8 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
 
 def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loads: np.ndarray,
               substeps: int = 2, newton: int = 2, compile: bool = True, fallback: bool = True,
-              progress: Callable[[int, int], None] | None = None) -> tuple:
+              progress: Callable[[int, int], None] | None = None,
+              monitor: Callable[[np.ndarray, np.ndarray], None] | None = None) -> tuple:
     """Integrate any plant over the output grid t with the SDIRK3 horizon and its fallback.
 
     Parameters
@@ -473,6 +478,10 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
         Loads per sample (linear in between), the plant's load units.
     substeps, newton, compile, fallback, progress
         As :func:`simulate`.
+    monitor : callable, optional
+        ``monitor(t_rows, x_rows)`` on each piece's converged samples (times in s, states
+        SI) before any failure is reported, so that it can raise the physical cause
+        first (a platform tipping over).
 
     Returns
     -------
@@ -498,10 +507,11 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
         try:
             x, wall, solver, pmin = _sdirk_refined(plant, t, x0, u, loads, refine=refine,
                                                    substeps=int(substeps), newton=nw,
-                                                   compile=compile, progress=progress)
+                                                   compile=compile, progress=progress,
+                                                   monitor=monitor)
             solver["fallback_used"] = i > 0
             break
-        except CavitationError:
+        except PhysicsError:
             raise  # physics, not numerics: finer steps do not help
         except SolverError as exc:
             if i == len(attempts) - 1:
@@ -534,7 +544,7 @@ def _cached(model: HSDModel, key, build):
 
 
 def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: int,
-                   newton: int, compile: bool, progress=None):
+                   newton: int, compile: bool, progress=None, monitor=None):
     """:func:`_sdirk_run` on the output grid refined ``refine``-fold, decimated back.
 
     The load is linear and the command constant within each output interval, so the
@@ -543,7 +553,7 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
     """
     if refine == 1:
         return _sdirk_run(model, t, x0, uu, F_L, substeps=substeps, newton=newton,
-                          compile=compile, progress=progress)
+                          compile=compile, progress=progress, monitor=monitor)
     N = t.size - 1
     dt = float(t[1] - t[0])
     tf = t[0] + (dt / refine) * np.arange(N * refine + 1)
@@ -554,14 +564,15 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
     xf, wall, solver, pminf = _sdirk_run(
         model, tf, x0, uf, Ff, substeps=substeps, newton=newton, compile=compile,
         progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),
-        describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
+        monitor=monitor, describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
                  f"grid) and {newton} Newton iterations")
     solver.update(dt=dt, substeps=refine * substeps, grid_refinement=refine)
     return xf[::refine], wall, solver, pminf.reshape(N, refine, -1).min(axis=1)
 
 
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
-               compile: bool, describe: str | None = None, progress=None) -> tuple:
+               compile: bool, describe: str | None = None, progress=None,
+               monitor=None) -> tuple:
     """The SDIRK horizon in ``mapaccum`` pieces; SolverError on NaN or unconverged Newton.
 
     The interval function (compiled to C when asked) tracks the smallest chamber
@@ -601,6 +612,9 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
         Xn, corr, pmin = res
         finite = np.isfinite(Xn[i0:i0 + n]).all(axis=1)
         bad = np.nonzero(~finite | ~(corr[i0:i0 + n, 0] <= NEWTON_TOL))[0]
+        if monitor is not None:
+            ok = int(bad[0]) if bad.size else n
+            monitor(t[i0 + 1:i0 + 1 + ok], Xn[i0:i0 + ok])
         # a cavitating chamber usually makes the Newton iteration fail right after:
         # report the cause (cavitation) when it comes first
         # (only intervals before a failed one: a diverging iteration gives garbage)
