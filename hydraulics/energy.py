@@ -115,14 +115,17 @@ def dissipated_energy(model: Plant, *, t: np.ndarray, x: np.ndarray,
     names = model.power_names
     total = {}
     body = [i for i, n in enumerate(names) if n in getattr(model.load, "power_names", ())]
-    for kind in ("tube", "viscous"):
+    for kind in ("tube", "viscous", "tank"):
         cols = [i for i, n in enumerate(names) if n.split(".")[-1] == kind]
-        total[kind] = _cumtrapz(t, P[:, cols].sum(axis=1))
+        if cols or kind != "tank":
+            total[kind] = _cumtrapz(t, P[:, cols].sum(axis=1))
     # the valve's power depends on the command: from the run's outputs (P_valve of each leg)
     vcols = [i for i, n in enumerate(model.output_names) if n.split(".")[-1] == "P_valve"]
     passive = "qc" in {n.split(".")[-1] for n in model.state_names}
     valve = _cumtrapz(t, outputs[:, vcols].sum(axis=1)) if passive else np.zeros(t.shape)
     out = {"valve": valve, "tube": total["tube"], "viscous": total["viscous"]}
+    if "tank" in total:
+        out["tank"] = total["tank"]
     if body:
         out["contact"] = _cumtrapz(t, P[:, body].sum(axis=1))
     out["total"] = sum(out.values())

@@ -53,6 +53,42 @@ LEG_POWERS = ("valve", "tube", "viscous")
 LEG_INVARIANTS = ("side_A", "side_B")
 
 
+@dataclass(frozen=True)
+class RodTank:
+    """The rod side's path to the tank through the directional valve's centre land.
+
+    A float-centre land (B -> T open in the centre position) as a regularised orifice:
+    q = K dp / (dp^2 + dp_laminar^2)^(1/4), dp = p_B - p_tank (turbulent K sqrt|dp| above
+    dp_laminar, laminar below).
+
+    Attributes
+    ----------
+    K : float
+        Flow coefficient, m^3/(s Pa^0.5): one land of the 35 L/min directional valve,
+        35 L/min at 0.5 MPa (the datasheet reading of its nominal flow; assumption: a
+        centre position with B -> T open at the working land's opening). A tenth of
+        it (3.5 L/min at 0.5 MPa) cannot refill chamber B from a vented tank under a
+        1 kN pulse: the rod side cavitates (measured).
+    dp_laminar : float
+        Laminar/turbulent transition, Pa (0.05 MPa, assumption).
+    p_tank : float
+        Tank pressure, Pa gauge (0: a vented tank; the return line's back pressure is
+        neglected).
+    """
+
+    K: float = 35.0 / 6e4 / 0.5e6**0.5
+    dp_laminar: float = 5e4
+    p_tank: float = 0.0
+
+    def flow(self, dp):
+        """Flow from chamber B to the tank, m^3/s, for dp = p_B - p_tank (Pa)."""
+        return self.K * dp / (dp * dp + self.dp_laminar**2) ** 0.25
+
+
+#: The default rod-side path to the tank.
+ROD_TANK = RodTank()
+
+
 def _phi(p, K: float):
     """Barotropic compression energy per unit volume K (exp(p/K) - 1) - p, J/m^3."""
     return K * np.expm1(p / K) - p
@@ -111,6 +147,9 @@ class LegSubsystem:
         self.options = options
         p = params
         self.passive = options.damper == "passive"
+        self.tank = ROD_TANK if getattr(options, "rod_side", "locked") == "tank" else None
+        self.power_names = LEG_POWERS + (("tank",) if self.tank else ())
+        self.invariant_names = ("side_A",) if self.tank else LEG_INVARIANTS
         self.has_lag = bool(self.passive and options.valve_lag and p.valve.tau > 0)
         names = ["pA", "pB"] + (["qc", "pa"] if self.passive else []) + \
             (["u_eff"] if self.has_lag else [])
@@ -196,6 +235,13 @@ class LegSubsystem:
             qv = dp_v = P_valve = P_tube = ca.SX(0.0)
             Vo = pa = None
         pL = pA - (A_B / A_A) * pB
+        power = [P_valve, P_tube, b * v * v]
+        if self.tank is not None:
+            # chamber B drains to the tank: its oil leaves with the energy K expm1(p_B/K)
+            # per volume (varying volumes; p_B with constant ones), dissipated in the land
+            q_bt = self.tank.flow(pB - self.tank.p_tank)
+            parts[1] = parts[1] - K * q_bt / V_B
+            power.append(q_bt * (K * ca.expm1(pB / K) if o.volumes == "varying" else pB))
         if o.volumes == "varying":
             side_A = ca.exp(pA / K) * V_A + (ca.exp(pa / K) * Vo if self.passive else 0.0)
             side_B = ca.exp(pB / K) * V_B
@@ -205,8 +251,8 @@ class LegSubsystem:
         return LegEquations(
             xdot=ca.vertcat(*parts), force=force, force_terms=force_terms,
             outputs=ca.vertcat(pA, pB, pL, qv, dp_v, P_valve),
-            power=ca.vertcat(P_valve, P_tube, b * v * v),
-            invariants=ca.vertcat(side_A, side_B))
+            power=ca.vertcat(*power),
+            invariants=side_A if self.tank is not None else ca.vertcat(side_A, side_B))
 
     # -- stored energy (NumPy, per sample) -----------------------------------------
     def oil_volume(self, pa) -> np.ndarray:
@@ -279,11 +325,13 @@ class LegSubsystem:
     def rest_state(self, *, W: float, u: float) -> list[float]:
         """Leg states at rest under the axial static load W (N) and command u (V).
 
-        p_B = p_B0, p_A = (W + A_B p_B0) / A_A, no flow, gas at p_A, spool at u.
+        p_B = p_B0 (locked rod side) or the tank pressure, p_A = (W + A_B p_B) / A_A, no
+        flow, gas at p_A, spool at u.
         """
         p = self.params
-        pA = (W + p.A_B * p.p_B0) / p.A_A
-        x = [pA, p.p_B0]
+        pB = p.p_B0 if self.tank is None else self.tank.p_tank
+        pA = (W + p.A_B * pB) / p.A_A
+        x = [pA, pB]
         if self.passive:
             x += [0.0, pA]
         if self.has_lag:
@@ -297,6 +345,8 @@ __all__ = [
     "LEG_OUTPUT_UNITS",
     "LEG_POWERS",
     "LEG_SCALE",
+    "ROD_TANK",
     "LegEquations",
     "LegSubsystem",
+    "RodTank",
 ]

@@ -71,6 +71,10 @@ class AccumulatorInactiveWarning(UserWarning):
     """The accumulator precharge is above the working pressure: the damper does nothing."""
 
 
+#: Circuits of the rod side (chamber B).
+ROD_SIDES = ("locked", "tank")
+
+
 @dataclass(frozen=True)
 class ModelOptions:
     """Modelling choices; the defaults are the most physical.
@@ -93,6 +97,10 @@ class ModelOptions:
         0.5 % of the 10 MPa precharge).
     u_leak : float
         Leakage-equivalent command of the closed valve, V (assumption: 1e-3 V).
+    rod_side : {"locked", "tank"}
+        Chamber B closed (Eq. 47 as printed, static p_B = p_B0) or open to the tank
+        through the directional valve's centre land (:data:`hydraulics.leg.ROD_TANK`;
+        static p_B = the tank pressure, 0 gauge).
     """
 
     damper: str = "passive"
@@ -102,6 +110,7 @@ class ModelOptions:
     valve_lag: bool = False
     seat_band: float = 5e4
     u_leak: float = 1e-3
+    rod_side: str = "locked"
 
     def __post_init__(self) -> None:
         for name, allowed in (("damper", DAMPERS), ("valve", VALVE_LAWS),
@@ -114,6 +123,9 @@ class ModelOptions:
             raise ParameterError(f"model option seat_band = {self.seat_band!r} Pa must be > 0")
         if not (self.u_leak > 0 and np.isfinite(self.u_leak)):
             raise ParameterError(f"model option u_leak = {self.u_leak!r} V must be > 0")
+        if self.rod_side not in ROD_SIDES:
+            raise ParameterError(f"model option rod_side = {self.rod_side!r} is not one of "
+                                 f"{ROD_SIDES}")
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -309,7 +321,8 @@ def equilibrium(model: HSDModel, *, W: float | None = None, u: float = 5.0) -> n
     Returns
     -------
     ndarray (nx,)
-        y = 0, v = 0, pB = p_B0, pA = (W + A_B p_B0)/A_A, qc = 0, pa = pA [, u_eff = u].
+        y = 0, v = 0, pB = p_B0 (or the tank pressure with the rod side to tank),
+        pA = (W + A_B pB)/A_A, qc = 0, pa = pA [, u_eff = u] (:meth:`Plant.rest_state`).
 
     Raises
     ------
@@ -321,13 +334,7 @@ def equilibrium(model: HSDModel, *, W: float | None = None, u: float = 5.0) -> n
     if not np.isfinite(W):
         raise ParameterError(f"static load W = {W!r} N must be finite")
     p.check_u(u)
-    pA = (W + p.A_B * p.p_B0) / p.A_A
-    x0 = [0.0, 0.0, pA, p.p_B0]
-    if model.options.damper == "passive":
-        x0 += [0.0, pA]
-    if model.has_lag:
-        x0.append(float(u))
-    x0 = np.array(x0)
+    x0 = model.rest_state(W=W, u=u)
     res = model.rhs(x0, u, W) / model.state_scale
     if not np.all(np.abs(res) < 1e-9):
         raise ModelError(f"equilibrium check failed: f(x0) / scale = {res} (W = {W} N)")

@@ -18,13 +18,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hydraulics.leg import (
-    LEG_INVARIANTS,
-    LEG_OUTPUT_UNITS,
-    LEG_OUTPUTS,
-    LEG_POWERS,
-    LegSubsystem,
-)
+from hydraulics.leg import LEG_OUTPUT_UNITS, LEG_OUTPUTS, LegSubsystem
 from rbs_hsd.errors import ModelError, ParameterError
 
 #: Units of the states a plant can have.
@@ -293,8 +287,8 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
         names += _prefix(leg.state_names, i, n)
         scale.append(leg.state_scale)
         outs += _prefix(LEG_OUTPUTS, i, n)
-        powers += _prefix(LEG_POWERS, i, n)
-        invs += _prefix(LEG_INVARIANTS, i, n)
+        powers += _prefix(leg.power_names, i, n)
+        invs += _prefix(leg.invariant_names, i, n)
         inputs += _prefix(("u",) if drop_source is None else ("dp_v",), i, n)
     nx = len(names)
     starts = np.cumsum([len(load.state_names)] + [g.nx for g in legs])

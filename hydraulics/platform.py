@@ -241,8 +241,9 @@ def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
     ----------
     platform : Platform
         Geometry and masses (every mass item with an inertia).
-    params : HSDParams, optional
-        One leg's hydraulics (the ``load`` section is not used: the body is the platform).
+    params : HSDParams or sequence of HSDParams, optional
+        The legs' hydraulics: one set for all, or one per leg (e.g. each leg's own
+        precharge); the ``load`` section is not used (the body is the platform).
     options : ModelOptions, optional
         Damper, valve law, accumulator, volumes, spool lag.
     body : RigidPlatform, optional
@@ -259,6 +260,7 @@ def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
         Q_pitch (N, N m, N m) (with feet: and the static foot forces N0_i, N).
     """
     params = HSDParams() if params is None else params
+    params = tuple(params) if isinstance(params, (list, tuple)) else params
     options = ModelOptions() if options is None else options
     if body is None:
         # built once per (platform, parameters, options, feet): the plant carries its
@@ -270,7 +272,10 @@ def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
                 platform=platform, params=params, options=options, body=platform_body(platform),
                 feet=feet)
         return plant
-    legs = [LegSubsystem(params, options) for _ in range(body.n_legs)]
+    per_leg = params if isinstance(params, tuple) else (params,) * body.n_legs
+    if len(per_leg) != body.n_legs:
+        raise ParameterError(f"{len(per_leg)} parameter sets for {body.n_legs} legs")
+    legs = [LegSubsystem(p, options) for p in per_leg]
     load = body
     if feet is not None:
         from hydraulics.feet import FootedPlatform

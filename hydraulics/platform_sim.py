@@ -215,10 +215,51 @@ def lift_off_spans(*, t, penetration, leg_force) -> list[dict]:
     return sorted(out, key=lambda r: r["t_start_s"])
 
 
+#: ``precharge="auto"``: each leg's precharge as this fraction of its static p_A (the usual
+#: sizing rule for shock duty, p0 <= 0.9 p_min).
+PRECHARGE_FRACTION = 0.9
+
+
+def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
+               precharge=None) -> tuple:
+    """Each leg's parameters for a precharge choice.
+
+    Parameters
+    ----------
+    params : HSDParams
+    static_forces : array_like (4,)
+        Static axial leg forces, N.
+    rod_side : {"locked", "tank"}
+        Sets the static p_B (p_B0 or the tank pressure).
+    precharge : None, float or "auto"
+        None: the parameters' own; a pressure (Pa gauge) for every leg; ``"auto"``:
+        :data:`PRECHARGE_FRACTION` of each leg's static p_A.
+
+    Returns
+    -------
+    tuple of HSDParams
+    """
+    from hydraulics.leg import ROD_TANK
+
+    if precharge is None:
+        return (params,) * len(static_forces)
+    if isinstance(precharge, str):
+        if precharge != "auto":
+            raise ParameterError(f"precharge = {precharge!r}: a pressure (Pa) or 'auto'")
+        pB = params.p_B0 if rod_side == "locked" else ROD_TANK.p_tank
+        return tuple(params.replace(**{"accumulator.p0": PRECHARGE_FRACTION * (F + params.A_B * pB)
+                                       / params.A_A}) for F in static_forces)
+    p0 = float(precharge)
+    if not (np.isfinite(p0) and p0 > 0):
+        raise ParameterError(f"precharge = {precharge!r} Pa must be > 0")
+    return (params.replace(**{"accumulator.p0": p0}),) * len(static_forces)
+
+
 def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
                       damper: str = "passive", u=5.0, valve_lag: bool = False,
                       twist: float | None = None, static_loads=None, t_end: float | None = None,
                       dt: float = 1e-3, compile: bool = True, feet=None,
+                      rod_side: str = "locked", precharge=None,
                       progress: Callable[[int, int], None] | None = None) -> PlatformRun:
     """Simulate the rigid platform on four legs over a load case.
 
@@ -248,6 +289,10 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through unilateral contacts with an unsprung mass each
         (lift-off reported in ``lift_offs``); None: rigid feet.
+    rod_side : {"locked", "tank"}
+        The legs' rod-side circuit (:class:`hydraulics.model.ModelOptions`).
+    precharge : None, float or "auto"
+        The accumulators' precharge (:func:`leg_params`).
     progress : callable, optional
         ``progress(done, total)``.
 
@@ -265,7 +310,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         As :func:`hydraulics.simulate.simulate` (the chamber named with its leg).
     """
     params = HSDParams() if params is None else params
-    options = ModelOptions(damper=damper, valve_lag=valve_lag)
+    options = ModelOptions(damper=damper, valve_lag=valve_lag, rod_side=rod_side)
     t = time_grid(case.t, dt=dt, t_end=t_end)
     uu = _commands(u, t.size)
     u_max = params.valve.u_max
@@ -274,7 +319,10 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
                                static_loads=static_loads)
     mass = platform.mass_properties()
-    plant = build_platform_plant(platform=platform, params=params, options=options, feet=feet)
+    legs_params = leg_params(params, static_forces=static.forces, rod_side=rod_side,
+                             precharge=precharge)
+    plant = build_platform_plant(platform=platform, params=legs_params, options=options,
+                                 feet=feet)
     Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])
     loads = Q
     if feet is not None:
@@ -282,13 +330,15 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         loads = np.column_stack([Q, np.tile(N0, (t.size, 1))])
     # the robot at rest in its initial pose defines the static state; a trajectory that
     # starts moving shows as the difference
+    x0 = plant.rest_state(W=static.forces, u=uu[0])
     notes = []
-    for i, W in enumerate(static.forces):
-        msg = params.for_leg(W).precharge_warning() if damper == "passive" else None
+    for i, sl in enumerate(plant.leg_slices):
+        # the precharge against each leg's own static p_A (the first leg state)
+        msg = plant.legs[i].params.precharge_warning(p_work=float(x0[sl][0])) \
+            if damper == "passive" else None
         if msg:
             notes.append(f"leg {i + 1}: {msg}")
             warnings.warn(f"leg {i + 1}: {msg}", AccumulatorInactiveWarning, stacklevel=2)
-    x0 = plant.rest_state(W=static.forces, u=uu[0])
     monitor = None
     if feet is not None:
         N0_row = loads[:1]
@@ -336,5 +386,5 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                        warnings=notes, feet=feet, lift_offs=lift, loads=loads)
 
 
-__all__ = ["PLATFORM_UNITS", "PlatformRun", "TippingError", "coupling_term", "lift_off_spans",
+__all__ = ["PLATFORM_UNITS", "PRECHARGE_FRACTION", "PlatformRun", "leg_params", "TippingError", "coupling_term", "lift_off_spans",
            "simulate_platform", "tool_displacement"]
