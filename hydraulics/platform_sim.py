@@ -386,5 +386,82 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                        warnings=notes, feet=feet, lift_offs=lift, loads=loads)
 
 
-__all__ = ["PLATFORM_UNITS", "PRECHARGE_FRACTION", "PlatformRun", "leg_params", "TippingError", "coupling_term", "lift_off_spans",
-           "simulate_platform", "tool_displacement"]
+
+
+
+def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
+                        params: HSDParams | None = None, u=5.0, damper: str = "passive",
+                        feet=None, rod_side: str = "locked", precharge=None):
+    """The coupled platform against each leg alone on the quasi-static split, one case.
+
+    The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
+    leg's share of the same generalised force by the least-squares split
+    (``loads.split``), with the same valve command, circuit and precharge.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (leg, model): scenario, leg, model (``coupled`` | ``isolated``),
+        peak_foot_N (N), delta_p (-), peak_dy_m (m), min_pB (Pa gauge), lift_off_s (s:
+        time off the ground, coupled; time the split's leg force is not in compression,
+        isolated), peak_tool_err_m (m, coupled only; NaN for isolated rows).
+    """
+    from hydraulics.model import build_model
+    from hydraulics.simulate import simulate
+    from loads.profiles import LoadProfile
+    from loads.split import split_matrix
+
+    params = HSDParams() if params is None else params
+    cmds = _commands(u, 1)[0]
+    run = simulate_platform(platform=platform, case=case, params=params, damper=damper, u=cmds,
+                            feet=feet, rod_side=rod_side, precharge=precharge)
+    dt = float(run.t[1] - run.t[0])
+    yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
+    off = np.zeros(4)
+    for lo in run.lift_offs:
+        off[lo["leg"] - 1] += lo["t_end_s"] - lo["t_start_s"] + dt
+    rows = []
+    for i in range(4):
+        pA, pB = run.state(f"leg{i + 1}.pA"), run.state(f"leg{i + 1}.pB")
+        rows.append({"scenario": name, "leg": i + 1, "model": "coupled",
+                     "peak_foot_N": float(run.foot[:, i].max()),
+                     "delta_p": float((pA.max() - pA[0]) / pA[0]),
+                     "peak_dy_m": float(np.abs(yv[:, i] - yv[0, i]).max()),
+                     "min_pB": float(pB.min()), "lift_off_s": float(off[i]),
+                     "peak_tool_err_m": float(run.tool_err.max()) if run.tool_err is not None
+                     else float("nan")})
+    S = split_matrix(leg_xy=platform.leg_xy, inclination=platform.inclination_array,
+                     weights=platform.weights_array)
+    down = np.array([-1.0, 1.0, 1.0])
+    axial = (case.Q * down) @ S.T
+    W = run.static.least_squares
+    legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge)
+    for i in range(4):
+        p = legs_params[i].for_leg(W[i])
+        prof = LoadProfile(t=case.t, W=float(W[i]), F=axial[:, i] - W[i])
+        model = build_model(p, ModelOptions(damper=damper, rod_side=rod_side))
+        sim = simulate(model, profile=prof, u=float(cmds[i]) if damper == "passive" else 0.0)
+        rows.append({"scenario": name, "leg": i + 1, "model": "isolated",
+                     "peak_foot_N": float(axial[:, i].max()),
+                     "delta_p": sim.metrics.delta_p, "peak_dy_m": sim.metrics.peak_dy_m,
+                     "min_pB": sim.metrics.min_pB,
+                     "lift_off_s": float(np.sum(axial[:, i] <= 0) * dt),
+                     "peak_tool_err_m": float("nan")})
+    cols = ["scenario", "leg", "model", "peak_foot_N", "delta_p", "peak_dy_m", "min_pB",
+            "lift_off_s", "peak_tool_err_m"]
+    return pd.DataFrame(rows, columns=cols).sort_values(["leg", "model"], kind="stable") \
+        .reset_index(drop=True)
+
+
+__all__ = [
+    "PLATFORM_UNITS",
+    "PRECHARGE_FRACTION",
+    "PlatformRun",
+    "TippingError",
+    "coupled_vs_isolated",
+    "coupling_term",
+    "leg_params",
+    "lift_off_spans",
+    "simulate_platform",
+    "tool_displacement",
+]

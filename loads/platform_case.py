@@ -106,4 +106,89 @@ def platform_case(*, robot, trajectory, platform: Platform, wrench=None,
               "n_samples": int(trajectory.n_samples)})
 
 
-__all__ = ["PlatformCase", "generalized_force", "platform_case"]
+
+
+
+#: The platform's named load cases from the robot.
+SCENARIOS = ("cycle", "estop", "impact", "fullspeed")
+
+
+@dataclass(frozen=True, eq=False)
+class RobotScenario:
+    """A named robot load case: the motion, its base wrench, the platform case, notes.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`SCENARIOS`.
+    trajectory : robot.trajectory.Trajectory
+    wrench : robot.wrench.BaseWrench
+        Platform-on-robot base wrench (the impact's includes the tool force).
+    case : PlatformCase
+    info : dict
+        What the case is and its assumptions (stop time, impact force, envelope use).
+    """
+
+    name: str
+    trajectory: object
+    wrench: object
+    case: PlatformCase
+    info: dict
+
+
+def robot_scenario_case(name: str, *, robot, platform: Platform) -> RobotScenario:
+    """A named robot load case on the platform.
+
+    ``cycle``: the default bricklaying cycle; ``estop``: an emergency stop from full
+    speed braked to ABB's emergency-stop envelope (:func:`robot.cases.emergency_stop`);
+    ``impact``: the brick pressed into the mortar (:func:`robot.cases.press_impact`);
+    ``fullspeed``: the cycle at speed fraction 1.0, beyond ABB's endurance envelope
+    (flagged in ``info``).
+
+    Raises
+    ------
+    ParameterError
+        Unknown name.
+    """
+    from rbs_hsd.errors import ParameterError
+    from robot.bricklaying import bricklaying_cycle
+    from robot.cases import emergency_stop, press_impact
+    from robot.foundation import cycle_endurance
+    from robot.wrench import BaseWrench
+
+    if name not in SCENARIOS:
+        raise ParameterError(f"unknown scenario {name!r}; one of {', '.join(SCENARIOS)}")
+    info: dict = {"scenario": name}
+    wrench = None
+    if name in ("cycle", "fullspeed"):
+        kw = {"speed_fraction": 1.0} if name == "fullspeed" else {}
+        traj = bricklaying_cycle(robot, **kw)
+        if name == "fullspeed":
+            use = cycle_endurance(robot, traj).utilisation
+            info.update(endurance_utilisation=use, beyond_endurance=max(use.values()) > 1.0,
+                        note="the cycle at speed fraction 1.0: beyond ABB's endurance envelope "
+                             "(for the foundation's fatigue life), kept as a load case")
+    elif name == "estop":
+        e = emergency_stop(robot)
+        traj = e.trajectory
+        info.update(stop_time_s=e.stop_time, t_stop_s=e.t_stop,
+                    deceleration_rad_s2=e.deceleration.tolist(),
+                    estop_utilisation=e.utilisation,
+                    endurance_utilisation=e.endurance_utilisation)
+    else:
+        im = press_impact(robot)
+        traj = im.trajectory
+        wrench = BaseWrench(t=traj.t, wrench=im.wrench, method="freeflyer with fext",
+                            frame=f"root link '{robot.base_link}' at its origin",
+                            gravity=GRAVITY)
+        info.update(impact=dict(im.params.__dict__), pose=traj.meta["pose"],
+                    note="force of the mortar on the brick at the tool frame, +z of the base")
+    case = platform_case(robot=robot, trajectory=traj, platform=platform, wrench=wrench)
+    if wrench is None:
+        from robot.wrench import base_wrench
+
+        wrench = base_wrench(robot, traj)
+    return RobotScenario(name=name, trajectory=traj, wrench=wrench, case=case, info=info)
+
+__all__ = ["SCENARIOS", "PlatformCase", "RobotScenario", "generalized_force", "platform_case",
+           "robot_scenario_case"]

@@ -37,6 +37,20 @@ forces, solver_wall_s, the tool error at each brick placement and the inertial c
 the fixed-base load model neglects (beside the wrench it keeps).
 """
 
+#: Named load cases (:data:`loads.platform_case.SCENARIOS`).
+SCENARIO_NAMES = ("cycle", "estop", "impact", "fullspeed")
+
+COMPARE_DESCRIPTION = """\
+The coupled platform (rigid body on four legs, feet in contact) against today's isolated
+one-leg model (each leg alone on its quasi-static share of the load, m = W/g) on the same
+robot load cases. One row per (scenario, leg, model): scenario, leg (1..4), model
+(coupled | isolated), peak_foot_N [N, the leg's largest axial force], delta_p [-],
+peak_dy_m [m, the leg's largest |deflection|], min_pB [Pa gauge], lift_off_s [s, time the
+foot is off the ground (coupled) or the split's leg force is in tension (isolated)],
+peak_tool_err_m [m, the platform's, the same on each leg row of a coupled run; empty for
+isolated runs].
+"""
+
 MODES_DESCRIPTION = """\
 The lightly damped modes (damping ratio < 0.5) of the platform on four legs, linearised
 at rest (static loads of the robot at rest in the default cycle's first pose).
@@ -48,7 +62,7 @@ to 1).
 """
 
 
-def _add_common(p: argparse.ArgumentParser) -> None:
+def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--platform", metavar="P.toml", default=None,
                    help="platform TOML (geometry, masses with box_m or inertia_kg_m2; "
                         "default: the shipped loads/data/platform.toml)")
@@ -57,7 +71,58 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    help="shock dampers on the legs (default) or chamber A closed")
     p.add_argument("--u", type=float, nargs="+", default=[5.0], metavar="V",
                    help="damping-valve command, V, 0..10: one for all legs or four (default 5)")
+    p.add_argument("--rod-side", choices=("locked", "tank"), default="locked",
+                   help="rod side locked with p_B0 (default) or to the tank through the "
+                        "directional valve's centre land")
+    p.add_argument("--precharge", default=None, metavar="PA|auto",
+                   help="accumulator precharge, Pa gauge, or 'auto' (0.9 of each leg's static "
+                        "p_A); default the parameter file's")
+    if feet:
+        p.add_argument("--rigid-feet", action="store_true",
+                       help="feet fixed to the ground (no contact, no lift-off)")
+        p.add_argument("--contact-stiffness", type=float, default=None, metavar="N/m",
+                       help="foot contact stiffness, N/m (default 1e9, docs/platform.md)")
+        p.add_argument("--unsprung-mass", type=float, default=None, metavar="KG",
+                       help="rod and foot mass per leg, kg (default 30)")
     p.add_argument("-o", "--output", required=True, metavar="FILE.csv", help="output CSV file")
+
+
+def feet_from_args(args):
+    """FootParams from --contact-stiffness / --unsprung-mass, or None with --rigid-feet."""
+    from hydraulics.feet import FootParams
+
+    if getattr(args, "rigid_feet", True):
+        return None
+    kw = {}
+    if args.contact_stiffness is not None:
+        kw["stiffness"] = args.contact_stiffness
+    if args.unsprung_mass is not None:
+        kw["unsprung_mass"] = args.unsprung_mass
+    try:
+        return FootParams(**kw)
+    except Exception as exc:
+        from rbs_hsd.errors import ParameterError
+
+        flag = "--contact-stiffness" if "stiffness" in str(exc) else "--unsprung-mass"
+        raise ParameterError(f"{flag}: {exc}") from None
+
+
+def precharge_from_args(args, params):
+    """None, 'auto' or a pressure (Pa), checked against the parameters' limits."""
+    from rbs_hsd.errors import ParameterError
+
+    v = args.precharge
+    if v is None or v == "auto":
+        return v
+    try:
+        p0 = float(v)
+    except ValueError:
+        raise ParameterError(f"--precharge {v!r}: a pressure in Pa or 'auto'") from None
+    try:
+        params.replace(**{"accumulator.p0": p0})
+    except ParameterError as exc:
+        raise ParameterError(f"--precharge {v}: {exc}") from None
+    return p0
 
 
 def _register_simulate(sub) -> argparse.ArgumentParser:
@@ -66,8 +131,10 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--trajectory", metavar="T.csv", help="joint trajectory CSV (s, rad)")
-    src.add_argument("--scenario", choices=("cycle",),
-                     help="cycle: the default bricklaying cycle (robot.bricklaying)")
+    src.add_argument("--scenario", choices=SCENARIO_NAMES,
+                     help="cycle (the default bricklaying cycle), estop (an emergency stop from "
+                          "full speed to ABB's e-stop envelope), impact (the brick pressed "
+                          "into the mortar), fullspeed (the cycle at speed fraction 1)")
     st = p.add_mutually_exclusive_group()
     st.add_argument("--twist", type=float, default=None, metavar="N",
                     help="static twist f1 - f2 - f3 + f4, N (default 0)")
@@ -85,12 +152,25 @@ def _register_modes(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("modes", help="lightly damped modes of the platform on four legs",
                        description=MODES_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(p)
+    _add_common(p, feet=False)
     p.set_defaults(func=run_modes)
     return p
 
 
-SUBCOMMANDS = {"simulate": _register_simulate, "modes": _register_modes}
+def _register_compare(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("compare", help="coupled platform against isolated legs -> CSV",
+                       description=COMPARE_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenarios", nargs="+", default=list(SCENARIO_NAMES), metavar="NAME",
+                   choices=SCENARIO_NAMES, help="load cases (default all: "
+                   + ", ".join(SCENARIO_NAMES) + ")")
+    _add_common(p)
+    p.set_defaults(func=run_compare)
+    return p
+
+
+SUBCOMMANDS = {"simulate": _register_simulate, "modes": _register_modes,
+               "compare": _register_compare}
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -112,8 +192,18 @@ def _commands(args, params) -> list[float]:
     return u * 4 if len(u) == 1 else u
 
 
+def _robot_case(args, platform):
+    """(robot, trajectory, PlatformCase, source, scenario info) of --trajectory / --scenario."""
+    from loads.platform_case import platform_case, robot_scenario_case
+
+    robot, traj, source = _robot_and_trajectory(args)
+    if traj is None:
+        sc = robot_scenario_case(args.scenario, robot=robot, platform=platform)
+        return robot, sc.trajectory, sc.case, source, sc.info
+    return robot, traj, platform_case(robot=robot, trajectory=traj, platform=platform), source, {}
+
+
 def _robot_and_trajectory(args):
-    from robot.bricklaying import bricklaying_cycle
     from robot.model import load_robot
 
     robot = load_robot("irb4600")
@@ -131,7 +221,7 @@ def _robot_and_trajectory(args):
         except LimitError as exc:
             raise LimitError(f"{args.trajectory}: {exc}") from None
         return robot, traj, str(args.trajectory)
-    return robot, bricklaying_cycle(robot), "scenario cycle (robot.bricklaying default)"
+    return robot, None, f"scenario {args.scenario}"
 
 
 def _check_static(args, platform) -> None:
@@ -151,7 +241,6 @@ def run_simulate(args: argparse.Namespace) -> int:
 
     from hydraulics.model import AccumulatorInactiveWarning
     from hydraulics.platform_sim import PLATFORM_UNITS, simulate_platform
-    from loads.platform_case import platform_case
     from rbs_hsd.commands.legloads import platform_from_args
     from rbs_hsd.io import make_sidecar, write_csv
 
@@ -159,18 +248,20 @@ def run_simulate(args: argparse.Namespace) -> int:
     platform = platform_from_args(args)
     _check_static(args, platform)
     u = _commands(args, params)
-    robot, traj, source = _robot_and_trajectory(args)
+    feet = feet_from_args(args)
+    precharge = precharge_from_args(args, params)
+    robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_hsd.errors import ParameterError
 
         raise ParameterError(f"--t-end {args.t_end:g} s is beyond the trajectory's "
                              f"{traj.t[-1] - traj.t[0]:g} s")
-    case = platform_case(robot=robot, trajectory=traj, platform=platform)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccumulatorInactiveWarning)
         run = simulate_platform(platform=platform, case=case, params=params,
                                 damper=args.damper, u=u, twist=args.twist,
-                                static_loads=args.static_loads,
+                                static_loads=args.static_loads, feet=feet,
+                                rod_side=args.rod_side, precharge=precharge,
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
     for note in run.warnings:
         print(f"warning: {note}", file=sys.stderr)
@@ -181,7 +272,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         platform=platform.to_dict(), robot=robot.describe(),
         input={"source": source, "damper": args.damper,
                "u_V": u if args.damper == "passive" else None,
-               "twist_N": args.twist, "static_loads_N": args.static_loads},
+               "twist_N": args.twist, "static_loads_N": args.static_loads,
+               "rod_side": args.rod_side, "precharge": args.precharge,
+               "precharge_per_leg_Pa": [leg.params.accumulator.p0 for leg in run.plant.legs]},
+        scenario=info, feet=None if feet is None else feet.to_dict(),
+        lift_offs=run.lift_offs,
         mass_properties={"platform": run.mass.to_dict(),
                          "supported_mass_kg": supported,
                          "note": "the moving body is the platform's own masses; the robot "
@@ -201,6 +296,12 @@ def run_simulate(args: argparse.Namespace) -> int:
           f"robot inertia {run.coupling.get('force_ratio', float('nan')) * 100:.1f} % of the "
           f"dynamic force, {run.coupling.get('moment_ratio', float('nan')) * 100:.1f} % of "
           f"the moment (solver {run.solver_wall_s:.2f} s) -> {args.output}")
+    for lo in run.lift_offs:
+        print(f"lift-off: leg {lo['leg']} off the ground {lo['t_start_s']:.4g}..{lo['t_end_s']:.4g} s "
+              f"(least leg force {lo['min_leg_force_N']:.4g} N)")
+    if info.get("beyond_endurance"):
+        print("note: this load case is beyond ABB's endurance envelope (the robot's "
+              "foundation fatigue limit)", file=sys.stderr)
     return 0
 
 
@@ -264,5 +365,53 @@ def run_modes(args: argparse.Namespace) -> int:
     for m in modes:
         print(f"{m.name:12s} {m.frequency_hz:8.3f} Hz  zeta {m.zeta:.4f}  shape "
               f"(heave {m.shape[0]:+.3f} m, roll {m.shape[1]:+.3f} rad, pitch {m.shape[2]:+.3f} rad)")
+    print(f"-> {args.output}")
+    return 0
+
+
+#: Units of the coupled-vs-isolated table.
+COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", "delta_p": "-",
+                 "peak_dy_m": "m", "min_pB": "Pa gauge", "lift_off_s": "s",
+                 "peak_tool_err_m": "m"}
+
+
+def run_compare(args: argparse.Namespace) -> int:
+    import warnings
+
+    import pandas as pd
+
+    from hydraulics.model import AccumulatorInactiveWarning
+    from hydraulics.platform_sim import coupled_vs_isolated
+    from loads.platform_case import robot_scenario_case
+    from rbs_hsd.commands.control import write_table
+    from rbs_hsd.commands.legloads import platform_from_args
+    from rbs_hsd.io import make_sidecar
+    from robot.model import load_robot
+
+    params = params_from_args(args)
+    platform = platform_from_args(args)
+    platform.mass_properties()
+    u = _commands(args, params)
+    feet = feet_from_args(args)
+    precharge = precharge_from_args(args, params)
+    robot = load_robot("irb4600")
+    frames, infos = [], {}
+    for name in dict.fromkeys(args.scenarios):
+        sc = robot_scenario_case(name, robot=robot, platform=platform)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AccumulatorInactiveWarning)
+            frames.append(coupled_vs_isolated(
+                name=name, platform=platform, case=sc.case, params=params, u=u,
+                damper=args.damper, feet=feet, rod_side=args.rod_side, precharge=precharge))
+        infos[name] = sc.info
+    df = pd.concat(frames, ignore_index=True)
+    side = make_sidecar(kind="platform_compare", units=COMPARE_UNITS, parameters=params.to_dict(),
+                        platform=platform.to_dict(), scenarios=infos,
+                        input={"u_V": u, "damper": args.damper, "rod_side": args.rod_side,
+                               "precharge": args.precharge,
+                               "feet": None if feet is None else feet.to_dict()})
+    write_table(args.output, df, sidecar=side)
+    with pd.option_context("display.width", 160, "display.float_format", lambda v: f"{v:.4g}"):
+        print(df.to_string(index=False, na_rep="-"))
     print(f"-> {args.output}")
     return 0

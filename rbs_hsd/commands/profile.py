@@ -14,8 +14,10 @@ from rbs_hsd.commands.legloads import (
 from rbs_hsd.errors import ParameterError
 from rbs_hsd.files import legloads_sidecar
 
-KINDS = ("bricklaying", "fourier", "step", "pulse", "risefall", "irregular")
-ROBOT_KINDS = ("bricklaying", "fourier")
+KINDS = ("bricklaying", "fourier", "estop", "impact", "step", "pulse", "risefall", "irregular")
+ROBOT_KINDS = ("bricklaying", "fourier", "estop", "impact")
+#: Robot kinds that are the platform's named load cases (loads.platform_case).
+CASE_KINDS = ("estop", "impact")
 
 DESCRIPTION = """\
 Load profiles for the hydraulic model.
@@ -29,6 +31,12 @@ bricklaying, payload_kg [kg]).
                --speed-fraction, --rate.
   fourier:     Eq. (46) excitation scaled to --fraction of the joint limits; --harmonics,
                --period [s], --t-end [s] (default one period), --rate, --seed.
+  estop:       an emergency stop from full speed during a bricklaying move, every joint
+               braked at a constant deceleration chosen so that the foundation loads reach
+               ABB's emergency-stop envelope (robot.cases.emergency_stop).
+  impact:      the robot at rest in the first place pose pressing the brick into the
+               mortar: 300 N up on the tool for 0.2 s (robot.cases.press_impact); the
+               base wrench includes the tool force.
 
 Synthetic kinds (one actuator): columns t [s], W [N] (static load), F [N] (shock force);
 F_L = W + F (Eq. 47). Sampled at --rate [Hz] up to --t-end [s]; a shock is on for
@@ -61,11 +69,11 @@ _APPLIES = {
     "profile": ("bricklaying",),
     "n_bricks": ("bricklaying",),
     "speed_fraction": ("bricklaying",),
-    "urdf": ROBOT_KINDS,
-    "robot": ROBOT_KINDS,
+    "urdf": ("bricklaying", "fourier"),
+    "robot": ("bricklaying", "fourier"),
     "platform": ROBOT_KINDS,
     "payload_kg": ("fourier",),
-    "method": ROBOT_KINDS,
+    "method": ("bricklaying", "fourier"),
 }
 
 
@@ -195,6 +203,8 @@ def _robot_profile(args: argparse.Namespace, given: dict) -> int:
 
     robot = robot_from_args(args)
     platform = platform_from_args(args)
+    if args.kind in CASE_KINDS:
+        return _case_profile(args, robot, platform)
     if args.kind == "fourier":
         from robot.fourier import fourier_for_limits
 
@@ -224,6 +234,31 @@ def _robot_profile(args: argparse.Namespace, given: dict) -> int:
     path = write_csv_chunks(args.output, loads.iter_dataframes(), sidecar=side)
     print(f"wrote {path} and {tpath}: {args.kind}, {traj.n_samples} samples, "
           f"{traj.t[-1]:.3f} s; peak leg force {loads.leg.max():.1f} N on leg "
+          f"{loads.most_loaded_leg}")
+    return 0
+
+
+def _case_profile(args, robot, platform) -> int:
+    """``estop`` / ``impact``: the platform's load case as leg loads and its trajectory."""
+    from loads.legloads import leg_loads, rest_trajectory
+    from loads.platform_case import robot_scenario_case
+    from rbs_hsd.files import trajectory_to_csv
+    from rbs_hsd.io import write_csv_chunks
+    from robot.wrench import base_wrench
+
+    sc = robot_scenario_case(args.kind, robot=robot, platform=platform)
+    w0 = base_wrench(robot, rest_trajectory(sc.trajectory)).wrench[0]
+    loads = leg_loads(wrench=sc.wrench, platform=platform, static_wrench=w0,
+                      meta={"scenario": sc.info})
+    tpath = trajectory_path(args.output)
+    params = {"kind": args.kind, "platform_file": args.platform, "robot_source": robot.source,
+              "trajectory_file": tpath.name, "scenario": sc.info}
+    side = legloads_sidecar(loads=loads, robot=robot, platform=platform, parameters=params)
+    trajectory_to_csv(sc.trajectory, tpath, parameters=params, robot=robot.describe(),
+                      platform=platform.to_dict())
+    path = write_csv_chunks(args.output, loads.iter_dataframes(), sidecar=side)
+    print(f"wrote {path} and {tpath}: {args.kind}, {sc.trajectory.n_samples} samples, "
+          f"{sc.trajectory.t[-1]:.3f} s; peak leg force {loads.leg.max():.1f} N on leg "
           f"{loads.most_loaded_leg}")
     return 0
 
