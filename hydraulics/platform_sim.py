@@ -453,15 +453,99 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
         .reset_index(drop=True)
 
 
+
+
+
+#: The leg circuits of :func:`circuit_study`: (rod side, precharge).
+CIRCUITS = (("locked", None), ("locked", "auto"), ("tank", None), ("tank", "auto"))
+
+
+def quasi_static_stiffness(leg, *, pA: float) -> float:
+    """A leg's axial stiffness with the valve open and the flow settled, N/m.
+
+    Chamber A and the accumulator share the oil: k = A_A^2 / (C_A + C_acc(p_A)) plus,
+    with a locked rod side, k_B = A_B^2 K / V_B (C_A = V_A / K at rest); a sealed leg
+    (no damper) is A_A^2 K / V_A + k_B.
+    """
+    p = leg.params
+    K = p.oil.K
+    V_A, V_B = leg.volumes(0.0)
+    C = V_A / K + (float(leg.acc_capacitance(pA)) if leg.passive else 0.0)
+    k = p.A_A**2 / C
+    if leg.tank is None:
+        k += p.A_B**2 * K / V_B
+    return float(k)
+
+
+def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
+                  u: float = 5.0, feet=None, circuits=CIRCUITS):
+    """The platform with each leg circuit: sag, tool error, pressure rise, cavitation margin.
+
+    Parameters
+    ----------
+    platform, case, params, u, feet
+        As :func:`simulate_platform`.
+    circuits : sequence of (rod_side, precharge)
+        Default :data:`CIRCUITS`: locked or to tank, the parameters' precharge or
+        ``"auto"``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per circuit: rod_side, precharge, p0_MPa (the legs' range), sag_mm_per_kN
+        (quasi-static, valve open, the softest leg), f_heave_hz (sqrt(sum k cos^2 / M) /
+        2 pi), accumulator_active (precharge below every leg's static p_A),
+        delta_p_worst (-), peak_tool_err_mm, peak_dy_mm (worst leg), min_pB_MPa,
+        cavitation_margin_MPa (least absolute chamber pressure above the vapour
+        pressure), error (why a run failed, else empty).
+    """
+    from hydraulics.simulate import CavitationError
+
+    params = HSDParams() if params is None else params
+    rows = []
+    for rod, pre in circuits:
+        row = {"rod_side": rod, "precharge": "file" if pre is None else str(pre)}
+        try:
+            run = simulate_platform(platform=platform, case=case, params=params, u=u,
+                                    feet=feet, rod_side=rod, precharge=pre)
+        except CavitationError as exc:
+            rows.append({**row, "error": str(exc)})
+            continue
+        plant = run.plant
+        x0 = run.x[0]
+        pA0 = [float(x0[sl][0]) for sl in plant.leg_slices]
+        k = [quasi_static_stiffness(leg, pA=pa) for leg, pa in zip(plant.legs, pA0, strict=True)]
+        ca = np.cos(platform.inclination_array)
+        p0 = [leg.params.accumulator.p0 for leg in plant.legs]
+        oil = plant.legs[0].params.oil
+        pmin = min(float(run.x[:, i].min()) for i in plant.pressure_index)
+        yv = np.asarray(plant.leg_motion.map(run.t.size)(run.x.T)).T[:, :4]
+        dps = [float((run.state(f"leg{i + 1}.pA").max() - pA0[i]) / pA0[i]) for i in range(4)]
+        rows.append({**row, "p0_MPa": f"{min(p0) / 1e6:.3g}-{max(p0) / 1e6:.3g}",
+                     "sag_mm_per_kN": 1e6 / min(k),
+                     "f_heave_hz": float(np.sqrt(np.sum(np.array(k) * ca**2) / run.mass.mass)
+                                         / (2 * np.pi)),
+                     "accumulator_active": bool(all(a < b for a, b in zip(p0, pA0, strict=True))),
+                     "delta_p_worst": max(dps),
+                     "peak_tool_err_mm": float(run.tool_err.max()) * 1e3
+                     if run.tool_err is not None else float("nan"),
+                     "peak_dy_mm": float(np.abs(yv - yv[0]).max()) * 1e3,
+                     "min_pB_MPa": min(float(run.state(f"leg{i + 1}.pB").min())
+                                       for i in range(4)) / 1e6,
+                     "cavitation_margin_MPa": (pmin + oil.p_atm - oil.p_vapour_abs) / 1e6,
+                     "error": ""})
+    return pd.DataFrame(rows)
+
+
 __all__ = [
-    "PLATFORM_UNITS",
+    "CIRCUITS", "PLATFORM_UNITS",
     "PRECHARGE_FRACTION",
     "PlatformRun",
     "TippingError",
-    "coupled_vs_isolated",
+    "circuit_study", "coupled_vs_isolated",
     "coupling_term",
     "leg_params",
-    "lift_off_spans",
+    "lift_off_spans", "quasi_static_stiffness",
     "simulate_platform",
     "tool_displacement",
 ]
