@@ -389,14 +389,22 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
 
 
 
+#: Units of the coupled-vs-isolated table (:func:`coupled_vs_isolated`).
+COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", "delta_p": "-",
+                 "peak_dy_m": "m", "min_pB": "Pa gauge", "lift_off_s": "s",
+                 "peak_tool_err_m": "m"}
+
+
 def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                         params: HSDParams | None = None, u=5.0, damper: str = "passive",
-                        feet=None, rod_side: str = "locked", precharge=None):
+                        feet=None, rod_side: str = "locked", precharge=None,
+                        run: PlatformRun | None = None):
     """The coupled platform against each leg alone on the quasi-static split, one case.
 
     The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
     leg's share of the same generalised force by the least-squares split
-    (``loads.split``), with the same valve command, circuit and precharge.
+    (``loads.split``), with the same valve command, circuit and precharge. ``run``: the
+    coupled run of these settings when it is already computed.
 
     Returns
     -------
@@ -413,8 +421,9 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
 
     params = HSDParams() if params is None else params
     cmds = _commands(u, 1)[0]
-    run = simulate_platform(platform=platform, case=case, params=params, damper=damper, u=cmds,
-                            feet=feet, rod_side=rod_side, precharge=precharge)
+    if run is None:
+        run = simulate_platform(platform=platform, case=case, params=params, damper=damper,
+                                u=cmds, feet=feet, rod_side=rod_side, precharge=precharge)
     dt = float(run.t[1] - run.t[0])
     yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
     off = np.zeros(4)
@@ -436,16 +445,17 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
     axial = (case.Q * down) @ S.T
     W = run.static.least_squares
     legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge)
+    keep = case.t <= run.t[-1] + 1e-12  # the coupled run's horizon
     for i in range(4):
         p = legs_params[i].for_leg(W[i])
-        prof = LoadProfile(t=case.t, W=float(W[i]), F=axial[:, i] - W[i])
+        prof = LoadProfile(t=case.t[keep], W=float(W[i]), F=axial[keep, i] - W[i])
         model = build_model(p, ModelOptions(damper=damper, rod_side=rod_side))
         sim = simulate(model, profile=prof, u=float(cmds[i]) if damper == "passive" else 0.0)
         rows.append({"scenario": name, "leg": i + 1, "model": "isolated",
-                     "peak_foot_N": float(axial[:, i].max()),
+                     "peak_foot_N": float(axial[keep, i].max()),
                      "delta_p": sim.metrics.delta_p, "peak_dy_m": sim.metrics.peak_dy_m,
                      "min_pB": sim.metrics.min_pB,
-                     "lift_off_s": float(np.sum(axial[:, i] <= 0) * dt),
+                     "lift_off_s": float(np.sum(axial[keep, i] <= 0) * dt),
                      "peak_tool_err_m": float("nan")})
     cols = ["scenario", "leg", "model", "peak_foot_N", "delta_p", "peak_dy_m", "min_pB",
             "lift_off_s", "peak_tool_err_m"]
@@ -537,6 +547,25 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
     return pd.DataFrame(rows)
 
 
+def platform_metrics(run) -> dict:
+    """Peak pose, tool error (peak and at placements), per-leg delta_p of a run (SI)."""
+    dp = []
+    for i in range(4):
+        name = f"leg{i + 1}.pA"
+        pA = run.state(name)
+        dp.append(float((pA.max() - pA[0]) / pA[0]))
+    err = run.tool_err
+    place = [p["tool_err_m"] for p in run.placements]
+    return {"peak_abs_z_m": float(np.abs(run.state("z")).max()),
+            "peak_abs_roll_rad": float(np.abs(run.state("roll")).max()),
+            "peak_abs_pitch_rad": float(np.abs(run.state("pitch")).max()),
+            "tool_err_peak_m": float(err.max()) if err is not None else float("nan"),
+            "placement_err_max_m": float(max(place)) if place else float("nan"),
+            "delta_p_legs": dp, "delta_p_worst": float(max(dp)),
+            "delta_p_worst_leg": int(np.argmax(dp)) + 1,
+            "foot_peak_N": np.abs(run.foot).max(axis=0).tolist()}
+
+
 __all__ = [
     "CIRCUITS", "PLATFORM_UNITS",
     "PRECHARGE_FRACTION",
@@ -545,7 +574,7 @@ __all__ = [
     "circuit_study", "coupled_vs_isolated",
     "coupling_term",
     "leg_params",
-    "lift_off_spans", "quasi_static_stiffness",
+    "lift_off_spans", "platform_metrics", "quasi_static_stiffness",
     "simulate_platform",
     "tool_displacement",
 ]

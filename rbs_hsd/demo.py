@@ -87,6 +87,9 @@ class DemoResult:
         Wall time of each stage, s.
     objects : dict
         The computed objects (trajectory, wrench, leg loads, simulation results, design).
+    platform : PlatformStage
+        The coupled platform on the cycle and the e-stop: runs, coupled-vs-isolated
+        table, the tool error per case.
     """
 
     out_dir: Path
@@ -98,6 +101,7 @@ class DemoResult:
     passive_table: pd.DataFrame | None = None
     timings: dict = field(default_factory=dict)
     objects: dict = field(default_factory=dict)
+    platform: PlatformStage | None = None
 
 
 class _Steps:
@@ -400,6 +404,69 @@ def _figures_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passiv
               out / "tradeoff.png", files)
 
 
+@dataclass
+class PlatformStage:
+    """The platform runs of the demo: the cycle and the e-stop, coupled vs isolated."""
+
+    runs: dict
+    compare: pd.DataFrame
+    table: pd.DataFrame
+
+
+def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
+                    t_end: float | None) -> PlatformStage:
+    """The coupled platform (feet in contact) on the cycle and the e-stop at ``u`` V."""
+    from hydraulics.feet import FootParams
+    from hydraulics.params import HSDParams
+    from hydraulics.platform_sim import (
+        COMPARE_UNITS,
+        coupled_vs_isolated,
+        platform_metrics,
+        simulate_platform,
+    )
+    from loads.platform_case import platform_case, robot_scenario_case
+    from rbs_hsd.files import platform_run_sidecar, write_platform_run
+    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.plotting.platform_figures import platform_figure
+
+    params, feet = HSDParams(), FootParams()
+    cases = {"cycle": (platform_case(robot=cycle.robot, trajectory=cycle.trajectory,
+                                     platform=cycle.platform, wrench=cycle.wrench), {},
+                       t_end),
+             "estop": None}
+    es = robot_scenario_case("estop", robot=cycle.robot, platform=cycle.platform)
+    cases["estop"] = (es.case, es.info, None)
+    runs, frames, rows = {}, [], []
+    for name, (case, info, horizon) in cases.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run = simulate_platform(platform=cycle.platform, case=case, params=params, u=u,
+                                    feet=feet, t_end=None if horizon is None
+                                    else case.t[0] + horizon)
+            frames.append(coupled_vs_isolated(name=name, platform=cycle.platform, case=case,
+                                              params=params, u=u, feet=feet, run=run))
+        runs[name] = run
+        side = platform_run_sidecar(run, params=params, platform=cycle.platform,
+                                    robot=cycle.robot, scenario={"scenario": name, **info},
+                                    input={"source": f"demo: {name}", "damper": "passive",
+                                           "u_V": [u] * 4, "rod_side": "locked"})
+        files.append(write_platform_run(run, out / f"platform_{name}.csv", sidecar=side))
+        _save_fig(platform_figure(run.to_dataframe(), sidecar=side,
+                                  title=f"Platform on four legs, {name}, passive {u:g} V: "
+                                        "pose, legs, tool error (placements marked)"),
+                  out / f"platform_{name}.png", files)
+        m = platform_metrics(run)
+        rows.append({"scenario": name, "u_V": u, "tool_err_peak_mm": 1e3 * m["tool_err_peak_m"],
+                     "placement_err_max_mm": 1e3 * m["placement_err_max_m"],
+                     "delta_p_worst": m["delta_p_worst"], "worst_leg": m["delta_p_worst_leg"],
+                     "lift_offs": len(run.lift_offs)})
+    comp = pd.concat(frames, ignore_index=True)
+    files.append(write_csv(out / "platform_compare.csv", comp,
+                           sidecar=make_sidecar(kind="platform_compare", units=COMPARE_UNITS,
+                                                u_V=u), allow_empty=("peak_tool_err_m",)))
+    return PlatformStage(runs=runs, compare=comp, table=pd.DataFrame(rows))
+
+
 def run_demo(
     *, out_dir: str | Path = DEFAULT_OUT, n_bricks: int | None = None, t_end: float | None = None,
     passive_grid=PASSIVE_GRID, seed: int = 0, log: Callable[[str], None] | None = print,
@@ -444,7 +511,7 @@ def run_demo(
                          passive_grid=passive_grid, seed=seed)
     out = Path(out_dir)
     files: list[Path] = []
-    steps = _Steps(log, total=7)
+    steps = _Steps(log, total=8)
     with staging_folder(out, prefix=".rbs-hsd-demo-") as stage:
         with steps("bricklaying cycle (IK + timing), base wrench and leg loads"):
             cycle = _cycle_stage(stage, files, n_bricks=n_bricks, t_end=t_end)
@@ -461,6 +528,8 @@ def run_demo(
                 step_runs = _step_stage(params=passive.params, W=cycle.profile.W,
                                         F_step=F_step, u_best=lqg.u_best, design=lqg.design,
                                         model=passive.model, seed=seed)
+        with steps("platform on four legs: the cycle and the e-stop, coupled vs isolated"):
+            plat = _platform_stage(stage, files, cycle=cycle, u=lqg.u_best, t_end=t_end)
         with steps("summary table and CSVs"):
             summary, cases = _tables_stage(stage, files, cycle=cycle, passive=passive,
                                            lqg=lqg, step_runs=step_runs, F_step=F_step)
@@ -475,6 +544,7 @@ def run_demo(
     return DemoResult(out_dir=out, summary=summary, files=files, leg=cycle.leg,
                       endurance=cycle.endurance, loads_table=cycle.loads_table,
                       passive_table=lqg.passive_table, timings=dict(steps.timings),
+                      platform=plat,
                       objects=objects)
 
 

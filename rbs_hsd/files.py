@@ -354,3 +354,34 @@ __all__ = [
     "trajectory_to_csv",
     "write_profile",
 ]
+
+
+def platform_run_sidecar(run, *, params, platform, robot, input: dict, scenario=None) -> dict:
+    """The sidecar of a platform run (``rbs-hsd platform simulate``, the demo).
+
+    Every parameter, the platform and robot, the mass properties (the moving body and the
+    supported mass), the static leg forces, the solver, the tool error at each placement,
+    the neglected coupling, lift-offs, the feet and the metrics.
+    """
+    from hydraulics.platform_sim import PLATFORM_UNITS, platform_metrics
+
+    return make_sidecar(
+        kind="platform", units=PLATFORM_UNITS, parameters=params.to_dict(),
+        platform=platform.to_dict(), robot=robot.describe(),
+        input={**input, "precharge_per_leg_Pa": [leg.params.accumulator.p0
+                                                  for leg in run.plant.legs]},
+        scenario=scenario or {}, feet=None if run.feet is None else run.feet.to_dict(),
+        lift_offs=run.lift_offs,
+        mass_properties={"platform": run.mass.to_dict(),
+                         "supported_mass_kg": run.mass.mass + robot.total_mass,
+                         "note": "the moving body is the platform's own masses; the robot "
+                                 "acts through its base wrench (one-way coupling)"},
+        **run.static.to_dict(), solver=run.solver, solver_wall_s=run.solver_wall_s,
+        placements=run.placements, coupling=run.coupling, warnings=run.warnings,
+        metrics=platform_metrics(run))
+
+
+def write_platform_run(run, path, *, sidecar) -> Path:
+    """Write a platform run's table; the accumulator columns are empty without dampers."""
+    empty = tuple(f"pacc{i}" for i in range(1, 5)) if run.damper == "none" else ()
+    return write_csv(path, run.to_dataframe(), sidecar=sidecar, allow_empty=empty)

@@ -177,7 +177,7 @@ def test_platform_cli_bad_feet_and_circuit_input(tmp_path, capsys, argv, msg):
 
 def test_platform_compare_cli(tmp_path, capsys):
     out = tmp_path / "C.csv"
-    code, so, se = _run(capsys, "platform", "compare", "--scenarios", "impact", "-o", out)
+    code, _so, se = _run(capsys, "platform", "compare", "--scenarios", "impact", "-o", out)
     assert code == 0, se
     df = pd.read_csv(out)
     assert list(df.columns) == ["scenario", "leg", "model", "peak_foot_N", "delta_p",
@@ -193,7 +193,7 @@ def test_platform_compare_cli(tmp_path, capsys):
 def test_profile_estop_and_impact_write_leg_loads(tmp_path, capsys):
     for kind in ("estop", "impact"):
         out = tmp_path / f"{kind}.csv"
-        code, so, se = _run(capsys, "profile", kind, "-o", out)
+        code, _so, se = _run(capsys, "profile", kind, "-o", out)
         assert code == 0, se
         df = pd.read_csv(out)
         assert {"t", "W1", "F1", "leg1"} <= set(df.columns)

@@ -54,6 +54,20 @@ def run(args) -> int:
         print(table.to_string(index=False, na_rep="-"))
         print(best_lines(table))
         print(verdict(res.summary))
+        if res.platform is not None:
+            t = res.platform.table
+            print("\nThe platform on four coupled legs (feet in contact), passive at the same command:")
+            print(t.assign(delta_p_worst=100 * t["delta_p_worst"]).rename(columns={
+                "tool_err_peak_mm": "peak tool error [mm]",
+                "placement_err_max_mm": "worst at a placement [mm]",
+                "delta_p_worst": "worst delta_p [%]", "worst_leg": "leg",
+                "lift_offs": "lift-offs", "u_V": "u [V]"}).to_string(index=False, na_rep="-"))
+            c = res.platform.compare
+            g = c.pivot_table(index=["scenario", "leg"], columns="model", values="delta_p")
+            g = (100 * g).round(4).assign(change_pct=lambda d: 100 * (d["coupled"] / d["isolated"] - 1))
+            print("\ndelta_p [%] of each leg: coupled platform against the isolated one-leg model "
+                  "(platform_compare.csv):")
+            print(g.round(2).to_string())
     print(SUMMARY_NOTES)
     total = sum(res.timings.values())
     sidecars = sum(1 for f in res.files if f.suffix == ".csv")

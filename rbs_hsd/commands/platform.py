@@ -240,9 +240,9 @@ def run_simulate(args: argparse.Namespace) -> int:
     import warnings
 
     from hydraulics.model import AccumulatorInactiveWarning
-    from hydraulics.platform_sim import PLATFORM_UNITS, simulate_platform
+    from hydraulics.platform_sim import platform_metrics, simulate_platform
     from rbs_hsd.commands.legloads import platform_from_args
-    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.files import platform_run_sidecar, write_platform_run
 
     params = params_from_args(args)
     platform = platform_from_args(args)
@@ -265,28 +265,13 @@ def run_simulate(args: argparse.Namespace) -> int:
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
     for note in run.warnings:
         print(f"warning: {note}", file=sys.stderr)
-    df = run.to_dataframe()
-    supported = run.mass.mass + robot.total_mass
-    side = make_sidecar(
-        kind="platform", units=PLATFORM_UNITS, parameters=params.to_dict(),
-        platform=platform.to_dict(), robot=robot.describe(),
+    side = platform_run_sidecar(
+        run, params=params, platform=platform, robot=robot, scenario=info,
         input={"source": source, "damper": args.damper,
-               "u_V": u if args.damper == "passive" else None,
-               "twist_N": args.twist, "static_loads_N": args.static_loads,
-               "rod_side": args.rod_side, "precharge": args.precharge,
-               "precharge_per_leg_Pa": [leg.params.accumulator.p0 for leg in run.plant.legs]},
-        scenario=info, feet=None if feet is None else feet.to_dict(),
-        lift_offs=run.lift_offs,
-        mass_properties={"platform": run.mass.to_dict(),
-                         "supported_mass_kg": supported,
-                         "note": "the moving body is the platform's own masses; the robot "
-                                 "acts through its base wrench (one-way coupling)"},
-        **run.static.to_dict(), solver=run.solver, solver_wall_s=run.solver_wall_s,
-        placements=run.placements, coupling=run.coupling, warnings=run.warnings,
-        metrics=platform_metrics(run))
-    # no accumulator without damper: its pressure columns are empty
-    write_csv(args.output, df, sidecar=side,
-              allow_empty=tuple(f"pacc{i}" for i in range(1, 5)) if args.damper == "none" else ())
+               "u_V": u if args.damper == "passive" else None, "twist_N": args.twist,
+               "static_loads_N": args.static_loads, "rod_side": args.rod_side,
+               "precharge": args.precharge})
+    write_platform_run(run, args.output, sidecar=side)
     m = platform_metrics(run)
     print(f"platform: peak |z| {m['peak_abs_z_m'] * 1e3:.4f} mm, |roll| "
           f"{m['peak_abs_roll_rad'] * 1e3:.4f} mrad, |pitch| {m['peak_abs_pitch_rad'] * 1e3:.4f} "
@@ -303,25 +288,6 @@ def run_simulate(args: argparse.Namespace) -> int:
         print("note: this load case is beyond ABB's endurance envelope (the robot's "
               "foundation fatigue limit)", file=sys.stderr)
     return 0
-
-
-def platform_metrics(run) -> dict:
-    """Peak pose, tool error, per-leg delta_p of a platform run (SI)."""
-    dp = []
-    for i in range(4):
-        name = f"leg{i + 1}.pA"
-        pA = run.state(name)
-        dp.append(float((pA.max() - pA[0]) / pA[0]))
-    err = run.tool_err
-    place = [p["tool_err_m"] for p in run.placements]
-    return {"peak_abs_z_m": float(np.abs(run.state("z")).max()),
-            "peak_abs_roll_rad": float(np.abs(run.state("roll")).max()),
-            "peak_abs_pitch_rad": float(np.abs(run.state("pitch")).max()),
-            "tool_err_peak_m": float(err.max()) if err is not None else float("nan"),
-            "placement_err_max_m": float(max(place)) if place else float("nan"),
-            "delta_p_legs": dp, "delta_p_worst": float(max(dp)),
-            "delta_p_worst_leg": int(np.argmax(dp)) + 1,
-            "foot_peak_N": np.abs(run.foot).max(axis=0).tolist()}
 
 
 #: Units of the modes table.
@@ -369,19 +335,13 @@ def run_modes(args: argparse.Namespace) -> int:
     return 0
 
 
-#: Units of the coupled-vs-isolated table.
-COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", "delta_p": "-",
-                 "peak_dy_m": "m", "min_pB": "Pa gauge", "lift_off_s": "s",
-                 "peak_tool_err_m": "m"}
-
-
 def run_compare(args: argparse.Namespace) -> int:
     import warnings
 
     import pandas as pd
 
     from hydraulics.model import AccumulatorInactiveWarning
-    from hydraulics.platform_sim import coupled_vs_isolated
+    from hydraulics.platform_sim import COMPARE_UNITS, coupled_vs_isolated
     from loads.platform_case import robot_scenario_case
     from rbs_hsd.commands.control import write_table
     from rbs_hsd.commands.legloads import platform_from_args

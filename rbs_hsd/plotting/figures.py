@@ -18,7 +18,11 @@ from matplotlib.figure import Figure
 from rbs_hsd.errors import InputFileError
 from rbs_hsd.plotting.comparison_figures import compare_figure, demo_summary_figure
 from rbs_hsd.plotting.hydraulics_figures import frequency_figure, lqg_run_figure, simulation_figure
-from rbs_hsd.plotting.platform_figures import platform_figure, platform_modes_figure
+from rbs_hsd.plotting.platform_figures import (
+    platform_compare_figure,
+    platform_figure,
+    platform_modes_figure,
+)
 from rbs_hsd.plotting.robot_figures import (
     basewrench_figure,
     legloads_figure,
@@ -40,6 +44,7 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "sensitivity": sensitivity_figure,
     "platform": platform_figure,
     "platform_modes": platform_modes_figure,
+    "platform_compare": platform_compare_figure,
     "sweep": sweep_figure,
 }
 

@@ -93,6 +93,11 @@ KINDS: dict[str, KindSpec] = {
                  ("mode", "omega_rad_s", "frequency_hz", "zeta", "heave", "roll", "pitch"),
                  "mode, omega_rad_s, frequency_hz, zeta, heave, roll, pitch "
                  "(rbs-hsd platform modes)", time_series=False),
+        KindSpec("platform_compare",
+                 ("scenario", "leg", "model", "peak_foot_N", "delta_p", "peak_dy_m", "min_pB",
+                  "lift_off_s", "peak_tool_err_m"),
+                 "scenario, leg, model, peak_foot_N, delta_p, peak_dy_m, min_pB, lift_off_s, "
+                 "peak_tool_err_m (rbs-hsd platform compare)", time_series=False),
         KindSpec("sweep", (), "any table, with sidecar kind 'sweep'", time_series=False,
                  by_columns=False),
     )

@@ -122,4 +122,39 @@ def platform_modes_figure(data: Any, *, sidecar: Mapping | None = None,
     return fig
 
 
-__all__ = ["platform_figure", "platform_modes_figure"]
+def platform_compare_figure(data: Any, *, sidecar: Mapping | None = None,
+                            title: str | None = None,
+                            figsize: tuple[float, float] | None = None) -> Figure:
+    """Coupled platform against isolated legs: delta_p and peak deflection per leg.
+
+    Parameters
+    ----------
+    data : DataFrame
+        ``rbs-hsd platform compare`` columns (scenario, leg, model, delta_p -, peak_dy_m m ...).
+
+    Returns
+    -------
+    Figure
+        Two panels, delta_p (%) and peak deflection (mm): grouped bars per (scenario,
+        leg), coupled and isolated side by side.
+    """
+    f = _as_frame(data, "platform_compare")
+    fig, axes = _figure(2, figsize=figsize, default=(10.0, 6.0), sharex=True)
+    keys = list(dict.fromkeys(zip(f["scenario"], f["leg"], strict=True)))
+    x = np.arange(len(keys))
+    for ax, (col, scale, label) in zip(axes[:, 0], (("delta_p", 100.0, "delta_p [%]"),
+                                                  ("peak_dy_m", MM_PER_M, "peak |dy| [mm]")),
+                                       strict=True):
+        for j, (model, color) in enumerate((("coupled", "C0"), ("isolated", "C1"))):
+            g = f[f["model"] == model].set_index(["scenario", "leg"])
+            vals = [float(g.loc[k, col]) * scale if k in g.index else np.nan for k in keys]
+            ax.bar(x + (j - 0.5) * 0.38, vals, 0.38, color=color, label=model)
+        ax.set_ylabel(label)
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[1, 0].set_xticks(x, [f"{s}\nleg {leg}" for s, leg in keys], fontsize=7)
+    _decorate(fig, title=title or "coupled platform against isolated legs", sidecar=sidecar)
+    return fig
+
+
+__all__ = ["platform_compare_figure", "platform_figure", "platform_modes_figure"]
