@@ -77,14 +77,19 @@ def test_a_load_that_lifts_two_legs_is_the_tipping_error():
                           feet=FootParams(), u=5.0)
 
 
-def test_energy_balance_with_contacts_closes():
+@pytest.mark.parametrize("pull, dt, tol", [
+    (12e3, 2e-4, 1e-4),   # leg 1 nearly unloaded, no lift-off: measured 4e-6
+    (14e3, 1e-4, 1e-3),   # lift-off and landing: measured 4.3e-4 (4.4e-5 at 50 us: the
+                          # landing's contact impulse is what the samples resolve)
+])
+def test_energy_balance_with_contacts_closes(pull, dt, tol):
     x1, y1 = PF.leg_xy[0]
-    run = simulate_platform(platform=PF, case=_case(np.outer(RAMP * 14e3, [1.0, y1, -x1])),
-                            feet=FootParams(), u=5.0, dt=2e-4)
+    run = simulate_platform(platform=PF, case=_case(np.outer(RAMP * pull, [1.0, y1, -x1])),
+                            feet=FootParams(), u=5.0, dt=dt)
     outs = np.asarray(run.plant.outputs.map(run.t.size)(run.x.T, run.u.T, run.loads.T)).T
     eb = energy_balance(run.plant, t=run.t, x=run.x, outputs=outs, F_L=run.loads)
     assert eb["contact"] > 0 and eb["d_contact"] != 0
-    assert eb["relative"] < 1e-3
+    assert eb["relative"] < tol
 
 
 def test_rod_side_to_tank_balance_and_statics():
