@@ -136,14 +136,15 @@ class RobotScenario:
     info: dict
 
 
-def robot_scenario_case(name: str, *, robot, platform: Platform) -> RobotScenario:
+def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) -> RobotScenario:
     """A named robot load case on the platform.
 
     ``cycle``: the default bricklaying cycle; ``estop``: an emergency stop from full
     speed braked to ABB's emergency-stop envelope (:func:`robot.cases.emergency_stop`);
     ``impact``: the brick pressed into the mortar (:func:`robot.cases.press_impact`);
     ``fullspeed``: the cycle at speed fraction 1.0, beyond ABB's endurance envelope
-    (flagged in ``info``).
+    (flagged in ``info``). ``impact``: the :class:`robot.cases.ImpactParams` of the
+    impact case (default its defaults).
 
     Raises
     ------
@@ -176,7 +177,7 @@ def robot_scenario_case(name: str, *, robot, platform: Platform) -> RobotScenari
                     estop_utilisation=e.utilisation,
                     endurance_utilisation=e.endurance_utilisation)
     else:
-        im = press_impact(robot)
+        im = press_impact(robot, params=impact)
         traj = im.trajectory
         wrench = BaseWrench(t=traj.t, wrench=im.wrench, method="freeflyer with fext",
                             frame=f"root link '{robot.base_link}' at its origin",

@@ -172,6 +172,8 @@ def _run(capsys, *argv):
     (["--unsprung-mass", "-2"], "--unsprung-mass"),
     (["--precharge", "40e6"], "--precharge 40e6"),
     (["--precharge", "soon"], "--precharge 'soon'"),
+    (["--impact-force", "-5"], "--impact-force"),
+    (["--impact-duration", "nan"], "--impact-duration"),
 ])
 def test_platform_cli_bad_feet_and_circuit_input(tmp_path, capsys, argv, msg):
     out = tmp_path / "P.csv"
@@ -193,6 +195,15 @@ def test_platform_compare_cli(tmp_path, capsys):
     assert tool.notna().all() and tool.nunique() == 1
     # the pressed brick unloads the platform: no leg's force rises much above its static
     assert (df["lift_off_s"] == 0).all()
+
+
+def test_impact_flags_apply_to_the_impact_case_only(tmp_path, capsys):
+    out = tmp_path / "P.csv"
+    code, _, err = _run(capsys, "platform", "simulate", "--scenario", "cycle",
+                        "--impact-force", "100", "-o", out)
+    assert code == 2 and "--scenario impact only" in err and not out.exists()
+    code, _, err = _run(capsys, "profile", "impact", "--impact-force", "-1", "-o", out)
+    assert code == 2 and "--impact-force" in err and not out.exists()
 
 
 def test_profile_estop_and_impact_write_leg_loads(tmp_path, capsys):

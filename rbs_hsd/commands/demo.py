@@ -62,6 +62,10 @@ def run(args) -> int:
                 "placement_err_max_mm": "worst at a placement [mm]",
                 "delta_p_worst": "worst delta_p [%]", "worst_leg": "leg",
                 "lift_offs": "lift-offs", "u_V": "u [V]"}).to_string(index=False, na_rep="-"))
+            place = res.platform.runs["cycle"].placements
+            if place:
+                print("tool error at each brick placement on the cycle [mm]: "
+                      + ", ".join(f"{1e3 * p['tool_err_m']:.3f}" for p in place))
             c = res.platform.compare
             g = c.pivot_table(index=["scenario", "leg"], columns="model", values="delta_p")
             g = (100 * g).round(4).assign(change_pct=lambda d: 100 * (d["coupled"] / d["isolated"] - 1))

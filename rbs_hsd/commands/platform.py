@@ -87,6 +87,31 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("-o", "--output", required=True, metavar="FILE.csv", help="output CSV file")
 
 
+def add_impact_arguments(p: argparse.ArgumentParser) -> None:
+    """--impact-force N, --impact-duration S (the impact load case's press)."""
+    p.add_argument("--impact-force", type=float, default=None, metavar="N",
+                   help="impact case: peak force of the mortar on the brick, N (default 300)")
+    p.add_argument("--impact-duration", type=float, default=None, metavar="S",
+                   help="impact case: length of the press, s (default 0.2)")
+
+
+def impact_from_args(args, scenario: str | None):
+    """ImpactParams of --impact-force / --impact-duration (only with the impact case)."""
+    from rbs_hsd.errors import ParameterError
+    from robot.cases import ImpactParams
+
+    given = {k: v for k, v in (("force", getattr(args, "impact_force", None)),
+                               ("duration", getattr(args, "impact_duration", None)))
+             if v is not None}
+    if given and scenario != "impact":
+        raise ParameterError("--impact-force / --impact-duration apply to --scenario impact only")
+    try:
+        return ImpactParams(**given)
+    except ParameterError as exc:
+        flag = "--impact-force" if "force" in str(exc) else "--impact-duration"
+        raise ParameterError(f"{flag}: {exc}") from None
+
+
 def feet_from_args(args):
     """FootParams from --contact-stiffness / --unsprung-mass, or None with --rigid-feet."""
     from hydraulics.feet import FootParams
@@ -143,6 +168,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                     help="static axial leg loads, N, compression positive")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="end time, s (default the trajectory's end)")
+    add_impact_arguments(p)
     _add_common(p)
     p.set_defaults(func=run_simulate)
     return p
@@ -198,7 +224,8 @@ def _robot_case(args, platform):
 
     robot, traj, source = _robot_and_trajectory(args)
     if traj is None:
-        sc = robot_scenario_case(args.scenario, robot=robot, platform=platform)
+        sc = robot_scenario_case(args.scenario, robot=robot, platform=platform,
+                                 impact=impact_from_args(args, args.scenario))
         return robot, sc.trajectory, sc.case, source, sc.info
     return robot, traj, platform_case(robot=robot, trajectory=traj, platform=platform), source, {}
 
@@ -250,6 +277,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     u = _commands(args, params)
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
+    impact_from_args(args, args.scenario)  # checked before any work
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_hsd.errors import ParameterError

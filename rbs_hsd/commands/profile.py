@@ -74,6 +74,8 @@ _APPLIES = {
     "platform": ROBOT_KINDS,
     "payload_kg": ("fourier",),
     "method": ("bricklaying", "fourier"),
+    "impact_force": ("impact",),
+    "impact_duration": ("impact",),
 }
 
 
@@ -114,6 +116,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     b.add_argument("--speed-fraction", type=float, metavar="F",
                    help="time scaling in (0, 1]: speeds x F, accelerations x F^2 "
                         "(default: robot.bricklaying's, inside ABB's endurance envelope)")
+    im = p.add_argument_group("impact")
+    im.add_argument("--impact-force", type=float, metavar="N",
+                    help="peak force of the mortar on the brick, N (default 300)")
+    im.add_argument("--impact-duration", type=float, metavar="S",
+                    help="length of the press, s (default 0.2)")
     r = p.add_argument_group("robot and platform (bricklaying, fourier)")
     add_robot_arguments(r)
     r.add_argument("--method", choices=("fixed", "freeflyer"),
@@ -242,11 +249,14 @@ def _case_profile(args, robot, platform) -> int:
     """``estop`` / ``impact``: the platform's load case as leg loads and its trajectory."""
     from loads.legloads import leg_loads, rest_trajectory
     from loads.platform_case import robot_scenario_case
+    from rbs_hsd.commands.platform import impact_from_args
     from rbs_hsd.files import trajectory_to_csv
     from rbs_hsd.io import write_csv_chunks
     from robot.wrench import base_wrench
 
-    sc = robot_scenario_case(args.kind, robot=robot, platform=platform)
+    sc = robot_scenario_case(args.kind, robot=robot, platform=platform,
+                             impact=impact_from_args(args, args.kind) if args.kind == "impact"
+                             else None)
     w0 = base_wrench(robot, rest_trajectory(sc.trajectory)).wrench[0]
     loads = leg_loads(wrench=sc.wrench, platform=platform, static_wrench=w0,
                       meta={"scenario": sc.info})
