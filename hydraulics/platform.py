@@ -31,6 +31,9 @@ PLATFORM_SCALE = {"z": 1e-3, "roll": 1e-3, "pitch": 1e-3, "vz": 1e-2, "wroll": 1
                   "wpitch": 1e-2}
 #: Sign pattern of the twist f1 - f2 - f3 + f4 (legs 1 left front .. 4 right rear).
 TWIST_PATTERN = np.array([1.0, -1.0, -1.0, 1.0])
+#: Least share of a mode's scaled eigenvector in the body's states for it to be named a
+#: platform mode (heave, roll, pitch) rather than a hydraulic one.
+BODY_SHARE = 0.5
 #: Relative tolerance of user static loads against the weight (vertical sum and moments).
 STATIC_LOAD_RTOL = 1e-3
 
@@ -339,7 +342,8 @@ def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> 
     list of PlatformMode
         Sorted by frequency; ``heave``, ``roll`` and ``pitch`` each name the mode whose
         motion is most in that coordinate (relative to its whole scaled state vector),
-        the others are ``hydraulic_<k>``.
+        among the modes that move the body (at least :data:`BODY_SHARE` of the scaled
+        eigenvector in the body's states); the others are ``hydraulic_<k>``.
     """
     A = plant.linearize(x0, u0=u, F0=Q0)["A"]
     s = plant.state_scale
@@ -362,10 +366,14 @@ def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> 
         disp.append(np.abs(V[:3, k]) * (s[:3] * weights / 1e-3) / np.linalg.norm(V[:, k]))
     names = [None] * len(keep)
     disp = np.array(disp).reshape(len(keep), 3)
+    nb = len(plant.load.state_names)
+    # a platform mode moves the body: most of its scaled eigenvector is in the body's
+    # states (measured: 0.76-0.98 for heave, roll and pitch; at most 0.014 for the line modes)
+    body = np.array([np.linalg.norm(V[:nb, k]) / np.linalg.norm(V[:, k]) for k in keep])
     for c in np.argsort(-disp.max(axis=0)) if len(keep) else []:
         order = np.argsort(-disp[:, c])
         for m in order:
-            if names[m] is None:
+            if names[m] is None and body[m] >= BODY_SHARE:
                 names[m] = ("heave", "roll", "pitch")[c]
                 break
     k_h = 0
@@ -381,6 +389,7 @@ def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> 
 
 
 __all__ = [
+    "BODY_SHARE",
     "PLATFORM_SCALE",
     "STATIC_LOAD_RTOL",
     "TWIST_PATTERN",

@@ -218,3 +218,26 @@ def test_profile_estop_and_impact_write_leg_loads(tmp_path, capsys):
     # the press lifts the robot's load off the platform by 300 N in total (vertical)
     total = (imp[[f"F{i}" for i in range(1, 5)]].sum(axis=1) * np.cos(PF.inclination_array[0]))
     assert total.min() == pytest.approx(-300.0, rel=1e-6)
+
+
+def test_modes_of_the_soft_tank_circuit_name_only_body_modes():
+    """Rod side to tank, precharge at 0.9 p_A: the leg is soft (heave near 0.9 Hz, by
+    the quasi-static stiffness); pitch and roll are overdamped (zeta > 0.5), and the
+    line modes near 285 Hz stay hydraulic, not named after a coordinate."""
+    from hydraulics.platform import build_platform_plant, platform_modes, static_leg_forces
+    from hydraulics.platform_sim import quasi_static_stiffness
+
+    st = static_leg_forces(platform=PF, Q0=Q0)
+    legs = leg_params(HSDParams(), static_forces=st.forces, rod_side="tank", precharge="auto")
+    plant = build_platform_plant(platform=PF, params=legs,
+                                 options=ModelOptions(rod_side="tank"))
+    x0 = plant.rest_state(W=st.forces, u=5.0)
+    modes = platform_modes(plant, x0, u=[5.0] * 4, Q0=Q0,
+                           lever=(PF.transverse_spacing / 2, PF.longitudinal_spacing / 2))
+    names = [m.name for m in modes]
+    assert names[0] == "heave" and "roll" not in names and "pitch" not in names
+    k = [quasi_static_stiffness(leg, pA=float(x0[sl][0]))
+         for leg, sl in zip(plant.legs, plant.leg_slices, strict=True)]
+    rayleigh = np.sqrt(np.sum(np.array(k) * np.cos(PF.inclination_array) ** 2) / PF.mass) / (2 * np.pi)
+    assert modes[0].frequency_hz == pytest.approx(rayleigh, rel=0.1)
+    assert all(m.frequency_hz > 200 for m in modes[1:])

@@ -328,6 +328,7 @@ def run_modes(args: argparse.Namespace) -> int:
 
     from hydraulics.model import ModelOptions
     from hydraulics.platform import build_platform_plant, platform_modes, static_leg_forces
+    from hydraulics.platform_sim import leg_params
     from loads.legloads import platform_loads, rest_trajectory
     from loads.platform_case import generalized_force
     from rbs_hsd.commands.legloads import platform_from_args
@@ -344,8 +345,10 @@ def run_modes(args: argparse.Namespace) -> int:
     w0 = base_wrench(robot, rest_trajectory(bricklaying_cycle(robot, n_bricks=1))).wrench[0]
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
     static = static_leg_forces(platform=platform, Q0=Q0)
-    plant = build_platform_plant(platform=platform, params=params,
-                                 options=ModelOptions(damper=args.damper))
+    legs = leg_params(params, static_forces=static.forces, rod_side=args.rod_side,
+                      precharge=precharge_from_args(args, params))
+    plant = build_platform_plant(platform=platform, params=legs,
+                                 options=ModelOptions(damper=args.damper, rod_side=args.rod_side))
     x0 = plant.rest_state(W=static.forces, u=u)
     modes = platform_modes(plant, x0, u=u, Q0=Q0,
                            lever=(platform.transverse_spacing / 2, platform.longitudinal_spacing / 2))
@@ -354,7 +357,8 @@ def run_modes(args: argparse.Namespace) -> int:
                         "pitch": m.shape[2]} for m in modes], columns=list(MODE_UNITS))
     side = make_sidecar(kind="platform_modes", units=MODE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), mass_properties=platform.mass_properties().to_dict(),
-                        input={"damper": args.damper, "u_V": u}, **static.to_dict())
+                        input={"damper": args.damper, "u_V": u, "rod_side": args.rod_side,
+                               "precharge": args.precharge}, **static.to_dict())
     write_csv(args.output, df, sidecar=side)
     for m in modes:
         print(f"{m.name:12s} {m.frequency_hz:8.3f} Hz  zeta {m.zeta:.4f}  shape "
