@@ -249,6 +249,23 @@ def _compiler() -> str | None:
 _CFLAGS = ("-O2",)
 
 
+def _source_and_path(fun: ca.Function) -> tuple[str, Path]:
+    name = fun.name()
+    cg = ca.CodeGenerator(name + ".c", {"with_header": False})
+    cg.add(fun)
+    src = cg.dump()
+    digest = hashlib.sha1((src + ca.__version__ + " ".join(_CFLAGS)).encode()).hexdigest()[:20]
+    return src, cache_dir() / f"{name}_{digest}.so"
+
+
+def is_compiled(fun: ca.Function) -> bool:
+    """Whether :func:`compiled` would load ``fun`` from the cache (no compiler run)."""
+    try:
+        return _compiler() is not None and _source_and_path(fun)[1].exists()
+    except (OSError, RuntimeError):
+        return False
+
+
 def compiled(fun: ca.Function) -> ca.Function:
     """``fun`` compiled to C and loaded as a CasADi external, or ``fun`` itself on failure.
 
@@ -260,13 +277,9 @@ def compiled(fun: ca.Function) -> ca.Function:
         return fun
     try:
         name = fun.name()
-        cg = ca.CodeGenerator(name + ".c", {"with_header": False})
-        cg.add(fun)
-        src = cg.dump()
-        digest = hashlib.sha1((src + ca.__version__ + " ".join(_CFLAGS)).encode()).hexdigest()[:20]
-        d = cache_dir()
+        src, so = _source_and_path(fun)
+        d = so.parent
         d.mkdir(parents=True, exist_ok=True)
-        so = d / f"{name}_{digest}.so"
         if not so.exists():
             with tempfile.TemporaryDirectory(dir=d) as tmp:
                 c_file = Path(tmp) / f"{name}.c"

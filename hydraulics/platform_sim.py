@@ -215,6 +215,14 @@ def lift_off_spans(*, t, penetration, leg_force) -> list[dict]:
     return sorted(out, key=lambda r: r["t_start_s"])
 
 
+#: ``compile="auto"``: compile the platform's integrator to C when it is cached already or
+#: the run has at least this many steps. Measured: the footed plant's interval function
+#: compiles in about 15-20 s and then runs ~10 us per 1 ms step; the CasADi VM runs
+#: ~0.25 ms per step, so compiling pays from some 60 000 steps (a minute of simulated time)
+#: on the first run, and always once it is cached.
+AUTO_COMPILE_STEPS = 50_000
+
+
 #: ``precharge="auto"``: each leg's precharge as this fraction of its static p_A (the usual
 #: sizing rule for shock duty, p0 <= 0.9 p_min).
 PRECHARGE_FRACTION = 0.9
@@ -258,7 +266,7 @@ def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
 def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
                       damper: str = "passive", u=5.0, valve_lag: bool = False,
                       twist: float | None = None, static_loads=None, t_end: float | None = None,
-                      dt: float = 1e-3, compile: bool = True, feet=None,
+                      dt: float = 1e-3, compile: bool | str = "auto", feet=None,
                       rod_side: str = "locked", precharge=None,
                       progress: Callable[[int, int], None] | None = None) -> PlatformRun:
     """Simulate the rigid platform on four legs over a load case.
@@ -284,8 +292,9 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         End time, s (default the case's end).
     dt : float
         Output step, s.
-    compile : bool
-        Compile the integrator to C.
+    compile : bool or "auto"
+        Compile the integrator to C; ``"auto"``: when already cached or the run has at
+        least :data:`AUTO_COMPILE_STEPS` steps.
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through unilateral contacts with an unsprung mass each
         (lift-off reported in ``lift_offs``); None: rigid feet.
@@ -355,7 +364,12 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                     "platform tips about the other two (the load is too large for the "
                     "machine's footprint)")
 
-    x, wall, solver = integrate(plant, t=t, x0=x0, u=uu, loads=loads, compile=compile,
+    if compile == "auto":
+        from hydraulics.integrator import interval_function, is_compiled
+
+        compile = t.size - 1 >= AUTO_COMPILE_STEPS or is_compiled(
+            interval_function(plant, dt=dt, substeps=2, newton=2, track_min=True))
+    x, wall, solver = integrate(plant, t=t, x0=x0, u=uu, loads=loads, compile=bool(compile),
                                 progress=progress, monitor=monitor)
     foot = np.asarray(plant.leg_forces.map(t.size)(x.T)).T
     lift = []

@@ -19,12 +19,13 @@ def test_ctrl_c_during_a_dask_sweep(tmp_path):
     pytest.importorskip("distributed")
     out = tmp_path / "dk.csv"
     journal = tmp_path / "dk.csv.partial.jsonl"
-    # enough runs that the sweep cannot finish between the first journal lines and the
-    # signal (400 runs of 0.5 s once did, on a fast machine: a race, not a failure to stop)
-    grid = ",".join(f"{0.5 + 0.0025 * k:g}" for k in range(3800))
+    # runs long enough that the sweep cannot finish between the first journal lines and
+    # the signal (400 runs of 0.5 s once did: a race, not a failure to stop); more runs
+    # instead make submitting and cancelling the futures slow on a loaded machine
+    grid = ",".join(f"{0.5 + 0.01 * k:g}" for k in range(400))
     # Ctrl-C in a terminal sends SIGINT to the whole foreground process group
     p = subprocess.Popen([EXE, "sweep", "--executor", "dask", "--workers", "2", "--grid",
-                          f"u={grid}", "--set", "t_end=0.5", "--no-progress", "-o", str(out)],
+                          f"u={grid}", "--set", "t_end=2", "--no-progress", "-o", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True)
     deadline = time.monotonic() + 90
