@@ -14,18 +14,26 @@ The robot platform as a rigid body (heave z, roll, pitch of the leg-pivot-plane
 centre; small rotations) on four servo-hydraulic legs with their shock dampers, loaded
 by the platform's own weight and minus the robot's base wrench (fixed-base RNEA).
 
-  rbs-hsd platform simulate (--trajectory T.csv | --scenario cycle) [--u V | --u V1 V2 V3 V4]
-                            [--twist N | --static-loads N1 N2 N3 N4] -o P.csv
+  rbs-hsd platform simulate (--trajectory T.csv | --scenario cycle|estop|impact|fullspeed)
+                            [--u V | --u V1 V2 V3 V4] [--twist N | --static-loads N1 N2 N3 N4]
+                            [--rod-side locked|tank] [--precharge PA|auto] [--rigid-feet] -o P.csv
   rbs-hsd platform modes [--u V] -o M.csv
+  rbs-hsd platform compare [--scenarios ...] -o C.csv   (coupled against isolated legs)
 """
 
 SIMULATE_DESCRIPTION = """\
 Simulate the platform on four legs over a robot trajectory (--trajectory T.csv: t [s],
-q1..q6 [rad], optional dq, ddq, payload_kg) or the default bricklaying cycle
-(--scenario cycle). The run starts at rest: level platform, each leg's static axial
-force from the least-squares split (zero twist), or with --twist N (f1 - f2 - f3 + f4,
-N) or --static-loads N1 N2 N3 N4 (axial, compression positive, N; must carry the
-weight to 0.1 %).
+q1..q6 [rad], optional dq, ddq, payload_kg) or a named load case (--scenario cycle:
+the default bricklaying cycle; estop: an emergency stop from full speed braked to ABB's
+e-stop envelope; impact: the brick pressed into the mortar, --impact-force N,
+--impact-duration S; fullspeed: the cycle at speed fraction 1, beyond ABB's endurance
+envelope). The run starts at rest: level platform, each leg's static axial force from
+the least-squares split (zero twist), or with --twist N (f1 - f2 - f3 + f4, N) or
+--static-loads N1 N2 N3 N4 (axial, compression positive, N; must carry the weight to
+0.1 %). The feet stand on the ground through unilateral contacts with an unsprung mass
+each (--contact-stiffness N/m, --unsprung-mass KG; --rigid-feet fixes them): a foot
+that lifts off is reported, two at once is a tipping error. Leg circuits: --rod-side
+locked (p_B0) or tank; --precharge PA or auto (0.9 of each leg's static p_A).
 
 Output CSV (SI): t [s]; z [m, heave, up positive, from the static pose]; roll, pitch
 [rad, roll raises the left side, pitch lowers the front]; y1..y4 [m, leg compression];
@@ -33,8 +41,9 @@ pA1..pA4, pB1..pB4 [Pa gauge]; qc1..qc4 [m^3/s]; pacc1..pacc4 [Pa gauge]; u1..u4
 foot1..foot4 [N, axial leg force, compression positive]; tool_dx, tool_dy, tool_dz
 [m, platform frame: the tool point's displacement by the platform's motion]; tool_err
 [m, its norm]. The sidecar holds every parameter, the mass properties, the static leg
-forces, solver_wall_s, the tool error at each brick placement and the inertial coupling
-the fixed-base load model neglects (beside the wrench it keeps).
+forces, solver_wall_s, the tool error at each brick placement, the lift-offs, the
+feet and circuit, and the inertial coupling the fixed-base load model neglects (beside
+the wrench it keeps).
 """
 
 #: Named load cases (:data:`loads.platform_case.SCENARIOS`).
@@ -52,8 +61,9 @@ isolated runs].
 """
 
 MODES_DESCRIPTION = """\
-The lightly damped modes (damping ratio < 0.5) of the platform on four legs, linearised
-at rest (static loads of the robot at rest in the default cycle's first pose).
+The lightly damped modes (damping ratio < 0.5) of the platform on four legs (rigid
+feet), linearised at rest (static loads of the robot at rest in the default cycle's
+first pose).
 
 Output CSV: mode (heave, roll, pitch: the dominant coordinate, by the largest of |heave|,
 |roll| d_t/2, |pitch| d_l/2; other modes hydraulic_<k>), omega_rad_s, frequency_hz,
