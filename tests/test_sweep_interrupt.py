@@ -14,20 +14,25 @@ import pytest
 EXE = str(Path(sys.executable).with_name("rbs-hsd"))
 
 
+def _default_sigint():
+    # a test runner's worker may run with SIGINT ignored, and an ignored signal stays
+    # ignored across exec (Python then installs no KeyboardInterrupt handler): the child
+    # gets the terminal's default, as a sweep started from a shell has (two CI runs
+    # failed with exit 0 and no output: the signal never reached the sweep)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_ctrl_c_during_a_dask_sweep(tmp_path):
     pytest.importorskip("distributed")
     out = tmp_path / "dk.csv"
     journal = tmp_path / "dk.csv.partial.jsonl"
-    # runs long enough that the sweep cannot finish between the first journal lines and
-    # the signal (400 runs of 0.5 s once did: a race, not a failure to stop); more runs
-    # instead make submitting and cancelling the futures slow on a loaded machine
     grid = ",".join(f"{0.5 + 0.01 * k:g}" for k in range(400))
     # Ctrl-C in a terminal sends SIGINT to the whole foreground process group
     p = subprocess.Popen([EXE, "sweep", "--executor", "dask", "--workers", "2", "--grid",
-                          f"u={grid}", "--set", "t_end=2", "--no-progress", "-o", str(out)],
+                          f"u={grid}", "--set", "t_end=0.5", "--no-progress", "-o", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)
+                         start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline and p.poll() is None:
         if journal.exists() and len(journal.read_text().splitlines()) > 3:
