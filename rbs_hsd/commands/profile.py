@@ -205,8 +205,6 @@ def _synthetic(args: argparse.Namespace, given: dict) -> int:
 
 def _robot_profile(args: argparse.Namespace, given: dict) -> int:
     from loads.legloads import leg_loads_from_trajectory
-    from rbs_hsd.files import trajectory_to_csv
-    from rbs_hsd.io import write_csv_chunks
 
     robot = robot_from_args(args)
     platform = platform_from_args(args)
@@ -230,17 +228,26 @@ def _robot_profile(args: argparse.Namespace, given: dict) -> int:
         traj = bricklaying_cycle(robot, **kw)
     method = given.get("method", "fixed")
     loads = leg_loads_from_trajectory(robot, traj, platform=platform, method=method)
-    tpath = trajectory_path(args.output)
     params = {"kind": args.kind, **kw, "method": method, "payload_kg": args.payload_kg,
               "platform_file": args.platform, "robot_source": robot.source,
-              "trajectory_file": tpath.name, "trajectory_meta": traj.meta}
-    side = legloads_sidecar(loads=loads, robot=robot, platform=platform, parameters=params)
-    # Both files are computed before either is written; each write is atomic.
-    trajectory_to_csv(traj, tpath, parameters=params, robot=robot.describe(),
+              "trajectory_file": trajectory_path(args.output).name,
+              "trajectory_meta": traj.meta}
+    return _write_robot_profile(args, robot=robot, platform=platform, trajectory=traj,
+                                loads=loads, parameters=params)
+
+
+def _write_robot_profile(args, *, robot, platform, trajectory, loads, parameters) -> int:
+    """Write X.csv (leg loads) and X.trajectory.csv; both computed before either is written."""
+    from rbs_hsd.files import trajectory_to_csv
+    from rbs_hsd.io import write_csv_chunks
+
+    tpath = trajectory_path(args.output)
+    side = legloads_sidecar(loads=loads, robot=robot, platform=platform, parameters=parameters)
+    trajectory_to_csv(trajectory, tpath, parameters=parameters, robot=robot.describe(),
                       platform=platform.to_dict())
     path = write_csv_chunks(args.output, loads.iter_dataframes(), sidecar=side)
-    print(f"wrote {path} and {tpath}: {args.kind}, {traj.n_samples} samples, "
-          f"{traj.t[-1]:.3f} s; peak leg force {loads.leg.max():.1f} N on leg "
+    print(f"wrote {path} and {tpath}: {args.kind}, {trajectory.n_samples} samples, "
+          f"{trajectory.t[-1]:.3f} s; peak leg force {loads.leg.max():.1f} N on leg "
           f"{loads.most_loaded_leg}")
     return 0
 
@@ -250,8 +257,6 @@ def _case_profile(args, robot, platform) -> int:
     from loads.legloads import leg_loads, rest_trajectory
     from loads.platform_case import robot_scenario_case
     from rbs_hsd.commands.platform import impact_from_args
-    from rbs_hsd.files import trajectory_to_csv
-    from rbs_hsd.io import write_csv_chunks
     from robot.wrench import base_wrench
 
     sc = robot_scenario_case(args.kind, robot=robot, platform=platform,
@@ -260,17 +265,10 @@ def _case_profile(args, robot, platform) -> int:
     w0 = base_wrench(robot, rest_trajectory(sc.trajectory)).wrench[0]
     loads = leg_loads(wrench=sc.wrench, platform=platform, static_wrench=w0,
                       meta={"scenario": sc.info})
-    tpath = trajectory_path(args.output)
     params = {"kind": args.kind, "platform_file": args.platform, "robot_source": robot.source,
-              "trajectory_file": tpath.name, "scenario": sc.info}
-    side = legloads_sidecar(loads=loads, robot=robot, platform=platform, parameters=params)
-    trajectory_to_csv(sc.trajectory, tpath, parameters=params, robot=robot.describe(),
-                      platform=platform.to_dict())
-    path = write_csv_chunks(args.output, loads.iter_dataframes(), sidecar=side)
-    print(f"wrote {path} and {tpath}: {args.kind}, {sc.trajectory.n_samples} samples, "
-          f"{sc.trajectory.t[-1]:.3f} s; peak leg force {loads.leg.max():.1f} N on leg "
-          f"{loads.most_loaded_leg}")
-    return 0
+              "trajectory_file": trajectory_path(args.output).name, "scenario": sc.info}
+    return _write_robot_profile(args, robot=robot, platform=platform, trajectory=sc.trajectory,
+                                loads=loads, parameters=params)
 
 
 def _rate(rate: float) -> float:
