@@ -67,9 +67,9 @@ def tradeoff_figure(passive_table: pd.DataFrame, points: Mapping) -> NotebookFig
     Parameters
     ----------
     passive_table : DataFrame
-        One row per fixed command: ``u_V`` (V), ``J``, ``delta_p`` (1), ``peak_dy_m`` (m).
+        One row per fixed command: ``u_V`` (V), ``J_eval``, ``delta_p`` (1), ``peak_dy_m`` (m).
     points : mapping
-        Controller name -> (SimResult, J) drawn as single points in its registry style.
+        Controller name -> (SimResult, J_eval) drawn as single points in its registry style.
     """
     fig = NotebookFigure(figsize=(7.5, 5), layout="constrained")
     ax = fig.subplots()
@@ -85,11 +85,12 @@ def tradeoff_figure(passive_table: pd.DataFrame, points: Mapping) -> NotebookFig
         label, style = style_of(name, i)
         ax.plot(MM_PER_M * sim.metrics.peak_dy_m, PERCENT * sim.metrics.delta_p, ls="none",
                 marker=style["marker"], ms=style["ms"], color=style["color"],
-                label=f"{label} (J = {J:.4g})")
+                label=f"{label} (J_eval = {J:.4g})")
     ax.set_xlabel("peak position deviation |y - y(0)|max over the cycle [mm]")
     ax.set_ylabel("delta_p = (p_A,peak - p_set)/p_set [%]")
     ax.set_title("Bricklaying cycle: passive trade-off, LQG and no damper\n"
-                 "(J = LQR cost of the LQG design, lower is better)", fontsize=10)
+                 "(J_eval = the common cost of every case, docs/control.md; lower is better)",
+                 fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
