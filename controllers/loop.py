@@ -338,7 +338,7 @@ def _plant_outputs(plant, x, u, F_L, *, compile: bool = False) -> np.ndarray:
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,
                     t_end: float | None = None, noise: bool = True, substeps: int = 1,
                     newton: int = 3, compile: bool = True, fallback: bool = True,
-                    x0=None, u0=None) -> LoopRun:
+                    x0=None, u0=None, plan=None) -> LoopRun:
     """Run a sampled controller on a plant over a load profile.
 
     Parameters
@@ -367,6 +367,9 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
         with the spool (if any) at ``u0``.
     u0 : float, optional
         Command the rest state's spool sits at, V (default 0).
+    plan : LoadProfile or (t, F_L), optional
+        The load the controller's preview is given (default ``profile``: the plan is
+        executed exactly; a different plan is a timing or payload error).
 
     Returns
     -------
@@ -405,7 +408,12 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
         nse = np.zeros_like(nse)
     npv = int(controller.preview)
     nsize = _preview_size(controller, plant)
-    pv = _preview_windows(F_L.reshape(t.size, -1), npv, nsize)
+    if plan is None:
+        F_plan = F_L
+    else:
+        tq, FLq, _ = profile_arrays(plan)
+        F_plan = np.interp(t, tq, FLq)
+    pv = _preview_windows(F_plan.reshape(t.size, -1), npv, nsize)
     sub, nw = int(substeps), int(newton)
     FL2 = F_L.reshape(t.size, plant.nF)
     if isinstance(controller, CasadiController):

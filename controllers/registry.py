@@ -11,6 +11,7 @@ simulate_lqg`. A new controller is one :func:`register` call (``docs/architectur
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -113,12 +114,16 @@ def _make_lqg(*, design, actuator: str = "valve", **_):
 
 
 CONTROLLERS: dict[str, ControllerInfo] = {}
+_NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
+#: Samples of planned load the ``preview`` controller uses (0.2 s at 1 ms).
+PREVIEW_SAMPLES = 200
 
 
 def register(info: ControllerInfo) -> ControllerInfo:
     """Add (or replace) a controller in the registry."""
-    if not (isinstance(info.name, str) and info.name.isidentifier()):
-        raise ParameterError(f"controller name {info.name!r} must be an identifier")
+    if not (isinstance(info.name, str) and _NAME.match(info.name)):
+        raise ParameterError(f"controller name {info.name!r} must be lower-case letters, "
+                             "digits, '_' or '-', starting with a letter")
     CONTROLLERS[info.name] = info
     return info
 
@@ -145,6 +150,68 @@ def _run_optimal(params, profile, *, starts=None, horizon=None, **_):
 register(ControllerInfo(
     "lqg", "LQG", "sampled LQG with Kalman filter and clipped-optimal semi-active valve "
     "mapping", _make_lqg, _run_lqg, style=dict(color="tab:red", marker="*", ms=11)))
+def _run_preview(params, profile, *, design, seed: int = 0, plan=None,
+                 preview: int = PREVIEW_SAMPLES, **_):
+    from dataclasses import replace
+
+    from controllers.loop import controller_step_times
+    from lqg.closed_loop import LQGController, simulate_lqg
+
+    sim = simulate_lqg(design, profile=profile, seed=seed, preview=preview, plan=plan).sim
+    times = controller_step_times(LQGController(design, preview=preview), sim)
+    return replace(sim, extra=dict(sim.extra, step_time_s=times))
+
+
+def _make_preview(*, design, preview: int = PREVIEW_SAMPLES, **_):
+    from lqg.closed_loop import LQGController
+
+    return LQGController(design, preview=preview)
+
+
+def _mpc_runner(preview: bool):
+    def run(params, profile, *, u_best: float = 5.0, seed: int = 0, plan=None, settings=None,
+            model_params=None, **_):
+        from dataclasses import replace
+
+        from controllers.loop import plant_for, run_closed_loop
+        from controllers.mpc import MPCController, MPCSettings
+
+        st = replace(settings or MPCSettings(), preview=preview)
+        ctrl = MPCController(params if model_params is None else model_params, settings=st,
+                             u_start=float(u_best))
+        run = run_closed_loop(ctrl, plant=plant_for(ctrl, params), profile=profile,
+                              seed=int(seed), plan=plan)
+        extra = dict(run.sim.extra, step_time_s=run.step_time_s,
+                     qp_failures=ctrl.failures)
+        return replace(run.sim, extra=extra)
+
+    return run
+
+
+def _mpc_maker(preview: bool):
+    def make(*, params, u_best: float = 5.0, settings=None, **_):
+        from dataclasses import replace
+
+        from controllers.mpc import MPCController, MPCSettings
+
+        return MPCController(params, settings=replace(settings or MPCSettings(),
+                                                      preview=preview), u_start=float(u_best))
+
+    return make
+
+
+register(ControllerInfo(
+    "preview", "LQ preview", "the LQG plus the optimal feed-forward of the planned load over "
+    f"{PREVIEW_SAMPLES} ms (discrete LQ preview control)", _make_preview, _run_preview,
+    style=dict(color="tab:orange", marker="^", ms=8)))
+register(ControllerInfo(
+    "mpc", "MPC", "nonlinear MPC (EKF, one real-time iteration per ms, the valve command "
+    "boxed 0..10 V), the estimated load held constant", _mpc_maker(False), _mpc_runner(False),
+    style=dict(color="tab:green", marker="s", ms=6)))
+register(ControllerInfo(
+    "mpc-preview", "MPC + preview", "the nonlinear MPC with the planned load over its "
+    "horizon", _mpc_maker(True), _mpc_runner(True),
+    style=dict(color="tab:purple", marker="P", ms=9)))
 register(ControllerInfo(
     "optimal", "bound (offline optimum)", "the valve schedule of least J_eval for the known "
     "load (not causal: the reference every controller is judged against)", _make_optimal,
@@ -180,6 +247,7 @@ def style_of(name: str, index: int = 0) -> tuple[str, dict]:
 
 __all__ = [
     "CONTROLLERS",
+    "PREVIEW_SAMPLES",
     "ControllerInfo",
     "controller_info",
     "controller_names",

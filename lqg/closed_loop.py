@@ -243,20 +243,34 @@ def plant_model(design, actuator: str = "valve"):
 
 # -- the controller, with the design's numbers as a parameter vector ----------------------
 
-def _layout(design) -> list[tuple[str, tuple[int, int]]]:
+def _layout(design, n_preview: int = 0) -> list[tuple[str, tuple[int, int]]]:
     nz = design.n_est
+    extra = [("G", (nz, 1)), ("Kd", (1, n_preview)), ("dref", (2, 1))] if n_preview else []
     return [("A", (nz, nz)), ("B", (nz, 1)), ("H", (2, nz)), ("K", (1, nz)),
             ("Km", (1, 2)), ("gain", (nz, 2)), ("Tq", (1, nz)), ("ref", (5, 1)),
-            *[(f, (1, 1)) for f in _SA_FIELDS]]
+            *[(f, (1, 1)) for f in _SA_FIELDS], *extra]
 
 
-def controller_parameters(design) -> np.ndarray:
+def check_preview(design, n_preview) -> int:
+    """The preview length (samples, >= 0), checked against the design: DesignError."""
+    if isinstance(n_preview, bool) or not isinstance(n_preview, (int, np.integer)) or \
+            n_preview < 0:
+        raise DesignError(f"preview = {n_preview!r} samples must be an integer >= 0")
+    if n_preview and design.disturbance is not None:
+        raise DesignError("LQ preview needs the plain design (no disturbance observer)")
+    return int(n_preview)
+
+
+def controller_parameters(design, n_preview: int = 0) -> np.ndarray:
     """The design's numbers in the order the loop function expects, shape (n_p,).
 
     A, B, H, K, K_m, the estimator gain of the form used, the q_c row of T, the
     reference (y0 in mm, pA0 in MPa, qc0 in m^3/s, R_nom in Pa s/m^3, s_u in Pa per
-    MPa), then :func:`mapping_numbers`; matrices column-major.
+    MPa), then :func:`mapping_numbers`; with a preview of ``n_preview`` samples also G,
+    the preview gains (:func:`lqg.preview.preview_gains`) and (static load N, kN in N);
+    matrices column-major.
     """
+    n_preview = check_preview(design, n_preview)
     d = design
     iy, ip, iq = (d.model.index(n) for n in ("y", "pA", "qc"))
     ou = d.red.output_units
@@ -268,9 +282,15 @@ def controller_parameters(design) -> np.ndarray:
     vals = {"A": em["A"], "B": em["B"], "H": em["H"], "K": em["K"], "Km": d.K_m,
             "gain": em["gain"], "Tq": Tq, "ref": ref,
             **mapping_numbers(d.semiactive)}
+    if n_preview:
+        from lqg.preview import preview_gains
+
+        vals["G"] = d.G
+        vals["Kd"] = preview_gains(A=d.A, B=d.B, G=d.G, P=d.lqr.P, R=d.R, n=n_preview).Kd
+        vals["dref"] = np.array([d.op.W, d.red.disturbance_unit])
     # column-major, as CasADi reshapes
     return np.concatenate([np.asarray(vals[k], dtype=float).reshape(shape).ravel(order="F")
-                           for k, shape in _layout(d)])
+                           for k, shape in _layout(d, n_preview)])
 
 
 def _unpack(P, layout):
@@ -281,7 +301,7 @@ def _unpack(P, layout):
     return out
 
 
-def controller_function(design, *, actuator: str = "valve") -> ca.Function:
+def controller_function(design, *, actuator: str = "valve", n_preview: int = 0) -> ca.Function:
     """One sample of estimator + law + mapping, CasADi, in the driver's signature.
 
     ``(y, n, z, pv, P) -> (act, z_next, log)``: the measured states y = (y in m, p_A in
@@ -302,6 +322,8 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     actuator : {"valve", "ideal"}
         The clipped-optimal valve mapping, or the ideal actuator (``u`` is NaN,
         ``w_real`` = w, ``ue`` passes through).
+    n_preview : int
+        Samples of load preview (0: the plain LQG).
 
     Returns
     -------
@@ -317,12 +339,13 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
         raise ParameterError(f"actuator = {actuator!r} must be 'valve' or 'ideal'")
     d = design
     nz = d.n_est
-    layout = _layout(d)
+    npv = check_preview(d, n_preview)
+    layout = _layout(d, npv)
     n_p = sum(r * c for _, (r, c) in layout)
     ym_si = ca.SX.sym("y", 2)
     n = ca.SX.sym("n", 2)
     z = ca.SX.sym("z", nz + 3)
-    pv = ca.SX.sym("pv", 1)
+    pv = ca.SX.sym("pv", max(1, npv))
     P = ca.SX.sym("P", n_p)
     xp, ue, rest, u_prev = z[:nz], z[nz], z[nz + 1], z[nz + 2]
     v = _unpack(P, layout)
@@ -332,6 +355,9 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
     innov = ym - v["H"] @ xp
     xhat = xp + v["gain"] @ innov if d.form == "filter" else xp
     w = -v["K"] @ xhat + v["Km"] @ ym  # MPa (design input unit)
+    if npv:
+        dv = (pv - v["dref"][0]) / v["dref"][1]  # planned load above the static, kN
+        w = w - v["Kd"] @ dv
     q_hat = q0 + v["Tq"] @ xhat
     dp_req = R_nom * q_hat + s_u * w
     sa = d.semiactive
@@ -368,6 +394,8 @@ def controller_function(design, *, actuator: str = "valve") -> ca.Function:
         xp_next = v["A"] @ xhat + v["B"] @ w_real
     else:
         xp_next = v["A"] @ xp + v["B"] @ w_real + v["gain"] @ innov
+    if npv:  # the planned load is a known input of the time update
+        xp_next = xp_next + v["G"] @ dv[0]
     return ca.Function("lqg_controller", [ym_si, n, z, pv, P],
                        [act, ca.vertcat(xp_next, ue_next, rest_next, u_next),
                         ca.vertcat(xhat, u, dp_req, w, w_real)],
@@ -378,24 +406,30 @@ class LQGController(CasadiController):
     """The sampled LQG with its semi-active mapping, as a driver controller.
 
     Measures y and p_A (the position and pressure transducers, noise from the design's
-    :class:`lqg.kalman.SensorNoise`), no preview. On the ``"valve"`` actuator it needs
-    the plant with the spool lag (``plant_options = {"valve_lag": True}``).
+    :class:`lqg.kalman.SensorNoise`); with ``preview`` > 0 samples it is the LQ preview
+    controller ``preview`` (:mod:`lqg.preview`: the planned load's optimal
+    feed-forward, and the plan as a known input of the filter). On the ``"valve"``
+    actuator it needs the plant with the spool lag (``plant_options = {"valve_lag": True}``).
 
     Parameters
     ----------
     design : lqg.design.LQGDesign
     actuator : {"valve", "ideal"}
         See :func:`plant_model`.
+    preview : int
+        Samples of the planned load the law uses (0: the plain LQG).
     """
 
     name = "lqg"
     measurements = ("y", "pA")
     preview = 0
 
-    def __init__(self, design, *, actuator: str = "valve") -> None:
+    def __init__(self, design, *, actuator: str = "valve", preview: int = 0) -> None:
         check_design(design)
         if actuator not in ("valve", "ideal"):
             raise ParameterError(f"actuator = {actuator!r} must be 'valve' or 'ideal'")
+        self.preview = check_preview(design, preview)
+        self.name = "preview" if self.preview else "lqg"
         self.design = design
         self.actuator = actuator
         self.Tp = float(design.Tp)
@@ -413,7 +447,7 @@ class LQGController(CasadiController):
     def structure_key(self):
         d, sa = self.design, self.design.semiactive
         return ("lqg", id(d.model), d.Tp, d.n_est, d.form, self.actuator, sa.law,
-                bool(sa.compensate_lag and sa.tau > 0), sa.tau > 0)
+                bool(sa.compensate_lag and sa.tau > 0), sa.tau > 0, self.preview)
 
     def casadi_step(self, plant, x0) -> ControllerStep:
         d = self.design
@@ -424,10 +458,11 @@ class LQGController(CasadiController):
         key = ("lqg_controller", self.structure_key())
         fun = d.model.cache.get(key)
         if fun is None:
-            fun = d.model.cache[key] = controller_function(d, actuator=self.actuator)
+            fun = d.model.cache[key] = controller_function(d, actuator=self.actuator,
+                                                           n_preview=self.preview)
         names = tuple(f"xhat{i}" for i in range(d.n_est)) + ("u", "dp_req", "w", "w_real")
         units = {"u": "V", "dp_req": "Pa", "w": "MPa", "w_real": "MPa"}
-        return ControllerStep(function=fun, parameters=controller_parameters(d),
+        return ControllerStep(function=fun, parameters=controller_parameters(d, self.preview),
                               z0=np.concatenate([xp0, [ue0, 1.0, ue0]]), log_names=names,
                               log_units=units)
 
@@ -463,7 +498,7 @@ def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
 def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
                  noise: bool = True, actuator: str = "valve", substeps: int = 1,
                  newton: int = 3, compile: bool = True, fallback: bool = True,
-                 x0=None) -> LQGRun:
+                 x0=None, preview: int = 0, plan=None) -> LQGRun:
     """Run the sampled LQG controller on the nonlinear plant over a load profile.
 
     Parameters
@@ -500,6 +535,10 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
         Initial plant state (SI, plant order incl. ``u_eff``); default the rest state
         of the first sample's load at the nominal command. The estimator starts at the
         design coordinates of this state (known initial rest state).
+    preview : int
+        Samples of the planned load the law uses (:mod:`lqg.preview`; 0: the LQG).
+    plan : LoadProfile or (t, F_L), optional
+        The load the preview sees (default ``profile``: the plan is executed exactly).
 
     Returns
     -------
@@ -514,7 +553,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     """
     from lqg.cost import lqr_cost, run_metrics
 
-    ctrl = LQGController(design, actuator=actuator)
+    ctrl = LQGController(design, actuator=actuator, preview=preview)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
         raise ParameterError(f"seed = {seed!r} must be an integer")
     plant = plant_model(design, actuator)
@@ -530,7 +569,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
         precharge_check(design.model, p_work=float(x0[design.model.index("pA")]))
     run = run_closed_loop(ctrl, plant=plant, profile=profile, seed=int(seed), t_end=t_end,
                           noise=noise, substeps=substeps, newton=newton, compile=compile,
-                          fallback=fallback, x0=x0)
+                          fallback=fallback, x0=x0, plan=plan)
     nz = design.n_est
     zhat = np.column_stack([run.log[f"xhat{i}"] for i in range(nz)])
     u, dp_req, w, w_real = (run.log[k] for k in ("u", "dp_req", "w", "w_real"))

@@ -266,7 +266,7 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0,
         J_runs = {u: evaluate(r, horizon=horizon).J_eval for u, r in runs.items()}
         u_best = min(J_runs, key=J_runs.get)
         Js_design = {}
-        if "lqg" in controllers:
+        if "lqg" in controllers or "preview" in controllers:
             best = design_about_best_passive(sc.params, runs, W=sc.profile.W)
             design, Js_design = best.design, best.J_passive
 
@@ -297,8 +297,10 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0,
                 continue
             else:
                 info = controller_info(name)
-                sims[name] = info.run(sc.params, sc.profile, seed=seed)
-                rows.append(row(name, sims[name]))
+                sims[name] = info.run(sc.params, sc.profile, seed=seed, design=design,
+                                      u_best=u_best)
+                rows.append(row(name, sims[name],
+                                step_times=sims[name].extra.get("step_time_s")))
         if BOUND in controllers:
             from controllers.optimal import optimal_schedule
 
