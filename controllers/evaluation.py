@@ -167,8 +167,13 @@ def valve_jumps_per_s(t, u, *, threshold: float = JUMP_V) -> float:
     return float(np.sum(np.abs(np.diff(u, axis=0)) > threshold) / span)
 
 
-def rest_jumps(t, u, F_L, *, settling_s: float, threshold: float = JUMP_V) -> int:
+def rest_jumps(t, u, F_L, *, settling_s: float, threshold: float = JUMP_V,
+               lead_s: float = 0.0) -> int:
     """Command jumps > threshold (V) at rest: before the load first changes, after settling.
+
+    A controller with preview sees the change ``lead_s`` ahead: it is not at rest from
+    ``lead_s`` before the change on (shutting the valve before a planned shock is its
+    point, not chatter).
 
     Parameters
     ----------
@@ -180,13 +185,15 @@ def rest_jumps(t, u, F_L, *, settling_s: float, threshold: float = JUMP_V) -> in
         Load, N; its first change (relative 1e-9) starts the shock.
     settling_s : float
         Settling time after that change, s (:func:`hydraulics.simulate.settling_time`).
+    lead_s : float
+        The controller's preview, s (0 for a feedback law).
     """
     t, u, F = (np.asarray(a, dtype=float) for a in (t, u, F_L))
     moved = np.nonzero(np.abs(F - F[0]) > 1e-9 * max(abs(F[0]), 1.0))[0]
     t_on = t[moved[0]] if moved.size else t[-1]
     jump = np.abs(np.diff(u)) > threshold
     tj = t[1:]
-    return int(np.sum(jump & ((tj < t_on) | (tj > t_on + settling_s))))
+    return int(np.sum(jump & ((tj < t_on - lead_s) | (tj > t_on + settling_s))))
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ class PreviewGains:
     Kd : ndarray (N_p,)
         K_d,i, input units per disturbance unit (MPa per kN for the leg).
     tail : float
-        |K_d,N_p-1| / |K_d,0|: what the truncated preview leaves (small is good).
+        |K_d,N_p-1| / max_i |K_d,i|: what the truncated preview leaves (small is good).
     """
 
     Kd: np.ndarray
@@ -70,7 +70,8 @@ def preview_gains(*, A, B, G, P, R, n: int) -> PreviewGains:
     for i in range(int(n)):
         out[i] = float((M @ B.T @ v).ravel()[0])
         v = Acl_T @ v
-    tail = abs(out[-1]) / abs(out[0]) if out[0] != 0 else 0.0
+    peak = float(np.max(np.abs(out)))
+    tail = abs(out[-1]) / peak if peak > 0 else 0.0
     return PreviewGains(Kd=out, tail=float(tail))
 
 
