@@ -41,13 +41,15 @@ from hydraulics.model import ModelOptions, build_model
 from rbs_hsd.errors import ParameterError
 
 #: Default prediction grid, ms: fine where the command acts now, coarse further out
-#: (0.1 s in 12 intervals; the first is T_p).
-GRID_MS = (1, 1.5, 2.5, 2.5, 2.5, 5, 5, 10, 10, 20, 20, 20)
-#: Longest SDIRK3 step of the prediction, s: with 2 Newton iterations its error in y is
-#: below 0.2 % of y_max over 0.2 s for a shut (0 V) to a half-open valve, where 5 ms
-#: steps diverge at 0.05-0.1 V even with 6 iterations (measured against 0.025 ms
-#: steps, docs/control.md).
-H_MAX = 2.5e-3
+#: (0.2 s in 14 intervals; the first is T_p; 0.1 s: J_eval 2 % higher on the 1 kN pulse,
+#: 0.3-0.4 s: no better, docs/control.md).
+GRID_MS = (1, 1.5, 2.5, 2.5, 2.5, 5, 5, 10, 10, 20, 20, 20, 50, 50)
+#: Longest SDIRK3 step of the prediction, s. The prediction's Newton iteration is the
+#: full one (:func:`hydraulics.integrator.interval_function` ``full_newton``): the
+#: simplified iteration diverged at 1-5 ms steps where a valve shuts on fast flow (3-5 kN
+#: pulses); the full one stays within 2 % of y_max of 0.025 ms steps over 0.1 s
+#: (docs/control.md).
+H_MAX = 5e-3
 #: QP solvers of the ``casadi`` wheel that need no licence, by ``conic`` plugin name.
 SOLVERS = ("qrqp", "osqp", "hpipm")
 
@@ -69,6 +71,8 @@ class MPCSettings:
         Weight of a command change, 1/V^2 (J_eval units).
     levenberg : float
         Added to the Gauss-Newton Hessian's diagonal, 1/V^2.
+    iterations : int
+        Gauss-Newton iterations per sample (1: the real-time iteration).
     newton : int
         Newton iterations per SDIRK stage in the prediction.
     force_step_std : float
@@ -86,6 +90,7 @@ class MPCSettings:
     solver: str = "qrqp"
     rho: float = 0.03
     levenberg: float = 1e-6
+    iterations: int = 1
     newton: int = 2
     force_step_std: float = 300.0
     force_white_std: float = 100.0
@@ -102,6 +107,9 @@ class MPCSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ParameterError(f"MPC {name} = {v!r} must be finite and >= 0")
+        if isinstance(self.iterations, bool) or not isinstance(self.iterations, int) or \
+                self.iterations < 1:
+            raise ParameterError(f"MPC iterations = {self.iterations!r} must be an integer >= 1")
         if not (math.isfinite(self.force_step_std) and self.force_step_std > 0):
             raise ParameterError(f"MPC force_step_std = {self.force_step_std!r} N must be > 0")
 
@@ -119,7 +127,8 @@ def _substep_jacobian(model, h: float, newton: int) -> ca.Function:
     key = ("mpc_substep_jac", float(h), int(newton))
     fun = model.cache.get(key)
     if fun is None:
-        f = interval_function(model, dt=float(h), substeps=1, newton=int(newton))
+        f = interval_function(model, dt=float(h), substeps=1, newton=int(newton),
+                              full_newton=True)
         x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u")
         F0, F1, dF = ca.SX.sym("F0"), ca.SX.sym("F1"), ca.SX.sym("dF")
         x1 = f(x, u, F0 + dF, F1 + dF)[0]
@@ -156,45 +165,51 @@ def interval_sensitivity(model, h: float, *, newton: int) -> ca.Function:
                        ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"])
 
 
-def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 3) -> ca.Function:
+def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2) -> ca.Function:
     """The Gauss-Newton QP of one real-time iteration, compiled (cached on the model).
 
     ``(x0, U, Fn, xref, u_prev, scale, rho) -> (H, g, J, x1, A0, B0, G0)``: the estimated
     state x0 (SI), the command guess per interval U (V), the load at the N + 1 grid nodes
     Fn (N), the reference state (the run's first), the last applied command (V), the
-    J_eval scales of (y, v, p_A, q_c) and the move weight (1/V^2). H = J_r^T J_r (N x N),
-    g = J_r^T r, J = r^T r for the residuals r at U; the sensitivities dx_j/dU are chained
-    from each interval's Jacobians (condensing). x1, A0, B0, G0: the first interval's
-    end state and Jacobians at U[0], which the filter's time update reuses.
+    J_eval scales of (y, v, p_A, q_c) and the move weight (1/V^2). The residuals r are the
+    scaled deviations at the grid's nodes (weight sqrt(h_j / T_p): the node stands for its
+    interval's samples) and the moves; H = J_r^T J_r (N x N), g = J_r^T r, J = r^T r at
+    U; the sensitivities dx_j/dU are chained from each interval's Jacobians (condensing).
+    x1, A0, B0, G0: the first interval's end state and Jacobians at U[0], which the
+    filter's time update reuses.
     """
-    key = ("mpc_qp_dense", tuple(float(h) for h in grid_s), int(newton), float(weights.Tp))
+    key = ("mpc_qp_nodes", H_MAX, tuple(float(h) for h in grid_s), int(newton),
+           float(weights.Tp))
     fun = model.cache.get(key)
     if fun is not None:
         return fun
     N = len(grid_s)
-    x0 = ca.MX.sym("x0", model.nx)
+    nx = model.nx
+    x0 = ca.MX.sym("x0", nx)
     U = ca.MX.sym("U", N)
     Fn = ca.MX.sym("Fn", N + 1)
-    xref = ca.MX.sym("xref", model.nx)
+    xref = ca.MX.sym("xref", nx)
     u_prev = ca.MX.sym("u_prev")
     sc = ca.MX.sym("scale", 4)
     rho = ca.MX.sym("rho")
     idx = [model.index(s) for s in ("y", "v", "pA", "qc")]
-    sel = np.zeros((4, model.nx))
+    sel = np.zeros((4, nx))
     sel[range(4), idx] = 1.0
     funs = {}
     x = x0
-    S = ca.MX.zeros(model.nx, N)  # dx_j / dU
+    S = ca.MX.zeros(nx, N)  # dx_j / dU
     res, rows, first = [], [], None
     for j, h in enumerate(grid_s):
         f = funs.get(h) or funs.setdefault(h, interval_sensitivity(model, h, newton=newton))
         x, A, B, G = f(x, U[j], Fn[j], Fn[j + 1])
         if j == 0:
             first = (x, A, B, G)
-        S = A @ S + ca.horzcat(*[B if i == j else ca.MX.zeros(model.nx, 1) for i in range(N)])
-        wj = math.sqrt(h / weights.Tp)
-        res.append(wj * (sel @ (x - xref)) / sc)
-        rows.append(wj * ca.diag(1.0 / sc) @ (sel @ S))
+        ej = ca.DM.zeros(1, N)
+        ej[j] = 1.0
+        S = A @ S + B @ ej
+        w = math.sqrt(h / weights.Tp)
+        res.append(w * (sel @ (x - xref)) / sc)
+        rows.append(w * ca.diag(1.0 / sc) @ (sel @ S))
     D = np.zeros((N, N))
     D[0, 0] = 1.0
     for i in range(1, N):
@@ -401,23 +416,27 @@ class MPCController(PythonController):
         ca_["P"][:] = self.P
         self._calls[1][1]()
         x_hat, d_hat, P = cr["x_post"].copy(), float(cr["d_post"][0]), cr["P_post"].copy()
-        # one real-time iteration from the shifted guess
+        # real-time iteration(s) from the shifted guess
         qa, qr = self._qa, self._qr
-        qa["x0"][:], qa["U"][:], qa["Fn"][:] = x_hat, self.U, plan + d_hat
+        qa["x0"][:], qa["Fn"][:] = x_hat, plan + d_hat
         qa["u_prev"][0] = self.u_prev
-        self._calls[0][1]()
-        H = qr["H"] + self.settings.levenberg * np.eye(len(self.U))
-        sol = self.solver(h=H, g=qr["g"], lbx=-self.U, ubx=self.u_max - self.U)
-        dU = np.asarray(sol["x"], dtype=float).ravel()
-        ok = bool(self.solver.stats().get("success", True)) and np.isfinite(dU).all()
-        if not ok:  # keep the shifted guess; counted
-            dU = np.zeros_like(dU)
-            self.failures += 1
-        U = np.clip(self.U + dU, 0.0, self.u_max)
+        U = self.U
+        for _ in range(self.settings.iterations):
+            U_lin = U
+            qa["U"][:] = U_lin
+            self._calls[0][1]()
+            H = qr["H"] + self.settings.levenberg * np.eye(len(U))
+            sol = self.solver(h=H, g=qr["g"], lbx=-U_lin, ubx=self.u_max - U_lin)
+            dU = np.asarray(sol["x"], dtype=float).ravel()
+            ok = bool(self.solver.stats().get("success", True)) and np.isfinite(dU).all()
+            if not ok:  # keep the guess; counted
+                dU = np.zeros_like(dU)
+                self.failures += 1
+            U = np.clip(U_lin + dU, 0.0, self.u_max)
         u = float(U[0])
         # the filter's time update: the first interval's prediction, linear in the
-        # change of its command (the iteration's own linearisation)
-        x_next = qr["x1"] + qr["B0"] * (u - self.U[0])
+        # change of its command (the last iteration's own linearisation)
+        x_next = qr["x1"] + qr["B0"] * (u - U_lin[0])
         n = len(x_next)
         Aa = self._Aa
         Aa[:n, :n] = qr["A0"]

@@ -117,6 +117,9 @@ CONTROLLERS: dict[str, ControllerInfo] = {}
 _NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 #: Samples of planned load the ``preview`` controller uses (0.2 s at 1 ms).
 PREVIEW_SAMPLES = 200
+#: Plant substeps per sample under the MPC (its bang-bang commands shut the valve on
+#: fast flows, where one substep with the in-loop retry did not converge at 3-5 kN).
+SUBSTEPS_MPC = 2
 
 
 def register(info: ControllerInfo) -> ControllerInfo:
@@ -180,7 +183,7 @@ def _mpc_runner(preview: bool):
         ctrl = MPCController(params if model_params is None else model_params, settings=st,
                              u_start=float(u_best))
         run = run_closed_loop(ctrl, plant=plant_for(ctrl, params), profile=profile,
-                              seed=int(seed), plan=plan)
+                              seed=int(seed), plan=plan, substeps=SUBSTEPS_MPC)
         extra = dict(run.sim.extra, step_time_s=run.step_time_s,
                      qp_failures=ctrl.failures)
         return replace(run.sim, extra=extra)

@@ -104,7 +104,7 @@ def _lu_solver(M: ca.SX, order=None):
 
 def interval_function(model: Plant, *, dt: float, substeps: int = 2,
                       newton: int = 3, linsolve: str = "lu",
-                      track_min: bool = False) -> ca.Function:
+                      track_min: bool = False, full_newton: bool = False) -> ca.Function:
     """One output interval of length ``dt`` as a CasADi function.
 
     Parameters
@@ -125,6 +125,11 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
         pressures p_A, p_B of each leg): the smallest pressures (Pa gauge) over
         every stage value and substep end of the interval, for the cavitation guard
         between output samples.
+    full_newton : bool
+        Re-evaluate and factor the Jacobian at every Newton iterate (full Newton) instead
+        of once per substep: about twice the operations, but it converges where the
+        simplified iteration diverges (a valve shut on fast flow within a step of
+        several ms, the MPC's prediction; ``docs/control.md``).
 
     Returns
     -------
@@ -142,6 +147,8 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
     key = ("interval", float(dt), int(substeps), int(newton))
     if linsolve != "lu" or track_min:
         key = key + (linsolve, bool(track_min))
+    if full_newton:
+        key = key + ("full_newton",)
     if key in model.cache:
         return model.cache[key]
     nx = model.nx
@@ -179,9 +186,13 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
             base = xi
             for j in range(i):
                 base = base + h * SDIRK_A[i][j] * Ks[j]
-            for _ in range(newton):
+            for it in range(newton):
                 G = Y - base - h * _GAMMA * fs(Y, Fi)
-                dY = solve(G)
+                if full_newton and (i > 0 or it > 0):
+                    Jy = ca.diag(1.0 / s) @ model.jac_x(Y * s, u, Fi) @ ca.diag(s)
+                    dY = _lu_solver(I - h * _GAMMA * Jy, model.elimination_order)(G)
+                else:
+                    dY = solve(G)
                 Y = Y - dY
             corr = ca.fmax(corr, ca.norm_inf(dY))
             if track_min:

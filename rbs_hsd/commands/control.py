@@ -28,8 +28,11 @@ settling_s [s], rms_y [m], min_pB [Pa gauge], energy_J [J, dissipated], valve_ju
 controller step on one core; empty without an online step]. Scenarios: force_250 ..
 force_5000 (0.2 s pulses), irregular (10 shocks, 5 s), robot (2 s window of the cycle's
 most loaded leg). Controllers: none, passive (every fixed command of the grid), lqg,
-optimal (the bound: the J_eval-optimal schedule for the known load, started from the
-best fixed command and every other controller's u(t)). Printed: per scenario, the best
+preview (the LQG with the plan's feed-forward), mpc, mpc-preview (nonlinear MPC without
+and with the plan; for the pulses and the irregular train the "plan" stands for a shock
+the robot program announces), optimal (the bound: the J_eval-optimal schedule for the
+known load, started from the best fixed command and every other controller's u(t)).
+Printed: per scenario, the best
 fixed command (an oracle), the best single setting for all scenarios, each controller
 and the fraction of the gap single setting -> bound it closes (also in the sidecar).
 """
@@ -39,9 +42,11 @@ One controller over a load history (--profile X.csv: t [s], W [N], F [N]; or --l
 L.csv --leg N), on the plant it asks for (the LQG: with the spool lag). Output CSV (SI):
 t, y, v, pA, pB, qc, pacc, pL, F (as rbs-hsd simulate), u [V, the command sent], yhat
 [m], pAhat [Pa gauge] (the LQG's estimates; empty for the others). Controllers: none,
-passive (--u V), lqg (designed about --u0 V), optimal (the bound over the profile,
-started from the best fixed command of the 0.5 V grid). The sidecar holds J_eval (over
-the profile), the metrics and the settings.
+passive (--u V), lqg and preview (designed about --u0 V; preview adds the planned
+load's feed-forward over 0.2 s), mpc and mpc-preview (the nonlinear MPC, started at the
+best fixed command of the 0.5 V grid; mpc-preview sees the profile as the plan),
+optimal (the bound over the profile, started from that best fixed command). The
+sidecar holds J_eval (over the profile), the metrics and the settings.
 """
 
 
@@ -74,7 +79,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                        description=SIMULATE_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controller", required=True, metavar="NAME",
-                   help="none, passive, lqg or optimal")
+                   help="none, passive, lqg, preview, mpc, mpc-preview or optimal")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4; s, N)")
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
@@ -182,7 +187,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar
 
-    known = ("none", "passive", "lqg", "optimal")
+    known = ("none", "passive", "lqg", "preview", "mpc", "mpc-preview", "optimal")
     if args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r}: one of {', '.join(known)}")
     params = params_from_args(args)
@@ -199,23 +204,31 @@ def run_simulate(args: argparse.Namespace) -> int:
     extra = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        if args.controller == "lqg":
+        u_best = None
+        if args.controller in ("optimal", "mpc", "mpc-preview"):
+            from controllers.evaluation import sim_j_eval
+
+            fixed = controller_info("passive")
+            Js = {u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span)
+                  for u in passive_grid(0.5)}
+            u_best = min(Js, key=Js.get)
+            extra["u_best_fixed_V"] = u_best
+        if args.controller in ("lqg", "preview"):
+            from controllers.registry import PREVIEW_SAMPLES
             from lqg.closed_loop import simulate_lqg
             from lqg.compare import SEMIACTIVE
             from lqg.design import design_lqg
 
             design = design_lqg(params, W=prof.W, u0=args.u0,
                                 semiactive=SEMIACTIVE)
-            run = simulate_lqg(design, profile=prof, seed=args.seed)
+            run = simulate_lqg(design, profile=prof, seed=args.seed,
+                               preview=PREVIEW_SAMPLES if args.controller == "preview" else 0)
             df, sim = run.to_dataframe(), run.sim
             extra["design"] = design.summary()
         else:
             if args.controller == "optimal":
-                from controllers.evaluation import sim_j_eval
                 from controllers.optimal import optimal_schedule
-                fixed = controller_info("passive")
-                Js = {u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span) for u in passive_grid(0.5)}
-                u_best = min(Js, key=Js.get)
+
                 opt = optimal_schedule(params, prof, horizon=span,
                                        starts={f"passive {u_best:g} V": u_best})
                 sim = opt.sim
@@ -223,12 +236,14 @@ def run_simulate(args: argparse.Namespace) -> int:
                                     "wall_s": opt.wall_s, "iterations": opt.iterations}
             else:
                 kw = {"u": args.u} if args.controller == "passive" else {}
+                if u_best is not None:
+                    kw = {"u_best": u_best, "seed": args.seed}
                 sim = controller_info(args.controller).run(params, prof, **kw)
             df = sim.to_dataframe()
             df["u"] = sim.u if args.controller != "none" else 0.0
             df["yhat"] = np.nan
             df["pAhat"] = np.nan
-    ev = evaluate(sim, horizon=span)
+    ev = evaluate(sim, horizon=span, step_times=sim.extra.get("step_time_s"))
     side = make_sidecar(kind="lqg_run", units={**UNITS, **EXTRA_UNITS},
                         parameters=params.to_dict(), controller=args.controller,
                         metrics=ev.to_dict(), solver=sim.solver, solver_wall_s=sim.solver_wall_s,
