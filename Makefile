@@ -34,6 +34,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_sweep.py
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_platform.py
+	$(PY) benchmarks/bench_mpc.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -377,6 +377,26 @@ class MPCController(PythonController):
         self._sratio = scale[None, :] / scale[:, None]
         self._qd = self.q[0] / scale[n] ** 2
 
+    def _start_at_rest(self, y_m) -> None:
+        """The first prior: the model's rest state that has the measured p_A.
+
+        The leg is at rest at the start; its model's rest state at the planned static load
+        W0 has p_A(W0). If the measured p_A differs (a wrong model, or the pressure
+        transducer's noise), the model's rest state at the load W' that gives the measured
+        p_A (p_A is affine in W at rest) is the consistent start, and d = W' - W0 the
+        force error the filter begins with; the unmeasured p_B and gas pressure are then
+        the model's own, not a mix that would make the model flow at rest.
+        """
+        m, W0 = self.model, self.W0
+        ip, iu = m.index("pA"), m.index("u_eff")
+        u_eff = float(self.x_prior[iu])
+        xa = m.rest_state(W=W0, u=u_eff)
+        xb = m.rest_state(W=W0 + 1000.0, u=u_eff)
+        slope = (xb[ip] - xa[ip]) / 1000.0
+        W1 = W0 + (float(y_m[1]) - xa[ip]) / slope
+        self.x_prior = m.rest_state(W=W1, u=u_eff)
+        self.d_prior = W1 - W0
+
     def _plan(self, preview):
         """Planned load at the grid's nodes t_k, t_k + h_1, ... (N + 1 values), N."""
         if self.settings.preview:
@@ -411,11 +431,15 @@ class MPCController(PythonController):
             self.F_now = self.W0 = float(pv[0, 0])
             self._bind()
         plan = self._plan(pv)
+        if k == 0:
+            self._start_at_rest(y_m)
         ca_, cr = self._ca, self._cr
         ca_["x"][:], ca_["d"][0], ca_["ym"][:] = self.x_prior, self.d_prior, y_m
         ca_["P"][:] = self.P
         self._calls[1][1]()
         x_hat, d_hat, P = cr["x_post"].copy(), float(cr["d_post"][0]), cr["P_post"].copy()
+        if k == 0:
+            self.x_ref[:] = x_hat  # the level to hold: the rest state as first estimated
         # real-time iteration(s) from the shifted guess
         qa, qr = self._qa, self._qr
         qa["x0"][:], qa["Fn"][:] = x_hat, plan + d_hat
