@@ -192,3 +192,36 @@ def test_cli_refuses_an_unknown_controller(tmp_path):
     assert "unknown controller 'mpc-previe'" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_robustness_cases_change_what_they_say():
+    from controllers.robustness import CASES, _actual_and_plan
+
+    p = HSDParams()
+    by = {c.name: c for c in CASES}
+    assert by["model m +30 %"].model_params(p).load.m == pytest.approx(1.3 * p.load.m)
+    assert by["model p_B0 -0.3 MPa"].model_params(p).p_B0 == pytest.approx(p.p_B0 - 0.3e6)
+    assert by["nominal"].model_params(p) is p
+    prof = profiles.pulse(amplitude=1000.0, start=0.1, t_end=0.5)
+    actual, plan = _actual_and_plan(prof, by["plan executed 20 ms early"])
+    assert actual is prof
+    # the plan announces the rise 20 ms after it happens
+    t_rise_plan = plan[0][np.argmax(plan[1] > prof.W + 500.0)]
+    t_rise = prof.t[np.argmax(prof.F > 500.0)]
+    assert t_rise_plan == pytest.approx(t_rise + 0.02, abs=1e-9)
+    heavy, plan = _actual_and_plan(prof, by["load 10 % above plan"])
+    assert heavy.F.max() == pytest.approx(1100.0)
+    np.testing.assert_allclose(plan[1], prof.W + prof.F)
+
+
+def test_mpc_with_a_wrong_rod_side_pressure_still_holds_the_leg():
+    from controllers.robustness import CASES, run_case
+    from lqg.compare import scenarios
+
+    sc = next(s for s in scenarios(include_irregular=False, include_robot=False)
+              if s.name == "force_1000")
+    case = next(c for c in CASES if c.name == "model p_B0 +0.3 MPa")
+    (row,) = run_case(sc, case, controllers=("mpc",))
+    # before the rest-state start this case chattered at ~280 jumps/s, 1.5 x the best fixed
+    assert row["valve_jumps_per_s"] < 2.0
+    assert row["ratio"] < 1.05

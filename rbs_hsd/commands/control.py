@@ -17,6 +17,18 @@ the physical metrics beside it and the offline optimum (the bound) as the refere
   rbs-hsd control compare [--controllers none,passive,lqg,optimal] [--forces N ...]
                           [--scenarios NAME ...] [--seed K] [--workers N] -o C.csv
   rbs-hsd control simulate --controller NAME (--profile X.csv | --loads L.csv --leg N) -o R.csv
+  rbs-hsd control robustness [--scenarios force_1000 robot] [--controllers preview,mpc,mpc-preview]
+                             [--seed K] [--workers N] -o R.csv
+"""
+
+ROBUSTNESS_DESCRIPTION = """\
+The plan- and model-based controllers with one error each while the plant stays nominal:
+the plan executed 20 ms early / late, the load's dynamic part 10 % above the plan (a
+heavier brick), the controller's model with m, b or V_A0 -30 % / +30 %, p_B0 -0.3 / +0.3
+MPa. One row per (scenario, case, controller): scenario, case, controller, J_eval [-],
+J_best_fixed [-, the best fixed command on the same plant and load], u_best_fixed_V [V],
+ratio [-, J_eval / J_best_fixed: below 1 the controller still beats every fixed valve],
+delta_p [-], peak_dy_m [m], valve_jumps_per_s [1/s].
 """
 
 COMPARE_DESCRIPTION = """\
@@ -95,7 +107,25 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
     return p
 
 
-SUBCOMMANDS = {"compare": _register_compare, "simulate": _register_simulate}
+def _register_robustness(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("robustness", help="plan and model errors of the predictive controllers "
+                       "-> CSV", description=ROBUSTNESS_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenarios", nargs="+", default=["force_1000", "robot"], metavar="NAME",
+                   help="scenarios (default force_1000 robot)")
+    p.add_argument("--controllers", default="preview,mpc,mpc-preview", metavar="A,B,...",
+                   help="any of lqg, preview, mpc, mpc-preview (default preview,mpc,mpc-preview)")
+    p.add_argument("--seed", type=int, default=0, metavar="K", help="sensor-noise seed")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes (default min(2, cores))")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
+    p.set_defaults(func=run_robustness)
+    return p
+
+
+SUBCOMMANDS = {"compare": _register_compare, "simulate": _register_simulate,
+               "robustness": _register_robustness}
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -253,4 +283,30 @@ def run_simulate(args: argparse.Namespace) -> int:
     print(f"{args.controller}: J_eval = {ev.J_eval:.5g}, delta_p = {ev.delta_p * 100:.3f} %, "
           f"peak dy = {ev.peak_dy_m * 1e3:.4f} mm, valve jumps {ev.valve_jumps_per_s:.3g}/s "
           f"-> {args.output}")
+    return 0
+
+
+def run_robustness(args: argparse.Namespace) -> int:
+    from controllers.robustness import CASES, UNITS, robustness_table
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import make_sidecar
+
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers {args.workers!r} must be >= 1")
+    if args.seed < 0:
+        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    names = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    df = robustness_table(scenario_names=tuple(args.scenarios), controllers=names,
+                          seed=args.seed, workers=args.workers, progress=not args.no_progress)
+    side = make_sidecar(kind="robustness", units=UNITS,
+                        parameters={"scenarios": list(args.scenarios), "controllers": list(names),
+                                    "seed": args.seed,
+                                    "cases": [c.name for c in CASES]})
+    write_table(args.output, df, sidecar=side)
+    print(f"{'scenario':11s} {'case':28s} " + " ".join(f"{n:>12s}" for n in names)
+          + "   (J_eval / best fixed on the same plant and load)")
+    for (sc, case), g in df.groupby(["scenario", "case"], sort=False):
+        vals = {r.controller: r.ratio for r in g.itertuples()}
+        print(f"{sc:11s} {case:28s} " + " ".join(f"{vals[n]:12.3f}" for n in names))
+    print(f"\n{len(df)} rows -> {args.output}")
     return 0
