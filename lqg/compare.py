@@ -422,7 +422,7 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
 #: Columns of :func:`gap_summary`.
 GAP_COLUMNS = ("scenario", "controller", "J_eval", "J_best_fixed", "u_best_fixed_V",
                "J_single", "u_single_V", "J_bound", "ratio_to_best_fixed", "gap_closed",
-               "delta_p", "peak_dy_m", "valve_jumps_per_s")
+               "gap_closed_fixed", "delta_p", "peak_dy_m", "valve_jumps_per_s")
 
 
 def best_single_setting(table: pd.DataFrame) -> float:
@@ -456,7 +456,8 @@ def gap_summary(table: pd.DataFrame) -> pd.DataFrame:
         that command), of the best single setting for all scenarios (and that setting),
         of the bound (NaN without it); J_eval / J_best_fixed; and gap_closed =
         (J_single - J_eval) / (J_single - J_bound): 0 for the single setting, 1 at the
-        bound, negative when worse than the single setting; and the entry's delta_p (-),
+        bound, negative when worse than the single setting; gap_closed_fixed, the same
+        from the best fixed command (the oracle: 0 there); and the entry's delta_p (-),
         peak_dy_m (m), valve_jumps_per_s (1/s).
     """
     u_single = best_single_setting(table)
@@ -480,7 +481,9 @@ def gap_summary(table: pd.DataFrame) -> pd.DataFrame:
                          "J_best_fixed": J_best, "u_best_fixed_V": u_best,
                          "J_single": J_single, "u_single_V": u_single, "J_bound": J_bound,
                          "ratio_to_best_fixed": J / J_best,
-                         "gap_closed": (J_single - J) / gap if gap > 0 else float("nan")})
+                         "gap_closed": (J_single - J) / gap if gap > 0 else float("nan"),
+                         "gap_closed_fixed": (J_best - J) / (J_best - J_bound)
+                         if J_best > J_bound else float("nan")})
     return pd.DataFrame(rows, columns=list(GAP_COLUMNS))
 
 

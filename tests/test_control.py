@@ -129,6 +129,9 @@ def test_gap_summary_by_hand():
     assert g.loc[("b", "lqg"), "gap_closed"] == pytest.approx((100 - 110) / (100 - 90))
     assert g.loc[("b", "passive (best fixed)"), "gap_closed"] == pytest.approx(0.5)
     assert g.loc[("a", "optimal"), "gap_closed"] == pytest.approx(1.0)
+    # from the best fixed command (b: 95, the 3 V row) to the bound (90)
+    assert g.loc[("b", "lqg"), "gap_closed_fixed"] == pytest.approx((95 - 110) / (95 - 90))
+    assert g.loc[("b", "passive (best fixed)"), "gap_closed_fixed"] == pytest.approx(0.0)
 
 
 def test_envelope_excess_by_hand():

@@ -157,16 +157,21 @@ def write_table(path, df, *, sidecar) -> None:
 
 def _print_summary(gap) -> None:
     print(f"\nJ_eval per scenario (best single setting for all scenarios: "
-          f"{gap['u_single_V'].iloc[0]:g} V); gap closed = (J_single - J) / (J_single - J_bound)")
+          f"{gap['u_single_V'].iloc[0]:g} V); gap closed = (J_ref - J) / (J_ref - J_bound) "
+          "from the single setting and from the best fixed command")
     print(f"{'scenario':12s} {'controller':26s} {'J_eval':>10s} {'/best fixed':>12s} "
-          f"{'gap closed':>11s} {'delta_p %':>10s} {'peak dy mm':>11s} {'jumps/s':>8s}")
+          f"{'gap single':>11s} {'gap fixed':>10s} {'delta_p %':>10s} {'peak dy mm':>11s} "
+          f"{'jumps/s':>8s}")
+
+    def fmt(v):
+        return "" if not np.isfinite(v) else f"{v:+.2f}"
+
     for r in gap.itertuples():
-        gc = "" if not np.isfinite(r.gap_closed) else f"{r.gap_closed:+.2f}"
         label = r.controller + (f" {r.u_best_fixed_V:g} V" if r.controller ==
                                 "passive (best fixed)" else "")
         print(f"{r.scenario:12s} {label:26s} {r.J_eval:10.4g} {r.ratio_to_best_fixed:12.3f} "
-              f"{gc:>11s} {r.delta_p * 100:10.3f} {r.peak_dy_m * 1e3:11.4f} "
-              f"{r.valve_jumps_per_s:8.3g}")
+              f"{fmt(r.gap_closed):>11s} {fmt(r.gap_closed_fixed):>10s} "
+              f"{r.delta_p * 100:10.3f} {r.peak_dy_m * 1e3:11.4f} {r.valve_jumps_per_s:8.3g}")
     worse = gap[~gap["controller"].isin(["passive (best fixed)", "passive (single setting)",
                                          "optimal", "none"])
                 & (gap["ratio_to_best_fixed"] > 1.0)]
