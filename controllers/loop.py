@@ -468,7 +468,11 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
 
 
 def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallback, compile_):
-    """The Python-callback path: the controller in Python, the plant step compiled."""
+    """The Python-callback path: the controller in Python, the plant step compiled.
+
+    ``midx``: the measured state indices, or a matrix C (n_m, nx) of a linear
+    measurement y = C x (a platform leg's stroke is a combination of states).
+    """
     key = ("python_loop_step", float(controller.Tp), sub, nw, fallback, bool(compile_))
     pstep = plant.cache.get(key)
     if pstep is None:
@@ -493,8 +497,9 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
     for i, r in enumerate((xn, cn, rn)):
         buf.set_res(i, memoryview(r))
     wall = 0.0
+    C = midx if isinstance(midx, np.ndarray) and midx.ndim == 2 else None
     for k in range(N):
-        ym = controller.sensor(x[k, midx], nse[k])
+        ym = controller.sensor(x[k, midx] if C is None else C @ x[k], nse[k])
         window = pv[k, :npv * plant.nF].reshape(npv, plant.nF)
         t0 = time.perf_counter()
         uk = controller.step(k, float(t[k]), ym, window)

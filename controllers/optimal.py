@@ -211,4 +211,139 @@ def optimal_schedule(params, profile, *, horizon: float, starts: dict,
                          wall_s=wall, iterations=nit)
 
 
-__all__ = ["MAX_ITER", "OVERLAP", "WINDOW", "OptimalResult", "optimal_schedule"]
+def _platform_cost_function(plant, *, n: int, dt: float):
+    """Compiled (U (4 n), x0, L (nF, n+1), scale (16,)) -> (J, dJ/dU) of a platform (cached).
+
+    J is the legs' J_eval over n steps: each leg's stroke and its rate (leg kinematics),
+    p_A and q_c, deviations from x0 over the scales (y, v, p_A, q_c per leg, leg-major).
+    """
+    key = ("optimal_platform_cost", int(n), float(dt))
+    fun = plant.cache.get(key)
+    if fun is not None:
+        return fun
+    f = interval_function(plant, dt=dt, substeps=2, newton=2)
+    acc = f.mapaccum("opt_acc", int(n))
+    nu = plant.nu
+    U = ca.MX.sym("u", nu * n)
+    x0 = ca.MX.sym("x0", plant.nx)
+    L = ca.MX.sym("L", plant.nF, n + 1)
+    sc = ca.MX.sym("scale", 4 * nu)
+    X, _ = acc(x0, ca.reshape(U, nu, n), L[:, :-1], L[:, 1:])
+    yv = plant.leg_motion.map(int(n))(X)
+    yv0 = plant.leg_motion(x0)
+    rows, refs = [], []
+    for i in range(nu):
+        pa, qc = plant.index(f"leg{i + 1}.pA"), plant.index(f"leg{i + 1}.qc")
+        rows += [yv[i, :], yv[nu + i, :], X[pa, :], X[qc, :]]
+        refs += [yv0[i], yv0[nu + i], x0[pa], x0[qc]]
+    D = ca.vertcat(*rows) - ca.repmat(ca.vertcat(*refs), 1, n)
+    J = ca.sumsqr(D / ca.repmat(sc, 1, n))
+    fun = compiled(ca.Function("optimal_platform_cost", [U, x0, L, sc], [J, ca.gradient(J, U)],
+                               ["u", "x0", "L", "scale"], ["J", "dJdu"]))
+    plant.cache[key] = fun
+    return fun
+
+
+@dataclass(frozen=True)
+class PlatformOptimalResult:
+    """The bound on a platform scenario: ``u`` (N, 4) V, the re-simulated ``run``
+    (PlatformRun), ``J_eval`` of it, ``starts`` (start -> J_eval reached), ``best_start``,
+    ``wall_s``."""
+
+    u: np.ndarray
+    run: object
+    J_eval: float
+    starts: dict = field(default_factory=dict)
+    best_start: str = ""
+    wall_s: float = 0.0
+
+
+def optimal_platform_schedule(setup, *, case, t, starts: dict,
+                              weights: EvalWeights | None = None) -> PlatformOptimalResult:
+    """The J_eval-optimal four-valve schedule on the platform for the known load.
+
+    As :func:`optimal_schedule` (single shooting on the simulator's step, L-BFGS-B on the
+    box, windows of at most :data:`WINDOW` s with :data:`OVERLAP` s overlap, every start
+    kept and the best re-simulated), on the platform plant of ``setup``
+    (:func:`hydraulics.platform_sim.platform_setup`) with the legs' J_eval.
+
+    Parameters
+    ----------
+    setup : hydraulics.platform_sim.PlatformSetup
+    case : PlatformCase
+    t : ndarray (N,)
+        The 1 ms grid, s.
+    starts : dict
+        Name -> a command (V, all valves) or an (N, 4) schedule.
+    weights : EvalWeights, optional
+    """
+    from controllers.platform_control import platform_j_eval
+    from hydraulics.platform_sim import platform_result
+    from hydraulics.simulate import integrate
+
+    if not starts:
+        raise ParameterError("the bound needs at least one starting schedule")
+    w = EvalWeights() if weights is None else weights
+    plant, L = setup.plant, np.asarray(setup.loads, dtype=float)
+    dt = float(t[1] - t[0])
+    n_total = t.size - 1
+    nu = plant.nu
+    u_max = float(plant.legs[0].params.valve.u_max)
+    pA0 = np.array([setup.x0[plant.index(f"leg{i + 1}.pA")] for i in range(nu)])
+    scale = np.concatenate([w.scales(float(p)) for p in pA0])
+    win, ovl = int(round(WINDOW / dt)), int(round(OVERLAP / dt))
+    step = interval_function(plant, dt=dt, substeps=2, newton=2)
+    t0 = time.perf_counter()
+    results = {}
+    for name, s0 in starts.items():
+        a = np.asarray(s0, dtype=float)
+        u_opt = np.broadcast_to(a, (t.size, nu)).copy() if a.ndim < 2 else a.copy()
+        x0 = setup.x0.copy()
+        k = 0
+        while k < n_total:
+            n = min(win, n_total - k)
+            fun = _platform_cost_function(plant, n=n, dt=dt)
+            Lw = L[k:k + n + 1].T
+
+            def fg(uflat, x0=x0, Lw=Lw, fun=fun):
+                J, g = fun(uflat, x0, Lw, scale)
+                J = float(J)
+                if not np.isfinite(J):
+                    return 1e30, np.zeros_like(uflat)
+                return J, np.asarray(g, dtype=float).ravel()
+
+            from scipy.optimize import minimize
+
+            res = minimize(fg, np.clip(u_opt[k:k + n].ravel(), 0.0, u_max), jac=True,
+                           method="L-BFGS-B", bounds=[(0.0, u_max)] * (n * nu),
+                           options={"maxiter": MAX_ITER, "maxcor": 20})
+            u_opt[k:k + n] = np.asarray(res.x, dtype=float).reshape(n, nu)
+            keep = n if k + n >= n_total else n - ovl
+            for j in range(keep):
+                x0 = np.asarray(step(x0, u_opt[k + j], L[k + j], L[k + j + 1])[0]).ravel()
+            k += keep
+        u_opt[-1] = u_opt[-2]
+        results[name] = u_opt
+    wall = time.perf_counter() - t0
+
+    def resim(u):
+        x0 = setup.x0.copy()
+        for i in range(nu):
+            x0[plant.index(f"leg{i + 1}.u_eff")] = u[0, i]
+        x, w_s, solver = integrate(plant, t=t, x0=x0, u=u, loads=L, compile=True,
+                                   monitor=setup.monitor)
+        return platform_result(setup, case=case, t=t, x=x, u=u, damper="passive", wall=w_s,
+                               solver=solver, dt=dt)
+
+    span = float(t[-1] - t[0])
+    runs = {name: resim(u) for name, u in results.items()}
+    Js = {name: platform_j_eval(r, horizon=span, weights=w) for name, r in runs.items()}
+    best = min(Js, key=Js.get)
+    if not np.isfinite(Js[best]):
+        raise SolverError("the optimal platform schedule's re-simulation gave a non-finite J_eval")
+    return PlatformOptimalResult(u=results[best], run=runs[best], J_eval=Js[best], starts=Js,
+                                 best_start=best, wall_s=wall)
+
+
+__all__ = ["MAX_ITER", "OVERLAP", "WINDOW", "OptimalResult", "PlatformOptimalResult",
+           "optimal_platform_schedule", "optimal_schedule"]

@@ -325,6 +325,60 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     u_max = params.valve.u_max
     if damper == "passive" and ((uu < 0) | (uu > u_max)).any():
         raise ParameterError(f"valve commands {uu[0].tolist()} V must be in 0..{u_max:g} V")
+    setup = platform_setup(platform=platform, case=case, params=params, options=options, t=t,
+                           u0=uu[0], twist=twist, static_loads=static_loads, feet=feet,
+                           rod_side=rod_side, precharge=precharge)
+    plant = setup.plant
+    if compile == "auto":
+        from hydraulics.integrator import interval_function, is_compiled
+
+        compile = t.size - 1 >= AUTO_COMPILE_STEPS or is_compiled(
+            interval_function(plant, dt=dt, substeps=2, newton=2, track_min=True))
+    x, wall, solver = integrate(plant, t=t, x0=setup.x0, u=uu, loads=setup.loads,
+                                compile=bool(compile), progress=progress, monitor=setup.monitor)
+    return platform_result(setup, case=case, t=t, x=x, u=uu, damper=damper, wall=wall,
+                           solver=solver, dt=dt)
+
+
+@dataclass(frozen=True, eq=False)
+class PlatformSetup:
+    """Everything a platform run starts from (:func:`platform_setup`).
+
+    Attributes
+    ----------
+    plant : Plant
+    loads : ndarray (N, nF)
+        The plant's load channels on the run's grid (Q, and with feet the static foot
+        forces), N, N m.
+    x0 : ndarray (nx,)
+        The rest state, SI.
+    static : StaticState
+    mass : MassProperties
+    notes : list of str
+        Warnings (an accumulator that cannot work at a leg's static pressure).
+    monitor : callable or None
+        The tipping check for :func:`hydraulics.simulate.integrate` (with feet).
+    feet : FootParams or None
+    """
+
+    plant: Plant
+    loads: np.ndarray
+    x0: np.ndarray
+    static: object
+    mass: object
+    notes: list
+    monitor: Callable | None
+    feet: object = None
+
+
+def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
+                   options: ModelOptions, t: np.ndarray, u0, twist=None, static_loads=None,
+                   feet=None, rod_side: str = "locked", precharge=None) -> PlatformSetup:
+    """The plant, its loads on the grid t, the rest state and the tipping monitor of a run.
+
+    Parameters as :func:`simulate_platform`; ``u0`` the commands (V, 4) the rest state's
+    spools sit at.
+    """
     static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
                                static_loads=static_loads)
     mass = platform.mass_properties()
@@ -339,15 +393,15 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         loads = np.column_stack([Q, np.tile(N0, (t.size, 1))])
     # the robot at rest in its initial pose defines the static state; a trajectory that
     # starts moving shows as the difference
-    x0 = plant.rest_state(W=static.forces, u=uu[0])
+    x0 = plant.rest_state(W=static.forces, u=u0)
     notes = []
     for i, sl in enumerate(plant.leg_slices):
         # the precharge against each leg's own static p_A (the first leg state)
         msg = plant.legs[i].params.precharge_warning(p_work=float(x0[sl][0])) \
-            if damper == "passive" else None
+            if options.damper == "passive" else None
         if msg:
             notes.append(f"leg {i + 1}: {msg}")
-            warnings.warn(f"leg {i + 1}: {msg}", AccumulatorInactiveWarning, stacklevel=2)
+            warnings.warn(f"leg {i + 1}: {msg}", AccumulatorInactiveWarning, stacklevel=3)
     monitor = None
     if feet is not None:
         N0_row = loads[:1]
@@ -364,16 +418,17 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                     "platform tips about the other two (the load is too large for the "
                     "machine's footprint)")
 
-    if compile == "auto":
-        from hydraulics.integrator import interval_function, is_compiled
+    return PlatformSetup(plant=plant, loads=loads, x0=x0, static=static, mass=mass,
+                         notes=notes, monitor=monitor, feet=feet)
 
-        compile = t.size - 1 >= AUTO_COMPILE_STEPS or is_compiled(
-            interval_function(plant, dt=dt, substeps=2, newton=2, track_min=True))
-    x, wall, solver = integrate(plant, t=t, x0=x0, u=uu, loads=loads, compile=bool(compile),
-                                progress=progress, monitor=monitor)
+
+def platform_result(setup: PlatformSetup, *, case: PlatformCase, t, x, u, damper: str,
+                    wall: float, solver: dict, dt: float) -> PlatformRun:
+    """The :class:`PlatformRun` of states x (N, nx) and commands u (N, 4) from a setup."""
+    plant, loads = setup.plant, setup.loads
     foot = np.asarray(plant.leg_forces.map(t.size)(x.T)).T
     lift = []
-    if feet is not None:
+    if setup.feet is not None:
         pen = plant.load.penetration(x, loads)
         lift = lift_off_spans(t=t, penetration=pen, leg_force=foot)
     tool_d = None
@@ -394,13 +449,11 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         Qr = np.column_stack([np.interp(t, case.t, case.Q_robot[:, j]) for j in range(3)])
         coupling = coupling_term(t=t, x=x, plant=plant, robot_com=com,
                                  robot_mass=case.robot_mass, Q_robot=Qr)
-    return PlatformRun(t=t, x=x, u=uu, Q=Q, foot=foot, tool_d=tool_d, plant=plant,
-                       static=static, mass=mass, damper=damper, solver_wall_s=wall,
-                       solver=solver, coupling=coupling, placements=placements,
-                       warnings=notes, feet=feet, lift_offs=lift, loads=loads)
-
-
-
+    return PlatformRun(t=t, x=x, u=np.asarray(u, dtype=float), Q=loads[:, :3], foot=foot,
+                       tool_d=tool_d, plant=plant, static=setup.static, mass=setup.mass,
+                       damper=damper, solver_wall_s=wall, solver=solver, coupling=coupling,
+                       placements=placements, warnings=list(setup.notes), feet=setup.feet,
+                       lift_offs=lift, loads=loads)
 
 
 #: Units of the coupled-vs-isolated table (:func:`coupled_vs_isolated`).
@@ -584,11 +637,13 @@ __all__ = [
     "CIRCUITS", "PLATFORM_UNITS",
     "PRECHARGE_FRACTION",
     "PlatformRun",
+    "PlatformSetup",
     "TippingError",
     "circuit_study", "coupled_vs_isolated",
     "coupling_term",
     "leg_params",
-    "lift_off_spans", "platform_metrics", "quasi_static_stiffness",
+    "lift_off_spans", "platform_metrics", "platform_result", "platform_setup",
+    "quasi_static_stiffness",
     "simulate_platform",
     "tool_displacement",
 ]

@@ -191,5 +191,33 @@ def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) ->
         wrench = base_wrench(robot, traj)
     return RobotScenario(name=name, trajectory=traj, wrench=wrench, case=case, info=info)
 
-__all__ = ["SCENARIOS", "PlatformCase", "RobotScenario", "generalized_force", "platform_case",
-           "robot_scenario_case"]
+
+
+def case_window(case: PlatformCase, *, t0: float, t1: float) -> PlatformCase:
+    """The part t0..t1 (s) of a case, its time from 0, the load at t0 as its static load.
+
+    The platform starts at rest under the window's first load (as the one-leg robot
+    window does); the placements inside the window are kept.
+    """
+    from rbs_hsd.errors import ParameterError
+
+    t = np.asarray(case.t, dtype=float)
+    if not (t[0] <= t0 < t1 <= t[-1] + 1e-12):
+        raise ParameterError(f"window {t0:g}..{t1:g} s is not inside the case's "
+                             f"{t[0]:g}..{t[-1]:g} s")
+    keep = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+
+    def cut(a):
+        return None if a is None else np.asarray(a)[keep]
+
+    Q = np.asarray(case.Q)[keep]
+    places = tuple(dict(p, t_s=p["t_s"] - t0) for p in case.placements
+                   if t0 <= p["t_s"] <= t1)
+    return PlatformCase(t=t[keep] - t0, Q=Q, Q_static=Q[0].copy(), Q_robot=cut(case.Q_robot),
+                        tool=cut(case.tool), robot_com=cut(case.robot_com),
+                        robot_mass=case.robot_mass, placements=places,
+                        meta=dict(case.meta, window_s=[float(t0), float(t1)]))
+
+
+__all__ = ["SCENARIOS", "PlatformCase", "RobotScenario", "case_window", "generalized_force",
+           "platform_case", "robot_scenario_case"]
