@@ -44,6 +44,13 @@ preview (the LQG with the plan's feed-forward), mpc, mpc-preview (nonlinear MPC 
 and with the plan; for the pulses and the irregular train the "plan" stands for a shock
 the robot program announces), optimal (the bound: the J_eval-optimal schedule for the
 known load, started from the best fixed command and every other controller's u(t)).
+With --platform: the platform on four legs with feet and the spool lag, scenarios cycle
+(a 5 s window from 0.5 s before its largest load change), estop, impact; controllers
+passive (one command for all valves), mpc and mpc-preview (decentralised: one MPC per
+leg), optimal (the four-valve bound); columns scenario, controller, u_V, J_eval [-, the
+legs' terms summed], delta_p and peak_pA [the worst leg's], tool_err_peak_m [m],
+peak_dy_m [m, worst leg], valve_jumps_per_s, step_time_median_s, step_time_p99_s [s,
+the four legs' step], delta_p_leg1..4 [-].
 Printed: per scenario, the best
 fixed command (an oracle), the best single setting for all scenarios, each controller
 and the fraction of the gap single setting -> bound it closes (also in the sidecar).
@@ -58,7 +65,10 @@ passive (--u V), lqg and preview (designed about --u0 V; preview adds the planne
 load's feed-forward over 0.2 s), mpc and mpc-preview (the nonlinear MPC, started at the
 best fixed command of the 0.5 V grid; mpc-preview sees the profile as the plan),
 optimal (the bound over the profile, started from that best fixed command). The
-sidecar holds J_eval (over the profile), the metrics and the settings.
+sidecar holds J_eval (over the profile), the metrics and the settings. With --platform
+--scenario S: the platform columns of rbs-hsd platform simulate (t, z, roll, pitch,
+y1..y4, pA1..4, pB1..4, qc1..4, pacc1..4, u1..4 [V], foot1..4, tool_dx/dy/dz, tool_err;
+SI) and J_eval, the tool error and each leg's delta_p in the sidecar.
 """
 
 
@@ -66,8 +76,9 @@ def _register_compare(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="controllers on one cost and the physical metrics -> CSV",
                        description=COMPARE_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--controllers", default="none,passive,lqg,optimal", metavar="A,B,...",
-                   help="comma-separated controllers (default none,passive,lqg,optimal)")
+    p.add_argument("--controllers", default=None, metavar="A,B,...",
+                   help="comma-separated controllers (default none,passive,lqg,optimal; with "
+                        "--platform passive,mpc,mpc-preview,optimal)")
     p.add_argument("--forces", type=float, nargs="+", default=None, metavar="N",
                    help="pulse amplitudes, N (default 250 500 1000 2000 3000 5000)")
     p.add_argument("--scenarios", nargs="+", default=None, metavar="NAME",
@@ -79,6 +90,9 @@ def _register_compare(sub) -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes (default min(2, cores))")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--platform", action="store_true",
+                   help="the platform on four legs with feet (scenarios cycle, estop, impact; "
+                        "controllers passive, mpc, mpc-preview, optimal)")
     p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
     p.set_defaults(func=run_compare)
     return p
@@ -92,7 +106,12 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controller", required=True, metavar="NAME",
                    help="none, passive, lqg, preview, mpc, mpc-preview or optimal")
-    src = p.add_mutually_exclusive_group(required=True)
+    p.add_argument("--platform", action="store_true",
+                   help="the platform on four legs (with --scenario; controllers passive, "
+                        "mpc, mpc-preview, optimal)")
+    p.add_argument("--scenario", default=None, choices=("cycle", "estop", "impact"),
+                   help="platform scenario (with --platform)")
+    src = p.add_mutually_exclusive_group(required=False)
     src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4; s, N)")
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
     p.add_argument("--leg", type=int, default=None, metavar="N", help="leg 1..4 (with --loads)")
@@ -186,7 +205,11 @@ def run_compare(args: argparse.Namespace) -> int:
     from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar
 
-    names = check_controllers([c.strip() for c in args.controllers.split(",") if c.strip()])
+    if args.platform:
+        return _run_compare_platform(args)
+
+    given = "none,passive,lqg,optimal" if args.controllers is None else args.controllers
+    names = check_controllers([c.strip() for c in given.split(",") if c.strip()])
     grid = passive_grid(args.grid_step)
     forces = tuple(args.forces) if args.forces is not None else FORCES
     if args.workers is not None and args.workers < 1:
@@ -222,6 +245,13 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar
 
+    if args.platform:
+        return _run_simulate_platform(args)
+    if args.scenario is not None:
+        raise ParameterError("--scenario applies with --platform")
+    if not (args.loads or args.profile):
+        raise ParameterError("give --profile X.csv or --loads L.csv --leg N (or --platform "
+                             "--scenario S)")
     known = ("none", "passive", "lqg", "preview", "mpc", "mpc-preview", "optimal")
     if args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r}: one of {', '.join(known)}")
@@ -314,4 +344,152 @@ def run_robustness(args: argparse.Namespace) -> int:
         vals = {r.controller: r.ratio for r in g.itertuples()}
         print(f"{sc:11s} {case:28s} " + " ".join(f"{vals[n]:12.3f}" for n in names))
     print(f"\n{len(df)} rows -> {args.output}")
+    return 0
+
+
+def _platform_context():
+    from loads.platform import load_platform
+    from robot.model import load_robot
+
+    return load_platform(), load_robot("irb4600")
+
+
+def _run_compare_platform(args: argparse.Namespace) -> int:
+    from controllers.platform_control import (
+        PLATFORM_COLUMN_UNITS,
+        PLATFORM_CONTROLLERS,
+        PLATFORM_SCENARIOS,
+        platform_compare,
+    )
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.io import make_sidecar
+
+    names = PLATFORM_CONTROLLERS if args.controllers is None else tuple(
+        c.strip() for c in args.controllers.split(",") if c.strip())
+    bad = [n for n in names if n not in PLATFORM_CONTROLLERS]
+    if bad or not names:
+        raise ParameterError(f"--controllers {args.controllers!r} with --platform: each one of "
+                             f"{', '.join(PLATFORM_CONTROLLERS)}")
+    scen = tuple(args.scenarios) if args.scenarios else PLATFORM_SCENARIOS
+    bad = [n for n in scen if n not in PLATFORM_SCENARIOS]
+    if bad:
+        raise ParameterError(f"--scenarios {bad[0]!r} with --platform: one of "
+                             f"{', '.join(PLATFORM_SCENARIOS)}")
+    if args.forces is not None:
+        raise ParameterError("--forces applies to the one-leg pulses, not --platform")
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError(f"--workers {args.workers!r} must be >= 1")
+    if args.seed < 0:
+        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    grid = passive_grid(args.grid_step)
+    need = names if "passive" in names else ("passive", *names)
+    platform, robot = _platform_context()
+    df = platform_compare(platform=platform, robot=robot, scenario_names=scen, controllers=need,
+                          passive_grid=grid, seed=args.seed, workers=args.workers,
+                          progress=not args.no_progress)
+    summary = platform_summary(df)
+    if "passive" not in names:
+        df = df[df["controller"] != "passive"]
+    side = make_sidecar(kind="compare_platform", units=PLATFORM_COLUMN_UNITS,
+                        parameters={"controllers": list(names), "scenarios": list(scen),
+                                    "passive_grid_V": list(grid), "seed": args.seed},
+                        summary=summary)
+    write_table(args.output, df, sidecar=side)
+    print("\nplatform: J_eval / best fixed; gap = (J_best_fixed - J) / (J_best_fixed - J_bound)")
+    print(f"{'scenario':9s} {'controller':22s} {'J_eval':>9s} {'/best':>7s} {'gap':>6s} "
+          f"{'tool mm':>8s} {'dp worst %':>11s} {'jumps/s':>8s}")
+    for r in summary:
+        gap = "" if not np.isfinite(r["gap_closed_fixed"]) else f"{r['gap_closed_fixed']:+.2f}"
+        print(f"{r['scenario']:9s} {r['controller']:22s} {r['J_eval']:9.4g} "
+              f"{r['ratio_to_best_fixed']:7.3f} {gap:>6s} {r['tool_err_peak_m'] * 1e3:8.4f} "
+              f"{r['delta_p'] * 100:11.3f} {r['valve_jumps_per_s']:8.3g}")
+    print(f"\n{len(df)} rows ({df['scenario'].nunique()} scenarios) -> {args.output}")
+    return 0
+
+
+def platform_summary(df) -> list[dict]:
+    """Per scenario: the best fixed command, each controller, the bound; ratios and gaps."""
+    out = []
+    for sc, g in df.groupby("scenario", sort=False):
+        pas = g[g["controller"] == "passive"]
+        ib = pas["J_eval"].idxmin()
+        J_best = float(pas.loc[ib, "J_eval"])
+        bound = g[g["controller"] == "optimal"]
+        J_bound = float(bound["J_eval"].iloc[0]) if not bound.empty else float("nan")
+        entries = [(f"passive (best {pas.loc[ib, 'u_V']:g} V)", pas.loc[ib])]
+        entries += [(r["controller"], r) for _, r in g.iterrows() if r["controller"] != "passive"]
+        for name, r in entries:
+            J = float(r["J_eval"])
+            out.append({"scenario": sc, "controller": name, "J_eval": J,
+                        "ratio_to_best_fixed": J / J_best,
+                        "gap_closed_fixed": (J_best - J) / (J_best - J_bound)
+                        if J_best > J_bound else float("nan"),
+                        "tool_err_peak_m": float(r["tool_err_peak_m"]),
+                        "delta_p": float(r["delta_p"]),
+                        "valve_jumps_per_s": float(r["valve_jumps_per_s"])})
+    return out
+
+
+def _run_simulate_platform(args: argparse.Namespace) -> int:
+    import warnings
+
+    from controllers.platform_control import (
+        PLATFORM_CONTROLLERS,
+        evaluate_platform,
+        platform_j_eval,
+        platform_run,
+        platform_scenarios,
+        run_fixed,
+    )
+    from hydraulics.feet import FootParams
+    from rbs_hsd.errors import ParameterError
+    from rbs_hsd.files import platform_run_sidecar, write_platform_run
+
+    if args.scenario is None:
+        raise ParameterError("--platform needs --scenario cycle|estop|impact")
+    if args.loads or args.profile or args.leg is not None:
+        raise ParameterError("--platform runs a --scenario, not --profile/--loads/--leg")
+    if args.controller not in PLATFORM_CONTROLLERS:
+        raise ParameterError(f"--controller {args.controller!r} with --platform: one of "
+                             f"{', '.join(PLATFORM_CONTROLLERS)}")
+    params = params_from_args(args)
+    if args.controller == "passive":
+        if args.u is None:
+            raise ParameterError("--controller passive needs --u V (the fixed command)")
+        params.check_u(args.u)
+    elif args.u is not None:
+        raise ParameterError(f"--u applies to --controller passive, not {args.controller}")
+    if args.seed < 0:
+        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    platform, robot = _platform_context()
+    feet = FootParams()
+    (sc,) = platform_scenarios((args.scenario,), platform=platform, robot=robot)
+    span = float(sc.case.t[-1] - sc.case.t[0])
+    extra = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        u_best = args.u
+        if args.controller != "passive":
+            J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=params,
+                                              feet=feet), horizon=span)
+                 for u in passive_grid(0.5)}
+            u_best = min(J, key=J.get)
+            extra["u_best_fixed_V"] = u_best
+            extra["J_best_fixed"] = J[u_best]
+        run, st = platform_run(args.controller, sc, platform=platform, params=params, feet=feet,
+                               seed=args.seed, u_best=u_best)
+    ev = evaluate_platform(run, horizon=span, step_times=st)
+    side = platform_run_sidecar(run, params=params, platform=platform, robot=robot,
+                                scenario=sc.info,
+                                input={"source": f"scenario {args.scenario}",
+                                       "controller": args.controller, "u_V": args.u,
+                                       "seed": args.seed})
+    side["control"] = {"controller": args.controller, **ev, **extra}
+    write_platform_run(run, args.output, sidecar=side)
+    print(f"platform {args.scenario}, {args.controller}: J_eval = {ev['J_eval']:.5g}"
+          + (f" ({ev['J_eval'] / extra['J_best_fixed']:.3f} x the best fixed "
+             f"{extra['u_best_fixed_V']:g} V)" if extra else "")
+          + f", tool error peak {ev['tool_err_peak_m'] * 1e3:.4f} mm, worst delta_p "
+          f"{ev['delta_p'] * 100:.3f} %, valve jumps {ev['valve_jumps_per_s']:.3g}/s "
+          f"-> {args.output}")
     return 0

@@ -1,0 +1,86 @@
+"""Valve control on the platform: the leg split, the leg measurement, the decentralised
+MPC's closed loop and the four-valve bound, on a short window of the impact case.
+
+References: the static equilibrium J^T S = I for the split (the split must carry any
+change of the generalised force), the leg kinematics for the measurement matrix, and the
+bound against every fixed command it is compared with.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from controllers.platform_control import (
+    DecentralisedMPC,
+    PlatformScenario,
+    leg_split,
+    platform_j_eval,
+    platform_run,
+    run_fixed,
+)
+from hydraulics.feet import FootParams
+from hydraulics.params import HSDParams
+from hydraulics.platform import leg_jacobian
+from loads.platform import load_platform
+from loads.platform_case import case_window, robot_scenario_case
+from robot.model import load_robot
+
+
+@pytest.fixture(scope="module")
+def setting():
+    platform, robot = load_platform(), load_robot("irb4600")
+    sc = robot_scenario_case("impact", robot=robot, platform=platform)
+    # the press itself: a short window from just before the tool force
+    dev = np.abs(sc.case.Q - sc.case.Q_static).max(axis=1)
+    t_on = float(sc.case.t[np.argmax(dev > 0.2 * dev.max())])
+    case = case_window(sc.case, t0=t_on - 0.05, t1=t_on + 0.35)
+    return platform, PlatformScenario("impact", case, {}), HSDParams(), FootParams()
+
+
+def test_leg_split_carries_any_change_of_the_generalised_force(setting):
+    platform, sc, _, _ = setting
+    F0, S = leg_split(platform, sc.case.Q_static)
+    J = leg_jacobian(leg_xy=platform.leg_xy, inclination=platform.inclination_array)
+    # statics M qdd = Q - J^T F = 0: J^T F0 = Q_static, and J^T S = I for any change
+    np.testing.assert_allclose(J.T @ F0, sc.case.Q_static, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(J.T @ S, np.eye(3), atol=1e-9)
+    # zero twist: the split has no component along the twist pattern (+ - - +)
+    np.testing.assert_allclose(np.array([1, -1, -1, 1]) @ S, 0.0, atol=1e-9)
+
+
+def test_leg_measurement_is_the_leg_kinematics(setting):
+    platform, sc, p, feet = setting
+    run = run_fixed(sc, 2.0, platform=platform, params=p, feet=feet)
+    ctrl = DecentralisedMPC(params=p, platform=platform, Q_static=sc.case.Q_static,
+                            preview=True)
+    C = ctrl.measurement_matrix(run.plant)
+    yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
+    np.testing.assert_allclose(run.x @ C[:4].T, yv[:, :4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(run.x @ C[4:].T, np.column_stack(
+        [run.state(f"leg{i}.pA") for i in range(1, 5)]), rtol=0, atol=1e-6)
+
+
+def test_decentralised_mpc_and_the_bound_on_the_platform(setting):
+    platform, sc, p, feet = setting
+    span = float(sc.case.t[-1] - sc.case.t[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=p, feet=feet),
+                                horizon=span) for u in (0.5, 1.0, 2.0, 5.0)}
+        u_best = min(J, key=J.get)
+        run, st = platform_run("mpc-preview", sc, platform=platform, params=p, feet=feet,
+                               u_best=u_best)
+        J_mpc = platform_j_eval(run, horizon=span)
+        opt, _ = platform_run("optimal", sc, platform=platform, params=p, feet=feet,
+                              u_best=u_best, starts={"best fixed": u_best, "mpc": run.u})
+    J_opt = platform_j_eval(opt, horizon=span)
+    assert run.u.shape == (run.t.size, 4) and st.shape == run.t.shape
+    assert np.all((run.u >= 0) & (run.u <= 10))
+    assert run.solver["qp_failures"] == 0
+    assert np.isfinite(J_mpc)
+    # the bound is below every fixed command it was compared with and below its starts
+    assert J_opt <= min(J.values()) * (1 + 1e-9)
+    assert J_opt <= J_mpc * (1 + 1e-9)
