@@ -187,8 +187,11 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     ax.set_ylabel(dp)
     marks = ", ".join(f"{style_of(c, j)[1]['marker']} {style_of(c, j)[0]}"
                       for j, c in enumerate(_feedback_controllers(frame)))
-    ax.set_title("trade-off: passive curves (dashed: envelope), " + marks +
-                 "; labels: delta_p above the envelope at the same deflection", fontsize=8)
+    import textwrap
+
+    ax.set_title("\n".join(textwrap.wrap(
+        "trade-off: passive curves (dashed: envelope), " + marks +
+        "; labels: delta_p above the envelope at the same deflection", 140)), fontsize=8)
     ax.legend(fontsize=7, loc="best", ncol=2)
     ax.grid(True, which="both", alpha=0.3)
     _decorate(fig, title=title, sidecar=sidecar)
