@@ -72,7 +72,8 @@ def main() -> None:
         st = MPCSettings(preview=preview)
         ctrl = MPCController(p, settings=st, u_start=1.5)
         plant = plant_for(ctrl, p)
-        run_closed_loop(ctrl, plant=plant, profile=profiles.pulse(t_end=0.05))  # compile
+        run_closed_loop(ctrl, plant=plant, profile=profiles.pulse(start=0.01, duration=0.01,
+                                                                  t_end=0.05))  # compile
         run = run_closed_loop(ctrl, plant=plant, profile=prof, seed=0)
         print(f"{ctrl.name} (solver {st.solver}, {len(st.grid_ms)} intervals over "
               f"{st.horizon_s * 1e3:g} ms, steps <= 5 ms, full Newton x {st.newton}, "
