@@ -335,12 +335,7 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     pandas.DataFrame
         :data:`PLATFORM_COLUMNS` (units :data:`PLATFORM_COLUMN_UNITS`).
     """
-    import multiprocessing as mp
-    import os
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
+    from controllers.jobs import map_jobs
     from hydraulics.feet import FootParams
     from hydraulics.params import HSDParams
     from lqg.compare import PASSIVE_GRID
@@ -354,23 +349,9 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     feet = FootParams() if feet is None else feet
     grid = tuple(PASSIVE_GRID if passive_grid is None else passive_grid)
     jobs = [(sc, tuple(controllers), grid, int(seed), platform, params, feet) for sc in scs]
-    n = min(len(jobs), workers if workers is not None else min(2, os.cpu_count() or 1))
-    out = {}
-    bar = tqdm(total=len(jobs), desc="platform compare", unit="scenario", disable=not progress)
-    try:
-        if n <= 1:
-            for j in jobs:
-                out[j[0].name] = _scenario_rows(j)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork")) as ex:
-                futs = {ex.submit(_scenario_rows, j): j[0].name for j in jobs}
-                for f in as_completed(futs):
-                    out[futs[f]] = f.result()
-                    bar.update()
-    finally:
-        bar.close()
-    rows = [r for sc in scs for r in out[sc.name]]
+    out = map_jobs(_scenario_rows, jobs, workers=workers, desc="platform compare",
+                   unit="scenario", progress=progress)
+    rows = [r for res in out for r in res]
     return pd.DataFrame(rows, columns=list(PLATFORM_COLUMNS))
 
 

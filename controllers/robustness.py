@@ -170,12 +170,7 @@ def robustness_table(*, scenario_names=("force_1000", "robot"), cases=CASES,
     pandas.DataFrame
         Columns :data:`COLUMNS`.
     """
-    import multiprocessing as mp
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    from tqdm import tqdm
-
+    from controllers.jobs import map_jobs
     from lqg.compare import scenarios
 
     ok = ("lqg", "preview", "mpc", "mpc-preview")
@@ -190,25 +185,9 @@ def robustness_table(*, scenario_names=("force_1000", "robot"), cases=CASES,
                              f"{', '.join(scs)}")
     jobs = [(scs[n], c, tuple(controllers), int(seed), None) for n in scenario_names
             for c in cases]
-    n = workers if workers is not None else min(2, os.cpu_count() or 1)
-    out = {}
-    bar = tqdm(total=len(jobs), desc="robustness", unit="case", disable=not progress)
-    try:
-        if n <= 1:
-            for i, j in enumerate(jobs):
-                out[i] = _run(j)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork")) as ex:
-                futs = {ex.submit(_run, j): i for i, j in enumerate(jobs)}
-                from concurrent.futures import as_completed
-
-                for f in as_completed(futs):
-                    out[futs[f]] = f.result()
-                    bar.update()
-    finally:
-        bar.close()
-    rows = [r for i in range(len(jobs)) for r in out[i]]
+    out = map_jobs(_run, jobs, workers=workers, desc="robustness", unit="case",
+                   progress=progress)
+    rows = [r for res in out for r in res]
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 

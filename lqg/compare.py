@@ -33,9 +33,6 @@ Where every run sits on the trade-off (delta_p against peak |dy|, :func:`tradeof
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -376,7 +373,6 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
     ParameterError
         Empty or out-of-range grid, bad force.
     """
-    from tqdm import tqdm
 
     grid = tuple(float(u) for u in passive_grid)
     if not grid:
@@ -396,26 +392,12 @@ def compare(*, forces=FORCES, passive_grid=PASSIVE_GRID, include_irregular: bool
         scs = [sc for sc in scs if sc.name in wanted]
     if not scs:
         raise ParameterError("no scenario selected (no forces, no irregular, no robot)")
-    n = min(len(scs), workers if workers is not None else min(2, os.cpu_count() or 1))
-    jobs = [(sc, grid, seed, controllers) for sc in scs]
-    bar = tqdm(total=len(jobs), desc="compare", unit="scenario", disable=not progress)
-    results: dict[str, list] = {}
-    try:
-        if n <= 1:
-            for job in jobs:
-                results[job[0].name] = _run_one(job)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork")) as ex:
-                futs = {ex.submit(_run_one, j): j[0].name for j in jobs}
-                from concurrent.futures import as_completed
+    from controllers.jobs import map_jobs
 
-                for f in as_completed(futs):
-                    results[futs[f]] = f.result()
-                    bar.update()
-    finally:
-        bar.close()
-    rows = [r for sc in scs for r in results[sc.name]]
+    jobs = [(sc, grid, seed, controllers) for sc in scs]
+    results = map_jobs(_run_one, jobs, workers=workers, desc="compare", unit="scenario",
+                       progress=progress)
+    rows = [r for res in results for r in res]
     return pd.DataFrame(rows, columns=list(COLUMNS))
 
 
