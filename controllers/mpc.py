@@ -3,7 +3,7 @@
 Each sample T_p the controller
 
 1. estimates the leg's state with an extended Kalman filter on the same nonlinear model
-   (:func:`ekf_function`; the load as planned plus a random-walk force d, so a plan that
+   (:func:`ekf_correct`; the load as planned plus a random-walk force d, so a plan that
    is wrong by a constant, a heavier brick, is estimated; without preview the plan is
    the static load at the start and d carries every shock);
 2. takes one real-time iteration (Diehl, Bock, Schloeder 2005): the Gauss-Newton QP of
@@ -21,9 +21,9 @@ not part of J_eval). ``mpc`` assumes the load it estimates constant over the hor
 ``mpc-preview`` takes the planned load at the grid's nodes.
 
 The QP's Hessian and gradient come from one compiled CasADi function
-(:func:`qp_function`: the horizon's SDIRK3 steps unrolled, the Jacobian by forward
-mode); the QP (N variables, box only) is solved by a QP solver of the ``casadi`` wheel
-(:data:`SOLVERS`; ``qrqp`` by default, the measurements in ``docs/control.md``).
+(:func:`qp_function`: the horizon's SDIRK3 steps with their Jacobians, condensed); the
+QP (N variables, box only) is solved by ``qrqp``, the active-set QP solver of the
+``casadi`` wheel (:data:`SOLVERS`; why not osqp or hpipm: ``docs/control.md`` §6).
 """
 
 from __future__ import annotations
@@ -50,8 +50,10 @@ GRID_MS = (1, 1.5, 2.5, 2.5, 2.5, 5, 5, 10, 10, 20, 20, 20, 50, 50)
 #: pulses); the full one stays within 2 % of y_max of 0.025 ms steps over 0.1 s
 #: (docs/control.md).
 H_MAX = 5e-3
-#: QP solvers of the ``casadi`` wheel that need no licence, by ``conic`` plugin name.
-SOLVERS = ("qrqp", "osqp", "hpipm")
+#: QP solvers offered, by ``conic`` plugin name: ``qrqp`` (in the ``casadi`` wheel, no
+#: licence). osqp failed in CasADi's interface on this dense QP and hpipm crashed on it
+#: without its OCP structure (docs/control.md §6), so they are not offered.
+SOLVERS = ("qrqp",)
 
 
 @dataclass(frozen=True)
@@ -270,15 +272,8 @@ def ekf_correct(model):
 
 
 def _qp_solver(solver: str, N: int):
-    opts = {"print_time": False, "error_on_fail": False}
-    if solver == "qrqp":
-        opts.update(print_iter=False, print_header=False, print_info=False)
-    elif solver == "osqp":
-        opts.update(osqp={"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6,
-                          "polish": True}, warm_start_primal=True)
-    elif solver == "hpipm":
-        opts.update(hpipm={"iter_max": 50, "warm_start": 0})
-        opts["print_problem"] = False
+    opts = {"print_time": False, "error_on_fail": False, "print_iter": False,
+            "print_header": False, "print_info": False}
     return ca.conic("mpc_qp_solve", solver, {"h": ca.Sparsity.dense(N, N),
                                              "a": ca.Sparsity(0, N)}, opts)
 

@@ -174,7 +174,7 @@ def test_bad_mpc_settings_and_names_are_refused(leg):
     with pytest.raises(ParameterError, match="grid_ms"):
         MPCSettings(grid_ms=(1.0, -2.0))
     with pytest.raises(ParameterError, match="solver"):
-        MPCSettings(solver="gurobi")
+        MPCSettings(solver="osqp")
     with pytest.raises(ParameterError, match="must equal T_p"):
         MPCController(p, settings=MPCSettings(grid_ms=(2.0, 5.0)))
     with pytest.raises(ParameterError, match="u_start"):
