@@ -380,7 +380,9 @@ class MPCController(PythonController):
         transducer's noise), the model's rest state at the load W' that gives the measured
         p_A (p_A is affine in W at rest) is the consistent start, and d = W' - W0 the
         force error the filter begins with; the unmeasured p_B and gas pressure are then
-        the model's own, not a mix that would make the model flow at rest.
+        the model's own, not a mix that would make the model flow at rest. A mismatch
+        within 3 sigma of the transducer's noise is noise: the model's rest state is kept
+        (one noisy sample would otherwise start d some 50 N off, a fifth of a 250 N pulse).
         """
         m, W0 = self.model, self.W0
         ip, iu = m.index("pA"), m.index("u_eff")
@@ -388,7 +390,10 @@ class MPCController(PythonController):
         xa = m.rest_state(W=W0, u=u_eff)
         xb = m.rest_state(W=W0 + 1000.0, u=u_eff)
         slope = (xb[ip] - xa[ip]) / 1000.0
-        W1 = W0 + (float(y_m[1]) - xa[ip]) / slope
+        mismatch = float(y_m[1]) - xa[ip]
+        if abs(mismatch) <= 3.0 * self.sensor_noise.pressure_std:
+            return  # the model agrees with the transducer to its noise: keep its rest state
+        W1 = W0 + mismatch / slope
         self.x_prior = m.rest_state(W=W1, u=u_eff)
         self.d_prior = W1 - W0
 
