@@ -13,7 +13,9 @@ Each case changes one thing while the plant stays the nominal one:
 
 Every row is judged against the best fixed command on the *same* plant and load (the
 load changes only in the payload case), so ``ratio`` < 1 means the controller still
-beats every fixed valve with the error.
+beats every fixed valve with the error. The LQG-based controllers are designed about that
+best fixed command (the comparison study designs the LQG about its least-J_design fixed
+command instead: the nominal rows of the two tables differ for them); the MPCs start at it.
 """
 
 from __future__ import annotations
