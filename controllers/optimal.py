@@ -303,21 +303,9 @@ def optimal_platform_schedule(setup, *, case, t, starts: dict,
         while k < n_total:
             n = min(win, n_total - k)
             fun = _platform_cost_function(plant, n=n, dt=dt)
-            Lw = L[k:k + n + 1].T
-
-            def fg(uflat, x0=x0, Lw=Lw, fun=fun):
-                J, g = fun(uflat, x0, Lw, scale)
-                J = float(J)
-                if not np.isfinite(J):
-                    return 1e30, np.zeros_like(uflat)
-                return J, np.asarray(g, dtype=float).ravel()
-
-            from scipy.optimize import minimize
-
-            res = minimize(fg, np.clip(u_opt[k:k + n].ravel(), 0.0, u_max), jac=True,
-                           method="L-BFGS-B", bounds=[(0.0, u_max)] * (n * nu),
-                           options={"maxiter": MAX_ITER, "maxcor": 20})
-            u_opt[k:k + n] = np.asarray(res.x, dtype=float).reshape(n, nu)
+            u_w, _, _ = _solve_window(fun, x0=x0, F=L[k:k + n + 1].T, scale=scale,
+                                      u_start=u_opt[k:k + n].ravel(), u_max=u_max)
+            u_opt[k:k + n] = u_w.reshape(n, nu)
             keep = n if k + n >= n_total else n - ovl
             for j in range(keep):
                 x0 = np.asarray(step(x0, u_opt[k + j], L[k + j], L[k + j + 1])[0]).ravel()

@@ -163,6 +163,13 @@ def passive_grid(step: float) -> tuple[float, ...]:
     return tuple(np.round(np.arange(step, 10.0 + 1e-9, step), 10))
 
 
+def best_fixed(j_of_u, *, step: float = 0.5) -> tuple[float, float]:
+    """(u V, J_eval) of the least J_eval over the fixed-command grid; ``j_of_u(u)`` -> J_eval."""
+    Js = {u: float(j_of_u(u)) for u in passive_grid(step)}
+    u = min(Js, key=Js.get)
+    return u, Js[u]
+
+
 def write_table(path, df, *, sidecar) -> None:
     """Write a comparison table; NaN (not applicable) as empty cells."""
     from rbs_hsd.io import write_csv
@@ -274,9 +281,8 @@ def run_simulate(args: argparse.Namespace) -> int:
             from controllers.evaluation import sim_j_eval
 
             fixed = controller_info("passive")
-            Js = {u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span)
-                  for u in passive_grid(0.5)}
-            u_best = min(Js, key=Js.get)
+            u_best, extra["J_best_fixed"] = best_fixed(
+                lambda u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span))
             extra["u_best_fixed_V"] = u_best
         if args.controller in ("lqg", "preview"):
             from controllers.registry import PREVIEW_SAMPLES
@@ -470,12 +476,9 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")
         u_best = args.u
         if args.controller != "passive":
-            J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=params,
-                                              feet=feet), horizon=span)
-                 for u in passive_grid(0.5)}
-            u_best = min(J, key=J.get)
+            u_best, extra["J_best_fixed"] = best_fixed(lambda u: platform_j_eval(
+                run_fixed(sc, u, platform=platform, params=params, feet=feet), horizon=span))
             extra["u_best_fixed_V"] = u_best
-            extra["J_best_fixed"] = J[u_best]
         run, st = platform_run(args.controller, sc, platform=platform, params=params, feet=feet,
                                seed=args.seed, u_best=u_best)
     ev = evaluate_platform(run, horizon=span, step_times=st)
