@@ -184,7 +184,7 @@ def test_control_cli_compare_and_simulate(tmp_path, capsys):
     (["compare", "--scenarios", "force_7"], "unknown scenario 'force_7'"),
     (["compare", "--grid-step", "0"], "--grid-step"),
     (["simulate", "--controller", "passive", "--profile", "{prof}"], "needs --u"),
-    (["simulate", "--controller", "mpc", "--profile", "{prof}"], "--controller 'mpc'"),
+    (["simulate", "--controller", "skyhook", "--profile", "{prof}"], "--controller 'skyhook'"),
 ])
 def test_control_cli_bad_input(tmp_path, capsys, argv, msg):
     prof = tmp_path / "X.csv"
