@@ -13,6 +13,7 @@ import warnings
 import numpy as np
 import pytest
 
+from controllers.mpc import MPCSettings
 from controllers.platform_control import (
     DecentralisedMPC,
     PlatformScenario,
@@ -20,6 +21,7 @@ from controllers.platform_control import (
     platform_j_eval,
     platform_run,
     run_fixed,
+    run_platform_controller,
 )
 from hydraulics.feet import FootParams
 from hydraulics.params import HSDParams
@@ -71,8 +73,12 @@ def test_decentralised_mpc_and_the_bound_on_the_platform(setting):
         J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=p, feet=feet),
                                 horizon=span) for u in (0.5, 1.0, 2.0, 5.0)}
         u_best = min(J, key=J.get)
-        run, st = platform_run("mpc-preview", sc, platform=platform, params=p, feet=feet,
-                               u_best=u_best)
+        # the platform's machinery with a short MPC grid (it compiles in seconds; the
+        # default grid's quality is measured by control compare --platform)
+        ctrl = DecentralisedMPC(params=p, platform=platform, Q_static=sc.case.Q_static,
+                                preview=True, u_start=u_best,
+                                settings=MPCSettings(grid_ms=(1, 2, 5, 10, 20)))
+        run, st = run_platform_controller(ctrl, sc, platform=platform, params=p, feet=feet)
         J_mpc = platform_j_eval(run, horizon=span)
         opt, _ = platform_run("optimal", sc, platform=platform, params=p, feet=feet,
                               u_best=u_best, starts={"best fixed": u_best, "mpc": run.u})
