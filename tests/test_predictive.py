@@ -70,9 +70,7 @@ def leg():
 
 def test_mpc_prediction_is_the_simulator_and_its_gradient_is_exact(leg):
     p, m = leg
-    # a short grid with every kind of interval (one step, several 5 ms steps): the test
-    # is of the prediction, and a short grid compiles in a third of the default's time
-    st = MPCSettings(grid_ms=(1, 1.5, 2.5, 5, 10, 20, 50))
+    st = MPCSettings()  # the default grid: the compiled function the other tests use
     grid = tuple(h * 1e-3 for h in st.grid_ms)
     qp = qp_function(m, grid_s=grid, weights=st.weights, newton=st.newton)
     W = p.load.W
@@ -93,7 +91,7 @@ def test_mpc_prediction_is_the_simulator_and_its_gradient_is_exact(leg):
     assert x1.ravel()[0] == pytest.approx(np.interp(nodes[1], sim.t, sim.x[:, 0]), rel=0.02)
     # gradient of J = r'r is 2 J_r' r = 2 g: central differences of the prediction
     eps = 1e-4
-    for i in (0, 3, 6):
+    for i in (0, 3, 7):
         e = np.zeros_like(U)
         e[i] = eps
         Jp = float(qp(x0, U + e, Fn, x0, U[0], sc, 0.0)[2])
