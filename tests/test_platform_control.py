@@ -23,7 +23,6 @@ from controllers.platform_control import (
     run_fixed,
     run_platform_controller,
 )
-from hydraulics.feet import FootParams
 from hydraulics.params import HSDParams
 from hydraulics.platform import leg_jacobian
 from loads.platform import load_platform
@@ -39,7 +38,9 @@ def setting():
     dev = np.abs(sc.case.Q - sc.case.Q_static).max(axis=1)
     t_on = float(sc.case.t[np.argmax(dev > 0.2 * dev.max())])
     case = case_window(sc.case, t0=t_on - 0.05, t1=t_on + 0.35)
-    return platform, PlatformScenario("impact", case, {}), HSDParams(), FootParams()
+    # rigid feet: the control machinery is the same, the plant smaller (its compiles
+    # take a fraction of the footed plant's; the comparison runs with feet)
+    return platform, PlatformScenario("impact", case, {}), HSDParams(), None
 
 
 def test_leg_split_carries_any_change_of_the_generalised_force(setting):
