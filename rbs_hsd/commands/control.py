@@ -163,6 +163,22 @@ def passive_grid(step: float) -> tuple[float, ...]:
     return tuple(np.round(np.arange(step, 10.0 + 1e-9, step), 10))
 
 
+def _checked_params(args):
+    """The parameters of ``control simulate``, with --u and --seed checked against them."""
+    from rbs_hsd.errors import ParameterError
+
+    params = params_from_args(args)
+    if args.controller == "passive":
+        if args.u is None:
+            raise ParameterError("--controller passive needs --u V (the fixed command)")
+        params.check_u(args.u)
+    elif args.u is not None:
+        raise ParameterError(f"--u applies to --controller passive, not {args.controller}")
+    if args.seed < 0:
+        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    return params
+
+
 def best_fixed(j_of_u, *, step: float = 0.5) -> tuple[float, float]:
     """(u V, J_eval) of the least J_eval over the fixed-command grid; ``j_of_u(u)`` -> J_eval."""
     Js = {u: float(j_of_u(u)) for u in passive_grid(step)}
@@ -262,15 +278,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     known = ("none", "passive", "lqg", "preview", "mpc", "mpc-preview", "optimal")
     if args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r}: one of {', '.join(known)}")
-    params = params_from_args(args)
-    if args.controller == "passive":
-        if args.u is None:
-            raise ParameterError("--controller passive needs --u V (the fixed command)")
-        params.check_u(args.u)
-    elif args.u is not None:
-        raise ParameterError(f"--u applies to --controller passive, not {args.controller}")
-    if args.seed < 0:
-        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    params = _checked_params(args)
     prof = _read_profile(args)
     span = float(prof.t[-1] - prof.t[0])
     extra = {}
@@ -458,15 +466,7 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
     if args.controller not in PLATFORM_CONTROLLERS:
         raise ParameterError(f"--controller {args.controller!r} with --platform: one of "
                              f"{', '.join(PLATFORM_CONTROLLERS)}")
-    params = params_from_args(args)
-    if args.controller == "passive":
-        if args.u is None:
-            raise ParameterError("--controller passive needs --u V (the fixed command)")
-        params.check_u(args.u)
-    elif args.u is not None:
-        raise ParameterError(f"--u applies to --controller passive, not {args.controller}")
-    if args.seed < 0:
-        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
+    params = _checked_params(args)
     platform, robot = _platform_context()
     feet = FootParams()
     (sc,) = platform_scenarios((args.scenario,), platform=platform, robot=robot)
