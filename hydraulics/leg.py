@@ -39,14 +39,19 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hydraulics.circuit import DirectionalLaw, LegFlows, end_stop_force
 from hydraulics.valve import ValveLaw, valve_law_from_params
 
 #: Engineering scale of each leg state (MPa, 6 L/min, MPa, V) the integrators iterate in.
-LEG_SCALE = {"pA": 1e6, "pB": 1e6, "qc": 1e-4, "pa": 1e6, "u_eff": 1.0}
+LEG_SCALE = {"pA": 1e6, "pB": 1e6, "qc": 1e-4, "pa": 1e6, "u_eff": 1.0, "spool": 1.0}
 #: Output names of one leg and their units.
 LEG_OUTPUTS = ("pA", "pB", "pL", "qv", "dp_valve", "P_valve")
+#: Outputs a leg with its directional valve adds (docs/circuit.md).
+CIRCUIT_OUTPUTS = ("q_PA", "q_BT", "q_P", "q_T", "F_stop")
 LEG_OUTPUT_UNITS = {"pA": "Pa gauge", "pB": "Pa gauge", "pL": "Pa", "qv": "m^3/s",
-                    "dp_valve": "Pa", "P_valve": "W"}
+                    "dp_valve": "Pa", "P_valve": "W", "q_PA": "m^3/s", "q_BT": "m^3/s",
+                    "q_P": "m^3/s", "q_T": "m^3/s", "F_stop": "N", "pS": "Pa gauge",
+                    "q_relief": "m^3/s"}
 #: Dissipated power terms of one leg, W.
 LEG_POWERS = ("valve", "tube", "viscous")
 #: Conserved oil quantities of one leg (locked rod side), m^3.
@@ -119,7 +124,10 @@ class LegEquations:
         :data:`LEG_POWERS` dissipated power, W (valve dp_v qc, tube R_h qc^2,
         viscous b v^2).
     invariants : casadi.SX
-        :data:`LEG_INVARIANTS`, m^3 (constant over any run with a locked rod side).
+        :data:`LEG_INVARIANTS`, m^3 (constant over any run with a locked rod side; with
+        the directional valve the chambers' oil, which the port flows change).
+    flows : LegFlows or None
+        The directional valve's flows (with ``ModelOptions(directional=True)``).
     """
 
     xdot: ca.SX
@@ -128,6 +136,7 @@ class LegEquations:
     outputs: ca.SX
     power: ca.SX
     invariants: ca.SX
+    flows: LegFlows | None = None
 
 
 class LegSubsystem:
@@ -147,12 +156,20 @@ class LegSubsystem:
         self.options = options
         p = params
         self.passive = options.damper == "passive"
-        self.tank = ROD_TANK if getattr(options, "rod_side", "locked") == "tank" else None
+        rod_side = getattr(options, "rod_side", "locked")
+        # with the directional valve, its lands (and its centre) carry the rod side
+        self.circuit = DirectionalLaw(p, centre=rod_side) \
+            if getattr(options, "directional", False) else None
+        self.tank = ROD_TANK if rod_side == "tank" and self.circuit is None else None
         self.power_names = LEG_POWERS + (("tank",) if self.tank else ())
         self.invariant_names = ("side_A",) if self.tank else LEG_INVARIANTS
         self.has_lag = bool(self.passive and options.valve_lag and p.valve.tau > 0)
+        self.has_spool = bool(self.circuit is not None and p.directional.tau > 0)
         names = ["pA", "pB"] + (["qc", "pa"] if self.passive else []) + \
-            (["u_eff"] if self.has_lag else [])
+            (["u_eff"] if self.has_lag else []) + (["spool"] if self.has_spool else [])
+        self.input_names: tuple[str, ...] = ("u",) if self.circuit is None else ("u", "udir")
+        self.output_names: tuple[str, ...] = LEG_OUTPUTS + \
+            (CIRCUIT_OUTPUTS if self.circuit is not None else ())
         self.state_names: tuple[str, ...] = tuple(names)
         self.state_scale = np.array([LEG_SCALE[n] for n in names])
         self.valve_law: ValveLaw = valve_law_from_params(p, options.valve, u_leak=options.u_leak)
@@ -189,7 +206,8 @@ class LegSubsystem:
             return (act.V_A0 + p.A_A * (act.y_s - y), act.V_B0 + p.A_B * (act.h - act.y_s + y))
         return float(p.V_A(0.0)), float(p.V_B(0.0))
 
-    def equations(self, y, v, xl, u, *, valve_dp: Callable | None = None) -> LegEquations:
+    def equations(self, y, v, xl, u, *, valve_dp: Callable | None = None,
+                  ports=None) -> LegEquations:
         """The leg's equations at displacement y, velocity v, leg state xl, command u.
 
         Parameters
@@ -203,6 +221,10 @@ class LegSubsystem:
         valve_dp : callable, optional
             ``q -> dp`` replacing the valve law (an ideal pressure-drop source, for
             the design model's virtual input); the spool state is then frozen.
+        ports : tuple, optional
+            With the directional valve: (udir, pS), the directional command (V) and
+            the supply pressure (Pa gauge); None: command 0 at the relief pressure
+            (for the force alone).
 
         Returns
         -------
@@ -213,7 +235,16 @@ class LegSubsystem:
         pA, pB = xl[0], xl[1]
         V_A, V_B = self.volumes(y)
         force_terms = (b * v, A_A * pA, -(A_B * pB))
-        force = force_terms[0] + force_terms[1] + force_terms[2]
+        if self.circuit is not None:
+            # the end stops at stroke 0 (pushing out) and h (pulling in)
+            act = p.actuator
+            pos = act.y_s - y
+            f_low = end_stop_force(-pos, v, k=act.k_stop, c=act.c_stop)
+            f_high = end_stop_force(pos - act.h, -v, k=act.k_stop, c=act.c_stop)
+            force_terms = force_terms + (f_low - f_high,)
+        force = force_terms[0]
+        for term in force_terms[1:]:
+            force = force + term
         if self.passive:
             qc, pa = xl[2], xl[3]
             u_valve = xl[4] if self.has_lag else u
@@ -234,6 +265,20 @@ class LegSubsystem:
             parts = [K * A_A * v / V_A, -K * A_B * v / V_B]
             qv = dp_v = P_valve = P_tube = ca.SX(0.0)
             Vo = pa = None
+        flows = None
+        if self.circuit is not None:
+            udir, pS = (0.0, p.supply.p_relief) if ports is None else ports
+            spool = xl[self.state_names.index("spool")] if self.has_spool else udir
+            flows = self.circuit.flows(spool, pA=pA, pB=pB, pS=pS)
+            q_int = p.actuator.C_int * (pA - pB)
+            into_A, into_B = flows.q_PA - q_int, q_int - flows.q_BT
+            if o.volumes == "varying":
+                # reference volumes in: the chamber's oil mass changes by exactly them
+                into_A, into_B = ca.exp(-pA / K) * into_A, ca.exp(-pB / K) * into_B
+            parts[0] = parts[0] + K * into_A / V_A
+            parts[1] = parts[1] + K * into_B / V_B
+            if self.has_spool:
+                parts.append((udir - spool) / p.directional.tau)
         pL = pA - (A_B / A_A) * pB
         power = [P_valve, P_tube, b * v * v]
         if self.tank is not None:
@@ -248,11 +293,15 @@ class LegSubsystem:
         else:
             side_A = V_A / K * pA - A_A * y + (Vo if self.passive else 0.0)
             side_B = V_B / K * pB + A_B * y
+        outputs = [pA, pB, pL, qv, dp_v, P_valve]
+        if flows is not None:
+            outputs += [flows.q_PA, flows.q_BT, flows.q_P, flows.q_T, force_terms[3]]
         return LegEquations(
             xdot=ca.vertcat(*parts), force=force, force_terms=force_terms,
-            outputs=ca.vertcat(pA, pB, pL, qv, dp_v, P_valve),
+            outputs=ca.vertcat(*outputs),
             power=ca.vertcat(*power),
-            invariants=side_A if self.tank is not None else ca.vertcat(side_A, side_B))
+            invariants=side_A if self.tank is not None else ca.vertcat(side_A, side_B),
+            flows=flows)
 
     # -- stored energy (NumPy, per sample) -----------------------------------------
     def oil_volume(self, pa) -> np.ndarray:
@@ -326,20 +375,26 @@ class LegSubsystem:
         """Leg states at rest under the axial static load W (N) and command u (V).
 
         p_B = p_B0 (locked rod side) or the tank pressure, p_A = (W + A_B p_B) / A_A, no
-        flow, gas at p_A, spool at u.
+        flow, gas at p_A, spool at u; the directional valve's spool centred.
         """
         p = self.params
-        pB = p.p_B0 if self.tank is None else self.tank.p_tank
+        if self.circuit is not None:
+            pB = p.p_B0 if self.circuit.centre == "locked" else self.circuit.p_tank
+        else:
+            pB = p.p_B0 if self.tank is None else self.tank.p_tank
         pA = (W + p.A_B * pB) / p.A_A
         x = [pA, pB]
         if self.passive:
             x += [0.0, pA]
         if self.has_lag:
             x.append(float(u))
+        if self.has_spool:
+            x.append(0.0)
         return x
 
 
 __all__ = [
+    "CIRCUIT_OUTPUTS",
     "LEG_INVARIANTS",
     "LEG_OUTPUTS",
     "LEG_OUTPUT_UNITS",

@@ -100,7 +100,12 @@ class ModelOptions:
     rod_side : {"locked", "tank"}
         Chamber B closed (Eq. 47 as printed, static p_B = p_B0) or open to the tank
         through the directional valve's centre land (:data:`hydraulics.leg.ROD_TANK`;
-        static p_B = the tank pressure, 0 gauge).
+        static p_B = the tank pressure, 0 gauge). With the directional valve, the
+        valve's centre: closed, or B -> T open.
+    directional : bool
+        The leg with its directional valve, load-holding check valve and end stops,
+        fed by a supply (``hydraulics.circuit``; docs/circuit.md); its inputs are
+        ``u`` (damping valve) and ``udir`` (directional command, V).
     """
 
     damper: str = "passive"
@@ -111,6 +116,7 @@ class ModelOptions:
     seat_band: float = 5e4
     u_leak: float = 1e-3
     rod_side: str = "locked"
+    directional: bool = False
 
     def __post_init__(self) -> None:
         for name, allowed in (("damper", DAMPERS), ("valve", VALVE_LAWS),

@@ -284,6 +284,16 @@ class Actuator:
         Viscous friction coefficient, N s/m (assumption).
     p_rating : float
         Working pressure of the cylinder, Pa (paper Sec. 2.3: 25 MPa).
+    C_int : float
+        Laminar leakage across the piston seal, A -> B, m^3/(s Pa) (assumption: 0.2
+        cm^3/min at 25 MPa). Modelled with the directional valve only: it is what a
+        locked leg drifts by, irrelevant over a shock window of seconds.
+    k_stop, c_stop : float
+        Stiffness (N/m) and damping (N s/m) of the end stops at stroke 0 and h,
+        unilateral (assumption: 1e8 N/m, 1e5 N s/m); with the directional valve only.
+    m_rod : float
+        Piston, rod and foot, kg (assumption: 15 kg): the mass ``leg move`` adds to
+        the load's W / g.
     """
 
     D: float = _p(0.05, "m", "paper Sec. 2.3")
@@ -294,6 +304,15 @@ class Actuator:
     V_B0: float = _p(1e-4, "m^3", "assumption: rod-side dead volume 0.1 L")
     b: float = _p(2000.0, "N s/m", "assumption: viscous friction")
     p_rating: float = _p(25e6, "Pa", "paper Sec. 2.3 (working pressure)")
+    C_int: float = _p(0.2e-6 / 60.0 / 25e6, "m^3/(s Pa)",
+                      "assumption: piston-seal leakage A -> B, 0.2 cm^3/min at 25 MPa "
+                      "(used with the directional valve)")
+    k_stop: float = _p(1e8, "N/m", "assumption: end-stop stiffness, 1 mm per 100 kN "
+                       "(used with the directional valve)")
+    c_stop: float = _p(1e5, "N s/m", "assumption: end-stop damping while in contact "
+                       "(used with the directional valve)")
+    m_rod: float = _p(15.0, "kg", "assumption: piston, rod and foot, moved with the "
+                      "load by 'leg move'")
 
     def __post_init__(self) -> None:
         _check_finite(self, "actuator")
@@ -311,6 +330,10 @@ class Actuator:
         _require(self.V_A0 > 0, f"actuator.V_A0 = {self.V_A0!r} m^3 must be > 0")
         _require(self.V_B0 > 0, f"actuator.V_B0 = {self.V_B0!r} m^3 must be > 0")
         _require(self.b >= 0, f"actuator.b = {self.b!r} N s/m must be >= 0")
+        _require(self.C_int >= 0, f"actuator.C_int = {self.C_int!r} m^3/(s Pa) must be >= 0")
+        _require(self.k_stop > 0, f"actuator.k_stop = {self.k_stop!r} N/m must be > 0")
+        _require(self.c_stop >= 0, f"actuator.c_stop = {self.c_stop!r} N s/m must be >= 0")
+        _require(self.m_rod > 0, f"actuator.m_rod = {self.m_rod!r} kg must be > 0")
         _require(
             0 < self.p_rating <= P_TRANSDUCER_MAX,
             f"actuator.p_rating = {self.p_rating!r} Pa must be in (0, {P_TRANSDUCER_MAX:g}]",
@@ -325,6 +348,166 @@ class Actuator:
     def A_B(self) -> float:
         """Rod-side (annulus) area pi (D^2 - d^2) / 4, m^2."""
         return math.pi * (self.D**2 - self.d**2) / 4.0
+
+
+@dataclass(frozen=True)
+class DirectionalValve:
+    """The leg's 4/3 proportional directional valve (paper Sec. 2: 4WRE type, 35 L/min).
+
+    Each land is an orifice q = K_v a dp / (dp^2 + dp_laminar^2)^(1/4) (turbulent
+    K_v a sqrt(dp) above dp_laminar), a = |u| / u_max the land's opening; P -> A and
+    B -> T open for u > 0 (extend), P -> B and A -> T for u < 0 (retract). Zero lap;
+    the centre is closed (``rod_side = "locked"``) or holds B -> T open
+    (``rod_side = "tank"``), with a laminar leakage on the B lands at any spool
+    position. docs/circuit.md.
+
+    Attributes
+    ----------
+    q_nom : float
+        Nominal flow of one land at ``dp_nom`` and full opening, m^3/s (paper Sec. 2:
+        35 L/min at 1 MPa; read as a datasheet gives it, 1 MPa across the valve, 0.5 MPa
+        per land in series).
+    dp_nom : float
+        Pressure drop per land at which ``q_nom`` is rated, Pa (0.5 MPa, the datasheet
+        reading above).
+    u_max : float
+        Command at full opening, V (paper Sec. 2: -10..+10 V).
+    tau : float
+        First-order spool lag, s (assumption: -3 dB at 10 Hz, a directly operated
+        valve of this size at full signal; datasheet-like).
+    dp_laminar : float
+        Laminar/turbulent transition of the land law, Pa (assumption: 0.02 MPa; the law
+        is 0.04 % below sqrt at dp_nom).
+    q_leak : float
+        Leakage of one B land at ``dp_leak``, m^3/s, laminar (assumption: 0.1 L/min at
+        10 MPa; P -> B and B -> T; the A side is behind the leak-free check valve).
+    dp_leak : float
+        Pressure drop at which ``q_leak`` is given, Pa (10 MPa).
+    ramp : float
+        The valve amplifier's command ramp, s for a change of u_max (assumption: 0.5 s;
+        0 = none). Without it a step to full command lets the supply line's stored oil
+        surge into chamber A and the load's mass overshoot the pump's speed.
+    """
+
+    q_nom: float = _p(35.0 / 60000.0, "m^3/s", "paper Sec. 2 (4WRE, 35 L/min at 1 MPa)")
+    dp_nom: float = _p(0.5e6, "Pa", "datasheet reading: 1 MPa across the valve = 0.5 MPa per land")
+    u_max: float = _p(10.0, "V", "paper Sec. 2 (command -10..+10 V)")
+    tau: float = _p(1.0 / (2.0 * math.pi * 10.0), "s",
+                    "assumption: first-order spool lag, -3 dB at 10 Hz")
+    dp_laminar: float = _p(2e4, "Pa", "assumption: laminar/turbulent transition of the land law")
+    q_leak: float = _p(0.1 / 60000.0, "m^3/s", "assumption: leakage of one B land, 0.1 L/min at dp_leak")
+    dp_leak: float = _p(10e6, "Pa", "assumption: pressure of the stated leakage")
+    ramp: float = _p(0.5, "s", "assumption: amplifier ramp, time for a change of u_max")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "directional")
+        for name, unit in (("q_nom", "m^3/s"), ("dp_nom", "Pa"), ("u_max", "V"),
+                           ("dp_laminar", "Pa"), ("dp_leak", "Pa")):
+            v = getattr(self, name)
+            _require(v > 0, f"directional.{name} = {v!r} {unit} must be > 0")
+        _require(self.tau >= 0, f"directional.tau = {self.tau!r} s must be >= 0")
+        _require(self.q_leak >= 0, f"directional.q_leak = {self.q_leak!r} m^3/s must be >= 0")
+        _require(self.ramp >= 0, f"directional.ramp = {self.ramp!r} s must be >= 0")
+
+    @property
+    def K_v(self) -> float:
+        """Land flow coefficient q_nom / sqrt(dp_nom) at full opening, m^3/(s Pa^0.5)."""
+        return self.q_nom / math.sqrt(self.dp_nom)
+
+    @property
+    def G_leak(self) -> float:
+        """Laminar leakage conductance of one B land, q_leak / dp_leak, m^3/(s Pa)."""
+        return self.q_leak / self.dp_leak
+
+
+@dataclass(frozen=True)
+class CheckValve:
+    """The pilot-operated check valve on chamber A (load holding, as on outriggers).
+
+    Free flow towards A above the cracking pressure; leak-free when closed; opened by
+    its pilot, connected to the B line, when phi p_B exceeds p_A - p_T + dp_crack (phi
+    the pilot ratio), fully over a further ``dp_open``: retracting, it meters the oil
+    out of A so that p_B stays up and the rod side is not sucked empty by the load.
+    Open, it is an orifice of ``q_nom`` at ``dp_nom`` in series with the directional
+    valve's land.
+
+    Attributes
+    ----------
+    dp_crack : float
+        Cracking pressure in the free direction, Pa (assumption: 0.2 MPa).
+    q_nom : float
+        Flow fully open at ``dp_nom``, m^3/s (assumption: 60 L/min, a size above the
+        directional valve).
+    dp_nom : float
+        Pa (assumption: 0.5 MPa).
+    pilot_ratio : float
+        Pilot piston area over seat area, - (assumption: 4, a common 1:4 valve).
+    dp_open : float
+        Pilot force excess, as seat pressure, from cracked to fully open, Pa
+        (assumption: 2 MPa).
+    """
+
+    dp_crack: float = _p(0.2e6, "Pa", "assumption: cracking pressure of the free direction")
+    q_nom: float = _p(60.0 / 60000.0, "m^3/s", "assumption: 60 L/min fully open at dp_nom")
+    dp_nom: float = _p(0.5e6, "Pa", "assumption: rating pressure drop")
+    pilot_ratio: float = _p(4.0, "-", "assumption: pilot area / seat area 4")
+    dp_open: float = _p(2e6, "Pa", "assumption: pilot excess from cracked to fully open")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "check")
+        _require(self.dp_crack >= 0, f"check.dp_crack = {self.dp_crack!r} Pa must be >= 0")
+        _require(self.q_nom > 0, f"check.q_nom = {self.q_nom!r} m^3/s must be > 0")
+        _require(self.dp_nom > 0, f"check.dp_nom = {self.dp_nom!r} Pa must be > 0")
+        _require(self.pilot_ratio > 0, f"check.pilot_ratio = {self.pilot_ratio!r} must be > 0")
+        _require(self.dp_open > 0, f"check.dp_open = {self.dp_open!r} Pa must be > 0")
+
+    @property
+    def K(self) -> float:
+        """Flow coefficient fully open, q_nom / sqrt(dp_nom), m^3/(s Pa^0.5)."""
+        return self.q_nom / math.sqrt(self.dp_nom)
+
+
+@dataclass(frozen=True)
+class Supply:
+    """The supply shared by the legs: a fixed pump, a relief valve, the tank.
+
+    Attributes
+    ----------
+    q_pump : float
+        Pump flow, m^3/s (assumption: 20 L/min, below the directional valve's 35 L/min
+        so that a leg at full command saturates it).
+    p_relief : float
+        Cracking pressure of the relief valve, Pa gauge (paper Sec. 2.3: 25 MPa working
+        pressure).
+    dp_override : float
+        Pressure rise above ``p_relief`` at which the relief valve passes the whole pump
+        flow, Pa (assumption: 1 MPa, a linear characteristic).
+    V_line : float
+        Oil volume of the pump line and hoses up to the valves, m^3 (assumption: 1 L).
+    p_tank : float
+        Tank pressure, Pa gauge (0: a vented tank, the return line's back pressure
+        neglected).
+    """
+
+    q_pump: float = _p(20.0 / 60000.0, "m^3/s", "assumption: pump flow 20 L/min")
+    p_relief: float = _p(25e6, "Pa gauge", "paper Sec. 2.3 (working pressure 25 MPa)")
+    dp_override: float = _p(1e6, "Pa", "assumption: relief pressure rise at full pump flow")
+    V_line: float = _p(1e-3, "m^3", "assumption: pump line and hoses, 1 L")
+    p_tank: float = _p(0.0, "Pa gauge", "assumption: vented tank")
+
+    def __post_init__(self) -> None:
+        _check_finite(self, "supply")
+        _require(self.q_pump > 0, f"supply.q_pump = {self.q_pump!r} m^3/s must be > 0")
+        _require(
+            0 < self.p_relief <= P_TRANSDUCER_MAX,
+            f"supply.p_relief = {self.p_relief!r} Pa must be in (0, {P_TRANSDUCER_MAX:g}] "
+            "(transducer range)",
+        )
+        _require(self.dp_override > 0,
+                 f"supply.dp_override = {self.dp_override!r} Pa must be > 0")
+        _require(self.V_line > 0, f"supply.V_line = {self.V_line!r} m^3 must be > 0")
+        _require(0 <= self.p_tank < self.p_relief,
+                 f"supply.p_tank = {self.p_tank!r} Pa must be in [0, p_relief)")
 
 
 @dataclass(frozen=True)
@@ -363,6 +546,9 @@ SECTIONS: dict[str, type] = {
     "valve": DampingValve,
     "actuator": Actuator,
     "load": MechLoad,
+    "directional": DirectionalValve,
+    "check": CheckValve,
+    "supply": Supply,
 }
 
 OPERATING_META = {
@@ -386,6 +572,9 @@ class HSDParams:
     ----------
     oil, tube, accumulator, valve, actuator, load
         The component parameter sets.
+    directional, check, supply
+        The leg circuit's directional valve, load-holding check valve and the shared
+        supply (used by plants built with ``ModelOptions(directional=True)``).
     p_B0 : float
         Static rod-side pressure, Pa gauge (assumption: 9.5 MPa, chosen so that the
         static piston-side pressure p_A0 = (W + A_B p_B0) / A_A is about 10 % above the
@@ -403,6 +592,9 @@ class HSDParams:
     valve: DampingValve = field(default_factory=DampingValve)
     actuator: Actuator = field(default_factory=Actuator)
     load: MechLoad = field(default_factory=MechLoad)
+    directional: DirectionalValve = field(default_factory=DirectionalValve)
+    check: CheckValve = field(default_factory=CheckValve)
+    supply: Supply = field(default_factory=Supply)
     p_B0: float = field(default=9.5e6, metadata=OPERATING_META["p_B0"])
 
     def __post_init__(self) -> None:
@@ -788,9 +980,12 @@ __all__ = [
     "SECTIONS",
     "Accumulator",
     "Actuator",
+    "CheckValve",
     "DampingValve",
+    "DirectionalValve",
     "HSDParams",
     "MechLoad",
     "Oil",
+    "Supply",
     "Tube",
 ]

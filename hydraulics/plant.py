@@ -18,13 +18,15 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from hydraulics.leg import LEG_OUTPUT_UNITS, LEG_OUTPUTS, LegSubsystem
+from hydraulics.circuit import SupplyNode
+from hydraulics.leg import LEG_OUTPUT_UNITS, LegSubsystem
 from rbs_hsd.errors import ModelError, ParameterError
 
 #: Units of the states a plant can have.
 STATE_UNITS = {"y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge", "qc": "m^3/s",
                "pa": "Pa gauge", "u_eff": "V", "z": "m", "roll": "rad", "pitch": "rad",
-               "vz": "m/s", "wroll": "rad/s", "wpitch": "rad/s", "w": "m", "wd": "m/s"}
+               "vz": "m/s", "wroll": "rad/s", "wpitch": "rad/s", "w": "m", "wd": "m/s",
+               "spool": "V", "pS": "Pa gauge"}
 _CHAMBERS = ("A (piston side)", "B (rod side)")
 
 
@@ -44,8 +46,9 @@ class Plant:
     state_scale : ndarray (nx,)
         Engineering scale of each state in SI; the integrators iterate on x / scale.
     input_names : tuple of str
-        One per leg: ``u`` (valve command, V) or ``dp_v`` (ideal drop source, Pa),
-        prefixed with several legs.
+        Per leg: ``u`` (valve command, V) or ``dp_v`` (ideal drop source, Pa), and
+        ``udir`` (directional command, V) with the directional valve; prefixed with
+        several legs.
     load_names : tuple of str
         External loads (``F_L``, N, for the moving mass).
     output_names : tuple of str
@@ -110,7 +113,7 @@ class Plant:
 
     @property
     def nu(self) -> int:
-        """Number of inputs (one per leg)."""
+        """Number of inputs (one per leg; two with the directional valve)."""
         return len(self.input_names)
 
     @property
@@ -189,7 +192,8 @@ def _prefix(names, i: int, n: int) -> list[str]:
     return list(names) if n == 1 else [f"leg{i + 1}.{s}" for s in names]
 
 
-def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
+def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None,
+                      supply: SupplyNode | None = None):
     """xdot, outputs, power and invariants of a load on its legs, as CasADi SX.
 
     Parameters
@@ -197,7 +201,10 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
     load : mechanical load
     legs : sequence of LegSubsystem
     x, u, F : casadi.SX
-        State (nx), inputs (one per leg), loads.
+        State (nx: the body's, each leg's, then the supply's), inputs (each leg's
+        ``input_names`` in turn), loads.
+    supply : SupplyNode, optional
+        The supply the legs' directional valves draw from (its state last in x).
     drop_source : float, optional
         None: the inputs are valve commands (V). A resistance R (Pa s/m^3): each valve
         is replaced by R q + dp_in, the inputs dp_in are pressure drops (Pa; the spool,
@@ -214,22 +221,34 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None):
     if len(kin) != len(legs):
         raise ModelError(f"the load carries {len(kin)} legs, {len(legs)} given")
     k = nb
+    j = 0
+    pS = x[x.shape[0] - 1] if supply is not None else None
     forces, leg_dot, outs, powers, invs = [], [], [], [], []
-    for i, (leg, (y, v)) in enumerate(zip(legs, kin, strict=True)):
+    drawn = 0.0
+    for leg, (y, v) in zip(legs, kin, strict=True):
         xl = x[k:k + leg.nx]
         k += leg.nx
+        ui = u[j]
+        ports = (u[j + 1], pS) if leg.circuit is not None else None
+        j += len(leg.input_names)
         if drop_source is None:
-            eq = leg.equations(y, v, xl, u[i])
+            eq = leg.equations(y, v, xl, ui, ports=ports)
         elif drop_source == 0.0:
-            eq = leg.equations(y, v, xl, u[i], valve_dp=lambda q, i=i: u[i])
+            eq = leg.equations(y, v, xl, ui, valve_dp=lambda q, ui=ui: ui, ports=ports)
         else:
-            eq = leg.equations(y, v, xl, u[i],
-                               valve_dp=lambda q, i=i: drop_source * q + u[i])
+            eq = leg.equations(y, v, xl, ui, valve_dp=lambda q, ui=ui: drop_source * q + ui,
+                               ports=ports)
+        if eq.flows is not None:
+            drawn = drawn + eq.flows.q_P
         forces.append(eq.force_terms)
         leg_dot.append(eq.xdot)
         outs.append(eq.outputs)
         powers.append(eq.power)
         invs.append(eq.invariants)
+    if supply is not None:
+        leg_dot.append(supply.derivative(pS, drawn))
+        outs.append(ca.vertcat(pS, supply.relief_flow(pS)))
+        invs.append(supply.oil(pS))
     xdot = ca.vertcat(load.dynamics(xb, forces, F), *leg_dot)
     # a load may dissipate too (contact damping): its terms follow the input power
     body_loss = [load.dissipated_power(xb, F)] if getattr(load, "power_names", ()) else []
@@ -253,7 +272,8 @@ def _leg_motion(load, x, nx) -> ca.Function:
     return ca.Function("leg_motion", [x], [out], ["x"], ["yv"])
 
 
-def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
+def assemble_plant(load, legs, *, drop_source: float | None = None,
+                   supply: SupplyNode | None = None) -> Plant:
     """Join a mechanical load and its legs into one :class:`Plant`.
 
     Parameters
@@ -266,6 +286,11 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
     drop_source : float, optional
         None: the inputs are the valve commands (V). A resistance R (Pa s/m^3): each
         valve is replaced by R q + dp_in and the inputs are dp_in (Pa).
+    supply : SupplyNode, optional
+        The shared supply of legs built with their directional valve
+        (``ModelOptions(directional=True)``): its state ``pS`` follows the legs', its
+        outputs ``pS, q_relief`` the legs', its oil the legs' invariants; each such
+        leg has the inputs ``u, udir``.
 
     Returns
     -------
@@ -274,6 +299,10 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
     legs = tuple(legs)
     if not legs or not all(isinstance(g, LegSubsystem) for g in legs):
         raise ParameterError("a plant needs one or more LegSubsystem legs")
+    with_circuit = [g.circuit is not None for g in legs]
+    if any(with_circuit) != (supply is not None) or (any(with_circuit) and not all(with_circuit)):
+        raise ParameterError("legs with a directional valve need a supply, and a supply "
+                             "needs every leg with its directional valve")
     n = len(legs)
     names = list(load.state_names)
     scale = [np.asarray(load.state_scale, dtype=float)]
@@ -286,17 +315,24 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
             [f"leg {i + 1} {c}" for c in _CHAMBERS]
         names += _prefix(leg.state_names, i, n)
         scale.append(leg.state_scale)
-        outs += _prefix(LEG_OUTPUTS, i, n)
+        outs += _prefix(leg.output_names, i, n)
         powers += _prefix(leg.power_names, i, n)
         invs += _prefix(leg.invariant_names, i, n)
-        inputs += _prefix(("u",) if drop_source is None else ("dp_v",), i, n)
+        inputs += _prefix(("u" if drop_source is None else "dp_v",) + leg.input_names[1:], i, n)
+    n_legs_states = len(names)
+    if supply is not None:
+        names += list(supply.state_names)
+        scale.append(supply.state_scale)
+        outs += list(supply.output_names)
+        invs.append("supply_oil")
     nx = len(names)
     starts = np.cumsum([len(load.state_names)] + [g.nx for g in legs])
     slices = tuple(slice(int(a), int(a) + g.nx) for a, g in zip(starts[:-1], legs, strict=True))
     x = ca.SX.sym("x", nx)
-    u = ca.SX.sym("u", n)
+    u = ca.SX.sym("u", len(inputs))
     F = ca.SX.sym("F_L", len(load.load_names))
-    xdot, y, P, c = plant_expressions(load, legs, x, u, F, drop_source=drop_source)
+    xdot, y, P, c = plant_expressions(load, legs, x, u, F, drop_source=drop_source,
+                                      supply=supply)
     ins, in_names = [x, u, F], ["x", "u", "F_L"]
 
     def fun(name, expr, out):
@@ -316,7 +352,8 @@ def assemble_plant(load, legs, *, drop_source: float | None = None) -> Plant:
         leg_slices=slices, pressure_index=tuple(pidx),
         chamber_names=tuple(chambers), leg_forces=_leg_forces(load, legs, x),
         elimination_order=None if n == 1 else tuple(
-            list(range(len(load.state_names), nx)) + list(range(len(load.state_names)))))
+            list(range(len(load.state_names), n_legs_states))
+            + list(range(len(load.state_names))) + list(range(n_legs_states, nx))))
 
 
 __all__ = ["STATE_UNITS", "Plant", "assemble_plant", "plant_expressions"]

@@ -35,6 +35,7 @@ class _NumPyOps:
     sqrt = staticmethod(np.sqrt)
     fabs = staticmethod(np.abs)
     fmax = staticmethod(np.maximum)
+    fmin = staticmethod(np.minimum)
     where = staticmethod(np.where)
 
 
@@ -42,6 +43,7 @@ class _CasADiOps:
     sqrt = staticmethod(ca.sqrt)
     fabs = staticmethod(ca.fabs)
     fmax = staticmethod(ca.fmax)
+    fmin = staticmethod(ca.fmin)
     where = staticmethod(ca.if_else)
 
 

@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "frequency": ("rbs_hsd.commands.frequency", "HAC impedance and damping index D(omega)"),
     "simulate": ("rbs_hsd.commands.simulate", "nonlinear actuator + damper time simulation"),
     "platform": ("rbs_hsd.commands.platform", "rigid platform on four coupled legs (simulate, modes)"),
+    "leg": ("rbs_hsd.commands.leg", "one leg with its directional valve and supply (move)"),
     "control": ("rbs_hsd.commands.control", "controllers compared on one cost; the bound"),
     "lqg": ("rbs_hsd.commands.lqg", "LQG design, closed-loop simulation, comparison"),
     "sweep": ("rbs_hsd.commands.sweep", "parameter sweeps and sensitivity"),

@@ -1,0 +1,335 @@
+"""Moving one leg with its directional valve: at a fixed command, or to a target stroke.
+
+The plant is :func:`hydraulics.circuit_plant.build_circuit_plant` (the leg, its 4/3
+valve, the load-holding check valve, the end stops and the supply, carrying the load's
+mass). The run starts at rest (:func:`hydraulics.circuit_plant.circuit_rest_state`) and
+steps the SDIRK3 interval function one output step at a time, so that the stroke
+controller can act on each sample; a step whose Newton iteration does not converge is
+redone with 4 and then 16 times the substeps.
+
+Stroke controller (``target_stroke``): a proportional position loop, the command
+udir = clip(gain (target - ys), -u_max, u_max), locked (udir = 0 from then on) when the
+error is within the tolerance. The leg is an integrator (speed ~ command), so the
+proportional loop has no steady error; the gain keeps the loop's crossover (gain x
+speed per volt, ~6 rad/s) far below the oil-column resonance (~110 rad/s).
+
+The damping valve while the leg moves is an option: ``"closed"`` (default: the
+accumulator keeps the pressure it had) or ``"open"`` at ``u_open``. Closed, the valve is
+opened ``open_delay`` after the lock; the accumulator then settles with chamber A and
+the leg moves by :attr:`LegMoveResult.damper_jump_m` (reported, not hidden).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from hydraulics.circuit_plant import build_circuit_plant, circuit_rest_state
+from hydraulics.integrator import interval_function
+from hydraulics.model import ModelOptions
+from hydraulics.params import HSDParams
+from hydraulics.simulate import NEWTON_TOL, CavitationError, check_cavitation
+from rbs_hsd.constants import GRAVITY
+from rbs_hsd.errors import LimitError, ParameterError, SolverError
+
+#: Columns of a leg-move table and their units.
+MOVE_COLUMNS = ("t", "ys", "vs", "pA", "pB", "pS", "udir", "q_PA", "q_BT")
+MOVE_UNITS = {"t": "s", "ys": "m (stroke from fully retracted)",
+              "vs": "m/s (d ys/dt, positive extending)", "pA": "Pa gauge", "pB": "Pa gauge",
+              "pS": "Pa gauge (supply)", "udir": "V (directional command)",
+              "q_PA": "m^3/s (into chamber A; negative A -> T)",
+              "q_BT": "m^3/s (out of chamber B; negative P -> B)"}
+DAMPER_WHILE_MOVING = ("closed", "open")
+
+
+@dataclass(frozen=True)
+class StrokeController:
+    """Proportional stroke loop with a lock (module docstring).
+
+    Attributes
+    ----------
+    gain : float
+        V per m of stroke error (50: full command beyond 0.2 m).
+    tolerance : float
+        Error within which the leg is locked, m (0.5 mm).
+    retract_limit : float
+        Largest retracting command, V (2 V). Retracting, the load overruns: the
+        A -> T land meters the oil out and the pump must fill chamber B; beyond what
+        the pump fills, p_B falls, the pilot-operated check valve closes late and the
+        rod side cavitates (measured at 7.5 kN: -2 V runs pump-limited at 0.245 m/s,
+        -4 V cavitates chamber B within 0.3 s; a counterbalance valve would meter it).
+    """
+
+    gain: float = 50.0
+    tolerance: float = 0.5e-3
+    retract_limit: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.gain) and self.gain > 0):
+            raise ParameterError(f"stroke controller gain = {self.gain!r} V/m must be > 0")
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise ParameterError(f"stroke tolerance = {self.tolerance!r} m must be > 0")
+        if not (math.isfinite(self.retract_limit) and self.retract_limit > 0):
+            raise ParameterError(f"retract limit = {self.retract_limit!r} V must be > 0")
+
+    def command(self, *, ys: float, target: float, u_max: float) -> float:
+        """Directional command, V, at the stroke ys (m) for the target (m)."""
+        return float(np.clip(self.gain * (target - ys), -min(self.retract_limit, u_max),
+                             u_max))
+
+
+@dataclass(frozen=True)
+class LegMoveResult:
+    """A leg-move run.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        :data:`MOVE_COLUMNS` (units :data:`MOVE_UNITS`).
+    t_lock_s : float or None
+        When the stroke controller locked the leg, s (None: no target or not reached).
+    damper_open_s : float or None
+        When the damping valve was opened after the lock, s.
+    damper_jump_m : float or None
+        Stroke change from opening the damping valve to the end of the run, m.
+    metrics : dict
+        Scalars of the run (SI; :func:`move_leg`).
+    settings : dict
+        What was asked (command or target, start stroke, load, mass, damper option).
+    """
+
+    table: pd.DataFrame
+    t_lock_s: float | None
+    damper_open_s: float | None
+    damper_jump_m: float | None
+    metrics: dict
+    settings: dict = field(default_factory=dict)
+
+
+class _LazySteps:
+    """Steps of dt as 1, 4 and 16 intervals of dt/r, each interval function built when first used.
+
+    A finer level calls one interval function r times (the same size to build as the
+    first), not one function of r x the substeps.
+    """
+
+    REFINE = (1, 4, 16)
+
+    def __init__(self, plant, *, dt: float, compile: bool) -> None:
+        self.plant, self.dt, self.compile = plant, dt, compile
+        self.built: dict[int, object] = {}
+
+    def __len__(self) -> int:
+        return len(self.REFINE)
+
+    def _function(self, level: int):
+        if level not in self.built:
+            r = self.REFINE[level]
+            f = interval_function(self.plant, dt=self.dt / r, substeps=2, newton=3,
+                                  full_newton=True)
+            if self.compile and level == 0:
+                from hydraulics.integrator import compiled
+
+                f = compiled(f)
+            self.built[level] = f
+        return self.built[level]
+
+    def __iter__(self):
+        for level, r in enumerate(self.REFINE):
+            f = self._function(level)
+
+            def step(x, u, F0, F1, f=f, r=r):
+                worst = 0.0
+                for _ in range(r):
+                    x, corr = f(x, u, F0, F1)
+                    worst = max(worst, float(corr))
+                return x, worst
+
+            yield step
+
+
+def check_move(*, params: HSDParams, command: float | None, target_stroke: float | None,
+               start_stroke: float, load: float, t_end: float, dt: float) -> None:
+    """Raise a one-line error for a move that cannot be run (before any work).
+
+    Checks: exactly one of command and target; the command within +-u_max; strokes
+    within 0..h; the load finite and >= 0 and within what the relief valve can hold
+    (p_relief A_A); t_end and dt positive.
+    """
+    dv, act, sup = params.directional, params.actuator, params.supply
+    if (command is None) == (target_stroke is None):
+        raise ParameterError("give either a directional command or a target stroke")
+    if command is not None and not (math.isfinite(command) and abs(command) <= dv.u_max):
+        raise LimitError(f"directional command {command!r} V is outside "
+                         f"-{dv.u_max:g}..{dv.u_max:g} V")
+    for label, s in (("start stroke", start_stroke), ("target stroke", target_stroke)):
+        if s is not None and not (math.isfinite(s) and 0.0 <= s <= act.h):
+            raise LimitError(f"{label} {s!r} m is outside the stroke 0..{act.h:g} m")
+    if not (math.isfinite(load) and load >= 0):
+        raise LimitError(f"load {load!r} N must be finite and >= 0 (axial compression)")
+    hold = sup.p_relief * params.A_A
+    if load >= hold:
+        raise LimitError(f"relief pressure {sup.p_relief / 1e6:g} MPa cannot hold the load "
+                         f"{load:g} N: p_relief A_A = {sup.p_relief / 1e6:g} MPa x "
+                         f"{params.A_A:.6g} m^2 = {hold:.6g} N")
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end {t_end!r} s must be > 0")
+    if not (math.isfinite(dt) and 0 < dt <= t_end):
+        raise ParameterError(f"dt {dt!r} s must be in (0, t_end]")
+
+
+def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = None,
+             command: float | None = None, target_stroke: float | None = None,
+             start_stroke: float = 0.0, load: float | None = None, t_end: float = 10.0,
+             dt: float = 1e-3, damper: str = "closed", u_open: float = 5.0,
+             open_delay: float = 0.2, controller: StrokeController | None = None,
+             compile: bool = False) -> LegMoveResult:
+    """Run one leg with its directional valve from rest.
+
+    Parameters
+    ----------
+    params : HSDParams, optional
+        Leg, circuit and supply parameters (defaults).
+    options : ModelOptions, optional
+        Model options; ``rod_side`` sets the valve's centre ("locked": closed,
+        "tank": B -> T open).
+    command : float, optional
+        Directional command held over the run, V (-u_max..u_max; > 0 extends).
+    target_stroke : float, optional
+        Stroke to reach with :class:`StrokeController`, m (0..h).
+    start_stroke : float
+        Stroke at t = 0, m from fully retracted.
+    load : float, optional
+        Axial compression load on the piston, N (default ``params.load.W``); the moved
+        mass is load / g + ``actuator.m_rod``.
+    t_end, dt : float
+        Duration and output step, s.
+    damper : {"closed", "open"}
+        Damping valve while the leg moves (module docstring).
+    u_open : float
+        Damping-valve command when open, V.
+    open_delay : float
+        Time from the lock to opening a closed damping valve, s.
+    controller : StrokeController, optional
+    compile : bool
+        Compile the interval function to C (cached).
+
+    Returns
+    -------
+    LegMoveResult
+        ``metrics``: final_stroke_m, max_speed_m_s (extending), min_speed_m_s,
+        peak_pA_Pa, peak_pB_Pa, peak_pS_Pa, min_pS_Pa, pump_saturated_s (time with the
+        relief valve passing < 1 % of the pump flow), max_stop_force_N,
+        max_newton_correction, refined_steps; with a target also stroke_error_m.
+
+    Raises
+    ------
+    ParameterError, LimitError
+        Bad input (:func:`check_move`, the damper option, u_open).
+    SolverError
+        A step that does not converge at 16 x the substeps.
+    CavitationError
+        A chamber below the oil's cavitation pressure.
+    """
+    params = HSDParams() if params is None else params
+    options = ModelOptions() if options is None else options
+    load = params.load.W if load is None else float(load)
+    check_move(params=params, command=command, target_stroke=target_stroke,
+               start_stroke=start_stroke, load=load, t_end=t_end, dt=dt)
+    if damper not in DAMPER_WHILE_MOVING:
+        raise ParameterError(f"damper while moving {damper!r} is not one of {DAMPER_WHILE_MOVING}")
+    params.check_u(u_open)
+    controller = StrokeController() if controller is None else controller
+    p = params.replace(**{"actuator.y_s": float(start_stroke)})
+    mass = load / GRAVITY + p.actuator.m_rod
+    plant = build_circuit_plant(p, options, mass=mass)
+    x = circuit_rest_state(plant, W=load)
+    steps = _LazySteps(plant, dt=dt, compile=compile)
+    n = int(round(t_end / dt))
+    t = np.arange(n + 1) * dt
+    X = np.empty((n + 1, plant.nx))
+    U = np.zeros((n + 1, plant.nu))
+    X[0] = x
+    u_max = p.directional.u_max
+    ramp = p.directional.ramp
+    y_s = p.actuator.y_s
+    u_damp = u_open if damper == "open" else 0.0
+    t_lock = t_open = None
+    worst, refined = 0.0, 0
+    for k in range(n):
+        ys = y_s - x[0]
+        if target_stroke is None:
+            udir = float(command)
+        elif t_lock is None and abs(target_stroke - ys) <= controller.tolerance:
+            t_lock, udir = float(t[k]), 0.0
+        else:
+            udir = 0.0 if t_lock is not None else controller.command(
+                ys=ys, target=target_stroke, u_max=u_max)
+        if damper == "closed" and t_lock is not None and t_open is None \
+                and t[k] >= t_lock + open_delay - 1e-12:
+            t_open, u_damp = float(t[k]), float(u_open)
+        # the valve amplifier's ramp: the command moves at most u_max per ramp time
+        # (a lock closes the valve at once: the amplifier's stop, not a ramped command)
+        step = u_max * dt / ramp if ramp > 0 else np.inf
+        if t_lock is None:
+            prev = U[k - 1, 1] if k else 0.0
+            udir = float(np.clip(udir, prev - step, prev + step))
+        U[k] = (u_damp, udir)
+        for level, f in enumerate(steps):
+            x1, corr = f(x, U[k], load, load)
+            x1 = np.asarray(x1, dtype=float).ravel()
+            corr = float(corr)
+            if np.isfinite(x1).all() and corr <= NEWTON_TOL:
+                break
+            if level == len(steps) - 1:
+                raise SolverError(f"leg move: the step at t = {t[k]:.4f} s did not converge "
+                                  f"(Newton correction {corr:.3g} at 16 x the substeps)")
+        refined += level > 0
+        worst = max(worst, corr)
+        x = x1
+        X[k + 1] = x
+    U[n] = U[n - 1]
+    try:
+        check_cavitation(plant, t, X)
+    except CavitationError as exc:
+        hint = ("; retracting, the load overran what the pump fills (use a smaller "
+                "retracting command)" if "chamber B" in str(exc) and (U[:, 1] < 0).any()
+                else "")
+        raise CavitationError(str(exc).split(" (the model")[0] + hint) from None
+    out = np.asarray(plant.outputs.map(n + 1)(X.T, U.T, np.full((1, n + 1), load)),
+                     dtype=float).T
+    col = {name: out[:, i] for i, name in enumerate(plant.output_names)}
+    ys = y_s - X[:, 0]
+    table = pd.DataFrame({"t": t, "ys": ys, "vs": -X[:, 1], "pA": col["pA"], "pB": col["pB"],
+                          "pS": col["pS"], "udir": U[:, 1], "q_PA": col["q_PA"],
+                          "q_BT": col["q_BT"]})
+    q_pump = p.supply.q_pump
+    saturated = col["q_relief"] < 0.01 * q_pump
+    metrics = {
+        "final_stroke_m": float(ys[-1]), "max_speed_m_s": float(table["vs"].max()),
+        "min_speed_m_s": float(table["vs"].min()), "peak_pA_Pa": float(col["pA"].max()),
+        "peak_pB_Pa": float(col["pB"].max()), "peak_pS_Pa": float(col["pS"].max()),
+        "min_pS_Pa": float(col["pS"].min()), "pump_saturated_s": float(saturated[:-1].sum() * dt),
+        "max_stop_force_N": float(np.abs(col["F_stop"]).max()),
+        "max_newton_correction": worst, "refined_steps": int(refined),
+    }
+    if target_stroke is not None:
+        metrics["stroke_error_m"] = float(ys[-1] - target_stroke)
+    jump = None
+    if t_open is not None:
+        jump = float(ys[-1] - ys[int(round(t_open / dt))])
+    settings = {"command_V": command, "target_stroke_m": target_stroke,
+                "start_stroke_m": float(start_stroke), "load_N": load, "mass_kg": mass,
+                "t_end_s": float(t_end), "dt_s": float(dt), "damper_while_moving": damper,
+                "u_open_V": float(u_open), "open_delay_s": float(open_delay),
+                "rod_side": options.rod_side, "controller_gain_V_m": controller.gain,
+                "controller_tolerance_m": controller.tolerance}
+    return LegMoveResult(table=table, t_lock_s=t_lock, damper_open_s=t_open,
+                         damper_jump_m=jump, metrics=metrics, settings=settings)
+
+
+__all__ = ["DAMPER_WHILE_MOVING", "MOVE_COLUMNS", "MOVE_UNITS", "LegMoveResult",
+           "StrokeController", "check_move", "move_leg"]
