@@ -99,6 +99,10 @@ class LegMoveResult:
         Scalars of the run (SI; :func:`move_leg`).
     settings : dict
         What was asked (command or target, start stroke, load, mass, damper option).
+    plant : Plant
+        The circuit plant that ran (``actuator.y_s`` = the start stroke).
+    x, u, outputs : ndarray (N, nx), (N, nu), (N, n_out)
+        Its states, inputs (damping valve, directional command; V) and outputs, SI.
     """
 
     table: pd.DataFrame
@@ -107,6 +111,10 @@ class LegMoveResult:
     damper_jump_m: float | None
     metrics: dict
     settings: dict = field(default_factory=dict)
+    plant: object = None
+    x: np.ndarray | None = None
+    u: np.ndarray | None = None
+    outputs: np.ndarray | None = None
 
 
 class _LazySteps:
@@ -328,7 +336,8 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
                 "rod_side": options.rod_side, "controller_gain_V_m": controller.gain,
                 "controller_tolerance_m": controller.tolerance}
     return LegMoveResult(table=table, t_lock_s=t_lock, damper_open_s=t_open,
-                         damper_jump_m=jump, metrics=metrics, settings=settings)
+                         damper_jump_m=jump, metrics=metrics, settings=settings, plant=plant,
+                         x=X, u=U, outputs=out)
 
 
 __all__ = ["DAMPER_WHILE_MOVING", "MOVE_COLUMNS", "MOVE_UNITS", "LegMoveResult",
