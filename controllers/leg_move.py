@@ -303,9 +303,13 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     try:
         check_cavitation(plant, t, X)
     except CavitationError as exc:
-        hint = ("; retracting, the load overran what the pump fills (use a smaller "
-                "retracting command)" if "chamber B" in str(exc) and (U[:, 1] < 0).any()
-                else "")
+        if "chamber B" in str(exc) and (U[:, 1] < 0).any():
+            hint = ("; retracting, the load overran what the pump fills (use a smaller "
+                    "retracting command)")
+        else:
+            hint = ("; the load ran ahead of its oil: stored pressure (a charged accumulator, "
+                    "a trapped chamber, a vented rod side) accelerated it beyond what the "
+                    "circuit feeds (docs/circuit.md §6)")
         raise CavitationError(str(exc).split(" (the model")[0] + hint) from None
     out = np.asarray(plant.outputs.map(n + 1)(X.T, U.T, np.full((1, n + 1), load)),
                      dtype=float).T

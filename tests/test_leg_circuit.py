@@ -245,3 +245,77 @@ def test_leg_move_bad_pump_flow_in_the_parameter_file(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "supply.q_pump" in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+# -- two legs on one supply --------------------------------------------------------------
+
+class _TwoMasses:
+    """Two independent masses, each on its own leg: the legs share nothing but the supply."""
+
+    state_names = ("y1", "v1", "y2", "v2")
+    load_names = ("F1", "F2")
+    state_scale = np.array([1e-3, 1e-2, 1e-3, 1e-2])
+
+    def __init__(self, m1, m2):
+        self.m = (m1, m2)
+
+    def leg_kinematics(self, x):
+        return [(x[0], x[1]), (x[2], x[3])]
+
+    def dynamics(self, x, leg_forces, F):
+        import casadi as ca
+
+        out = []
+        for i in range(2):
+            acc = F[i]
+            for term in leg_forces[i]:
+                acc = acc - term
+            out += [x[2 * i + 1], acc / self.m[i]]
+        return ca.vertcat(*out)
+
+    def input_power(self, x, F):
+        return F[0] * x[1] + F[1] * x[3]
+
+    def rest_state(self):
+        return [0.0] * 4
+
+
+def test_two_legs_share_the_pump_by_their_loads():
+    """Both legs at 2 V, 4 and 8 kN: the lighter leg takes more of the saturated pump's
+    flow; the split solves sum of the land flows = pump flow at one supply pressure."""
+    from hydraulics.circuit import SupplyNode
+    from hydraulics.integrator import interval_function
+    from hydraulics.leg import LegSubsystem
+    from hydraulics.plant import assemble_plant
+
+    loads = (4000.0, 8000.0)
+    p = P.replace(**{"actuator.y_s": 0.3})
+    opts = ModelOptions(rod_side="tank", directional=True)
+    legs = [LegSubsystem(p, opts) for _ in loads]
+    plant = assemble_plant(_TwoMasses(*(w / 9.81 for w in loads)), legs, supply=SupplyNode(p))
+    assert plant.input_names == ("leg1.u", "leg1.udir", "leg2.u", "leg2.udir")
+    x = plant.rest_state(W=loads, u=0.0).tolist() + [SupplyNode(p).rest_pressure()]
+    x = np.array(x)
+    f = interval_function(plant, dt=1e-3, substeps=2, newton=3, full_newton=True)
+    u = [0.0, 2.0, 0.0, 2.0]
+    for _ in range(1200):
+        x, corr = f(x, u, loads, loads)
+        assert float(corr) < 1e-3
+    x = np.asarray(x).ravel()
+    v = -x[[1, 3]]
+    names = plant.state_names
+    pA = x[[names.index("leg1.pA"), names.index("leg2.pA")]]
+    pB = x[[names.index("leg1.pB"), names.index("leg2.pB")]]
+    pS = x[-1]
+    # by hand, at the simulated pressures: each leg's land + check flow and its speed
+    K_eq = series(K_V * 0.2, K_C)
+    q = [orifice(K_eq, pS - pA[i] - CV.dp_crack) for i in range(2)]
+    for i in range(2):
+        assert v[i] == pytest.approx(math.exp(-pA[i] / K_OIL) * q[i] / A_A, rel=2e-3)
+        assert pA[i] == pytest.approx((loads[i] + A_B * pB[i] + P.actuator.b * v[i]) / A_A,
+                                      rel=1e-3)
+    # the pump's flow is shared: relief shut, both draws add up to it
+    leak = sum(G_LEAK * (pS - b) for b in pB)
+    assert relief(pS) < 1e-3 * SUP.q_pump
+    assert q[0] + q[1] == pytest.approx(SUP.q_pump - leak, rel=2e-3)
+    assert v[0] > 1.3 * v[1] > 0

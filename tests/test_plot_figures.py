@@ -135,11 +135,21 @@ def sweep_frame():
                          "peak_pA": 1e7 + 100 * force})
 
 
+def leg_move_frame(n=200):
+    """A leg extending 0.3 m at 0.15 m/s, then locked."""
+    t = np.arange(n) * 0.01
+    vs = np.where(t < 1.5, 0.15, 0.0)
+    return pd.DataFrame({"t": t, "ys": 0.1 + np.cumsum(vs) * 0.01, "vs": vs,
+                         "pA": 4e6 + 0 * t, "pB": 1e5 + 0 * t, "pS": np.where(t < 1.5, 5e6, 26e6),
+                         "udir": np.where(t < 1.5, 10.0, 0.0), "q_PA": vs * 1.96e-3,
+                         "q_BT": vs * 1.35e-3})
+
+
 FRAMES = {
     "trajectory": trajectory_frame, "basewrench": basewrench_frame,
     "legloads": legloads_frame, "profile": profile_frame, "frequency": frequency_frame,
     "simulation": simulation_frame, "lqg_run": lambda: simulation_frame(lqg=True),
-    "compare": compare_frame, "sweep": sweep_frame,
+    "compare": compare_frame, "sweep": sweep_frame, "leg_move": leg_move_frame,
 }
 
 # Axes and lines each figure must have for the frames above, and the default size
@@ -147,10 +157,12 @@ FRAMES = {
 EXPECTED_AXES = {"trajectory": 4, "basewrench": 2, "legloads": 4, "profile": 2,
                  "frequency": 3, "simulation": 6, "lqg_run": 7,
                  "compare": 4,  # force panel, bars, trade-off + colour bar
-                 "sweep": 9}  # 3 metrics x 3 inputs
+                 "sweep": 9,  # 3 metrics x 3 inputs
+                 "leg_move": 5}
 FIGSIZE = {"trajectory": (9.0, 8.0), "basewrench": (9.0, 6.0), "legloads": (10.0, 6.5),
            "profile": (9.0, 5.5), "frequency": (9.0, 8.5), "simulation": (9.0, 11.5),
-           "lqg_run": (9.0, 13.0), "compare": (9.0, 10.8), "sweep": (9.4, 7.6)}
+           "lqg_run": (9.0, 13.0), "compare": (9.0, 10.8), "sweep": (9.4, 7.6),
+           "leg_move": (9.0, 10.0)}
 
 
 def write(path, kind, frame, *, sidecar=True, **extra):
@@ -531,3 +543,16 @@ def test_compare_least_j_ignores_runs_without_a_cost(tmp_path):
     best = F.compare_figure(data.frame).axes[0].get_lines()[len(COMPARE_U)]
     # at 1000 N the 5 V run has no J; of 1 V (J = 5000) and 10 V (J = 6000), 1 V wins
     np.testing.assert_allclose(best.get_ydata()[1], 100 * 3e-5 * 1000.0 / 1.0**0.3)
+
+
+def test_leg_move_figure_draws_the_stroke_and_marks_the_lock():
+    frame = leg_move_frame()
+    fig = F.leg_move_figure(frame, sidecar={"t_lock_s": 1.5, "damper_open_s": 1.7})
+    stroke, speed, press, cmd, flow = fig.axes
+    np.testing.assert_allclose(ydata(stroke), frame["ys"])
+    np.testing.assert_allclose(ydata(speed), frame["vs"] * 1e3)      # mm/s
+    np.testing.assert_allclose(ydata(flow), frame["q_PA"] * 6e4)     # L/min
+    assert len(press.get_lines()) == 3 + 2                          # p_A, p_B, p_S + marks
+    # the lock (dashed) and the damping valve's opening (dotted) on every panel
+    xs = sorted({float(line.get_xdata()[0]) for line in stroke.get_lines()[1:]})
+    assert xs == [1.5, 1.7]

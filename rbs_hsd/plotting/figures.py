@@ -17,7 +17,12 @@ from matplotlib.figure import Figure
 
 from rbs_hsd.errors import InputFileError
 from rbs_hsd.plotting.comparison_figures import compare_figure, demo_summary_figure
-from rbs_hsd.plotting.hydraulics_figures import frequency_figure, lqg_run_figure, simulation_figure
+from rbs_hsd.plotting.hydraulics_figures import (
+    frequency_figure,
+    leg_move_figure,
+    lqg_run_figure,
+    simulation_figure,
+)
 from rbs_hsd.plotting.platform_figures import (
     platform_compare_figure,
     platform_figure,
@@ -39,6 +44,7 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "frequency": frequency_figure,
     "simulation": simulation_figure,
     "lqg_run": lqg_run_figure,
+    "leg_move": leg_move_figure,
     "compare": compare_figure,
     "demo_summary": demo_summary_figure,
     "sensitivity": sensitivity_figure,

@@ -1,4 +1,4 @@
-"""Figures of the hydraulic files: damping index D(omega), simulations and LQG runs."""
+"""Figures of the hydraulic files: damping index D(omega), simulations, LQG runs, leg moves."""
 
 from __future__ import annotations
 
@@ -182,5 +182,60 @@ def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     ax_u.grid(True, alpha=0.3)
     axes[5, 0].set_xlabel("")
     ax_u.set_xlabel("t [s]")
+    _decorate(fig, title=title, sidecar=sidecar)
+    return fig
+
+
+# --------------------------------------------------------------------------- leg move
+
+def leg_move_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
+                    figsize: tuple[float, float] | None = None) -> Figure:
+    """A leg moved by its directional valve (``rbs-hsd leg move``) against time.
+
+    Parameters
+    ----------
+    data : DataFrame
+        Columns ``t`` (s), ``ys`` (stroke, m), ``vs`` (m/s, extending positive),
+        ``pA, pB, pS`` (Pa gauge), ``udir`` (V), ``q_PA, q_BT`` (m^3/s).
+    sidecar : mapping, optional
+        Its ``t_lock_s`` and ``damper_open_s`` (when present) are marked.
+    title, figsize
+        As in :func:`trajectory_figure`.
+
+    Returns
+    -------
+    Figure
+        Five axes: stroke (m), speed (mm/s), pressures p_A, p_B, p_S (MPa), the
+        directional command (V), the flows into A and out of B (L/min).
+    """
+    frame = _as_frame(data, "leg_move")
+    fig, axes = _figure(5, figsize=figsize, default=(9.0, 10.0))
+    ax_s, ax_v, ax_p, ax_u, ax_q = axes[:, 0]
+    t = _col(frame, "t")
+    _trace(ax_s, t, _col(frame, "ys"), lw=1.0)
+    ax_s.set_ylabel("stroke y_s [m]")
+    _trace(ax_v, t, _col(frame, "vs") * MM_PER_M, lw=1.0)
+    ax_v.set_ylabel("speed [mm/s]\n(+ extending)")
+    for name, style, label in (("pA", "-", "p_A"), ("pB", "--", "p_B"), ("pS", ":", "p_S (supply)")):
+        _trace(ax_p, t, _col(frame, name) * MPA_PER_PA, style, lw=1.0, label=label)
+    ax_p.set_ylabel("pressure [MPa]")
+    ax_p.legend(loc="best", fontsize=7)
+    _trace(ax_u, t, _col(frame, "udir"), lw=1.0, drawstyle="steps-post")
+    ax_u.set_ylim(-10.5, 10.5)
+    ax_u.set_ylabel("directional\ncommand [V]")
+    _trace(ax_q, t, _col(frame, "q_PA") * LPM_PER_M3S, lw=1.0, label="q_PA (into A)")
+    _trace(ax_q, t, _col(frame, "q_BT") * LPM_PER_M3S, "--", lw=1.0, label="q_BT (out of B)")
+    ax_q.set_ylabel("flow [L/min]")
+    ax_q.legend(loc="best", fontsize=7)
+    marks = {k: (sidecar or {}).get(k) for k in ("t_lock_s", "damper_open_s")}
+    for ax in axes[:, 0]:
+        ax.grid(True, alpha=0.3)
+        for key, style in (("t_lock_s", "--"), ("damper_open_s", ":")):
+            if marks[key] is not None:
+                ax.axvline(marks[key], color="0.4", lw=0.8, ls=style)
+    if any(v is not None for v in marks.values()):
+        ax_s.text(1.0, 1.0, "dashed: locked; dotted: damping valve opened",
+                  transform=ax_s.transAxes, ha="right", va="bottom", fontsize=7, color="0.4")
+    ax_q.set_xlabel("t [s]")
     _decorate(fig, title=title, sidecar=sidecar)
     return fig

@@ -61,6 +61,8 @@ KINDS: dict[str, KindSpec] = {
                  "omega_rad_s, ratio, u_V, pA_Pa, Za_abs, Za_arg_rad, Zp_abs, D_dB",
                  time_series=False),
         KindSpec("simulation", _SIM_COLUMNS, ", ".join(_SIM_COLUMNS)),
+        KindSpec("leg_move", ("t", "ys", "vs", "pA", "pB", "pS", "udir", "q_PA", "q_BT"),
+                 "t, ys, vs, pA, pB, pS, udir, q_PA, q_BT (rbs-hsd leg move)"),
         KindSpec("lqg_run", (*_SIM_COLUMNS, "u", "yhat", "pAhat"),
                  ", ".join(_SIM_COLUMNS) + ", u, yhat, pAhat"),
         KindSpec("compare",
@@ -113,7 +115,8 @@ COLUMN_UNITS: dict[str, str] = {
     "Za_arg_rad": "rad", "Zp_abs": "1", "D_dB": "dB", "J": "1", "delta_p": "1",
     "peak_pA": "Pa", "peak_dy_m": "m", "settling_s": "s", "rms_y": "m", "min_pB": "Pa",
     "energy_J": "J", "J_eval": "1", "J_design": "1", "valve_jumps_per_s": "1/s",
-    "step_time_median_s": "s", "step_time_p99_s": "s",
+    "step_time_median_s": "s", "step_time_p99_s": "s", "ys": "m", "vs": "m/s", "pS": "Pa",
+    "udir": "V", "q_PA": "m^3/s", "q_BT": "m^3/s",
 }
 
 _JOINT = re.compile(r"^(q|dq|ddq)(\d+)$")
