@@ -136,6 +136,7 @@ def test_retracting_metered_by_hand():
     assert -s["q_BT"] == pytest.approx(A_B * v * math.exp(pB / K_OIL), rel=2e-3)
     assert s["pA"] == pytest.approx(pA, rel=1e-3)
     assert s["pB"] == pytest.approx(pB, rel=1e-3)
+    assert s["pS"] == pytest.approx(pS, rel=1e-4)
 
 
 # -- limits ---------------------------------------------------------------------------

@@ -552,6 +552,7 @@ def test_leg_move_figure_draws_the_stroke_and_marks_the_lock():
     np.testing.assert_allclose(ydata(stroke), frame["ys"])
     np.testing.assert_allclose(ydata(speed), frame["vs"] * 1e3)      # mm/s
     np.testing.assert_allclose(ydata(flow), frame["q_PA"] * 6e4)     # L/min
+    np.testing.assert_allclose(ydata(cmd), frame["udir"])
     assert len(press.get_lines()) == 3 + 2                          # p_A, p_B, p_S + marks
     # the lock (dashed) and the damping valve's opening (dotted) on every panel
     xs = sorted({float(line.get_xdata()[0]) for line in stroke.get_lines()[1:]})
