@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_controllers.py
 	$(PY) benchmarks/bench_platform.py
 	$(PY) benchmarks/bench_mpc.py
+	$(PY) benchmarks/bench_leg_move.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
