@@ -28,7 +28,7 @@ T_MOVE = 6.0
 def per_step(f, x, n=2000) -> float:
     t0 = time.perf_counter()
     for _ in range(n):
-        f(x, [0.0, 0.0], 7500.0, 7500.0)
+        f(x, [0.0, 0.0, 0.0], 7500.0, 7500.0)
     return (time.perf_counter() - t0) / n
 
 

@@ -4,8 +4,8 @@ The plant is :func:`hydraulics.circuit_plant.build_circuit_plant` (the leg, its 
 valve, the load-holding check valve, the end stops and the supply, carrying the load's
 mass). The run starts at rest (:func:`hydraulics.circuit_plant.circuit_rest_state`) and
 steps the SDIRK3 interval function one output step at a time, so that the stroke
-controller can act on each sample; a step whose Newton iteration does not converge is
-redone with 4 and then 16 times the substeps.
+controller can act on each sample (:class:`hydraulics.integrator.RefiningStep`: a step
+whose Newton iteration does not converge is redone as 4, then 16 steps of dt/4, dt/16).
 
 Stroke controller (``target_stroke``): a proportional position loop, the command
 udir = clip(gain (target - ys), -u_max, u_max), locked (udir = 0 from then on) when the
@@ -27,8 +27,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from hydraulics.circuit import amplifier_ramp
 from hydraulics.circuit_plant import build_circuit_plant, circuit_rest_state
-from hydraulics.integrator import interval_function
+from hydraulics.integrator import RefiningStep
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.simulate import NEWTON_TOL, CavitationError, check_cavitation
@@ -115,48 +116,6 @@ class LegMoveResult:
     x: np.ndarray | None = None
     u: np.ndarray | None = None
     outputs: np.ndarray | None = None
-
-
-class _LazySteps:
-    """Steps of dt as 1, 4 and 16 intervals of dt/r, each interval function built when first used.
-
-    A finer level calls one interval function r times (the same size to build as the
-    first), not one function of r x the substeps.
-    """
-
-    REFINE = (1, 4, 16)
-
-    def __init__(self, plant, *, dt: float, compile: bool) -> None:
-        self.plant, self.dt, self.compile = plant, dt, compile
-        self.built: dict[int, object] = {}
-
-    def __len__(self) -> int:
-        return len(self.REFINE)
-
-    def _function(self, level: int):
-        if level not in self.built:
-            r = self.REFINE[level]
-            f = interval_function(self.plant, dt=self.dt / r, substeps=2, newton=3,
-                                  full_newton=True)
-            if self.compile and level == 0:
-                from hydraulics.integrator import compiled
-
-                f = compiled(f)
-            self.built[level] = f
-        return self.built[level]
-
-    def __iter__(self):
-        for level, r in enumerate(self.REFINE):
-            f = self._function(level)
-
-            def step(x, u, F0, F1, f=f, r=r):
-                worst = 0.0
-                for _ in range(r):
-                    x, corr = f(x, u, F0, F1)
-                    worst = max(worst, float(corr))
-                return x, worst
-
-            yield step
 
 
 def check_move(*, params: HSDParams, command: float | None, target_stroke: float | None,
@@ -255,7 +214,8 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     mass = load / GRAVITY + p.actuator.m_rod
     plant = build_circuit_plant(p, options, mass=mass)
     x = circuit_rest_state(plant, W=load)
-    steps = _LazySteps(plant, dt=dt, compile=compile)
+    step = RefiningStep(plant, dt=dt, pieces=1, substeps=2, newton=3, full_newton=True,
+                        tol=NEWTON_TOL, compile=compile)
     n = int(round(t_end / dt))
     t = np.arange(n + 1) * dt
     X = np.empty((n + 1, plant.nx))
@@ -266,7 +226,6 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     y_s = p.actuator.y_s
     u_damp = u_open if damper == "open" else 0.0
     t_lock = t_open = None
-    worst, refined = 0.0, 0
     for k in range(n):
         ys = y_s - x[0]
         if target_stroke is None:
@@ -281,22 +240,15 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
             t_open, u_damp = float(t[k]), float(u_open)
         # the valve amplifier's ramp: the command moves at most u_max per ramp time
         # (a lock closes the valve at once: the amplifier's stop, not a ramped command)
-        step = u_max * dt / ramp if ramp > 0 else np.inf
         if t_lock is None:
-            prev = U[k - 1, 1] if k else 0.0
-            udir = float(np.clip(udir, prev - step, prev + step))
-        U[k] = (u_damp, udir)
-        for level, f in enumerate(steps):
-            x1, corr = f(x, U[k], load, load)
-            x1 = np.asarray(x1, dtype=float).ravel()
-            corr = float(corr)
-            if np.isfinite(x1).all() and corr <= NEWTON_TOL:
-                break
-            if level == len(steps) - 1:
-                raise SolverError(f"leg move: the step at t = {t[k]:.4f} s did not converge "
-                                  f"(Newton correction {corr:.3g} at 16 x the substeps)")
-        refined += level > 0
-        worst = max(worst, corr)
+            udir = amplifier_ramp(U[k - 1, 1] if k else 0.0, udir, u_max=u_max, ramp=ramp,
+                                  dt=dt)
+        U[k, :2] = (u_damp, udir)
+        res = step(x, U[k], load, load)
+        if res is None:
+            raise SolverError(f"leg move: the step at t = {t[k]:.4f} s did not converge "
+                              "at 16 x the substeps")
+        x1 = res[0]
         x = x1
         X[k + 1] = x
     U[n] = U[n - 1]
@@ -326,7 +278,7 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
         "peak_pB_Pa": float(col["pB"].max()), "peak_pS_Pa": float(col["pS"].max()),
         "min_pS_Pa": float(col["pS"].min()), "pump_saturated_s": float(saturated[:-1].sum() * dt),
         "max_stop_force_N": float(np.abs(col["F_stop"]).max()),
-        "max_newton_correction": worst, "refined_steps": int(refined),
+        "max_newton_correction": step.worst, "refined_steps": int(step.refined),
     }
     if target_stroke is not None:
         metrics["stroke_error_m"] = float(ys[-1] - target_stroke)

@@ -11,7 +11,8 @@ The flow laws of ``docs/circuit.md``, written once for CasADi symbols and NumPy 
   0, 1), K_c a_c); the A side is leak-free when the spool is centred;
 * the B lands: B -> T (extend; and in the centre with ``rod_side = "tank"``, closing
   over the first tenth of the retract stroke), P -> B (retract), and a laminar leakage
-  P -> B and B -> T at any spool position;
+  P -> B and B -> T at any spool position; the make-up (anti-cavitation) check valve
+  T -> B above its cracking pressure;
 * the relief valve passes q_pump (p_S - p_relief) / dp_override above its cracking
   pressure (smoothed over :data:`RELIEF_BAND`).
 
@@ -121,8 +122,10 @@ class DirectionalLaw:
         a_to_t = orifice(series(dv.K_v * a_minus, cv.K * a_c), 1.0, pA - pT, dl)
         b_to_t = orifice(dv.K_v, a_bt, pB - pT, dl) + dv.G_leak * (pB - pT)
         p_to_b = orifice(dv.K_v, a_minus, pS - pB, dl) + dv.G_leak * (pS - pB)
-        return LegFlows(q_PA=p_to_a - a_to_t, q_BT=b_to_t - p_to_b,
-                        q_P=p_to_a + p_to_b, q_T=a_to_t + b_to_t)
+        # the make-up check valve refills B from the tank below its cracking pressure
+        makeup = orifice(cv.K_makeup, 1.0, ops.fmax(pT - pB - cv.makeup_crack, 0.0), dl)
+        return LegFlows(q_PA=p_to_a - a_to_t, q_BT=b_to_t - p_to_b - makeup,
+                        q_P=p_to_a + p_to_b, q_T=a_to_t + b_to_t - makeup)
 
 
 @dataclass(frozen=True)
@@ -167,23 +170,28 @@ class SupplyNode:
 
     State ``pS`` (Pa gauge): V_line / K dpS/dt = exp(-pS/K) (q_pump - q_relief - sum q_P)
     with varying volumes (reference volumes in, the node's oil mass conserved), the
-    linear form with constant volumes.
+    linear form with constant volumes. Input ``unload`` (0..1): the pump unloaded.
     """
 
     state_names = ("pS",)
     state_scale = np.array([1e6])
     output_names = ("pS", "q_relief")
+    input_names = ("unload",)
 
     def __init__(self, params, *, volumes: str = "varying") -> None:
         self.supply = params.supply
         self.K = params.oil.K
         self.volumes = volumes
 
-    def relief_flow(self, pS):
-        """Flow over the relief valve, m^3/s, at the supply pressure pS (Pa gauge)."""
-        ops = _ops(pS)
+    def relief_flow(self, pS, unload=0.0):
+        """Flow over the relief valve, m^3/s, at the supply pressure pS (Pa gauge).
+
+        ``unload`` (0..1) lowers the cracking pressure from p_relief to p_unload (the
+        pump unloaded).
+        """
+        ops = _ops(pS, unload)
         s = self.supply
-        d = pS - s.p_relief
+        d = pS - (s.p_relief - unload * (s.p_relief - s.p_unload))
         return s.q_pump / s.dp_override * 0.5 * (d + ops.sqrt(d * d + RELIEF_BAND**2))
 
     def rest_pressure(self) -> float:
@@ -192,9 +200,9 @@ class SupplyNode:
         # 0.5 (d + sqrt(d^2 + w^2)) = dp_override, solved for d
         return s.p_relief + s.dp_override - RELIEF_BAND**2 / (4.0 * s.dp_override)
 
-    def derivative(self, pS, q_drawn):
-        """dpS/dt, Pa/s, for the legs' total draw q_drawn (m^3/s)."""
-        net = self.supply.q_pump - self.relief_flow(pS) - q_drawn
+    def derivative(self, pS, q_drawn, unload=0.0):
+        """dpS/dt, Pa/s, for the legs' total draw q_drawn (m^3/s) and the unloading (0..1)."""
+        net = self.supply.q_pump - self.relief_flow(pS, unload) - q_drawn
         if self.volumes == "varying":
             net = ca.exp(-pS / self.K) * net
         return self.K * net / self.supply.V_line
@@ -206,6 +214,15 @@ class SupplyNode:
             exp = ca.exp if isinstance(pS, (ca.SX, ca.MX)) else np.exp
             return exp(pS / self.K) * V
         return V / self.K * pS
+
+
+def amplifier_ramp(previous: float, command: float, *, u_max: float, ramp: float,
+                   dt: float) -> float:
+    """The valve amplifier's ramp: the command moves at most u_max dt / ramp per step, V."""
+    if ramp <= 0:
+        return float(command)
+    step = u_max * dt / ramp
+    return float(np.clip(command, previous - step, previous + step))
 
 
 def end_stop_force(pen, pen_rate, *, k: float, c: float, eps: float = 1e-6):
@@ -221,4 +238,4 @@ def end_stop_force(pen, pen_rate, *, k: float, c: float, eps: float = 1e-6):
 
 
 __all__ = ["CENTRES", "CENTRE_OVERLAP", "RELIEF_BAND", "DirectionalLaw", "LandGains", "LegFlows",
-           "SupplyNode", "end_stop_force", "land_gains", "orifice", "series"]
+           "SupplyNode", "amplifier_ramp", "end_stop_force", "land_gains", "orifice", "series"]

@@ -62,7 +62,7 @@ def circuit_rest_state(plant: Plant, *, W: float) -> np.ndarray:
         xx[[iA, iB, iS]] = z * 1e6
         if ipa is not None:
             xx[ipa] = xx[iA]
-        d = plant.rhs(xx, [0.0, 0.0], W)
+        d = plant.rhs(xx, np.zeros(plant.nu), W)
         return [d[1] * 1e-2, d[iB] * 1e-6, d[iS] * 1e-6]
 
     z = fsolve(residual, x[[iA, iB, iS]] / 1e6, xtol=1e-12)

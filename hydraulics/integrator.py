@@ -214,6 +214,76 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
     return fun
 
 
+class RefiningStep:
+    """One output step of dt, taken as pieces calls of an interval function of dt / pieces;
+    where its Newton iteration does not converge, again at each finer ``refine`` level.
+
+    A finer level calls a function of dt / (pieces r) pieces r times: the same size to
+    build as the first, not one function of r x the substeps. Each level's function is
+    built when first needed (a stepper that never refines builds one).
+
+    Parameters
+    ----------
+    plant : Plant
+    dt : float
+        Output step, s.
+    pieces : int
+        Calls per step at the first level.
+    substeps, newton, full_newton
+        As :func:`interval_function`.
+    refine : tuple of int
+        Refinement factors, the first 1.
+    tol : float
+        Largest accepted Newton correction (scaled units).
+    compile : bool
+        Compile the first level's function to C (cached).
+    extra_newton : int
+        Newton iterations added per finer level (a valve opened on a pressure
+        difference needs more: its first iterate overshoots the flow by
+        sqrt(dp / dp_laminar)).
+    """
+
+    def __init__(self, plant: Plant, *, dt: float, pieces: int = 1, substeps: int = 2,
+                 newton: int = 3, full_newton: bool = True, refine: tuple = (1, 4, 16),
+                 tol: float = 1e-3, compile: bool = False, extra_newton: int = 0) -> None:
+        self.plant, self.dt, self.pieces = plant, float(dt), int(pieces)
+        self.kw = {"substeps": substeps, "full_newton": full_newton}
+        self.newton, self.extra_newton = int(newton), int(extra_newton)
+        self.refine, self.tol, self.compile = tuple(refine), float(tol), compile
+        self.built: dict[int, ca.Function] = {}
+        self.refined = 0
+        self.worst = 0.0
+
+    def _function(self, level: int) -> ca.Function:
+        if level not in self.built:
+            n = self.pieces * self.refine[level]
+            f = interval_function(self.plant, dt=self.dt / n,
+                                  newton=self.newton + level * self.extra_newton, **self.kw)
+            self.built[level] = compiled(f) if self.compile and level == 0 else f
+        return self.built[level]
+
+    def __call__(self, x, u, F0, F1) -> tuple[np.ndarray, float] | None:
+        """``(x1, corr)`` after one step, or None when no level converged.
+
+        The load is linear over the step (F0 to F1); u is held.
+        """
+        F0, F1 = np.asarray(F0, dtype=float), np.asarray(F1, dtype=float)
+        for level, r in enumerate(self.refine):
+            f = self._function(level)
+            n = self.pieces * r
+            xk, worst = x, 0.0
+            for j in range(n):
+                Fa, Fb = F0 + (F1 - F0) * (j / n), F0 + (F1 - F0) * ((j + 1) / n)
+                xk, corr = f(xk, u, Fa, Fb)
+                worst = max(worst, float(corr))
+            x1 = np.asarray(xk, dtype=float).ravel()
+            if np.isfinite(x1).all() and worst <= self.tol:
+                self.refined += level > 0
+                self.worst = max(self.worst, worst)
+                return x1, worst
+        return None
+
+
 def step_function(model: Plant, dt: float, substeps: int = 2, *, newton: int = 2,
                   compile: bool = False) -> ca.Function:
     """One sample step for closed loops: ``(x, u, F_L) -> x_next``.

@@ -440,6 +440,12 @@ class CheckValve:
         directional valve).
     dp_nom : float
         Pa (assumption: 0.5 MPa).
+    makeup_q_nom, makeup_dp_nom, makeup_crack : float
+        The rod side's make-up (anti-cavitation) check valve from the tank into chamber
+        B, as valve sections for cylinders have: 30 L/min at 0.1 MPa, cracking at 0.02 MPa
+        (assumptions; makeup_q_nom = 0 leaves it out). A load that compresses a leg whose
+        rod side is vented and shut refills B from the tank instead of pulling it below
+        the vapour pressure.
     pilot_ratio : float
         Pilot piston area over seat area, - (assumption: 4, a common 1:4 valve).
     dp_open : float
@@ -450,6 +456,10 @@ class CheckValve:
     dp_crack: float = _p(0.2e6, "Pa", "assumption: cracking pressure of the free direction")
     q_nom: float = _p(60.0 / 60000.0, "m^3/s", "assumption: 60 L/min fully open at dp_nom")
     dp_nom: float = _p(0.5e6, "Pa", "assumption: rating pressure drop")
+    makeup_q_nom: float = _p(30.0 / 60000.0, "m^3/s", "assumption: the rod side's make-up "
+                             "(anti-cavitation) check valve T -> B, 30 L/min at makeup_dp_nom")
+    makeup_dp_nom: float = _p(0.1e6, "Pa", "assumption: rating drop of the make-up valve")
+    makeup_crack: float = _p(0.02e6, "Pa", "assumption: cracking pressure of the make-up valve")
     pilot_ratio: float = _p(4.0, "-", "assumption: pilot area / seat area 4")
     dp_open: float = _p(2e6, "Pa", "assumption: pilot excess from cracked to fully open")
 
@@ -459,12 +469,23 @@ class CheckValve:
         _require(self.q_nom > 0, f"check.q_nom = {self.q_nom!r} m^3/s must be > 0")
         _require(self.dp_nom > 0, f"check.dp_nom = {self.dp_nom!r} Pa must be > 0")
         _require(self.pilot_ratio > 0, f"check.pilot_ratio = {self.pilot_ratio!r} must be > 0")
+        _require(self.makeup_q_nom >= 0,
+                 f"check.makeup_q_nom = {self.makeup_q_nom!r} m^3/s must be >= 0")
+        _require(self.makeup_dp_nom > 0,
+                 f"check.makeup_dp_nom = {self.makeup_dp_nom!r} Pa must be > 0")
+        _require(self.makeup_crack >= 0,
+                 f"check.makeup_crack = {self.makeup_crack!r} Pa must be >= 0")
         _require(self.dp_open > 0, f"check.dp_open = {self.dp_open!r} Pa must be > 0")
 
     @property
     def K(self) -> float:
         """Flow coefficient fully open, q_nom / sqrt(dp_nom), m^3/(s Pa^0.5)."""
         return self.q_nom / math.sqrt(self.dp_nom)
+
+    @property
+    def K_makeup(self) -> float:
+        """The make-up valve's flow coefficient, m^3/(s Pa^0.5)."""
+        return self.makeup_q_nom / math.sqrt(self.makeup_dp_nom)
 
 
 @dataclass(frozen=True)
@@ -482,6 +503,10 @@ class Supply:
     dp_override : float
         Pressure rise above ``p_relief`` at which the relief valve passes the whole pump
         flow, Pa (assumption: 1 MPa, a linear characteristic).
+    p_unload : float
+        Supply pressure with the pump unloaded, Pa gauge (assumption: 0.5 MPa): the
+        supply's input ``unload`` (0..1) moves the relief valve's cracking pressure from
+        p_relief down to p_unload, as an unloading valve does when every leg is locked.
     V_line : float
         Oil volume of the pump line and hoses up to the valves, m^3 (assumption: 1 L).
     p_tank : float
@@ -492,6 +517,8 @@ class Supply:
     q_pump: float = _p(20.0 / 60000.0, "m^3/s", "assumption: pump flow 20 L/min")
     p_relief: float = _p(25e6, "Pa gauge", "paper Sec. 2.3 (working pressure 25 MPa)")
     dp_override: float = _p(1e6, "Pa", "assumption: relief pressure rise at full pump flow")
+    p_unload: float = _p(0.5e6, "Pa gauge", "assumption: supply pressure with the pump "
+                         "unloaded (an unloading valve's pass-through drop)")
     V_line: float = _p(1e-3, "m^3", "assumption: pump line and hoses, 1 L")
     p_tank: float = _p(0.0, "Pa gauge", "assumption: vented tank")
 
@@ -506,6 +533,8 @@ class Supply:
         _require(self.dp_override > 0,
                  f"supply.dp_override = {self.dp_override!r} Pa must be > 0")
         _require(self.V_line > 0, f"supply.V_line = {self.V_line!r} m^3 must be > 0")
+        _require(0 <= self.p_unload < self.p_relief,
+                 f"supply.p_unload = {self.p_unload!r} Pa must be in [0, p_relief)")
         _require(0 <= self.p_tank < self.p_relief,
                  f"supply.p_tank = {self.p_tank!r} Pa must be in [0, p_relief)")
 

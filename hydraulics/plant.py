@@ -246,8 +246,9 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None,
         powers.append(eq.power)
         invs.append(eq.invariants)
     if supply is not None:
-        leg_dot.append(supply.derivative(pS, drawn))
-        outs.append(ca.vertcat(pS, supply.relief_flow(pS)))
+        unload = u[j]
+        leg_dot.append(supply.derivative(pS, drawn, unload))
+        outs.append(ca.vertcat(pS, supply.relief_flow(pS, unload)))
         invs.append(supply.oil(pS))
     xdot = ca.vertcat(load.dynamics(xb, forces, F), *leg_dot)
     # a load may dissipate too (contact damping): its terms follow the input power
@@ -290,7 +291,8 @@ def assemble_plant(load, legs, *, drop_source: float | None = None,
         The shared supply of legs built with their directional valve
         (``ModelOptions(directional=True)``): its state ``pS`` follows the legs', its
         outputs ``pS, q_relief`` the legs', its oil the legs' invariants; each such
-        leg has the inputs ``u, udir``.
+        leg has the inputs ``u, udir``, and the supply's input ``unload`` (0..1) follows
+        the legs'.
 
     Returns
     -------
@@ -325,6 +327,7 @@ def assemble_plant(load, legs, *, drop_source: float | None = None,
         scale.append(supply.state_scale)
         outs += list(supply.output_names)
         invs.append("supply_oil")
+        inputs += list(supply.input_names)
     nx = len(names)
     starts = np.cumsum([len(load.state_names)] + [g.nx for g in legs])
     slices = tuple(slice(int(a), int(a) + g.nx) for a, g in zip(starts[:-1], legs, strict=True))

@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("rbs_hsd.commands.simulate", "nonlinear actuator + damper time simulation"),
     "platform": ("rbs_hsd.commands.platform", "rigid platform on four coupled legs (simulate, modes)"),
     "leg": ("rbs_hsd.commands.leg", "one leg with its directional valve and supply (move)"),
+    "level": ("rbs_hsd.commands.level", "lift the machine off its tracks and level it"),
     "control": ("rbs_hsd.commands.control", "controllers compared on one cost; the bound"),
     "lqg": ("rbs_hsd.commands.lqg", "LQG design, closed-loop simulation, comparison"),
     "sweep": ("rbs_hsd.commands.sweep", "parameter sweeps and sensitivity"),

@@ -294,11 +294,11 @@ def test_two_legs_share_the_pump_by_their_loads():
     opts = ModelOptions(rod_side="tank", directional=True)
     legs = [LegSubsystem(p, opts) for _ in loads]
     plant = assemble_plant(_TwoMasses(*(w / 9.81 for w in loads)), legs, supply=SupplyNode(p))
-    assert plant.input_names == ("leg1.u", "leg1.udir", "leg2.u", "leg2.udir")
+    assert plant.input_names == ("leg1.u", "leg1.udir", "leg2.u", "leg2.udir", "unload")
     x = plant.rest_state(W=loads, u=0.0).tolist() + [SupplyNode(p).rest_pressure()]
     x = np.array(x)
     f = interval_function(plant, dt=1e-3, substeps=2, newton=3, full_newton=True)
-    u = [0.0, 2.0, 0.0, 2.0]
+    u = [0.0, 2.0, 0.0, 2.0, 0.0]
     for _ in range(1200):
         x, corr = f(x, u, loads, loads)
         assert float(corr) < 1e-3

@@ -24,6 +24,7 @@ from rbs_hsd.plotting.hydraulics_figures import (
     simulation_figure,
 )
 from rbs_hsd.plotting.platform_figures import (
+    leveling_figure,
     platform_compare_figure,
     platform_figure,
     platform_modes_figure,
@@ -51,6 +52,7 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "platform": platform_figure,
     "platform_modes": platform_modes_figure,
     "platform_compare": platform_compare_figure,
+    "leveling": leveling_figure,
     "sweep": sweep_figure,
 }
 

@@ -105,7 +105,8 @@ def _check_numeric(path: Path, frame: pd.DataFrame, columns: list[str],
 _TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
                        "sensitivity": ("parameter", "unit", "metric", "metric_unit"),
                        "platform_modes": ("mode",),
-                       "platform_compare": ("scenario", "model")}
+                       "platform_compare": ("scenario", "model"),
+                       "leveling": ("phase",)}
 #: Time-series columns that may be empty (NaN): a platform run without dampers has no
 #: accumulator pressure.
 _MAY_BE_EMPTY = {"platform": tuple(f"pacc{i}" for i in range(1, 5)),

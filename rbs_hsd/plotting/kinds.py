@@ -100,6 +100,12 @@ KINDS: dict[str, KindSpec] = {
                   "lift_off_s", "peak_tool_err_m"),
                  "scenario, leg, model, peak_foot_N, delta_p, peak_dy_m, min_pB, lift_off_s, "
                  "peak_tool_err_m (rbs-hsd platform compare)", time_series=False),
+        KindSpec("leveling",
+                 ("t", "height", "roll", "pitch", *(f"ys{i}" for i in range(1, 5)),
+                  *(f"foot{i}" for i in range(1, 5)), "track",
+                  *(f"udir{i}" for i in range(1, 5)), "phase"),
+                 "t, height, roll, pitch, ys1..ys4, pA1..pA4, pB1..pB4, foot1..foot4, track, "
+                 "udir1..udir4, phase (rbs-hsd level)", time_series=False),
         KindSpec("sweep", (), "any table, with sidecar kind 'sweep'", time_series=False,
                  by_columns=False),
     )

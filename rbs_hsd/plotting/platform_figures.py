@@ -1,4 +1,4 @@
-"""Figures of the platform files: a platform run (pose, legs, tool error) and its modes."""
+"""Figures of the platform files: a platform run (pose, legs, tool error), its modes, leveling."""
 
 from __future__ import annotations
 
@@ -157,4 +157,77 @@ def platform_compare_figure(data: Any, *, sidecar: Mapping | None = None,
     return fig
 
 
-__all__ = ["platform_compare_figure", "platform_figure", "platform_modes_figure"]
+#: rad -> arcmin.
+ARCMIN_PER_RAD = 180.0 * 60.0 / np.pi
+_PHASE_COLOURS = {"feet_down": "#dde8f5", "lift": "#e4f2dc", "level": "#fbf0d0",
+                  "equalise": "#f6dede", "locked": "#eeeeee", "cycle": "#ffffff",
+                  "relevel": "#f3d9f3"}
+
+
+def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
+                    figsize: tuple[float, float] | None = None) -> Figure:
+    """A leveling run (``rbs-hsd level``) against time, its phases shaded.
+
+    Parameters
+    ----------
+    data : DataFrame
+        The ``rbs-hsd level`` columns (SI: height m, roll and pitch rad, ys1..ys4 m,
+        foot1..foot4 and track N, udir1..udir4 V, phase).
+    sidecar, title, figsize
+        As in the other figures; the sidecar's tolerance is drawn on the tilt.
+
+    Returns
+    -------
+    Figure
+        Four axes: the tilt sqrt(roll^2 + pitch^2), roll and pitch (arcmin, log of the
+        tilt on the right-hand scale is not used: a symlog axis shows degrees and arcmin
+        alike); the height (m); the legs' axial forces and the tracks' total (kN); the
+        directional commands (V).
+    """
+    f = _as_frame(data, "leveling")
+    fig, axes = _figure(4, figsize=figsize, default=(9.0, 10.0))
+    t = _col(f, "t")
+    roll, pitch = _col(f, "roll"), _col(f, "pitch")
+    ax = axes[0, 0]
+    _trace(ax, t, np.hypot(roll, pitch) * ARCMIN_PER_RAD, "k", lw=1.1, label="tilt")
+    _trace(ax, t, roll * ARCMIN_PER_RAD, lw=0.8, label="roll")
+    _trace(ax, t, pitch * ARCMIN_PER_RAD, lw=0.8, label="pitch")
+    tol = (sidecar or {}).get("settings", {}).get("tol_arcmin") if isinstance(sidecar, Mapping) else None
+    if tol:
+        ax.axhline(tol, color="r", lw=0.8, ls="--", label=f"tolerance {tol:g} arcmin")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.set_ylabel("tilt, roll, pitch [arcmin]\n(symlog)")
+    ax.legend(fontsize=7, loc="upper right", ncols=2)
+    ax = axes[1, 0]
+    _trace(ax, t, _col(f, "height"), lw=1.0)
+    ax.set_ylabel("height [m]")
+    ax = axes[2, 0]
+    for i in range(1, 5):
+        _trace(ax, t, _col(f, f"foot{i}") * KN_PER_N, lw=0.9, label=f"leg {i} ({_LEG_NAMES[i]})")
+    _trace(ax, t, _col(f, "track") * KN_PER_N, "k--", lw=0.9, label="tracks")
+    ax.set_ylabel("force [kN]")
+    ax.legend(fontsize=7, loc="upper right", ncols=3)
+    ax = axes[3, 0]
+    for i in range(1, 5):
+        _trace(ax, t, _col(f, f"udir{i}"), lw=0.8, label=f"leg {i}")
+    ax.set_ylabel("directional\ncommand [V]")
+    ax.set_xlabel("t [s]")
+    ax.legend(fontsize=7, loc="upper right", ncols=4)
+    # the phases, shaded on every panel and named on the first
+    ph = f["phase"].astype(str).to_numpy()
+    cut = np.flatnonzero(ph[1:] != ph[:-1]) + 1
+    starts, ends = np.r_[0, cut], np.r_[cut, ph.size - 1]
+    for a, b in zip(starts, ends, strict=True):
+        colour = _PHASE_COLOURS.get(ph[a], "#ffffff")
+        for ax in axes[:, 0]:
+            ax.axvspan(t[a], t[b], color=colour, zorder=0, lw=0)
+        axes[0, 0].text(0.5 * (t[a] + t[b]), 1.02, ph[a].replace("_", " "), fontsize=6,
+                        ha="center", va="bottom", transform=axes[0, 0].get_xaxis_transform())
+    for a in axes[:, 0]:
+        a.grid(True, alpha=0.3)
+    _decorate(fig, title=title or "leveling", sidecar=sidecar)
+    return fig
+
+
+__all__ = ["leveling_figure", "platform_compare_figure", "platform_figure",
+           "platform_modes_figure"]
