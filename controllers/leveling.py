@@ -38,6 +38,7 @@ import pandas as pd
 from hydraulics.circuit import amplifier_ramp
 from hydraulics.integrator import RefiningStep
 from hydraulics.leveling_plant import (
+    S_REF,
     Ground,
     build_leveling_plant,
     ground_loads,
@@ -200,7 +201,12 @@ LEVELING_FEET = _leveling_feet()
 
 def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettings,
                    tracks, Q0, inclinometer: Inclinometer) -> tuple[float, np.ndarray]:
-    """Refuse a leveling that cannot work (one-line errors); the target height and strokes."""
+    """Refuse a leveling that cannot work (one-line errors); the target height and strokes.
+
+    Checks the tolerance against the inclinometer's resolution, each foot's reach, the
+    target height against the stroke and the tracks' clearance, and (with Q0, the static
+    generalised force) that the supply can lift the most loaded leg.
+    """
     h = params.actuator.h
     tol = settings.tol_arcmin * ARCMIN
     if not (math.isfinite(settings.tol_arcmin) and tol >= inclinometer.resolution):
@@ -214,6 +220,10 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
     reach = target_strokes(platform=platform, tracks=tracks, ground=ground,
                            height=tracks.bottom)
     for i, s in enumerate(reach):
+        if s < S_REF:
+            raise LimitError(f"ground offset of leg {i + 1} ({ground.offsets[i]:+.4g} m) is "
+                             f"above its retracted foot ({tracks.foot_clearance:g} m over the "
+                             "track plane): the machine cannot stand there on its tracks")
         if s > h:
             raise LimitError(f"ground offset of leg {i + 1} ({ground.offsets[i]:+.4g} m) is "
                              f"beyond the stroke: the foot reaches it at {s:.4g} m > h = {h:g} m")
@@ -227,6 +237,8 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
         if not (0.0 < s < h):
             raise LimitError(f"target height {height:.4g} m is outside the stroke: leg {i + 1} "
                              f"would need {s:.4g} m (0..{h:g} m)")
+    if Q0 is None:
+        return height, s_t
     forces = static_leg_forces(platform=platform, Q0=Q0).forces
     cap = params.supply.p_relief * params.A_A * np.cos(platform.inclination_array)
     worst = int(np.argmax(forces - cap))

@@ -267,7 +267,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                       damper: str = "passive", u=5.0, valve_lag: bool = False,
                       twist: float | None = None, static_loads=None, t_end: float | None = None,
                       dt: float = 1e-3, compile: bool | str = "auto", feet=None,
-                      rod_side: str = "locked", precharge=None,
+                      rod_side: str = "locked", precharge=None, leg_changes=None,
                       progress: Callable[[int, int], None] | None = None) -> PlatformRun:
     """Simulate the rigid platform on four legs over a load case.
 
@@ -302,6 +302,9 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         The legs' rod-side circuit (:class:`hydraulics.model.ModelOptions`).
     precharge : None, float or "auto"
         The accumulators' precharge (:func:`leg_params`).
+    leg_changes : sequence of 4 dict, optional
+        Each leg's parameter changes (``HSDParams.replace`` keys), e.g. the stroke
+        ``actuator.y_s`` and rod-side pressure ``p_B0`` a leveling left it at.
     progress : callable, optional
         ``progress(done, total)``.
 
@@ -327,7 +330,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         raise ParameterError(f"valve commands {uu[0].tolist()} V must be in 0..{u_max:g} V")
     setup = platform_setup(platform=platform, case=case, params=params, options=options, t=t,
                            u0=uu[0], twist=twist, static_loads=static_loads, feet=feet,
-                           rod_side=rod_side, precharge=precharge)
+                           rod_side=rod_side, precharge=precharge, leg_changes=leg_changes)
     plant = setup.plant
     if compile == "auto":
         from hydraulics.integrator import interval_function, is_compiled
@@ -373,7 +376,8 @@ class PlatformSetup:
 
 def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
                    options: ModelOptions, t: np.ndarray, u0, twist=None, static_loads=None,
-                   feet=None, rod_side: str = "locked", precharge=None) -> PlatformSetup:
+                   feet=None, rod_side: str = "locked", precharge=None,
+                   leg_changes=None) -> PlatformSetup:
     """The plant, its loads on the grid t, the rest state and the tipping monitor of a run.
 
     Parameters as :func:`simulate_platform`; ``u0`` the commands (V, 4) the rest state's
@@ -384,6 +388,8 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
     mass = platform.mass_properties()
     legs_params = leg_params(params, static_forces=static.forces, rod_side=rod_side,
                              precharge=precharge)
+    if leg_changes is not None:
+        legs_params = tuple(p.replace(**c) for p, c in zip(legs_params, leg_changes, strict=True))
     plant = build_platform_plant(platform=platform, params=legs_params, options=options,
                                  feet=feet)
     Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])

@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
 #: Flags of input files, checked before any work (a folder, or the output itself).
 _INPUT_FLAGS = {"trajectory": "--trajectory", "loads": "--loads", "profile": "--profile",
                 "platform": "--platform", "params": "--params", "urdf": "--urdf",
-                "check": "--check", "file": "FILE"}
+                "check": "--check", "file": "FILE", "from_leveling": "--from-leveling"}
 
 
 def _check_paths(args) -> None:

@@ -86,26 +86,30 @@ def run(args: argparse.Namespace) -> int:
                         pitch=math.radians(args.track_slope[1]))
     except LimitError as exc:
         raise LimitError(f"--track-slope: {exc}") from None
+    def checked(Q0):
+        try:
+            check_leveling(platform=platform, params=params, ground=ground, settings=settings,
+                           tracks=tracks, Q0=Q0, inclinometer=ins)
+        except LimitError as exc:
+            msg = str(exc)
+            flag = ("--tol-arcmin" if msg.startswith("tilt tolerance") else
+                    "--ground" if msg.startswith("ground offset") else
+                    "--height" if msg.startswith("target height") else
+                    "--params (supply.p_relief)" if msg.startswith("the supply") else None)
+            raise LimitError(f"{flag}: {msg}" if flag else msg) from None
+
+    checked(None)              # the ground, the height, the tolerance: before the robot
     robot = load_robot("irb4600")
     sc = robot_scenario_case("cycle", robot=robot, platform=platform)
     Q0 = sc.case.Q_static
-    try:
-        check_leveling(platform=platform, params=params, ground=ground, settings=settings,
-                       tracks=tracks, Q0=Q0, inclinometer=ins)
-    except LimitError as exc:
-        msg = str(exc)
-        flag = ("--tol-arcmin" if msg.startswith("tilt tolerance") else
-                "--ground" if msg.startswith("ground offset") else
-                "--height" if msg.startswith("target height") else
-                "--params (supply.p_relief)" if msg.startswith("the supply") else None)
-        raise LimitError(f"{flag}: {msg}" if flag else msg) from None
+    checked(Q0)
     run_ = level_machine(platform=platform, params=params, ground=ground, settings=settings,
                          tracks=tracks, Q0=Q0, inclinometer=ins,
                          cycle=sc.case if args.then_cycle else None, seed=args.seed)
     s = run_.summary
     side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), settings=run_.settings,
-                        robot=robot.describe(), **s)
+                        robot=robot.describe(), Q_static=Q0.tolist(), **s)
     write_csv(args.output, run_.table, sidecar=side)
     lt = "not locked" if s["leveling_time_s"] is None else f"{s['leveling_time_s']:.2f} s"
     mt = "-" if s["max_tilt_deg"] is None else f"{s['max_tilt_deg']:.3f} deg"

@@ -30,7 +30,8 @@ e-stop envelope; impact: the brick pressed into the mortar, --impact-force N,
 envelope). The run starts at rest: level platform, each leg's static axial force from
 the least-squares split (zero twist), or with --twist N (f1 - f2 - f3 + f4, N) or
 --static-loads N1 N2 N3 N4 (axial, compression positive, N; must carry the weight to
-0.1 %). The feet stand on the ground through unilateral contacts with an unsprung mass
+0.1 %), or --from-leveling L.csv (an 'rbs-hsd level' file: its legs' loads, strokes and
+rod-side pressures at the verified lock). The feet stand on the ground through unilateral contacts with an unsprung mass
 each (--contact-stiffness N/m, --unsprung-mass KG; --rigid-feet fixes them): a foot
 that lifts off is reported, two at once is a tipping error. Leg circuits: --rod-side
 locked (p_B0) or tank; --precharge PA or auto (0.9 of each leg's static p_A).
@@ -176,6 +177,9 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
     st.add_argument("--static-loads", type=float, nargs=4, default=None,
                     metavar=("N1", "N2", "N3", "N4"),
                     help="static axial leg loads, N, compression positive")
+    st.add_argument("--from-leveling", metavar="L.csv", default=None,
+                    help="start from a leveled machine ('rbs-hsd level' output): its legs' "
+                         "static loads, strokes and rod-side pressures at the verified lock")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="end time, s (default the trajectory's end)")
     add_impact_arguments(p)
@@ -273,6 +277,44 @@ def _check_static(args, platform) -> None:
     platform.mass_properties()  # every mass item needs an inertia: fail before the work
 
 
+def leveled_state(path, *, rod_side: str) -> tuple[list, list, dict]:
+    """(static loads N, per-leg parameter changes, what was read) of a leveling file.
+
+    The row at the verified lock (the sidecar's ``t_verified_s``): the axial leg forces,
+    each leg's stroke (``actuator.y_s``) and rod-side pressure (``p_B0``).
+    """
+    from rbs_hsd.errors import InputFileError, ParameterError
+    from rbs_hsd.io import read_sidecar
+
+    side = read_sidecar(path)
+    if not side or side.get("kind") != "leveling":
+        raise InputFileError(f"{path}: not an 'rbs-hsd level' file (its sidecar's kind is "
+                             f"{(side or {}).get('kind')!r}, not 'leveling')")
+    if rod_side != "locked":
+        raise ParameterError("--from-leveling: the leveled legs' rod sides are closed; "
+                             "--rod-side tank does not apply")
+    import pandas as pd
+
+    try:
+        table = pd.read_csv(path)
+        t_ver = side.get("t_verified_s")
+        if t_ver is None:
+            raise InputFileError(f"{path}: the leveling did not lock (no t_verified_s)")
+        k = int(np.argmin(np.abs(table["t"].to_numpy(float) - float(t_ver))))
+        row = table.iloc[k]
+        loads = [float(row[f"foot{i}"]) for i in range(1, 5)]
+        changes = [{"actuator.y_s": float(row[f"ys{i}"]), "p_B0": float(row[f"pB{i}"])}
+                   for i in range(1, 5)]
+    except (KeyError, ValueError, OSError) as exc:
+        raise InputFileError(f"{path}: not a readable leveling table ({exc})") from None
+    if not np.isfinite(loads).all() or min(loads) <= 0:
+        raise InputFileError(f"{path}: leg loads {loads} N at t = {t_ver:g} s are not all "
+                             "positive (the machine is not standing on its four legs)")
+    return loads, changes, {"file": str(path), "t_s": float(row["t"]),
+                            "strokes_m": [c["actuator.y_s"] for c in changes],
+                            "pB_Pa": [c["p_B0"] for c in changes], "static_loads_N": loads}
+
+
 def run_simulate(args: argparse.Namespace) -> int:
     import warnings
 
@@ -288,6 +330,10 @@ def run_simulate(args: argparse.Namespace) -> int:
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
     impact_from_args(args, args.scenario)  # checked before any work
+    static_loads, leg_changes, leveled = args.static_loads, None, None
+    if args.from_leveling is not None:
+        static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
+                                                           rod_side=args.rod_side)
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_hsd.errors import ParameterError
@@ -298,8 +344,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore", AccumulatorInactiveWarning)
         run = simulate_platform(platform=platform, case=case, params=params,
                                 damper=args.damper, u=u, twist=args.twist,
-                                static_loads=args.static_loads, feet=feet,
+                                static_loads=static_loads, feet=feet,
                                 rod_side=args.rod_side, precharge=precharge,
+                                leg_changes=leg_changes,
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
     for note in run.warnings:
         print(f"warning: {note}", file=sys.stderr)
@@ -307,8 +354,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         run, params=params, platform=platform, robot=robot, scenario=info,
         input={"source": source, "damper": args.damper,
                "u_V": u if args.damper == "passive" else None, "twist_N": args.twist,
-               "static_loads_N": args.static_loads, "rod_side": args.rod_side,
-               "precharge": args.precharge})
+               "static_loads_N": static_loads, "rod_side": args.rod_side,
+               "precharge": args.precharge, "from_leveling": leveled})
     write_platform_run(run, args.output, sidecar=side)
     m = platform_metrics(run)
     print(f"platform: peak |z| {m['peak_abs_z_m'] * 1e3:.4f} mm, |roll| "

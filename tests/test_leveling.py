@@ -1,0 +1,155 @@
+"""Lifting and leveling the machine: statics by hand, the pump-limited lift, the CLI."""
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hydraulics.ground import TrackParams
+from hydraulics.leveling_plant import Ground, build_leveling_plant, ground_loads, rest_state
+from hydraulics.params import HSDParams
+from loads.platform import default_platform
+from rbs_hsd.cli import main
+
+P = HSDParams()
+ALPHA = math.radians(10.0)                     # the platform file's leg inclination
+LEGS_XY = np.array([[1.4, 1.1], [1.4, -1.1], [-1.4, 1.1], [-1.4, -1.1]])
+M_FOOT, G = 30.0, 9.81
+
+
+def test_machine_on_its_tracks_carries_its_weight():
+    """At rest on the tracks with the feet hanging: the eight track points carry the body's
+    weight and each hanging foot's axial share, m_f g cos^2(alpha); the moments balance."""
+    pf = default_platform()
+    plant = build_leveling_plant(platform=pf)
+    Q0 = np.array([-35000.0, -800.0, 3500.0])
+    ground = Ground(roll=math.radians(2.0), pitch=math.radians(1.0))
+    F = ground_loads(plant, platform=pf, ground=ground, Q0=Q0)
+    x = rest_state(plant, loads=F)
+    tr = TrackParams()
+    pts = tr.points
+    d = ((ground.roll - x[1]) * pts[:, 1] - (ground.pitch - x[2]) * pts[:, 0] + tr.bottom - x[0])
+    assert (d > tr.width).all()                          # every point in contact
+    N = tr.stiffness * (d - tr.width / 2)
+    hang = M_FOOT * G * math.cos(ALPHA) ** 2
+    assert N.sum() == pytest.approx(-Q0[0] + 4 * hang, rel=1e-9)
+    assert (N * pts[:, 1]).sum() == pytest.approx(-Q0[1], abs=1e-6 * 35000)
+    assert -(N * pts[:, 0]).sum() == pytest.approx(-Q0[2], abs=1e-6 * 35000)
+    # on the slope, tilted further by the moments on the track springs:
+    # roll = roll_g + Q_roll / (k sum y^2), pitch = pitch_g + Q_pitch / (k sum x^2)
+    k = tr.stiffness
+    assert x[1] == pytest.approx(ground.roll + Q0[1] / (k * (pts[:, 1] ** 2).sum()), abs=1e-9)
+    assert x[2] == pytest.approx(ground.pitch + Q0[2] / (k * (pts[:, 0] ** 2).sum()), abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def leveled(tmp_path_factory):
+    out = tmp_path_factory.mktemp("level") / "L.csv"
+    assert main(["level", "-o", str(out)]) == 0
+    side = json.loads(out.with_name("L.csv.json").read_text())
+    return pd.read_csv(out), side, out
+
+
+def test_level_ground_ends_level_and_untwisted(leveled):
+    table, side, _ = leveled
+    assert side["final_tilt_arcmin"] <= 0.3              # the inclinometer's resolution
+    assert abs(side["twist_N"]) <= 0.01 * side["weight_N"]
+    assert side["final_height_m"] == pytest.approx(side["target_height_m"], abs=5e-3)
+    assert side["leveling_time_s"] < 30.0
+    assert side["min_foot_force_N"] > 0.1 * side["weight_N"] / 4
+    phases = table["phase"].to_numpy()
+    order = [p for i, p in enumerate(phases) if i == 0 or p != phases[i - 1]]
+    assert order == ["feet_down", "lift", "level", "equalise", "locked"]
+
+
+def test_three_rigid_body_equations_hold_at_the_locked_states(leveled):
+    """sum cos(a) F_i = weight; sum cos(a) F_i y_i = -Q_roll; sum cos(a) F_i x_i = Q_pitch,
+    the axial leg forces (the feet carry the rest), at the verified lock and at the end."""
+    table, side, _ = leveled
+    Q = np.array(side["Q_static"])
+    k_ver = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
+    for k in (k_ver, len(table) - 1):
+        F = np.array([table[f"foot{i}"].iloc[k] for i in range(1, 5)])
+        v = math.cos(ALPHA) * F
+        assert table["track"].iloc[k] == 0.0
+        assert v.sum() == pytest.approx(-Q[0], rel=1e-4)
+        assert (v * LEGS_XY[:, 1]).sum() == pytest.approx(-Q[1], abs=1e-4 * -Q[0])
+        assert (v * LEGS_XY[:, 0]).sum() == pytest.approx(Q[2], abs=1e-4 * -Q[0])
+
+
+def test_feet_come_down_at_the_pump_flow_over_four_pistons(leveled):
+    """Four legs extending freely at 3 V share the saturated pump: each at q_pump / (4 A_A)."""
+    table, _, _ = leveled
+    w = table[(table["t"] >= 1.0) & (table["t"] <= 2.0)]
+    assert (w["phase"] == "feet_down").all()
+    speeds = [np.polyfit(w["t"], w[f"ys{i}"], 1)[0] for i in range(1, 5)]
+    hand = P.supply.q_pump / (4 * P.A_A)
+    for v in speeds:
+        assert v == pytest.approx(hand, rel=2e-3)
+
+
+def test_leveling_file_columns_and_plot(leveled, capsys):
+    table, side, out = leveled
+    assert list(table.columns) == [
+        "t", "height", "roll", "pitch", "ys1", "ys2", "ys3", "ys4", "pA1", "pA2", "pA3",
+        "pA4", "pB1", "pB2", "pB3", "pB4", "foot1", "foot2", "foot3", "foot4", "track",
+        "udir1", "udir2", "udir3", "udir4", "phase"]
+    for key in ("leveling_time_s", "final_tilt_arcmin", "final_height_m", "final_leg_forces_N",
+                "twist_N", "min_foot_force_N", "max_tilt_deg", "relevel_events", "parameters"):
+        assert key in side
+    png = out.with_suffix(".png")
+    assert main(["plot", str(out), "-o", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--ground", "0", "0", "0", "-1.5"], "--ground"),
+    (["--ground", "0", "0", "0", "0.9"], "--ground"),
+    (["--height", "2.0"], "--height"),
+    (["--tol-arcmin", "0.1"], "--tol-arcmin"),
+    (["--track-slope", "12", "0"], "--track-slope"),
+])
+def test_level_bad_input(tmp_path, capsys, argv, needle):
+    out = tmp_path / "L.csv"
+    assert main(["level", *argv, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_level_refuses_a_supply_that_cannot_lift(tmp_path, capsys):
+    toml = tmp_path / "P.toml"
+    toml.write_text("[supply]\np_relief = 4e6\n")
+    out = tmp_path / "L.csv"
+    assert main(["level", "--params", str(toml), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "cannot lift leg" in err and "p_relief A_A cos(alpha)" in err
+    assert len(err.splitlines()) == 1 and not out.exists()
+
+
+def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys):
+    """--from-leveling: the leveled legs' loads, strokes and rod-side pressures start the run."""
+    table, side, out = leveled
+    res = tmp_path / "P.csv"
+    assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(out),
+                 "--rigid-feet", "--damper", "none", "--t-end", "0.2", "-o", str(res)]) == 0
+    run_side = json.loads(res.with_name("P.csv.json").read_text())
+    got = run_side["input"]["from_leveling"]
+    k = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
+    assert got["static_loads_N"] == pytest.approx([table[f"foot{i}"].iloc[k] for i in range(1, 5)])
+    assert got["strokes_m"] == pytest.approx([table[f"ys{i}"].iloc[k] for i in range(1, 5)])
+    run = pd.read_csv(res)
+    # at rest at t = 0: each leg's p_B is the leveled one, p_A balances its load (the
+    # loads refitted to the run's static force, within the 0.1 % the run accepts)
+    for i in range(1, 5):
+        pB = table[f"pB{i}"].iloc[k]
+        assert run[f"pB{i}"].iloc[0] == pytest.approx(pB)
+        assert run[f"pA{i}"].iloc[0] == pytest.approx(
+            (table[f"foot{i}"].iloc[k] + P.A_B * pB) / P.A_A, rel=1e-3)
+    bad = tmp_path / "X.csv"
+    bad.write_text("t,a\n0,1\n")
+    assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(bad),
+                 "-o", str(tmp_path / "Q.csv")]) == 2
+    assert "not an 'rbs-hsd level' file" in capsys.readouterr().err
