@@ -90,6 +90,9 @@ class DemoResult:
     platform : PlatformStage
         The coupled platform on the cycle and the e-stop: runs, coupled-vs-isolated
         table, the tool error per case.
+    leveling : dict
+        The leveling before the cycle (:data:`DEMO_GROUND`): its summary
+        (:func:`controllers.leveling.level_machine`).
     """
 
     out_dir: Path
@@ -102,6 +105,7 @@ class DemoResult:
     timings: dict = field(default_factory=dict)
     objects: dict = field(default_factory=dict)
     platform: PlatformStage | None = None
+    leveling: dict | None = None
 
 
 class _Steps:
@@ -467,6 +471,34 @@ def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
     return PlatformStage(runs=runs, compare=comp, table=pd.DataFrame(rows))
 
 
+#: The demo's site: a warped ground (mm: 0, +30, -20, 0 under legs 1..4) on level tracks.
+DEMO_GROUND = (0.0, 0.03, -0.02, 0.0)
+
+
+def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
+    """Lift the machine off its tracks on :data:`DEMO_GROUND` and level it (the robot at rest)."""
+    from controllers.leveling import LEVELING_UNITS, level_machine
+    from hydraulics.leveling_plant import Ground
+    from hydraulics.params import HSDParams
+    from loads.platform_case import platform_case
+    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.plotting.platform_figures import leveling_figure
+
+    params = HSDParams()
+    Q0 = platform_case(robot=cycle.robot, trajectory=cycle.trajectory, platform=cycle.platform,
+                       wrench=cycle.wrench).Q_static
+    run = level_machine(platform=cycle.platform, params=params,
+                        ground=Ground(offsets=DEMO_GROUND), Q0=Q0)
+    side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
+                        settings=run.settings, Q_static=Q0.tolist(), **run.summary)
+    files.append(write_csv(out / "leveling.csv", run.table, sidecar=side))
+    _save_fig(leveling_figure(run.table, sidecar=side,
+                              title="Leveling on a warped ground (0, +30, -20, 0 mm): tilt, "
+                                    "height, leg forces, commands"),
+              out / "leveling.png", files)
+    return run.summary
+
+
 def run_demo(
     *, out_dir: str | Path = DEFAULT_OUT, n_bricks: int | None = None, t_end: float | None = None,
     passive_grid=PASSIVE_GRID, seed: int = 0, log: Callable[[str], None] | None = print,
@@ -511,10 +543,12 @@ def run_demo(
                          passive_grid=passive_grid, seed=seed)
     out = Path(out_dir)
     files: list[Path] = []
-    steps = _Steps(log, total=8)
+    steps = _Steps(log, total=9)
     with staging_folder(out, prefix=".rbs-hsd-demo-") as stage:
         with steps("bricklaying cycle (IK + timing), base wrench and leg loads"):
             cycle = _cycle_stage(stage, files, n_bricks=n_bricks, t_end=t_end)
+        with steps("leveling: lift off the tracks on a warped ground, level, lock"):
+            leveling = _leveling_stage(stage, files, cycle=cycle)
         passive = _passive_stage(cycle.profile, passive_grid=passive_grid, steps=steps,
                                  leg=cycle.leg)
         with steps("LQG design and closed loop on the nonlinear plant"):
@@ -544,7 +578,7 @@ def run_demo(
     return DemoResult(out_dir=out, summary=summary, files=files, leg=cycle.leg,
                       endurance=cycle.endurance, loads_table=cycle.loads_table,
                       passive_table=lqg.passive_table, timings=dict(steps.timings),
-                      platform=plat,
+                      platform=plat, leveling=leveling,
                       objects=objects)
 
 

@@ -42,6 +42,13 @@ def run(args) -> int:
                    log=None if args.quiet else print)
     with pd.option_context("display.width", 160, "display.max_columns", 20,
                            "display.float_format", lambda v: f"{v:.4g}"):
+        lv = res.leveling
+        if lv is not None:
+            print(f"\nLeveling on a warped ground (0, +30, -20, 0 mm): locked "
+                  f"{lv['leveling_time_s']:.2f} s after the first foot contact, tilt "
+                  f"{lv['final_tilt_arcmin']:.2f} arcmin, height {lv['final_height_m']:.4f} m, "
+                  f"twist {lv['twist_N'] / 1e3:+.3f} kN, least foot force "
+                  f"{lv['min_foot_force_N'] / 1e3:.2f} kN off the tracks")
         print(f"\nMost loaded leg: {res.leg}  (1 left front, 2 right front, 3 left rear, 4 right rear)")
         print("\nCycle loads: leg forces along the cylinder axes (N, compression +), "
               "base reaction fz (N) and moments (N m; peak = largest magnitude):")
