@@ -59,9 +59,9 @@ class StrokeController:
     retract_limit : float
         Largest retracting command, V (2 V). Retracting, the load overruns: the
         A -> T land meters the oil out and the pump must fill chamber B; beyond what
-        the pump fills, p_B falls, the pilot-operated check valve closes late and the
-        rod side cavitates (measured at 7.5 kN: -2 V runs pump-limited at 0.245 m/s,
-        -4 V cavitates chamber B within 0.3 s; a counterbalance valve would meter it).
+        the pump fills, p_B falls and the pilot-operated check valve chatters (measured
+        at 7.5 kN: -2 V runs pump-limited at 0.245 m/s; -4 V chatters at ~7 Hz and
+        cavitates chamber A after 1.3 s; a counterbalance valve would meter it).
     """
 
     gain: float = 50.0

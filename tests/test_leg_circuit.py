@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import fsolve
+from test_parts import TwoMasses
 
 from controllers.leg_move import move_leg
 from hydraulics.circuit import land_gains
@@ -249,37 +250,7 @@ def test_leg_move_bad_pump_flow_in_the_parameter_file(tmp_path, capsys):
 
 
 # -- two legs on one supply --------------------------------------------------------------
-
-class _TwoMasses:
-    """Two independent masses, each on its own leg: the legs share nothing but the supply."""
-
-    state_names = ("y1", "v1", "y2", "v2")
-    load_names = ("F1", "F2")
-    state_scale = np.array([1e-3, 1e-2, 1e-3, 1e-2])
-
-    def __init__(self, m1, m2):
-        self.m = (m1, m2)
-
-    def leg_kinematics(self, x):
-        return [(x[0], x[1]), (x[2], x[3])]
-
-    def dynamics(self, x, leg_forces, F):
-        import casadi as ca
-
-        out = []
-        for i in range(2):
-            acc = F[i]
-            for term in leg_forces[i]:
-                acc = acc - term
-            out += [x[2 * i + 1], acc / self.m[i]]
-        return ca.vertcat(*out)
-
-    def input_power(self, x, F):
-        return F[0] * x[1] + F[1] * x[3]
-
-    def rest_state(self):
-        return [0.0] * 4
-
+# (the two independent masses of tests/test_parts.py: the legs share nothing but the supply)
 
 def test_two_legs_share_the_pump_by_their_loads():
     """Both legs at 2 V, 4 and 8 kN: the lighter leg takes more of the saturated pump's
@@ -293,7 +264,7 @@ def test_two_legs_share_the_pump_by_their_loads():
     p = P.replace(**{"actuator.y_s": 0.3})
     opts = ModelOptions(rod_side="tank", directional=True)
     legs = [LegSubsystem(p, opts) for _ in loads]
-    plant = assemble_plant(_TwoMasses(*(w / 9.81 for w in loads)), legs, supply=SupplyNode(p))
+    plant = assemble_plant(TwoMasses(*(w / 9.81 for w in loads)), legs, supply=SupplyNode(p))
     assert plant.input_names == ("leg1.u", "leg1.udir", "leg2.u", "leg2.udir", "unload")
     x = plant.rest_state(W=loads, u=0.0).tolist() + [SupplyNode(p).rest_pressure()]
     x = np.array(x)

@@ -25,7 +25,7 @@ import pytest
 
 NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = ("01_robot_loads", "02_hsd_frequency", "03_shock_response", "04_lqg", "05_platform",
-             "06_control")
+             "06_control", "07_leveling")
 #: Per-cell limit, s: generous against a loaded CI machine; the whole fast notebook is
 #: meant to take well under 30 s (not asserted: no timing assertions in tests).
 CELL_TIMEOUT_S = 300
