@@ -25,7 +25,7 @@ demo: $(STAMP)
 	$(VENV)/bin/rbs-hsd demo $(DEMO_ARGS)
 
 test: $(STAMP)
-	$(PY) -m pytest -n 2 -q $(PYTEST_ARGS)
+	$(PY) -m pytest -n 2 --dist loadgroup -q $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_loads.py

@@ -24,7 +24,8 @@ within ``twist_tol`` of the weight as well), ``locked`` (valves centred, the pum
 unloaded, the damping valves opened; after ``settle_s`` the lock is verified and the
 machine leveled again if the tilt is out of tolerance). With a cycle: the robot's cycle
 runs after the verified lock, and between bricks the controller re-levels (phase
-``relevel``) when the measured tilt leaves the tolerance, counting those events.
+``relevel``: damping valves shut, the loops on) when the measured tilt leaves the
+tolerance, counting those events.
 """
 
 from __future__ import annotations
@@ -300,7 +301,7 @@ class LevelingController:
         self.pA_min = np.full(4, np.inf)
         self.p_hold = np.zeros(4)
         self.t_contact = self.t_locked = self.t_open = self.t_cycle0 = None
-        self.t_check = self.t_verified = None
+        self.t_check = self.t_verified = self.t_reopen = None
         self.verified = False
         self.relocks = 0
         self.h_ref = None
@@ -315,11 +316,11 @@ class LevelingController:
             return None
         return self.bottom + float(np.mean(self.cos_a * (strokes - self.s_contact)))
 
-    def _loops(self, e_h: float, tilt_m, twist: float, *, with_twist: bool) -> np.ndarray:
+    def _loops(self, e_h: float, tilt_m, twist: float) -> np.ndarray:
+        """The height, tilt and twist loops (module docstring), clipped, V."""
         xy = self.xy
         cmd = self.s.gain * (e_h - xy[:, 1] * tilt_m[0] + xy[:, 0] * tilt_m[1]) / self.cos_a
-        if with_twist:
-            cmd = cmd - self.s.twist_gain * TWIST_PATTERN * twist
+        cmd = cmd - self.s.twist_gain * TWIST_PATTERN * twist
         return np.clip(cmd, -self.retract, self.u_max)
 
     def step(self, t: float, *, strokes, pA, tilt) -> np.ndarray:
@@ -355,7 +356,7 @@ class LevelingController:
             self.h_ref = min(self.height, self.h_ref + s.lift_speed * s.dt)
             if self.h_ref >= self.height:
                 self.phase, self.held = "level", 0.0
-            return self._loops(self.h_ref - h_est, tilt, twist, with_twist=True)
+            return self._loops(self.h_ref - h_est, tilt, twist)
         if self.phase in ("level", "equalise"):
             h_ok = abs(self.h_ref - h_est) <= s.height_tol
             tw_ok = abs(twist) <= s.twist_tol * self.weight
@@ -370,7 +371,7 @@ class LevelingController:
                         self.t_check = t + s.settle_s
                     return cmd
                 self.phase = "equalise"
-            return self._loops(self.h_ref - h_est, tilt, twist, with_twist=True)
+            return self._loops(self.h_ref - h_est, tilt, twist)
         if self.phase == "locked":
             if self.t_open is None and t >= self.t_locked + 0.2:
                 self.t_open = t
@@ -389,18 +390,23 @@ class LevelingController:
                     self.phase, self.held = "level", 0.0
             return cmd
         if self.phase == "cycle":
+            if self.t_reopen is not None:
+                self.u_damp = s.damper_u * min(1.0, (t - self.t_reopen) / s.damper_ramp_s)
             if self.checks and t - self.t_cycle0 >= self.checks[0]:
                 self.checks.pop(0)
                 if not tilt_ok:
                     self.events += 1
                     self.phase, self.held, self.h_ref = "relevel", 0.0, h_est
             return cmd
-        # relevel: the tilt loop (and the height held) until within tolerance
+        # relevel: the damping valves shut (an accumulator at its precharge would take the
+        # oil meant to move the leg), the tilt loop with the height and twist held, until
+        # the tilt is within tolerance; then the valves open again over damper_ramp_s
+        self.u_damp = 0.0
         self.held = self.held + s.dt if tilt_ok else 0.0
         if self.held >= s.hold_s:
-            self.phase = "cycle"
+            self.phase, self.t_reopen = "cycle", t
             return cmd
-        return self._loops(self.h_ref - h_est, tilt, twist, with_twist=False)
+        return self._loops(self.h_ref - h_est, tilt, twist)
 
 
 def level_machine(*, platform, params, options=None, ground: Ground | None = None,

@@ -12,6 +12,9 @@ from rbs_hsd.cli import main
 from rbs_hsd.demo import run_demo
 
 G = 9.81
+#: One worker runs the leveling and the demo (whose first stage levels the machine): they
+#: share the leveling plant's interval function, built once per process (~11 s).
+pytestmark = pytest.mark.xdist_group("leveling")
 
 
 @pytest.fixture(scope="module")

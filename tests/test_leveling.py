@@ -14,6 +14,9 @@ from loads.platform import default_platform
 from rbs_hsd.cli import main
 
 P = HSDParams()
+#: One worker runs the leveling and the demo (whose first stage levels the machine): they
+#: share the leveling plant's interval function, built once per process (~11 s).
+pytestmark = pytest.mark.xdist_group("leveling")
 ALPHA = math.radians(10.0)                     # the platform file's leg inclination
 LEGS_XY = np.array([[1.4, 1.1], [1.4, -1.1], [-1.4, 1.1], [-1.4, -1.1]])
 M_FOOT, G = 30.0, 9.81
@@ -153,3 +156,31 @@ def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys)
     assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(bad),
                  "-o", str(tmp_path / "Q.csv")]) == 2
     assert "not an 'rbs-hsd level' file" in capsys.readouterr().err
+
+
+def test_relevels_between_bricks_when_the_tilt_leaves_the_tolerance():
+    """A synthetic 'cycle': a 40 kN m pitch moment appears at 0.5 s and stays (a load moved
+    to the front); the check at the brick released at 2 s finds the tilt out of
+    tolerance, the controller re-levels once and brings the tilt within tolerance."""
+    from controllers.leveling import ARCMIN, LevelingSettings, level_machine
+    from loads.platform_case import PlatformCase
+
+    pf = default_platform()
+    Q0 = np.array([-34825.5, -827.2, 3481.5])
+    t = np.arange(0.0, 8.0, 0.01)
+    Q = np.tile(Q0, (t.size, 1))
+    Q[t >= 0.5, 2] += 40e3 * np.minimum(1.0, (t[t >= 0.5] - 0.5) / 0.2)
+    case = PlatformCase(t=t, Q=Q, Q_static=Q0, Q_robot=Q - Q0,
+                        placements=({"brick": 1, "t_s": 2.0, "sample": 200},))
+    run = level_machine(platform=pf, params=P, Q0=Q0, cycle=case,
+                        settings=LevelingSettings(max_time=40.0))
+    s = run.summary
+    assert s["relevel_events"] == 1
+    tab = run.table
+    cyc = tab[tab["phase"].isin(["cycle", "relevel"])]
+    tilt = np.hypot(cyc["roll"], cyc["pitch"]) / ARCMIN
+    assert tilt.max() > 1.0                               # the load tilted it out of tolerance
+    rel = tab[tab["phase"] == "relevel"]
+    assert len(rel) > 0
+    k = rel.index[-1]                                     # the re-level's last sample
+    assert math.hypot(tab["roll"][k], tab["pitch"][k]) / ARCMIN <= 1.0
