@@ -460,7 +460,9 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     F_static = ground_loads(plant, platform=platform, ground=ground, Q0=Q0)
     x = rest_state(plant, loads=F_static)
     # full Newton: the simplified iteration diverges where a spool opens on a 13 MPa rod
-    # side (measured at 0.6 ms steps); steps of 2.5 ms: largest correction 1e-4
+    # side (measured at 0.6 ms steps); steps of 2.5 ms: largest correction 1e-4. A foot's
+    # landing and the damping valves' opening take the finer levels (0.6 ms, 6 Newton
+    # iterations: with 4 and 5 the opening did not converge at 0.16 ms)
     step = RefiningStep(plant, dt=dt, pieces=4, substeps=1, newton=3, full_newton=True,
                         refine=(1, 4, 16), tol=NEWTON_TOL, extra_newton=3)
     p = plant.legs[0].params

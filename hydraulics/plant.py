@@ -113,7 +113,7 @@ class Plant:
 
     @property
     def nu(self) -> int:
-        """Number of inputs (one per leg; two with the directional valve)."""
+        """Number of inputs (one per leg; two with the directional valve, and the supply's)."""
         return len(self.input_names)
 
     @property

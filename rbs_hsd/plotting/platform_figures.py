@@ -179,10 +179,10 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     Returns
     -------
     Figure
-        Four axes: the tilt sqrt(roll^2 + pitch^2), roll and pitch (arcmin, log of the
-        tilt on the right-hand scale is not used: a symlog axis shows degrees and arcmin
-        alike); the height (m); the legs' axial forces and the tracks' total (kN); the
-        directional commands (V).
+        Four axes: the tilt sqrt(roll^2 + pitch^2), roll and pitch (arcmin, on a symlog
+        scale that shows the degrees on the tracks and the fractions of an arcmin at the
+        lock alike) with the tolerance; the height (m); the legs' axial forces and the
+        tracks' total (kN); the directional commands (V). Phases shaded and named.
     """
     f = _as_frame(data, "leveling")
     fig, axes = _figure(4, figsize=figsize, default=(9.0, 10.0))
