@@ -21,7 +21,11 @@ samples; the valve command is constant over one output interval.
 One output interval is a single CasADi function; the horizon is its ``mapaccum``.
 For speed the interval function can be compiled to C with the system compiler
 (gcc/cc) and cached in ``$XDG_CACHE_HOME/rbs-hsd/casadi`` (``~/.cache``) under a
-hash of the generated source; if compilation fails the CasADi VM is used.
+hash of the generated source; if compilation fails the CasADi VM is used. The
+interval functions of plants of :data:`STORE_MIN_STATES` states or more are kept there
+too (CasADi's own serialisation, under a hash of the plant's right-hand side, the
+settings and this module's source), so that a new process loads them instead of
+building them again.
 """
 
 from __future__ import annotations
@@ -151,6 +155,56 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
         key = key + ("full_newton",)
     if key in model.cache:
         return model.cache[key]
+    stored = _stored_path(model, key)
+    if stored is not None and stored.exists():
+        try:
+            model.cache[key] = fun = ca.Function.load(str(stored))
+            return fun
+        except RuntimeError:
+            pass  # a damaged file: build again (and overwrite it)
+    fun = _build_interval(model, dt=dt, substeps=substeps, newton=newton, linsolve=linsolve,
+                          track_min=track_min, full_newton=full_newton)
+    if stored is not None:
+        _store(fun, stored)
+    model.cache[key] = fun
+    return fun
+
+
+#: Plants of at least this many states keep their built interval functions on disk (the
+#: platform's take 10-30 s to build, 0.2 s to load); smaller ones build in well under 1 s.
+STORE_MIN_STATES = 20
+
+
+def _stored_path(model: Plant, key) -> Path | None:
+    """Where the interval function of ``key`` is kept, or None (too small a plant)."""
+    if model.nx < STORE_MIN_STATES:
+        return None
+    try:
+        text = "|".join([model.f.serialize(), repr(key), repr(model.elimination_order),
+                         np.asarray(model.state_scale).tobytes().hex(), ca.__version__,
+                         Path(__file__).read_text()])
+    except (OSError, RuntimeError):
+        return None
+    return cache_dir() / f"interval_{hashlib.sha1(text.encode()).hexdigest()[:20]}.casadi"
+
+
+def _store(fun: ca.Function, path: Path) -> None:
+    """Save ``fun`` to ``path`` atomically; a failure only costs the next build."""
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
+            tmp = Path(f.name)
+        fun.save(str(tmp))
+        tmp.replace(path)
+    except (OSError, RuntimeError):
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
+                    full_newton) -> ca.Function:
+    """The SX interval function of :func:`interval_function` (its docstring)."""
     nx = model.nx
     s = ca.DM(model.state_scale)
     x0 = ca.SX.sym("x0", nx)
@@ -204,14 +258,11 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
     # platform; the same operations, so the same results); one leg as before
     opts = {"cse": True} if len(model.legs) > 1 else {}
     if track_min:
-        fun = ca.Function("hsd_interval_tracked", [x0, u, F0, F1],
-                          [xi * s, corr, ca.vertcat(*pmin)],
-                          ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"], opts)
-    else:
-        fun = ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
-                          ["x0", "u", "F0", "F1"], ["x1", "corr"], opts)
-    model.cache[key] = fun
-    return fun
+        return ca.Function("hsd_interval_tracked", [x0, u, F0, F1],
+                           [xi * s, corr, ca.vertcat(*pmin)],
+                           ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"], opts)
+    return ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
+                       ["x0", "u", "F0", "F1"], ["x1", "corr"], opts)
 
 
 class RefiningStep:

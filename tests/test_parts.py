@@ -355,3 +355,27 @@ def test_registry():
     a = controller_info("passive").run(HSDParams(), prof, u=4.0)
     b = simulate(HSDParams(), profile=prof, u=4.0)
     np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_interval_functions_of_large_plants_are_kept_on_disk(tmp_path, monkeypatch):
+    """Stored and loaded again, an interval function gives the built one's numbers, and a
+    change of the plant's equations is a different file."""
+    import hydraulics.integrator as integ
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(integ, "STORE_MIN_STATES", 1)
+    m = build_model(HSDParams().replace(**{"load.m": 612.0}))
+    m.cache.clear()                      # built here, not found in this process's memory
+    f = integ.interval_function(m, dt=1e-3, substeps=2, newton=2)
+    files = list(tmp_path.rglob("interval_*.casadi"))
+    assert len(files) == 1
+    m.cache.clear()
+    g = integ.interval_function(m, dt=1e-3, substeps=2, newton=2)
+    assert g is not f
+    x0 = m.rest_state(W=7500.0, u=5.0)
+    np.testing.assert_array_equal(np.asarray(f(x0, 5.0, 8500.0, 8500.0)[0]),
+                                  np.asarray(g(x0, 5.0, 8500.0, 8500.0)[0]))
+    other = build_model(HSDParams().replace(**{"load.m": 613.0}))
+    other.cache.clear()
+    integ.interval_function(other, dt=1e-3, substeps=2, newton=2)
+    assert len(list(tmp_path.rglob("interval_*.casadi"))) == 2
