@@ -217,12 +217,24 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     ph = f["phase"].astype(str).to_numpy()
     cut = np.flatnonzero(ph[1:] != ph[:-1]) + 1
     starts, ends = np.r_[0, cut], np.r_[cut, ph.size - 1]
+    span = max(float(t[-1] - t[0]), 1e-12)
+    unnamed = []
     for a, b in zip(starts, ends, strict=True):
         colour = _PHASE_COLOURS.get(ph[a], "#ffffff")
         for ax in axes[:, 0]:
             ax.axvspan(t[a], t[b], color=colour, zorder=0, lw=0)
-        axes[0, 0].text(0.5 * (t[a] + t[b]), 1.02, ph[a].replace("_", " "), fontsize=6,
-                        ha="center", va="bottom", transform=axes[0, 0].get_xaxis_transform())
+        if (t[b] - t[a]) / span >= 0.08:
+            axes[0, 0].text(0.5 * (t[a] + t[b]), 1.02, ph[a].replace("_", " "), fontsize=6,
+                            ha="center", va="bottom", transform=axes[0, 0].get_xaxis_transform())
+        elif ph[a] not in unnamed:
+            unnamed.append(ph[a])
+    if unnamed:
+        # phases too short to name above their span: their colours in a caption
+        names = {"#dde8f5": "blue", "#e4f2dc": "green", "#fbf0d0": "yellow", "#f6dede": "red",
+                 "#eeeeee": "grey", "#ffffff": "white", "#f3d9f3": "violet"}
+        fig.text(0.01, 0.005, "shaded: " + ", ".join(
+            f"{p.replace('_', ' ')} ({names[_PHASE_COLOURS.get(p, '#ffffff')]})" for p in unnamed),
+            fontsize=6, color="0.3", ha="left", va="bottom")
     for a in axes[:, 0]:
         a.grid(True, alpha=0.3)
     _decorate(fig, title=title or "leveling", sidecar=sidecar)
