@@ -70,6 +70,7 @@ def test_output_file_and_sidecar(tmp_path, suffix):
     assert not (tmp_path / f"S{suffix}.partial.jsonl").exists()
 
 
+@pytest.mark.xdist_group("dask")  # one Dask cluster at a time: two contend for port 8787
 def test_serial_processes_and_dask_rows_are_identical():
     distributed = pytest.importorskip("distributed")
     sp = ParameterSpace.random(24, 11, y_s=(0.1, 1.1), V_A0=(5e-5, 5e-4), u=[0.0, 5.0, 10.0],

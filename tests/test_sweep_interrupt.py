@@ -22,6 +22,7 @@ def _default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.xdist_group("dask")  # one Dask cluster at a time: two contend for port 8787
 @pytest.mark.slow
 def test_ctrl_c_during_a_dask_sweep(tmp_path):
     pytest.importorskip("distributed")
