@@ -36,7 +36,7 @@ import numpy as np
 
 from controllers.base import PythonController
 from controllers.evaluation import EvalWeights
-from hydraulics.integrator import compiled, interval_function
+from hydraulics.integrator import compiled, step_sensitivity
 from hydraulics.model import ModelOptions, build_model
 from rbs_hsd.errors import ParameterError
 
@@ -121,42 +121,22 @@ class MPCSettings:
         return float(sum(self.grid_ms)) * 1e-3
 
 
-def _substep_jacobian(model, h: float, newton: int) -> ca.Function:
-    """One SDIRK3 step of h and its Jacobians: ``(x, u, F0, F1) -> (x1, A, B, G)``.
-
-    A = dx1/dx, B = dx1/du (per V), G = dx1/dF for a load offset on both ends (per N).
-    """
-    key = ("mpc_substep_jac", float(h), int(newton))
-    fun = model.cache.get(key)
-    if fun is None:
-        f = interval_function(model, dt=float(h), substeps=1, newton=int(newton),
-                              full_newton=True)
-        x, u = ca.SX.sym("x", model.nx), ca.SX.sym("u")
-        F0, F1, dF = ca.SX.sym("F0"), ca.SX.sym("F1"), ca.SX.sym("dF")
-        x1 = f(x, u, F0 + dF, F1 + dF)[0]
-        jac = ca.jacobian(x1, ca.vertcat(x, u, dF))
-        x1, jac = (ca.substitute(e, dF, 0) for e in (x1, jac))
-        n = model.nx
-        fun = ca.Function("mpc_substep", [x, u, F0, F1],
-                          [x1, jac[:, :n], jac[:, n], jac[:, n + 1]],
-                          ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"])
-        model.cache[key] = fun
-    return fun
-
-
-def interval_sensitivity(model, h: float, *, newton: int) -> ca.Function:
+def interval_sensitivity(model, h: float, *, newton: int, load_map=None) -> ca.Function:
     """One prediction interval of h (steps of at most :data:`H_MAX`) with its Jacobians.
 
-    ``(x, u, F0, F1) -> (x1, A, B, G)`` as :func:`_substep_jacobian`, the command held and
-    the load linear over the interval; the Jacobians chained over the substeps.
+    ``(x, u, F0, F1) -> (x1, A, B, G)``: A = dx1/dx, B = dx1/du (nx, nu), G = dx1/dd
+    (nx, nd) for a load offset ``load_map`` d on both ends, the command held and the load
+    linear over the interval; each step's sensitivities from
+    :func:`hydraulics.integrator.step_sensitivity`, chained over the steps.
     """
     ns = max(1, math.ceil(h / H_MAX - 1e-9))
-    sub = _substep_jacobian(model, h / ns, newton)
-    x, u = ca.MX.sym("x", model.nx), ca.MX.sym("u")
-    F0, F1 = ca.MX.sym("F0"), ca.MX.sym("F1")
+    sub = step_sensitivity(model, h=h / ns, newton=newton, load_map=load_map)
+    nd = sub.size2_out(3)
+    x, u = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
+    F0, F1 = ca.MX.sym("F0", model.nF), ca.MX.sym("F1", model.nF)
     A = ca.MX.eye(model.nx)
-    B = ca.MX.zeros(model.nx, 1)
-    G = ca.MX.zeros(model.nx, 1)
+    B = ca.MX.zeros(model.nx, model.nu)
+    G = ca.MX.zeros(model.nx, nd)
     xi = x
     for k in range(ns):
         Fa = F0 + (F1 - F0) * (k / ns)
@@ -167,56 +147,69 @@ def interval_sensitivity(model, h: float, *, newton: int) -> ca.Function:
                        ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"])
 
 
-def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2) -> ca.Function:
+def leg_cost_rows(model) -> np.ndarray:
+    """The rows (4, nx) that pick a one-leg model's (y, v, p_A, q_c) from its state."""
+    idx = [model.index(s) for s in ("y", "v", "pA", "qc")]
+    C = np.zeros((4, model.nx))
+    C[range(4), idx] = 1.0
+    return C
+
+
+def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 3, cost_rows=None,
+                load_map=None) -> ca.Function:
     """The Gauss-Newton QP of one real-time iteration, compiled (cached on the model).
 
     ``(x0, U, Fn, xref, u_prev, scale, rho) -> (H, g, J, x1, A0, B0, G0)``: the estimated
-    state x0 (SI), the command guess per interval U (V), the load at the N + 1 grid nodes
-    Fn (N), the reference state (the run's first), the last applied command (V), the
-    J_eval scales of (y, v, p_A, q_c) and the move weight (1/V^2). The residuals r are the
-    scaled deviations at the grid's nodes (weight sqrt(h_j / T_p): the node stands for its
-    interval's samples) and the moves; H = J_r^T J_r (N x N), g = J_r^T r, J = r^T r at
-    U; the sensitivities dx_j/dU are chained from each interval's Jacobians (condensing).
-    x1, A0, B0, G0: the first interval's end state and Jacobians at U[0], which the
-    filter's time update reuses.
+    state x0 (SI), the command guess U (V, nu per interval, interval after interval), the
+    load at the N + 1 grid nodes Fn (nF, N + 1; N for the one-leg model), the reference
+    state (the run's first), the last applied commands (nu, V), the J_eval scales of the
+    cost's rows and the move weight (1/V^2). The residuals r are the scaled deviations
+    ``cost_rows (x - xref) / scale`` at the grid's nodes (weight sqrt(h_j / T_p): the node
+    stands for its interval's samples) and the moves; H = J_r^T J_r, g = J_r^T r, J = r^T r
+    at U; the sensitivities dx_j/dU are chained from each interval's Jacobians
+    (condensing). x1, A0, B0, G0: the first interval's end state and Jacobians at U's
+    first commands (G0 per ``load_map``'s column), which the filter's time update reuses.
+
+    ``cost_rows`` (nr, nx) default :func:`leg_cost_rows`; ``load_map`` (nF, nd) default
+    the identity.
     """
-    key = ("mpc_qp_nodes", H_MAX, tuple(float(h) for h in grid_s), int(newton),
-           float(weights.Tp))
+    C = leg_cost_rows(model) if cost_rows is None else np.asarray(cost_rows, dtype=float)
+    L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
+    key = ("mpc_qp", H_MAX, tuple(float(h) for h in grid_s), int(newton), float(weights.Tp),
+           C.tobytes(), C.shape, L.tobytes(), L.shape)
     fun = model.cache.get(key)
     if fun is not None:
         return fun
     N = len(grid_s)
-    nx = model.nx
+    nx, nu = model.nx, model.nu
+    nr = C.shape[0]
     x0 = ca.MX.sym("x0", nx)
-    U = ca.MX.sym("U", N)
-    Fn = ca.MX.sym("Fn", N + 1)
+    U = ca.MX.sym("U", N * nu)
+    Fn = ca.MX.sym("Fn", model.nF, N + 1)
     xref = ca.MX.sym("xref", nx)
-    u_prev = ca.MX.sym("u_prev")
-    sc = ca.MX.sym("scale", 4)
+    u_prev = ca.MX.sym("u_prev", nu)
+    sc = ca.MX.sym("scale", nr)
     rho = ca.MX.sym("rho")
-    idx = [model.index(s) for s in ("y", "v", "pA", "qc")]
-    sel = np.zeros((4, nx))
-    sel[range(4), idx] = 1.0
+    Cs = ca.DM(C)
     funs = {}
     x = x0
-    S = ca.MX.zeros(nx, N)  # dx_j / dU
+    S = ca.MX.zeros(nx, N * nu)  # dx_j / dU
     res, rows, first = [], [], None
     for j, h in enumerate(grid_s):
-        f = funs.get(h) or funs.setdefault(h, interval_sensitivity(model, h, newton=newton))
-        x, A, B, G = f(x, U[j], Fn[j], Fn[j + 1])
+        f = funs.get(h) or funs.setdefault(
+            h, interval_sensitivity(model, h, newton=newton, load_map=L))
+        uj = U[j * nu:(j + 1) * nu]
+        x, A, B, G = f(x, uj, Fn[:, j], Fn[:, j + 1])
         if j == 0:
             first = (x, A, B, G)
-        ej = ca.DM.zeros(1, N)
-        ej[j] = 1.0
-        S = A @ S + B @ ej
+        Ej = np.zeros((nu, N * nu))
+        Ej[:, j * nu:(j + 1) * nu] = np.eye(nu)
+        S = A @ S + B @ ca.DM(Ej)
         w = math.sqrt(h / weights.Tp)
-        res.append(w * (sel @ (x - xref)) / sc)
-        rows.append(w * ca.diag(1.0 / sc) @ (sel @ S))
-    D = np.zeros((N, N))
-    D[0, 0] = 1.0
-    for i in range(1, N):
-        D[i, i], D[i, i - 1] = 1.0, -1.0
-    du = ca.vertcat(U[0] - u_prev, U[1:] - U[:-1])
+        res.append(w * (Cs @ (x - xref)) / sc)
+        rows.append(w * ca.diag(1.0 / sc) @ (Cs @ S))
+    D = np.eye(N * nu) - np.eye(N * nu, k=-nu)  # moves: u_j - u_(j-1), per valve
+    du = ca.vertcat(U[:nu] - u_prev, U[nu:] - U[:-nu])
     r = ca.vertcat(*res, ca.sqrt(rho) * du)
     Jr = ca.vertcat(*rows, ca.sqrt(rho) * ca.DM(D))
     fun = compiled(ca.Function("mpc_qp", [x0, U, Fn, xref, u_prev, sc, rho],
@@ -228,62 +221,271 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2) -> ca.F
     return fun
 
 
-def ekf_correct(model):
+def ekf_correct(model, *, meas=None, d_scale=(1000.0,)):
     """The extended Kalman filter's measurement update, compiled (cached on the model).
 
-    The filter's state is the leg's and the force error d (N): the load is the plan plus
-    d, d a random walk. Inside, the augmented state is scaled (``model.state_scale``,
-    d in kN) so that P is well conditioned; the function takes and gives SI states.
+    The filter's state is the model's and the load errors d (nd): the load is the plan plus
+    ``load_map`` d, d a random walk. Inside, the augmented state is scaled
+    (``model.state_scale``, d by ``d_scale``) so that P is well conditioned; the function
+    takes and gives SI states.
     The time update is the prediction's first interval (:func:`qp_function`).
+
+    Parameters
+    ----------
+    model : Plant
+    meas : ndarray (ny, nx), optional
+        The linear measurement y = meas x; default a one-leg model's (y m, p_A Pa).
+    d_scale : sequence of float
+        Scale of each load error in P (N, or N m), default one force in kN.
 
     Returns
     -------
     correct : casadi.Function
-        ``(x, d, P, ym, Rdiag) -> (x_post, d_post, P_post)`` (Joseph form) with
-        y_m = (y m, p_A Pa) and the measurement variances (m^2, Pa^2).
+        ``(x, d, P, ym, Rdiag) -> (x_post, d_post, P_post)`` (Joseph form) with the
+        measurements y_m and their variances (SI squared).
     scale : ndarray
         The scale of the augmented state (P is in these units).
     """
-    key = ("mpc_ekf_correct_dense",)
+    n = model.nx
+    if meas is None:
+        meas = np.zeros((2, n))
+        meas[0, model.index("y")] = meas[1, model.index("pA")] = 1.0
+    Cm = np.asarray(meas, dtype=float)
+    ds = np.asarray(d_scale, dtype=float)
+    key = ("mpc_ekf_correct", Cm.tobytes(), Cm.shape, ds.tobytes())
     hit = model.cache.get(key)
     if hit is not None:
         return hit
-    n = model.nx
-    s = np.append(np.asarray(model.state_scale, dtype=float), 1000.0)  # d in kN
+    nd, ny = ds.size, Cm.shape[0]
+    s = np.concatenate([np.asarray(model.state_scale, dtype=float), ds])
     S = ca.DM(s)
     x = ca.SX.sym("x", n)
-    d = ca.SX.sym("d")
-    P = ca.SX.sym("P", n + 1, n + 1)
+    d = ca.SX.sym("d", nd)
+    P = ca.SX.sym("P", n + nd, n + nd)
     z = ca.vertcat(x, d) / S
-    ym = ca.SX.sym("ym", 2)
-    Rd = ca.SX.sym("Rdiag", 2)
-    Hm = np.zeros((2, n + 1))
-    Hm[0, model.index("y")] = Hm[1, model.index("pA")] = 1.0
-    Hs = ca.DM(Hm) @ ca.diag(S)
+    ym = ca.SX.sym("ym", ny)
+    Rd = ca.SX.sym("Rdiag", ny)
+    Hs = ca.DM(np.hstack([Cm, np.zeros((ny, nd))])) @ ca.diag(S)
     K = P @ Hs.T @ ca.inv(Hs @ P @ Hs.T + ca.diag(Rd))
     zp = (z + K @ (ym - Hs @ z)) * S
-    IKH = ca.SX.eye(n + 1) - K @ Hs
+    IKH = ca.SX.eye(n + nd) - K @ Hs
     Pp = IKH @ P @ IKH.T + K @ ca.diag(Rd) @ K.T
     correct = compiled(ca.Function("mpc_ekf_correct", [x, d, P, ym, Rd],
-                                   [ca.densify(e) for e in (zp[:n], zp[n], 0.5 * (Pp + Pp.T))],
+                                   [ca.densify(e) for e in (zp[:n], zp[n:], 0.5 * (Pp + Pp.T))],
                                    ["x", "d", "P", "ym", "Rdiag"], ["x_post", "d_post", "P_post"]))
     model.cache[key] = (correct, s)
     return correct, s
 
 
-def _qp_solver(solver: str, N: int):
-    opts = {"print_time": False, "error_on_fail": False, "print_iter": False,
-            "print_header": False, "print_info": False}
-    return ca.conic("mpc_qp_solve", solver, {"h": ca.Sparsity.dense(N, N),
-                                             "a": ca.Sparsity(0, N)}, opts)
-
-
 def _flat(a: np.ndarray) -> np.ndarray:
     """Column-major flat view of a (Fortran-ordered or 1-D) array: a buffer CasADi fills."""
     flat = a.reshape(-1, order="F")
-    if not np.shares_memory(flat, a):
+    if a.size and not np.shares_memory(flat, a):
         raise ValueError("buffer arrays must be Fortran-ordered")
     return flat
+
+
+def _bound(fun: ca.Function, args: dict, res: dict):
+    """``fun``'s numeric buffer bound to the arrays ``args``, ``res`` (by name): its trigger.
+
+    A call through the buffer converts nothing (a tenth of a dictionary call's time).
+    The caller keeps the buffer as long as it calls the trigger.
+    """
+    buf, trigger = fun.buffer()
+    for i, name in enumerate(fun.name_in()):
+        buf.set_arg(i, memoryview(_flat(args[name])))
+    for i, name in enumerate(fun.name_out()):
+        buf.set_res(i, memoryview(_flat(res[name])))
+    return buf, trigger
+
+
+#: Relative tolerance of the QP's optimality check (:func:`rti_function`'s ``kkt``).
+KKT_TOL = 1e-6
+
+
+def _qp_solver(solver: str, n: int) -> ca.Function:
+    opts = {"print_time": False, "error_on_fail": False, "print_iter": False,
+            "print_header": False, "print_info": False}
+    return ca.conic("mpc_qp_solve", solver, {"h": ca.Sparsity.dense(n, n),
+                                             "a": ca.Sparsity(0, n)}, opts)
+
+
+def rti_function(model, *, settings, grid_s, cost_rows, load_map, meas, d_scale,
+                 u_max: float) -> tuple[ca.Function, np.ndarray]:
+    """One sample of the MPC as one CasADi function (cached on the model): the filter's
+    measurement update, the real-time iteration(s), the QP's solution, the filter's time
+    update and the warm start's shift.
+
+    ``(x_prior, d_prior, P, ym, Rdiag, U, plan, xref, u_prev, scale, rho, q_white, q_d)
+    -> (u, U_next, x_prior_next, d_prior_next, P_next, x_hat, d_hat, J, ok)``: the prior
+    estimate (SI, d per ``load_map``'s columns) and its scaled covariance, the measurements
+    and their variances, the guess U (nu per interval), the planned load at the grid's nodes
+    (nF, N + 1), the cost's reference state and scales, the last commands, the move weight,
+    the load errors' white and random-walk variances (q_d scaled). ``ok`` is 0 where a QP
+    failed its optimality check (:data:`KKT_TOL`); that iteration then keeps its guess.
+    The compiled QP (:func:`qp_function`) and filter (:func:`ekf_correct`) are called from
+    it with ``qrqp`` (:data:`SOLVERS`), in CasADi's virtual machine: a call through numeric
+    buffers converts nothing (qrqp called alone through a buffer returned wrong solutions in
+    the installed CasADi; inside a function it is exact, docs/control.md §6).
+
+    Returns the function and the augmented state's scale (P's units).
+    """
+    s = settings
+    C = np.asarray(cost_rows, dtype=float)
+    L = np.asarray(load_map, dtype=float)
+    key = ("mpc_rti", tuple(grid_s), s.newton, s.iterations, s.solver, float(s.levenberg),
+           float(u_max), C.tobytes(), L.tobytes(), L.shape,
+           None if meas is None else np.asarray(meas, float).tobytes(),
+           np.asarray(d_scale, float).tobytes(), float(s.weights.Tp))
+    hit = model.cache.get(key)
+    if hit is not None:
+        return hit
+    qp = qp_function(model, grid_s=grid_s, weights=s.weights, newton=s.newton,
+                     cost_rows=C, load_map=L)
+    correct, esc = ekf_correct(model, meas=meas, d_scale=d_scale)
+    n, nu, nd, N = model.nx, model.nu, L.shape[1], len(grid_s)
+    nz = N * nu
+    sym = ca.MX.sym
+    x_prior, d_prior, P = sym("x_prior", n), sym("d_prior", nd), sym("P", n + nd, n + nd)
+    ym, Rd = sym("ym", correct.size1_in(3)), sym("Rdiag", correct.size1_in(4))
+    U0, plan = sym("U", nz), sym("plan", model.nF, N + 1)
+    xref, u_prev = sym("xref", n), sym("u_prev", nu)
+    sc, rho = sym("scale", C.shape[0]), sym("rho")
+    q_white, q_d = sym("q_white", nd), sym("q_d", nd)
+    x_hat, d_hat, Pp = correct(x_prior, d_prior, P, ym, Rd)
+    Fn = plan + ca.repmat(ca.DM(L) @ d_hat, 1, N + 1)
+    solver = _qp_solver(s.solver, nz)
+    U, ok = U0, ca.DM(1.0)
+    for _ in range(s.iterations):
+        U_lin = U
+        H, g, J, x1, A0, B0, G0 = qp(x_hat, U_lin, Fn, xref, u_prev, sc, rho)
+        Hl = H + s.levenberg * ca.DM.eye(nz)
+        lb, ub = -U_lin, u_max - U_lin
+        dU = solver(h=Hl, g=g, lbx=lb, ubx=ub)["x"]
+        # the box QP's optimality conditions: the projected gradient is zero
+        r = Hl @ dU + g
+        tol = 1e-9 * (ub - lb)
+        at_lb, at_ub = dU <= lb + tol, dU >= ub - tol
+        viol = ca.if_else(at_lb, ca.fmin(r, 0), ca.if_else(at_ub, ca.fmax(r, 0), r))
+        size = ca.fmax(1.0, ca.fmax(ca.norm_inf(g), ca.norm_inf(Hl @ dU)))
+        ok_it = ca.norm_inf(viol) <= KKT_TOL * size
+        dU = ca.if_else(ok_it, dU, ca.DM.zeros(nz), True)
+        ok = ok * ok_it
+        U = ca.fmin(ca.fmax(U_lin + dU, 0.0), u_max)
+    u = U[:nu]
+    # the filter's time update: the first interval's prediction, linear in the change of
+    # its commands (the last iteration's own linearisation), in the scaled augmented state
+    x_next = x1 + B0 @ (u - U_lin[:nu])
+    Aa = ca.blockcat([[A0, G0], [ca.DM.zeros(nd, n), ca.DM.eye(nd)]])
+    As = ca.diag(1.0 / ca.DM(esc)) @ Aa @ ca.diag(ca.DM(esc))
+    Gs = ca.diag(1.0 / ca.DM(esc[:n])) @ G0
+    Pn = As @ Pp @ As.T + ca.diagcat(Gs @ ca.diag(q_white) @ Gs.T, ca.diag(q_d))
+    # warm start: the old solution at the new intervals' starts (one sample later)
+    starts = np.concatenate([[0.0], np.cumsum(grid_s)[:-1]])
+    shift = np.minimum(np.searchsorted(starts, starts + float(grid_s[0]) + 1e-12,
+                                       side="right") - 1, N - 1)
+    Um = ca.reshape(U, nu, N)
+    U_next = ca.vec(ca.horzcat(*[Um[:, int(j)] for j in shift]))
+    fun = ca.Function("mpc_rti", [x_prior, d_prior, P, ym, Rd, U0, plan, xref, u_prev, sc, rho,
+                                  q_white, q_d],
+                      [u, U_next, x_next, d_hat, 0.5 * (Pn + Pn.T), x_hat, d_hat, J, ok],
+                      ["x_prior", "d_prior", "P", "ym", "Rdiag", "U", "plan", "xref", "u_prev",
+                       "scale", "rho", "q_white", "q_d"],
+                      ["u", "U_next", "x_prior_next", "d_prior_next", "P_next", "x_hat", "d_hat",
+                       "J", "ok"])
+    model.cache[key] = (fun, esc)
+    return fun, esc
+
+
+class RealTimeIteration:
+    """The filter and the real-time iteration of :class:`MPCController` on any plant.
+
+    Holds :func:`rti_function` of a model with nu valves and nd load errors, its numeric
+    buffers, the estimate (``x_prior``, ``d_prior``, ``P``) and the warm start ``U``.
+    :meth:`step` takes the measurements and the planned load at the grid's nodes and
+    returns the commands (nu,). The one-leg and the platform controllers differ only in
+    their model, cost rows, measurements and plan.
+
+    Parameters
+    ----------
+    model : Plant
+    settings : MPCSettings
+    grid_s : tuple of float
+        Prediction intervals, s.
+    cost_rows : ndarray (nr, nx)
+        The cost's rows (:func:`qp_function`).
+    load_map : ndarray (nF, nd)
+        Where the load errors enter the loads.
+    meas : ndarray (ny, nx) or None
+        The linear measurements (None: a one-leg model's y, p_A).
+    R : ndarray (ny,)
+        Measurement variances, SI^2.
+    d_scale, d_step_std, d_white_std : ndarray (nd,)
+        Scale of the load errors in P, their random walk's and white noise's standard
+        deviations per sample (N or N m).
+    u_max : float
+        V.
+    """
+
+    def __init__(self, model, *, settings, grid_s, cost_rows, load_map, meas, R, d_scale,
+                 d_step_std, d_white_std, u_max: float) -> None:
+        self.model, self.settings, self.u_max = model, settings, float(u_max)
+        self.nu, self.N = model.nu, len(grid_s)
+        self.L = np.asarray(load_map, dtype=float)
+        self.nd = self.L.shape[1]
+        self.fun, self.ekf_scale = rti_function(
+            model, settings=settings, grid_s=tuple(grid_s), cost_rows=cost_rows,
+            load_map=self.L, meas=meas, d_scale=d_scale, u_max=u_max)
+        self.R = np.asarray(R, dtype=float)
+        self.meas = meas
+        n = model.nx
+        self._q_white = np.asarray(d_white_std, dtype=float) ** 2
+        self._q_d = np.asarray(d_step_std, dtype=float) ** 2 / self.ekf_scale[n:] ** 2
+        self.failures = 0
+
+    def reset(self, *, x0, P0, scale, u_start, u_prev) -> None:
+        """A run from the model state x0 (SI) with the scaled covariance P0 and the cost
+        scales ``scale`` (nr,); U = u_start (V, nu) on every interval."""
+        m, N, nu, nd = self.model, self.N, self.nu, self.nd
+        n = m.nx
+        self.x_ref = np.asarray(x0, dtype=float).copy()
+        self.x_prior, self.d_prior = self.x_ref.copy(), np.zeros(nd)
+        self.P = np.asarray(P0, dtype=float).copy()
+        self.U = np.tile(np.broadcast_to(np.asarray(u_start, dtype=float), (nu,)), N)
+        self.u_prev = np.broadcast_to(np.asarray(u_prev, dtype=float), (nu,)).copy()
+        self.failures = 0
+        f = self.fun
+        self._a = a = {name: np.zeros(f.size_in(i), order="F") if f.size2_in(i) > 1
+                       else np.zeros(f.size1_in(i)) for i, name in enumerate(f.name_in())}
+        self._r = r = {name: np.zeros(f.size_out(i), order="F") if f.size2_out(i) > 1
+                       else np.zeros(f.size1_out(i)) for i, name in enumerate(f.name_out())}
+        a["Rdiag"][:], a["xref"], a["scale"][:] = self.R, self.x_ref, scale
+        a["rho"][0] = self.settings.rho
+        a["q_white"][:], a["q_d"][:] = self._q_white, self._q_d
+        # the buffer must live as long as its trigger
+        self._buffer, self._call = _bound(f, a, r)
+        self._correct = ekf_correct(m, meas=self.meas, d_scale=self.ekf_scale[n:])[0]
+
+    def estimate(self, y_m):
+        """The measurement update alone: (x_hat, d_hat) from the prior and y_m."""
+        out = self._correct(self.x_prior, self.d_prior, self.P, y_m, self.R)
+        return np.asarray(out[0]).ravel(), np.asarray(out[1]).ravel()
+
+    def step(self, y_m, plan) -> tuple[np.ndarray, np.ndarray, float]:
+        """One sample (:func:`rti_function`): (u (nu,), d_hat (nd,), the predicted cost J).
+
+        ``plan``: the planned load at the grid's nodes, (nF, N + 1), N or N m.
+        """
+        a, r = self._a, self._r
+        a["x_prior"][:], a["d_prior"][:], a["P"][:] = self.x_prior, self.d_prior, self.P
+        a["ym"][:], a["U"][:], a["plan"][:], a["u_prev"][:] = y_m, self.U, plan, self.u_prev
+        self._call()
+        if r["ok"][0] < 0.5:
+            self.failures += 1
+        self.x_prior, self.d_prior = r["x_prior_next"].copy(), r["d_prior_next"].copy()
+        self.P, self.U = r["P_next"].copy(), r["U_next"].copy()
+        self.u_prev = r["u"].copy()
+        return self.u_prev, r["d_hat"].copy(), float(r["J"][0])
 
 
 class MPCController(PythonController):
@@ -342,35 +544,27 @@ class MPCController(PythonController):
     def reset(self, plant, x0) -> None:
         s = self.settings
         m = self.model
-        self.qp = qp_function(m, grid_s=self.grid_s, weights=s.weights, newton=s.newton)
-        self.correct, scale = ekf_correct(m)
-        self._ekf_scale = scale
-        self.solver = _qp_solver(s.solver, len(self.grid_s))
+        R = np.array([self.sensor_noise.position_std, self.sensor_noise.pressure_std]) ** 2
+        self.rti = rti = RealTimeIteration(
+            m, settings=s, grid_s=self.grid_s, cost_rows=leg_cost_rows(m), load_map=np.ones((1, 1)),
+            meas=None, R=R, d_scale=[1000.0], d_step_std=[s.force_step_std],
+            d_white_std=[s.force_white_std], u_max=self.u_max)
         x0 = np.asarray(x0, dtype=float)[:m.nx].copy()
-        self.x_ref = x0.copy()
-        self.x_prior, self.d_prior = x0.copy(), 0.0
         # the initial state is known to the sensors' accuracy; the spool is the
         # controller's own (0.01 V); the force error starts at the step std
         sd = dict(zip(("y", "v", "pA", "pB", "qc", "pa"), s.initial_std, strict=True))
         sd["u_eff"] = 0.01
         std = np.array([sd[n] for n in m.state_names] + [s.force_step_std])
-        self.P = np.diag((std / scale) ** 2)
-        self.scale = s.weights.scales(float(x0[m.index("pA")]))
-        self.U = np.full(len(self.grid_s), self.u_start)
-        self.u_prev = float(x0[m.index("u_eff")])
+        rti.reset(x0=x0, P0=np.diag((std / rti.ekf_scale) ** 2),
+                  scale=s.weights.scales(float(x0[m.index("pA")])), u_start=self.u_start,
+                  u_prev=float(x0[m.index("u_eff")]))
         self.W0 = self.F_now = None
-        self.R = np.array([self.sensor_noise.position_std, self.sensor_noise.pressure_std]) ** 2
-        self.q = np.array([s.force_step_std ** 2, s.force_white_std ** 2])
-        starts = np.concatenate([[0.0], np.cumsum(self.grid_s)[:-1]])
-        # warm start: the old solution at the new intervals' starts (one sample later)
-        self._shift = np.minimum(np.searchsorted(starts, starts + self.Tp + 1e-12,
-                                                 side="right") - 1, len(starts) - 1)
         self.log = {"d_hat": [], "J_pred": []}
-        self.failures = 0
-        n = m.nx
-        self._Aa = np.eye(n + 1)
-        self._sratio = scale[None, :] / scale[:, None]
-        self._qd = self.q[0] / scale[n] ** 2
+
+    @property
+    def failures(self) -> int:
+        """QPs that failed in the run (the shifted guess kept)."""
+        return self.rti.failures
 
     def _start_at_rest(self, y_m) -> None:
         """The first prior: the model's rest state that has the measured p_A.
@@ -384,9 +578,9 @@ class MPCController(PythonController):
         within 3 sigma of the transducer's noise is noise: the model's rest state is kept
         (one noisy sample would otherwise start d some 50 N off, a fifth of a 250 N pulse).
         """
-        m, W0 = self.model, self.W0
+        m, W0, rti = self.model, self.W0, self.rti
         ip, iu = m.index("pA"), m.index("u_eff")
-        u_eff = float(self.x_prior[iu])
+        u_eff = float(rti.x_prior[iu])
         xa = m.rest_state(W=W0, u=u_eff)
         xb = m.rest_state(W=W0 + 1000.0, u=u_eff)
         slope = (xb[ip] - xa[ip]) / 1000.0
@@ -394,91 +588,31 @@ class MPCController(PythonController):
         if abs(mismatch) <= 3.0 * self.sensor_noise.pressure_std:
             return  # the model agrees with the transducer to its noise: keep its rest state
         W1 = W0 + mismatch / slope
-        self.x_prior = m.rest_state(W=W1, u=u_eff)
-        self.d_prior = W1 - W0
+        rti.x_prior = m.rest_state(W=W1, u=u_eff)
+        rti.d_prior = np.array([W1 - W0])
 
     def _plan(self, preview):
-        """Planned load at the grid's nodes t_k, t_k + h_1, ... (N + 1 values), N."""
+        """Planned load at the grid's nodes t_k, t_k + h_1, ... (1, N + 1), N."""
         if self.settings.preview:
-            return np.concatenate([[self.F_now], preview[self._nodes - 1, 0]])
-        return np.full(len(self.grid_s) + 1, self.W0)
-
-    def _bind(self):
-        """Numeric buffers of the two compiled functions (no conversion per call)."""
-        m, N = self.model, len(self.grid_s)
-        n = m.nx
-        self._qa = dict(x0=np.empty(n), U=np.empty(N), Fn=np.empty(N + 1), xref=self.x_ref,
-                        u_prev=np.empty(1), scale=self.scale, rho=np.array([self.settings.rho]))
-        self._qr = dict(H=np.empty((N, N), order="F"), g=np.empty(N), J=np.empty(1), x1=np.empty(n),
-                        A0=np.empty((n, n), order="F"), B0=np.empty(n), G0=np.empty(n))
-        self._ca = dict(x=np.empty(n), d=np.empty(1), P=np.empty((n + 1, n + 1), order="F"),
-                        ym=np.empty(2), Rdiag=self.R)
-        self._cr = dict(x_post=np.empty(n), d_post=np.empty(1),
-                        P_post=np.empty((n + 1, n + 1), order="F"))
-        calls = []
-        for fun, args, res in ((self.qp, self._qa, self._qr), (self.correct, self._ca, self._cr)):
-            buf, trigger = fun.buffer()
-            for i, name in enumerate(fun.name_in()):
-                buf.set_arg(i, memoryview(_flat(args[name])))
-            for i, name in enumerate(fun.name_out()):
-                buf.set_res(i, memoryview(_flat(res[name])))
-            calls.append((buf, trigger))
-        self._calls = calls
+            return np.concatenate([[self.F_now], preview[self._nodes - 1, 0]])[None, :]
+        return np.full((1, len(self.grid_s) + 1), self.W0)
 
     def step(self, k, t, y_m, preview):
         pv = np.asarray(preview, dtype=float)
         if self.F_now is None:  # the first sample: the load then is the static one
             self.F_now = self.W0 = float(pv[0, 0])
-            self._bind()
         plan = self._plan(pv)
         if k == 0:
             self._start_at_rest(y_m)
-        ca_, cr = self._ca, self._cr
-        ca_["x"][:], ca_["d"][0], ca_["ym"][:] = self.x_prior, self.d_prior, y_m
-        ca_["P"][:] = self.P
-        self._calls[1][1]()
-        x_hat, d_hat, P = cr["x_post"].copy(), float(cr["d_post"][0]), cr["P_post"].copy()
-        if k == 0:
-            self.x_ref[:] = x_hat  # the level to hold: the rest state as first estimated
-        # real-time iteration(s) from the shifted guess
-        qa, qr = self._qa, self._qr
-        qa["x0"][:], qa["Fn"][:] = x_hat, plan + d_hat
-        qa["u_prev"][0] = self.u_prev
-        U = self.U
-        for _ in range(self.settings.iterations):
-            U_lin = U
-            qa["U"][:] = U_lin
-            self._calls[0][1]()
-            H = qr["H"] + self.settings.levenberg * np.eye(len(U))
-            sol = self.solver(h=H, g=qr["g"], lbx=-U_lin, ubx=self.u_max - U_lin)
-            dU = np.asarray(sol["x"], dtype=float).ravel()
-            ok = bool(self.solver.stats().get("success", True)) and np.isfinite(dU).all()
-            if not ok:  # keep the guess; counted
-                dU = np.zeros_like(dU)
-                self.failures += 1
-            U = np.clip(U_lin + dU, 0.0, self.u_max)
-        u = float(U[0])
-        # the filter's time update: the first interval's prediction, linear in the
-        # change of its command (the last iteration's own linearisation)
-        x_next = qr["x1"] + qr["B0"] * (u - U_lin[0])
-        n = len(x_next)
-        Aa = self._Aa
-        Aa[:n, :n] = qr["A0"]
-        Aa[:n, n] = qr["G0"]
-        As = Aa * self._sratio
-        Gs = qr["G0"] / self._ekf_scale[:n]
-        Pn = As @ P @ As.T
-        Pn[:n, :n] += self.q[1] * np.outer(Gs, Gs)
-        Pn[n, n] += self._qd
-        self.x_prior = x_next
-        self.d_prior, self.P = d_hat, 0.5 * (Pn + Pn.T)
-        self.F_now = float(plan[1]) if self.settings.preview else self.W0
-        self.U = U[self._shift]
-        self.u_prev = u
-        J = float(qr["J"][0])
-        self.log["d_hat"].append(d_hat)
-        self.log["J_pred"].append(float(J))
-        return u
+        rti = self.rti
+        if k == 0:  # the level to hold: the rest state as first estimated
+            rti.x_ref[:] = rti.estimate(y_m)[0]
+        u, d_hat, J = rti.step(y_m, plan)
+        self.F_now = float(plan[0, 1]) if self.settings.preview else self.W0
+        self.log["d_hat"].append(float(d_hat[0]))
+        self.log["J_pred"].append(J)
+        return float(u[0])
 
 
-__all__ = ["GRID_MS", "SOLVERS", "MPCController", "MPCSettings", "ekf_correct", "qp_function"]
+__all__ = ["GRID_MS", "SOLVERS", "MPCController", "MPCSettings", "RealTimeIteration",
+           "ekf_correct", "interval_sensitivity", "leg_cost_rows", "qp_function", "rti_function"]

@@ -63,7 +63,8 @@ LINSOLVES = ("lu", "inv")
 
 
 def _lu_solver(M: ca.SX, order=None):
-    """Solve M z = b for SX b by a symbolic LU of M without pivoting (module docstring).
+    """Solve M z = b for SX b (a vector or a matrix of columns) by a symbolic LU of M
+    without pivoting (module docstring).
 
     ``order`` eliminates the unknowns in that order (a symmetric permutation, which
     keeps the positive definite symmetric part): a plant's ``elimination_order``.
@@ -73,7 +74,7 @@ def _lu_solver(M: ca.SX, order=None):
         inner = _lu_solver(M[order, order])
 
         def solve_permuted(b):
-            zp = inner(b[order])
+            zp = inner(b[order, :])
             z = [None] * len(order)
             for k, i in enumerate(order):
                 z[i] = zp[k]
@@ -91,7 +92,7 @@ def _lu_solver(M: ca.SX, order=None):
                 U[i][j] = U[i][j] - lik * U[k][j]
 
     def solve(b):
-        y = [b[i] for i in range(n)]
+        y = [b[i, :] for i in range(n)]
         for i in range(n):
             for k in range(i):
                 y[i] = y[i] - L[i][k] * y[k]
@@ -202,6 +203,43 @@ def _store(fun: ca.Function, path: Path) -> None:
             tmp.unlink(missing_ok=True)
 
 
+def _sdirk_step(model: Plant, z, u, load_at, *, h: float, newton: int, solve, full_newton: bool):
+    """One SDIRK3 step of h in scaled states z: ``(z1, [(Y_i, F_i)], corr)``.
+
+    ``load_at(c)`` is the load at the step's fraction c; ``solve`` the Newton solve with the
+    matrix at the step's start; with ``full_newton`` the matrix is re-evaluated and factored
+    at every later iterate. The stages' values and loads are returned for the sensitivities
+    (:func:`step_sensitivity`); corr is the largest last Newton correction (scaled).
+    """
+    s = ca.DM(model.state_scale)
+    I = ca.SX.eye(model.nx)
+
+    def fs(zi, F):
+        return model.f(zi * s, u, F) / s
+
+    Ks, stages = [], []
+    Y = z
+    corr = ca.SX(0.0)
+    for i in range(3):
+        Fi = load_at(SDIRK_C[i])
+        base = z
+        for j in range(i):
+            base = base + h * SDIRK_A[i][j] * Ks[j]
+        for it in range(newton):
+            G = Y - base - h * _GAMMA * fs(Y, Fi)
+            if full_newton and (i > 0 or it > 0):
+                Jy = ca.diag(1.0 / s) @ model.jac_x(Y * s, u, Fi) @ ca.diag(s)
+                dY = _lu_solver(I - h * _GAMMA * Jy, model.elimination_order)(G)
+            else:
+                dY = solve(G)
+            Y = Y - dY
+        corr = ca.fmax(corr, ca.norm_inf(dY))
+        stages.append((Y, Fi))
+        # Stage slope from the stage equation, not a new f call: stabler when stiff.
+        Ks.append((Y - base) / (h * _GAMMA))
+    return Y, stages, corr
+
+
 def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
                     full_newton) -> ca.Function:
     """The SX interval function of :func:`interval_function` (its docstring)."""
@@ -213,10 +251,6 @@ def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
     F1 = ca.SX.sym("F1", model.nF)
     h = dt / substeps
     I = ca.SX.eye(nx)
-
-    def fs(xi, F):
-        return model.f(xi * s, u, F) / s
-
     xi = x0 / s
     corr = ca.SX(0.0)
     # every chamber pressure of the plant, for the cavitation guard
@@ -233,27 +267,16 @@ def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
                 return Minv @ G
         else:
             solve = _lu_solver(I - h * _GAMMA * Js, model.elimination_order)
-        Ks = []
-        Y = xi
-        for i in range(3):
-            Fi = F0 + (F1 - F0) * ((k + SDIRK_C[i]) / substeps)
-            base = xi
-            for j in range(i):
-                base = base + h * SDIRK_A[i][j] * Ks[j]
-            for it in range(newton):
-                G = Y - base - h * _GAMMA * fs(Y, Fi)
-                if full_newton and (i > 0 or it > 0):
-                    Jy = ca.diag(1.0 / s) @ model.jac_x(Y * s, u, Fi) @ ca.diag(s)
-                    dY = _lu_solver(I - h * _GAMMA * Jy, model.elimination_order)(G)
-                else:
-                    dY = solve(G)
-                Y = Y - dY
-            corr = ca.fmax(corr, ca.norm_inf(dY))
-            if track_min:
+
+        def load_at(c, k=k):
+            return F0 + (F1 - F0) * ((k + c) / substeps)
+
+        xi, stages, c_k = _sdirk_step(model, xi, u, load_at, h=h, newton=newton, solve=solve,
+                                      full_newton=full_newton)
+        corr = ca.fmax(corr, c_k)
+        if track_min:
+            for Y, _F in stages:
                 pmin = [ca.fmin(pm, Y[i] * s[i]) for pm, i in zip(pmin, pidx, strict=True)]
-            # Stage slope from the stage equation, not a new f call: stabler when stiff.
-            Ks.append((Y - base) / (h * _GAMMA))
-        xi = Y
     # common subexpressions merged with several legs (9 % fewer operations on the
     # platform; the same operations, so the same results); one leg as before
     opts = {"cse": True} if len(model.legs) > 1 else {}
@@ -263,6 +286,64 @@ def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
                            ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"], opts)
     return ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
                        ["x0", "u", "F0", "F1"], ["x1", "corr"], opts)
+
+
+def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
+                     load_map: np.ndarray | None = None) -> ca.Function:
+    """One full-Newton SDIRK3 step of h with its first-order sensitivities (cached).
+
+    ``(x, u, F0, F1) -> (x1, A, B, G)``: x1 as :func:`interval_function` with
+    ``full_newton`` (one substep), A = dx1/dx, B = dx1/du (``model.input_names``) and
+    G = dx1/dd for a load offset F + load_map d on both ends (load_map (nF, nd), default
+    the identity). The sensitivities are the implicit function theorem's at the stages'
+    final values: for each stage (I - h gamma J_i) dY_i = dbase_i + h gamma (f_u du +
+    f_F dF), with J_i, f_u, f_F evaluated at Y_i. That is the sensitivity of the exact
+    step; differentiating the Newton iterates instead would carry the Jacobian's own
+    derivatives (second derivatives of f) into the expression, about three times the
+    operations for the same first-order result to the iteration's convergence.
+    """
+    L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
+    if L.ndim != 2 or L.shape[0] != model.nF:
+        raise ParameterError(f"load_map has shape {L.shape}; it must be ({model.nF}, nd)")
+    key = ("step_sensitivity", float(h), int(newton), L.tobytes(), L.shape)
+    fun = model.cache.get(key)
+    if fun is not None:
+        return fun
+    _check_steps(h, 1, newton)
+    nx, nu, nd = model.nx, model.nu, L.shape[1]
+    s = ca.DM(model.state_scale)
+    Sinv = ca.diag(1.0 / s)
+    I = ca.SX.eye(nx)
+    x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+    F0, F1 = ca.SX.sym("F0", model.nF), ca.SX.sym("F1", model.nF)
+    z = x / s
+    J0 = Sinv @ model.jac_x(x, u, F0) @ ca.diag(s)
+    solve0 = _lu_solver(I - h * _GAMMA * J0, model.elimination_order)
+    z1, stages, _ = _sdirk_step(model, z, u, lambda c: F0 + (F1 - F0) * c, h=h,
+                                newton=newton, solve=solve0, full_newton=True)
+    # columns: d/dz0 (nx), d/du (nu), d/dd (nd), in scaled states
+    E0 = ca.horzcat(ca.SX.eye(nx), ca.SX.zeros(nx, nu + nd))
+    dK = []
+    dY = None
+    for i, (Y, Fi) in enumerate(stages):
+        Ji = Sinv @ model.jac_x(Y * s, u, Fi) @ ca.diag(s)
+        fp = ca.horzcat(ca.SX.zeros(nx, nx), Sinv @ model.jac_u(Y * s, u, Fi),
+                        Sinv @ model.jac_F(Y * s, u, Fi) @ ca.DM(L))
+        dbase = E0
+        for j in range(i):
+            dbase = dbase + h * SDIRK_A[i][j] * dK[j]
+        dY = _lu_solver(I - h * _GAMMA * Ji, model.elimination_order)(dbase + h * _GAMMA * fp)
+        dK.append((dY - dbase) / (h * _GAMMA))
+    S = ca.diag(s)
+    A = S @ dY[:, :nx] @ Sinv
+    B = S @ dY[:, nx:nx + nu]
+    G = S @ dY[:, nx + nu:]
+    opts = {"cse": True}
+    fun = ca.Function("hsd_step_sensitivity", [x, u, F0, F1],
+                      [z1 * s, ca.densify(A), ca.densify(B), ca.densify(G)],
+                      ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"], opts)
+    model.cache[key] = fun
+    return fun
 
 
 class RefiningStep:
