@@ -2,12 +2,12 @@
 
 ``mpc-preview`` (and ``mpc``) on the one-leg plant with the spool lag, over a pulse
 train of 12 s at T_p = 1 ms (12 000 steps, sensor noise on): the controller's own wall
-time per step (EKF update, the Gauss-Newton QP's build, the QP solve, the filter's time
-update, Python glue) from the driver's ``perf_counter`` around each call, median and
-99th percentile, and the rate the 99th percentile allows. Then the parts alone on one
-state (the QP build, qrqp, the EKF update; median of 2000 calls through CasADi's numeric
-buffers, as the controller calls them), and the LQG and LQ-preview steps (compiled
-CasADi functions, :func:`controllers.loop.controller_step_times`) for comparison.
+time per step (the sample's one CasADi call: EKF update, the Gauss-Newton QP's build,
+the QP solve, the filter's time update; and the Python around it) from the driver's
+``perf_counter`` around each call, median and 99th percentile, and the rate the 99th
+percentile allows. Then the parts alone on one state (:func:`parts`), and the LQG and
+LQ-preview steps (compiled CasADi functions,
+:func:`controllers.loop.controller_step_times`) for comparison.
 One process: the figures are one core's.
 
 Run: .venv/bin/python benchmarks/bench_mpc.py
@@ -40,7 +40,15 @@ def stats(t) -> str:
 
 
 def parts(ctrl: MPCController) -> None:
-    """Each part of one step alone, median of 2000 calls (us)."""
+    """One sample's function and its parts alone, median of 2000 calls (us).
+
+    The sample (:func:`controllers.mpc.rti_function`) through its numeric buffer as the
+    controller calls it; the QP's build (the compiled prediction with its sensitivities)
+    and the EKF's measurement update through buffers of their own; the rest of the sample
+    (qrqp, the time update, CasADi's virtual machine) is the difference.
+    """
+    from controllers.mpc import _bound, ekf_correct, qp_function
+
     def med(f, n=2000):
         f()
         ts = np.empty(n)
@@ -50,16 +58,25 @@ def parts(ctrl: MPCController) -> None:
             ts[i] = time.perf_counter() - t0
         return np.median(ts) * 1e6
 
-    qp_call = ctrl._calls[0][1]
-    ekf_call = ctrl._calls[1][1]
-    H = ctrl._qr["H"] + ctrl.settings.levenberg * np.eye(len(ctrl.U))
-    g = ctrl._qr["g"].copy()
-    U = ctrl.U.copy()
-    print(f"  QP build (EKF-state prediction + sensitivities, {len(ctrl.grid_s)} intervals): "
-          f"{med(qp_call):.0f} us")
-    print(f"  QP solve ({ctrl.settings.solver}, {len(U)} variables, box): "
-          f"{med(lambda: ctrl.solver(h=H, g=g, lbx=-U, ubx=10.0 - U)):.0f} us")
-    print(f"  EKF measurement update: {med(ekf_call):.0f} us")
+    rti, st = ctrl.rti, ctrl.settings
+    a, m = rti._a, ctrl.model
+    qp = qp_function(m, grid_s=ctrl.grid_s, weights=st.weights, newton=st.newton)
+    qa = {"x0": rti.x_prior.copy(), "U": rti.U.copy(), "Fn": a["plan"].copy(order="F"),
+          "xref": rti.x_ref, "u_prev": rti.u_prev.copy(), "scale": a["scale"], "rho": a["rho"]}
+    qr = {name: np.zeros(qp.size_out(i), order="F") for i, name in enumerate(qp.name_out())}
+    correct = ekf_correct(m)[0]
+    ca_ = {"x": rti.x_prior.copy(), "d": rti.d_prior.copy(), "P": rti.P.copy(order="F"),
+           "ym": a["ym"].copy(), "Rdiag": rti.R}
+    cr = {name: np.zeros(correct.size_out(i), order="F")
+          for i, name in enumerate(correct.name_out())}
+    keep = (_bound(qp, qa, qr), _bound(correct, ca_, cr))
+    t_all, t_qp, t_ekf = med(rti._call), med(keep[0][1]), med(keep[1][1])
+    print(f"  one sample (filter, QP build, {st.solver}, time update; one buffer call): "
+          f"{t_all:.0f} us")
+    print(f"  QP build (prediction + sensitivities, {len(ctrl.grid_s)} intervals): {t_qp:.0f} us")
+    print(f"  EKF measurement update: {t_ekf:.0f} us")
+    print(f"  the rest ({st.solver} on {len(rti.U)} variables, time update, VM): "
+          f"{t_all - t_qp - t_ekf:.0f} us")
 
 
 def main() -> None:

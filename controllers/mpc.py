@@ -21,9 +21,12 @@ not part of J_eval). ``mpc`` assumes the load it estimates constant over the hor
 ``mpc-preview`` takes the planned load at the grid's nodes.
 
 The QP's Hessian and gradient come from one compiled CasADi function
-(:func:`qp_function`: the horizon's SDIRK3 steps with their Jacobians, condensed); the
+(:func:`qp_function`: the horizon's SDIRK3 steps with their sensitivities, condensed); the
 QP (N variables, box only) is solved by ``qrqp``, the active-set QP solver of the
-``casadi`` wheel (:data:`SOLVERS`; why not osqp or hpipm: ``docs/control.md`` §6).
+``casadi`` wheel (:data:`SOLVERS`; why not osqp or hpipm: ``docs/control.md`` §6). A
+whole sample (filter, QP, solution, time update) is one CasADi function
+(:func:`rti_function`, :class:`RealTimeIteration`), which any plant with nu valves uses:
+the platform's :class:`controllers.central_mpc.CentralMPC` too.
 """
 
 from __future__ import annotations
@@ -85,6 +88,10 @@ class MPCSettings:
         EKF: initial standard deviation of (y m, v m/s, p_A, p_B Pa, q_c m^3/s, p_a Pa).
     weights : EvalWeights
         The J_eval scales.
+    compile : bool
+        Compile the prediction to C (:func:`hydraulics.integrator.compiled`) or keep it in
+        CasADi's virtual machine (the platform's: gcc takes about 100 s once, the VM
+        about 10 x the compiled time per sample; docs/control.md §9).
     """
 
     grid_ms: tuple = GRID_MS
@@ -98,6 +105,7 @@ class MPCSettings:
     force_white_std: float = 100.0
     initial_std: tuple = (1e-5, 1e-3, 2e4, 2e4, 1e-6, 2e4)
     weights: EvalWeights = field(default_factory=EvalWeights)
+    compile: bool = True
 
     def __post_init__(self) -> None:
         g = tuple(float(v) for v in self.grid_ms)
@@ -155,8 +163,8 @@ def leg_cost_rows(model) -> np.ndarray:
     return C
 
 
-def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 3, cost_rows=None,
-                load_map=None) -> ca.Function:
+def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2, cost_rows=None,
+                load_map=None, compile_: bool = True) -> ca.Function:
     """The Gauss-Newton QP of one real-time iteration, compiled (cached on the model).
 
     ``(x0, U, Fn, xref, u_prev, scale, rho) -> (H, g, J, x1, A0, B0, G0)``: the estimated
@@ -171,12 +179,12 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 3, cost_ro
     first commands (G0 per ``load_map``'s column), which the filter's time update reuses.
 
     ``cost_rows`` (nr, nx) default :func:`leg_cost_rows`; ``load_map`` (nF, nd) default
-    the identity.
+    the identity; ``compile_`` False keeps the function in CasADi's virtual machine.
     """
     C = leg_cost_rows(model) if cost_rows is None else np.asarray(cost_rows, dtype=float)
     L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
     key = ("mpc_qp", H_MAX, tuple(float(h) for h in grid_s), int(newton), float(weights.Tp),
-           C.tobytes(), C.shape, L.tobytes(), L.shape)
+           C.tobytes(), C.shape, L.tobytes(), L.shape, bool(compile_))
     fun = model.cache.get(key)
     if fun is not None:
         return fun
@@ -212,11 +220,12 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 3, cost_ro
     du = ca.vertcat(U[:nu] - u_prev, U[nu:] - U[:-nu])
     r = ca.vertcat(*res, ca.sqrt(rho) * du)
     Jr = ca.vertcat(*rows, ca.sqrt(rho) * ca.DM(D))
-    fun = compiled(ca.Function("mpc_qp", [x0, U, Fn, xref, u_prev, sc, rho],
-                               [ca.densify(e) for e in (Jr.T @ Jr, Jr.T @ r, ca.sumsqr(r),
-                                                        *first)],
-                               ["x0", "U", "Fn", "xref", "u_prev", "scale", "rho"],
-                               ["H", "g", "J", "x1", "A0", "B0", "G0"]))
+    fun = ca.Function("mpc_qp", [x0, U, Fn, xref, u_prev, sc, rho],
+                      [ca.densify(e) for e in (Jr.T @ Jr, Jr.T @ r, ca.sumsqr(r), *first)],
+                      ["x0", "U", "Fn", "xref", "u_prev", "scale", "rho"],
+                      ["H", "g", "J", "x1", "A0", "B0", "G0"])
+    if compile_:
+        fun = compiled(fun)
     model.cache[key] = fun
     return fun
 
@@ -265,11 +274,14 @@ def ekf_correct(model, *, meas=None, d_scale=(1000.0,)):
     z = ca.vertcat(x, d) / S
     ym = ca.SX.sym("ym", ny)
     Rd = ca.SX.sym("Rdiag", ny)
-    Hs = ca.DM(np.hstack([Cm, np.zeros((ny, nd))])) @ ca.diag(S)
-    K = P @ Hs.T @ ca.inv(Hs @ P @ Hs.T + ca.diag(Rd))
-    zp = (z + K @ (ym - Hs @ z)) * S
+    # measurements in units of their noise: the innovation covariance is H P H' + I (a
+    # stroke's 1e-10 m^2 beside a pressure's 4e8 Pa^2 would make it singular to rounding)
+    rs = ca.sqrt(Rd)
+    Hs = ca.diag(1.0 / rs) @ ca.DM(np.hstack([Cm, np.zeros((ny, nd))])) @ ca.diag(S)
+    K = P @ Hs.T @ ca.inv(Hs @ P @ Hs.T + ca.SX.eye(ny))
+    zp = (z + K @ (ym / rs - Hs @ z)) * S
     IKH = ca.SX.eye(n + nd) - K @ Hs
-    Pp = IKH @ P @ IKH.T + K @ ca.diag(Rd) @ K.T
+    Pp = IKH @ P @ IKH.T + K @ K.T
     correct = compiled(ca.Function("mpc_ekf_correct", [x, d, P, ym, Rd],
                                    [ca.densify(e) for e in (zp[:n], zp[n:], 0.5 * (Pp + Pp.T))],
                                    ["x", "d", "P", "ym", "Rdiag"], ["x_post", "d_post", "P_post"]))
@@ -333,7 +345,7 @@ def rti_function(model, *, settings, grid_s, cost_rows, load_map, meas, d_scale,
     s = settings
     C = np.asarray(cost_rows, dtype=float)
     L = np.asarray(load_map, dtype=float)
-    key = ("mpc_rti", tuple(grid_s), s.newton, s.iterations, s.solver, float(s.levenberg),
+    key = ("mpc_rti", tuple(grid_s), s.newton, s.iterations, s.solver, float(s.levenberg), s.compile,
            float(u_max), C.tobytes(), L.tobytes(), L.shape,
            None if meas is None else np.asarray(meas, float).tobytes(),
            np.asarray(d_scale, float).tobytes(), float(s.weights.Tp))
@@ -341,7 +353,7 @@ def rti_function(model, *, settings, grid_s, cost_rows, load_map, meas, d_scale,
     if hit is not None:
         return hit
     qp = qp_function(model, grid_s=grid_s, weights=s.weights, newton=s.newton,
-                     cost_rows=C, load_map=L)
+                     cost_rows=C, load_map=L, compile_=s.compile)
     correct, esc = ekf_correct(model, meas=meas, d_scale=d_scale)
     n, nu, nd, N = model.nx, model.nu, L.shape[1], len(grid_s)
     nz = N * nu

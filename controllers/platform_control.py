@@ -11,6 +11,9 @@ the 80 s cycle is too long for the bound), ``estop`` and ``impact``.
   per leg on the one-leg model (the mean leg's moved mass), measuring its leg's stroke
   and p_A; its planned load is the leg's quasi-static share of the planned generalised
   force (:func:`leg_split`); the legs do not talk to each other;
+* ``central-mpc`` / ``central-mpc-preview``: one MPC for the four valves on the
+  platform's model with the platform's eight sensors and every leg's invariants removed
+  from its filter (:class:`controllers.central_mpc.CentralMPC`);
 * ``optimal``: the J_eval-optimal four-valve schedule for the known load
   (:func:`controllers.optimal.optimal_platform_schedule`).
 
@@ -37,7 +40,8 @@ CYCLE_WINDOW = 5.0
 #: The decentralised MPC's leg model carries the mean static leg load rounded to this, N.
 MODEL_LOAD_STEP = 100.0
 #: Controllers the platform comparison knows.
-PLATFORM_CONTROLLERS = ("passive", "mpc", "mpc-preview", "optimal")
+PLATFORM_CONTROLLERS = ("passive", "mpc", "mpc-preview", "central-mpc", "central-mpc-preview",
+                        "optimal")
 #: Columns of :func:`platform_compare` and their units.
 PLATFORM_COLUMNS = ("scenario", "controller", "u_V", "J_eval", "delta_p", "peak_pA",
                     "tool_err_peak_m", "peak_dy_m", "valve_jumps_per_s", "step_time_median_s",
@@ -97,7 +101,28 @@ def leg_split(platform, Q_static) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(F0, dtype=float), S
 
 
-class DecentralisedMPC(PythonController):
+class PlatformSensors(PythonController):
+    """The platform's eight sensors: each leg's stroke transducer and p_A transducer."""
+
+    def measurement_matrix(self, plant) -> np.ndarray:
+        """C (8, nx): the legs' strokes (from the leg kinematics, linear) and their p_A."""
+        import casadi as ca
+
+        x = ca.SX.sym("x", plant.nx)
+        Jy = ca.Function("jy", [x], [ca.jacobian(plant.leg_motion(x)[:4], x)])
+        C = np.zeros((8, plant.nx))
+        C[:4] = np.asarray(Jy(np.zeros(plant.nx)))
+        for i in range(4):
+            C[4 + i, plant.index(f"leg{i + 1}.pA")] = 1.0
+        return C
+
+    def noise(self, n: int, seed: int) -> np.ndarray:
+        """Sensor noise (n, 8), SI: four position transducers (m), four pressure (Pa)."""
+        sig = np.array([self.sensor_noise.position_std] * 4 + [self.sensor_noise.pressure_std] * 4)
+        return np.random.default_rng(seed).standard_normal((int(n), 8)) * sig
+
+
+class DecentralisedMPC(PlatformSensors):
     """One one-leg MPC per leg (module docstring): four valve commands per sample.
 
     Parameters
@@ -138,23 +163,12 @@ class DecentralisedMPC(PythonController):
             f"leg{i}.pA" for i in range(1, 5))
         self.plant_options = {"valve_lag": True}
         self.sensor_noise = self.legs[0].sensor_noise
+        self.u_start = us.copy()
 
-    def measurement_matrix(self, plant) -> np.ndarray:
-        """C (8, nx): the legs' strokes (from the leg kinematics, linear) and their p_A."""
-        import casadi as ca
-
-        x = ca.SX.sym("x", plant.nx)
-        Jy = ca.Function("jy", [x], [ca.jacobian(plant.leg_motion(x)[:4], x)])
-        C = np.zeros((8, plant.nx))
-        C[:4] = np.asarray(Jy(np.zeros(plant.nx)))
-        for i in range(4):
-            C[4 + i, plant.index(f"leg{i + 1}.pA")] = 1.0
-        return C
-
-    def noise(self, n: int, seed: int) -> np.ndarray:
-        """Sensor noise (n, 8), SI: four position transducers (m), four pressure (Pa)."""
-        sig = np.array([self.sensor_noise.position_std] * 4 + [self.sensor_noise.pressure_std] * 4)
-        return np.random.default_rng(seed).standard_normal((int(n), 8)) * sig
+    @property
+    def failures(self) -> int:
+        """QPs that failed in the run, all legs."""
+        return int(sum(leg.failures for leg in self.legs))
 
     def reset(self, plant, x0) -> None:
         x0 = np.asarray(x0, dtype=float)
@@ -188,8 +202,7 @@ def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, fee
     from hydraulics.platform_sim import platform_result
     from hydraulics.simulate import check_cavitation
 
-    u0 = np.array([leg.u_start for leg in ctrl.legs]) if hasattr(ctrl, "legs") else 1.5
-    t, setup = _setup(sc, platform=platform, params=params, feet=feet, u0=u0)
+    t, setup = _setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start)
     plant = setup.plant
     C = ctrl.measurement_matrix(plant)
     nse = np.asarray(ctrl.noise(t.size, int(seed)), dtype=float)
@@ -201,9 +214,9 @@ def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, fee
     if setup.monitor is not None:
         setup.monitor(t, x)
     check_cavitation(plant, t, x)
-    solver = dict(method="sdirk3 + decentralised MPC (python)", dt=ctrl.Tp,
+    solver = dict(method=f"sdirk3 + {ctrl.name} (python)", dt=ctrl.Tp,
                   substeps=int(substeps), retried_samples=int(np.sum(retried)),
-                  qp_failures=int(sum(leg.failures for leg in ctrl.legs)))
+                  qp_failures=int(ctrl.failures))
     run = platform_result(setup, case=sc.case, t=t, x=x, u=u, damper="passive", wall=wall,
                           solver=solver, dt=ctrl.Tp)
     return run, st
@@ -258,6 +271,12 @@ def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, see
     if name in ("mpc", "mpc-preview"):
         ctrl = DecentralisedMPC(params=params, platform=platform, Q_static=sc.case.Q_static,
                                 preview=name == "mpc-preview", u_start=u_best)
+        return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
+                                       seed=seed)
+    if name in ("central-mpc", "central-mpc-preview"):
+        from controllers.central_mpc import CentralMPC
+
+        ctrl = CentralMPC(preview=name == "central-mpc-preview", u_start=u_best)
         return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
                                        seed=seed)
     if name == "optimal":

@@ -77,7 +77,7 @@ def _lu_solver(M: ca.SX, order=None):
             zp = inner(b[order, :])
             z = [None] * len(order)
             for k, i in enumerate(order):
-                z[i] = zp[k]
+                z[i] = zp[k, :]
             return ca.vertcat(*z)
 
         return solve_permuted
@@ -171,8 +171,9 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
     return fun
 
 
-#: Plants of at least this many states keep their built interval functions on disk (the
-#: platform's take 10-30 s to build, 0.2 s to load); smaller ones build in well under 1 s.
+#: Plants of at least this many states keep their built interval and sensitivity functions
+#: on disk (the platform's take 10-30 s to build, 0.2 s to load); smaller ones build in
+#: well under 1 s.
 STORE_MIN_STATES = 20
 
 
@@ -310,6 +311,13 @@ def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
     if fun is not None:
         return fun
     _check_steps(h, 1, newton)
+    stored = _stored_path(model, key)
+    if stored is not None and stored.exists():
+        try:
+            model.cache[key] = fun = ca.Function.load(str(stored))
+            return fun
+        except RuntimeError:
+            pass  # a damaged file: build again (and overwrite it)
     nx, nu, nd = model.nx, model.nu, L.shape[1]
     s = ca.DM(model.state_scale)
     Sinv = ca.diag(1.0 / s)
@@ -342,6 +350,8 @@ def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
     fun = ca.Function("hsd_step_sensitivity", [x, u, F0, F1],
                       [z1 * s, ca.densify(A), ca.densify(B), ca.densify(G)],
                       ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"], opts)
+    if stored is not None:
+        _store(fun, stored)
     model.cache[key] = fun
     return fun
 

@@ -1,5 +1,6 @@
 """Valve control on the platform: the leg split, the leg measurement, the decentralised
-MPC's closed loop and the four-valve bound, on a short window of the impact case.
+and the central MPC's closed loops and the four-valve bound, on a short window of the
+impact case (the controllers' quality on the full scenarios: control compare --platform).
 
 References: the static equilibrium J^T S = I for the split (the split must carry any
 change of the generalised force), the leg kinematics for the measurement matrix, and the
@@ -91,3 +92,47 @@ def test_decentralised_mpc_and_the_bound_on_the_platform(setting):
     # the bound is below every fixed command it was compared with and below its starts
     assert J_opt <= min(J.values()) * (1 + 1e-9)
     assert J_opt <= J_mpc * (1 + 1e-9)
+
+
+def test_central_mpc_on_the_platform(setting):
+    """The four-valve MPC: its cost is J_eval, its filter keeps the invariants, the loop holds."""
+    from controllers.central_mpc import CentralMPC, invariant_projection, platform_cost_rows
+    from controllers.evaluation import EvalWeights
+
+    platform, sc, p, feet = setting
+    span = float(sc.case.t[-1] - sc.case.t[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=p, feet=feet),
+                                horizon=span) for u in (0.5, 1.0, 2.0, 5.0)}
+        u_best = min(J, key=J.get)
+        fixed = run_fixed(sc, u_best, platform=platform, params=p, feet=feet)
+        # a short grid in CasADi's virtual machine (no C compile in the tests)
+        ctrl = CentralMPC(preview=True, u_start=u_best,
+                          settings=MPCSettings(grid_ms=(1, 2, 5, 10, 20), compile=False))
+        run, _ = run_platform_controller(ctrl, sc, platform=platform, params=p, feet=feet)
+    plant = run.plant
+    # the cost's rows and scales give J_eval of a run (here the fixed command's)
+    C = platform_cost_rows(plant)
+    w = EvalWeights()
+    x = fixed.x
+    scale = np.concatenate([w.scales(float(x[0, plant.index(f"leg{i}.pA")])) for i in range(1, 5)])
+    k = np.rint((fixed.t - fixed.t[0]) / w.Tp).astype(int)
+    keep = np.unique(k, return_index=True)[1]
+    J_rows = float(np.sum((((x[keep] - x[0]) @ C.T) / scale) ** 2))
+    assert J_rows == pytest.approx(J[u_best], rel=1e-9)
+    # the filter never learns or loses oil: no covariance along the invariants
+    s = ctrl.rti.ekf_scale[:plant.nx]
+    Pi = invariant_projection(plant, run.x[0], s)
+    P = ctrl.rti.P[:plant.nx, :plant.nx]
+    assert np.linalg.norm(P - Pi @ P @ Pi.T) <= 1e-6 * np.linalg.norm(P)
+    assert np.linalg.matrix_rank(np.eye(plant.nx) - Pi, tol=1e-9) == 2 * 4
+    # the closed loop: commands in the box, no failed QP, the bound below it
+    assert run.u.shape == (run.t.size, 4) and np.all((run.u >= 0) & (run.u <= 10))
+    assert run.solver["qp_failures"] == 0
+    J_c = platform_j_eval(run, horizon=span)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        opt, _ = platform_run("optimal", sc, platform=platform, params=p, feet=feet,
+                              u_best=u_best, starts={"best fixed": u_best, "central": run.u})
+    assert np.isfinite(J_c) and platform_j_eval(opt, horizon=span) <= J_c * (1 + 1e-9)

@@ -100,6 +100,76 @@ def test_mpc_prediction_is_the_simulator_and_its_gradient_is_exact(leg):
     assert np.all(np.linalg.eigvalsh(H) > -1e-9)
 
 
+def test_step_sensitivities_are_the_converged_steps_derivatives(leg):
+    """The implicit function theorem's A, B, G against central differences of the step."""
+    from hydraulics.integrator import step_sensitivity
+
+    p, m = leg
+    W = p.load.W
+    x0 = m.rest_state(W=W + 3000.0, u=0.2)
+    x0[m.index("v")] = 0.05  # the valve shutting on fast flow: the hard case
+    s = np.asarray(m.state_scale)
+    for h, u in ((1e-3, 0.2), (5e-3, 3.0)):
+        f = step_sensitivity(m, h=h, newton=8, load_map=np.array([[2.0]]))
+        _, A, B, G = (np.asarray(a, dtype=float) for a in f(x0, u, W, W + 500.0))
+
+        def x1_of(x=x0, uu=u, dF=0.0, f=f, h=h):
+            return np.asarray(f(x, uu, W + dF, W + 500.0 + dF)[0]).ravel()
+
+        for j in range(m.nx):
+            e = np.zeros(m.nx)
+            e[j] = 1e-6 * s[j]
+            col = (x1_of(x=x0 + e) - x1_of(x=x0 - e)) / (2e-6 * s[j])
+            np.testing.assert_allclose(A[:, j] * s[j] / s, col * s[j] / s, atol=1e-5, rtol=1e-4)
+        fd_u = (x1_of(uu=u + 1e-6) - x1_of(uu=u - 1e-6)) / 2e-6
+        np.testing.assert_allclose(B.ravel() / s, fd_u / s, atol=1e-6, rtol=1e-4)
+        # the load map: d enters as 2 d on both ends
+        fd_d = (x1_of(dF=2e-2) - x1_of(dF=-2e-2)) / 2e-2
+        np.testing.assert_allclose(G.ravel() / s, fd_d / s, atol=1e-9, rtol=1e-4)
+
+
+def test_the_mpc_step_applies_the_box_qp_optimum(leg):
+    """The sample's commands = the QP's solution by an independent solver (scipy's BVLS)."""
+    from scipy.optimize import lsq_linear
+
+    from controllers.mpc import RealTimeIteration, leg_cost_rows
+
+    p, m = leg
+    st = MPCSettings()
+    grid = tuple(h * 1e-3 for h in st.grid_ms)
+    N = len(grid)
+    rti = RealTimeIteration(m, settings=st, grid_s=grid, cost_rows=leg_cost_rows(m),
+                            load_map=np.ones((1, 1)), meas=None, R=np.array([1e-10, 1e8]),
+                            d_scale=[1000.0], d_step_std=[300.0], d_white_std=[100.0],
+                            u_max=10.0)
+    qp = qp_function(m, grid_s=grid, weights=st.weights, newton=st.newton)
+    W = p.load.W
+    x0 = m.rest_state(W=W, u=1.5)
+    sc = st.weights.scales(float(x0[m.index("pA")]))
+    rng = np.random.default_rng(3)
+    at_bound = 0
+    for trial in range(6):
+        rti.reset(x0=x0, P0=np.eye(m.nx + 1) * 1e-2, scale=sc, u_start=1.5, u_prev=1.5)
+        rti.U = rng.uniform(0.0, 10.0, N)
+        rti.U[rng.uniform(size=N) < 0.3] = 0.0
+        U0 = rti.U.copy()
+        plan = (W + rng.uniform(-2000.0, 3000.0, N + 1))[None, :]
+        y_m = np.array([x0[m.index("y")], x0[m.index("pA")] + 1e5 * trial])
+        x_hat, d_hat = rti.estimate(y_m)
+        u, _, _ = rti.step(y_m, plan)
+        H, g = (np.asarray(a, dtype=float)
+                for a in qp(x_hat, U0, plan + d_hat[0], x0, 1.5, sc, st.rho)[:2])
+        Hl = H + st.levenberg * np.eye(N)
+        R = np.linalg.cholesky(Hl).T  # 0.5 x'Hx + g'x = 0.5 |R x + R^-T g|^2 + const
+        ref = lsq_linear(R, -np.linalg.solve(R.T, g.ravel()), bounds=(-U0, 10.0 - U0),
+                         method="bvls", tol=1e-14).x
+        U_ref = np.clip(U0 + ref, 0.0, 10.0)
+        assert u[0] == pytest.approx(U_ref[0], abs=1e-6)
+        at_bound += int(np.sum((U_ref < 1e-9) | (U_ref > 10.0 - 1e-9)))
+    assert rti.failures == 0
+    assert at_bound > 0  # the box was active somewhere: the test saw the constraint
+
+
 def test_mpc_filter_estimates_the_unplanned_pulse(leg):
     p, _ = leg
     prof = profiles.pulse(amplitude=1000.0, t_end=0.5)
