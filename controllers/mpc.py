@@ -57,6 +57,11 @@ H_MAX = 5e-3
 #: licence). osqp failed in CasADi's interface on this dense QP and hpipm crashed on it
 #: without its OCP structure (docs/control.md §6), so they are not offered.
 SOLVERS = ("qrqp",)
+#: The QP's function is compiled to C whole for models of fewer states; for larger ones
+#: only each step's sensitivity function is (the platform's whole QP was 9.8 MB of C that
+#: gcc -O2 did not compile in 300 s; its steps in CasADi's virtual machine cost about 1 ms
+#: each, 43 per sample; docs/control.md §9).
+COMPILE_WHOLE_MAX_STATES = 20
 
 
 @dataclass(frozen=True)
@@ -129,16 +134,20 @@ class MPCSettings:
         return float(sum(self.grid_ms)) * 1e-3
 
 
-def interval_sensitivity(model, h: float, *, newton: int, load_map=None) -> ca.Function:
+def interval_sensitivity(model, h: float, *, newton: int, load_map=None,
+                         compile_step: bool = False) -> ca.Function:
     """One prediction interval of h (steps of at most :data:`H_MAX`) with its Jacobians.
 
     ``(x, u, F0, F1) -> (x1, A, B, G)``: A = dx1/dx, B = dx1/du (nx, nu), G = dx1/dd
     (nx, nd) for a load offset ``load_map`` d on both ends, the command held and the load
     linear over the interval; each step's sensitivities from
-    :func:`hydraulics.integrator.step_sensitivity`, chained over the steps.
+    :func:`hydraulics.integrator.step_sensitivity`, chained over the steps (that step
+    compiled to C with ``compile_step``).
     """
     ns = max(1, math.ceil(h / H_MAX - 1e-9))
     sub = step_sensitivity(model, h=h / ns, newton=newton, load_map=load_map)
+    if compile_step:
+        sub = compiled(sub)
     nd = sub.size2_out(3)
     x, u = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
     F0, F1 = ca.MX.sym("F0", model.nF), ca.MX.sym("F1", model.nF)
@@ -179,7 +188,9 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2, cost_ro
     first commands (G0 per ``load_map``'s column), which the filter's time update reuses.
 
     ``cost_rows`` (nr, nx) default :func:`leg_cost_rows`; ``load_map`` (nF, nd) default
-    the identity; ``compile_`` False keeps the function in CasADi's virtual machine.
+    the identity. ``compile_``: the whole function compiled to C for a model of fewer than
+    :data:`COMPILE_WHOLE_MAX_STATES` states, else each step's function (the condensing in
+    CasADi's virtual machine); False keeps everything in the virtual machine.
     """
     C = leg_cost_rows(model) if cost_rows is None else np.asarray(cost_rows, dtype=float)
     L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
@@ -191,6 +202,7 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2, cost_ro
     N = len(grid_s)
     nx, nu = model.nx, model.nu
     nr = C.shape[0]
+    whole = model.nx < COMPILE_WHOLE_MAX_STATES
     x0 = ca.MX.sym("x0", nx)
     U = ca.MX.sym("U", N * nu)
     Fn = ca.MX.sym("Fn", model.nF, N + 1)
@@ -204,8 +216,8 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2, cost_ro
     S = ca.MX.zeros(nx, N * nu)  # dx_j / dU
     res, rows, first = [], [], None
     for j, h in enumerate(grid_s):
-        f = funs.get(h) or funs.setdefault(
-            h, interval_sensitivity(model, h, newton=newton, load_map=L))
+        f = funs.get(h) or funs.setdefault(h, interval_sensitivity(
+            model, h, newton=newton, load_map=L, compile_step=compile_ and not whole))
         uj = U[j * nu:(j + 1) * nu]
         x, A, B, G = f(x, uj, Fn[:, j], Fn[:, j + 1])
         if j == 0:
@@ -224,7 +236,7 @@ def qp_function(model, *, grid_s, weights: EvalWeights, newton: int = 2, cost_ro
                       [ca.densify(e) for e in (Jr.T @ Jr, Jr.T @ r, ca.sumsqr(r), *first)],
                       ["x0", "U", "Fn", "xref", "u_prev", "scale", "rho"],
                       ["H", "g", "J", "x1", "A0", "B0", "G0"])
-    if compile_:
+    if compile_ and whole:
         fun = compiled(fun)
     model.cache[key] = fun
     return fun

@@ -47,10 +47,11 @@ known load, started from the best fixed command and every other controller's u(t
 With --platform: the platform on four legs with feet and the spool lag, scenarios cycle
 (a 5 s window from 0.5 s before its largest load change), estop, impact; controllers
 passive (one command for all valves), mpc and mpc-preview (decentralised: one MPC per
-leg), optimal (the four-valve bound); columns scenario, controller, u_V, J_eval [-, the
+leg), central-mpc and central-mpc-preview (one MPC for the four valves on the platform's
+model), optimal (the four-valve bound); columns scenario, controller, u_V, J_eval [-, the
 legs' terms summed], delta_p and peak_pA [the worst leg's], tool_err_peak_m [m],
 peak_dy_m [m, worst leg], valve_jumps_per_s, step_time_median_s, step_time_p99_s [s,
-the four legs' step], delta_p_leg1..4 [-].
+the controller's step], delta_p_leg1..4 [-].
 Printed: per scenario, the best
 fixed command (an oracle), the best single setting for all scenarios, each controller
 and the fraction of the gap single setting -> bound it closes (also in the sidecar).
@@ -78,7 +79,8 @@ def _register_compare(sub) -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controllers", default=None, metavar="A,B,...",
                    help="comma-separated controllers (default none,passive,lqg,optimal; with "
-                        "--platform passive,mpc,mpc-preview,optimal)")
+                        "--platform all of passive,mpc,mpc-preview,central-mpc,"
+                        "central-mpc-preview,optimal)")
     p.add_argument("--forces", type=float, nargs="+", default=None, metavar="N",
                    help="pulse amplitudes, N (default 250 500 1000 2000 3000 5000)")
     p.add_argument("--scenarios", nargs="+", default=None, metavar="NAME",
@@ -92,7 +94,8 @@ def _register_compare(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--platform", action="store_true",
                    help="the platform on four legs with feet (scenarios cycle, estop, impact; "
-                        "controllers passive, mpc, mpc-preview, optimal)")
+                        "controllers passive, mpc, mpc-preview, central-mpc, "
+                        "central-mpc-preview, optimal)")
     p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
     p.set_defaults(func=run_compare)
     return p
@@ -108,7 +111,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                    help="none, passive, lqg, preview, mpc, mpc-preview or optimal")
     p.add_argument("--platform", action="store_true",
                    help="the platform on four legs (with --scenario; controllers passive, "
-                        "mpc, mpc-preview, optimal)")
+                        "mpc, mpc-preview, central-mpc, central-mpc-preview, optimal)")
     p.add_argument("--scenario", default=None, choices=("cycle", "estop", "impact"),
                    help="platform scenario (with --platform)")
     src = p.add_mutually_exclusive_group(required=False)
