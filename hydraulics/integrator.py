@@ -154,6 +154,14 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
         key = key + (linsolve, bool(track_min))
     if full_newton:
         key = key + ("full_newton",)
+    return _cached(model, key, lambda: _build_interval(
+        model, dt=dt, substeps=substeps, newton=newton, linsolve=linsolve,
+        track_min=track_min, full_newton=full_newton))
+
+
+def _cached(model: Plant, key, build) -> ca.Function:
+    """The function of ``key``: from the plant's cache, else from the disk store (large
+    plants, :data:`STORE_MIN_STATES`), else ``build()`` (and kept in both)."""
     if key in model.cache:
         return model.cache[key]
     stored = _stored_path(model, key)
@@ -163,8 +171,7 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
             return fun
         except RuntimeError:
             pass  # a damaged file: build again (and overwrite it)
-    fun = _build_interval(model, dt=dt, substeps=substeps, newton=newton, linsolve=linsolve,
-                          track_min=track_min, full_newton=full_newton)
+    fun = build()
     if stored is not None:
         _store(fun, stored)
     model.cache[key] = fun
@@ -300,24 +307,20 @@ def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
     final values: for each stage (I - h gamma J_i) dY_i = dbase_i + h gamma (f_u du +
     f_F dF), with J_i, f_u, f_F evaluated at Y_i. That is the sensitivity of the exact
     step; differentiating the Newton iterates instead would carry the Jacobian's own
-    derivatives (second derivatives of f) into the expression, about three times the
-    operations for the same first-order result to the iteration's convergence.
+    derivatives (second derivatives of f) into the expression: on the leg 24 565
+    operations per step against 3 231, for the same first-order result where the
+    iteration has converged.
     """
     L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
     if L.ndim != 2 or L.shape[0] != model.nF:
         raise ParameterError(f"load_map has shape {L.shape}; it must be ({model.nF}, nd)")
-    key = ("step_sensitivity", float(h), int(newton), L.tobytes(), L.shape)
-    fun = model.cache.get(key)
-    if fun is not None:
-        return fun
     _check_steps(h, 1, newton)
-    stored = _stored_path(model, key)
-    if stored is not None and stored.exists():
-        try:
-            model.cache[key] = fun = ca.Function.load(str(stored))
-            return fun
-        except RuntimeError:
-            pass  # a damaged file: build again (and overwrite it)
+    key = ("step_sensitivity", float(h), int(newton), L.tobytes(), L.shape)
+    return _cached(model, key, lambda: _build_step_sensitivity(model, h=h, newton=newton, L=L))
+
+
+def _build_step_sensitivity(model: Plant, *, h: float, newton: int, L: np.ndarray) -> ca.Function:
+    """The SX function of :func:`step_sensitivity` (its docstring)."""
     nx, nu, nd = model.nx, model.nu, L.shape[1]
     s = ca.DM(model.state_scale)
     Sinv = ca.diag(1.0 / s)
@@ -347,13 +350,9 @@ def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
     B = S @ dY[:, nx:nx + nu]
     G = S @ dY[:, nx + nu:]
     opts = {"cse": True}
-    fun = ca.Function("hsd_step_sensitivity", [x, u, F0, F1],
-                      [z1 * s, ca.densify(A), ca.densify(B), ca.densify(G)],
-                      ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"], opts)
-    if stored is not None:
-        _store(fun, stored)
-    model.cache[key] = fun
-    return fun
+    return ca.Function("hsd_step_sensitivity", [x, u, F0, F1],
+                       [z1 * s, ca.densify(A), ca.densify(B), ca.densify(G)],
+                       ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"], opts)
 
 
 class RefiningStep:

@@ -44,6 +44,17 @@ def setting():
     return platform, PlatformScenario("impact", case, {}), HSDParams(), None
 
 
+def _fixed_grid(setting):
+    """The window's span (s), J_eval of a few fixed commands (V -> J) and the best of them."""
+    platform, sc, p, feet = setting
+    span = float(sc.case.t[-1] - sc.case.t[0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=p, feet=feet),
+                                horizon=span) for u in (0.5, 1.0, 2.0, 5.0)}
+    return span, J, min(J, key=J.get)
+
+
 def test_leg_split_carries_any_change_of_the_generalised_force(setting):
     platform, sc, _, _ = setting
     F0, S = leg_split(platform, sc.case.Q_static)
@@ -69,12 +80,9 @@ def test_leg_measurement_is_the_leg_kinematics(setting):
 
 def test_decentralised_mpc_and_the_bound_on_the_platform(setting):
     platform, sc, p, feet = setting
-    span = float(sc.case.t[-1] - sc.case.t[0])
+    span, J, u_best = _fixed_grid(setting)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=p, feet=feet),
-                                horizon=span) for u in (0.5, 1.0, 2.0, 5.0)}
-        u_best = min(J, key=J.get)
         # the platform's machinery with a short MPC grid (it compiles in seconds; the
         # default grid's quality is measured by control compare --platform)
         ctrl = DecentralisedMPC(params=p, platform=platform, Q_static=sc.case.Q_static,
@@ -100,12 +108,9 @@ def test_central_mpc_on_the_platform(setting):
     from controllers.evaluation import EvalWeights
 
     platform, sc, p, feet = setting
-    span = float(sc.case.t[-1] - sc.case.t[0])
+    span, J, u_best = _fixed_grid(setting)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        J = {u: platform_j_eval(run_fixed(sc, u, platform=platform, params=p, feet=feet),
-                                horizon=span) for u in (0.5, 1.0, 2.0, 5.0)}
-        u_best = min(J, key=J.get)
         fixed = run_fixed(sc, u_best, platform=platform, params=p, feet=feet)
         # a short grid in CasADi's virtual machine (no C compile in the tests)
         ctrl = CentralMPC(preview=True, u_start=u_best,
