@@ -323,7 +323,7 @@ def _bound(fun: ca.Function, args: dict, res: dict):
     return buf, trigger
 
 
-#: Relative tolerance of the QP's optimality check (:func:`rti_function`'s ``kkt``).
+#: Relative tolerance of the QP's optimality check (:func:`rti_function`'s ``ok``).
 KKT_TOL = 1e-6
 
 
