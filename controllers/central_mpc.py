@@ -31,7 +31,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
-from controllers.platform_control import PlatformSensors
+from controllers.platform_control import PlatformSensors, leg_motion_matrix
 from rbs_hsd.errors import ParameterError
 
 #: The filter's load errors: scale in P, random walk and white noise per sample
@@ -54,9 +54,7 @@ def platform_cost_rows(plant) -> np.ndarray:
     the platform's small motion).
     """
     n_leg = len(plant.legs)
-    x = ca.SX.sym("x", plant.nx)
-    Jm = np.asarray(ca.Function("jm", [x], [ca.jacobian(plant.leg_motion(x), x)])(
-        np.zeros(plant.nx)))
+    Jm = leg_motion_matrix(plant)
     rows = []
     for i in range(n_leg):
         pa, qc = np.zeros(plant.nx), np.zeros(plant.nx)

@@ -101,17 +101,26 @@ def leg_split(platform, Q_static) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(F0, dtype=float), S
 
 
+def leg_motion_matrix(plant) -> np.ndarray:
+    """M (2 n_legs, nx): the legs' strokes and rates, [y; v] = M x (``plant.leg_motion`` is
+    linear in the platform's small motion)."""
+    import casadi as ca
+
+    x = ca.SX.sym("x", plant.nx)
+    return np.asarray(ca.Function("jm", [x], [ca.jacobian(plant.leg_motion(x), x)])(
+        np.zeros(plant.nx)))
+
+
 class PlatformSensors(PythonController):
     """The platform's eight sensors: each leg's stroke transducer and p_A transducer."""
 
+    measurements = tuple(f"leg{i}.y" for i in range(1, 5)) + tuple(
+        f"leg{i}.pA" for i in range(1, 5))
+
     def measurement_matrix(self, plant) -> np.ndarray:
         """C (8, nx): the legs' strokes (from the leg kinematics, linear) and their p_A."""
-        import casadi as ca
-
-        x = ca.SX.sym("x", plant.nx)
-        Jy = ca.Function("jy", [x], [ca.jacobian(plant.leg_motion(x)[:4], x)])
         C = np.zeros((8, plant.nx))
-        C[:4] = np.asarray(Jy(np.zeros(plant.nx)))
+        C[:4] = leg_motion_matrix(plant)[:4]
         for i in range(4):
             C[4 + i, plant.index(f"leg{i + 1}.pA")] = 1.0
         return C
@@ -159,8 +168,6 @@ class DecentralisedMPC(PlatformSensors):
                      for i, u in enumerate(us)]
         self.Tp = self.legs[0].Tp
         self.preview = self.legs[0].preview
-        self.measurements = tuple(f"leg{i}.y" for i in range(1, 5)) + tuple(
-            f"leg{i}.pA" for i in range(1, 5))
         self.plant_options = {"valve_lag": True}
         self.sensor_noise = self.legs[0].sensor_noise
         self.u_start = us.copy()
@@ -383,6 +390,7 @@ __all__ = [
     "DecentralisedMPC",
     "PlatformScenario",
     "evaluate_platform",
+    "leg_motion_matrix",
     "leg_split",
     "platform_arrays",
     "platform_compare",
