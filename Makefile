@@ -36,6 +36,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_platform.py
 	$(PY) benchmarks/bench_mpc.py
 	$(PY) benchmarks/bench_leg_move.py
+	$(PY) benchmarks/bench_compile.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

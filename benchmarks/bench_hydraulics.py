@@ -30,7 +30,8 @@ import time
 
 import numpy as np
 
-from hydraulics.integrator import compiled, interval_function
+from hydraulics.build_cache import compiled
+from hydraulics.integrator import interval_function
 from hydraulics.model import build_model, equilibrium
 from hydraulics.simulate import compute_metrics, simulate, simulate_scipy, time_grid
 from loads import profiles

@@ -17,8 +17,9 @@ import time
 import numpy as np
 
 from controllers.leg_move import move_leg
+from hydraulics.build_cache import compiled
 from hydraulics.circuit_plant import build_circuit_plant, circuit_rest_state
-from hydraulics.integrator import compiled, interval_function
+from hydraulics.integrator import interval_function
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 

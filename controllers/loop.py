@@ -29,10 +29,12 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import CasadiController, PythonController, SampledController
+from hydraulics.build_cache import compiled, worth_compiling
 from hydraulics.horizon import CHUNK, map_rows, piece_function, run_horizon
-from hydraulics.integrator import compiled, interval_function
+from hydraulics.integrator import interval_function
 from hydraulics.model import ModelOptions, build_model, precharge_check
 from hydraulics.simulate import (
+    AUTO_COMPILE_STEPS,
     NEWTON_TOL,
     SimResult,
     check_cavitation,
@@ -272,19 +274,45 @@ _LOOPS: dict = {}
 _PIECES: dict = {}
 
 
-def _loop(plant, controller, step, *, key_extra, compile_, **kw) -> ca.Function:
+def _auto(compile_, n_steps: int) -> bool | str:
+    """``compile="auto"``: True for a long run (decided without building anything),
+    else still "auto" (decided on the function: :func:`_compiled_or_cached`)."""
+    if compile_ == "auto":
+        return True if n_steps >= AUTO_COMPILE_STEPS else "auto"
+    return bool(compile_)
+
+
+def _compiled_or_cached(f: ca.Function, compile_) -> tuple[ca.Function, bool]:
+    """``f`` compiled when asked, or on "auto" when it is worth it (compiled already or
+    run before: :func:`hydraulics.build_cache.worth_compiling`)."""
+    if compile_ is True or (compile_ == "auto" and worth_compiling(f)):
+        return compiled(f), True
+    return f, False
+
+
+def _loop(plant, controller, step, *, key_extra, compile_, **kw) -> tuple[ca.Function, bool]:
+    """The loop function and whether it is compiled (``compile_`` True, False or "auto")."""
     skey = controller.structure_key()
-    key = None if skey is None else (id(plant), skey, key_extra, bool(compile_))
-    if key is not None:
-        hit = _LOOPS.get(key)
-        if hit is not None and hit[0]() is plant:
-            return hit[1]
-    f = loop_function(plant, step, **kw)
-    if compile_:
-        f = compiled(f)
-    if key is not None:
-        _LOOPS[key] = (weakref.ref(plant), f)
-    return f
+
+    def cached(c):
+        hit = None if skey is None else _LOOPS.get((id(plant), skey, key_extra, c))
+        return hit[1] if hit is not None and hit[0]() is plant else None
+
+    if compile_ != "auto":
+        f = cached(bool(compile_))
+        if f is not None:
+            return f, bool(compile_)
+    elif (f := cached(True)) is not None:
+        return f, True
+    # on "auto" a loop run before in this process (in the VM) is worth compiling now
+    vm = cached(False) if compile_ == "auto" else None
+    if vm is not None:
+        f, done = compiled(vm), True
+    else:
+        f, done = _compiled_or_cached(loop_function(plant, step, **kw), compile_)
+    if skey is not None:
+        _LOOPS[(id(plant), skey, key_extra, done)] = (weakref.ref(plant), f)
+    return f, done
 
 
 def _piece(fun: ca.Function, n: int) -> ca.Function:
@@ -337,7 +365,7 @@ def _plant_outputs(plant, x, u, F_L, *, compile: bool = False) -> np.ndarray:
 
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,
                     t_end: float | None = None, noise: bool = True, substeps: int = 1,
-                    newton: int = 3, compile: bool = True, fallback: bool = True,
+                    newton: int = 3, compile: bool | str = "auto", fallback: bool = True,
                     x0=None, u0=None, plan=None) -> LoopRun:
     """Run a sampled controller on a plant over a load profile.
 
@@ -358,8 +386,11 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
         Sensor noise on (default) or off.
     substeps, newton : int
         SDIRK3 steps per sample and Newton iterations per stage of the plant.
-    compile : bool
-        Compile the loop (CasADi path) or the plant step (Python path) to C.
+    compile : bool or "auto"
+        Compile the loop (CasADi path) or the plant step (Python path) to C; "auto"
+        (default): for a run of at least :data:`hydraulics.simulate.AUTO_COMPILE_STEPS`
+        samples or a function run before (the first short run in CasADi's virtual
+        machine: the same numbers, slower).
     fallback : bool
         In-loop retry of non-converged samples (:func:`retry_step`).
     x0 : array_like, optional
@@ -416,9 +447,10 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
     pv = _preview_windows(F_plan.reshape(t.size, -1), npv, nsize)
     sub, nw = int(substeps), int(newton)
     FL2 = F_L.reshape(t.size, plant.nF)
+    compile = _auto(compile, t.size - 1)
     if isinstance(controller, CasadiController):
         step = controller.casadi_step(plant, x0)
-        fun = _loop(plant, controller, step.function,
+        fun, compile = _loop(plant, controller, step.function,
                     key_extra=(controller.Tp, sub, nw, bool(fallback), tuple(midx), nsize),
                     compile_=compile, measurements=midx, n_preview=nsize, dt=controller.Tp,
                     substeps=sub, newton=nw, retry=bool(fallback))
@@ -442,7 +474,7 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
         log = {n: logs[:, plant.nu + i] for i, n in enumerate(step.log_names)}
         log_units, step_times, path = dict(step.log_units), None, "casadi"
     else:
-        x, u, corr, retried, wall, step_times = _python_loop(
+        x, u, corr, retried, wall, step_times, compile = _python_loop(
             controller, plant, t, x0, nse, pv, FL2, midx, sub=sub, nw=nw,
             fallback=bool(fallback), compile_=compile)
         log, log_units, path = {}, {}, "python"
@@ -473,11 +505,17 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
     ``midx``: the measured state indices, or a matrix C (n_m, nx) of a linear
     measurement y = C x (a platform leg's stroke is a combination of states).
     """
-    key = ("python_loop_step", float(controller.Tp), sub, nw, fallback, bool(compile_))
-    pstep = plant.cache.get(key)
+    base = ("python_loop_step", float(controller.Tp), sub, nw, fallback)
+    want = True if compile_ == "auto" else bool(compile_)
+    pstep, done = plant.cache.get(base + (want,)), want
     if pstep is None:
-        f = retry_step(plant, dt=controller.Tp, substeps=sub, newton=nw, retry=fallback)
-        pstep = plant.cache[key] = compiled(f) if compile_ else f
+        vm = plant.cache.get(base + (False,)) if compile_ == "auto" else None
+        if vm is not None:   # run before in this process: worth compiling now
+            pstep, done = compiled(vm), True
+        else:
+            f = retry_step(plant, dt=controller.Tp, substeps=sub, newton=nw, retry=fallback)
+            pstep, done = _compiled_or_cached(f, compile_)
+        plant.cache[base + (done,)] = pstep
     N = t.size
     npv = int(controller.preview)
     x = np.empty((N, plant.nx))
@@ -515,7 +553,7 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
         if not (np.isfinite(xn).all() and cn[0] <= NEWTON_TOL):
             _check_steps(t, corr[:k + 1], np.isfinite(x[1:k + 2]).all(axis=1), sub=sub, nw=nw,
                          fallback=fallback)
-    return x, u, corr, retried, wall, step_times
+    return x, u, corr, retried, wall, step_times, done
 
 
 __all__ = [

@@ -39,7 +39,8 @@ import numpy as np
 
 from controllers.base import PythonController
 from controllers.evaluation import EvalWeights
-from hydraulics.integrator import compiled, step_sensitivity
+from hydraulics.build_cache import compiled
+from hydraulics.integrator import step_sensitivity
 from hydraulics.model import ModelOptions, build_model
 from rbs_hsd.errors import ParameterError
 
@@ -94,8 +95,8 @@ class MPCSettings:
     weights : EvalWeights
         The J_eval scales.
     compile : bool
-        Compile the prediction to C (:func:`hydraulics.integrator.compiled`) or keep it in
-        CasADi's virtual machine (the platform's: gcc takes about 100 s once, the VM
+        Compile the prediction to C (:func:`hydraulics.build_cache.compiled`) or keep it in
+        CasADi's virtual machine (the platform's: gcc takes about 12 s once, the VM
         about 10 x the compiled time per sample; docs/control.md §9).
     """
 
@@ -145,9 +146,12 @@ def interval_sensitivity(model, h: float, *, newton: int, load_map=None,
     compiled to C with ``compile_step``).
     """
     ns = max(1, math.ceil(h / H_MAX - 1e-9))
-    sub = step_sensitivity(model, h=h / ns, newton=newton, load_map=load_map)
+    # one step function, the step an input, for every interval of the grid
+    sub = step_sensitivity(model, newton=newton, load_map=load_map)
     if compile_step:
-        sub = compiled(sub)
+        L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
+        key = ("compiled_step_sensitivity", int(newton), L.tobytes(), L.shape)
+        sub = model.cache.get(key) or model.cache.setdefault(key, compiled(sub))
     nd = sub.size2_out(3)
     x, u = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
     F0, F1 = ca.MX.sym("F0", model.nF), ca.MX.sym("F1", model.nF)
@@ -158,7 +162,7 @@ def interval_sensitivity(model, h: float, *, newton: int, load_map=None,
     for k in range(ns):
         Fa = F0 + (F1 - F0) * (k / ns)
         Fb = F0 + (F1 - F0) * ((k + 1) / ns)
-        xi, Ak, Bk, Gk = sub(xi, u, Fa, Fb)
+        xi, Ak, Bk, Gk = sub(xi, u, Fa, Fb, h / ns)
         A, B, G = Ak @ A, Ak @ B + Bk, Ak @ G + Gk
     return ca.Function(f"mpc_interval_{ns}", [x, u, F0, F1], [xi, A, B, G],
                        ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"])
@@ -280,19 +284,23 @@ def ekf_correct(model, *, meas=None, d_scale=(1000.0,)):
     nd, ny = ds.size, Cm.shape[0]
     s = np.concatenate([np.asarray(model.state_scale, dtype=float), ds])
     S = ca.DM(s)
-    x = ca.SX.sym("x", n)
-    d = ca.SX.sym("d", nd)
-    P = ca.SX.sym("P", n + nd, n + nd)
+    # scalar expressions for a small filter; dense matrix operations for a large one,
+    # whose scalar expansion is megabytes of C (the platform's 37 states: 2.3 MB, 12 s of
+    # gcc at -O1, against 40 kB and 0.4 s; the same numbers to 3e-15)
+    sym = ca.SX if n + nd < COMPILE_WHOLE_MAX_STATES else ca.MX
+    x = sym.sym("x", n)
+    d = sym.sym("d", nd)
+    P = sym.sym("P", n + nd, n + nd)
     z = ca.vertcat(x, d) / S
-    ym = ca.SX.sym("ym", ny)
-    Rd = ca.SX.sym("Rdiag", ny)
+    ym = sym.sym("ym", ny)
+    Rd = sym.sym("Rdiag", ny)
     # measurements in units of their noise: the innovation covariance is H P H' + I (a
     # stroke's 1e-10 m^2 beside a pressure's 4e8 Pa^2 would make it singular to rounding)
     rs = ca.sqrt(Rd)
     Hs = ca.diag(1.0 / rs) @ ca.DM(np.hstack([Cm, np.zeros((ny, nd))])) @ ca.diag(S)
-    K = P @ Hs.T @ ca.inv(Hs @ P @ Hs.T + ca.SX.eye(ny))
+    K = P @ Hs.T @ ca.inv(Hs @ P @ Hs.T + sym.eye(ny))
     zp = (z + K @ (ym / rs - Hs @ z)) * S
-    IKH = ca.SX.eye(n + nd) - K @ Hs
+    IKH = sym.eye(n + nd) - K @ Hs
     Pp = IKH @ P @ IKH.T + K @ K.T
     correct = compiled(ca.Function("mpc_ekf_correct", [x, d, P, ym, Rd],
                                    [ca.densify(e) for e in (zp[:n], zp[n:], 0.5 * (Pp + Pp.T))],

@@ -31,7 +31,8 @@ import casadi as ca
 import numpy as np
 
 from controllers.evaluation import EvalWeights, sim_j_eval
-from hydraulics.integrator import compiled, interval_function
+from hydraulics.build_cache import compiled
+from hydraulics.integrator import interval_function
 from hydraulics.model import ModelOptions, build_model, equilibrium
 from rbs_hsd.errors import ParameterError, SolverError
 

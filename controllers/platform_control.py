@@ -205,7 +205,7 @@ def _setup(sc: PlatformScenario, *, platform, params, feet, u0):
 def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, feet,
                             seed: int = 0, substeps: int = 2):
     """A Python controller's closed loop on the platform: (PlatformRun, step times s)."""
-    from controllers.loop import _preview_windows, _python_loop
+    from controllers.loop import _auto, _preview_windows, _python_loop
     from hydraulics.platform_sim import platform_result
     from hydraulics.simulate import check_cavitation
 
@@ -215,9 +215,9 @@ def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, fee
     nse = np.asarray(ctrl.noise(t.size, int(seed)), dtype=float)
     npv = int(ctrl.preview)
     pv = _preview_windows(setup.loads, npv, max(1, npv) * plant.nF)
-    x, u, _corr, retried, wall, st = _python_loop(
+    x, u, _corr, retried, wall, st, _compiled = _python_loop(
         ctrl, plant, t, setup.x0, nse, pv, setup.loads, C, sub=int(substeps), nw=3,
-        fallback=True, compile_=True)
+        fallback=True, compile_=_auto("auto", t.size - 1))
     if setup.monitor is not None:
         setup.monitor(t, x)
     check_cavitation(plant, t, x)

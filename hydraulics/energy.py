@@ -33,8 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydraulics.build_cache import compiled
 from hydraulics.horizon import map_rows
-from hydraulics.integrator import compiled
 from hydraulics.plant import Plant
 
 

@@ -126,7 +126,7 @@ def map_rows(fun: ca.Function, args, *, cache: dict, key, compile: Callable | No
     key : hashable
         Cache key of this map.
     compile : callable, optional
-        Applied to the map once (e.g. :func:`hydraulics.integrator.compiled`).
+        Applied to the map once (e.g. :func:`hydraulics.build_cache.compiled`).
 
     Returns
     -------

@@ -20,26 +20,23 @@ samples; the valve command is constant over one output interval.
 
 One output interval is a single CasADi function; the horizon is its ``mapaccum``.
 For speed the interval function can be compiled to C with the system compiler
-(gcc/cc) and cached in ``$XDG_CACHE_HOME/rbs-hsd/casadi`` (``~/.cache``) under a
-hash of the generated source; if compilation fails the CasADi VM is used. The
-interval functions of plants of :data:`STORE_MIN_STATES` states or more are kept there
-too (CasADi's own serialisation, under a hash of the plant's right-hand side, the
-settings and this module's source), so that a new process loads them instead of
-building them again.
+(:func:`hydraulics.build_cache.compiled`, cached on disk); if compilation fails the
+CasADi VM is used. The interval functions of plants of :data:`STORE_MIN_STATES` states
+or more are kept in the same cache (CasADi's own serialisation, under a hash of the
+plant's right-hand side, the settings and this module's source), so that a new process
+loads them instead of building them again.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from hydraulics import build_cache
+from hydraulics.build_cache import compiled
 from hydraulics.plant import Plant
 from rbs_hsd.errors import ParameterError
 
@@ -82,26 +79,43 @@ def _lu_solver(M: ca.SX, order=None):
 
         return solve_permuted
     n = M.shape[0]
-    U = [[M[i, j] for j in range(n)] for i in range(n)]
-    L = [[None] * n for _ in range(n)]
+    # elimination over the structural nonzeros only (with their fill-in): the operations a
+    # dense loop would make on zeros simplify away in CasADi (0 * y = 0, x - 0 = x), so
+    # the expressions are the same; the Python calls on zeros cost 90 % of a large
+    # plant's build (the 35-state leveling plant: 10.5 s, most of it on zeros)
+    rows, cols = M.sparsity().get_triplet()
+    U = {(i, j): M.nz[k] for k, (i, j) in enumerate(zip(rows, cols, strict=True))}
+    right = [sorted(j for (r, j) in U if r == i and j > i) for i in range(n)]
+    below = [{r for (r, j) in U if j == i and r > i} for i in range(n)]
+    L = {}
     for k in range(n):
-        for i in range(k + 1, n):
-            lik = U[i][k] / U[k][k]
-            L[i][k] = lik
-            for j in range(k + 1, n):
-                U[i][j] = U[i][j] - lik * U[k][j]
+        piv = U.get((k, k), ca.SX(0.0))
+        for i in sorted(below[k]):
+            lik = U[(i, k)] / piv
+            L[(i, k)] = lik
+            for j in right[k]:
+                if (i, j) in U:
+                    U[(i, j)] = U[(i, j)] - lik * U[(k, j)]
+                else:  # fill-in
+                    U[(i, j)] = -(lik * U[(k, j)])
+                    if j > i:
+                        right[i].append(j)
+                    else:
+                        below[j].add(i)
+        right[k + 1:] = [sorted(r) for r in right[k + 1:]]
+    lower = [[k for k in range(i) if (i, k) in L] for i in range(n)]
 
     def solve(b):
         y = [b[i, :] for i in range(n)]
         for i in range(n):
-            for k in range(i):
-                y[i] = y[i] - L[i][k] * y[k]
+            for k in lower[i]:
+                y[i] = y[i] - L[(i, k)] * y[k]
         z = [None] * n
         for i in reversed(range(n)):
             acc = y[i]
-            for j in range(i + 1, n):
-                acc = acc - U[i][j] * z[j]
-            z[i] = acc / U[i][i]
+            for j in right[i]:
+                acc = acc - U[(i, j)] * z[j]
+            z[i] = acc / U.get((i, i), ca.SX(0.0))
         return ca.vertcat(*z)
 
     return solve
@@ -165,22 +179,52 @@ def _cached(model: Plant, key, build) -> ca.Function:
     if key in model.cache:
         return model.cache[key]
     stored = _stored_path(model, key)
-    if stored is not None and stored.exists():
-        try:
-            model.cache[key] = fun = ca.Function.load(str(stored))
-            return fun
-        except RuntimeError:
-            pass  # a damaged file: build again (and overwrite it)
-    fun = build()
-    if stored is not None:
-        _store(fun, stored)
+    if stored is None:
+        fun = model.cache[key] = _timed_build(model, key, build)
+        return fun
+    fun = build_cache.load(stored)
+    if fun is None:
+        with build_cache.building(stored):
+            fun = build_cache.load(stored)    # built by another process meanwhile
+            if fun is None:
+                fun = _timed_build(model, key, build)
+                build_cache.store(fun, stored)
     model.cache[key] = fun
     return fun
 
 
+def _timed_build(model: Plant, key, build) -> ca.Function:
+    """``build()``, announced when it is expected to take long; its time learnt."""
+    units = build_units(model, key)
+    what = f"building {key[0].replace('_', ' ')} functions of a {model.nx}-state plant"
+    build_cache.announce("sx", units, what)
+    t0 = time.perf_counter()
+    fun = build()
+    build_cache.learn("sx", units, time.perf_counter() - t0, what)
+    return fun
+
+
+def build_units(model: Plant, key) -> float:
+    """The size of building the function of ``key`` (an :func:`interval_function` or
+    :func:`step_sensitivity` key), in the units of ``build_cache.DEFAULT_RATES["sx"]``.
+
+    A unit is one symbolic LU factorisation of a 22-state plant; a Newton iteration on a
+    factorisation already made counts 0.17, and the size grows as (nx / 22)^2.8. Fitted to
+    the builds of the 22-, 30- and 35-state plants (0.4-4 s) within about 40 %.
+    """
+    if key[0] == "step_sensitivity":
+        newton = int(key[2])
+        units = 3 * newton * 1.17 + 6      # the full-Newton step, then two per stage
+    else:
+        substeps, newton = int(key[2]), int(key[3])
+        per_step = 3 * newton * 1.17 if "full_newton" in key else 1 + 0.17 * 3 * newton
+        units = substeps * per_step
+    return units * (model.nx / 22.0) ** 2.8
+
+
 #: Plants of at least this many states keep their built interval and sensitivity functions
-#: on disk (the platform's take 10-30 s to build, 0.2 s to load); smaller ones build in
-#: well under 1 s.
+#: on disk (the platform's take 0.4-4 s to build, 0.2 s to load); smaller ones build in
+#: well under 0.1 s.
 STORE_MIN_STATES = 20
 
 
@@ -194,21 +238,7 @@ def _stored_path(model: Plant, key) -> Path | None:
                          Path(__file__).read_text()])
     except (OSError, RuntimeError):
         return None
-    return cache_dir() / f"interval_{hashlib.sha1(text.encode()).hexdigest()[:20]}.casadi"
-
-
-def _store(fun: ca.Function, path: Path) -> None:
-    """Save ``fun`` to ``path`` atomically; a failure only costs the next build."""
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
-            tmp = Path(f.name)
-        fun.save(str(tmp))
-        tmp.replace(path)
-    except (OSError, RuntimeError):
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
+    return build_cache.stored_path(text, prefix="interval")
 
 
 def _sdirk_step(model: Plant, z, u, load_at, *, h: float, newton: int, solve, full_newton: bool):
@@ -296,11 +326,13 @@ def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
                        ["x0", "u", "F0", "F1"], ["x1", "corr"], opts)
 
 
-def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
+def step_sensitivity(model: Plant, *, h: float | None = None, newton: int = 2,
                      load_map: np.ndarray | None = None) -> ca.Function:
-    """One full-Newton SDIRK3 step of h with its first-order sensitivities (cached).
+    """One full-Newton SDIRK3 step with its first-order sensitivities (cached).
 
-    ``(x, u, F0, F1) -> (x1, A, B, G)``: x1 as :func:`interval_function` with
+    ``(x, u, F0, F1) -> (x1, A, B, G)`` for a step of ``h`` s, or with ``h=None``
+    ``(x, u, F0, F1, h) -> (x1, A, B, G)``, the step (s) an input: one function (one build,
+    one compile) for every step of a prediction grid. x1 as :func:`interval_function` with
     ``full_newton`` (one substep), A = dx1/dx, B = dx1/du (``model.input_names``) and
     G = dx1/dd for a load offset F + load_map d on both ends (load_map (nF, nd), default
     the identity). The sensitivities are the implicit function theorem's at the stages'
@@ -314,19 +346,26 @@ def step_sensitivity(model: Plant, *, h: float, newton: int = 2,
     L = np.eye(model.nF) if load_map is None else np.asarray(load_map, dtype=float)
     if L.ndim != 2 or L.shape[0] != model.nF:
         raise ParameterError(f"load_map has shape {L.shape}; it must be ({model.nF}, nd)")
-    _check_steps(h, 1, newton)
-    key = ("step_sensitivity", float(h), int(newton), L.tobytes(), L.shape)
-    return _cached(model, key, lambda: _build_step_sensitivity(model, h=h, newton=newton, L=L))
+    _check_steps(1.0 if h is None else h, 1, newton)
+    key = ("step_sensitivity", "h", int(newton), L.tobytes(), L.shape)
+    var = _cached(model, key, lambda: _build_step_sensitivity(model, newton=newton, L=L))
+    if h is None:
+        return var
+    x, u = ca.MX.sym("x", model.nx), ca.MX.sym("u", model.nu)
+    F0, F1 = ca.MX.sym("F0", model.nF), ca.MX.sym("F1", model.nF)
+    return ca.Function("hsd_step_sensitivity_fixed", [x, u, F0, F1], var(x, u, F0, F1, float(h)),
+                       ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"])
 
 
-def _build_step_sensitivity(model: Plant, *, h: float, newton: int, L: np.ndarray) -> ca.Function:
-    """The SX function of :func:`step_sensitivity` (its docstring)."""
+def _build_step_sensitivity(model: Plant, *, newton: int, L: np.ndarray) -> ca.Function:
+    """The SX function of :func:`step_sensitivity` with the step an input (its docstring)."""
     nx, nu, nd = model.nx, model.nu, L.shape[1]
     s = ca.DM(model.state_scale)
     Sinv = ca.diag(1.0 / s)
     I = ca.SX.eye(nx)
     x, u = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
     F0, F1 = ca.SX.sym("F0", model.nF), ca.SX.sym("F1", model.nF)
+    h = ca.SX.sym("h")
     z = x / s
     J0 = Sinv @ model.jac_x(x, u, F0) @ ca.diag(s)
     solve0 = _lu_solver(I - h * _GAMMA * J0, model.elimination_order)
@@ -350,9 +389,9 @@ def _build_step_sensitivity(model: Plant, *, h: float, newton: int, L: np.ndarra
     B = S @ dY[:, nx:nx + nu]
     G = S @ dY[:, nx + nu:]
     opts = {"cse": True}
-    return ca.Function("hsd_step_sensitivity", [x, u, F0, F1],
+    return ca.Function("hsd_step_sensitivity", [x, u, F0, F1, h],
                        [z1 * s, ca.densify(A), ca.densify(B), ca.densify(G)],
-                       ["x", "u", "F0", "F1"], ["x1", "A", "B", "G"], opts)
+                       ["x", "u", "F0", "F1", "h"], ["x1", "A", "B", "G"], opts)
 
 
 class RefiningStep:
@@ -450,66 +489,3 @@ def step_function(model: Plant, dt: float, substeps: int = 2, *, newton: int = 2
     x, u, F = ca.SX.sym("x", model.nx), ca.SX.sym("u", model.nu), ca.SX.sym("F_L", model.nF)
     step = ca.Function("hsd_step", [x, u, F], [f(x, u, F, F)[0]], ["x", "u", "F_L"], ["x_next"])
     return compiled(step) if compile else step
-
-
-def cache_dir() -> Path:
-    """Folder of the compiled-function cache (``$XDG_CACHE_HOME/rbs-hsd/casadi``)."""
-    base = os.environ.get("XDG_CACHE_HOME")
-    return (Path(base) if base else Path.home() / ".cache") / "rbs-hsd" / "casadi"
-
-
-def _compiler() -> str | None:
-    for name in (os.environ.get("CC"), "gcc", "cc", "clang"):
-        if name and shutil.which(name):
-            return name
-    return None
-
-
-#: C compiler flags of :func:`compiled` (part of the cache key). IEEE arithmetic is kept
-#: (no -ffast-math). -O3 and -fno-math-errno were measured on the platform's 80 s cycle
-#: (benchmarks/bench_platform.py): within the run-to-run spread of -O2.
-_CFLAGS = ("-O2",)
-
-
-def _source_and_path(fun: ca.Function) -> tuple[str, Path]:
-    name = fun.name()
-    cg = ca.CodeGenerator(name + ".c", {"with_header": False})
-    cg.add(fun)
-    src = cg.dump()
-    digest = hashlib.sha1((src + ca.__version__ + " ".join(_CFLAGS)).encode()).hexdigest()[:20]
-    return src, cache_dir() / f"{name}_{digest}.so"
-
-
-def is_compiled(fun: ca.Function) -> bool:
-    """Whether :func:`compiled` would load ``fun`` from the cache (no compiler run)."""
-    try:
-        return _compiler() is not None and _source_and_path(fun)[1].exists()
-    except (OSError, RuntimeError):
-        return False
-
-
-def compiled(fun: ca.Function) -> ca.Function:
-    """``fun`` compiled to C and loaded as a CasADi external, or ``fun`` itself on failure.
-
-    The shared object is cached under a hash of the generated C source, written
-    atomically (parallel test workers may compile the same function).
-    """
-    cc = _compiler()
-    if cc is None:
-        return fun
-    try:
-        name = fun.name()
-        src, so = _source_and_path(fun)
-        d = so.parent
-        d.mkdir(parents=True, exist_ok=True)
-        if not so.exists():
-            with tempfile.TemporaryDirectory(dir=d) as tmp:
-                c_file = Path(tmp) / f"{name}.c"
-                c_file.write_text(src)
-                out = Path(tmp) / "f.so"
-                subprocess.run([cc, *_CFLAGS, "-fPIC", "-shared", str(c_file), "-o", str(out), "-lm"],
-                               check=True, capture_output=True, timeout=300)
-                out.replace(so)
-        return ca.external(name, str(so))
-    except (OSError, subprocess.SubprocessError, RuntimeError):
-        return fun

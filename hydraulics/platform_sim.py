@@ -215,14 +215,6 @@ def lift_off_spans(*, t, penetration, leg_force) -> list[dict]:
     return sorted(out, key=lambda r: r["t_start_s"])
 
 
-#: ``compile="auto"``: compile the platform's integrator to C when it is cached already or
-#: the run has at least this many steps. Measured: the footed plant's interval function
-#: compiles in about 15-20 s and then runs ~10 us per 1 ms step; the CasADi VM runs
-#: ~0.25 ms per step, so compiling pays from some 60 000 steps (a minute of simulated time)
-#: on the first run, and always once it is cached.
-AUTO_COMPILE_STEPS = 50_000
-
-
 #: ``precharge="auto"``: each leg's precharge as this fraction of its static p_A (the usual
 #: sizing rule for shock duty, p0 <= 0.9 p_min).
 PRECHARGE_FRACTION = 0.9
@@ -293,8 +285,9 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     dt : float
         Output step, s.
     compile : bool or "auto"
-        Compile the integrator to C; ``"auto"``: when already cached or the run has at
-        least :data:`AUTO_COMPILE_STEPS` steps.
+        Compile the integrator to C; ``"auto"``: when the run has at least
+        :data:`hydraulics.simulate.AUTO_COMPILE_STEPS` steps or its function has been run
+        before with this cache (the first short run in CasADi's VM: the same numbers).
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through unilateral contacts with an unsprung mass each
         (lift-off reported in ``lift_offs``); None: rigid feet.
@@ -332,13 +325,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                            u0=uu[0], twist=twist, static_loads=static_loads, feet=feet,
                            rod_side=rod_side, precharge=precharge, leg_changes=leg_changes)
     plant = setup.plant
-    if compile == "auto":
-        from hydraulics.integrator import interval_function, is_compiled
-
-        compile = t.size - 1 >= AUTO_COMPILE_STEPS or is_compiled(
-            interval_function(plant, dt=dt, substeps=2, newton=2, track_min=True))
     x, wall, solver = integrate(plant, t=t, x0=setup.x0, u=uu, loads=setup.loads,
-                                compile=bool(compile), progress=progress, monitor=setup.monitor)
+                                compile=compile, progress=progress, monitor=setup.monitor)
     return platform_result(setup, case=case, t=t, x=x, u=uu, damper=damper, wall=wall,
                            solver=solver, dt=dt)
 

@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hydraulics.build_cache import compiled, worth_compiling
 from hydraulics.horizon import CHUNK, map_rows, piece_function, pieces, run_horizon
-from hydraulics.integrator import compiled, interval_function, step_function
+from hydraulics.integrator import interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
@@ -363,8 +364,9 @@ def check_cavitation(model: HSDModel, t: np.ndarray, x: np.ndarray, *,
 def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
              u: float | np.ndarray | Callable[[float], float] = 5.0,
              t_end: float | None = None, dt: float = 1e-3, method: str = "sdirk3",
-             substeps: int = 2, newton: int = 2, compile: bool = True, fallback: bool = True,
-             options: ModelOptions | None = None, x0: np.ndarray | None = None,
+             substeps: int = 2, newton: int = 2, compile: bool | str = "auto",
+             fallback: bool = True, options: ModelOptions | None = None,
+             x0: np.ndarray | None = None,
              progress: Callable[[int, int], None] | None = None) -> SimResult:
     """Simulate the actuator + damper over a load profile.
 
@@ -391,8 +393,10 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         SDIRK steps per output interval.
     newton : int
         Simplified-Newton iterations per SDIRK stage.
-    compile : bool
-        Compile the interval function to C (cached); falls back to the CasADi VM.
+    compile : bool or "auto"
+        Compile the interval function to C (cached; the CasADi VM where no compiler is
+        there); "auto" (default): for a run of at least :data:`AUTO_COMPILE_STEPS` steps
+        or a function run before (the first short run in the VM: the same numbers).
     fallback : bool
         When the Newton iteration fails to converge, rerun with 4 x the substeps and one
         more iteration, then, if that fails too, with 16 x the substeps and two more
@@ -451,7 +455,7 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         check_cavitation(model, t, x)
     else:
         raise ParameterError(f"method = {method!r} is not one of 'sdirk3', 'bdf', 'radau'")
-    big = compile and t.size > _COMPILE_PIECES_FROM
+    big = bool(solver.get("compiled", compile)) and t.size > _COMPILE_PIECES_FROM
     outs = _outputs(model, x, uu, F_L, compile=big)
     metrics = compute_metrics(model, t, x, outs, F_L, compile=big)
     return SimResult(t=t, x=x, outputs=outs, u=uu, F_L=F_L, F=F, state_names=model.state_names,
@@ -459,8 +463,19 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
                      solver=solver, options=model.options, params=model.params)
 
 
+#: ``compile="auto"``: compile the integrator to C when the run has at least this many
+#: steps, or when :func:`hydraulics.build_cache.worth_compiling` says so (compiled already,
+#: or run before with this cache): the first short run of a function goes through CasADi's
+#: virtual machine, the same numbers to the last bit. Measured (empty cache): the one-leg
+#: interval compiles in 0.55 s and saves ~8 us per step (2000 steps: 10 ms compiled,
+#: 26 ms in the VM); the footed platform's compiles in 2-4 s at -O1 and saves ~0.2 ms per
+#: step. A single run pays for its compile from some 70 000 and 20 000 steps.
+AUTO_COMPILE_STEPS = 50_000
+
+
 def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loads: np.ndarray,
-              substeps: int = 2, newton: int = 2, compile: bool = True, fallback: bool = True,
+              substeps: int = 2, newton: int = 2, compile: bool | str = "auto",
+              fallback: bool = True,
               progress: Callable[[int, int], None] | None = None,
               monitor: Callable[[np.ndarray, np.ndarray], None] | None = None) -> tuple:
     """Integrate any plant over the output grid t with the SDIRK3 horizon and its fallback.
@@ -493,6 +508,11 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
     SolverError, CavitationError
         As :func:`simulate`.
     """
+    if compile == "auto":
+        compile = t.size - 1 >= AUTO_COMPILE_STEPS or worth_compiling(interval_function(
+            plant, dt=float(t[1] - t[0]), substeps=int(substeps), newton=int(newton),
+            track_min=True))
+    compile = bool(compile)
     # (refinement of the output grid, Newton iterations); refining the grid r-fold
     # with the same substeps is r x the substeps per output interval (same loads,
     # same command, same steps) without compiling an r x larger function

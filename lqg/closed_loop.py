@@ -497,7 +497,7 @@ def measurement_noise(design, *, n: int, seed: int = 0) -> np.ndarray:
 
 def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
                  noise: bool = True, actuator: str = "valve", substeps: int = 1,
-                 newton: int = 3, compile: bool = True, fallback: bool = True,
+                 newton: int = 3, compile: bool | str = "auto", fallback: bool = True,
                  x0=None, preview: int = 0, plan=None) -> LQGRun:
     """Run the sampled LQG controller on the nonlinear plant over a load profile.
 
@@ -524,8 +524,9 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
         on a 3 kN train at 5 V). Measured against 16 substeps and 6 iterations on a 3 kN
         pulse train: J within 6e-5, delta_p within 1.3e-4 (relative), p_A within 4 kPa;
         2 substeps change that to 1.3e-4, 4e-5 and 4 kPa at ~15 % more cost.
-    compile : bool
-        Compile the loop function to C (cached); falls back to the CasADi VM.
+    compile : bool or "auto"
+        Compile the loop function to C (cached; the CasADi VM without a compiler); "auto"
+        as :func:`controllers.loop.run_closed_loop`.
     fallback : bool
         In-loop retry (:func:`retry_step`): a sample whose plant step did not converge
         is evaluated again, inside the compiled horizon, with :data:`RETRY_SUBSTEPS` x
@@ -586,7 +587,7 @@ def simulate_lqg(design, *, profile, seed: int = 0, t_end: float | None = None,
     J = lqr_cost(design, sim)
     met = run_metrics(sim, J=J)
     settings = dict(Tp=design.Tp, actuator=actuator, substeps=int(substeps), newton=int(newton),
-                    compiled=bool(compile), noise=bool(noise), form=design.form,
+                    compiled=run.settings["compiled"], noise=bool(noise), form=design.form,
                     fallback=design.semiactive.fallback, u_nom=design.semiactive.u_nom)
     return LQGRun(sim=sim, x_hat=x_hat, estimation_error=err, u=u, dp_request=dp_req, w=w,
                   w_realised=w_real, J=J, metrics=met, seed=int(seed), settings=settings)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import re
 import sys
@@ -79,6 +80,15 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _check_environment() -> None:
+    """Refuse a bad compile-cache size limit before any work (importing CasADi only when
+    the variable is set)."""
+    if os.environ.get("RBS_HSD_CACHE_MB", "").strip():
+        from hydraulics.build_cache import limit_bytes
+
+        limit_bytes()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -88,8 +98,11 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0 if not argv else 2
+    if getattr(args, "quiet", False):
+        logging.getLogger("rbs_hsd.build").setLevel(logging.WARNING)
     try:
         _check_paths(args)
+        _check_environment()
         return int(args.func(args) or 0)
     except RbsHsdError as exc:
         print(f"rbs-hsd {args.command}: error: {exc}", file=sys.stderr)

@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.interpolate import CubicSpline
 
 from rbs_hsd.errors import InputFileError, LimitError, ModelError
 
@@ -193,6 +192,9 @@ def trajectory_from_dataframe(
                 f"{source}: {t.size} samples; at least 4 are needed to compute missing "
                 "derivatives with a cubic spline"
             )
+        # imported here: SciPy's interpolate is half a second of every command's start
+        from scipy.interpolate import CubicSpline
+
         spline = CubicSpline(t, q, bc_type="not-a-knot", axis=0)
         if dq is None:
             dq = spline(t, 1)

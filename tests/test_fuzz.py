@@ -177,7 +177,9 @@ def test_urdf_reader(tmp_path_factory, mass, ixx, lower, junk):
 
 # -- the CLI's argument checks --------------------------------------------------------------
 
-BAD = st.sampled_from(["-1", "0", "nan", "inf", "-inf", "abc", "1e400", "-1e5", "1e9", ""])
+BAD = ("-1", "0", "nan", "inf", "-inf", "abc", "1e400", "-1e5", "1e9", "")
+#: Commands that refuse a bad argument at once; where a value is valid they run, so each
+#: runs on a small input (the demo on one brick over 3 s: its default cycle takes 40 s).
 CHEAP = [
     (["profile", "pulse", "-o", "{out}"], ["--amplitude", "--start", "--duration", "--W",
                                             "--t-end", "--rate"]),
@@ -190,7 +192,8 @@ CHEAP = [
     (["lqg", "design"], ["--Tp", "--u0", "--W", "--shock-std", "--sigmas"]),
     (["lqg", "simulate", "--profile", "{inp}", "-o", "{out}"], ["--Tp", "--u0", "--t-end",
                                                                 "--seed"]),
-    (["demo", "-q", "-o", "{outdir}"], ["--n-bricks", "--seed"]),
+    (["demo", "-q", "--n-bricks", "1", "--t-end", "3", "-o", "{outdir}"],
+     ["--n-bricks", "--seed"]),
     (["sweep", "--no-progress", "-o", "{out}"], ["--grid", "--random", "--set"]),
 ]
 
@@ -211,13 +214,11 @@ def _argv(case, flag, value, folder: Path, inp: Path):
     return argv + [flag, value], out
 
 
-@settings(max_examples=250, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-@given(data=st.data())
-def test_bad_arguments_in_process(tmp_path_factory, small_profile, capsys, data):
-    case = data.draw(st.integers(min_value=0, max_value=len(CHEAP) - 1))
-    flag = data.draw(st.sampled_from(CHEAP[case][1]))
-    value = data.draw(BAD)
+@pytest.mark.parametrize("case, flag, value", [
+    (case, flag, value) for case, (_, flags) in enumerate(CHEAP) for flag in flags
+    for value in BAD])
+def test_bad_arguments_in_process(tmp_path_factory, small_profile, capsys, case, flag, value):
+    """Every flag of every cheap command with every bad value (all 380 combinations)."""
     folder = tmp_path_factory.mktemp("cli")
     before = small_profile.read_bytes()
     argv, out = _argv(case, flag, value, folder, small_profile)
