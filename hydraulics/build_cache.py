@@ -5,7 +5,10 @@ Folder: ``$XDG_CACHE_HOME/rbs-hsd/casadi`` (``~/.cache`` when unset). Every file
 named by a hash of what it was made from (the generated C and the flags; a plant's
 equations, the settings and the builder's source), so a change of any of them is a new
 file, never a stale one. Files are written under a temporary name and renamed into
-place, so two processes building the same function both succeed and one file remains.
+place, and a process building a file holds a lock on it (:func:`building`), so a second
+process building the same function waits and loads the first one's file: one build.
+:func:`worth_compiling` tiers the compiles of short runs: a function's first run in
+CasADi's virtual machine, later ones compiled.
 
 Size: at most ``$RBS_HSD_CACHE_MB`` MB (default :data:`DEFAULT_LIMIT_MB`); after each
 new file the least recently used files beyond the limit are removed (a file's use is
