@@ -194,7 +194,11 @@ def _cached(model: Plant, key, build) -> ca.Function:
 
 
 def _timed_build(model: Plant, key, build) -> ca.Function:
-    """``build()``, announced when it is expected to take long; its time learnt."""
+    """``build()``, announced when it is expected to take long and its time learnt, for
+    the symbolic builds of this module; other keys (a compiled or mapped function of them)
+    build what announces itself."""
+    if key[0] not in ("interval", "step_sensitivity"):
+        return build()
     units = build_units(model, key)
     what = f"building {key[0].replace('_', ' ')} functions of a {model.nx}-state plant"
     build_cache.announce("sx", units, what)

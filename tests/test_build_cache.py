@@ -227,3 +227,25 @@ def test_a_first_short_run_in_the_vm_gives_the_compiled_runs_numbers(cache):
     assert (a.settings["compiled"], b.settings["compiled"]) == (False, True)
     np.testing.assert_array_equal(a.sim.x, b.sim.x)
     np.testing.assert_array_equal(a.u, b.u)
+
+
+def test_only_symbolic_builds_teach_the_build_rate(cache):
+    """A composite build (a compiled or mapped function of an interval, which waits for
+    gcc) must not teach the rate of the symbolic builds, or later notices overstate them."""
+    from hydraulics import integrator
+    from hydraulics.model import build_model
+    from hydraulics.params import HSDParams
+
+    m = build_model(HSDParams().replace(**{"load.m": 778.0}))
+
+    def slow():
+        time.sleep(0.6)
+        return _function()
+
+    integrator._cached(m, ("tracked", 1e-3, 2, 2, True), slow)
+    assert bc.expected_s("sx", 1.0) == bc.DEFAULT_RATES["sx"]
+    integrator._cached(m, ("interval", 1e-3, 2, 2), slow)
+    # a symbolic build of >= 0.6 s for 0.1 units: the rate's mean moves to >= 2.8 s/unit
+    units = integrator.build_units(m, ("interval", 1e-3, 2, 2))
+    assert units == pytest.approx(4.04 * (6 / 22) ** 2.8)
+    assert bc.expected_s("sx", 1.0) >= 0.5 * bc.DEFAULT_RATES["sx"] + 0.5 * 0.6 / units
