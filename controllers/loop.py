@@ -276,43 +276,50 @@ _PIECES: dict = {}
 
 def _auto(compile_, n_steps: int) -> bool | str:
     """``compile="auto"``: True for a long run (decided without building anything),
-    else still "auto" (decided on the function: :func:`_compiled_or_cached`)."""
+    else still "auto" (decided on the function: :func:`_tiered`)."""
     if compile_ == "auto":
         return True if n_steps >= AUTO_COMPILE_STEPS else "auto"
     return bool(compile_)
 
 
-def _compiled_or_cached(f: ca.Function, compile_) -> tuple[ca.Function, bool]:
-    """``f`` compiled when asked, or on "auto" when it is worth it (compiled already or
-    run before: :func:`hydraulics.build_cache.worth_compiling`)."""
-    if compile_ is True or (compile_ == "auto" and worth_compiling(f)):
-        return compiled(f), True
-    return f, False
+def _tiered(get, put, build, compile_) -> tuple[ca.Function, bool]:
+    """A driver function, compiled or not, from a cache of both forms (``get(c)``,
+    ``put(c, f)``, c True for compiled) or ``build()``; and whether it is compiled.
+
+    ``compile_`` True or False asks for that form; "auto" takes the compiled one when there
+    is one, compiles the virtual machine's form once it has run before in this process,
+    and otherwise compiles a new function only when it is worth it
+    (:func:`hydraulics.build_cache.worth_compiling`: compiled already, or run before with
+    this cache).
+    """
+    want = True if compile_ == "auto" else bool(compile_)
+    f = get(want)
+    if f is not None:
+        return f, want
+    vm = get(False) if compile_ == "auto" else None
+    if vm is not None:
+        f, done = compiled(vm), True
+    else:
+        f = build()
+        done = compile_ is True or (compile_ == "auto" and worth_compiling(f))
+        f = compiled(f) if done else f
+    put(done, f)
+    return f, done
 
 
 def _loop(plant, controller, step, *, key_extra, compile_, **kw) -> tuple[ca.Function, bool]:
     """The loop function and whether it is compiled (``compile_`` True, False or "auto")."""
     skey = controller.structure_key()
 
-    def cached(c):
+    def get(c):
         hit = None if skey is None else _LOOPS.get((id(plant), skey, key_extra, c))
         return hit[1] if hit is not None and hit[0]() is plant else None
 
-    if compile_ != "auto":
-        f = cached(bool(compile_))
-        if f is not None:
-            return f, bool(compile_)
-    elif (f := cached(True)) is not None:
-        return f, True
-    # on "auto" a loop run before in this process (in the VM) is worth compiling now
-    vm = cached(False) if compile_ == "auto" else None
-    if vm is not None:
-        f, done = compiled(vm), True
-    else:
-        f, done = _compiled_or_cached(loop_function(plant, step, **kw), compile_)
-    if skey is not None:
-        _LOOPS[(id(plant), skey, key_extra, done)] = (weakref.ref(plant), f)
-    return f, done
+    def put(c, f):
+        if skey is not None:
+            _LOOPS[(id(plant), skey, key_extra, c)] = (weakref.ref(plant), f)
+
+    return _tiered(get, put, lambda: loop_function(plant, step, **kw), compile_)
 
 
 def _piece(fun: ca.Function, n: int) -> ca.Function:
@@ -506,16 +513,11 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallb
     measurement y = C x (a platform leg's stroke is a combination of states).
     """
     base = ("python_loop_step", float(controller.Tp), sub, nw, fallback)
-    want = True if compile_ == "auto" else bool(compile_)
-    pstep, done = plant.cache.get(base + (want,)), want
-    if pstep is None:
-        vm = plant.cache.get(base + (False,)) if compile_ == "auto" else None
-        if vm is not None:   # run before in this process: worth compiling now
-            pstep, done = compiled(vm), True
-        else:
-            f = retry_step(plant, dt=controller.Tp, substeps=sub, newton=nw, retry=fallback)
-            pstep, done = _compiled_or_cached(f, compile_)
-        plant.cache[base + (done,)] = pstep
+    pstep, done = _tiered(
+        lambda c: plant.cache.get(base + (c,)),
+        lambda c, f: plant.cache.__setitem__(base + (c,), f),
+        lambda: retry_step(plant, dt=controller.Tp, substeps=sub, newton=nw, retry=fallback),
+        compile_)
     N = t.size
     npv = int(controller.preview)
     x = np.empty((N, plant.nx))

@@ -217,15 +217,18 @@ def _source_and_path(fun: ca.Function) -> tuple[str, tuple[str, ...], Path]:
     return src, flags, cache_dir() / f"{name}_{digest}.so"
 
 
+def _so_path(fun: ca.Function) -> Path:
+    """Where ``fun``'s shared object is (or would be), generating its C once per object."""
+    hit = _NAMES.get(id(fun))
+    if hit is not None and hit[0] is fun:
+        return cache_dir() / hit[1]
+    return _source_and_path(fun)[2]
+
+
 def is_compiled(fun: ca.Function) -> bool:
     """Whether :func:`compiled` would load ``fun`` from the cache (no compiler run)."""
-    if compiler() is None:
-        return False
-    hit = _NAMES.get(id(fun))
     try:
-        if hit is not None and hit[0] is fun:
-            return (cache_dir() / hit[1]).exists()
-        return _source_and_path(fun)[2].exists()
+        return compiler() is not None and _so_path(fun).exists()
     except (OSError, RuntimeError):
         return False
 
@@ -239,13 +242,9 @@ def worth_compiling(fun: ca.Function) -> bool:
     if compiler() is None:
         return False
     try:
-        hit = _NAMES.get(id(fun))
-        name = hit[1] if hit is not None and hit[0] is fun else _source_and_path(fun)[2].name
-        so = cache_dir() / name
-        if so.exists():
-            return True
+        so = _so_path(fun)
         mark = so.with_suffix(".used")
-        if mark.exists():
+        if so.exists() or mark.exists():
             return True
         so.parent.mkdir(parents=True, exist_ok=True)
         mark.touch()
