@@ -8,8 +8,9 @@ the same plant and load can do better, so it bounds every comparison.
 Transcription: single shooting on the ordinary simulator's own step (the L-stable SDIRK3
 interval of :mod:`hydraulics.integrator`, 2 substeps and 2 Newton iterations per 1 ms, a
 smooth explicit map of (x, u)), so the optimiser's trajectory *is* a simulation: J and
-its gradient by CasADi's reverse mode through the horizon's ``mapaccum``, compiled to C
-(once per plant and horizon length, cached); the box-constrained problem is solved by
+its gradient by CasADi's reverse mode through the horizon's ``mapaccum`` of the step,
+which is compiled to C with its adjoint once per plant (cached), so that a window of any
+length needs no compile of its own; the box-constrained problem is solved by
 SciPy's L-BFGS-B. The problem is not convex: it is started from the best fixed command
 and from every other controller's u(t), and the best result is kept. Horizons longer
 than :data:`WINDOW` s are cut into windows (each overlapping the next by
@@ -77,14 +78,31 @@ class OptimalResult:
     iterations: int = 0
 
 
+def _step_with_adjoint(plant, *, dt: float) -> ca.Function:
+    """The simulator's 1 ms step (2 substeps, 2 Newton iterations) compiled with its
+    reverse derivative, once per plant and ``dt`` (cached in memory and on disk).
+
+    The cost functions below are symbolic (CasADi's virtual machine) around it: the
+    step and its adjoint, where the time goes, run compiled, and a window of any length
+    needs no compile of its own.
+    """
+    key = ("optimal_step", float(dt))
+    fun = plant.cache.get(key)
+    if fun is None:
+        f = interval_function(plant, dt=dt, substeps=2, newton=2)
+        ins = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(f.n_in())]
+        step = ca.Function("optimal_step", ins, f(*ins), f.name_in(), f.name_out())
+        fun = plant.cache[key] = compiled(step, reverse=True)
+    return fun
+
+
 def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
     """Compiled (u (n,), x0, F (n+1,), scale (4,)) -> (J, dJ/du) over n steps (cached)."""
     key = ("optimal_cost", int(n), float(dt))
     fun = model.cache.get(key)
     if fun is not None:
         return fun
-    f = interval_function(model, dt=dt, substeps=2, newton=2)
-    acc = f.mapaccum("opt_acc", int(n))
+    acc = _step_with_adjoint(model, dt=dt).mapaccum("opt_acc", int(n))
     U = ca.MX.sym("u", n)
     x0 = ca.MX.sym("x0", model.nx)
     F = ca.MX.sym("F", n + 1)
@@ -93,8 +111,8 @@ def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
     idx = [model.index(s) for s in ("y", "v", "pA", "qc")]
     D = X[idx, :] - ca.repmat(x0[idx], 1, n)
     J = ca.sumsqr(D / ca.repmat(sc, 1, n))  # the k = 0 sample has no deviation
-    fun = compiled(ca.Function("optimal_cost", [U, x0, F, sc], [J, ca.gradient(J, U)],
-                               ["u", "x0", "F", "scale"], ["J", "dJdu"]))
+    fun = ca.Function("optimal_cost", [U, x0, F, sc], [J, ca.gradient(J, U)],
+                      ["u", "x0", "F", "scale"], ["J", "dJdu"])
     model.cache[key] = fun
     return fun
 
@@ -222,8 +240,7 @@ def _platform_cost_function(plant, *, n: int, dt: float):
     fun = plant.cache.get(key)
     if fun is not None:
         return fun
-    f = interval_function(plant, dt=dt, substeps=2, newton=2)
-    acc = f.mapaccum("opt_acc", int(n))
+    acc = _step_with_adjoint(plant, dt=dt).mapaccum("opt_acc", int(n))
     nu = plant.nu
     U = ca.MX.sym("u", nu * n)
     x0 = ca.MX.sym("x0", plant.nx)
@@ -239,8 +256,8 @@ def _platform_cost_function(plant, *, n: int, dt: float):
         refs += [yv0[i], yv0[nu + i], x0[pa], x0[qc]]
     D = ca.vertcat(*rows) - ca.repmat(ca.vertcat(*refs), 1, n)
     J = ca.sumsqr(D / ca.repmat(sc, 1, n))
-    fun = compiled(ca.Function("optimal_platform_cost", [U, x0, L, sc], [J, ca.gradient(J, U)],
-                               ["u", "x0", "L", "scale"], ["J", "dJdu"]))
+    fun = ca.Function("optimal_platform_cost", [U, x0, L, sc], [J, ca.gradient(J, U)],
+                      ["u", "x0", "L", "scale"], ["J", "dJdu"])
     plant.cache[key] = fun
     return fun
 

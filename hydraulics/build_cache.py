@@ -66,7 +66,7 @@ WHAT = (("hsd_horizon", "the integrator's horizon piece"),
         ("hsd_step", "the integrator's sample step"),
         ("plant_step", "the closed loop's plant step"),
         ("loop", "the closed loop with its controller"),
-        ("optimal", "the bound's cost and gradient"),
+        ("optimal", "the bound's step with its adjoint"),
         ("mpc_ekf", "the MPC's filter update"),
         ("mpc_qp", "the MPC's QP"),
         ("mpc_rti", "the MPC's sample"),
@@ -206,14 +206,18 @@ def cflags(n_bytes: int) -> tuple[str, ...]:
 _NAMES: dict[int, tuple[ca.Function, str]] = {}
 
 
-def _source_and_path(fun: ca.Function) -> tuple[str, tuple[str, ...], Path]:
+def _source_and_path(fun: ca.Function, *, reverse: bool = False
+                     ) -> tuple[str, tuple[str, ...], Path]:
     name = fun.name()
     cg = ca.CodeGenerator(name + ".c", {"with_header": False})
     cg.add(fun)
+    if reverse:
+        cg.add(fun.reverse(1))  # adj1_<name>: CasADi's external finds it by that name
     src = cg.dump()
     flags = cflags(len(src))
     digest = hashlib.sha1((src + ca.__version__ + " ".join(flags)).encode()).hexdigest()[:20]
-    _NAMES[id(fun)] = (fun, f"{name}_{digest}.so")
+    if not reverse:
+        _NAMES[id(fun)] = (fun, f"{name}_{digest}.so")
     return src, flags, cache_dir() / f"{name}_{digest}.so"
 
 
@@ -298,10 +302,15 @@ def announce(kind: str, units: float, what: str) -> float:
     return expect
 
 
-def compiled(fun: ca.Function) -> ca.Function:
+def compiled(fun: ca.Function, *, reverse: bool = False) -> ca.Function:
     """``fun`` compiled to C and loaded as a CasADi external, or ``fun`` itself when
     there is no compiler or the compile fails (CasADi's virtual machine: the same
     results, slower).
+
+    With ``reverse`` the shared object also holds ``fun``'s reverse derivative (one
+    adjoint direction), so that symbolic functions built around the external (a
+    ``mapaccum`` of any length and its gradient) evaluate in compiled code without a
+    compile of their own.
 
     The shared object is kept in the cache under a hash of the generated C source and the
     flags, written atomically (parallel processes may compile the same function).
@@ -312,7 +321,7 @@ def compiled(fun: ca.Function) -> ca.Function:
     limit = limit_bytes()  # a bad size limit is refused before any work
     try:
         name = fun.name()
-        src, flags, so = _source_and_path(fun)
+        src, flags, so = _source_and_path(fun, reverse=reverse)
         loaded = _load_external(name, so)
         if loaded is not None:
             return loaded
