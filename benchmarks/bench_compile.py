@@ -35,7 +35,7 @@ from hydraulics.integrator import interval_function, step_sensitivity
 from hydraulics.model import ModelOptions, build_model
 from hydraulics.params import HSDParams
 from hydraulics.platform import build_platform_plant
-from loads.platform import default_platform
+from machine.platform import default_platform
 
 REPEAT = 300
 

@@ -1,6 +1,6 @@
 """Benchmark of the LQG closed loop on the nonlinear plant (a script, not a test).
 
-Ours: :func:`lqg.closed_loop.simulate_lqg` (plant SDIRK3 + 1 kHz estimator, law and
+Ours: :func:`controllers.lqg_loop.simulate_lqg` (plant SDIRK3 + 1 kHz estimator, law and
 clipped-optimal mapping as one compiled CasADi mapaccum). Baseline: a plain Python loop
 over the samples with the same design's NumPy controller (filter form, the same
 mapping via ClippedOptimal.command, the same estimator time update) and
@@ -24,8 +24,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from controllers.lqg_loop import ESTIMATOR_R_MAX, measurement_noise, plant_model, simulate_lqg
 from loads import profiles
-from lqg.closed_loop import ESTIMATOR_R_MAX, measurement_noise, plant_model, simulate_lqg
 from lqg.design import design_lqg
 
 T_OURS = 10.0

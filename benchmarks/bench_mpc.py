@@ -21,12 +21,12 @@ import time
 import numpy as np
 
 from controllers.loop import controller_step_times, plant_for, run_closed_loop
+from controllers.lqg_loop import LQGController, simulate_lqg
 from controllers.mpc import MPCController, MPCSettings
 from hydraulics.params import HSDParams
 from loads import profiles
-from lqg.closed_loop import LQGController, simulate_lqg
-from lqg.compare import SEMIACTIVE
 from lqg.design import design_lqg
+from lqg.semiactive import SEMIACTIVE
 
 T_END = 12.0
 TP = 1e-3

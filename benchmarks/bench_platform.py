@@ -22,8 +22,8 @@ from hydraulics.params import HSDParams
 from hydraulics.platform_sim import simulate_platform
 from hydraulics.simulate import simulate
 from loads.legloads import leg_loads_from_trajectory
-from loads.platform import default_platform
 from loads.platform_case import platform_case
+from machine.platform import default_platform
 from robot.bricklaying import bricklaying_cycle
 from robot.model import load_robot
 

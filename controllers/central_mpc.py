@@ -32,7 +32,7 @@ import casadi as ca
 import numpy as np
 
 from controllers.platform_control import PlatformSensors, leg_motion_matrix
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: The filter's load errors: scale in P, random walk and white noise per sample
 #: (N, N m, N m): the one-leg filter's 300 N and 100 N per leg, for four legs about 1 m
@@ -89,13 +89,13 @@ class CentralMPC(PlatformSensors):
         The first guess and the commands before the first sample, V.
     settings : MPCSettings, optional
         The one-leg MPC's (grid, solver, move weight, iterations; ``preview`` is set here).
-    noise : lqg.kalman.SensorNoise, optional
+    noise : hydraulics.sensors.SensorNoise, optional
     """
 
     def __init__(self, *, preview: bool, u_start=1.5, settings=None, noise=None,
                  Tp: float = 1e-3) -> None:
         from controllers.mpc import MPCSettings
-        from lqg.kalman import SensorNoise
+        from hydraulics.sensors import SensorNoise
 
         self.settings = replace(settings or MPCSettings(), preview=bool(preview))
         s = self.settings

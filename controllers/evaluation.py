@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from loads.scenarios import FORCE_T_END
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Horizon of the pulse scenarios, s (:data:`loads.scenarios.FORCE_T_END`).
 PULSE_HORIZON = FORCE_T_END

@@ -15,7 +15,11 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import CasadiController, ControllerStep
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
+
+#: The fixed commands every comparison runs (0.5..10 V in 0.5 V steps), V: the best of
+#: them is the passive reference a controller is judged against.
+PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
 
 
 class FixedCommand(CasadiController):

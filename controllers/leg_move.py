@@ -33,8 +33,8 @@ from hydraulics.integrator import RefiningStep
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.simulate import NEWTON_TOL, CavitationError, check_cavitation
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import LimitError, ParameterError, SolverError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import LimitError, ParameterError, SolverError
 
 #: Columns of a leg-move table and their units.
 MOVE_COLUMNS = ("t", "ys", "vs", "pA", "pB", "pS", "udir", "q_PA", "q_BT")

@@ -48,7 +48,7 @@ from hydraulics.leveling_plant import (
 )
 from hydraulics.platform import TWIST_PATTERN, static_leg_forces
 from hydraulics.simulate import NEWTON_TOL, check_cavitation
-from rbs_hsd.errors import LimitError, ParameterError, SolverError
+from rbs_base.errors import LimitError, ParameterError, SolverError
 
 #: Phases in order.
 PHASES = ("feet_down", "lift", "level", "equalise", "locked", "cycle", "relevel")
@@ -251,7 +251,7 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
 
 def _measure(rng, x, plant, ins: Inclinometer, filt, dt):
     """Strokes, p_A and the filtered, quantised tilt the controller sees."""
-    from lqg.kalman import SensorNoise
+    from hydraulics.sensors import SensorNoise
 
     noise = SensorNoise()
     n = 4

@@ -42,7 +42,7 @@ from hydraulics.simulate import (
     profile_arrays,
     time_grid,
 )
-from rbs_hsd.errors import ParameterError, SolverError
+from rbs_base.errors import ParameterError, SolverError
 
 #: Substep factor of the in-loop retry of a non-converged plant step (:func:`retry_step`;
 #: with the default 1 substep the retry runs 16 substeps of T_p / 16).

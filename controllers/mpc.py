@@ -42,7 +42,7 @@ from controllers.evaluation import EvalWeights
 from hydraulics.build_cache import compiled
 from hydraulics.integrator import step_sensitivity
 from hydraulics.model import ModelOptions, build_model
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Default prediction grid, ms: fine where the command acts now, coarse further out
 #: (0.2 s in 14 intervals; the first is T_p; 0.1 s: J_eval 2 % higher on the 1 kN pulse,
@@ -529,7 +529,7 @@ class MPCController(PythonController):
         The leg the controller's model is built from (the plant may differ: the
         robustness study gives it a wrong one).
     settings : MPCSettings, optional
-    noise : lqg.kalman.SensorNoise, optional
+    noise : hydraulics.sensors.SensorNoise, optional
         The sensors' noise (default the datasheet values, 3 sigma).
     u_start : float
         Command of the first guess and before the first sample, V (the best fixed).
@@ -541,7 +541,7 @@ class MPCController(PythonController):
 
     def __init__(self, params, *, settings: MPCSettings | None = None, noise=None,
                  u_start: float = 5.0, Tp: float = 1e-3, name: str | None = None) -> None:
-        from lqg.kalman import SensorNoise
+        from hydraulics.sensors import SensorNoise
 
         self.settings = MPCSettings() if settings is None else settings
         s = self.settings

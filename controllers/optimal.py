@@ -35,7 +35,7 @@ from controllers.evaluation import EvalWeights, sim_j_eval
 from hydraulics.build_cache import compiled
 from hydraulics.integrator import interval_function
 from hydraulics.model import ModelOptions, build_model, equilibrium
-from rbs_hsd.errors import ParameterError, SolverError
+from rbs_base.errors import ParameterError, SolverError
 
 #: Longest window of one optimisation, s.
 WINDOW = 5.0

@@ -31,7 +31,7 @@ import pandas as pd
 
 from controllers.base import PythonController
 from controllers.evaluation import EvalWeights, j_eval, valve_jumps_per_s
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: The platform scenarios of the comparison.
 PLATFORM_SCENARIOS = ("cycle", "estop", "impact")
@@ -66,7 +66,8 @@ class PlatformScenario:
 def platform_scenarios(names=PLATFORM_SCENARIOS, *, platform, robot,
                        window: float = CYCLE_WINDOW) -> list[PlatformScenario]:
     """The named scenarios (``cycle`` windowed, module docstring)."""
-    from loads.platform_case import case_window, robot_scenario_case
+    from loads.platform_case import robot_scenario_case
+    from machine.case import case_window
 
     bad = [n for n in names if n not in PLATFORM_SCENARIOS]
     if bad or not names:
@@ -361,10 +362,10 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     pandas.DataFrame
         :data:`PLATFORM_COLUMNS` (units :data:`PLATFORM_COLUMN_UNITS`).
     """
+    from controllers.fixed import PASSIVE_GRID
     from controllers.jobs import map_jobs
     from hydraulics.feet import FootParams
     from hydraulics.params import HSDParams
-    from lqg.compare import PASSIVE_GRID
 
     bad = [c for c in controllers if c not in PLATFORM_CONTROLLERS]
     if bad or not controllers:

@@ -4,7 +4,7 @@ Each entry says how to build the controller (a factory, imported lazily so that 
 module needs no controller package), how to evaluate it on a one-leg scenario, and how
 tables and figures show it. ``none`` and ``passive`` are evaluated open-loop by
 :func:`hydraulics.simulate.simulate` (for a fixed command the closed loop is the open
-loop; the tests check the driver against it); ``lqg`` by :func:`lqg.closed_loop.
+loop; the tests check the driver against it); ``lqg`` by :func:`controllers.lqg_loop.
 simulate_lqg`. A new controller is one :func:`register` call (``docs/architecture.md``).
 """
 
@@ -15,7 +15,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ def _run_none(params, profile, *, simulate_options=None, **_):
 
 
 def _run_lqg(params, profile, *, design, seed: int = 0, **_):
-    from lqg.closed_loop import simulate_lqg
+    from controllers.lqg_loop import simulate_lqg
 
     return simulate_lqg(design, profile=profile, seed=seed).sim
 
@@ -108,7 +108,7 @@ def _make_passive(*, u: float, Tp: float = 1e-3, **_):
 
 
 def _make_lqg(*, design, actuator: str = "valve", **_):
-    from lqg.closed_loop import LQGController
+    from controllers.lqg_loop import LQGController
 
     return LQGController(design, actuator=actuator)
 
@@ -158,7 +158,7 @@ def _run_preview(params, profile, *, design, seed: int = 0, plan=None,
     from dataclasses import replace
 
     from controllers.loop import controller_step_times
-    from lqg.closed_loop import LQGController, simulate_lqg
+    from controllers.lqg_loop import LQGController, simulate_lqg
 
     sim = simulate_lqg(design, profile=profile, seed=seed, preview=preview, plan=plan).sim
     times = controller_step_times(LQGController(design, preview=preview), sim)
@@ -166,7 +166,7 @@ def _run_preview(params, profile, *, design, seed: int = 0, plan=None,
 
 
 def _make_preview(*, design, preview: int = PREVIEW_SAMPLES, **_):
-    from lqg.closed_loop import LQGController
+    from controllers.lqg_loop import LQGController
 
     return LQGController(design, preview=preview)
 

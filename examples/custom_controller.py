@@ -26,7 +26,7 @@ from controllers.base import PythonController
 from controllers.loop import run_closed_loop
 from hydraulics.model import build_model
 from loads.profiles import pulse
-from rbs_hsd.errors import RbsHsdError
+from rbs_base.errors import RbsHsdError
 from rbs_hsd.files import read_profile
 
 

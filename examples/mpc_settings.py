@@ -16,7 +16,7 @@ from controllers.evaluation import eval_horizon, evaluate
 from controllers.loop import plant_for, run_closed_loop
 from controllers.mpc import MPCController, MPCSettings
 from hydraulics.simulate import simulate
-from lqg.compare import scenarios
+from studies.lqg_compare import scenarios
 
 ROWS = {
     "0.1 s horizon": dict(grid_ms=(1, 1.5, 2.5, 2.5, 2.5, 5, 5, 10, 10, 20, 20, 20)),

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 from controllers.evaluation import evaluate
 from controllers.optimal import optimal_schedule
 from controllers.registry import controller_info
-from lqg.compare import scenarios
+from studies.lqg_compare import scenarios
 
 #: The 250 N pulse's best fixed command, V (docs/control.md §7).
 U_BEST = 1.0

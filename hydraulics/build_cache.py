@@ -40,7 +40,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Size limit of the cache folder when ``$RBS_HSD_CACHE_MB`` is unset, MB.
 DEFAULT_LIMIT_MB = 1024

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hydraulics.laws import contact_force, orifice
 from hydraulics.valve import _ops
 
 #: Smoothing band of the relief valve's cracking point, Pa.
@@ -36,12 +37,6 @@ RELIEF_BAND = 2e4
 CENTRE_OVERLAP = 0.1
 #: Directional-valve centres: B closed (leakage only) or B -> T open.
 CENTRES = ("locked", "tank")
-
-
-def orifice(K, a, dp, dp_laminar):
-    """Flow of an orifice of conductance K a at the drop dp, regularised, m^3/s."""
-    ops = _ops(K, a, dp)
-    return K * a * dp / ops.sqrt(ops.sqrt(dp * dp + dp_laminar * dp_laminar))
 
 
 #: Added to K1^2 + K2^2 in :func:`series`, (m^3/(s Pa^0.5))^2: keeps two shut orifices
@@ -226,16 +221,10 @@ def amplifier_ramp(previous: float, command: float, *, u_max: float, ramp: float
 
 
 def end_stop_force(pen, pen_rate, *, k: float, c: float, eps: float = 1e-6):
-    """Force of a unilateral end stop at penetration pen (m) and its rate (m/s), N.
-
-    k h(pen) + c s(pen) pen_rate, h the spring law smoothed over eps (0 off contact,
-    pen^2 / (2 eps) within eps, pen - eps/2 beyond), s = clip(pen / eps, 0, 1); never
-    pulling (max with 0).
-    """
-    h = ca.if_else(pen <= 0, 0.0, ca.if_else(pen < eps, pen * pen / (2 * eps), pen - eps / 2))
-    s = ca.fmin(ca.fmax(pen / eps, 0.0), 1.0)
-    return ca.fmax(k * h + c * s * pen_rate, 0.0)
+    """Force of a unilateral end stop at penetration pen (m) and its rate (m/s), N: the
+    contact law of :mod:`hydraulics.laws` smoothed over eps, never pulling."""
+    return contact_force(pen, pen_rate, k=k, c=c, eps=eps, never_pull=True)
 
 
 __all__ = ["CENTRES", "CENTRE_OVERLAP", "RELIEF_BAND", "DirectionalLaw", "LandGains", "LegFlows",
-           "SupplyNode", "amplifier_ramp", "end_stop_force", "land_gains", "orifice", "series"]
+           "SupplyNode", "amplifier_ramp", "end_stop_force", "land_gains", "series"]

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from hydraulics.laws import contact_force, contact_potential, contact_ramp
 from hydraulics.platform import PLATFORM_SCALE, RigidPlatform
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ParameterError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -72,18 +73,6 @@ class FootParams:
         return {"contact_stiffness_N_m": self.stiffness, "contact_damping_ratio": self.damping_ratio,
                 "contact_damping_N_s_m": self.damping, "unsprung_mass_kg": self.unsprung_mass,
                 "contact_width_m": self.width}
-
-
-def _h(d, eps):
-    """Smoothed unilateral spring law (module docstring), m."""
-    return ca.if_else(d <= 0, 0.0, ca.if_else(d < eps, d * d / (2 * eps), d - eps / 2))
-
-
-def _H(d, eps):
-    """Potential of :func:`_h`, m^2 (NumPy)."""
-    d = np.asarray(d, dtype=float)
-    return np.where(d <= 0, 0.0, np.where(d < eps, d**3 / (6 * eps),
-                                          d * d / 2 - eps * d / 2 + eps * eps / 6))
 
 
 def static_penetration(N0, *, stiffness: float, width: float) -> np.ndarray:
@@ -186,13 +175,13 @@ class FootedPlatform:
             ca_i = math.cos(self.inclination[i])
             d0 = _static_penetration_sx(F[3 + i], stiffness=k, width=eps)
             d = d0 - w[i] * ca_i
-            out.append((d, -wd[i] * ca_i, ca.fmin(ca.fmax(d / eps, 0.0), 1.0)))
+            out.append((d, -wd[i] * ca_i, contact_ramp(d, eps)))
         return out
 
     def contact_force(self, x, F):
         """Vertical contact force N_i of each foot, N (CasADi)."""
         k, c, eps = self.feet.stiffness, self.feet.damping, self.feet.width
-        return [k * _h(d, eps) + c * s * dd for d, dd, s in self._contact(x, F)]
+        return [contact_force(d, dd, k=k, c=c, eps=eps, ramp=s) for d, dd, s in self._contact(x, F)]
 
     def dynamics(self, x, leg_forces, F):
         """dx/dt: the body under Q and the legs, each foot under its leg, contact, weight."""
@@ -239,7 +228,7 @@ class FootedPlatform:
     def stored_energy(self, x: np.ndarray, loads: np.ndarray) -> dict:
         """Contact springs' energy k_c H(delta), J, per sample (``contact``)."""
         d = self.penetration(x, loads)
-        return {"contact": self.feet.stiffness * _H(d, self.feet.width).sum(axis=1)}
+        return {"contact": self.feet.stiffness * contact_potential(d, self.feet.width).sum(axis=1)}
 
     def rest_state(self) -> list[float]:
         """q = 0 and every foot at its static penetration, at rest."""

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from hydraulics.params import HSDParams
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Column units of :meth:`FrequencyResult.to_frame` (and of the CLI's CSV).
 FREQUENCY_UNITS: dict[str, str] = {

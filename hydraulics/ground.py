@@ -29,9 +29,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hydraulics.feet import FootedPlatform, _h
+from hydraulics.feet import FootedPlatform
+from hydraulics.laws import contact_force, contact_ramp
 from hydraulics.platform import RigidPlatform
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,7 @@ class GroundedPlatform(FootedPlatform):
         for i in range(self.n_legs):
             ca_i = math.cos(self.inclination[i])
             d = F[3 + i] - w[i] * ca_i
-            out.append((d, -wd[i] * ca_i, ca.fmin(ca.fmax(d / eps, 0.0), 1.0)))
+            out.append((d, -wd[i] * ca_i, contact_ramp(d, eps)))
         return out
 
     def _track_contacts(self, x, F):
@@ -136,13 +137,13 @@ class GroundedPlatform(FootedPlatform):
         for xk, yk in tr.points:
             d = (g_roll - x[1]) * yk - (g_pitch - x[2]) * xk + tr.bottom - x[0]
             dd = -x[4] * yk + x[5] * xk - x[3]
-            out.append((d, dd, ca.fmin(ca.fmax(d / tr.width, 0.0), 1.0), xk, yk))
+            out.append((d, dd, contact_ramp(d, tr.width), xk, yk))
         return out
 
     def track_force(self, x, F):
         """Each track point's vertical force, N (CasADi)."""
         tr = self.tracks
-        return [tr.stiffness * _h(d, tr.width) + tr.damping * s * dd
+        return [contact_force(d, dd, k=tr.stiffness, c=tr.damping, eps=tr.width, ramp=s)
                 for d, dd, s, _, _ in self._track_contacts(x, F)]
 
     def dynamics(self, x, leg_forces, F):

@@ -38,7 +38,7 @@ import numpy as np
 from hydraulics import build_cache
 from hydraulics.build_cache import compiled
 from hydraulics.plant import Plant
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 _GAMMA = 0.4358665215084590
 _B1 = -(6 * _GAMMA**2 - 16 * _GAMMA + 1) / 4

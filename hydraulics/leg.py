@@ -40,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from hydraulics.circuit import DirectionalLaw, LegFlows, end_stop_force
+from hydraulics.laws import orifice
 from hydraulics.valve import ValveLaw, valve_law_from_params
 
 #: Engineering scale of each leg state (MPa, 6 L/min, MPa, V) the integrators iterate in.
@@ -87,7 +88,7 @@ class RodTank:
 
     def flow(self, dp):
         """Flow from chamber B to the tank, m^3/s, for dp = p_B - p_tank (Pa)."""
-        return self.K * dp / (dp * dp + self.dp_laminar**2) ** 0.25
+        return orifice(self.K, 1.0, dp, self.dp_laminar)
 
 
 #: The default rod-side path to the tank.

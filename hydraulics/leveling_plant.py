@@ -26,8 +26,8 @@ from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant, assemble_plant
 from hydraulics.platform import platform_body
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import LimitError, ParameterError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import LimitError, ParameterError
 
 #: The legs' stroke at the start of a leveling run, m (retracted, 20 mm off the stop).
 S_REF = 0.02

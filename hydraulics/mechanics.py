@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Engineering scale of the mass states (mm, 10 mm/s) the integrators iterate in.
 MASS_SCALE = {"y": 1e-3, "v": 1e-2}

@@ -57,7 +57,7 @@ from hydraulics.mechanics import MovingMass
 from hydraulics.params import HSDParams
 from hydraulics.plant import STATE_UNITS, Plant, assemble_plant, plant_expressions
 from hydraulics.valve import VALVE_LAWS, ValveLaw
-from rbs_hsd.errors import ModelError, ParameterError
+from rbs_base.errors import ModelError, ParameterError
 
 DAMPERS = ("passive", "none")
 ACCUMULATORS = ("polytropic", "constant")

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import LimitError, ParameterError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import LimitError, ParameterError
 
 #: Upper end of the pressure transducer's range, Pa (paper Sec. 6: 0-350 bar).
 P_TRANSDUCER_MAX = 35e6
@@ -612,7 +612,7 @@ class HSDParams:
     Notes
     -----
     Construction validates everything (:meth:`validate`) and raises
-    :class:`~rbs_hsd.errors.ParameterError` naming the field and its limits.
+    :class:`~rbs_base.errors.ParameterError` naming the field and its limits.
     """
 
     oil: Oil = field(default_factory=Oil)
@@ -899,7 +899,7 @@ class HSDParams:
         W : float
             Static load along the cylinder axis, N (finite, > 0).
         g : float
-            Gravitational acceleration, m/s^2 (default :data:`rbs_hsd.constants.GRAVITY`).
+            Gravitational acceleration, m/s^2 (default :data:`rbs_base.constants.GRAVITY`).
 
         Returns
         -------

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from hydraulics.params import OPERATING_META, SECTIONS, HSDParams
-from rbs_hsd.errors import InputFileError, ParameterError
+from rbs_base.errors import InputFileError, ParameterError
 
 
 def _toml_value(v: Any) -> str:

@@ -20,7 +20,7 @@ import numpy as np
 
 from hydraulics.circuit import SupplyNode
 from hydraulics.leg import LEG_OUTPUT_UNITS, LegSubsystem
-from rbs_hsd.errors import ModelError, ParameterError
+from rbs_base.errors import ModelError, ParameterError
 
 #: Units of the states a plant can have.
 STATE_UNITS = {"y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge", "qc": "m^3/s",

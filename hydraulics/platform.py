@@ -8,7 +8,7 @@ reaction: vertical force N, moments about x and y N m) as the plant's loads.
 
 Four legs and three rigid-body equations leave the twist f1 - f2 - f3 + f4 free:
 :func:`static_leg_forces` sets it (zero by default: today's least-squares split of
-:mod:`loads.split`) or checks loads the user gives against the weight.
+:mod:`machine.split`) or checks loads the user gives against the weight.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from hydraulics.leg import LegSubsystem
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant, assemble_plant
-from loads.platform import Platform
-from loads.split import split_matrix
-from rbs_hsd.errors import ParameterError
+from machine.platform import Platform
+from machine.split import split_matrix
+from rbs_base.errors import ParameterError
 
 #: Engineering scale of the platform states (mm, mrad, 10 mm/s, 10 mrad/s).
 PLATFORM_SCALE = {"z": 1e-3, "roll": 1e-3, "pitch": 1e-3, "vz": 1e-2, "wroll": 1e-2,
@@ -61,7 +61,7 @@ class RigidPlatform:
     ----------
     mass_matrix : ndarray (3, 3)
         Generalised mass on (z, roll, pitch) about the pivot-plane centre
-        (:class:`loads.platform.MassProperties.generalized`).
+        (:class:`machine.platform.MassProperties.generalized`).
     J : ndarray (n, 3)
         Leg Jacobian (:func:`leg_jacobian`).
     """
@@ -133,7 +133,7 @@ class StaticState:
     twist : float
         f1 - f2 - f3 + f4, N.
     least_squares : ndarray (4,)
-        The zero-twist least-squares split (``loads.split``), N.
+        The zero-twist least-squares split (``machine.split``), N.
     source : str
         ``"least-squares"``, ``"twist"`` or ``"given"``.
     correction : float

@@ -23,9 +23,9 @@ from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
 from hydraulics.platform import StaticState, build_platform_plant, static_leg_forces
 from hydraulics.simulate import PhysicsError, integrate, time_grid
-from loads.platform import MassProperties, Platform
-from loads.platform_case import PlatformCase
-from rbs_hsd.errors import ParameterError
+from machine.case import PlatformCase
+from machine.platform import MassProperties, Platform
+from rbs_base.errors import ParameterError
 
 
 class TippingError(PhysicsError):
@@ -179,7 +179,8 @@ def coupling_term(*, t, x, plant: Plant, robot_com: np.ndarray, robot_mass: floa
             "moment_ratio": peak_m / ref_m if ref_m > 0 else float("nan")}
 
 
-def _commands(u, n: int) -> np.ndarray:
+def commands_per_leg(u, n: int) -> np.ndarray:
+    """(n, 4) valve commands, V, from one command for every valve or one per valve."""
     arr = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
     if arr.size == 1:
         arr = np.repeat(arr, 4)
@@ -317,7 +318,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     params = HSDParams() if params is None else params
     options = ModelOptions(damper=damper, valve_lag=valve_lag, rod_side=rod_side)
     t = time_grid(case.t, dt=dt, t_end=t_end)
-    uu = _commands(u, t.size)
+    uu = commands_per_leg(u, t.size)
     u_max = params.valve.u_max
     if damper == "passive" and ((uu < 0) | (uu > u_max)).any():
         raise ParameterError(f"valve commands {uu[0].tolist()} V must be in 0..{u_max:g} V")
@@ -451,86 +452,6 @@ def platform_result(setup: PlatformSetup, *, case: PlatformCase, t, x, u, damper
 
 
 #: Units of the coupled-vs-isolated table (:func:`coupled_vs_isolated`).
-COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", "delta_p": "-",
-                 "peak_dy_m": "m", "min_pB": "Pa gauge", "lift_off_s": "s",
-                 "peak_tool_err_m": "m"}
-
-
-def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
-                        params: HSDParams | None = None, u=5.0, damper: str = "passive",
-                        feet=None, rod_side: str = "locked", precharge=None,
-                        run: PlatformRun | None = None):
-    """The coupled platform against each leg alone on the quasi-static split, one case.
-
-    The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
-    leg's share of the same generalised force by the least-squares split
-    (``loads.split``), with the same valve command, circuit and precharge. ``run``: the
-    coupled run of these settings when it is already computed.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per (leg, model): scenario, leg, model (``coupled`` | ``isolated``),
-        peak_foot_N (N), delta_p (-), peak_dy_m (m), min_pB (Pa gauge), lift_off_s (s:
-        time off the ground, coupled; time the split's leg force is not in compression,
-        isolated), peak_tool_err_m (m, coupled only; NaN for isolated rows).
-    """
-    from hydraulics.model import build_model
-    from hydraulics.simulate import simulate
-    from loads.profiles import LoadProfile
-    from loads.split import split_matrix
-
-    params = HSDParams() if params is None else params
-    cmds = _commands(u, 1)[0]
-    if run is None:
-        run = simulate_platform(platform=platform, case=case, params=params, damper=damper,
-                                u=cmds, feet=feet, rod_side=rod_side, precharge=precharge)
-    dt = float(run.t[1] - run.t[0])
-    yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
-    off = np.zeros(4)
-    for lo in run.lift_offs:
-        off[lo["leg"] - 1] += lo["t_end_s"] - lo["t_start_s"] + dt
-    rows = []
-    for i in range(4):
-        pA, pB = run.state(f"leg{i + 1}.pA"), run.state(f"leg{i + 1}.pB")
-        rows.append({"scenario": name, "leg": i + 1, "model": "coupled",
-                     "peak_foot_N": float(run.foot[:, i].max()),
-                     "delta_p": float((pA.max() - pA[0]) / pA[0]),
-                     "peak_dy_m": float(np.abs(yv[:, i] - yv[0, i]).max()),
-                     "min_pB": float(pB.min()), "lift_off_s": float(off[i]),
-                     "peak_tool_err_m": float(run.tool_err.max()) if run.tool_err is not None
-                     else float("nan")})
-    S = split_matrix(leg_xy=platform.leg_xy, inclination=platform.inclination_array,
-                     weights=platform.weights_array)
-    down = np.array([-1.0, 1.0, 1.0])
-    axial = (case.Q * down) @ S.T
-    W = run.static.least_squares
-    legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge)
-    keep = case.t <= run.t[-1] + 1e-12  # the coupled run's horizon
-    for i in range(4):
-        p = legs_params[i].for_leg(W[i])
-        prof = LoadProfile(t=case.t[keep], W=float(W[i]), F=axial[keep, i] - W[i])
-        model = build_model(p, ModelOptions(damper=damper, rod_side=rod_side))
-        sim = simulate(model, profile=prof, u=float(cmds[i]) if damper == "passive" else 0.0)
-        rows.append({"scenario": name, "leg": i + 1, "model": "isolated",
-                     "peak_foot_N": float(axial[keep, i].max()),
-                     "delta_p": sim.metrics.delta_p, "peak_dy_m": sim.metrics.peak_dy_m,
-                     "min_pB": sim.metrics.min_pB,
-                     "lift_off_s": float(np.sum(axial[keep, i] <= 0) * dt),
-                     "peak_tool_err_m": float("nan")})
-    cols = ["scenario", "leg", "model", "peak_foot_N", "delta_p", "peak_dy_m", "min_pB",
-            "lift_off_s", "peak_tool_err_m"]
-    return pd.DataFrame(rows, columns=cols).sort_values(["leg", "model"], kind="stable") \
-        .reset_index(drop=True)
-
-
-
-
-
-#: The leg circuits of :func:`circuit_study`: (rod side, precharge).
-CIRCUITS = (("locked", None), ("locked", "auto"), ("tank", None), ("tank", "auto"))
-
-
 def quasi_static_stiffness(leg, *, pA: float) -> float:
     """A leg's axial stiffness with the valve open and the flow settled, N/m.
 
@@ -546,66 +467,6 @@ def quasi_static_stiffness(leg, *, pA: float) -> float:
     if leg.tank is None:
         k += p.A_B**2 * K / V_B
     return float(k)
-
-
-def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
-                  u: float = 5.0, feet=None, circuits=CIRCUITS):
-    """The platform with each leg circuit: sag, tool error, pressure rise, cavitation margin.
-
-    Parameters
-    ----------
-    platform, case, params, u, feet
-        As :func:`simulate_platform`.
-    circuits : sequence of (rod_side, precharge)
-        Default :data:`CIRCUITS`: locked or to tank, the parameters' precharge or
-        ``"auto"``.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per circuit: rod_side, precharge, p0_MPa (the legs' range), sag_mm_per_kN
-        (quasi-static, valve open, the softest leg), f_heave_hz (sqrt(sum k cos^2 / M) /
-        2 pi), accumulator_active (precharge below every leg's static p_A),
-        delta_p_worst (-), peak_tool_err_mm, peak_dy_mm (worst leg), min_pB_MPa,
-        cavitation_margin_MPa (least absolute chamber pressure above the vapour
-        pressure), error (why a run failed, else empty).
-    """
-    from hydraulics.simulate import CavitationError
-
-    params = HSDParams() if params is None else params
-    rows = []
-    for rod, pre in circuits:
-        row = {"rod_side": rod, "precharge": "file" if pre is None else str(pre)}
-        try:
-            run = simulate_platform(platform=platform, case=case, params=params, u=u,
-                                    feet=feet, rod_side=rod, precharge=pre)
-        except CavitationError as exc:
-            rows.append({**row, "error": str(exc)})
-            continue
-        plant = run.plant
-        x0 = run.x[0]
-        pA0 = [float(x0[sl][0]) for sl in plant.leg_slices]
-        k = [quasi_static_stiffness(leg, pA=pa) for leg, pa in zip(plant.legs, pA0, strict=True)]
-        ca = np.cos(platform.inclination_array)
-        p0 = [leg.params.accumulator.p0 for leg in plant.legs]
-        oil = plant.legs[0].params.oil
-        pmin = min(float(run.x[:, i].min()) for i in plant.pressure_index)
-        yv = np.asarray(plant.leg_motion.map(run.t.size)(run.x.T)).T[:, :4]
-        dps = [float((run.state(f"leg{i + 1}.pA").max() - pA0[i]) / pA0[i]) for i in range(4)]
-        rows.append({**row, "p0_MPa": f"{min(p0) / 1e6:.3g}-{max(p0) / 1e6:.3g}",
-                     "sag_mm_per_kN": 1e6 / min(k),
-                     "f_heave_hz": float(np.sqrt(np.sum(np.array(k) * ca**2) / run.mass.mass)
-                                         / (2 * np.pi)),
-                     "accumulator_active": bool(all(a < b for a, b in zip(p0, pA0, strict=True))),
-                     "delta_p_worst": max(dps),
-                     "peak_tool_err_mm": float(run.tool_err.max()) * 1e3
-                     if run.tool_err is not None else float("nan"),
-                     "peak_dy_mm": float(np.abs(yv - yv[0]).max()) * 1e3,
-                     "min_pB_MPa": min(float(run.state(f"leg{i + 1}.pB").min())
-                                       for i in range(4)) / 1e6,
-                     "cavitation_margin_MPa": (pmin + oil.p_atm - oil.p_vapour_abs) / 1e6,
-                     "error": ""})
-    return pd.DataFrame(rows)
 
 
 def platform_metrics(run) -> dict:
@@ -628,12 +489,12 @@ def platform_metrics(run) -> dict:
 
 
 __all__ = [
-    "CIRCUITS", "PLATFORM_UNITS",
+    "PLATFORM_UNITS",
     "PRECHARGE_FRACTION",
     "PlatformRun",
     "PlatformSetup",
     "TippingError",
-    "circuit_study", "coupled_vs_isolated",
+    "commands_per_leg",
     "coupling_term",
     "leg_params",
     "lift_off_spans", "platform_metrics", "platform_result", "platform_setup",

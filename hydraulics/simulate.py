@@ -25,7 +25,7 @@ from hydraulics.integrator import interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
-from rbs_hsd.errors import ParameterError, SolverError
+from rbs_base.errors import ParameterError, SolverError
 
 COLUMNS = ("t", "y", "v", "pA", "pB", "qc", "pacc", "pL", "F")
 UNITS = {"t": "s", "y": "m", "v": "m/s", "pA": "Pa gauge", "pB": "Pa gauge",

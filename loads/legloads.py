@@ -5,7 +5,7 @@ robot root frame at its origin, parallel to the platform frame) is reversed (the
 loads the platform with minus it), moved from the base origin p to the leg-pivot-plane
 centre (m_c = m + p x f, so the horizontal forces acting at the base height tilt the
 platform), the platform's own weight is added at its centre of mass, and the result
-(F_z, M_x, M_y) is split over the four legs (:mod:`loads.split`).
+(F_z, M_x, M_y) is split over the four legs (:mod:`machine.split`).
 
 Stated assumption: the legs carry only vertical components, along their
 axes; the horizontal forces and the yaw moment go to the anchoring.
@@ -29,11 +29,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from loads.platform import Platform, default_platform
 from loads.profiles import LoadProfile
-from loads.split import split_matrix
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ParameterError
+from machine.platform import Platform, default_platform
+from machine.split import split_matrix
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from collections.abc import Iterable, Iterator
@@ -191,7 +191,7 @@ def platform_loads(*, wrench, platform: Platform, g: float = G) -> np.ndarray:
     Returns
     -------
     ndarray, shape (N, 3) or (3,)
-        F_z (downward, N), M_x, M_y (N m), the input of :func:`loads.split.split_loads`.
+        F_z (downward, N), M_x, M_y (N m), the input of :func:`machine.split.split_loads`.
     """
     w = _as_wrench(wrench)
     lm = leg_load_map(platform=platform, g=g)
@@ -257,7 +257,7 @@ def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench
         Platform-on-robot base wrench (fx, fy, fz N; mx, my, mz N m) in the robot root
         frame at its origin; a ``robot.wrench.BaseWrench`` supplies ``t`` as well.
     platform : Platform, optional
-        Default :func:`loads.platform.default_platform`.
+        Default :func:`machine.platform.default_platform`.
     t : array_like, shape (N,), optional
         Time, s; required unless ``wrench`` is a BaseWrench.
     static_wrench : array_like, shape (6,), optional
@@ -322,7 +322,7 @@ def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
     trajectory : Trajectory
         Joint trajectory (rad, rad/s, rad/s^2), optional ``payload_kg`` per sample (kg).
     platform : Platform, optional
-        Default :func:`loads.platform.default_platform`.
+        Default :func:`machine.platform.default_platform`.
     payload : robot.payload.Payload, optional
         As in ``robot.wrench.base_wrench``: held throughout, or the shape used for the
         trajectory's ``payload_kg`` masses.

@@ -25,7 +25,7 @@ from robot.link_masses import (
 
 if TYPE_CHECKING:  # pragma: no cover
     from loads.legloads import LegLoads
-    from loads.platform import Platform
+    from machine.platform import Platform
     from robot.model import RobotModel
     from robot.payload import Payload
     from robot.trajectory import Trajectory
@@ -100,7 +100,7 @@ def leg_load_band(robot: RobotModel, trajectory: Trajectory, *,
     links, spread, rebalance
         See :func:`link_mass_corners` and :func:`perturb_link_masses`.
     platform : Platform, optional
-        Default ``loads.platform.default_platform()``.
+        Default ``machine.platform.default_platform()``.
     payload : Payload, optional
         As in ``loads.legloads.leg_loads_from_trajectory``.
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 DEFAULT_W = 7500.0
 """Static weight load per actuator, N: the hydraulics model's stand-alone default."""

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from loads.profiles import LoadProfile
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from robot.timing import PROFILES
 
 #: Velocity profiles of the robot's moves (:data:`robot.timing.PROFILES`).

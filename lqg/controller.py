@@ -29,7 +29,7 @@ from typing import Literal
 
 import numpy as np
 
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 Form = Literal["predictor", "filter"]
 

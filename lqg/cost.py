@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Relative tolerance for "the run is already on the T_p grid".
 GRID_RTOL = 1e-9
@@ -123,7 +123,7 @@ def lqr_cost(design, sim) -> float:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """Figures of merit of one run, SI (the columns of :func:`lqg.compare.compare`).
+    """Figures of merit of one run, SI (the columns of :func:`studies.lqg_compare.compare`).
 
     Attributes
     ----------

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Literal
 import control
 import numpy as np
 
+from hydraulics.sensors import SensorNoise
 from lqg.controller import ClosedLoop, assemble_loop, output_feedback_controller
 from lqg.design_model import (
     DiscreteModel,
@@ -42,11 +43,10 @@ from lqg.disturbance import (
     assemble_loop_dob,
     design_observer,
 )
-from lqg.kalman import SensorNoise
 from lqg.riccati import KalmanGains, LQRResult, check_symmetric_psd, dlqe_checked, dlqr_checked
 from lqg.semiactive import ClippedOptimal
 from lqg.weights import Weights, bryson
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 if TYPE_CHECKING:  # pragma: no cover
     from hydraulics.model import HSDModel

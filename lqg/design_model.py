@@ -50,7 +50,7 @@ import numpy as np
 
 from lqg.riccati import pbh_margins
 from lqg.weights import ENGINEERING_UNITS, unit_of
-from rbs_hsd.errors import DesignError, ParameterError
+from rbs_base.errors import DesignError, ParameterError
 
 #: |lambda| T_p must not exceed this for a mode the controller acts on.
 TP_RULE = 0.5

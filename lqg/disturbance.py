@@ -1,7 +1,7 @@
 """Disturbance observer: the shock force as a random-walk state of the Kalman filter.
 
 The plain design's filter models the shock force F as white noise held over each
-sample (Qn = sigma_F^2, :class:`lqg.kalman.SensorNoise`): it estimates the states the
+sample (Qn = sigma_F^2, :class:`hydraulics.sensors.SensorNoise`): it estimates the states the
 force has moved, never the force. A pulse, a brick set down or a robot move is a
 *persistent* force, the textbook case for an offset-free / disturbance-observer design
 (e.g. Pannocchia and Rawlings 2003; Franklin, Powell, Workman, *Digital Control*, Sec.
@@ -46,7 +46,7 @@ import numpy as np
 
 from lqg.controller import ClosedLoop
 from lqg.riccati import KalmanGains, dlqe_checked
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 
 @dataclass(frozen=True)

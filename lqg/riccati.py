@@ -9,7 +9,7 @@ checks what the Riccati equation needs to have a stabilising solution:
 * Kalman: (H, A) detectable, and no mode of A on the unit circle unreachable from the
   process noise G Qn^(1/2) (Qn >= 0, Rn > 0).
 
-A failed check raises :class:`rbs_hsd.errors.DesignError` naming the mode; a solver
+A failed check raises :class:`rbs_base.errors.DesignError` naming the mode; a solver
 that returned a gain anyway would return a meaningless one (docs/model.md §4:
 the closed hydraulic chambers give two uncontrollable modes at z = 1).
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 #: Relative tolerance of the PBH rank tests (smallest singular value of
 #: [lambda I - A, B] relative to the norm of [A, B]). Matrices must be scaled first.

@@ -16,7 +16,7 @@ drop only **in the direction of the flow** and only between the fully open valve
   switching on its sign would chatter): the nominal command u_nom.
 
 Chatter at rest: with no flow dead band the sign decision switches the command between its
-limits on sensor noise. The sampled controller (:mod:`lqg.closed_loop`) has a rest band
+limits on sensor noise. The sampled controller (:mod:`controllers.lqg_loop`) has a rest band
 with hysteresis (``rest_flow``, ``rest_release``) and a rate limit (``rate_limit``) against
 it; their measured cost is in ``docs/control.md`` §4.
 
@@ -34,7 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydraulics.valve import ValveLaw
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
+
+#: Semi-active mapping of the studies' LQG: the nominal command on wrong-sign requests,
+#: no flow dead band, and against the rest chatter (the valve switching 0 <-> 10 V on
+#: sensor noise) a rest band of 0.3 L/min with release at 0.6 L/min and a rate limit of
+#: 1 V per sample. Measured on the eight scenarios (docs/control.md): no command jump
+#: > 1 V anywhere, J_eval -35 % (250 N) .. +0.2 % (5 kN) against the mapping without them.
+SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0, "rest_flow": 0.3e-3 / 60.0,
+              "rest_release": 2.0, "rate_limit": 1.0}
 
 #: Mode codes of :class:`ValveCommand`.
 REALISED, OPEN_LIMIT, CLOSED_LIMIT, WRONG_SIGN, DEADBAND = 0, 1, 2, 3, 4

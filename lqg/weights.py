@@ -56,7 +56,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 #: Engineering unit of each physical quantity: name -> (unit label, SI value of 1 unit).
 ENGINEERING_UNITS: dict[str, tuple[str, float]] = {
@@ -220,7 +220,7 @@ class Requirements:
         2.55 m reach, reference/irb4600.md).
     leg_spacing : float
         Distance between the deviating leg and the opposite legs, m (2.2 m, the
-        transverse spacing d_t of loads/data/platform.toml).
+        transverse spacing d_t of machine/data/platform.toml).
     overshoot : float
         Acceptable pressure overshoot as a fraction of the set pressure, - (3 %: half
         the undamped leg's 6 % under the 1 kN design shock).

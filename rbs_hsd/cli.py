@@ -5,7 +5,7 @@ Each sub-command lives in ``rbs_hsd/commands/<name>.py`` and exposes
 parser: ``func(args) -> int``). Only the module of the command being run is imported,
 so ``rbs-hsd profile step`` does not pay for importing Pinocchio or CasADi.
 
-Errors a user can cause (:class:`rbs_hsd.errors.RbsHsdError`) print as one line on
+Errors a user can cause (:class:`rbs_base.errors.RbsHsdError`) print as one line on
 stderr and exit with code 2; no partial output file is left behind.
 """
 
@@ -18,8 +18,8 @@ import os
 import re
 import sys
 
+from rbs_base.errors import RbsHsdError
 from rbs_hsd import __version__
-from rbs_hsd.errors import RbsHsdError
 
 # name -> (module, one-line help). Order is the order of ``rbs-hsd --help``.
 COMMANDS: dict[str, tuple[str, str]] = {

@@ -31,18 +31,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from lqg.compare import PASSIVE_GRID as COMPARE_PASSIVE_GRID
-from rbs_hsd.constants import GRAVITY
+from controllers.fixed import PASSIVE_GRID as COMPARE_PASSIVE_GRID
+from rbs_base.constants import GRAVITY
 
 if TYPE_CHECKING:  # pragma: no cover
+    from controllers.lqg_loop import LQGRun
     from hydraulics.model import HSDModel
     from hydraulics.params import HSDParams
     from hydraulics.simulate import SimResult
     from loads.legloads import LegLoads
-    from loads.platform import Platform
     from loads.profiles import LoadProfile
-    from lqg.closed_loop import LQGRun
     from lqg.design import LQGDesign
+    from machine.platform import Platform
     from robot.model import RobotModel
     from robot.trajectory import Trajectory
     from robot.wrench import BaseWrench
@@ -191,7 +191,7 @@ def check_demo_arguments(*, out_dir, n_bricks, t_end, passive_grid, seed) -> Non
     ------
     ParameterError
     """
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from robot.bricklaying import WallPlan
 
     out = Path(out_dir)
@@ -257,7 +257,7 @@ class LQGStage:
 
 def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:
     from loads.legloads import leg_loads_from_trajectory
-    from loads.platform import default_platform
+    from machine.platform import default_platform
     from rbs_hsd.files import legloads_sidecar, trajectory_to_csv, write_profile
     from rbs_hsd.io import make_sidecar, write_csv
     from robot.bricklaying import bricklaying_cycle
@@ -285,7 +285,7 @@ def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:
     if t_end is not None:
         keep = profile.t <= t_end
         if keep.sum() < 2:
-            from rbs_hsd.errors import ParameterError
+            from rbs_base.errors import ParameterError
 
             raise ParameterError(f"--t-end {t_end!r} s: shorter than two load samples "
                                  f"({profile.t[1] - profile.t[0]:g} s apart)")
@@ -320,10 +320,10 @@ def _passive_stage(profile, *, passive_grid, steps, leg) -> PassiveStage:
 def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: PassiveStage,
                   lqg: LQGStage, step_runs: dict, F_step: float):
     """The summary, the simulation CSVs and the comparison table; returns (summary, cases)."""
+    from controllers.lqg_loop import EXTRA_UNITS as LQG_EXTRA_UNITS
     from hydraulics.simulate import UNITS as SIM_UNITS
-    from lqg.closed_loop import EXTRA_UNITS as LQG_EXTRA_UNITS
-    from lqg.compare import UNITS as COMPARE_UNITS
     from rbs_hsd.io import make_sidecar, write_csv
+    from studies.lqg_compare import UNITS as COMPARE_UNITS
 
     leg, profile, params = cycle.leg, cycle.profile, passive.params
     cases = [("none", passive.sim_none, np.nan, lqg.J_none),
@@ -422,16 +422,12 @@ def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
     """The coupled platform (feet in contact) on the cycle and the e-stop at ``u`` V."""
     from hydraulics.feet import FootParams
     from hydraulics.params import HSDParams
-    from hydraulics.platform_sim import (
-        COMPARE_UNITS,
-        coupled_vs_isolated,
-        platform_metrics,
-        simulate_platform,
-    )
+    from hydraulics.platform_sim import platform_metrics, simulate_platform
     from loads.platform_case import platform_case, robot_scenario_case
     from rbs_hsd.files import platform_run_sidecar, write_platform_run
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.plotting.platform_figures import platform_figure
+    from studies.platform import COMPARE_UNITS, coupled_vs_isolated
 
     params, feet = HSDParams(), FootParams()
     cases = {"cycle": (platform_case(robot=cycle.robot, trajectory=cycle.trajectory,
@@ -607,13 +603,13 @@ def _lqg_stage(*, params, profile, seed, passive: PassiveStage) -> LQGStage:
     """LQG design, the passive grid's costs and the LQG run.
 
     The design's nominal valve command is the fixed command of least J_design under that
-    design (a fixed point, :func:`lqg.compare.design_about_best_passive`); every case is
+    design (a fixed point, :func:`studies.lqg_compare.design_about_best_passive`); every case is
     judged on J_eval over the cycle, and the best fixed command is the one of least J_eval.
     """
     from controllers.evaluation import sim_j_eval
-    from lqg.closed_loop import simulate_lqg
-    from lqg.compare import design_about_best_passive
+    from controllers.lqg_loop import simulate_lqg
     from lqg.cost import lqr_cost
+    from studies.lqg_compare import design_about_best_passive
 
     chosen = design_about_best_passive(params, passive.passive_runs, W=profile.W)
     design, Js = chosen.design, chosen.J_passive
@@ -662,8 +658,8 @@ def _compare_table(*, leg, F_step, passive: PassiveStage, lqg: LQGStage,
     draws the trade-off.
     """
     from controllers.evaluation import evaluate
-    from lqg.compare import COLUMNS as COMPARE_COLUMNS
     from lqg.cost import lqr_cost
+    from studies.lqg_compare import COLUMNS as COMPARE_COLUMNS
 
     def row(scenario, controller, u, sim):
         horizon = float(sim.t[-1] - sim.t[0])

@@ -27,7 +27,7 @@ from hydraulics.params import HSDParams
 from hydraulics.params_mapping import dumps_params, params_from_mapping
 from loads.profiles import UNITS as PROFILE_UNITS
 from loads.profiles import LoadProfile
-from rbs_hsd.errors import InputFileError, ParameterError
+from rbs_base.errors import InputFileError, ParameterError
 from rbs_hsd.io import (
     atomic_text_file,
     make_sidecar,
@@ -272,7 +272,7 @@ def legloads_sidecar(*, loads, robot, platform, parameters: dict,
         ``meta["static_wrench"]`` (N, N m) are recorded.
     robot : robot.model.RobotModel
         The robot (its ``describe()`` is recorded).
-    platform : loads.platform.Platform
+    platform : machine.platform.Platform
         The platform (every field, SI, via ``to_dict()``).
     parameters : dict
         Command parameters to record.

@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from rbs_base.errors import InputFileError
 from rbs_hsd import __version__
-from rbs_hsd.errors import InputFileError
 
 FLOAT_FORMAT = None
 """pandas ``float_format`` of every CSV: None is the shortest round-trip repr."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 
 def available_memory() -> int | None:

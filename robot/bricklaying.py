@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from robot.ik import robot_parts, solve_ik
 from robot.limits import JointLimits, default_acceleration
 from robot.timing import DEFAULT_RATE_HZ, PROFILES, plan_schedule

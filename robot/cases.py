@@ -21,8 +21,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ParameterError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ParameterError
 from robot.foundation import EnduranceLimits, at_rest, endurance_check
 from robot.trajectory import Trajectory
 

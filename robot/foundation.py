@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from robot.trajectory import Trajectory
 
 

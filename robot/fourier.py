@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from robot.limits import JointLimits
 from robot.model import RobotModel
 from robot.trajectory import Trajectory, check_limits

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from rbs_hsd.errors import ModelError, ParameterError, RbsHsdError
+from rbs_base.errors import ModelError, ParameterError, RbsHsdError
 
 #: Tool frame used when ``robot`` is a bare pinocchio.Model and no frame is named.
 DEFAULT_TOOL_FRAME = "tool"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from robot.model import RobotModel
 
 

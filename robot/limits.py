@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rbs_hsd.errors import ModelError
+from rbs_base.errors import ModelError
 
 #: [ASSUMPTION] IRB-4600 joint acceleration limits, rad/s^2, axes 1-6. ABB publishes no
 #: acceleration limits; the real robot reaches its top speeds (3.05 rad/s on axes 1-3,

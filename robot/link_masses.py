@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
-from rbs_hsd.errors import ModelError, ParameterError
+from rbs_base.errors import ModelError, ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from robot.model import RobotModel

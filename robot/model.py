@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import InputFileError, ModelError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import InputFileError, ModelError
 from robot.limits import IRB4600_ACCELERATION, JointLimits, default_acceleration
 from robot.urdf_check import check_urdf
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from rbs_hsd.errors import LimitError, ModelError, ParameterError
+from rbs_base.errors import LimitError, ModelError, ParameterError
 from robot.model import RobotModel
 from robot.urdf_check import check_inertia
 

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Profile names accepted by this module; "minimum_jerk" is the same polynomial as "quintic".
 PROFILES = ("trapezoidal", "quintic", "minimum_jerk")

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import InputFileError, LimitError, ModelError
+from rbs_base.errors import InputFileError, LimitError, ModelError
 
 
 @dataclass(frozen=True)

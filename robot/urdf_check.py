@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rbs_hsd.errors import ModelError
+from rbs_base.errors import ModelError
 
 #: Relative tolerance of the inertia checks: URDF inertias are often written with three
 #: decimals, so exact eigenvalue and triangle tests would reject valid files.
@@ -85,7 +85,7 @@ def check_urdf(path: str | Path) -> None:
     """
     import yourdfpy
 
-    from rbs_hsd.errors import InputFileError
+    from rbs_base.errors import InputFileError
 
     path = Path(path)
     if not path.is_file():

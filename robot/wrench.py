@@ -43,8 +43,8 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ModelError, ParameterError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ModelError, ParameterError
 from robot.batch_rnea import joint_axis, root_wrench
 from robot.model import RobotModel
 from robot.payload import Payload, attach_payload

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from hydraulics import build_cache as bc
+from rbs_base.errors import ParameterError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import ParameterError
 
 
 @pytest.fixture
@@ -210,12 +210,12 @@ def test_worth_compiling_is_tiered(cache):
 def test_a_first_short_run_in_the_vm_gives_the_compiled_runs_numbers(cache):
     """compile="auto": the first run of a new function in CasADi's VM, the second compiled;
     both the same to the last bit (one-leg simulate and the LQG closed loop)."""
+    from controllers.lqg_loop import simulate_lqg
     from hydraulics.params import HSDParams
     from hydraulics.simulate import simulate
     from loads import profiles
-    from lqg.closed_loop import simulate_lqg
-    from lqg.compare import SEMIACTIVE
     from lqg.design import design_lqg
+    from lqg.semiactive import SEMIACTIVE
 
     p = HSDParams().replace(**{"load.m": 777.0})        # a plant no other test compiled
     prof = profiles.pulse(amplitude=1000.0, start=0.1, duration=0.2, t_end=1.0)

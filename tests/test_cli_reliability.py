@@ -112,7 +112,7 @@ def test_sampling_time_check_is_monotone_in_Tp(capsys):
 def test_platform_that_puts_a_leg_in_tension_is_refused(tmp_path, capsys):
     from importlib import resources
 
-    text = resources.files("loads").joinpath("data", "platform.toml").read_text()
+    text = resources.files("machine").joinpath("data", "platform.toml").read_text()
     assert "\nx_m = -0.4" in text
     far = tmp_path / "far.toml"
     far.write_text(text.replace("\nx_m = -0.4", "\nx_m = -30.0", 1))

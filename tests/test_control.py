@@ -14,15 +14,16 @@ from controllers.evaluation import (
     sim_j_eval,
     valve_jumps_per_s,
 )
+from controllers.lqg_loop import simulate_lqg
 from controllers.optimal import optimal_schedule
 from controllers.registry import controller_info
 from hydraulics.params import HSDParams
 from loads import profiles
-from lqg.closed_loop import simulate_lqg
-from lqg.compare import SEMIACTIVE, compare, gap_summary
 from lqg.design import design_lqg
+from lqg.semiactive import SEMIACTIVE
 from rbs_hsd.cli import main
 from rbs_hsd.plotting.comparison_figures import envelope_excess
+from studies.lqg_compare import compare, gap_summary
 
 
 def test_j_eval_by_hand():

@@ -7,8 +7,8 @@ import time
 
 import pytest
 
+from rbs_base.errors import ParameterError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import ParameterError
 from rbs_hsd.io import replace_files, staging_folder
 
 

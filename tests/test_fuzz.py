@@ -1,7 +1,7 @@
 """Property-based tests of every reader and of the CLI's argument checks (Hypothesis).
 
 For any input, a reader returns a valid result or raises one of the project's errors
-(:class:`rbs_hsd.errors.RbsHsdError`) with a one-line message naming the file; never
+(:class:`rbs_base.errors.RbsHsdError`) with a one-line message naming the file; never
 another exception, never a NaN in a column the README says is always filled. Bad
 command lines through ``main(argv)`` and through the installed console script exit
 with code 2 and one line on stderr, write nothing and leave the input file unchanged.
@@ -19,8 +19,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from rbs_base.errors import RbsHsdError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import RbsHsdError
 
 EXE = str(Path(sys.executable).with_name("rbs-hsd"))
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
@@ -148,9 +148,9 @@ def test_parameter_reader(tmp_path_factory, section, key, value, garbage):
 def test_platform_reader(tmp_path_factory, section, key, value):
     from importlib import resources
 
-    from loads.platform import load_platform
+    from machine.platform import load_platform
 
-    base = resources.files("loads").joinpath("data", "platform.toml").read_text()
+    base = resources.files("machine").joinpath("data", "platform.toml").read_text()
     p = tmp_path_factory.mktemp("plat") / "P.toml"
     p.write_text(base + f"\n[{section}]\n{key} = {value}\n")
     _read(load_platform, p)

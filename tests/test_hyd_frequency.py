@@ -22,7 +22,7 @@ from hydraulics.frequency import (
     ratio_grid,
 )
 from hydraulics.params import HSDParams
-from rbs_hsd.errors import LimitError, ParameterError
+from rbs_base.errors import LimitError, ParameterError
 
 RHO, NU, K = 866.0, 32e-6, 1.8e9
 R_T, L_T = 0.0025, 0.01

@@ -7,7 +7,7 @@ import pytest
 
 from hydraulics.model import ModelOptions, build_model, equilibrium
 from hydraulics.params import HSDParams
-from rbs_hsd.errors import LimitError, ParameterError
+from rbs_base.errors import LimitError, ParameterError
 
 P = HSDParams()
 A_A = math.pi * 0.05**2 / 4

@@ -22,8 +22,8 @@ from hydraulics.params import (
     Oil,
     Tube,
 )
+from rbs_base.errors import InputFileError, LimitError, ParameterError
 from rbs_hsd.commands.params import add_params_argument, params_from_args
-from rbs_hsd.errors import InputFileError, LimitError, ParameterError
 from rbs_hsd.files import dump_params, load_params
 
 # Paper numbers, typed in by hand.

@@ -11,7 +11,7 @@ from hydraulics.model import AccumulatorInactiveWarning, ModelOptions, build_mod
 from hydraulics.params import HSDParams
 from hydraulics.simulate import settling_time, simulate, simulate_scipy, step_function
 from loads import profiles
-from rbs_hsd.errors import LimitError, ParameterError, SolverError
+from rbs_base.errors import LimitError, ParameterError, SolverError
 
 P = HSDParams()
 LINEAR = ModelOptions(valve="linear", accumulator="constant", volumes="constant")

@@ -1,4 +1,4 @@
-"""Physics tests of hydraulics.studies (data of the paper's Figures 11-16).
+"""Physics tests of studies.paper_figures (data of the paper's Figures 11-16).
 
 References are worked out here by hand from the paper's numbers and docs/model.md §4
 (hydraulic springs, the linearised Eq. 47 assembled independently of the code under

@@ -1,22 +1,37 @@
 """The import layers of docs/architecture.md, checked on the source (AST).
 
-Domain packages import nothing from the application layer, and no module imports a
-private (``_name``) object or module from another package. Tests may import privates of
-the module they test, so the tests folder is not checked.
+Every import (at module level and inside functions alike) runs down the layers or stays
+inside its own package: no import reaches a higher layer or a sibling package of the
+same layer, so there is no import cycle between packages. No module imports a private
+(``_name``) object or module from another package. Tests may import privates of the
+module they test, so the tests folder is not checked.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib.util
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOMAIN = ("robot", "loads", "hydraulics", "lqg", "controllers", "urdf")
+#: Bottom to top; packages of one layer do not import each other.
+LAYERS = (
+    ("rbs_base",),                  # errors, constants
+    ("urdf", "machine"),            # robot description; the machine's geometry
+    ("robot",),                     # robot model, trajectories, RNEA
+    ("loads", "hydraulics"),        # mechanical loads; legs, plants, integrator
+    ("lqg",),                       # LQG design
+    ("controllers",),               # controller protocol, driver, controllers, bound
+    ("studies",),                   # comparison studies
+    ("rbs_hsd",),                   # application: CLI, files, demo, sweeps, figures
+)
+RANK = {pkg: i for i, layer in enumerate(LAYERS) for pkg in layer}
+PACKAGES = tuple(RANK)
+#: The application package's parts (docs/architecture.md).
 APPLICATION = ("rbs_hsd.cli", "rbs_hsd.commands", "rbs_hsd.sweep", "rbs_hsd.demo",
-               "rbs_hsd.plotting", "rbs_hsd.studies", "rbs_hsd.io")
-PACKAGES = DOMAIN + ("rbs_hsd",)
+               "rbs_hsd.plotting", "rbs_hsd.io", "rbs_hsd.files", "rbs_hsd.resources")
 
 
 def _modules():
@@ -49,12 +64,12 @@ def _violations():
         tree = ast.parse(path.read_text(), filename=str(rel))
         for module, name, line in _imports(tree):
             top = module.split(".")[0]
-            if top not in PACKAGES:
+            if top not in RANK:
                 continue
-            if pkg in DOMAIN and any(module == a or module.startswith(a + ".")
-                                     for a in APPLICATION):
-                out.append(f"{rel}:{line}: domain package imports the application layer "
-                           f"({module})")
+            if top != pkg and RANK[top] > RANK[pkg]:
+                out.append(f"{rel}:{line}: {pkg} imports the higher layer {top} ({module})")
+            elif top != pkg and RANK[top] == RANK[pkg]:
+                out.append(f"{rel}:{line}: {pkg} imports its sibling {top} ({module})")
             other = _package_of(module) != _package_of(own)
             private_mod = any(p.startswith("_") and p != "__init__" for p in module.split("."))
             private_name = name is not None and name.startswith("_") and name != "__version__"
@@ -69,29 +84,43 @@ def test_layers_and_privates():
     assert not v, "\n".join(v)
 
 
+def test_every_package_is_in_a_layer_and_every_listed_part_exists():
+    """The layers list every top-level package of the source tree, and only those."""
+    on_disk = {p.parent.name for p in ROOT.glob("*/__init__.py")} - {"tests", "benchmarks"}
+    assert on_disk == set(PACKAGES)
+    for mod in APPLICATION:
+        assert importlib.util.find_spec(mod) is not None, mod
+
+
 def test_the_checker_sees_violations(tmp_path, monkeypatch):
-    """The checker is not vacuous: a planted application import and private import fail."""
-    pkg = tmp_path / "loads"
-    pkg.mkdir()
-    (pkg / "bad.py").write_text("from rbs_hsd.io import write_csv\n"
-                                "def f():\n    from hydraulics.simulate import _cached\n")
-    (tmp_path / "rbs_hsd").mkdir()
+    """The checker is not vacuous: an upward import (lazy, inside a function), a sibling
+    import and a private import from another package each fail."""
     for p in PACKAGES:
         (tmp_path / p).mkdir(exist_ok=True)
+    (tmp_path / "loads" / "bad.py").write_text(
+        "from rbs_hsd.io import write_csv\n"
+        "import hydraulics.model\n"
+        "def f():\n    from controllers.loop import run_closed_loop\n"
+        "    from machine.platform import _parse\n")
+    (tmp_path / "machine" / "ok.py").write_text("from rbs_base.errors import ParameterError\n")
     monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
     v = _violations()
-    assert any("application layer (rbs_hsd.io)" in s for s in v)
-    assert any("private import from another package (hydraulics.simulate._cached)" in s
-               for s in v)
+    assert any("loads imports the higher layer rbs_hsd (rbs_hsd.io)" in s for s in v)
+    assert any("loads imports its sibling hydraulics (hydraulics.model)" in s for s in v)
+    assert any("bad.py:4: loads imports the higher layer controllers" in s for s in v)
+    assert any("private import from another package (machine.platform._parse)" in s for s in v)
+    assert not any("ok.py" in s for s in v)
 
 
-@pytest.mark.parametrize("module", ["hydraulics.model", "lqg.closed_loop", "controllers.loop"])
+@pytest.mark.parametrize("module", ["hydraulics.model", "lqg.design", "controllers.loop",
+                                    "machine.platform"])
 def test_domain_modules_import_without_the_application_layer(module):
     import subprocess
     import sys
 
     code = (f"import sys, {module}\n"
-            f"bad = [m for m in sys.modules if m.startswith({APPLICATION!r})]\n"
+            "bad = [m for m in sys.modules if m == 'rbs_hsd' or m.startswith(('rbs_hsd.', "
+            "'studies'))]\n"
             "print(','.join(bad)); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, f"{module} pulls in {r.stdout.strip()} {r.stderr[-300:]}"

@@ -10,7 +10,7 @@ import pytest
 from hydraulics.ground import TrackParams
 from hydraulics.leveling_plant import Ground, build_leveling_plant, ground_loads, rest_state
 from hydraulics.params import HSDParams
-from loads.platform import default_platform
+from machine.platform import default_platform
 from rbs_hsd.cli import main
 
 P = HSDParams()
@@ -163,7 +163,7 @@ def test_relevels_between_bricks_when_the_tilt_leaves_the_tolerance():
     to the front); the check at the brick released at 2 s finds the tilt out of
     tolerance, the controller re-levels once and brings the tilt within tolerance."""
     from controllers.leveling import ARCMIN, LevelingSettings, level_machine
-    from loads.platform_case import PlatformCase
+    from machine.case import PlatformCase
 
     pf = default_platform()
     Q0 = np.array([-34825.5, -827.2, 3481.5])

@@ -10,12 +10,12 @@ import pytest
 
 from loads import profiles
 from loads.legloads import LEG_COLUMNS
-from loads.platform import default_platform
+from machine.platform import default_platform
 from rbs_hsd.cli import main
 from rbs_hsd.files import read_profile
 
 G = 9.81
-PLATFORM_TOML = Path(__file__).resolve().parents[1] / "loads" / "data" / "platform.toml"
+PLATFORM_TOML = Path(__file__).resolve().parents[1] / "machine" / "data" / "platform.toml"
 Q_REST = [0.4, 0.3, -0.5, 0.7, 0.6, -0.2]
 
 
@@ -281,7 +281,7 @@ def test_legloads_iter_dataframes_is_to_dataframe_in_pieces():
     parts = list(ll.iter_dataframes(chunk=4))
     assert [len(p) for p in parts] == [4, 4, 3]
     pd.testing.assert_frame_equal(pd.concat(parts, ignore_index=True), ll.to_dataframe())
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     with pytest.raises(ParameterError, match="chunk"):
         next(ll.iter_dataframes(chunk=0))

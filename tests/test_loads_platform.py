@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from loads.legloads import LEG_COLUMNS, leg_loads, platform_loads
-from loads.platform import MassItem, Platform, default_platform, load_platform
-from rbs_hsd.errors import InputFileError, ParameterError
+from machine.platform import MassItem, Platform, default_platform, load_platform
+from rbs_base.errors import InputFileError, ParameterError
 
 G = 9.81
-DEFAULT_TOML = Path(__file__).resolve().parents[1] / "loads" / "data" / "platform.toml"
+DEFAULT_TOML = Path(__file__).resolve().parents[1] / "machine" / "data" / "platform.toml"
 
 
 def test_default_platform():

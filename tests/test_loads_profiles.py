@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from loads.profiles import irregular, pulse, pulse_train, risefall, step
-from rbs_hsd.errors import InputFileError, ParameterError
+from rbs_base.errors import InputFileError, ParameterError
 from rbs_hsd.files import read_profile, write_profile
 
 

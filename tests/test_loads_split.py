@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from loads.split import paper_moment, paper_split, rectangle_legs, split_loads, split_matrix
-from rbs_hsd.errors import ParameterError
+from machine.split import paper_moment, paper_split, rectangle_legs, split_loads, split_matrix
+from rbs_base.errors import ParameterError
 
 RNG = np.random.default_rng(7)
 

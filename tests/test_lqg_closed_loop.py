@@ -1,16 +1,16 @@
-"""The LQG loop on the nonlinear plant (lqg.closed_loop) and the cost J (lqg.cost)."""
+"""The LQG loop on the nonlinear plant (controllers.lqg_loop) and the cost J (lqg.cost)."""
 
 import casadi as ca
 import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from controllers.lqg_loop import casadi_command, mapping_numbers, simulate_lqg
 from hydraulics.simulate import SimResult
 from loads import profiles
-from lqg.closed_loop import casadi_command, mapping_numbers, simulate_lqg
 from lqg.cost import lqr_cost
 from lqg.design import design_lqg
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 
 @pytest.fixture(scope="module")
@@ -197,9 +197,9 @@ def test_in_loop_retry_uses_the_fine_step_only_where_needed(design):
     (RETRY_SUBSTEPS x the substeps, RETRY_NEWTON more Newton iterations, looped by a
     mapaccum), compared with the two unrolled interval functions."""
     from controllers.loop import RETRY_NEWTON, RETRY_SUBSTEPS, retry_step
+    from controllers.lqg_loop import plant_model
     from hydraulics.integrator import interval_function
     from hydraulics.simulate import NEWTON_TOL
-    from lqg.closed_loop import plant_model
 
     plant = plant_model(design)
     step = retry_step(plant, dt=1e-3, substeps=1, newton=1)
@@ -248,7 +248,7 @@ def test_ideal_valve_tau_0_converges_and_is_the_short_lag_limit():
     not a stored number); a spike-free J (the drop logged at t_k is the left limit)
     also stays near that of the default 5 ms lag."""
     from hydraulics.params import HSDParams
-    from lqg.compare import SEMIACTIVE
+    from lqg.semiactive import SEMIACTIVE
 
     out = {}
     for tau in (0.0, 1e-4, 5e-3):

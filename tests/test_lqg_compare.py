@@ -1,15 +1,16 @@
-"""The comparison study (lqg.compare) on a small grid, and the delta_p / J targets."""
+"""The comparison study (studies.lqg_compare) on a small grid, and the delta_p / J targets."""
 
 import numpy as np
 import pytest
 
+from controllers.fixed import PASSIVE_GRID
+from controllers.lqg_loop import simulate_lqg
 from hydraulics.model import ModelOptions
 from hydraulics.simulate import simulate
 from loads import profiles
-from lqg.closed_loop import simulate_lqg
-from lqg.compare import COLUMNS, FORCES, PASSIVE_GRID, compare, tradeoff
 from lqg.design import design_lqg
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
+from studies.lqg_compare import COLUMNS, FORCES, compare, tradeoff
 
 
 @pytest.fixture(scope="module")
@@ -164,8 +165,8 @@ def test_design_about_best_passive_is_a_named_fixed_point():
 
     from hydraulics.model import build_model
     from hydraulics.params import HSDParams
-    from lqg.compare import BestPassiveDesign, design_about_best_passive
     from lqg.cost import lqr_cost
+    from studies.lqg_compare import BestPassiveDesign, design_about_best_passive
 
     p = HSDParams()
     prof = profiles.pulse(amplitude=1000.0, duration=0.2, start=0.1, W=p.load.W, t_end=0.6)

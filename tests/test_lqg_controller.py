@@ -14,7 +14,7 @@ from lqg.controller import (
     tracking_law,
 )
 from lqg.riccati import dlqe_checked, dlqr_checked
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from hydraulics.sensors import SensorNoise
 from lqg.controller import match_eigenvalues
 from lqg.design import design_lqg
-from lqg.kalman import KalmanFilter, SensorNoise
+from lqg.kalman import KalmanFilter
 from lqg.weights import BrysonLimits, Weights, bryson, paper_weights
+from rbs_base.errors import DesignError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import DesignError
 
 
 @pytest.fixture(scope="module")
@@ -208,7 +209,7 @@ def test_seated_accumulator_refusal_says_why_and_what_to_do():
     import warnings
 
     from hydraulics.params import HSDParams
-    from rbs_hsd.errors import DesignError
+    from rbs_base.errors import DesignError
 
     W = 5000.0
     p = HSDParams().replace(**{"load.W": W, "load.m": W / 9.81})

@@ -14,7 +14,7 @@ from lqg.design_model import (
     reduce_invariants,
 )
 from lqg.riccati import dlqr_checked, pbh_margins
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 CONST = ModelOptions(accumulator="constant", volumes="constant")
 

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
+from controllers.lqg_loop import simulate_lqg
 from hydraulics.model import ModelOptions
 from hydraulics.simulate import simulate
 from loads import profiles
-from lqg.closed_loop import simulate_lqg
 from lqg.controller import match_eigenvalues
 from lqg.design import design_lqg
 from lqg.disturbance import DisturbanceModel, augment, feedforward_gain
 from lqg.riccati import dlqr_checked
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 
 @pytest.fixture(scope="module")

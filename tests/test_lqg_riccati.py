@@ -6,7 +6,7 @@ import scipy.linalg as sla
 
 from lqg.kalman import KalmanFilter
 from lqg.riccati import check_symmetric_psd, dlqe_checked, dlqr_checked
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 
 def _scalar_dare(a, b, q, r):

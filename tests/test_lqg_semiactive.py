@@ -14,7 +14,7 @@ from lqg.semiactive import (
     WRONG_SIGN,
     ClippedOptimal,
 )
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 
 @pytest.fixture(scope="module", params=["orifice", "linear"])

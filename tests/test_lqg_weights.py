@@ -11,7 +11,7 @@ from loads import profiles
 from lqg.cost import quasi_static_cost
 from lqg.design import design_lqg
 from lqg.weights import BrysonLimits, Requirements, bryson, requirement_limits
-from rbs_hsd.errors import DesignError
+from rbs_base.errors import DesignError
 
 K_OIL = 1800e6  # Pa, docs/model.md §2
 

@@ -252,7 +252,7 @@ def test_urdf_link_inertia_reads_the_file(robot):
      "rebalance links"),
 ])
 def test_perturb_refuses_bad_input(robot, kwargs, error, match):
-    from rbs_hsd import errors
+    from rbs_base import errors
     from robot.link_masses import perturb_link_masses
 
     with pytest.raises(getattr(errors, error), match=match):
@@ -260,7 +260,7 @@ def test_perturb_refuses_bad_input(robot, kwargs, error, match):
 
 
 def test_perturb_refuses_a_robot_with_payload(robot):
-    from rbs_hsd.errors import ModelError
+    from rbs_base.errors import ModelError
     from robot.link_masses import perturb_link_masses
     from robot.payload import Payload, attach_payload
 
@@ -270,7 +270,7 @@ def test_perturb_refuses_a_robot_with_payload(robot):
 
 @pytest.mark.parametrize("spread, links", [(1.0, ("link_2",)), (-0.1, ("link_2",)), (0.3, ())])
 def test_corners_refuse_bad_input(spread, links):
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from robot.link_masses import link_mass_corners
 
     with pytest.raises(ParameterError):
@@ -283,7 +283,7 @@ def test_runs_figure_and_summary_units():
     matplotlib.use("Agg")
     import pandas as pd
 
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from rbs_hsd.plotting.studies import runs_figure, summary_for_display
 
     t = np.linspace(0.0, 1.0, 11)

@@ -27,8 +27,8 @@ from hydraulics.plant import assemble_plant
 from hydraulics.simulate import simulate
 from hydraulics.valve import ValveLaw
 from loads import profiles
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ModelError, ParameterError
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ModelError, ParameterError
 
 RNG = np.random.default_rng(7)
 
@@ -329,7 +329,7 @@ def test_driver_refuses_bad_input():
 
 
 def test_lqg_is_a_driver_controller():
-    from lqg.closed_loop import LQGController, plant_model, simulate_lqg
+    from controllers.lqg_loop import LQGController, plant_model, simulate_lqg
     from lqg.design import design_lqg
 
     d = design_lqg(HSDParams(), u0=2.0)

@@ -21,10 +21,11 @@ from hydraulics.platform_sim import simulate_platform, tool_displacement
 from hydraulics.simulate import CavitationError, integrate, simulate
 from loads import profiles
 from loads.legloads import leg_loads_from_trajectory, platform_loads
-from loads.platform import default_platform, platform_from_dict
-from loads.platform_case import PlatformCase, generalized_force, platform_case
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ParameterError
+from loads.platform_case import platform_case
+from machine.case import PlatformCase, generalized_force
+from machine.platform import default_platform, platform_from_dict
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ParameterError
 from robot.bricklaying import bricklaying_cycle
 from robot.model import load_robot
 

@@ -11,7 +11,7 @@ import pytest
 from hydraulics.platform_sim import PLATFORM_UNITS
 from rbs_hsd.cli import main
 
-PLATFORM_TOML = Path(__file__).resolve().parents[1] / "loads" / "data" / "platform.toml"
+PLATFORM_TOML = Path(__file__).resolve().parents[1] / "machine" / "data" / "platform.toml"
 Q_REST = [0.4, 0.3, -0.5, 0.7, 0.6, -0.2]
 
 

@@ -26,8 +26,9 @@ from controllers.platform_control import (
 )
 from hydraulics.params import HSDParams
 from hydraulics.platform import leg_jacobian
-from loads.platform import load_platform
-from loads.platform_case import case_window, robot_scenario_case
+from loads.platform_case import robot_scenario_case
+from machine.case import case_window
+from machine.platform import load_platform
 from robot.model import load_robot
 
 

@@ -12,11 +12,12 @@ from hydraulics.platform_sim import TippingError, leg_params, simulate_platform
 from hydraulics.simulate import simulate
 from loads import profiles
 from loads.legloads import platform_loads
-from loads.platform import default_platform
-from loads.platform_case import PlatformCase, generalized_force, robot_scenario_case
+from loads.platform_case import robot_scenario_case
+from machine.case import PlatformCase, generalized_force
+from machine.platform import default_platform
+from rbs_base.constants import GRAVITY
+from rbs_base.errors import ParameterError
 from rbs_hsd.cli import main
-from rbs_hsd.constants import GRAVITY
-from rbs_hsd.errors import ParameterError
 from robot.cases import ESTOP_LIMITS, ImpactParams, press_impact, tool_force_wrench
 from robot.foundation import EnduranceLimits
 from robot.model import load_robot

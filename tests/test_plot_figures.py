@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rbs_base.errors import InputFileError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import InputFileError
 from rbs_hsd.io import make_sidecar, write_csv
 from rbs_hsd.plotting import common as C
 from rbs_hsd.plotting import figures as F

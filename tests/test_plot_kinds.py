@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 from rbs_hsd.plotting.kinds import (
     KINDS,
     detect_kind,

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import pandas as pd
 import pytest
 
+from rbs_base.errors import InputFileError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import InputFileError
 from rbs_hsd.plotting import kind_from_columns, plot_file
 from rbs_hsd.plotting.figures import demo_summary_figure, sensitivity_figure
 

@@ -25,7 +25,7 @@ from hydraulics.simulate import simulate
 from loads import profiles
 from lqg.design import design_lqg
 from lqg.preview import preview_gains
-from rbs_hsd.errors import DesignError, ParameterError
+from rbs_base.errors import DesignError, ParameterError
 
 
 def test_preview_gains_are_the_batch_lq_solution():
@@ -265,7 +265,7 @@ def test_cli_refuses_an_unknown_controller(tmp_path):
 
 
 def test_robustness_cases_change_what_they_say():
-    from controllers.robustness import CASES, _actual_and_plan
+    from studies.robustness import CASES, _actual_and_plan
 
     p = HSDParams()
     by = {c.name: c for c in CASES}
@@ -285,8 +285,8 @@ def test_robustness_cases_change_what_they_say():
 
 
 def test_mpc_with_a_wrong_rod_side_pressure_still_holds_the_leg():
-    from controllers.robustness import CASES, run_case
-    from lqg.compare import scenarios
+    from studies.lqg_compare import scenarios
+    from studies.robustness import CASES, run_case
 
     sc = next(s for s in scenarios(include_irregular=False, include_robot=False)
               if s.name == "force_1000")

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rbs_hsd.errors import ModelError
+from rbs_base.errors import ModelError
 from robot.batch_rnea import root_wrench
 from robot.model import load_robot
 

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rbs_hsd.errors import ParameterError, RbsHsdError
+from rbs_base.errors import ParameterError, RbsHsdError
 from robot.bricklaying import (
     DEFAULT_SPEED_FRACTION,
     WallPlan,

@@ -5,7 +5,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rbs_hsd.errors import ModelError, ParameterError, RbsHsdError
+from rbs_base.errors import ModelError, ParameterError, RbsHsdError
 from robot.ik import IKError, solve_ik, tool_pose
 from robot.model import load_robot
 

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from rbs_hsd.errors import InputFileError, LimitError, ModelError, ParameterError
+from rbs_base.errors import InputFileError, LimitError, ModelError, ParameterError
 from robot.limits import JointLimits
 from robot.model import load_robot
 from robot.payload import Payload, attach_payload, detach_payload, payload_capacity

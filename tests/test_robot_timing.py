@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from rbs_hsd.errors import ParameterError, RbsHsdError
+from rbs_base.errors import ParameterError, RbsHsdError
 from robot.timing import (
     JointSchedule,
     Segment,

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rbs_hsd.errors import InputFileError, LimitError, ParameterError
+from rbs_base.errors import InputFileError, LimitError, ParameterError
 from rbs_hsd.files import trajectory_from_csv, trajectory_to_csv
 from rbs_hsd.io import read_sidecar
 from robot.fourier import fourier_for_limits, fourier_trajectory

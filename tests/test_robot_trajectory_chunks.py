@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rbs_hsd.errors import InputFileError, ParameterError
+from rbs_base.errors import InputFileError, ParameterError
 from rbs_hsd.files import iter_trajectory_csv, trajectory_from_csv, trajectory_to_csv
 from rbs_hsd.io import read_sidecar, write_csv, write_csv_chunks
 from robot.fourier import fourier_trajectory

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from rbs_hsd.errors import ModelError
+from rbs_base.errors import ModelError
 from robot.model import load_robot
 from robot.urdf_check import check_urdf
 

@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from rbs_hsd.errors import LimitError, ModelError, ParameterError
+from rbs_base.errors import LimitError, ModelError, ParameterError
 from robot.fourier import fourier_trajectory
 from robot.model import load_robot
 from robot.payload import Payload

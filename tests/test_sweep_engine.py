@@ -8,7 +8,7 @@ import math
 import pandas as pd
 import pytest
 
-from rbs_hsd.errors import ParameterError, SolverError
+from rbs_base.errors import ParameterError, SolverError
 from rbs_hsd.sweep import ParameterSpace, run_sweep
 from rbs_hsd.sweep.runs import static_stiffness_run
 

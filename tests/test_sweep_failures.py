@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rbs_base.errors import DesignError, SolverError
 from rbs_hsd.cli import main
-from rbs_hsd.errors import DesignError, SolverError
 from rbs_hsd.sweep import ParameterSpace, run_sweep
 from rbs_hsd.sweep.sensitivity import sensitivity, tornado_png
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from rbs_hsd.sweep.engine import run_sweep
 from rbs_hsd.sweep.lqg_run import LQG_METRICS, RUN_SPEC, lqg_shock_run
 from rbs_hsd.sweep.runs import get_run

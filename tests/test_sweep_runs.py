@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import pytest
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from rbs_hsd.sweep.runs import (
     RUNS,
     get_run,

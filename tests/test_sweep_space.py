@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from rbs_hsd.sweep import Choice, ParameterSpace, Uniform, run_id
 
 

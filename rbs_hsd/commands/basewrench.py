@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rbs_hsd.constants import GRAVITY
+from rbs_base.constants import GRAVITY
 
 DESCRIPTION = """\
 Robot base reaction wrench over a joint trajectory (Pinocchio RNEA, g = 9.81 m/s^2).
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from rbs_hsd.errors import LimitError, ParameterError
+    from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.files import iter_trajectory_csv
     from rbs_hsd.io import make_sidecar, write_csv_chunks
     from robot.model import load_robot

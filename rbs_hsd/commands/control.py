@@ -159,7 +159,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def passive_grid(step: float) -> tuple[float, ...]:
     """Fixed commands step, 2 step, ... up to 10 V (``--grid-step``)."""
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     if not (np.isfinite(step) and 0 < step <= 10):
         raise ParameterError(f"--grid-step {step!r} V must be in (0, 10]")
@@ -168,7 +168,7 @@ def passive_grid(step: float) -> tuple[float, ...]:
 
 def _checked_params(args):
     """The parameters of ``control simulate``, with --u and --seed checked against them."""
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     params = params_from_args(args)
     if args.controller == "passive":
@@ -227,9 +227,9 @@ def _print_summary(gap) -> None:
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    from lqg.compare import FORCES, UNITS, check_controllers, compare, gap_summary
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar
+    from studies.lqg_compare import FORCES, UNITS, check_controllers, compare, gap_summary
 
     if args.platform:
         return _run_compare_platform(args)
@@ -264,11 +264,11 @@ def run_simulate(args: argparse.Namespace) -> int:
     import warnings
 
     from controllers.evaluation import evaluate
+    from controllers.lqg_loop import EXTRA_UNITS
     from controllers.registry import controller_info
     from hydraulics.simulate import UNITS
-    from lqg.closed_loop import EXTRA_UNITS
+    from rbs_base.errors import ParameterError
     from rbs_hsd.commands.simulate import _read_profile
-    from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar
 
     if args.platform:
@@ -296,10 +296,10 @@ def run_simulate(args: argparse.Namespace) -> int:
                 lambda u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span))
             extra["u_best_fixed_V"] = u_best
         if args.controller in ("lqg", "preview"):
+            from controllers.lqg_loop import simulate_lqg
             from controllers.registry import PREVIEW_SAMPLES
-            from lqg.closed_loop import simulate_lqg
-            from lqg.compare import SEMIACTIVE
             from lqg.design import design_lqg
+            from lqg.semiactive import SEMIACTIVE
 
             design = design_lqg(params, W=prof.W, u0=args.u0,
                                 semiactive=SEMIACTIVE)
@@ -339,9 +339,9 @@ def run_simulate(args: argparse.Namespace) -> int:
 
 
 def run_robustness(args: argparse.Namespace) -> int:
-    from controllers.robustness import CASES, UNITS, robustness_table
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar
+    from studies.robustness import CASES, UNITS, robustness_table
 
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers!r} must be >= 1")
@@ -365,7 +365,7 @@ def run_robustness(args: argparse.Namespace) -> int:
 
 
 def _platform_context():
-    from loads.platform import load_platform
+    from machine.platform import load_platform
     from robot.model import load_robot
 
     return load_platform(), load_robot("irb4600")
@@ -378,7 +378,7 @@ def _run_compare_platform(args: argparse.Namespace) -> int:
         PLATFORM_SCENARIOS,
         platform_compare,
     )
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar
 
     names = PLATFORM_CONTROLLERS if args.controllers is None else tuple(
@@ -459,7 +459,7 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
         run_fixed,
     )
     from hydraulics.feet import FootParams
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from rbs_hsd.files import platform_run_sidecar, write_platform_run
 
     if args.scenario is None:

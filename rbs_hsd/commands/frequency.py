@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from hydraulics.params import INDUCTANCE_CHOICES
+from rbs_base.errors import LimitError
 from rbs_hsd.commands.params import add_params_argument, params_from_args
-from rbs_hsd.errors import LimitError
 
 DESCRIPTION = """\
 The paper's linear frequency analysis of the shock damper (Eqs. 11-34): HAC impedance
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hydraulics.frequency import FREQUENCY_UNITS, frequency_response, ratio_grid
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.resources import check_memory
 

@@ -68,8 +68,8 @@ def _register_move(sub) -> argparse.ArgumentParser:
 
 
 def _params(args):
+    from rbs_base.errors import LimitError
     from rbs_hsd.commands.params import params_from_args
-    from rbs_hsd.errors import LimitError
 
     params = params_from_args(args)
     changes = {}
@@ -86,7 +86,7 @@ def _params(args):
 def run_move(args: argparse.Namespace) -> int:
     from controllers.leg_move import MOVE_UNITS, check_move, move_leg
     from hydraulics.model import ModelOptions
-    from rbs_hsd.errors import LimitError, ParameterError
+    from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
 
     params = _params(args)

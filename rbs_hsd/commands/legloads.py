@@ -33,7 +33,7 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
                    help="'irb4600' (default) or an example-robot-data robot name (e.g. ur10)")
     p.add_argument("--platform", metavar="P.toml", default=None,
                    help="platform TOML (leg spacings m, inclinations deg, robot base position m, "
-                        "masses kg; default: the shipped loads/data/platform.toml)")
+                        "masses kg; default: the shipped machine/data/platform.toml)")
     p.add_argument("--payload-kg", type=float, default=None, metavar="M",
                    help="payload held at the tool frame during the whole trajectory, kg "
                         "(default brick shape scaled to M; replaces a payload_kg column). "
@@ -49,7 +49,7 @@ def robot_from_args(args: argparse.Namespace):
 
 def platform_from_args(args: argparse.Namespace):
     """The Platform of --platform (or the default)."""
-    from loads.platform import load_platform
+    from machine.platform import load_platform
 
     return load_platform(args.platform)
 
@@ -80,7 +80,7 @@ def with_payload(trajectory, payload_kg: float | None):
 
     import numpy as np
 
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     if payload_kg is None:
         return trajectory
@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from loads.legloads import TensionWarning, iter_leg_loads
-    from rbs_hsd.errors import LimitError, ParameterError
+    from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.files import iter_trajectory_csv, legloads_sidecar
     from rbs_hsd.io import write_csv_chunks
     from robot.trajectory import check_limits

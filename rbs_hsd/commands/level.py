@@ -47,7 +47,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--tol-arcmin", type=float, default=1.0, metavar="A",
                    help="tilt tolerance, arcmin (default 1)")
     p.add_argument("--platform", metavar="P.toml", default=None,
-                   help="platform TOML (default: the shipped loads/data/platform.toml)")
+                   help="platform TOML (default: the shipped machine/data/platform.toml)")
     add_params_argument(p)
     p.add_argument("--then-cycle", action="store_true",
                    help="run the bricklaying cycle after the lock, re-leveling between bricks")
@@ -68,9 +68,9 @@ def run(args: argparse.Namespace) -> int:
     from hydraulics.ground import TrackParams
     from hydraulics.leveling_plant import Ground
     from loads.platform_case import robot_scenario_case
+    from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.commands.legloads import platform_from_args
     from rbs_hsd.commands.params import params_from_args
-    from rbs_hsd.errors import LimitError, ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
     from robot.model import load_robot
 

@@ -1,8 +1,8 @@
 """``rbs-hsd lqg``: LQG design of the semi-active shock damper, closed-loop runs, study.
 
 Sub-commands are registered from :data:`SUBCOMMANDS`: ``design``, ``simulate`` (the
-sampled loop on the nonlinear plant, :func:`lqg.closed_loop.simulate_lqg`) and
-``compare`` (:func:`lqg.compare.compare`).
+sampled loop on the nonlinear plant, :func:`controllers.lqg_loop.simulate_lqg`) and
+``compare`` (:func:`studies.lqg_compare.compare`).
 """
 
 from __future__ import annotations
@@ -166,7 +166,7 @@ SUBCOMMANDS = {"design": _register_design, "simulate": _register_simulate,
 
 #: Nominal valve command of ``lqg design`` and ``lqg simulate``, V: the fixed command of
 #: least J on the default pulse (``rbs-hsd profile pulse``, 1 kN for 0.2 s), found by
-#: ``lqg.compare.design_about_best_passive`` over the 0.5..10 V grid. J_design values of
+#: ``studies.lqg_compare.design_about_best_passive`` over the 0.5..10 V grid. J_design values of
 #: designs about different commands are not comparable.
 DEFAULT_U0 = 1.0
 U0_WHY = "the least-J fixed command on the default 1 kN pulse"
@@ -180,8 +180,8 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def _design_from_args(args: argparse.Namespace):
+    from hydraulics.sensors import SensorNoise
     from lqg.design import design_lqg
-    from lqg.kalman import SensorNoise
     from lqg.weights import BrysonLimits, bryson, paper_weights
 
     params = params_from_args(args)
@@ -292,13 +292,13 @@ def run_simulate(args: argparse.Namespace) -> int:
     """
     import warnings
 
+    from controllers.lqg_loop import EXTRA_UNITS, simulate_lqg
     from hydraulics.model import AccumulatorInactiveWarning
     from hydraulics.simulate import UNITS
-    from lqg.closed_loop import EXTRA_UNITS, simulate_lqg
-    from lqg.compare import SEMIACTIVE
     from lqg.design import design_lqg
+    from lqg.semiactive import SEMIACTIVE
+    from rbs_base.errors import ParameterError
     from rbs_hsd.commands.simulate import _read_profile
-    from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
 
     params = params_from_args(args)
@@ -353,10 +353,10 @@ def run_compare(args: argparse.Namespace) -> int:
     ParameterError
         ``--grid-step`` outside (0, 10] V or ``--workers`` < 1.
     """
-    from lqg.compare import FORCES, UNITS, compare
+    from rbs_base.errors import ParameterError
     from rbs_hsd.commands.control import passive_grid, write_table
-    from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar
+    from studies.lqg_compare import FORCES, UNITS, compare
 
     grid = passive_grid(args.grid_step)
     forces = tuple(args.forces) if args.forces is not None else FORCES

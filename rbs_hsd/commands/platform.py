@@ -76,7 +76,7 @@ to 1).
 def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--platform", metavar="P.toml", default=None,
                    help="platform TOML (geometry, masses with box_m or inertia_kg_m2; "
-                        "default: the shipped loads/data/platform.toml)")
+                        "default: the shipped machine/data/platform.toml)")
     add_params_argument(p)
     p.add_argument("--damper", choices=("passive", "none"), default="passive",
                    help="shock dampers on the legs (default) or chamber A closed")
@@ -108,7 +108,7 @@ def add_impact_arguments(p: argparse.ArgumentParser) -> None:
 
 def impact_from_args(args, scenario: str | None):
     """ImpactParams of --impact-force / --impact-duration (only with the impact case)."""
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
     from robot.cases import ImpactParams
 
     given = {k: v for k, v in (("force", getattr(args, "impact_force", None)),
@@ -137,7 +137,7 @@ def feet_from_args(args):
     try:
         return FootParams(**kw)
     except Exception as exc:
-        from rbs_hsd.errors import ParameterError
+        from rbs_base.errors import ParameterError
 
         flag = "--contact-stiffness" if "stiffness" in str(exc) else "--unsprung-mass"
         raise ParameterError(f"{flag}: {exc}") from None
@@ -145,7 +145,7 @@ def feet_from_args(args):
 
 def precharge_from_args(args, params):
     """None, 'auto' or a pressure (Pa), checked against the parameters' limits."""
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     v = args.precharge
     if v is None or v == "auto":
@@ -221,7 +221,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def _commands(args, params) -> list[float]:
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     u = list(args.u)
     if len(u) not in (1, 4):
@@ -249,7 +249,7 @@ def _robot_and_trajectory(args):
 
     robot = load_robot("irb4600")
     if getattr(args, "trajectory", None):
-        from rbs_hsd.errors import InputFileError, LimitError
+        from rbs_base.errors import InputFileError, LimitError
         from rbs_hsd.files import trajectory_from_csv
         from robot.trajectory import check_limits
 
@@ -266,7 +266,7 @@ def _robot_and_trajectory(args):
 
 
 def _check_static(args, platform) -> None:
-    from rbs_hsd.errors import ParameterError
+    from rbs_base.errors import ParameterError
 
     if args.twist is not None and not np.isfinite(args.twist):
         raise ParameterError(f"--twist {args.twist!r} N must be finite")
@@ -283,7 +283,7 @@ def leveled_state(path, *, rod_side: str) -> tuple[list, list, dict]:
     The row at the verified lock (the sidecar's ``t_verified_s``): the axial leg forces,
     each leg's stroke (``actuator.y_s``) and rod-side pressure (``p_B0``).
     """
-    from rbs_hsd.errors import InputFileError, ParameterError
+    from rbs_base.errors import InputFileError, ParameterError
     from rbs_hsd.io import read_sidecar
 
     side = read_sidecar(path)
@@ -336,7 +336,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                                                            rod_side=args.rod_side)
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
-        from rbs_hsd.errors import ParameterError
+        from rbs_base.errors import ParameterError
 
         raise ParameterError(f"--t-end {args.t_end:g} s is beyond the trajectory's "
                              f"{traj.t[-1] - traj.t[0]:g} s")
@@ -387,7 +387,7 @@ def run_modes(args: argparse.Namespace) -> int:
     from hydraulics.platform import build_platform_plant, platform_modes, static_leg_forces
     from hydraulics.platform_sim import leg_params
     from loads.legloads import platform_loads, rest_trajectory
-    from loads.platform_case import generalized_force
+    from machine.case import generalized_force
     from rbs_hsd.commands.legloads import platform_from_args
     from rbs_hsd.io import make_sidecar, write_csv
     from robot.bricklaying import bricklaying_cycle
@@ -430,12 +430,12 @@ def run_compare(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from hydraulics.model import AccumulatorInactiveWarning
-    from hydraulics.platform_sim import COMPARE_UNITS, coupled_vs_isolated
     from loads.platform_case import robot_scenario_case
     from rbs_hsd.commands.control import write_table
     from rbs_hsd.commands.legloads import platform_from_args
     from rbs_hsd.io import make_sidecar
     from robot.model import load_robot
+    from studies.platform import COMPARE_UNITS, coupled_vs_isolated
 
     params = params_from_args(args)
     platform = platform_from_args(args)

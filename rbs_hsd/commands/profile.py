@@ -5,13 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rbs_base.errors import ParameterError
 from rbs_hsd.commands.legloads import (
     add_robot_arguments,
     platform_from_args,
     robot_from_args,
     with_payload,
 )
-from rbs_hsd.errors import ParameterError
 from rbs_hsd.files import legloads_sidecar
 
 KINDS = ("bricklaying", "fourier", "estop", "impact", "step", "pulse", "risefall", "irregular")

@@ -57,7 +57,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def _read_profile(args):
     from loads.profiles import LoadProfile
-    from rbs_hsd.errors import InputFileError
+    from rbs_base.errors import InputFileError
     from rbs_hsd.files import read_profile
     from rbs_hsd.io import read_csv_checked
 
@@ -101,8 +101,8 @@ def run(args: argparse.Namespace) -> int:
 
     from hydraulics.model import AccumulatorInactiveWarning, ModelOptions, build_model
     from hydraulics.simulate import UNITS, simulate
+    from rbs_base.errors import ParameterError
     from rbs_hsd.commands.params import params_from_args
-    from rbs_hsd.errors import ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.resources import check_memory
 

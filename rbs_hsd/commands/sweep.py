@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 DESCRIPTION = """\
 Run a sweep over named parameters and write one row per run (point, run_id, inputs,

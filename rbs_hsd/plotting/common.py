@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 from rbs_hsd.plotting.kinds import KINDS, missing_columns
 
 # Display conversions (SI value * factor = displayed value).

@@ -15,7 +15,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 from rbs_hsd.plotting.comparison_figures import compare_figure, demo_summary_figure
 from rbs_hsd.plotting.hydraulics_figures import (
     frequency_figure,

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 from rbs_hsd.io import atomic_path, read_csv_checked, read_sidecar
 from rbs_hsd.plotting.kinds import KINDS, Detection, detect_kind
 

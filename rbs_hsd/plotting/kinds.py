@@ -11,7 +11,7 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 
 _SIM_COLUMNS = ("t", "y", "v", "pA", "pB", "qc", "pacc", "pL", "F")
 

@@ -7,7 +7,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 from rbs_hsd.plotting.common import (
     _LEG_NAMES,
     DEG_PER_RAD,

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -137,7 +137,7 @@ def runs_figure(runs: Mapping[str, object], *, quantities: Sequence[str] = ("y",
 
 
 def summary_for_display(summary: pd.DataFrame) -> pd.DataFrame:
-    """A study summary (``hydraulics.studies`` columns, SI) in display units.
+    """A study summary (``studies.paper_figures`` columns, SI) in display units.
 
     Parameters
     ----------

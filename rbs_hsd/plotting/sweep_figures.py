@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from rbs_hsd.errors import InputFileError
+from rbs_base.errors import InputFileError
 from rbs_hsd.plotting.common import (
     _UNIT_SUFFIX,
     BOOKKEEPING,

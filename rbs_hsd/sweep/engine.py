@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from rbs_hsd.errors import InputFileError, ParameterError, SolverError
+from rbs_base.errors import InputFileError, ParameterError, SolverError
 from rbs_hsd.io import (
     atomic_path,
     make_sidecar,
@@ -299,7 +299,7 @@ def run_sweep(
     parameters : mapping, optional
         Everything else needed to repeat the sweep, for the sidecar.
     on_error : {"raise", "record"}
-        A point whose run raises an :class:`rbs_hsd.errors.RbsHsdError`: stop the sweep
+        A point whose run raises an :class:`rbs_base.errors.RbsHsdError`: stop the sweep
         (the exception propagates), or keep it as a row with NaN metrics and the message
         in an ``error`` column (module docstring).
 

@@ -21,7 +21,7 @@ the engine re-orders rows by point index.
 A point that raises stops the sweep (``on_error="raise"``): the exception propagates
 (with a note naming the point), tasks not yet started are cancelled, and the rows
 finished before stay in the engine's journal for a resume. With ``on_error="record"`` a
-point whose run raises one of the project's errors (:class:`rbs_hsd.errors.RbsHsdError`:
+point whose run raises one of the project's errors (:class:`rbs_base.errors.RbsHsdError`:
 a design that cannot be made, a solver failure, cavitation, a limit) yields
 ``{ERROR_KEY: "ErrorClass: message"}`` instead of metrics, in the worker, so every
 executor records the same text; other exceptions (bugs) still propagate.
@@ -41,7 +41,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
-from rbs_hsd.errors import ParameterError, RbsHsdError
+from rbs_base.errors import ParameterError, RbsHsdError
 
 EXECUTORS = ("serial", "processes", "dask")
 ON_ERROR = ("raise", "record")

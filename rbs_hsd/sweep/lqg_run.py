@@ -1,9 +1,9 @@
 """The LQG closed loop as a sweep run: ``RUN_SPEC`` (``rbs-hsd sweep --run lqg``).
 
 One point (named parameters, SI) -> design the LQG about the nominal valve command ``u``
-(:func:`lqg.design.design_lqg`, clipped-optimal mapping of :data:`lqg.compare.SEMIACTIVE`,
+(:func:`lqg.design.design_lqg`, clipped-optimal mapping of :data:`lqg.semiactive.SEMIACTIVE`,
 weights from the requirement-derived Bryson limits of :mod:`lqg.weights`), run it on
-the nonlinear plant (:func:`lqg.closed_loop.simulate_lqg`, seeded sensor noise) and
+the nonlinear plant (:func:`controllers.lqg_loop.simulate_lqg`, seeded sensor noise) and
 return its metrics: delta_p, J, peak_dy_m, settling_s, rms_y, min_pB, energy_J.
 
 Load case of a point:
@@ -23,7 +23,7 @@ The hydraulic parameters are those of the passive run (same names, same bounds).
 
 from __future__ import annotations
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 from rbs_hsd.sweep.runs import (
     HYDRAULIC_PARAMETERS,
     MOTION_PROFILES,
@@ -87,9 +87,9 @@ def lqg_shock_run(point: dict) -> dict:
     from controllers.evaluation import sim_j_eval
     from controllers.registry import controller_info
     from loads.profiles import pulse
-    from lqg.compare import SEMIACTIVE
     from lqg.cost import lqr_cost, run_metrics
     from lqg.design import design_lqg
+    from lqg.semiactive import SEMIACTIVE
 
     point = dict(point)
     robot = "payload" in point or str(point.get("profile", "none")) != "none"

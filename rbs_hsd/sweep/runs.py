@@ -54,7 +54,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from loads.scenarios import MOTIONS
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 # Plausible ranges of the assumed unknowns, for the sensitivity study. Sources: the paper
 # gives none of these; the ranges bracket the assumed defaults of hydraulics.params by

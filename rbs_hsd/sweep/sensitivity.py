@@ -19,7 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError, SolverError
+from rbs_base.errors import ParameterError, SolverError
 from rbs_hsd.sweep.engine import run_sweep
 from rbs_hsd.sweep.space import ParameterSpace, run_id
 

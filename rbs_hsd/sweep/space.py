@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Columns every sweep table has besides inputs and metrics.
 POINT_COLUMN = "point"

@@ -1,7 +1,7 @@
 """The platform that carries the robot: leg geometry, robot base position, own mass.
 
 A :class:`Platform` is read from a TOML file (:func:`load_platform`); the default file
-``loads/data/platform.toml`` ships with the package and documents each default as an
+``machine/data/platform.toml`` ships with the package and documents each default as an
 assumption (the paper gives no platform dimensions or masses).
 
 Platform frame: x forward, y left, z up, origin at the centre of the rectangle of the
@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from rbs_hsd.errors import InputFileError, ParameterError
+from rbs_base.errors import InputFileError, ParameterError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -459,7 +459,7 @@ def load_platform(path: str | os.PathLike | None = None) -> Platform:
     Parameters
     ----------
     path : path-like, optional
-        TOML file; None reads the default shipped as ``loads/data/platform.toml``
+        TOML file; None reads the default shipped as ``machine/data/platform.toml``
         (documented estimates for the paper's machine). ``legs.stiffness_weights`` is
         optional (default equal); every other key is required; unknown keys are errors.
 
@@ -499,6 +499,6 @@ def _parse(text: str, source: str) -> Platform:
 
 @lru_cache(maxsize=1)
 def default_platform() -> Platform:
-    """The default platform, read from the package data ``loads/data/platform.toml``."""
-    ref = resources.files("loads").joinpath("data/platform.toml")
-    return _parse(ref.read_text(), "loads/data/platform.toml (package default)")
+    """The default platform, read from the package data ``machine/data/platform.toml``."""
+    ref = resources.files("machine").joinpath("data/platform.toml")
+    return _parse(ref.read_text(), "machine/data/platform.toml (package default)")

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 #: Columns of :func:`robustness_table`.
 COLUMNS = ("scenario", "case", "controller", "J_eval", "J_best_fixed", "u_best_fixed_V",
@@ -102,12 +102,13 @@ def run_case(scenario, case: RobustnessCase, *, controllers=CONTROLLERS, seed: i
     import warnings
 
     from controllers.evaluation import eval_horizon, evaluate
+    from controllers.fixed import PASSIVE_GRID
     from controllers.loop import run_closed_loop
+    from controllers.lqg_loop import LQGController
     from controllers.registry import PREVIEW_SAMPLES, controller_info
     from hydraulics.model import ModelOptions, build_model
-    from lqg.closed_loop import LQGController
-    from lqg.compare import PASSIVE_GRID, SEMIACTIVE
     from lqg.design import design_lqg
+    from lqg.semiactive import SEMIACTIVE
 
     grid = PASSIVE_GRID if passive_grid is None else passive_grid
     actual, plan = _actual_and_plan(scenario.profile, case)
@@ -156,7 +157,7 @@ def robustness_table(*, scenario_names=("force_1000", "robot"), cases=CASES,
     Parameters
     ----------
     scenario_names : sequence of str
-        Scenarios of :func:`lqg.compare.scenarios`.
+        Scenarios of :func:`studies.lqg_compare.scenarios`.
     cases : sequence of RobustnessCase
     controllers : sequence of str
         Any of ``lqg``, ``preview``, ``mpc``, ``mpc-preview``.
@@ -173,7 +174,7 @@ def robustness_table(*, scenario_names=("force_1000", "robot"), cases=CASES,
         Columns :data:`COLUMNS`.
     """
     from controllers.jobs import map_jobs
-    from lqg.compare import scenarios
+    from studies.lqg_compare import scenarios
 
     ok = ("lqg", "preview", "mpc", "mpc-preview")
     bad = [c for c in controllers if c not in ok]

@@ -7,7 +7,7 @@ each sample k (t_k = t_0 + k T_p):
 
 1. measure ``y_m = H x(t_k) + n_k`` (position and pressure transducers; the noise
    ``n_k`` is drawn beforehand with ``numpy.random.default_rng(seed)`` at the design's
-   :class:`lqg.kalman.SensorNoise` standard deviations and fed as an input sequence);
+   :class:`hydraulics.sensors.SensorNoise` standard deviations and fed as an input sequence);
 2. estimate: filter form x(k|k) = x(k|k-1) + K_F (y_m - H x(k|k-1)) (the design's
    default; the predictor form uses x(k|k-1));
 3. LQR on the virtual input: w = -K x_hat + K_m y_m (MPa of valve drop above the
@@ -57,7 +57,7 @@ from hydraulics.model import build_model, equilibrium, precharge_check
 from hydraulics.plant import assemble_plant
 from hydraulics.simulate import SimResult, profile_arrays
 from hydraulics.valve import ValveLaw
-from rbs_hsd.errors import DesignError, ParameterError
+from rbs_base.errors import DesignError, ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from lqg.cost import RunMetrics
@@ -406,7 +406,7 @@ class LQGController(CasadiController):
     """The sampled LQG with its semi-active mapping, as a driver controller.
 
     Measures y and p_A (the position and pressure transducers, noise from the design's
-    :class:`lqg.kalman.SensorNoise`); with ``preview`` > 0 samples it is the LQ preview
+    :class:`hydraulics.sensors.SensorNoise`); with ``preview`` > 0 samples it is the LQ preview
     controller ``preview`` (:mod:`lqg.preview`: the planned load's optimal
     feed-forward, and the plan as a known input of the filter). On the ``"valve"``
     actuator it needs the plant with the spool lag (``plant_options = {"valve_lag": True}``).

@@ -1,4 +1,4 @@
-"""Physical constants shared by every package (the base layer, with :mod:`rbs_hsd.errors`).
+"""Physical constants shared by every package (the base layer, with :mod:`rbs_base.errors`).
 
 GRAVITY is the standard value rounded as Pinocchio's default model gravity, so that a
 robot's weight from the RNEA and a leg's moved mass W / g use the same number.

@@ -39,10 +39,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from controllers.fixed import PASSIVE_GRID
 from hydraulics.params import HSDParams
 from loads.profiles import LoadProfile
 from loads.scenarios import FORCES, ROBOT_WINDOW, load_cases, robot_window
-from rbs_hsd.errors import ParameterError
+from lqg.semiactive import SEMIACTIVE
+from rbs_base.errors import ParameterError
 
 if TYPE_CHECKING:  # pragma: no cover
     from lqg.design import LQGDesign
@@ -58,15 +60,7 @@ UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J_eval": "-", "J_desig
 LQG_CONTROLLERS = ("none", "passive", "lqg")
 #: Controllers ``compare`` knows besides the registry's causal ones: the bound.
 BOUND = "optimal"
-PASSIVE_GRID = tuple(np.round(np.arange(0.5, 10.0 + 1e-9, 0.5), 10))
 MAX_NOMINAL_ITER = 4
-#: Semi-active mapping of the study's LQG: the nominal command on wrong-sign requests,
-#: no flow dead band, and against the rest chatter (the valve switching 0 <-> 10 V on
-#: sensor noise) a rest band of 0.3 L/min with release at 0.6 L/min and a rate limit of
-#: 1 V per sample. Measured on the eight scenarios (docs/control.md): no command jump
-#: > 1 V anywhere, J_eval -35 % (250 N) .. +0.2 % (5 kN) against the mapping without them.
-SEMIACTIVE = {"fallback": "nominal", "q_deadband": 0.0, "rest_flow": 0.3e-3 / 60.0,
-              "rest_release": 2.0, "rate_limit": 1.0}
 
 
 @dataclass(frozen=True)
@@ -284,7 +278,7 @@ def run_scenario(sc: Scenario, *, passive_grid=PASSIVE_GRID, seed: int = 0,
                 rows.append(row(name, sims[name]))
             elif name == "lqg":
                 from controllers.loop import controller_step_times
-                from lqg.closed_loop import LQGController
+                from controllers.lqg_loop import LQGController
 
                 sims[name] = controller_info("lqg").run(sc.params, sc.profile, design=design,
                                                         seed=seed)

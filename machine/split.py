@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rbs_hsd.errors import ParameterError
+from rbs_base.errors import ParameterError
 
 
 @dataclass(frozen=True)
