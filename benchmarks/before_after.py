@@ -1,7 +1,9 @@
 """Before/after check of a refactoring that must not change behaviour.
 
 Runs the same set of commands (the demo, ``lqg compare`` in a fast setting, ``simulate``
-on the default pulse) and either records their tables into a folder or compares them
+on the default pulse, ``platform simulate`` on the e-stop with the rod side locked and to
+tank, ``level`` on an uneven ground, ``leg move`` to a stroke with the rod side locked and
+to tank) and either records their tables into a folder or compares them
 with a recorded folder:
 
     python benchmarks/before_after.py record DIR     # on the old code
@@ -10,7 +12,8 @@ with a recorded folder:
 The comparison prints, per file and numeric column, the largest relative difference
 (summary tables: |new - old| / |old| per entry; time series: |new - old| / max |old|
 of the column) and, for time metrics (``settling*``), the largest absolute difference in output
-samples (1 ms). Target: 1e-6 relative, time metrics within one sample. It is a
+samples (1 ms). Target: 1e-6 relative, time metrics within one sample. Wall-clock columns
+(``step_time*``, ``wall*``: measured compute times) are not compared. It is a
 check to run by hand around a change, not a test.
 """
 
@@ -28,6 +31,8 @@ import pandas as pd
 
 EXE = str(Path(sys.executable).with_name("rbs-hsd"))
 DT = 1e-3
+#: Columns that are wall-clock measurements, not results: not compared.
+WALL_CLOCK = ("step_time", "wall")
 
 RUNS = {
     "demo": ["demo", "-q", "-o", "{out}/demo"],
@@ -41,9 +46,19 @@ RUNS = {
                      "{out}/lqg_sim.csv"],
     "compare": ["lqg", "compare", "--forces", "250", "1000", "5000", "--grid-step", "1",
                 "--no-progress", "-o", "{out}/compare.csv"],
+    "platform_estop": ["platform", "simulate", "--scenario", "estop", "-o",
+                       "{out}/platform_estop.csv"],
+    "platform_estop_tank": ["platform", "simulate", "--scenario", "estop", "--rod-side", "tank",
+                            "-o", "{out}/platform_estop_tank.csv"],
+    "level": ["level", "--ground", "0", "0.03", "-0.02", "0", "-o", "{out}/level.csv"],
+    "leg_move": ["leg", "move", "--target-stroke", "0.3", "-o", "{out}/leg_move.csv"],
+    "leg_move_tank": ["leg", "move", "--target-stroke", "0.3", "--rod-side", "tank", "-o",
+                      "{out}/leg_move_tank.csv"],
 }
 TABLES = ["demo/summary.csv", "demo/compare.csv", "demo/sim_none.csv", "demo/sim_passive.csv",
-          "demo/sim_lqg.csv", "sim.csv", "sim_u2.csv", "lqg_sim.csv", "compare.csv"]
+          "demo/sim_lqg.csv", "sim.csv", "sim_u2.csv", "lqg_sim.csv", "compare.csv",
+          "platform_estop.csv", "platform_estop_tank.csv", "level.csv", "leg_move.csv",
+          "leg_move_tank.csv"]
 ELEMENTWISE = {"summary.csv", "compare.csv"}
 SIDECARS = ["sim.csv.json", "sim_u2.csv.json", "lqg_sim.csv.json"]
 
@@ -86,6 +101,8 @@ def compare(old: Path, new: Path) -> int:
             x, y = x[~both_nan], y[~both_nan]
             if x.size == 0:
                 continue
+            if c.startswith(WALL_CLOCK):
+                continue   # measured compute times differ from run to run
             if c.startswith("settling"):
                 d = float(np.max(np.abs(x - y)))
                 worst_t = max(worst_t, d)

@@ -39,9 +39,6 @@ PLATFORM_SCENARIOS = ("cycle", "estop", "impact")
 CYCLE_WINDOW = 5.0
 #: The decentralised MPC's leg model carries the mean static leg load rounded to this, N.
 MODEL_LOAD_STEP = 100.0
-#: Controllers the platform comparison knows.
-PLATFORM_CONTROLLERS = ("passive", "mpc", "mpc-preview", "central-mpc", "central-mpc-preview",
-                        "optimal")
 #: Columns of :func:`platform_compare` and their units.
 PLATFORM_COLUMNS = ("scenario", "controller", "u_V", "J_eval", "delta_p", "peak_pA",
                     "tool_err_peak_m", "peak_dy_m", "valve_jumps_per_s", "step_time_median_s",
@@ -191,7 +188,8 @@ class DecentralisedMPC(PlatformSensors):
                          for i, leg in enumerate(self.legs)])
 
 
-def _setup(sc: PlatformScenario, *, platform, params, feet, u0):
+def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0):
+    """(t, PlatformSetup) of a scenario on the 1 ms grid with the spool lag."""
     from hydraulics.model import ModelOptions
     from hydraulics.platform_sim import platform_setup
     from hydraulics.simulate import time_grid
@@ -210,7 +208,7 @@ def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, fee
     from hydraulics.platform_sim import platform_result
     from hydraulics.simulate import check_cavitation
 
-    t, setup = _setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start)
+    t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start)
     plant = setup.plant
     C = ctrl.measurement_matrix(plant)
     nse = np.asarray(ctrl.noise(t.size, int(seed)), dtype=float)
@@ -273,29 +271,15 @@ def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet):
 
 def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, seed: int = 0,
                  u_best: float = 1.5, starts=None):
-    """One controller on one scenario: (PlatformRun, step times or None)."""
-    if name == "passive":
-        return run_fixed(sc, u_best, platform=platform, params=params, feet=feet), None
-    if name in ("mpc", "mpc-preview"):
-        ctrl = DecentralisedMPC(params=params, platform=platform, Q_static=sc.case.Q_static,
-                                preview=name == "mpc-preview", u_start=u_best)
-        return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
-                                       seed=seed)
-    if name in ("central-mpc", "central-mpc-preview"):
-        from controllers.central_mpc import CentralMPC
+    """One registered platform controller (:mod:`controllers.registry`) on one scenario:
+    (PlatformRun, step times or None)."""
+    from controllers.registry import controller_info, controller_names
 
-        ctrl = CentralMPC(preview=name == "central-mpc-preview", u_start=u_best)
-        return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
-                                       seed=seed)
-    if name == "optimal":
-        from controllers.optimal import optimal_platform_schedule
-
-        t, setup = _setup(sc, platform=platform, params=params, feet=feet, u0=u_best)
-        opt = optimal_platform_schedule(setup, case=sc.case, t=t,
-                                        starts=starts or {"passive": u_best})
-        return opt.run, None
-    raise ParameterError(f"unknown platform controller {name!r}; known: "
-                         f"{', '.join(PLATFORM_CONTROLLERS)}")
+    known = controller_names(plant="platform")
+    if name not in known:
+        raise ParameterError(f"unknown platform controller {name!r}; known: {', '.join(known)}")
+    return controller_info(name).run_platform(sc, platform=platform, params=params, feet=feet,
+                                              seed=seed, u_best=u_best, starts=starts)
 
 
 def _scenario_rows(args) -> list[dict]:
@@ -333,7 +317,7 @@ def _scenario_rows(args) -> list[dict]:
 
 
 def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SCENARIOS,
-                     controllers=PLATFORM_CONTROLLERS, passive_grid=None, seed: int = 0,
+                     controllers=None, passive_grid=None, seed: int = 0,
                      feet=None, workers: int | None = None, progress: bool = True
                      ) -> pd.DataFrame:
     """Every controller on every platform scenario (module docstring).
@@ -347,7 +331,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     scenario_names : sequence of str
         Of :data:`PLATFORM_SCENARIOS`.
     controllers : sequence of str
-        Of :data:`PLATFORM_CONTROLLERS` (``passive`` rows: every grid command).
+        Registered platform controllers (default: every one,
+        ``controller_names(plant="platform")``; ``passive`` rows: every grid command).
     passive_grid : sequence of float, optional
         Fixed commands, V (default 0.5 .. 10 V in 0.5 V).
     seed : int
@@ -364,13 +349,16 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     """
     from controllers.fixed import PASSIVE_GRID
     from controllers.jobs import map_jobs
+    from controllers.registry import controller_names
     from hydraulics.feet import FootParams
     from hydraulics.params import HSDParams
 
-    bad = [c for c in controllers if c not in PLATFORM_CONTROLLERS]
+    known = controller_names(plant="platform")
+    controllers = known if controllers is None else tuple(controllers)
+    bad = [c for c in controllers if c not in known]
     if bad or not controllers:
         raise ParameterError(f"unknown platform controller {bad[0] if bad else None!r}; "
-                             f"known: {', '.join(PLATFORM_CONTROLLERS)}")
+                             f"known: {', '.join(known)}")
     scs = platform_scenarios(tuple(scenario_names), platform=platform, robot=robot)
     params = HSDParams() if params is None else params
     feet = FootParams() if feet is None else feet
@@ -386,7 +374,6 @@ __all__ = [
     "CYCLE_WINDOW",
     "PLATFORM_COLUMNS",
     "PLATFORM_COLUMN_UNITS",
-    "PLATFORM_CONTROLLERS",
     "PLATFORM_SCENARIOS",
     "DecentralisedMPC",
     "PlatformScenario",
@@ -400,4 +387,5 @@ __all__ = [
     "platform_scenarios",
     "run_fixed",
     "run_platform_controller",
+    "scenario_setup",
 ]

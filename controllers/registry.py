@@ -43,6 +43,14 @@ class ControllerInfo:
         Matplotlib style of its point or line (color, marker, ms).
     fixed : bool
         A fixed valve setting (one row per command in comparison tables).
+    plants : frozenset of str
+        The plants it drives, of :data:`PLANTS`: ``"leg"`` (one leg with its mass, the
+        default) and ``"platform"`` (the platform on four legs with feet).
+    platform_runner : str or callable, optional
+        ``"module:attribute"`` or a callable ``(scenario, *, platform, params, feet, seed,
+        u_best, starts) -> (PlatformRun, step times s or None)`` that runs it on a
+        platform scenario (:func:`controllers.platform_control.platform_run`); given
+        exactly when ``"platform"`` is in ``plants``.
     """
 
     name: str
@@ -52,6 +60,17 @@ class ControllerInfo:
     runner: str | Callable | None = None
     style: dict = field(default_factory=dict)
     fixed: bool = False
+    plants: frozenset = frozenset({"leg"})
+    platform_runner: str | Callable | None = None
+
+    def __post_init__(self) -> None:
+        unknown = set(self.plants) - set(PLANTS)
+        if unknown or not self.plants:
+            raise ParameterError(f"controller {self.name!r}: plants {sorted(self.plants)} must "
+                                 f"be some of {', '.join(PLANTS)}")
+        if ("platform" in self.plants) != (self.platform_runner is not None):
+            raise ParameterError(f"controller {self.name!r}: a platform controller needs a "
+                                 "platform_runner, and only a platform controller has one")
 
     def make(self, **context):
         """The controller, built from the keyword context."""
@@ -65,6 +84,12 @@ class ControllerInfo:
 
         ctrl = self.make(**context)
         return run_closed_loop(ctrl, plant=plant_for(ctrl, params), profile=profile).sim
+
+    def run_platform(self, scenario, **context):
+        """Run on a platform scenario: (PlatformRun, step times s or None)."""
+        if self.platform_runner is None:
+            raise ParameterError(f"controller {self.name!r} does not drive the platform")
+        return _resolve(self.platform_runner)(scenario, **context)
 
 
 def _resolve(ref):
@@ -113,7 +138,50 @@ def _make_lqg(*, design, actuator: str = "valve", **_):
     return LQGController(design, actuator=actuator)
 
 
+def _platform_fixed(sc, *, platform, params, feet, u_best: float = 1.5, **_):
+    from controllers.platform_control import run_fixed
+
+    return run_fixed(sc, u_best, platform=platform, params=params, feet=feet), None
+
+
+def _platform_mpc(preview: bool, central: bool):
+    """The platform's MPC: one per leg (decentralised) or one for the four valves."""
+    def run(sc, *, platform, params, feet, seed: int = 0, u_best: float = 1.5, **_):
+        from controllers.platform_control import DecentralisedMPC, run_platform_controller
+
+        if central:
+            from controllers.central_mpc import CentralMPC
+
+            ctrl = CentralMPC(preview=preview, u_start=u_best)
+        else:
+            ctrl = DecentralisedMPC(params=params, platform=platform,
+                                    Q_static=sc.case.Q_static, preview=preview,
+                                    u_start=u_best)
+        return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
+                                       seed=seed)
+
+    return run
+
+
+def _platform_optimal(sc, *, platform, params, feet, u_best: float = 1.5, starts=None, **_):
+    from controllers.optimal import optimal_platform_schedule
+    from controllers.platform_control import scenario_setup
+
+    t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=u_best)
+    opt = optimal_platform_schedule(setup, case=sc.case, t=t,
+                                    starts=starts or {"passive": u_best})
+    return opt.run, None
+
+
+def _make_central(**_):
+    raise ParameterError("central-mpc drives the platform only (one MPC for the four "
+                         "valves): run it with --platform")
+
+
 CONTROLLERS: dict[str, ControllerInfo] = {}
+#: The plants a controller may drive (:attr:`ControllerInfo.plants`).
+PLANTS = ("leg", "platform")
+LEG_AND_PLATFORM = frozenset({"leg", "platform"})
 _NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
 #: Samples of planned load the ``preview`` controller uses (0.2 s at 1 ms).
 PREVIEW_SAMPLES = 200
@@ -136,7 +204,8 @@ register(ControllerInfo(
     "no leakage)", _make_none, _run_none, style=dict(color="0.3", marker="x", ms=7)))
 register(ControllerInfo(
     "passive", "passive", "the damping valve held at one fixed command u (V)",
-    _make_passive, _run_fixed, style=dict(color="tab:blue", marker="o", ms=5), fixed=True))
+    _make_passive, _run_fixed, style=dict(color="tab:blue", marker="o", ms=5), fixed=True,
+    plants=LEG_AND_PLATFORM, platform_runner=_platform_fixed))
 def _make_optimal(**_):
     raise ParameterError("optimal is the offline bound, not a causal controller: it is "
                          "computed for a known load (controllers.optimal.optimal_schedule)")
@@ -209,16 +278,28 @@ register(ControllerInfo(
     style=dict(color="tab:orange", marker="^", ms=8)))
 register(ControllerInfo(
     "mpc", "MPC", "nonlinear MPC (EKF, one real-time iteration per ms, the valve command "
-    "boxed 0..10 V), the estimated load held constant", _mpc_maker(False), _mpc_runner(False),
-    style=dict(color="tab:green", marker="s", ms=6)))
+    "boxed 0..10 V), the estimated load held constant (on the platform: one per leg)",
+    _mpc_maker(False), _mpc_runner(False), style=dict(color="tab:green", marker="s", ms=6),
+    plants=LEG_AND_PLATFORM, platform_runner=_platform_mpc(False, central=False)))
 register(ControllerInfo(
     "mpc-preview", "MPC + preview", "the nonlinear MPC with the planned load over its "
-    "horizon", _mpc_maker(True), _mpc_runner(True),
-    style=dict(color="tab:purple", marker="P", ms=9)))
+    "horizon (on the platform: one per leg)", _mpc_maker(True), _mpc_runner(True),
+    style=dict(color="tab:purple", marker="P", ms=9),
+    plants=LEG_AND_PLATFORM, platform_runner=_platform_mpc(True, central=False)))
+register(ControllerInfo(
+    "central-mpc", "central MPC", "one nonlinear MPC for the platform's four valves on the "
+    "coupled platform model, the estimated load held constant", _make_central,
+    style=dict(color="tab:brown", marker="v", ms=8), plants=frozenset({"platform"}),
+    platform_runner=_platform_mpc(False, central=True)))
+register(ControllerInfo(
+    "central-mpc-preview", "central MPC + preview", "the central MPC with the planned load "
+    "over its horizon", _make_central, style=dict(color="tab:pink", marker="X", ms=9),
+    plants=frozenset({"platform"}), platform_runner=_platform_mpc(True, central=True)))
 register(ControllerInfo(
     "optimal", "bound (offline optimum)", "the valve schedule of least J_eval for the known "
     "load (not causal: the reference every controller is judged against)", _make_optimal,
-    _run_optimal, style=dict(color="k", marker="D", ms=7)))
+    _run_optimal, style=dict(color="k", marker="D", ms=7), plants=LEG_AND_PLATFORM,
+    platform_runner=_platform_optimal))
 
 
 def controller_info(name: str) -> ControllerInfo:
@@ -230,9 +311,12 @@ def controller_info(name: str) -> ControllerInfo:
                              f"{', '.join(CONTROLLERS)}") from None
 
 
-def controller_names() -> tuple[str, ...]:
-    """Names of the registered controllers, in registration order."""
-    return tuple(CONTROLLERS)
+def controller_names(plant: str | None = None) -> tuple[str, ...]:
+    """Names of the registered controllers, in registration order; with ``plant``
+    (one of :data:`PLANTS`) only those that drive it."""
+    if plant is not None and plant not in PLANTS:
+        raise ParameterError(f"plant {plant!r} is not one of {', '.join(PLANTS)}")
+    return tuple(n for n, info in CONTROLLERS.items() if plant is None or plant in info.plants)
 
 
 def make_controller(name: str, **context):
@@ -250,6 +334,7 @@ def style_of(name: str, index: int = 0) -> tuple[str, dict]:
 
 __all__ = [
     "CONTROLLERS",
+    "PLANTS",
     "PREVIEW_SAMPLES",
     "ControllerInfo",
     "controller_info",

@@ -317,7 +317,7 @@ def check_controllers(controllers) -> tuple[str, ...]:
     from controllers.registry import controller_names
 
     names = tuple(controllers)
-    known = tuple(dict.fromkeys((*controller_names(), BOUND)))
+    known = tuple(dict.fromkeys((*controller_names(plant="leg"), BOUND)))
     if not names:
         raise ParameterError(f"no controller given; known: {', '.join(known)}")
     bad = [n for n in names if n not in known]

@@ -278,7 +278,12 @@ def run_simulate(args: argparse.Namespace) -> int:
     if not (args.loads or args.profile):
         raise ParameterError("give --profile X.csv or --loads L.csv --leg N (or --platform "
                              "--scenario S)")
-    known = ("none", "passive", "lqg", "preview", "mpc", "mpc-preview", "optimal")
+    from controllers.registry import controller_names
+
+    known = controller_names(plant="leg")
+    if args.controller in controller_names(plant="platform") and args.controller not in known:
+        raise ParameterError(f"--controller {args.controller!r} drives the platform only: give "
+                             "--platform --scenario S")
     if args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r}: one of {', '.join(known)}")
     params = _checked_params(args)
@@ -374,19 +379,20 @@ def _platform_context():
 def _run_compare_platform(args: argparse.Namespace) -> int:
     from controllers.platform_control import (
         PLATFORM_COLUMN_UNITS,
-        PLATFORM_CONTROLLERS,
         PLATFORM_SCENARIOS,
         platform_compare,
     )
+    from controllers.registry import controller_names
     from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar
 
-    names = PLATFORM_CONTROLLERS if args.controllers is None else tuple(
+    known = controller_names(plant="platform")
+    names = known if args.controllers is None else tuple(
         c.strip() for c in args.controllers.split(",") if c.strip())
-    bad = [n for n in names if n not in PLATFORM_CONTROLLERS]
+    bad = [n for n in names if n not in known]
     if bad or not names:
         raise ParameterError(f"--controllers {args.controllers!r} with --platform: each one of "
-                             f"{', '.join(PLATFORM_CONTROLLERS)}")
+                             f"{', '.join(known)}")
     scen = tuple(args.scenarios) if args.scenarios else PLATFORM_SCENARIOS
     bad = [n for n in scen if n not in PLATFORM_SCENARIOS]
     if bad:
@@ -451,13 +457,13 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
     import warnings
 
     from controllers.platform_control import (
-        PLATFORM_CONTROLLERS,
         evaluate_platform,
         platform_j_eval,
         platform_run,
         platform_scenarios,
         run_fixed,
     )
+    from controllers.registry import controller_names
     from hydraulics.feet import FootParams
     from rbs_base.errors import ParameterError
     from rbs_hsd.files import platform_run_sidecar, write_platform_run
@@ -466,9 +472,10 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
         raise ParameterError("--platform needs --scenario cycle|estop|impact")
     if args.loads or args.profile or args.leg is not None:
         raise ParameterError("--platform runs a --scenario, not --profile/--loads/--leg")
-    if args.controller not in PLATFORM_CONTROLLERS:
+    known = controller_names(plant="platform")
+    if args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r} with --platform: one of "
-                             f"{', '.join(PLATFORM_CONTROLLERS)}")
+                             f"{', '.join(known)}")
     params = _checked_params(args)
     platform, robot = _platform_context()
     feet = FootParams()
