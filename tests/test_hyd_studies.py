@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from hydraulics import studies
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
+from studies import paper_figures as studies
 
 # Paper / docs/model.md numbers, typed in by hand.
 K, M, B = 1.8e9, 750.0, 2000.0
