@@ -208,6 +208,9 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
     target height against the stroke and the tracks' clearance, and (with Q0, the static
     generalised force) that the supply can lift the most loaded leg.
     """
+    if platform.n_legs != 4:
+        raise ParameterError(f"leveling needs the machine's four legs (its tracks, four feet "
+                             f"and --ground H1 H2 H3 H4); this platform has {platform.n_legs}")
     h = params.actuator.h
     tol = settings.tol_arcmin * ARCMIN
     if not (math.isfinite(settings.tol_arcmin) and tol >= inclinometer.resolution):

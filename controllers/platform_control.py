@@ -66,6 +66,9 @@ def platform_scenarios(names=PLATFORM_SCENARIOS, *, platform, robot,
     from loads.platform_case import robot_scenario_case
     from machine.case import case_window
 
+    if platform.n_legs != 4:
+        raise ParameterError(f"the platform's controllers drive the machine's four legs; this "
+                             f"platform has {platform.n_legs}")
     bad = [n for n in names if n not in PLATFORM_SCENARIOS]
     if bad or not names:
         raise ParameterError(f"unknown platform scenario {bad[0] if bad else None!r}; known: "

@@ -105,6 +105,9 @@ def build_leveling_plant(*, platform, params: HSDParams | None = None,
     options = ModelOptions() if options is None else options
     tracks = TrackParams() if tracks is None else tracks
     feet = FootParams() if feet is None else feet
+    if platform.n_legs != 4:
+        raise ParameterError(f"leveling needs the machine's four legs (its tracks, four feet "
+                             f"and --ground H1 H2 H3 H4); this platform has {platform.n_legs}")
     key = (platform, params, options, tracks, feet)
     if key in _PLANTS:
         return _PLANTS[key]

@@ -128,11 +128,12 @@ class StaticState:
 
     Attributes
     ----------
-    forces : ndarray (4,)
+    forces : ndarray (n_legs,)
         Axial leg forces at rest, N, compression positive.
     twist : float
-        f1 - f2 - f3 + f4, N.
-    least_squares : ndarray (4,)
+        f1 - f2 - f3 + f4, N (four legs; 0 on other platforms, which take the
+        least-squares split).
+    least_squares : ndarray (n_legs,)
         The zero-twist least-squares split (``machine.split``), N.
     source : str
         ``"least-squares"``, ``"twist"`` or ``"given"``.
@@ -183,11 +184,23 @@ def static_leg_forces(*, platform: Platform, Q0, twist: float | None = None,
     """
     if twist is not None and static_loads is not None:
         raise ParameterError("give a twist or static loads, not both")
+    n = platform.n_legs
+    if n != 4 and (twist is not None or static_loads is not None):
+        raise ParameterError(f"a twist or given static loads need four legs (the twist "
+                             f"f1 - f2 - f3 + f4); this platform has {n}: its static state "
+                             "is the least-squares split")
     Q0 = np.asarray(Q0, dtype=float)
     J = leg_jacobian(leg_xy=platform.leg_xy, inclination=platform.inclination_array)
     S = split_matrix(leg_xy=platform.leg_xy, inclination=platform.inclination_array,
                      weights=platform.weights_array)
     W_ls = S @ (Q0 * np.array([-1.0, 1.0, 1.0]))
+    if n != 4:
+        bad = np.nonzero(~(W_ls > 0))[0]
+        if bad.size:
+            i = int(bad[0])
+            raise ParameterError(f"leg {i + 1} is not in compression at rest ({W_ls[i]:.6g} N "
+                                 "axial): the platform would lift off that leg")
+        return StaticState(forces=W_ls, twist=0.0, least_squares=W_ls, source="least-squares")
     null = np.linalg.svd(J.T)[2][-1]  # J^T null = 0: the self-equilibrated leg forces
     null = null / (TWIST_PATTERN @ null)  # scaled to unit twist
     source, correction = "least-squares", 0.0

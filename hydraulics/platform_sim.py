@@ -1,4 +1,4 @@
-"""Simulating the platform on four legs over a load case: pose, legs, feet, tool error.
+"""Simulating the platform on its legs over a load case: pose, legs, feet, tool error.
 
 :func:`simulate_platform` builds the coupled plant (:mod:`hydraulics.platform`), puts it
 at rest under the case's static generalised force with the chosen static leg forces,
@@ -29,17 +29,24 @@ from rbs_base.errors import ParameterError
 
 
 class TippingError(PhysicsError):
-    """Two feet off the ground at once: the platform tips about the other two."""
+    """Fewer than three feet on the ground (on four legs: two off at once): the platform
+    tips about the others."""
 
 #: Columns of a platform run and their units.
-PLATFORM_UNITS = {
-    "t": "s", "z": "m", "roll": "rad", "pitch": "rad",
-    **{f"y{i}": "m" for i in range(1, 5)}, **{f"pA{i}": "Pa gauge" for i in range(1, 5)},
-    **{f"pB{i}": "Pa gauge" for i in range(1, 5)}, **{f"qc{i}": "m^3/s" for i in range(1, 5)},
-    **{f"pacc{i}": "Pa gauge" for i in range(1, 5)}, **{f"u{i}": "V" for i in range(1, 5)},
-    **{f"foot{i}": "N" for i in range(1, 5)},
-    "tool_dx": "m", "tool_dy": "m", "tool_dz": "m", "tool_err": "m",
-}
+def platform_units(n_legs: int = 4) -> dict:
+    """Columns of a platform run's table (:meth:`PlatformRun.to_dataframe`) and their units,
+    one set of leg columns per leg."""
+    legs = range(1, n_legs + 1)
+    return {"t": "s", "z": "m", "roll": "rad", "pitch": "rad",
+            **{f"y{i}": "m" for i in legs}, **{f"pA{i}": "Pa gauge" for i in legs},
+            **{f"pB{i}": "Pa gauge" for i in legs}, **{f"qc{i}": "m^3/s" for i in legs},
+            **{f"pacc{i}": "Pa gauge" for i in legs}, **{f"u{i}": "V" for i in legs},
+            **{f"foot{i}": "N" for i in legs},
+            "tool_dx": "m", "tool_dy": "m", "tool_dz": "m", "tool_err": "m"}
+
+
+#: The columns and units of a run on the machine's four legs.
+PLATFORM_UNITS = platform_units(4)
 
 
 def tool_displacement(*, q: np.ndarray, tool: np.ndarray) -> np.ndarray:
@@ -63,11 +70,11 @@ class PlatformRun:
         s.
     x : ndarray (N, nx)
         Plant states, SI (``plant.state_names``).
-    u : ndarray (N, 4)
+    u : ndarray (N, n_legs)
         Valve commands, V.
     Q : ndarray (N, 3)
         Generalised force applied, N, N m, N m.
-    foot : ndarray (N, 4)
+    foot : ndarray (N, n_legs)
         Axial leg forces, N, compression positive.
     tool_d : ndarray (N, 3) or None
         Tool displacement, m, platform frame.
@@ -121,23 +128,29 @@ class PlatformRun:
         """|tool displacement|, m, (N,)."""
         return None if self.tool_d is None else np.linalg.norm(self.tool_d, axis=1)
 
+    @property
+    def n_legs(self) -> int:
+        """Number of legs."""
+        return len(self.plant.legs)
+
     def to_dataframe(self) -> pd.DataFrame:
-        """The run as the columns of :data:`PLATFORM_UNITS` (SI)."""
+        """The run as the columns of :data:`PLATFORM_UNITS` (SI), one set per leg."""
         cols = {"t": self.t, "z": self.state("z"), "roll": self.state("roll"),
                 "pitch": self.state("pitch")}
+        n = self.n_legs
         yv = np.asarray(self.plant.leg_motion.map(self.t.size)(self.x.T)).T
-        for i in range(4):
+        for i in range(n):
             cols[f"y{i + 1}"] = yv[:, i]
         passive = self.damper == "passive"
         nan = np.full(self.t.size, np.nan)
         for key, state in (("pA", "pA"), ("pB", "pB"), ("qc", "qc"), ("pacc", "pa")):
-            for i in range(4):
+            for i in range(n):
                 name = f"leg{i + 1}.{state}"
                 cols[f"{key}{i + 1}"] = self.state(name) if name in self.plant.state_names \
                     else (np.zeros(self.t.size) if key == "qc" else nan)
-        for i in range(4):
+        for i in range(n):
             cols[f"u{i + 1}"] = self.u[:, i] if passive else np.zeros(self.t.size)
-        for i in range(4):
+        for i in range(n):
             cols[f"foot{i + 1}"] = self.foot[:, i]
         d = self.tool_d if self.tool_d is not None else np.full((self.t.size, 3), np.nan)
         cols.update(tool_dx=d[:, 0], tool_dy=d[:, 1], tool_dz=d[:, 2],
@@ -179,13 +192,15 @@ def coupling_term(*, t, x, plant: Plant, robot_com: np.ndarray, robot_mass: floa
             "moment_ratio": peak_m / ref_m if ref_m > 0 else float("nan")}
 
 
-def commands_per_leg(u, n: int) -> np.ndarray:
-    """(n, 4) valve commands, V, from one command for every valve or one per valve."""
+def commands_per_leg(u, n: int, n_legs: int = 4) -> np.ndarray:
+    """(n, n_legs) valve commands, V, from one command for every valve or one per valve."""
     arr = np.atleast_1d(np.asarray(u, dtype=float)).ravel()
     if arr.size == 1:
-        arr = np.repeat(arr, 4)
-    if arr.shape != (4,) or not np.isfinite(arr).all():
-        raise ParameterError(f"valve commands must be one value or four (V), got {arr.tolist()}")
+        arr = np.repeat(arr, n_legs)
+    if arr.shape != (n_legs,) or not np.isfinite(arr).all():
+        many = "four" if n_legs == 4 else n_legs
+        raise ParameterError(f"valve commands must be one value or {many} (one per leg, V), "
+                             f"got {arr.tolist()}")
     return np.tile(arr, (n, 1))
 
 
@@ -262,7 +277,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                       dt: float = 1e-3, compile: bool | str = "auto", feet=None,
                       rod_side: str = "locked", precharge=None, leg_changes=None,
                       progress: Callable[[int, int], None] | None = None) -> PlatformRun:
-    """Simulate the rigid platform on four legs over a load case.
+    """Simulate the rigid platform on its legs (four, or the file's n) over a load case.
 
     Parameters
     ----------
@@ -271,16 +286,16 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     case : PlatformCase
         Generalised force history, tool point, robot centre of mass, placements.
     params : HSDParams, optional
-        One leg's hydraulics, used for all four (``load`` section unused).
+        One leg's hydraulics, used for every leg (``load`` section unused).
     damper : {"passive", "none"}
         Shock dampers on the legs, or chamber A sealed.
-    u : float or sequence of 4 float
+    u : float or sequence of n_legs float
         Damping-valve command per leg, V (0..u_max), held over the run.
     valve_lag : bool
         The spool's first-order lag.
     twist, static_loads
         Static state (:func:`hydraulics.platform.static_leg_forces`): twist N, or the
-        four axial loads N (compression positive).
+        four axial loads N (compression positive); four legs only.
     t_end : float, optional
         End time, s (default the case's end).
     dt : float
@@ -296,7 +311,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         The legs' rod-side circuit (:class:`hydraulics.model.ModelOptions`).
     precharge : None, float or "auto"
         The accumulators' precharge (:func:`leg_params`).
-    leg_changes : sequence of 4 dict, optional
+    leg_changes : sequence of n_legs dict, optional
         Each leg's parameter changes (``HSDParams.replace`` keys), e.g. the stroke
         ``actuator.y_s`` and rod-side pressure ``p_B0`` a leveling left it at.
     progress : callable, optional
@@ -318,7 +333,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     params = HSDParams() if params is None else params
     options = ModelOptions(damper=damper, valve_lag=valve_lag, rod_side=rod_side)
     t = time_grid(case.t, dt=dt, t_end=t_end)
-    uu = commands_per_leg(u, t.size)
+    uu = commands_per_leg(u, t.size, platform.n_legs)
     u_max = params.valve.u_max
     if damper == "passive" and ((uu < 0) | (uu > u_max)).any():
         raise ParameterError(f"valve commands {uu[0].tolist()} V must be in 0..{u_max:g} V")
@@ -401,17 +416,21 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
     if feet is not None:
         N0_row = loads[:1]
 
+        n_legs = platform.n_legs
+
         def monitor(tk, xk):
-            # two feet off together: the physical cause, reported before any solver failure
+            # fewer than three feet on the ground (on four legs: two off together): the
+            # physical cause, reported before any solver failure
             pen = plant.load.penetration(xk, np.repeat(N0_row, len(tk), axis=0))
-            two = np.nonzero((pen <= 0).sum(axis=1) >= 2)[0]
-            if two.size:
-                k = int(two[0])
+            off = np.nonzero(n_legs - (pen <= 0).sum(axis=1) < 3)[0]
+            if off.size:
+                k = int(off[0])
                 legs = [int(i) + 1 for i in np.nonzero(pen[k] <= 0)[0]]
+                rest = n_legs - len(legs)
                 raise TippingError(
                     f"legs {legs} are off the ground together at t = {tk[k]:.6g} s: the "
-                    "platform tips about the other two (the load is too large for the "
-                    "machine's footprint)")
+                    f"platform tips about the other {'two' if rest == 2 else rest} (the load "
+                    "is too large for the machine's footprint)")
 
     return PlatformSetup(plant=plant, loads=loads, x0=x0, static=static, mass=mass,
                          notes=notes, monitor=monitor, feet=feet)
@@ -451,7 +470,6 @@ def platform_result(setup: PlatformSetup, *, case: PlatformCase, t, x, u, damper
                        lift_offs=lift, loads=loads)
 
 
-#: Units of the coupled-vs-isolated table (:func:`coupled_vs_isolated`).
 def quasi_static_stiffness(leg, *, pA: float) -> float:
     """A leg's axial stiffness with the valve open and the flow settled, N/m.
 
@@ -472,7 +490,7 @@ def quasi_static_stiffness(leg, *, pA: float) -> float:
 def platform_metrics(run) -> dict:
     """Peak pose, tool error (peak and at placements), per-leg delta_p of a run (SI)."""
     dp = []
-    for i in range(4):
+    for i in range(run.n_legs):
         name = f"leg{i + 1}.pA"
         pA = run.state(name)
         dp.append(float((pA.max() - pA[0]) / pA[0]))
@@ -497,7 +515,11 @@ __all__ = [
     "commands_per_leg",
     "coupling_term",
     "leg_params",
-    "lift_off_spans", "platform_metrics", "platform_result", "platform_setup",
+    "lift_off_spans",
+    "platform_metrics",
+    "platform_result",
+    "platform_setup",
+    "platform_units",
     "quasi_static_stiffness",
     "simulate_platform",
     "tool_displacement",

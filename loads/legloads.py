@@ -45,9 +45,20 @@ if TYPE_CHECKING:  # pragma: no cover
 G = GRAVITY
 """Gravity, m/s^2 (Pinocchio's default, used by the base wrench too)."""
 
-LEG_COLUMNS = (["t"] + [f"W{i}" for i in range(1, 5)] + [f"F{i}" for i in range(1, 5)]
-               + [f"leg{i}" for i in range(1, 5)])
-UNITS = {c: ("s" if c == "t" else "N") for c in LEG_COLUMNS}
+def leg_columns(n_legs: int = 4) -> list[str]:
+    """Columns of a leg-load table: t (s), then W_i, F_i and leg_i (N) of each leg."""
+    legs = range(1, n_legs + 1)
+    return ["t"] + [f"W{i}" for i in legs] + [f"F{i}" for i in legs] + [f"leg{i}" for i in legs]
+
+
+def leg_units(n_legs: int = 4) -> dict[str, str]:
+    """Units of :func:`leg_columns`."""
+    return {c: ("s" if c == "t" else "N") for c in leg_columns(n_legs)}
+
+
+#: The columns and units on the machine's four legs.
+LEG_COLUMNS = leg_columns(4)
+UNITS = leg_units(4)
 
 DEFAULT_CHUNK = 100_000
 """Samples per chunk in :func:`leg_loads_from_trajectory` (bounds the working memory:
@@ -56,18 +67,19 @@ about 20 MB of work arrays per chunk for a 6-joint robot)."""
 
 @dataclass(frozen=True)
 class LegLoads:
-    """Forces along the four cylinder axes, N, compression positive.
+    """Forces along the cylinder axes, N, compression positive.
 
-    Legs in columns: 1 left front, 2 right front, 3 left rear, 4 right rear.
+    Legs in columns: on the machine's four, 1 left front, 2 right front, 3 left rear,
+    4 right rear; on a platform of n legs, its [[leg]] items in order.
 
     Attributes
     ----------
     t : ndarray, shape (N,)
         Time, s.
-    W : ndarray, shape (4,)
+    W : ndarray, shape (n_legs,)
         Static weight load of each leg (platform + robot at rest in the initial pose,
         initial payload), N.
-    F : ndarray, shape (N, 4)
+    F : ndarray, shape (N, n_legs)
         Shock force of each leg (the rest), N.
     meta : dict
         Platform, robot, gravity and method, for sidecars.
@@ -79,13 +91,18 @@ class LegLoads:
     meta: dict = field(default_factory=dict, compare=False)
 
     @property
+    def n_legs(self) -> int:
+        """Number of legs."""
+        return int(np.shape(self.W)[0])
+
+    @property
     def leg(self) -> np.ndarray:
-        """Total force of each leg, W + F, N, shape (N, 4)."""
+        """Total force of each leg, W + F, N, shape (N, n_legs)."""
         return self.W + self.F
 
     @property
     def most_loaded_leg(self) -> int:
-        """Number (1-4) of the leg with the largest peak compression max_t leg_i(t)."""
+        """Number (1..n_legs) of the leg with the largest peak compression max_t leg_i(t)."""
         return int(np.argmax(self.F.max(axis=0) + self.W)) + 1
 
     def profile(self, leg: int) -> LoadProfile:
@@ -94,21 +111,25 @@ class LegLoads:
         Parameters
         ----------
         leg : int
-            Leg number 1..4 (1 left front, 2 right front, 3 left rear, 4 right rear).
+            Leg number 1..n_legs (on four legs: 1 left front, 2 right front, 3 left rear,
+            4 right rear).
         """
-        if leg not in (1, 2, 3, 4) or isinstance(leg, bool):
-            raise ParameterError(f"leg = {leg!r} must be 1, 2, 3 or 4")
+        n = self.n_legs
+        if isinstance(leg, bool) or leg not in range(1, n + 1):
+            raise ParameterError(f"leg = {leg!r} must be 1, 2, 3 or 4" if n == 4 else
+                                 f"leg = {leg!r} must be one of 1..{n}")
         return LoadProfile(t=self.t, W=float(self.W[leg - 1]), F=self.F[:, leg - 1],
                            meta={"kind": "legloads", "leg": leg, **self.meta})
 
     def to_dataframe(self) -> pd.DataFrame:
-        """Columns t (s), W1..W4, F1..F4, leg1..leg4 (N)."""
+        """Columns t (s), W1..Wn, F1..Fn, leg1..legn (N): :func:`leg_columns`."""
         n = self.t.shape[0]
+        legs = range(self.n_legs)
         data = {"t": self.t}
-        data.update({f"W{i + 1}": np.full(n, self.W[i]) for i in range(4)})
-        data.update({f"F{i + 1}": self.F[:, i] for i in range(4)})
+        data.update({f"W{i + 1}": np.full(n, self.W[i]) for i in legs})
+        data.update({f"F{i + 1}": self.F[:, i] for i in legs})
         leg = self.leg
-        data.update({f"leg{i + 1}": leg[:, i] for i in range(4)})
+        data.update({f"leg{i + 1}": leg[:, i] for i in legs})
         return pd.DataFrame(data)
 
     def iter_dataframes(self, chunk: int = DEFAULT_CHUNK) -> Iterator[pd.DataFrame]:
@@ -130,9 +151,9 @@ class LegLoadMap:
 
     Attributes
     ----------
-    gain : ndarray, shape (4, 6)
+    gain : ndarray, shape (n_legs, 6)
         N per (N, N, N, N m, N m, N m) of the platform-on-robot wrench.
-    offset : ndarray, shape (4,)
+    offset : ndarray, shape (n_legs,)
         Axial leg forces from the platform's own weight, N.
     reduce : ndarray, shape (3, 6)
         Wrench -> (F_z, M_x, M_y) at the leg-plane centre, robot part.
@@ -221,7 +242,7 @@ def check_static_loads(W: np.ndarray, *, platform: Platform, allow_tension: bool
 
     Parameters
     ----------
-    W : ndarray (4,)
+    W : ndarray (n_legs,)
         Static leg loads, N.
     platform : Platform
         Named in the message (its source file).
@@ -233,11 +254,12 @@ def check_static_loads(W: np.ndarray, *, platform: Platform, allow_tension: bool
     ParameterError
         A leg in tension (leg, load in kN, the platform's source).
     """
-    bad = [i for i in range(4) if not W[i] >= 0.0]  # NaN counts as bad
+    bad = [i for i in range(len(W)) if not W[i] >= 0.0]  # NaN counts as bad
     if not bad:
         return
-    names = {1: "left front", 2: "right front", 3: "left rear", 4: "right rear"}
-    which = ", ".join(f"leg {i + 1} ({names[i + 1]}) W{i + 1} = {W[i] / 1e3:.3g} kN" for i in bad)
+    names = platform.leg_names if hasattr(platform, "leg_names") else None
+    which = ", ".join(f"leg {i + 1}{f' ({names[i]})' if names and len(W) == 4 else ''} "
+                      f"W{i + 1} = {W[i] / 1e3:.3g} kN" for i in bad)
     src = getattr(platform, "source", None) or "the platform"
     msg = (f"{src}: the static loads put {which} in tension (a foot can only push): the "
            "weight lies outside the legs; check the masses' positions and the robot base")
@@ -356,7 +378,7 @@ def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,
     w0 = base_wrench(robot, rest_trajectory(trajectory), payload=payload, method=method,
                      gravity=gravity).wrench[0]
     check_static_loads(lm.gain @ w0 + lm.offset, platform=platform, allow_tension=allow_tension)
-    F = np.empty((trajectory.n_samples, 4))
+    F = np.empty((trajectory.n_samples, lm.gain.shape[0]))
     gain_t = lm.gain.T
     lo = 0
     for part in iter_base_wrench(robot, trajectory, payload=payload, method=method,

@@ -8,6 +8,11 @@ Platform frame: x forward, y left, z up, origin at the centre of the rectangle o
 four leg pivots, in the plane of the pivots. Legs are numbered as in the paper:
 1 left front, 2 right front, 3 left rear, 4 right rear.
 
+The file's rectangular ``[legs]`` section (two spacings) is the shorthand for those four
+legs; a platform on any number n >= 3 of legs lists them as ``[[leg]]`` items instead,
+each with ``pivot_m = [x, y]`` (m, in the same frame), ``inclination_deg``,
+``lean_azimuth_deg`` and an optional ``stiffness_weight`` (default 1).
+
 Defaults (all assumptions, see the TOML file's comments): d_t = 2.2 m, d_l = 2.8 m, every
 cylinder inclined 10 deg from vertical, leaning in the cross system (left cylinders
 towards -y, right towards +y), equal stiffness; robot base at x = -0.4 m (a = 0.4 m behind
@@ -68,7 +73,8 @@ class MassItem:
 
 @dataclass(frozen=True)
 class Platform:
-    """Rigid robot platform on four hydraulic legs.
+    """Rigid robot platform on hydraulic legs: four at the corners of a rectangle (the
+    two spacings), or any n >= 3 at ``pivots``.
 
     Attributes
     ----------
@@ -76,13 +82,13 @@ class Platform:
         d_t, distance between left and right leg pivots, m (paper Eq. 42).
     longitudinal_spacing : float
         d_l, distance between front and rear leg pivots, m (paper Eq. 42).
-    inclination : tuple of 4 float
+    inclination : tuple of n_legs float
         alpha_i, inclination of each cylinder axis from vertical, rad, in [0, pi/2)
         (paper Eq. 44).
-    lean_azimuth : tuple of 4 float
+    lean_azimuth : tuple of n_legs float
         Azimuth (from +x towards +y) of the horizontal projection of each cylinder
         axis from its lower to its upper end, rad (the cross system of paper Fig. 3).
-    stiffness_weights : tuple of 4 float
+    stiffness_weights : tuple of n_legs float
         Relative vertical stiffness of each leg support (> 0), the weights of the
         least-squares split.
     base_position : tuple of 3 float
@@ -94,31 +100,48 @@ class Platform:
         Description.
     source : str
         File it was read from (or ``"<code>"``).
+    pivots : tuple of (x, y), optional
+        Each leg's pivot in the platform frame, m (``[[leg]]`` items; at least 3, not on
+        one line); None for the rectangle of the spacings (four legs). With pivots the
+        spacings are their extents along y and x.
     """
 
     transverse_spacing: float
     longitudinal_spacing: float
-    inclination: tuple[float, float, float, float]
-    lean_azimuth: tuple[float, float, float, float]
-    stiffness_weights: tuple[float, float, float, float]
+    inclination: tuple[float, ...]
+    lean_azimuth: tuple[float, ...]
+    stiffness_weights: tuple[float, ...]
     base_position: tuple[float, float, float]
     masses: tuple[MassItem, ...]
     name: str = ""
     source: str = "<code>"
+    pivots: tuple | None = None
 
     def __post_init__(self) -> None:
         # Messages use the TOML key names so that load_platform can prefix the file.
+        n = self.n_legs
+        if self.pivots is not None:
+            xy = np.asarray(self.pivots, dtype=float)
+            if xy.ndim != 2 or xy.shape[1] != 2 or not np.isfinite(xy).all():
+                raise ParameterError(f"leg.pivot_m: each leg needs 2 finite numbers [x, y] (m), "
+                                     f"got {self.pivots!r}")
+            if n < 3:
+                raise ParameterError(f"leg: a platform needs at least 3 legs, got {n}")
+            centred = xy - xy.mean(axis=0)
+            if np.linalg.matrix_rank(np.column_stack([np.ones(n), centred]), tol=1e-6) < 3:
+                raise ParameterError("leg.pivot_m: the pivots lie on one line: the legs cannot "
+                                     "carry a roll and a pitch moment")
         _check_positive("legs.transverse_spacing_m", self.transverse_spacing, "m")
         _check_positive("legs.longitudinal_spacing_m", self.longitudinal_spacing, "m")
-        _check_four("legs.inclination_deg", self.inclination)
+        _check_n("legs.inclination_deg", self.inclination, n)
         for i, a in enumerate(self.inclination):
             if not (0.0 <= a < math.pi / 2):
                 raise ParameterError(
                     f"legs.inclination_deg: leg {i + 1} inclination {math.degrees(a):g} deg "
                     "must be >= 0 and < 90 deg from vertical"
                 )
-        _check_four("legs.lean_azimuth_deg", self.lean_azimuth)
-        _check_four("legs.stiffness_weights", self.stiffness_weights)
+        _check_n("legs.lean_azimuth_deg", self.lean_azimuth, n)
+        _check_n("legs.stiffness_weights", self.stiffness_weights, n)
         for i, w in enumerate(self.stiffness_weights):
             if not w > 0.0:
                 raise ParameterError(
@@ -142,24 +165,38 @@ class Platform:
                 _check_inertia(m)
 
     @property
+    def n_legs(self) -> int:
+        """Number of legs (4 for the rectangular ``[legs]`` shorthand)."""
+        return 4 if self.pivots is None else len(self.pivots)
+
+    @property
+    def leg_names(self) -> tuple[str, ...]:
+        """What each leg is called in tables and figures."""
+        if self.pivots is None:
+            return LEG_NAMES
+        return tuple(f"leg {i + 1}" for i in range(self.n_legs))
+
+    @property
     def leg_xy(self) -> np.ndarray:
-        """Leg pivot positions (x, y) in the platform frame, m, shape (4, 2)."""
+        """Leg pivot positions (x, y) in the platform frame, m, shape (n_legs, 2)."""
+        if self.pivots is not None:
+            return np.asarray(self.pivots, dtype=float)
         half = np.array([self.longitudinal_spacing, self.transverse_spacing]) / 2.0
         return LEG_SIGNS * half
 
     @property
     def inclination_array(self) -> np.ndarray:
-        """alpha_i, rad, shape (4,)."""
+        """alpha_i, rad, shape (n_legs,)."""
         return np.asarray(self.inclination, dtype=float)
 
     @property
     def weights_array(self) -> np.ndarray:
-        """Stiffness weights, shape (4,)."""
+        """Stiffness weights, shape (n_legs,)."""
         return np.asarray(self.stiffness_weights, dtype=float)
 
     @property
     def axis_directions(self) -> np.ndarray:
-        """Unit vector of each cylinder axis from lower to upper end, shape (4, 3)."""
+        """Unit vector of each cylinder axis from lower to upper end, shape (n_legs, 3)."""
         a = self.inclination_array
         z = np.asarray(self.lean_azimuth, dtype=float)
         return np.column_stack([np.sin(a) * np.cos(z), np.sin(a) * np.sin(z), np.cos(a)])
@@ -215,6 +252,7 @@ class Platform:
             "total_mass_kg": self.mass,
             "com_m": self.com.tolist(),
             "leg_xy_m": self.leg_xy.tolist(),
+            "n_legs": self.n_legs,
         }
 
 
@@ -314,14 +352,15 @@ def _check_positive(key: str, value: float, unit: str) -> None:
         raise ParameterError(f"{key} = {value:g} must be > 0 {unit}")
 
 
-def _check_four(key: str, values: tuple) -> None:
-    if len(values) != 4 or not all(math.isfinite(v) for v in values):
-        raise ParameterError(f"{key}: needs 4 finite numbers (one per leg), got {values!r}")
+def _check_n(key: str, values: tuple, n: int) -> None:
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ParameterError(f"{key}: needs {n} finite numbers (one per leg), got {values!r}")
 
 
 # --- TOML reading ---------------------------------------------------------------
 
-_TOP_KEYS = {"name", "legs", "robot_base", "mass"}
+_TOP_KEYS = {"name", "legs", "leg", "robot_base", "mass"}
+_ONE_LEG_KEYS = {"pivot_m", "inclination_deg", "lean_azimuth_deg", "stiffness_weight"}
 _LEG_KEYS = {"transverse_spacing_m", "longitudinal_spacing_m", "inclination_deg",
              "lean_azimuth_deg", "stiffness_weights"}
 _BASE_KEYS = {"x_m", "y_m", "height_m"}
@@ -394,8 +433,14 @@ def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
         Missing, unknown or non-physical entries; the message names the key.
     """
     _unknown(doc, _TOP_KEYS, "")
-    legs = _table(doc, "legs")
-    _unknown(legs, _LEG_KEYS, "legs")
+    if "leg" in doc and "legs" in doc:
+        raise ParameterError("give the legs either as [[leg]] items or as the rectangular "
+                             "[legs] section, not both")
+    if "leg" in doc:
+        legs = _explicit_legs(doc["leg"])
+    else:
+        legs = _table(doc, "legs")
+        _unknown(legs, _LEG_KEYS, "legs")
     base = _table(doc, "robot_base")
     _unknown(base, _BASE_KEYS, "robot_base")
     if "mass" not in doc:
@@ -414,7 +459,8 @@ def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
         masses.append(MassItem(
             name=m["name"], mass=mass, com=_numbers(m, "com_m", where, 3, scalar_ok=False),
             inertia=_item_inertia(m, where, mass)))
-    stiff = legs.get("stiffness_weights", [1.0, 1.0, 1.0, 1.0])
+    n = len(legs["pivots"]) if "pivots" in legs else 4
+    stiff = legs.get("stiffness_weights", [1.0] * n)
     legs = {**legs, "stiffness_weights": stiff}
     name = doc.get("name", "")
     if not isinstance(name, str):
@@ -423,16 +469,39 @@ def platform_from_dict(doc: dict, *, source: str = "<dict>") -> Platform:
         transverse_spacing=_number(legs, "transverse_spacing_m", "legs"),
         longitudinal_spacing=_number(legs, "longitudinal_spacing_m", "legs"),
         inclination=tuple(math.radians(a) for a in
-                          _numbers(legs, "inclination_deg", "legs", 4, scalar_ok=True)),
+                          _numbers(legs, "inclination_deg", "legs", n, scalar_ok=True)),
         lean_azimuth=tuple(math.radians(a) for a in
-                           _numbers(legs, "lean_azimuth_deg", "legs", 4, scalar_ok=True)),
-        stiffness_weights=_numbers(legs, "stiffness_weights", "legs", 4, scalar_ok=True),
+                           _numbers(legs, "lean_azimuth_deg", "legs", n, scalar_ok=True)),
+        stiffness_weights=_numbers(legs, "stiffness_weights", "legs", n, scalar_ok=True),
+        pivots=legs.get("pivots"),
         base_position=(_number(base, "x_m", "robot_base"), _number(base, "y_m", "robot_base"),
                        _number(base, "height_m", "robot_base")),
         masses=tuple(masses),
         name=name,
         source=source,
     )
+
+
+def _explicit_legs(items) -> dict:
+    """The ``[[leg]]`` items as the ``[legs]`` section's keys, with the pivots; the
+    spacings are the pivots' extents along y and x (state scales only)."""
+    if not isinstance(items, list) or not all(isinstance(m, dict) for m in items):
+        raise ParameterError("'leg' must be an array of tables [[leg]]")
+    if len(items) < 3:
+        raise ParameterError(f"leg: a platform needs at least 3 [[leg]] items, got {len(items)}")
+    pivots, incl, lean, stiff = [], [], [], []
+    for k, m in enumerate(items):
+        where = f"leg[{k}]"
+        _unknown(m, _ONE_LEG_KEYS, where)
+        pivots.append(_numbers(m, "pivot_m", where, 2, scalar_ok=False))
+        incl.append(_number(m, "inclination_deg", where))
+        lean.append(_number(m, "lean_azimuth_deg", where))
+        stiff.append(_number(m, "stiffness_weight", where) if "stiffness_weight" in m else 1.0)
+    xy = np.asarray(pivots)
+    return {"pivots": tuple(pivots),
+            "transverse_spacing_m": float(np.ptp(xy[:, 1])) or 1.0,
+            "longitudinal_spacing_m": float(np.ptp(xy[:, 0])) or 1.0,
+            "inclination_deg": incl, "lean_azimuth_deg": lean, "stiffness_weights": stiff}
 
 
 def _item_inertia(m: dict, where: str, mass: float) -> tuple | None:

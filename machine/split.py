@@ -1,6 +1,7 @@
-"""Split the load on a rigid platform into the forces of its four legs.
+"""Split the load on a rigid platform into the forces of its legs.
 
-General split (:func:`split_loads`): a rigid platform on four leg supports of relative
+General split (:func:`split_loads`): a rigid platform on n >= 3 leg supports (the
+machine's four, or any other number) of relative
 vertical stiffness k_i at pivots (x_i, y_i). The applied load is reduced to the leg-pivot
 plane centre as a downward vertical force F_z and the moments M_x, M_y (the x and y
 components of the moment of the applied loads about that centre, platform frame, x
@@ -8,11 +9,12 @@ forward, y left, z up). The vertical leg reactions R_i (upward on the platform) 
 
     sum R_i = F_z,   sum y_i R_i = -M_x,   sum x_i R_i = M_y,
 
-three equations for four unknowns. A rigid platform on springs deflects by
+three equations for n unknowns. A rigid platform on springs deflects by
 delta_i = w + phi_x y_i - phi_y x_i, so R = K A^T (A K A^T)^-1 b with A = [1; y; x],
 K = diag(k), b = (F_z, -M_x, M_y): the weighted minimum-norm (pseudo-inverse)
-solution, which minimises sum R_i^2 / k_i. The fourth, twisting, mode (+ - - +) is
-statically indeterminate; for equal stiffness on a rectangle it is zero.
+solution, which minimises sum R_i^2 / k_i. The n - 3 other modes (on four legs the
+twisting mode + - - +) are statically indeterminate; for equal stiffness on a rectangle
+the twist is zero.
 
 Each cylinder carries its leg's vertical reaction along its axis (stated assumption:
 the legs take only the vertical components; horizontal forces and the yaw moment go to
@@ -71,28 +73,31 @@ def rectangle_legs(*, transverse_spacing: float, longitudinal_spacing: float) ->
     return np.array([[hx, hy], [hx, -hy], [-hx, hy], [-hx, -hy]])
 
 
-def _four(name: str, value, default: float) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(default if value is None else value, dtype=float), (4,))
+def _per_leg(name: str, value, default: float, n: int) -> np.ndarray:
+    a = np.asarray(default if value is None else value, dtype=float)
+    if a.ndim > 1 or a.size not in (1, n):
+        raise ParameterError(f"{name} must be one number or {n} (one per leg), got {a.tolist()}")
+    arr = np.broadcast_to(a, (n,))
     if not np.isfinite(arr).all():
         raise ParameterError(f"{name} must be finite, got {arr.tolist()}")
     return np.array(arr)
 
 
 def split_matrix(*, leg_xy, inclination=0.0, weights=None) -> np.ndarray:
-    """Linear map from (F_z, M_x, M_y) to the four axial leg forces.
+    """Linear map from (F_z, M_x, M_y) to the n axial leg forces.
 
     Parameters
     ----------
-    leg_xy : array_like, shape (4, 2)
-        Leg pivot positions (x, y) relative to the reduction point, m.
-    inclination : float or array_like, shape (4,)
+    leg_xy : array_like, shape (n, 2)
+        Leg pivot positions (x, y) relative to the reduction point, m (n >= 3).
+    inclination : float or array_like, shape (n,)
         Cylinder inclination from vertical, rad, in [0, pi/2).
-    weights : array_like, shape (4,), optional
+    weights : array_like, shape (n,), optional
         Relative vertical stiffness of each leg (> 0); default equal.
 
     Returns
     -------
-    ndarray, shape (4, 3)
+    ndarray, shape (n, 3)
         S such that axial = S @ (F_z [N], M_x [N m], M_y [N m]), N.
         ``S * cos(alpha)[:, None]`` is the map to the vertical reactions.
 
@@ -102,17 +107,19 @@ def split_matrix(*, leg_xy, inclination=0.0, weights=None) -> np.ndarray:
         Wrong shapes, inclination outside [0, 90 deg), weights <= 0, or collinear legs.
     """
     xy = np.asarray(leg_xy, dtype=float)
-    if xy.shape != (4, 2) or not np.isfinite(xy).all():
-        raise ParameterError(f"leg_xy must be a finite (4, 2) array of m, got shape {xy.shape}")
-    alpha = _four("inclination", inclination, 0.0)
+    if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] < 3 or not np.isfinite(xy).all():
+        raise ParameterError(f"leg_xy must be a finite (n, 2) array of m with n >= 3 legs, got "
+                             f"shape {xy.shape}")
+    n = xy.shape[0]
+    alpha = _per_leg("inclination", inclination, 0.0, n)
     if ((alpha < 0) | (alpha >= np.pi / 2)).any():
         raise ParameterError(
             f"inclination must be in [0, 90) deg from vertical, got {np.degrees(alpha).tolist()} deg"
         )
-    k = _four("weights", weights, 1.0)
+    k = _per_leg("weights", weights, 1.0, n)
     if (k <= 0).any():
         raise ParameterError(f"stiffness weights must be > 0, got {k.tolist()}")
-    A = np.vstack([np.ones(4), xy[:, 1], xy[:, 0]])
+    A = np.vstack([np.ones(n), xy[:, 1], xy[:, 0]])
     AKAt = (A * k) @ A.T
     # Collinear pivots leave one moment without support: A K A^T is singular.
     if np.linalg.cond(AKAt) > 1e12:
@@ -122,31 +129,31 @@ def split_matrix(*, leg_xy, inclination=0.0, weights=None) -> np.ndarray:
 
 
 def split_loads(*, loads, leg_xy, inclination=0.0, weights=None) -> LegSplit:
-    """Four leg forces from the platform load, for one sample or a time series.
+    """The leg forces from the platform load, for one sample or a time series.
 
     Parameters
     ----------
     loads : array_like, shape (N, 3) or (3,)
         Columns F_z (downward vertical load, N), M_x, M_y (moments of the applied loads
         about the leg-pivot-plane centre, N m, platform frame).
-    leg_xy : array_like, shape (4, 2)
-        Leg pivot (x, y) relative to that centre, m.
-    inclination : float or array_like, shape (4,)
+    leg_xy : array_like, shape (n, 2)
+        Leg pivot (x, y) relative to that centre, m (n >= 3 legs).
+    inclination : float or array_like, shape (n,)
         alpha_i, rad.
-    weights : array_like, shape (4,), optional
+    weights : array_like, shape (n,), optional
         Relative vertical stiffness weights; default equal.
 
     Returns
     -------
     LegSplit
-        ``vertical`` and ``axial`` with shape (N, 4) (or (4,) for one sample), N.
+        ``vertical`` and ``axial`` with shape (N, n) (or (n,) for one sample), N.
     """
     b = np.asarray(loads, dtype=float)
     if b.shape[-1:] != (3,) or b.ndim > 2:
         raise ParameterError(f"loads must have shape (N, 3) or (3,) (F_z, M_x, M_y), got {b.shape}")
     S = split_matrix(leg_xy=leg_xy, inclination=inclination, weights=weights)
     axial = b @ S.T
-    cos_a = np.cos(_four("inclination", inclination, 0.0))
+    cos_a = np.cos(_per_leg("inclination", inclination, 0.0, S.shape[0]))
     return LegSplit(vertical=axial * cos_a, axial=axial)
 
 

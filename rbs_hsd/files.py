@@ -277,25 +277,28 @@ def legloads_sidecar(*, loads, robot, platform, parameters: dict,
     parameters : dict
         Command parameters to record.
     most_loaded_leg : int, optional
-        Leg 1..4 to record instead of ``loads.most_loaded_leg`` (for loads written
+        Leg 1..n to record instead of ``loads.most_loaded_leg`` (for loads written
         in pieces, where one piece does not know the whole file's peak).
 
     Returns
     -------
     dict
-        Sidecar of kind ``"legloads"`` with the units of ``loads.legloads.UNITS``.
+        Sidecar of kind ``"legloads"`` with the units of ``loads.legloads.leg_units``.
     """
-    from loads.legloads import UNITS
+    from loads.legloads import leg_units
 
+    n = loads.n_legs
+    legs = ("1 left front, 2 right front, 3 left rear, 4 right rear" if n == 4 and
+            platform.pivots is None else f"1..{n} as the platform file's [[leg]] items")
     return make_sidecar(
-        kind="legloads", units=UNITS, parameters=parameters, robot=robot.describe(),
+        kind="legloads", units=leg_units(n), parameters=parameters, robot=robot.describe(),
         platform=platform.to_dict(), gravity_m_s2=loads.meta["g"],
         static_wrench=loads.meta["static_wrench"],
         static_wrench_units="fx, fy, fz N; mx, my, mz N m (platform on robot, root frame)",
         most_loaded_leg=loads.most_loaded_leg if most_loaded_leg is None else most_loaded_leg,
         assumption="legs carry only vertical components along their axes; horizontal "
                    "forces and yaw moment go to the anchoring",
-        legs="1 left front, 2 right front, 3 left rear, 4 right rear; compression positive",
+        legs=f"{legs}; compression positive",
     )
 
 
@@ -363,10 +366,10 @@ def platform_run_sidecar(run, *, params, platform, robot, input: dict, scenario=
     supported mass), the static leg forces, the solver, the tool error at each placement,
     the neglected coupling, lift-offs, the feet and the metrics.
     """
-    from hydraulics.platform_sim import PLATFORM_UNITS, platform_metrics
+    from hydraulics.platform_sim import platform_metrics, platform_units
 
     return make_sidecar(
-        kind="platform", units=PLATFORM_UNITS, parameters=params.to_dict(),
+        kind="platform", units=platform_units(run.n_legs), parameters=params.to_dict(),
         platform=platform.to_dict(), robot=robot.describe(),
         input={**input, "precharge_per_leg_Pa": [leg.params.accumulator.p0
                                                   for leg in run.plant.legs]},
@@ -383,5 +386,6 @@ def platform_run_sidecar(run, *, params, platform, robot, input: dict, scenario=
 
 def write_platform_run(run, path, *, sidecar) -> Path:
     """Write a platform run's table; the accumulator columns are empty without dampers."""
-    empty = tuple(f"pacc{i}" for i in range(1, 5)) if run.damper == "none" else ()
+    empty = tuple(f"pacc{i}" for i in range(1, run.n_legs + 1)) if run.damper == "none" \
+        else ()
     return write_csv(path, run.to_dataframe(), sidecar=sidecar, allow_empty=empty)

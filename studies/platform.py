@@ -50,17 +50,18 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
     from machine.split import split_matrix
 
     params = HSDParams() if params is None else params
-    cmds = commands_per_leg(u, 1)[0]
+    cmds = commands_per_leg(u, 1, platform.n_legs)[0]
     if run is None:
         run = simulate_platform(platform=platform, case=case, params=params, damper=damper,
                                 u=cmds, feet=feet, rod_side=rod_side, precharge=precharge)
     dt = float(run.t[1] - run.t[0])
     yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
-    off = np.zeros(4)
+    n = platform.n_legs
+    off = np.zeros(n)
     for lo in run.lift_offs:
         off[lo["leg"] - 1] += lo["t_end_s"] - lo["t_start_s"] + dt
     rows = []
-    for i in range(4):
+    for i in range(n):
         pA, pB = run.state(f"leg{i + 1}.pA"), run.state(f"leg{i + 1}.pB")
         rows.append({"scenario": name, "leg": i + 1, "model": "coupled",
                      "peak_foot_N": float(run.foot[:, i].max()),
@@ -76,7 +77,7 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
     W = run.static.least_squares
     legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge)
     keep = case.t <= run.t[-1] + 1e-12  # the coupled run's horizon
-    for i in range(4):
+    for i in range(n):
         p = legs_params[i].for_leg(W[i])
         prof = LoadProfile(t=case.t[keep], W=float(W[i]), F=axial[keep, i] - W[i])
         model = build_model(p, ModelOptions(damper=damper, rod_side=rod_side))
@@ -142,8 +143,8 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
         p0 = [leg.params.accumulator.p0 for leg in plant.legs]
         oil = plant.legs[0].params.oil
         pmin = min(float(run.x[:, i].min()) for i in plant.pressure_index)
-        yv = np.asarray(plant.leg_motion.map(run.t.size)(run.x.T)).T[:, :4]
-        dps = [float((run.state(f"leg{i + 1}.pA").max() - pA0[i]) / pA0[i]) for i in range(4)]
+        yv = np.asarray(plant.leg_motion.map(run.t.size)(run.x.T)).T[:, :len(plant.legs)]
+        dps = [float((run.state(f"leg{i + 1}.pA").max() - pA0[i]) / pA0[i]) for i in range(len(plant.legs))]
         rows.append({**row, "p0_MPa": f"{min(p0) / 1e6:.3g}-{max(p0) / 1e6:.3g}",
                      "sag_mm_per_kN": 1e6 / min(k),
                      "f_heave_hz": float(np.sqrt(np.sum(np.array(k) * ca**2) / run.mass.mass)
@@ -154,7 +155,7 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
                      if run.tool_err is not None else float("nan"),
                      "peak_dy_mm": float(np.abs(yv - yv[0]).max()) * 1e3,
                      "min_pB_MPa": min(float(run.state(f"leg{i + 1}.pB").min())
-                                       for i in range(4)) / 1e6,
+                                       for i in range(len(plant.legs))) / 1e6,
                      "cavitation_margin_MPa": (pmin + oil.p_atm - oil.p_vapour_abs) / 1e6,
                      "error": ""})
     return pd.DataFrame(rows)

@@ -143,7 +143,9 @@ def test_split_matrix_is_what_split_loads_applies():
 
 @pytest.mark.parametrize("kw, match", [
     (dict(leg_xy=[[0, 0], [1, 0], [2, 0], [3, 0]]), "collinear"),
-    (dict(leg_xy=np.zeros((3, 2))), r"\(4, 2\)"),
+    (dict(leg_xy=np.zeros((2, 2))), r"n >= 3 legs"),
+    (dict(leg_xy=np.zeros((3, 2))), "collinear"),
+    (dict(leg_xy=np.zeros((4, 3))), r"\(n, 2\)"),
     (dict(inclination=np.pi / 2), r"\[0, 90\)"),
     (dict(inclination=-0.1), r"\[0, 90\)"),
     (dict(weights=[1, 1, 0, 1]), "> 0"),

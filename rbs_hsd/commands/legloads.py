@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--chunk must be >= 1 sample, got {args.chunk}")
     robot = robot_from_args(args)
     platform = platform_from_args(args)
-    seen = {"n": 0, "peak": np.full(4, -np.inf), "first": None}
+    seen = {"n": 0, "peak": np.full(platform.n_legs, -np.inf), "first": None}
 
     def pieces():
         for traj in iter_trajectory_csv(args.trajectory, n_joints=robot.n_joints,

@@ -1,4 +1,4 @@
-"""``rbs-hsd platform``: the rigid platform on four coupled legs (simulate, modes)."""
+"""``rbs-hsd platform``: the rigid platform on its coupled legs (simulate, modes)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,11 @@ from rbs_hsd.commands.params import add_params_argument, params_from_args
 
 DESCRIPTION = """\
 The robot platform as a rigid body (heave z, roll, pitch of the leg-pivot-plane
-centre; small rotations) on four servo-hydraulic legs with their shock dampers, loaded
-by the platform's own weight and minus the robot's base wrench (fixed-base RNEA).
+centre; small rotations) on servo-hydraulic legs with their shock dampers, loaded
+by the platform's own weight and minus the robot's base wrench (fixed-base RNEA). The
+platform file's rectangular [legs] section gives the machine's four legs; [[leg]] items
+(pivot_m = [x, y], inclination_deg, lean_azimuth_deg) give any number n >= 3, and --u
+then takes one command or n (--twist and --static-loads need four legs).
 
   rbs-hsd platform simulate (--trajectory T.csv | --scenario cycle|estop|impact|fullspeed)
                             [--u V | --u V1 V2 V3 V4] [--twist N | --static-loads N1 N2 N3 N4]
@@ -22,7 +25,7 @@ by the platform's own weight and minus the robot's base wrench (fixed-base RNEA)
 """
 
 SIMULATE_DESCRIPTION = """\
-Simulate the platform on four legs over a robot trajectory (--trajectory T.csv: t [s],
+Simulate the platform on its legs over a robot trajectory (--trajectory T.csv: t [s],
 q1..q6 [rad], optional dq, ddq, payload_kg) or a named load case (--scenario cycle:
 the default bricklaying cycle; estop: an emergency stop from full speed braked to ABB's
 e-stop envelope; impact: the brick pressed into the mortar, --impact-force N,
@@ -62,7 +65,7 @@ isolated runs].
 """
 
 MODES_DESCRIPTION = """\
-The lightly damped modes (damping ratio < 0.5) of the platform on four legs (rigid
+The lightly damped modes (damping ratio < 0.5) of the platform on its legs (rigid
 feet), linearised at rest (static loads of the robot at rest in the default cycle's
 first pose).
 
@@ -81,7 +84,8 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--damper", choices=("passive", "none"), default="passive",
                    help="shock dampers on the legs (default) or chamber A closed")
     p.add_argument("--u", type=float, nargs="+", default=[5.0], metavar="V",
-                   help="damping-valve command, V, 0..10: one for all legs or four (default 5)")
+                   help="damping-valve command, V, 0..10: one for all legs or one per leg "
+                        "(default 5)")
     p.add_argument("--rod-side", choices=("locked", "tank"), default="locked",
                    help="rod side locked with p_B0 (default) or to the tank through the "
                         "directional valve's centre land")
@@ -162,7 +166,7 @@ def precharge_from_args(args, params):
 
 
 def _register_simulate(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser("simulate", help="platform on four legs over a trajectory -> CSV",
+    p = sub.add_parser("simulate", help="platform on its legs over a trajectory -> CSV",
                        description=SIMULATE_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     src = p.add_mutually_exclusive_group(required=True)
@@ -189,7 +193,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
 
 
 def _register_modes(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser("modes", help="lightly damped modes of the platform on four legs",
+    p = sub.add_parser("modes", help="lightly damped modes of the platform on its legs",
                        description=MODES_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_common(p, feet=False)
@@ -216,20 +220,21 @@ SUBCOMMANDS = {"simulate": _register_simulate, "modes": _register_modes,
 def register(subparsers) -> argparse.ArgumentParser:
     from rbs_hsd.commands.groups import register_group
 
-    return register_group(subparsers, "platform", help="rigid platform on four coupled legs",
+    return register_group(subparsers, "platform", help="rigid platform on its coupled legs",
                           description=DESCRIPTION, subcommands=SUBCOMMANDS)
 
 
-def _commands(args, params) -> list[float]:
+def _commands(args, params, n_legs: int) -> list[float]:
     from rbs_base.errors import ParameterError
 
     u = list(args.u)
-    if len(u) not in (1, 4):
-        raise ParameterError(f"--u takes one command or four (V), got {len(u)}")
+    if len(u) not in (1, n_legs):
+        many = "four" if n_legs == 4 else n_legs
+        raise ParameterError(f"--u takes one command or {many} (one per leg, V), got {len(u)}")
     if args.damper == "passive":
         for v in u:
             params.check_u(v)
-    return u * 4 if len(u) == 1 else u
+    return u * n_legs if len(u) == 1 else u
 
 
 def _robot_case(args, platform):
@@ -326,7 +331,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     platform = platform_from_args(args)
     _check_static(args, platform)
-    u = _commands(args, params)
+    u = _commands(args, params, platform.n_legs)
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
     impact_from_args(args, args.scenario)  # checked before any work
@@ -397,7 +402,7 @@ def run_modes(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     platform = platform_from_args(args)
     platform.mass_properties()
-    u = _commands(args, params)
+    u = _commands(args, params, platform.n_legs)
     robot = load_robot("irb4600")
     w0 = base_wrench(robot, rest_trajectory(bricklaying_cycle(robot, n_bricks=1))).wrench[0]
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
@@ -440,7 +445,7 @@ def run_compare(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     platform = platform_from_args(args)
     platform.mass_properties()
-    u = _commands(args, params)
+    u = _commands(args, params, platform.n_legs)
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
     robot = load_robot("irb4600")

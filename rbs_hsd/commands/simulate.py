@@ -34,7 +34,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4, leg1..leg4; s, N)")
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
-    p.add_argument("--leg", type=int, default=None, metavar="N", help="leg 1..4 (required with --loads)")
+    p.add_argument("--leg", type=int, default=None, metavar="N", help="leg 1..4, or 1..n of a leg-load file of n legs "
+                   "(required with --loads)")
     p.add_argument("--damper", choices=("passive", "none"), default="passive",
                    help="with the shock damper (default) or chamber A closed")
     p.add_argument("--u", type=float, default=5.0, metavar="V",
@@ -65,11 +66,16 @@ def _read_profile(args):
         if args.leg is not None:
             raise InputFileError("--leg applies to --loads only, not to --profile")
         return read_profile(args.profile)
-    if args.leg is None or args.leg not in (1, 2, 3, 4):
-        if args.leg is None:
-            raise InputFileError("--loads needs --leg 1, 2, 3 or 4 (the leg to simulate)")
-        raise InputFileError(f"--leg {args.leg}: must be 1, 2, 3 or 4 with --loads")
+    if args.leg is None:
+        raise InputFileError("--loads needs --leg N (the leg to simulate: 1, 2, 3 or 4 on "
+                             "the machine's four legs)")
+    if args.leg < 1:
+        raise InputFileError(f"--leg {args.leg}: must be 1, 2, 3 or 4 with --loads (or up "
+                             "to the number of legs of the leg-load file)")
     n = args.leg
+    legs = _legs_in(args.loads)
+    if legs and n > legs:   # an unreadable file or one without legs: the reader says why
+        raise InputFileError(f"--leg {n}: {args.loads} has legs 1..{legs}")
     df = read_csv_checked(args.loads, required=["t", f"W{n}", f"F{n}"])
     W = df[f"W{n}"].to_numpy(dtype=float)
     if (W != W[0]).any():
@@ -77,6 +83,20 @@ def _read_profile(args):
     return LoadProfile(t=df["t"].to_numpy(dtype=float), W=float(W[0]),
                        F=df[f"F{n}"].to_numpy(dtype=float),
                        meta={"source": str(args.loads), "leg": n})
+
+
+def _legs_in(path) -> int:
+    """How many legs a leg-load CSV has (its W1, W2, ... columns); 0 if none or unreadable."""
+    import pandas as pd
+
+    try:
+        cols = set(pd.read_csv(path, nrows=0).columns)
+    except (OSError, ValueError):
+        return 0
+    n = 0
+    while f"W{n + 1}" in cols:
+        n += 1
+    return n
 
 
 #: Runs of at least this many output steps say their expected time (and show a progress

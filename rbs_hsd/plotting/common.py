@@ -40,6 +40,19 @@ BOOKKEEPING = ("point", "run", "run_id", "index", "row", "id", "seed", "status",
                "solver_wall_s")
 
 _LEG_NAMES = {1: "left front", 2: "right front", 3: "left rear", 4: "right rear"}
+
+
+def _leg_numbers(frame: pd.DataFrame, prefix: str) -> list[int]:
+    """1..n for the columns prefix1..prefixn of a table (a platform on n legs)."""
+    n = 0
+    while f"{prefix}{n + 1}" in frame.columns:
+        n += 1
+    return list(range(1, n + 1))
+
+
+def _leg_label(i: int, n: int) -> str:
+    """'leg i (left front)' on the machine's four legs, 'leg i' on other platforms."""
+    return f"leg {i} ({_LEG_NAMES[i]})" if n == 4 else f"leg {i}"
 _FORCE_SCENARIO = re.compile(r"^force_(\d+(?:\.\d+)?)$")
 _UNIT_SUFFIX = re.compile(r"_(N|V|Pa|m|s|J|kg|W|Hz)$")
 

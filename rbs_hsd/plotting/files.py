@@ -9,6 +9,7 @@ tables may also be Parquet files (``X.parquet``, sidecar ``X.parquet.json``).
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -107,10 +108,14 @@ _TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
                        "platform_modes": ("mode",),
                        "platform_compare": ("scenario", "model"),
                        "leveling": ("phase",)}
-#: Time-series columns that may be empty (NaN): a platform run without dampers has no
-#: accumulator pressure.
-_MAY_BE_EMPTY = {"platform": tuple(f"pacc{i}" for i in range(1, 5)),
-                 "lqg_run": ("yhat", "pAhat")}
+#: Time-series columns that may be empty (NaN), as a pattern: a platform run without
+#: dampers has no accumulator pressure on any of its legs.
+_MAY_BE_EMPTY = {"platform": re.compile(r"^pacc\d+$"), "lqg_run": re.compile(r"^(yhat|pAhat)$")}
+
+
+def _may_be_empty(kind: str, columns) -> tuple[str, ...]:
+    pattern = _MAY_BE_EMPTY.get(kind)
+    return () if pattern is None else tuple(str(c) for c in columns if pattern.match(str(c)))
 
 
 def _check_compare(path: Path, frame: pd.DataFrame) -> None:
@@ -162,7 +167,7 @@ def read_plot_input(path: str | os.PathLike, *, kind: str | None = None) -> Plot
     spec = KINDS[detection.kind]
     if spec.time_series and path.suffix.lower() != ".parquet":
         frame = read_csv_checked(path, required=list(spec.required),
-                                 allow_empty=_MAY_BE_EMPTY.get(detection.kind, ()))
+                                 allow_empty=_may_be_empty(detection.kind, header.columns))
     else:
         frame = _read_table(path)
         if len(frame) == 0:
@@ -176,7 +181,7 @@ def read_plot_input(path: str | os.PathLike, *, kind: str | None = None) -> Plot
             _check_numeric(path, frame, numeric, allow_nan=tuple(numeric))
         elif spec.required:
             _check_numeric(path, frame, [str(c) for c in frame.columns],
-                           allow_nan=_MAY_BE_EMPTY.get(detection.kind, ()))
+                           allow_nan=_may_be_empty(detection.kind, frame.columns))
             if spec.time_series:
                 dt = np.diff(frame["t"].to_numpy(float))
                 if (dt <= 0).any():

@@ -17,6 +17,8 @@ from rbs_hsd.plotting.common import (
     _col,
     _decorate,
     _figure,
+    _leg_label,
+    _leg_numbers,
     _trace,
 )
 
@@ -56,9 +58,10 @@ def platform_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
             (("pA", MPA_PER_PA, "p_A - p_A(0) [MPa]"), ("foot", KN_PER_N, "foot force change [kN]")),
             start=1):
         ax = axes[row, 0]
-        for i in range(1, 5):
+        legs = _leg_numbers(f, key)
+        for i in legs:
             v = _col(f, f"{key}{i}")
-            _trace(ax, t, (v - v[0]) * scale, lw=0.8, label=f"leg {i} ({_LEG_NAMES[i]})")
+            _trace(ax, t, (v - v[0]) * scale, lw=0.8, label=_leg_label(i, len(legs)))
         ax.set_ylabel(label)
         ax.legend(fontsize=7, loc="upper right", ncols=2)
     ax = axes[3, 0]

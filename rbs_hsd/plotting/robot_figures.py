@@ -9,13 +9,14 @@ from matplotlib.figure import Figure
 
 from rbs_base.errors import InputFileError
 from rbs_hsd.plotting.common import (
-    _LEG_NAMES,
     DEG_PER_RAD,
     KN_PER_N,
     _as_frame,
     _col,
     _decorate,
     _figure,
+    _leg_label,
+    _leg_numbers,
     _trace,
 )
 from rbs_hsd.plotting.kinds import joint_count
@@ -146,20 +147,26 @@ def legloads_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     Returns
     -------
     Figure
-        A 2 x 2 grid (front row legs 1, 2; rear row legs 3, 4), each with the leg
-        force (kN, solid) and its static part W_i (kN, dashed).
+        A 2 x 2 grid on the machine's four legs (front row legs 1, 2; rear row legs 3, 4;
+        a platform of n legs: n panels, two per row), each with the leg force (kN,
+        solid) and its static part W_i (kN, dashed).
     """
     frame = _as_frame(data, "legloads")
     t = _col(frame, "t")
-    fig, axes = _figure(2, 2, figsize=figsize, default=(10.0, 6.5), sharex=True, sharey=True)
-    for i in range(1, 5):
+    legs = _leg_numbers(frame, "leg")
+    rows = (len(legs) + 1) // 2
+    fig, axes = _figure(rows, 2, figsize=figsize, default=(10.0, 3.25 * rows), sharex=True,
+                        sharey=True)
+    for i in legs:
         ax = axes[(i - 1) // 2, (i - 1) % 2]
         _trace(ax, t, _col(frame, f"leg{i}") * KN_PER_N, lw=1.0, label=f"leg {i} = W{i} + F{i}")
         _trace(ax, t, _col(frame, f"W{i}") * KN_PER_N, "--", color="0.4", lw=1.0,
                 label=f"W{i} (static)")
-        ax.set_title(f"leg {i} ({_LEG_NAMES[i]})", fontsize=9)
+        ax.set_title(_leg_label(i, len(legs)), fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=7)
+    if len(legs) % 2:
+        axes[-1, 1].set_visible(False)
     for ax in axes[:, 0]:
         ax.set_ylabel("cylinder force [kN]\n(compression +)")
     for ax in axes[-1, :]:
