@@ -188,6 +188,62 @@ LEVELING_UNITS = {"t": "s", "height": "m (pivot-plane centre above the track pla
                   "phase": "name"}
 
 
+@dataclass(frozen=True)
+class LockedState:
+    """The leveled machine at its verified lock: what a platform run starts from.
+
+    Attributes
+    ----------
+    t_s : float
+        Time of the lock's verification in the leveling run, s.
+    static_loads : tuple of float
+        Each leg's axial force there, N (compression positive).
+    strokes : tuple of float
+        Each leg's stroke, m (from fully retracted).
+    pB : tuple of float
+        Each leg's locked rod-side pressure, Pa gauge.
+    """
+
+    t_s: float
+    static_loads: tuple
+    strokes: tuple
+    pB: tuple
+
+    @property
+    def leg_changes(self) -> list[dict]:
+        """Each leg's parameter changes (``HSDParams.replace`` keys): its stroke
+        ``actuator.y_s`` and rod-side pressure ``p_B0``."""
+        return [{"actuator.y_s": y, "p_B0": p} for y, p in zip(self.strokes, self.pB,
+                                                                strict=True)]
+
+    def to_dict(self) -> dict:
+        """SI lists for sidecars."""
+        return {"t_s": self.t_s, "strokes_m": list(self.strokes), "pB_Pa": list(self.pB),
+                "static_loads_N": list(self.static_loads)}
+
+
+def locked_state(table: pd.DataFrame, *, t_verified: float | None) -> LockedState:
+    """The machine's state at the verified lock of a leveling run's table
+    (:data:`LEVELING_COLUMNS`; ``LevelingRun.table`` and ``summary["t_verified_s"]``).
+
+    Raises
+    ------
+    ParameterError
+        The leveling did not lock, or a leg is not carrying load there.
+    """
+    if t_verified is None:
+        raise ParameterError("the leveling did not lock (no verified lock time)")
+    k = int(np.argmin(np.abs(table["t"].to_numpy(float) - float(t_verified))))
+    row = table.iloc[k]
+    loads = tuple(float(row[f"foot{i}"]) for i in range(1, 5))
+    if not np.isfinite(loads).all() or min(loads) <= 0:
+        raise ParameterError(f"leg loads {list(loads)} N at t = {float(t_verified):g} s are not "
+                             "all positive (the machine is not standing on its four legs)")
+    return LockedState(t_s=float(row["t"]), static_loads=loads,
+                       strokes=tuple(float(row[f"ys{i}"]) for i in range(1, 5)),
+                       pB=tuple(float(row[f"pB{i}"]) for i in range(1, 5)))
+
+
 def _leveling_feet():
     from hydraulics.feet import FootParams
 
@@ -592,5 +648,17 @@ def _leveling_result(*, plant, t, X, U, L, phases, height, events, t_contact, t_
                                  **inclinometer.to_dict()})
 
 
-__all__ = ["ARCMIN", "LEVELING_COLUMNS", "LEVELING_FEET", "LEVELING_UNITS", "PHASES", "Inclinometer",
-           "LevelingRun", "LevelingSettings", "check_leveling", "level_machine"]
+__all__ = [
+    "ARCMIN",
+    "LEVELING_COLUMNS",
+    "LEVELING_FEET",
+    "LEVELING_UNITS",
+    "PHASES",
+    "Inclinometer",
+    "LevelingRun",
+    "LevelingSettings",
+    "LockedState",
+    "check_leveling",
+    "level_machine",
+    "locked_state",
+]

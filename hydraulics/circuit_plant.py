@@ -12,12 +12,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import fsolve
 
 from hydraulics.circuit import SupplyNode
 from hydraulics.leg import LegSubsystem
 from hydraulics.mechanics import MovingMass
 from hydraulics.plant import Plant, assemble_plant
+from hydraulics.rest import solve_rest
 
 
 def build_circuit_plant(params, options, *, mass: float) -> Plant:
@@ -57,19 +57,22 @@ def circuit_rest_state(plant: Plant, *, W: float) -> np.ndarray:
     iA, iB, iS = plant.index("pA"), plant.index("pB"), plant.index("pS")
     ipa = plant.index("pa") if "pa" in plant.state_names else None
 
-    def residual(z):
+    cols = [iA, iB, iS]
+
+    def fill(z):
         xx = x.copy()
-        xx[[iA, iB, iS]] = z * 1e6
+        xx[cols] = z * 1e6
         if ipa is not None:
             xx[ipa] = xx[iA]
-        d = plant.rhs(xx, np.zeros(plant.nu), W)
-        return [d[1] * 1e-2, d[iB] * 1e-6, d[iS] * 1e-6]
+        return xx
 
-    z = fsolve(residual, x[[iA, iB, iS]] / 1e6, xtol=1e-12)
-    x[[iA, iB, iS]] = z * 1e6
+    T = np.zeros((plant.nx, 3))
+    T[cols, [0, 1, 2]] = 1e6
     if ipa is not None:
-        x[ipa] = x[iA]
-    return x
+        T[ipa] = T[iA]
+    return solve_rest(plant=plant, fill=fill, T=T, rows=[1, iB, iS], row_scale=[1e2, 1e6, 1e6],
+                      u=np.zeros(plant.nu), loads=[W], z0=x[cols] / 1e6, tol=1e-12,
+                      what=f"the leg circuit's rest state under {W:g} N")
 
 
 __all__ = ["build_circuit_plant", "circuit_rest_state"]

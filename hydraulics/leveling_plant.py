@@ -26,6 +26,7 @@ from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant, assemble_plant
 from hydraulics.platform import platform_body
+from hydraulics.rest import solve_rest
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import LimitError, ParameterError
 
@@ -177,9 +178,6 @@ def rest_state(plant: Plant, *, loads) -> np.ndarray:
     for a, b in zip(ipa, ia, strict=True):
         T[a] = T[b]
 
-    def residual(z):
-        return plant.rhs(fill(z), u, F)[rows] / rscale
-
     z = x[unknown] / scale
     # first guess: the tracks' linear springs carry the weight, all points in contact
     tr = load.tracks
@@ -188,24 +186,8 @@ def rest_state(plant: Plant, *, loads) -> np.ndarray:
     sink = np.linalg.solve(tr.stiffness * G.T @ G, -F[:3])
     z[:3] = np.array([tr.bottom - tr.width / 2 - sink[0], F[-2] - sink[1],
                       F[-1] - sink[2]]) / 1e-3
-    # Newton on the plant's own Jacobian, with a halving line search
-    r = residual(z)
-    for _ in range(60):
-        if np.abs(r).max() < 1e-9:
-            break
-        Jz = np.asarray(plant.jac_x(fill(z), u, F), dtype=float)[rows] @ T / rscale[:, None]
-        dz = np.linalg.lstsq(Jz, -r, rcond=None)[0]
-        step = 1.0
-        while True:
-            r_new = residual(z + step * dz)
-            if np.abs(r_new).max() < np.abs(r).max() or step < 1e-4:
-                break
-            step /= 2
-        z, r = z + step * dz, r_new
-    if not np.abs(r).max() < 1e-6:
-        raise ParameterError("the machine's rest state on its tracks was not found "
-                             f"(residual {np.abs(r).max():.3g})")
-    return fill(z)
+    return solve_rest(plant=plant, fill=fill, T=T, rows=rows, row_scale=rscale, u=u,
+                      loads=F, z0=z, what="the machine's rest state on its tracks")
 
 
 def target_strokes(*, platform, tracks: TrackParams, ground: Ground, height: float) -> np.ndarray:

@@ -184,3 +184,17 @@ def test_relevels_between_bricks_when_the_tilt_leaves_the_tolerance():
     assert len(rel) > 0
     k = rel.index[-1]                                     # the re-level's last sample
     assert math.hypot(tab["roll"][k], tab["pitch"][k]) / ARCMIN <= 1.0
+
+
+def test_the_locked_state_is_read_from_the_run_in_the_domain(leveled):
+    """The leveled machine's lock, from the run's table: what the platform run starts from."""
+    from controllers.leveling import locked_state
+    from rbs_base.errors import ParameterError
+
+    table, side, _ = leveled
+    st = locked_state(table, t_verified=side["t_verified_s"])
+    k = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
+    assert st.static_loads == tuple(table[f"foot{i}"].iloc[k] for i in range(1, 5))
+    assert st.leg_changes[2] == {"actuator.y_s": table["ys3"].iloc[k], "p_B0": table["pB3"].iloc[k]}
+    with pytest.raises(ParameterError, match="did not lock"):
+        locked_state(table, t_verified=None)

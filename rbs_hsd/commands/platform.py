@@ -300,24 +300,16 @@ def leveled_state(path, *, rod_side: str) -> tuple[list, list, dict]:
                              "--rod-side tank does not apply")
     import pandas as pd
 
+    from controllers.leveling import locked_state
+
     try:
         table = pd.read_csv(path)
-        t_ver = side.get("t_verified_s")
-        if t_ver is None:
-            raise InputFileError(f"{path}: the leveling did not lock (no t_verified_s)")
-        k = int(np.argmin(np.abs(table["t"].to_numpy(float) - float(t_ver))))
-        row = table.iloc[k]
-        loads = [float(row[f"foot{i}"]) for i in range(1, 5)]
-        changes = [{"actuator.y_s": float(row[f"ys{i}"]), "p_B0": float(row[f"pB{i}"])}
-                   for i in range(1, 5)]
+        state = locked_state(table, t_verified=side.get("t_verified_s"))
     except (KeyError, ValueError, OSError) as exc:
         raise InputFileError(f"{path}: not a readable leveling table ({exc})") from None
-    if not np.isfinite(loads).all() or min(loads) <= 0:
-        raise InputFileError(f"{path}: leg loads {loads} N at t = {t_ver:g} s are not all "
-                             "positive (the machine is not standing on its four legs)")
-    return loads, changes, {"file": str(path), "t_s": float(row["t"]),
-                            "strokes_m": [c["actuator.y_s"] for c in changes],
-                            "pB_Pa": [c["p_B0"] for c in changes], "static_loads_N": loads}
+    except ParameterError as exc:
+        raise InputFileError(f"{path}: {exc}") from None
+    return list(state.static_loads), state.leg_changes, {"file": str(path), **state.to_dict()}
 
 
 def run_simulate(args: argparse.Namespace) -> int:
