@@ -90,6 +90,71 @@ class LoopRun:
     step_time_s: np.ndarray | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """What a closed-loop run is given, on any plant (arrays shaped (time, channel)).
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        The controller's sample grid, s.
+    loads : ndarray (N, nF)
+        The plant's load channels at each sample (``plant.load_names``), linear between.
+    x0 : ndarray (nx,)
+        The plant's state at t[0], SI.
+    plan : ndarray (N, nF), optional
+        The load the controller's preview sees (default ``loads``: the plan executed
+        exactly).
+    monitor : callable, optional
+        ``monitor(t, x)`` on the finished run, raising the physical error it finds (the
+        platform's tipping check).
+    """
+
+    t: np.ndarray
+    loads: np.ndarray
+    x0: np.ndarray
+    plan: np.ndarray | None = None
+    monitor: object = None
+
+
+@dataclass(frozen=True, eq=False)
+class LoopTrace:
+    """The closed loop on a scenario, before any plant-specific result is made of it.
+
+    Attributes
+    ----------
+    x : ndarray (N, nx)
+        States, SI.
+    u : ndarray (N, nu)
+        Plant input at every sample, held to the next.
+    corr : ndarray (N - 1,)
+        Largest last Newton correction per sample (scaled units).
+    retried : ndarray (N - 1,) of bool
+        Samples the in-loop retry took.
+    wall : float
+        Wall time of the plant (Python path) or of the whole loop (CasADi path), s.
+    step_time_s : ndarray (N,) or None
+        Each controller call's wall time, s (Python path).
+    log, log_units : dict
+        The controller's logged values and units (CasADi path).
+    path : str
+        ``"casadi"`` or ``"python"``.
+    compiled : bool
+        Whether the loop (or the plant step) ran compiled.
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    corr: np.ndarray
+    retried: np.ndarray
+    wall: float
+    step_time_s: np.ndarray | None
+    log: dict
+    log_units: dict
+    path: str
+    compiled: bool
+
+
 def plant_for(controller: SampledController, params=None, options: ModelOptions | None = None):
     """The one-leg plant a controller runs on: ``options`` with its ``plant_options``.
 
@@ -370,6 +435,113 @@ def _plant_outputs(plant, x, u, F_L, *, compile: bool = False) -> np.ndarray:
                     compile=compiled if compile else None)
 
 
+def _check_seed_and_controller(seed, controller) -> None:
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+        raise ParameterError(f"seed = {seed!r} must be an integer")
+    if not isinstance(controller, (CasadiController, PythonController)):
+        raise ParameterError(f"controller must be a CasadiController or PythonController, "
+                             f"got {type(controller).__name__}")
+
+
+def _measurement(controller, plant):
+    """The measured state indices, or the matrix C (n_m, nx) of a controller that measures
+    linear combinations of states (``measurement_matrix(plant)``: a platform leg's stroke)."""
+    if hasattr(controller, "measurement_matrix"):
+        if isinstance(controller, CasadiController):
+            raise ParameterError(f"{controller.name}: a CasADi controller measures states by "
+                                 "name (measurements), not by a matrix")
+        return np.asarray(controller.measurement_matrix(plant), dtype=float)
+    return [plant.index(n) for n in controller.measurements]
+
+
+def drive(controller: SampledController, *, plant, scenario: Scenario, seed: int = 0,
+          noise: bool = True, substeps: int = 1, newton: int = 3, compile: bool | str = "auto",
+          fallback: bool = True) -> LoopTrace:
+    """The closed loop on any plant: measurement (+ noise), controller, zero-order hold,
+    plant step with the in-loop retry of a non-converged sample, the scenario's monitor
+    and the cavitation guard.
+
+    :func:`run_closed_loop` is it on a one-leg load profile; the platform's runs
+    (:mod:`controllers.platform_control`) call it on the platform's scenario.
+
+    Parameters
+    ----------
+    controller : CasadiController or PythonController
+    plant : hydraulics.plant.Plant
+    scenario : Scenario
+    seed, noise, substeps, newton, compile, fallback
+        As :func:`run_closed_loop`.
+
+    Returns
+    -------
+    LoopTrace
+
+    Raises
+    ------
+    ParameterError
+        A bad seed, controller, scenario shape or noise.
+    SolverError
+        A plant step not converged after the retry, or cavitation (CavitationError);
+        what the scenario's monitor raises.
+    """
+    _check_seed_and_controller(seed, controller)
+    t = np.asarray(scenario.t, dtype=float)
+    FL2 = np.asarray(scenario.loads, dtype=float).reshape(t.size, -1)
+    x0 = np.asarray(scenario.x0, dtype=float).ravel()
+    if FL2.shape != (t.size, plant.nF) or x0.shape != (plant.nx,):
+        raise ParameterError(f"scenario: loads {FL2.shape} and x0 {x0.shape} must be "
+                             f"{(t.size, plant.nF)} and {(plant.nx,)}")
+    midx = _measurement(controller, plant)
+    nm = midx.shape[0] if isinstance(midx, np.ndarray) else len(midx)
+    nse = np.asarray(controller.noise(t.size, int(seed)), dtype=float).reshape(t.size, -1)
+    if nse.shape != (t.size, nm):
+        raise ParameterError(f"{controller.name}: noise has shape {nse.shape}, expected "
+                             f"{(t.size, nm)}")
+    if not noise:
+        nse = np.zeros_like(nse)
+    npv = int(controller.preview)
+    nsize = _preview_size(controller, plant)
+    plan = FL2 if scenario.plan is None else np.asarray(scenario.plan, dtype=float)
+    pv = _preview_windows(plan.reshape(t.size, -1), npv, nsize)
+    sub, nw = int(substeps), int(newton)
+    compile = _auto(compile, t.size - 1)
+    if isinstance(controller, CasadiController):
+        step = controller.casadi_step(plant, x0)
+        fun, compile = _loop(plant, controller, step.function,
+                    key_extra=(controller.Tp, sub, nw, bool(fallback), tuple(midx), nsize),
+                    compile_=compile, measurements=midx, n_preview=nsize, dt=controller.Tp,
+                    substeps=sub, newton=nw, retry=bool(fallback))
+        P = np.ascontiguousarray(step.parameters, dtype=float)
+        nlog = fun.size1_out(2)
+        wall0 = time.perf_counter()
+        X, Z, LOG = run_horizon(
+            n=t.size - 1, carry0=[x0, np.asarray(step.z0, dtype=float)],
+            sequences=[nse[:-1], pv[:-1], FL2[:-1], FL2[1:]], constants=[P],
+            piece=lambda n: _piece(fun, n), n_out=(plant.nx, step.function.size1_in(2), nlog))
+        # the last sample: the controller once more, for the logged command and values
+        u_last, _, log_last = step.function(X[-1, midx], nse[-1], Z[-1], pv[-1], P)
+        wall = time.perf_counter() - wall0
+        corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
+        x = np.vstack([x0, X])
+        _check_steps(t, corr, np.isfinite(X).all(axis=1), sub=sub, nw=nw, fallback=fallback)
+        last = np.concatenate([np.asarray(u_last, dtype=float).ravel(),
+                               np.asarray(log_last, dtype=float).ravel()])
+        logs = np.vstack([LOG[:, :-2], last])
+        u = logs[:, :plant.nu]
+        log = {n: logs[:, plant.nu + i] for i, n in enumerate(step.log_names)}
+        log_units, step_times, path = dict(step.log_units), None, "casadi"
+    else:
+        x, u, corr, retried, wall, step_times, compile = _python_loop(
+            controller, plant, t, x0, nse, pv, FL2, midx, sub=sub, nw=nw,
+            fallback=bool(fallback), compile_=compile)
+        log, log_units, path = {}, {}, "python"
+    if scenario.monitor is not None:
+        scenario.monitor(t, x)
+    check_cavitation(plant, t, x)
+    return LoopTrace(x=x, u=u, corr=corr, retried=retried, wall=wall, step_time_s=step_times,
+                     log=log, log_units=log_units, path=path, compiled=bool(compile))
+
+
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,
                     t_end: float | None = None, noise: bool = True, substeps: int = 1,
                     newton: int = 3, compile: bool | str = "auto", fallback: bool = True,
@@ -420,11 +592,7 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
     SolverError
         Plant step not converged after the retry, or cavitation (CavitationError).
     """
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
-        raise ParameterError(f"seed = {seed!r} must be an integer")
-    if not isinstance(controller, (CasadiController, PythonController)):
-        raise ParameterError(f"controller must be a CasadiController or PythonController, "
-                             f"got {type(controller).__name__}")
+    _check_seed_and_controller(seed, controller)
     tp, FLp, Fp = profile_arrays(profile)
     t = time_grid(tp, dt=controller.Tp, t_end=t_end)
     F_L = np.interp(t, tp, FLp)
@@ -436,56 +604,18 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
         raise ParameterError(f"x0 must have {plant.nx} entries {plant.state_names}")
     if hasattr(plant, "params"):
         precharge_check(plant, p_work=float(x0[plant.index("pA")]))
-    midx = [plant.index(n) for n in controller.measurements]
-    nm = len(midx)
-    nse = np.asarray(controller.noise(t.size, int(seed)), dtype=float).reshape(t.size, -1)
-    if nse.shape != (t.size, nm):
-        raise ParameterError(f"{controller.name}: noise has shape {nse.shape}, expected "
-                             f"{(t.size, nm)}")
-    if not noise:
-        nse = np.zeros_like(nse)
-    npv = int(controller.preview)
-    nsize = _preview_size(controller, plant)
-    if plan is None:
-        F_plan = F_L
-    else:
+    F_plan = None
+    if plan is not None:
         tq, FLq, _ = profile_arrays(plan)
-        F_plan = np.interp(t, tq, FLq)
-    pv = _preview_windows(F_plan.reshape(t.size, -1), npv, nsize)
-    sub, nw = int(substeps), int(newton)
+        F_plan = np.interp(t, tq, FLq).reshape(t.size, -1)
     FL2 = F_L.reshape(t.size, plant.nF)
-    compile = _auto(compile, t.size - 1)
-    if isinstance(controller, CasadiController):
-        step = controller.casadi_step(plant, x0)
-        fun, compile = _loop(plant, controller, step.function,
-                    key_extra=(controller.Tp, sub, nw, bool(fallback), tuple(midx), nsize),
-                    compile_=compile, measurements=midx, n_preview=nsize, dt=controller.Tp,
-                    substeps=sub, newton=nw, retry=bool(fallback))
-        P = np.ascontiguousarray(step.parameters, dtype=float)
-        nlog = fun.size1_out(2)
-        wall0 = time.perf_counter()
-        X, Z, LOG = run_horizon(
-            n=t.size - 1, carry0=[x0, np.asarray(step.z0, dtype=float)],
-            sequences=[nse[:-1], pv[:-1], FL2[:-1], FL2[1:]], constants=[P],
-            piece=lambda n: _piece(fun, n), n_out=(plant.nx, step.function.size1_in(2), nlog))
-        # the last sample: the controller once more, for the logged command and values
-        u_last, _, log_last = step.function(X[-1, midx], nse[-1], Z[-1], pv[-1], P)
-        wall = time.perf_counter() - wall0
-        corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
-        x = np.vstack([x0, X])
-        _check_steps(t, corr, np.isfinite(X).all(axis=1), sub=sub, nw=nw, fallback=fallback)
-        last = np.concatenate([np.asarray(u_last, dtype=float).ravel(),
-                               np.asarray(log_last, dtype=float).ravel()])
-        logs = np.vstack([LOG[:, :-2], last])
-        u = logs[:, :plant.nu]
-        log = {n: logs[:, plant.nu + i] for i, n in enumerate(step.log_names)}
-        log_units, step_times, path = dict(step.log_units), None, "casadi"
-    else:
-        x, u, corr, retried, wall, step_times, compile = _python_loop(
-            controller, plant, t, x0, nse, pv, FL2, midx, sub=sub, nw=nw,
-            fallback=bool(fallback), compile_=compile)
-        log, log_units, path = {}, {}, "python"
-    check_cavitation(plant, t, x)
+    tr = drive(controller, plant=plant, scenario=Scenario(t=t, loads=FL2, x0=x0, plan=F_plan),
+               seed=seed, noise=noise, substeps=substeps, newton=newton, compile=compile,
+               fallback=fallback)
+    x, u, corr, retried, wall = tr.x, tr.u, tr.corr, tr.retried, tr.wall
+    log, log_units, step_times, path, compile = (tr.log, tr.log_units, tr.step_time_s,
+                                                 tr.path, tr.compiled)
+    sub, nw = int(substeps), int(newton)
     # long runs also compile the maps of the outputs and of the dissipated power
     big = t.size > _COMPILE_MAPS_FROM
     outs = _plant_outputs(plant, x, u, FL2, compile=bool(compile) and big)
@@ -562,6 +692,9 @@ __all__ = [
     "RETRY_NEWTON",
     "RETRY_SUBSTEPS",
     "LoopRun",
+    "LoopTrace",
+    "Scenario",
+    "drive",
     "loop_function",
     "plant_for",
     "retry_step",

@@ -206,29 +206,21 @@ def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0):
 
 def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, feet,
                             seed: int = 0, substeps: int = 2):
-    """A Python controller's closed loop on the platform: (PlatformRun, step times s)."""
-    from controllers.loop import _auto, _preview_windows, _python_loop
+    """A Python controller's closed loop on the platform (the one driver,
+    :func:`controllers.loop.drive`): (PlatformRun, step times s)."""
+    from controllers.loop import Scenario, drive
     from hydraulics.platform_sim import platform_result
-    from hydraulics.simulate import check_cavitation
 
     t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start)
-    plant = setup.plant
-    C = ctrl.measurement_matrix(plant)
-    nse = np.asarray(ctrl.noise(t.size, int(seed)), dtype=float)
-    npv = int(ctrl.preview)
-    pv = _preview_windows(setup.loads, npv, max(1, npv) * plant.nF)
-    x, u, _corr, retried, wall, st, _compiled = _python_loop(
-        ctrl, plant, t, setup.x0, nse, pv, setup.loads, C, sub=int(substeps), nw=3,
-        fallback=True, compile_=_auto("auto", t.size - 1))
-    if setup.monitor is not None:
-        setup.monitor(t, x)
-    check_cavitation(plant, t, x)
+    tr = drive(ctrl, plant=setup.plant, seed=int(seed), substeps=int(substeps), newton=3,
+               fallback=True, scenario=Scenario(t=t, loads=setup.loads, x0=setup.x0,
+                                                monitor=setup.monitor))
     solver = dict(method=f"sdirk3 + {ctrl.name} (python)", dt=ctrl.Tp,
-                  substeps=int(substeps), retried_samples=int(np.sum(retried)),
+                  substeps=int(substeps), retried_samples=int(np.sum(tr.retried)),
                   qp_failures=int(ctrl.failures))
-    run = platform_result(setup, case=sc.case, t=t, x=x, u=u, damper="passive", wall=wall,
-                          solver=solver, dt=ctrl.Tp)
-    return run, st
+    run = platform_result(setup, case=sc.case, t=t, x=tr.x, u=tr.u, damper="passive",
+                          wall=tr.wall, solver=solver, dt=ctrl.Tp)
+    return run, tr.step_time_s
 
 
 def platform_arrays(run) -> dict:
