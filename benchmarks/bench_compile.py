@@ -9,9 +9,9 @@ called REPEAT times on the plant's rest state. Printed: the source size, both co
 times and their ratio, both median call times and their ratio (chosen / -O2: above 1 is
 slower). The chosen level is -O2 for sources up to ``O2_MAX_BYTES``, so the small
 functions show the same flags twice (a check of the spread between two compiles).
-Then the bound's window (cost and gradient, :mod:`controllers.optimal`) compiled whole,
-as it was built before, against the symbolic window around the step compiled with its
-adjoint, as it is built now: gcc times and the call-time ratio (now / whole).
+Then the bound's window (cost and gradient, :mod:`controllers.optimal`) in its two forms:
+compiled whole, and around the step compiled with its adjoint: build-and-compile times
+and the call-time ratio (step / whole), the calls interleaved.
 
 Run: .venv/bin/python benchmarks/bench_compile.py
 """
@@ -51,27 +51,32 @@ def functions():
                                                  track_min=True), plat
     yield "footed closed-loop step", retry_step(footed, dt=1e-3, substeps=2, newton=2), footed
     yield "platform MPC step", step_sensitivity(footed, newton=2), footed
-    yield "one-leg bound's window", _uncompiled_bound_cost(leg), leg
+    yield "one-leg bound's window", _bound_cost(leg), leg
 
 
-def _uncompiled_bound_cost(plant, *, n: int = int(round(5.0 / 1e-3))) -> ca.Function:
-    """The bound's cost and gradient over one window on the symbolic step (no external):
-    the function the bound compiled whole, one per window length, before its step was
-    compiled alone with its adjoint."""
+def _bound_cost(plant, *, n: int = int(round(5.0 / 1e-3)), whole: bool = True,
+                compile_: bool = False) -> ca.Function:
+    """The bound's cost and gradient over one window: ``whole`` on the symbolic step (the
+    form small plants compile whole, one per window length), else around the step
+    compiled with its adjoint (the form of large plants); ``compile_`` as the bound does."""
     import controllers.optimal as opt
     from controllers.evaluation import EvalWeights
 
-    saved, opt.compiled = opt.compiled, (lambda f, reverse=False: f)
+    saved = opt.compiled, opt.WHOLE_WINDOW_MAX_STATES
+    if not compile_:
+        opt.compiled = lambda f, reverse=False: saved[0](f, reverse=True) if reverse else f
+    opt.WHOLE_WINDOW_MAX_STATES = 10**9 if whole else -1
+    keys = (("optimal_cost", n, 1e-3), ("optimal_platform_cost", n, 1e-3))
     try:
-        plant.cache.pop(("optimal_step", 1e-3), None)
+        for k in keys:   # a cost built before in the other form is not this one
+            plant.cache.pop(k, None)
         if plant.nu == 1:
             return opt._cost_function(plant, n=n, dt=1e-3, weights=EvalWeights())
         return opt._platform_cost_function(plant, n=n, dt=1e-3)
     finally:
-        opt.compiled = saved
-        plant.cache.pop(("optimal_step", 1e-3), None)
-        plant.cache.pop(("optimal_cost", n, 1e-3), None)
-        plant.cache.pop(("optimal_platform_cost", n, 1e-3), None)
+        opt.compiled, opt.WHOLE_WINDOW_MAX_STATES = saved
+        for k in keys:
+            plant.cache.pop(k, None)
 
 
 def _inputs(fun: ca.Function, plant) -> list[np.ndarray]:
@@ -122,45 +127,35 @@ def bound_windows():
     yield "footed platform bound, 1.5 s", footed, 1500
 
 
-def bound_window_ratio(folder: Path, repeat: int = 5) -> None:
-    """The bound's cost and gradient per call: the whole window compiled (as before, one
-    compile per window length) against the symbolic window around the step compiled with
-    its adjoint (now, one compile per plant); gcc time of each (at the flags
-    :func:`hydraulics.build_cache.cflags` picks for it) and the call-time ratio."""
-    import controllers.optimal as opt
-    from controllers.evaluation import EvalWeights
-
-    print(f"\n{'bound window':30s} {'gcc whole s':>11s} {'gcc step s':>10s} "
-          f"{'call whole ms':>13s} {'call now ms':>11s} {'now/whole':>9s}")
-    os.environ["XDG_CACHE_HOME"] = str(folder)   # the step's shared object, not the cache's
+def bound_window_ratio(folder: Path, repeat: int = 15) -> None:
+    """The bound's cost and gradient per call, both forms (:mod:`controllers.optimal`,
+    ``WHOLE_WINDOW_MAX_STATES``): the whole window compiled (one compile per window
+    length) against the window around the step compiled with its adjoint (one compile
+    per plant); gcc time of each (at the flags :func:`hydraulics.build_cache.cflags`
+    picks) and the call-time ratio, the calls interleaved."""
+    print(f"\n{'bound window':30s} {'build whole s':>13s} {'build step s':>12s} "
+          f"{'call whole ms':>13s} {'call step ms':>12s} {'step/whole':>10s}")
+    os.environ["XDG_CACHE_HOME"] = str(folder)   # the compiled functions, not the cache's
     for label, plant, n in bound_windows():
-        whole = _uncompiled_bound_cost(plant, n=n)
-        cg = ca.CodeGenerator(whole.name() + ".c", {"with_header": False})
-        cg.add(whole)
+        plant.cache.pop(("optimal_step", 1e-3), None)
+        t0 = time.perf_counter()
+        whole = _bound_cost(plant, n=n, whole=True, compile_=True)
+        cc_whole = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        around = _bound_cost(plant, n=n, whole=False, compile_=True)
+        cc_step = time.perf_counter() - t0
         args = _inputs(whole, plant)
-        src = cg.dump()
-        cc_whole, call_whole = compile_and_time(src, whole.name(), cflags(len(src)), folder,
-                                                args, repeat)
-        step = opt.interval_function(plant, dt=1e-3, substeps=2, newton=2)
-        ins = [ca.MX.sym(step.name_in(i), step.sparsity_in(i)) for i in range(step.n_in())]
-        wrapped = ca.Function("optimal_step", ins, step(*ins))
-        cg = ca.CodeGenerator("optimal_step.c", {"with_header": False})
-        cg.add(wrapped)
-        cg.add(wrapped.reverse(1))
-        src = cg.dump()
-        cc_step, _ = compile_and_time(src, "optimal_step", cflags(len(src)), folder,
-                                      [np.zeros(wrapped.size_in(i)) for i in range(4)], 1)
-        now = (opt._cost_function(plant, n=n, dt=1e-3, weights=EvalWeights()) if plant.nu == 1
-               else opt._platform_cost_function(plant, n=n, dt=1e-3))
-        now(*args)
-        ts = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            now(*args)
-            ts.append(time.perf_counter() - t0)
-        call_now = statistics.median(ts)
-        print(f"{label:30s} {cc_whole:11.1f} {cc_step:10.1f} {call_whole * 1e3:13.1f} "
-              f"{call_now * 1e3:11.1f} {call_now / call_whole:9.2f}")
+        around(*args)
+        whole(*args)
+        t_step, t_whole = [], []
+        for _ in range(repeat):   # interleaved: the machine's drift hits both alike
+            for fun, ts in ((around, t_step), (whole, t_whole)):
+                t0 = time.perf_counter()
+                fun(*args)
+                ts.append(time.perf_counter() - t0)
+        call_step, call_whole = statistics.median(t_step), statistics.median(t_whole)
+        print(f"{label:30s} {cc_whole:13.1f} {cc_step:12.1f} {call_whole * 1e3:13.1f} "
+              f"{call_step * 1e3:12.1f} {call_step / call_whole:10.2f}")
 
 
 def main() -> None:

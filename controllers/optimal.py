@@ -9,8 +9,9 @@ Transcription: single shooting on the ordinary simulator's own step (the L-stabl
 interval of :mod:`hydraulics.integrator`, 2 substeps and 2 Newton iterations per 1 ms, a
 smooth explicit map of (x, u)), so the optimiser's trajectory *is* a simulation: J and
 its gradient by CasADi's reverse mode through the horizon's ``mapaccum`` of the step,
-which is compiled to C with its adjoint once per plant (cached), so that a window of any
-length needs no compile of its own; the box-constrained problem is solved by
+compiled to C (cached): on a small plant the whole window, once per window length; on a
+large one the step with its adjoint, once, the window around it in CasADi's VM
+(:data:`WHOLE_WINDOW_MAX_STATES`); the box-constrained problem is solved by
 SciPy's L-BFGS-B. The problem is not convex: it is started from the best fixed command
 and from every other controller's u(t), and the best result is kept. Horizons longer
 than :data:`WINDOW` s are cut into windows (each overlapping the next by
@@ -78,14 +79,19 @@ class OptimalResult:
     iterations: int = 0
 
 
+#: Plants of at most this many states compile each window's cost and gradient whole
+#: (one compile per window length, 2-3 s for the one-leg plant); larger plants compile
+#: only the step with its adjoint, once, and build every window around it (the
+#: platform's whole window took 16-18 s of gcc per length). Measured with
+#: ``benchmarks/bench_compile.py``: around the compiled step a window's evaluation takes
+#: 1.06-1.07x the whole window's on the footed platform and 1.14-1.18x on the one leg
+#: (the step's adjoint recomputes its forward pass), docs/performance.md §3.
+WHOLE_WINDOW_MAX_STATES = 12
+
+
 def _step_with_adjoint(plant, *, dt: float) -> ca.Function:
     """The simulator's 1 ms step (2 substeps, 2 Newton iterations) compiled with its
-    reverse derivative, once per plant and ``dt`` (cached in memory and on disk).
-
-    The cost functions below are symbolic (CasADi's virtual machine) around it: the
-    step and its adjoint, where the time goes, run compiled, and a window of any length
-    needs no compile of its own.
-    """
+    reverse derivative, once per plant and ``dt`` (cached in memory and on disk)."""
     key = ("optimal_step", float(dt))
     fun = plant.cache.get(key)
     if fun is None:
@@ -96,13 +102,22 @@ def _step_with_adjoint(plant, *, dt: float) -> ca.Function:
     return fun
 
 
+def _window(plant, *, n: int, dt: float):
+    """(the step's ``mapaccum`` over n steps, whether to compile the cost built on it):
+    :data:`WHOLE_WINDOW_MAX_STATES`."""
+    if plant.nx <= WHOLE_WINDOW_MAX_STATES:
+        f = interval_function(plant, dt=dt, substeps=2, newton=2)
+        return f.mapaccum("opt_acc", int(n)), True
+    return _step_with_adjoint(plant, dt=dt).mapaccum("opt_acc", int(n)), False
+
+
 def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
     """Compiled (u (n,), x0, F (n+1,), scale (4,)) -> (J, dJ/du) over n steps (cached)."""
     key = ("optimal_cost", int(n), float(dt))
     fun = model.cache.get(key)
     if fun is not None:
         return fun
-    acc = _step_with_adjoint(model, dt=dt).mapaccum("opt_acc", int(n))
+    acc, whole = _window(model, n=n, dt=dt)
     U = ca.MX.sym("u", n)
     x0 = ca.MX.sym("x0", model.nx)
     F = ca.MX.sym("F", n + 1)
@@ -113,6 +128,7 @@ def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
     J = ca.sumsqr(D / ca.repmat(sc, 1, n))  # the k = 0 sample has no deviation
     fun = ca.Function("optimal_cost", [U, x0, F, sc], [J, ca.gradient(J, U)],
                       ["u", "x0", "F", "scale"], ["J", "dJdu"])
+    fun = compiled(fun) if whole else fun
     model.cache[key] = fun
     return fun
 
@@ -240,7 +256,7 @@ def _platform_cost_function(plant, *, n: int, dt: float):
     fun = plant.cache.get(key)
     if fun is not None:
         return fun
-    acc = _step_with_adjoint(plant, dt=dt).mapaccum("opt_acc", int(n))
+    acc, whole = _window(plant, n=n, dt=dt)
     nu = plant.nu
     U = ca.MX.sym("u", nu * n)
     x0 = ca.MX.sym("x0", plant.nx)
@@ -258,6 +274,7 @@ def _platform_cost_function(plant, *, n: int, dt: float):
     J = ca.sumsqr(D / ca.repmat(sc, 1, n))
     fun = ca.Function("optimal_platform_cost", [U, x0, L, sc], [J, ca.gradient(J, U)],
                       ["u", "x0", "L", "scale"], ["J", "dJdu"])
+    fun = compiled(fun) if whole else fun
     plant.cache[key] = fun
     return fun
 
