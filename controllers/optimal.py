@@ -133,6 +133,34 @@ def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
     return fun
 
 
+def _optimise_windows(plant, *, cost, x0, loads, u_start, scale, u_max: float, dt: float):
+    """The schedule from one start: L-BFGS-B on each window of at most :data:`WINDOW` s
+    (each overlapping the next by :data:`OVERLAP` s, re-optimised with it), from the
+    state the kept part of the previous window reached. For any plant: ``loads`` (N,)
+    for one load channel or (N, nF); ``u_start`` (n,) or (n, nu); ``cost(n)`` the
+    window's cost-and-gradient function. Returns (u like ``u_start``, iterations)."""
+    win, ovl = int(round(WINDOW / dt)), int(round(OVERLAP / dt))
+    step = interval_function(plant, dt=dt, substeps=2, newton=2)
+    u_opt = np.array(u_start, dtype=float)
+    n_total, nu = u_opt.shape[0], (1 if u_opt.ndim == 1 else u_opt.shape[1])
+    L = np.asarray(loads, dtype=float)
+    x = np.asarray(x0, dtype=float).copy()
+    k, nit = 0, 0
+    while k < n_total:
+        n = min(win, n_total - k)
+        F = L[k:k + n + 1] if L.ndim == 1 else L[k:k + n + 1].T
+        u_w, _, it = _solve_window(cost(n), x0=x, F=F, scale=scale,
+                                   u_start=u_opt[k:k + n].ravel(), u_max=u_max)
+        nit += it
+        u_opt[k:k + n] = u_w if u_opt.ndim == 1 else u_w.reshape(n, nu)
+        keep = n if k + n >= n_total else n - ovl
+        # the state after the kept part starts the next window
+        for j in range(keep):
+            x = np.asarray(step(x, u_opt[k + j], L[k + j], L[k + j + 1])[0]).ravel()
+        k += keep
+    return u_opt, nit
+
+
 def _solve_window(fun, *, x0, F, scale, u_start, u_max: float):
     from scipy.optimize import minimize
 
@@ -193,32 +221,18 @@ def optimal_schedule(params, profile, *, horizon: float, starts: dict,
     u_max = float(params.valve.u_max)
     x_start = equilibrium(model, W=float(F_L[0]), u=0.0)
     scale = w.scales(float(x_start[model.index("pA")]))
-    win = int(round(WINDOW / dt))
-    ovl = int(round(OVERLAP / dt))
     t0 = time.perf_counter()
     results = {}
     for name, s in starts.items():
         arr = np.broadcast_to(np.asarray(s, dtype=float), (t.size,)) if np.ndim(s) == 0 \
             else np.asarray(s, dtype=float)
-        u_init = arr[:n_total]
-        u_opt = u_init.copy()
         x0 = x_start.copy()
-        x0[model.index("u_eff")] = u_opt[0]
-        k, nit = 0, 0
-        while k < n_total:
-            n = min(win, n_total - k)
-            fun = _cost_function(model, n=n, dt=dt, weights=w)
-            u_w, _, it = _solve_window(fun, x0=x0, F=F_L[k:k + n + 1], scale=scale,
-                                       u_start=u_opt[k:k + n], u_max=u_max)
-            nit += it
-            keep = n if k + n >= n_total else n - ovl
-            u_opt[k:k + n] = u_w
-            # the state after the kept part starts the next window
-            step = interval_function(model, dt=dt, substeps=2, newton=2)
-            for j in range(keep):
-                x0 = np.asarray(step(x0, u_opt[k + j], F_L[k + j], F_L[k + j + 1])[0]).ravel()
-            k += keep
-        full = _cost_function(model, n=n_total, dt=dt, weights=w) if n_total <= win else None
+        x0[model.index("u_eff")] = arr[0]
+        u_opt, nit = _optimise_windows(
+            model, cost=lambda n: _cost_function(model, n=n, dt=dt, weights=w), x0=x0,
+            loads=F_L, u_start=arr[:n_total], scale=scale, u_max=u_max, dt=dt)
+        full = _cost_function(model, n=n_total, dt=dt, weights=w) \
+            if n_total <= int(round(WINDOW / dt)) else None
         if full is not None:
             x00 = x_start.copy()
             x00[model.index("u_eff")] = u_opt[0]
@@ -326,25 +340,15 @@ def optimal_platform_schedule(setup, *, case, t, starts: dict,
     u_max = float(plant.legs[0].params.valve.u_max)
     pA0 = np.array([setup.x0[plant.index(f"leg{i + 1}.pA")] for i in range(nu)])
     scale = np.concatenate([w.scales(float(p)) for p in pA0])
-    win, ovl = int(round(WINDOW / dt)), int(round(OVERLAP / dt))
-    step = interval_function(plant, dt=dt, substeps=2, newton=2)
     t0 = time.perf_counter()
     results = {}
     for name, s0 in starts.items():
         a = np.asarray(s0, dtype=float)
-        u_opt = np.broadcast_to(a, (t.size, nu)).copy() if a.ndim < 2 else a.copy()
-        x0 = setup.x0.copy()
-        k = 0
-        while k < n_total:
-            n = min(win, n_total - k)
-            fun = _platform_cost_function(plant, n=n, dt=dt)
-            u_w, _, _ = _solve_window(fun, x0=x0, F=L[k:k + n + 1].T, scale=scale,
-                                      u_start=u_opt[k:k + n].ravel(), u_max=u_max)
-            u_opt[k:k + n] = u_w.reshape(n, nu)
-            keep = n if k + n >= n_total else n - ovl
-            for j in range(keep):
-                x0 = np.asarray(step(x0, u_opt[k + j], L[k + j], L[k + j + 1])[0]).ravel()
-            k += keep
+        u0 = np.broadcast_to(a, (t.size, nu)).copy() if a.ndim < 2 else a.copy()
+        u_opt = u0.copy()
+        u_opt[:n_total], _ = _optimise_windows(
+            plant, cost=lambda n: _platform_cost_function(plant, n=n, dt=dt), x0=setup.x0,
+            loads=L, u_start=u0[:n_total], scale=scale, u_max=u_max, dt=dt)
         u_opt[-1] = u_opt[-2]
         results[name] = u_opt
     wall = time.perf_counter() - t0

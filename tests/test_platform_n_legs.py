@@ -123,8 +123,13 @@ def test_platform_commands_run_on_six_legs_and_bad_leg_files_are_refused(tmp_pat
     f = tmp_path / "six.toml"
     f.write_text(_toml(_doc()))
     out = tmp_path / "m.csv"
+    capsys.readouterr()
     assert main(["platform", "modes", "--platform", str(f), "-o", str(out)]) == 0
     assert {"heave", "roll", "pitch"} <= set(pd.read_csv(out)["mode"])
+    # six legs share the weight: at the file's 10 MPa precharge most accumulators take no
+    # oil at their static p_A, and the modes say so (as simulate does)
+    err = capsys.readouterr().err
+    assert "leg 5: accumulator precharge" in err and "damper is inactive" in err
     run = tmp_path / "p.csv"
     assert main(["platform", "simulate", "--scenario", "impact", "--platform", str(f),
                  "--t-end", "0.3", "-o", str(run)]) == 0

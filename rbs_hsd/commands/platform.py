@@ -404,6 +404,13 @@ def run_modes(args: argparse.Namespace) -> int:
     plant = build_platform_plant(platform=platform, params=legs,
                                  options=ModelOptions(damper=args.damper, rod_side=args.rod_side))
     x0 = plant.rest_state(W=static.forces, u=u)
+    notes = []
+    if args.damper == "passive":   # modes at a point where an accumulator takes no oil
+        for i, sl in enumerate(plant.leg_slices):
+            msg = plant.legs[i].params.precharge_warning(p_work=float(x0[sl][0]))
+            if msg:
+                notes.append(f"leg {i + 1}: {msg}")
+                print(f"warning: leg {i + 1}: {msg}", file=sys.stderr)
     modes = platform_modes(plant, x0, u=u, Q0=Q0,
                            lever=(platform.transverse_spacing / 2, platform.longitudinal_spacing / 2))
     df = pd.DataFrame([{"mode": m.name, "omega_rad_s": m.omega, "frequency_hz": m.frequency_hz,
@@ -412,7 +419,7 @@ def run_modes(args: argparse.Namespace) -> int:
     side = make_sidecar(kind="platform_modes", units=MODE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), mass_properties=platform.mass_properties().to_dict(),
                         input={"damper": args.damper, "u_V": u, "rod_side": args.rod_side,
-                               "precharge": args.precharge}, **static.to_dict())
+                               "precharge": args.precharge}, warnings=notes, **static.to_dict())
     write_csv(args.output, df, sidecar=side)
     for m in modes:
         print(f"{m.name:12s} {m.frequency_hz:8.3f} Hz  zeta {m.zeta:.4f}  shape "
