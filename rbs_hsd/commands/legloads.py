@@ -1,4 +1,4 @@
-"""``rbs-hsd legloads``: forces of the four leg cylinders over a joint trajectory."""
+"""``rbs-hsd legloads``: forces of the leg cylinders over a joint trajectory."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ DESCRIPTION = """\
 Leg cylinder forces from a joint trajectory: robot base wrench (Pinocchio RNEA,
 g = 9.81 m/s^2) -> moved to the centre of the leg-pivot plane (robot base offset and
 height from the platform file) -> plus the platform's own weight -> least-squares split
-over the four legs (equal stiffness reproduces the paper's Eqs. 41-43) -> along each
-cylinder axis (divided by cos of its inclination).
+over the legs (the machine's four: equal stiffness reproduces the paper's Eqs. 41-43; a
+platform file's [[leg]] items: any n >= 3) -> along each cylinder axis (divided by cos of
+its inclination).
 
 Assumption: the legs carry only vertical components, along their axes; horizontal forces
 and the yaw moment go to the anchoring (their moments about the leg plane are included).
@@ -18,8 +19,9 @@ and the yaw moment go to the anchoring (their moments about the leg plane are in
 Trajectory CSV: t [s], q1..qn [rad], optional dq1..dqn [rad/s], ddq1..ddqn [rad/s^2],
 optional payload_kg [kg]. Output CSV columns: t [s], W1..W4 [N] (static: platform and
 robot at rest in the initial pose with the initial payload), F1..F4 [N] (the rest),
-leg1..leg4 = W + F [N]; along each cylinder axis, compression positive; legs
-1 left front, 2 right front, 3 left rear, 4 right rear. A JSON sidecar records units,
+leg1..leg4 = W + F [N] (W1..Wn, F1..Fn, leg1..legn on a platform of n legs); along each
+cylinder axis, compression positive; legs 1 left front, 2 right front, 3 left rear,
+4 right rear (on n legs: the file's [[leg]] items in order). A JSON sidecar records units,
 robot, platform (every field) and every parameter. Long files are read, computed and
 written --chunk samples at a time; bad input anywhere: one-line error, exit 2, no output.
 """
