@@ -194,16 +194,12 @@ def static_leg_forces(*, platform: Platform, Q0, twist: float | None = None,
     S = split_matrix(leg_xy=platform.leg_xy, inclination=platform.inclination_array,
                      weights=platform.weights_array)
     W_ls = S @ (Q0 * np.array([-1.0, 1.0, 1.0]))
-    if n != 4:
-        bad = np.nonzero(~(W_ls > 0))[0]
-        if bad.size:
-            i = int(bad[0])
-            raise ParameterError(f"leg {i + 1} is not in compression at rest ({W_ls[i]:.6g} N "
-                                 "axial): the platform would lift off that leg")
-        return StaticState(forces=W_ls, twist=0.0, least_squares=W_ls, source="least-squares")
+    source, correction = "least-squares", 0.0
+    if n != 4:   # no twist to set: the least-squares split
+        return _compressed(StaticState(forces=W_ls, twist=0.0, least_squares=W_ls,
+                                       source=source))
     null = np.linalg.svd(J.T)[2][-1]  # J^T null = 0: the self-equilibrated leg forces
     null = null / (TWIST_PATTERN @ null)  # scaled to unit twist
-    source, correction = "least-squares", 0.0
     if static_loads is not None:
         given = np.asarray(static_loads, dtype=float).ravel()
         if given.shape != (4,) or not np.isfinite(given).all():
@@ -230,14 +226,20 @@ def static_leg_forces(*, platform: Platform, Q0, twist: float | None = None,
     W = W_ls + (twist - TWIST_PATTERN @ W_ls) * null
     if static_loads is not None:
         correction = float(np.max(np.abs(W - given)))
+    return _compressed(StaticState(forces=W, twist=float(TWIST_PATTERN @ W), least_squares=W_ls,
+                                   source=source, correction=correction))
+
+
+def _compressed(st: StaticState) -> StaticState:
+    """``st``, refused when a leg is not in compression at rest (naming the leg)."""
+    W = st.forces
     bad = np.nonzero(~(W > 0))[0]
     if bad.size:
         i = int(bad[0])
         raise ParameterError(
             f"leg {i + 1} is not in compression at rest ({W[i]:.6g} N axial; static loads "
             f"{np.round(W, 3).tolist()} N): the platform would lift off that leg")
-    return StaticState(forces=W, twist=float(TWIST_PATTERN @ W), least_squares=W_ls,
-                       source=source, correction=correction)
+    return st
 
 
 def platform_body(platform: Platform) -> RigidPlatform:

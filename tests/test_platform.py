@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
+import platform_refs as refs
 import pytest
 
 from hydraulics.energy import energy_balance
@@ -119,11 +120,6 @@ def test_four_identical_legs_under_a_centred_load_are_the_one_leg_model():
     assert np.abs(one.state("y")).max() > 1e-5  # the shock did move it
 
 
-def _quasi_static_stiffness(params):
-    K = params.oil.K
-    return K * params.A_A**2 / params.V_A(0.0) + K * params.A_B**2 / params.V_B(0.0)
-
-
 def test_modes_equal_the_spring_platform_eigenvalues(case):
     """Sealed legs (b = 0) are axial springs: frequencies = sqrt(eig(M^-1 J^T k J))."""
     params = HSDParams().replace(**{"actuator.b": 0.0})
@@ -133,17 +129,10 @@ def test_modes_equal_the_spring_platform_eigenvalues(case):
     modes = platform_modes(plant, x0, u=[0.0] * 4, Q0=case.Q_static,
                            lever=(PF.transverse_spacing / 2, PF.longitudinal_spacing / 2))
     # the test's own mass matrix and stiffness
-    Mm = np.zeros((3, 3))
-    for m in PF.masses:
-        c = np.array(m.com)
-        r = np.array([1.0, c[1], -c[0]])
-        Mm += m.mass * np.outer(r, r)
-        # vertical motion of the point (in r r^T), horizontal motion m z^2, own inertia
-        Mm[1:, 1:] += m.mass * c[2] ** 2 * np.eye(2) + np.array(m.inertia)[:2, :2]
-    k = _quasi_static_stiffness(params)
+    Mm = refs.mass_matrix(PF)
+    k = refs.sealed_stiffness(params)
     ca = np.cos(PF.inclination_array)
-    xy = PF.leg_xy
-    J = -ca[:, None] * np.column_stack([np.ones(4), xy[:, 1], -xy[:, 0]])
+    J = refs.leg_jacobian(PF)
     Kq = J.T @ (k * J)
     w2 = np.sort(np.linalg.eigvals(np.linalg.solve(Mm, Kq)).real)
     expected = np.sqrt(w2)

@@ -8,8 +8,8 @@ from importlib import resources
 
 import numpy as np
 import pandas as pd
+import platform_refs as refs
 import pytest
-import tomllib
 
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
@@ -18,6 +18,11 @@ from machine.platform import load_platform, platform_from_dict
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import ParameterError
 from rbs_hsd.cli import main
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
 
 #: The default machine's four corners plus one leg at the middle of each long side.
 PIVOTS = [(1.4, 1.1), (1.4, -1.1), (-1.4, 1.1), (-1.4, -1.1), (0.0, 1.1), (0.0, -1.1)]
@@ -73,7 +78,7 @@ def test_six_legs_at_rest_carry_the_weight_on_the_minimum_norm_split(six):
     scale = mp.mass * GRAVITY / np.linalg.eigvalsh(mp.generalized).max()
     assert np.abs(dx[3:6]).max() < 1e-9 * scale
     # the moments: sum of each leg's axial force times its lever
-    J = -ca[:, None] * np.column_stack([np.ones(6), six.leg_xy[:, 1], -six.leg_xy[:, 0]])
+    J = refs.leg_jacobian(six)
     np.testing.assert_allclose(-J.T @ st.forces, -Q0, rtol=0, atol=1e-9 * mp.mass * GRAVITY)
 
 
@@ -88,16 +93,10 @@ def test_six_sealed_legs_have_the_spring_platform_modes(six):
     x0 = plant.rest_state(W=st.forces, u=0.0)
     modes = platform_modes(plant, x0, u=[0.0] * 6, Q0=Q0,
                            lever=(six.transverse_spacing / 2, six.longitudinal_spacing / 2))
-    Mm = np.zeros((3, 3))
-    for m in six.masses:
-        c = np.array(m.com)
-        r = np.array([1.0, c[1], -c[0]])
-        Mm += m.mass * np.outer(r, r)
-        Mm[1:, 1:] += m.mass * c[2] ** 2 * np.eye(2) + np.array(m.inertia)[:2, :2]
-    K = params.oil.K
-    k = K * params.A_A**2 / params.V_A(0.0) + K * params.A_B**2 / params.V_B(0.0)
+    Mm = refs.mass_matrix(six)
+    k = refs.sealed_stiffness(params)
     ca = np.cos(six.inclination_array)
-    J = -ca[:, None] * np.column_stack([np.ones(6), six.leg_xy[:, 1], -six.leg_xy[:, 0]])
+    J = refs.leg_jacobian(six)
     expected = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(Mm, J.T @ (k * J))).real))
     got = np.sort([m.omega for m in modes])
     np.testing.assert_allclose(got, expected, rtol=1e-9)
@@ -153,7 +152,7 @@ def test_platform_commands_run_on_six_legs_and_bad_leg_files_are_refused(tmp_pat
     robot_mass = 450.0   # arm 435 kg + gripper 15 kg, no payload
     assert float(W @ ca) == pytest.approx((six.mass + robot_mass) * GRAVITY, rel=1e-9)
     # and they are the minimum-norm split of the generalised force they carry
-    J = -ca[:, None] * np.column_stack([np.ones(6), six.leg_xy[:, 1], -six.leg_xy[:, 0]])
+    J = refs.leg_jacobian(six)
     np.testing.assert_allclose(W, _hand_split(six, J.T @ W), rtol=1e-9)
     assert main(["simulate", "--loads", str(legs), "--leg", "6", "-o",
                  str(tmp_path / "s6.csv")]) == 0
