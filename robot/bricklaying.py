@@ -350,55 +350,170 @@ def bricklaying_cycle(
     ParameterError
         Bad plan, profile, fraction, rate or brick count.
     """
-    plan = WallPlan() if plan is None else plan
-    if not isinstance(plan, WallPlan):
-        raise ParameterError(f"plan must be a WallPlan, got {type(plan).__name__}")
-    if profile not in PROFILES:
-        raise ParameterError(f"unknown time profile {profile!r}; expected one of {PROFILES}")
+    plan = _checked_plan(plan, profile)
     parts = robot_parts(robot)
-    model = parts.model
     vel, acc, limits_source = _limits_of(robot, parts, accel_limits)
     steps = cycle_steps(plan, n_bricks=n_bricks)
-
-    q_prev = elbow_up_seed(steps[0].pose.translation) if q_start is None else np.asarray(q_start, float)
-    if q_prev.shape != (model.nq,):
-        raise ParameterError(f"q_start must have {model.nq} joint positions, got {q_prev.shape}")
-    q_prev = np.clip(q_prev, parts.lower, parts.upper)
-    # identical poses (feeder approach, pick, mortar) get one IK solution so every brick's
-    # cycle starts from the same configuration and no joint winds up across cycles
-    cache: dict[tuple, np.ndarray] = {}
-    waypoints = []
-    for st in steps:
-        key = tuple(np.round(st.pose.homogeneous, 12).ravel())
-        if key not in cache:
-            cache[key] = solve_ik(robot, target=st.pose, q_init=q_prev).q
-        q_prev = cache[key]
-        waypoints.append(q_prev)
-
+    q_first = _first_seed(parts, steps[0].pose, q_start)
+    waypoints = _waypoint_configurations(robot, steps, q_first)
     schedule = plan_schedule(
         waypoints=np.array(waypoints), v_max=vel, a_max=acc, profile=profile,
         speed_fraction=speed_fraction, dwell_s=[st.dwell for st in steps],
         labels=[st.label for st in steps], rate_hz=rate_hz,
     )
     motion = schedule.sample(rate_hz=rate_hz)
+    events, payload = _payload_events(steps, schedule.arrival_times, motion.t.size,
+                                      rate_hz=rate_hz, brick_mass=plan.brick_mass)
+    meta = _cycle_meta(robot, parts, plan, steps, waypoints, schedule, events,
+                       profile=profile, speed_fraction=speed_fraction, rate_hz=rate_hz,
+                       vel=vel, acc=acc, limits_source=limits_source)
+    traj = Trajectory(t=motion.t, q=motion.q, dq=motion.dq, ddq=motion.ddq, payload_kg=payload,
+                      joint_names=tuple(parts.model.names[1:]), meta=meta)
+    return _with_limit_usage(traj, parts, vel, acc, limits_source)
 
-    arrivals = schedule.arrival_times
+
+def _checked_plan(plan: WallPlan | None, profile: str) -> WallPlan:
+    """The wall plan (default ``WallPlan()``), checked along with the profile name."""
+    plan = WallPlan() if plan is None else plan
+    if not isinstance(plan, WallPlan):
+        raise ParameterError(f"plan must be a WallPlan, got {type(plan).__name__}")
+    if profile not in PROFILES:
+        raise ParameterError(f"unknown time profile {profile!r}; expected one of {PROFILES}")
+    return plan
+
+
+def _first_seed(parts, pose: pin.SE3, q_start) -> np.ndarray:
+    """IK seed of the first pose, rad: ``q_start`` or :func:`elbow_up_seed`, clipped to the limits.
+
+    Parameters
+    ----------
+    parts : robot.ik.RobotParts
+        The resolved robot (joint count and position limits).
+    pose : pinocchio.SE3
+        First tool pose of the cycle (sets axis 1 of the default seed).
+    q_start : array_like, shape (nq,), optional
+        The caller's seed, rad.
+
+    Returns
+    -------
+    ndarray, shape (nq,)
+    """
+    model = parts.model
+    q = elbow_up_seed(pose.translation) if q_start is None else np.asarray(q_start, float)
+    if q.shape != (model.nq,):
+        raise ParameterError(f"q_start must have {model.nq} joint positions, got {q.shape}")
+    return np.clip(q, parts.lower, parts.upper)
+
+
+def _waypoint_configurations(robot, steps: list[CycleStep], q_first: np.ndarray) -> list:
+    """Joint positions of every step, rad, each IK seeded with the previous solution.
+
+    Identical poses (feeder approach, pick, mortar station) are solved once and reuse
+    that solution (poses compared rounded to 1e-12), so every brick's cycle starts from
+    the same configuration and no joint winds up across cycles.
+
+    Parameters
+    ----------
+    robot : RobotModel or pinocchio.Model
+        The robot.
+    steps : list of CycleStep
+        The cycle's waypoints.
+    q_first : ndarray, shape (nq,)
+        Seed of the first solve, rad.
+
+    Returns
+    -------
+    list of ndarray, shape (nq,)
+    """
+    cache: dict[tuple, np.ndarray] = {}
+    waypoints = []
+    q_prev = q_first
+    for st in steps:
+        key = tuple(np.round(st.pose.homogeneous, 12).ravel())
+        if key not in cache:
+            cache[key] = solve_ik(robot, target=st.pose, q_init=q_prev).q
+        q_prev = cache[key]
+        waypoints.append(q_prev)
+    return waypoints
+
+
+def _payload_events(steps: list[CycleStep], arrivals, n_samples: int, *, rate_hz: float,
+                    brick_mass: float) -> tuple[list[dict], np.ndarray]:
+    """Grasp and release events and the payload mass they step, per sample.
+
+    Each event sits on the sample at (or just before) the middle of its step's dwell, so
+    the arm is at rest on either side; the payload is the brick mass from a grasp to the
+    next release, else 0.
+
+    Parameters
+    ----------
+    steps : list of CycleStep
+        The cycle's waypoints (their ``event`` and ``dwell``, s).
+    arrivals : sequence of float
+        Arrival time at each step, s (on samples).
+    n_samples : int
+        Number of samples of the trajectory.
+    rate_hz : float
+        Sampling rate, Hz.
+    brick_mass : float
+        Brick mass, kg.
+
+    Returns
+    -------
+    events : list of dict
+        ``t_s`` (s), ``sample``, ``kind``, ``brick``, ``label`` of each event.
+    payload : ndarray, shape (n_samples,)
+        Payload mass at the tool frame, kg.
+    """
     events = []
-    payload = np.zeros(motion.t.size)
+    payload = np.zeros(n_samples)
     rate = float(rate_hz)
     for k, st in enumerate(steps):
         if not st.event:
             continue
-        # the middle of the dwell, on a sample, with the arm at rest either side
         i_ev = int(round(arrivals[k] * rate)) + int(math.floor(0.5 * st.dwell * rate + 1e-9))
         events.append({"t_s": i_ev / rate, "sample": i_ev, "kind": st.event,
                        "brick": st.brick, "label": st.label})
-        payload[i_ev:] = plan.brick_mass if st.event == "grasp" else 0.0
+        payload[i_ev:] = brick_mass if st.event == "grasp" else 0.0
+    return events, payload
 
-    joint_names = tuple(model.names[1:])
-    meta = {
+
+def _cycle_meta(robot, parts, plan: WallPlan, steps: list[CycleStep], waypoints, schedule,
+                events: list[dict], *, profile: str, speed_fraction: float, rate_hz: float,
+                vel: np.ndarray, acc: np.ndarray, limits_source: str) -> dict:
+    """Metadata of a bricklaying trajectory (for its sidecar), without the limit usage.
+
+    Parameters
+    ----------
+    robot : RobotModel or pinocchio.Model
+        The robot (its name).
+    parts : robot.ik.RobotParts
+        The resolved robot (model and tool frame).
+    plan : WallPlan
+        The wall and cell.
+    steps : list of CycleStep
+        The cycle's waypoints.
+    waypoints : list of ndarray
+        Joint positions of each step, rad.
+    schedule : robot.timing.JointSchedule
+        The timed cycle (arrival times, s, and duration, s).
+    events : list of dict
+        Grasp and release events (two per brick).
+    profile, speed_fraction, rate_hz
+        As given to :func:`bricklaying_cycle` (rate in Hz).
+    vel, acc : ndarray, shape (nq,)
+        Speed (rad/s) and acceleration (rad/s^2) limits at 100 % speed.
+    limits_source : str
+        Where the limits came from.
+
+    Returns
+    -------
+    dict
+    """
+    arrivals = schedule.arrival_times
+    return {
         "generator": "bricklaying_cycle",
-        "robot": getattr(robot, "name", model.name),
+        "robot": getattr(robot, "name", parts.model.name),
         "tool_frame": parts.frame_name,
         "plan": asdict(plan),
         "n_bricks": len(events) // 2,
@@ -416,11 +531,37 @@ def bricklaying_cycle(
                       for k, st in enumerate(steps)],
         "events": events,
     }
-    traj = Trajectory(t=motion.t, q=motion.q, dq=motion.dq, ddq=motion.ddq, payload_kg=payload,
-                      joint_names=joint_names, meta=meta)
+
+
+def _with_limit_usage(traj: Trajectory, parts, vel: np.ndarray, acc: np.ndarray,
+                      limits_source: str) -> Trajectory:
+    """Check ``traj`` against the joint limits and record their peak usage in its meta.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The sampled cycle.
+    parts : robot.ik.RobotParts
+        The resolved robot (position limits, rad).
+    vel, acc : ndarray, shape (nq,)
+        Speed (rad/s) and acceleration (rad/s^2) limits at 100 % speed.
+    limits_source : str
+        Where the limits came from.
+
+    Returns
+    -------
+    Trajectory
+        ``traj`` with ``meta["limit_usage"]``: position, speed, acceleration per joint
+        (1.0 = at the limit).
+
+    Raises
+    ------
+    LimitError
+        A joint limit is broken.
+    """
     limits = JointLimits(lower=parts.lower, upper=parts.upper, velocity=vel, acceleration=acc,
-                         joint_names=joint_names, source=limits_source)
+                         joint_names=traj.joint_names, source=limits_source)
     usage = check_limits(traj, limits)
     usage_meta = {"position": usage.position.tolist(), "speed": usage.speed.tolist(),
                   "acceleration": usage.acceleration.tolist()}
-    return replace(traj, meta={**meta, "limit_usage": usage_meta})
+    return replace(traj, meta={**traj.meta, "limit_usage": usage_meta})

@@ -167,9 +167,92 @@ def _describe(target: pin.SE3) -> str:
             f"rpy {np.round(rpy, 4).tolist()} rad")
 
 
-def _dls(parts: RobotParts, data: pin.Data, target: pin.SE3, q0: np.ndarray, *, damping: float,
-         max_iter: int, pos_tol: float, rot_tol: float, max_step: float):
+@dataclass(frozen=True)
+class _IKTuning:
+    """Numeric tuning of :func:`solve_ik`, checked once and shared by every start.
+
+    Attributes
+    ----------
+    position_tol : float
+        Convergence tolerance on the position error, m.
+    orientation_tol : float
+        Convergence tolerance on the orientation error, rad.
+    damping : float
+        Damping lambda of the least-squares step (m or rad, as the twist).
+    max_iter : int
+        Iterations per start.
+    max_step : float
+        Largest joint step per iteration, rad.
+    n_restarts : int
+        Restarts from scattered seeds after a failed first start.
+    seed : int
+        Seed of the restart generator.
+    """
+
+    position_tol: float = 1e-9
+    orientation_tol: float = 1e-9
+    damping: float = 1e-3
+    max_iter: int = 200
+    max_step: float = 0.5
+    n_restarts: int = 20
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("position_tol", "orientation_tol", "damping", "max_step"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val > 0.0):
+                raise ParameterError(f"{name} must be finite and > 0, got {val}")
+
+
+def _checked_q_init(parts: RobotParts, q_init) -> np.ndarray:
+    """``q_init`` as a flat float array, rad, after checking its size and limits.
+
+    A start outside the position limits is refused (1e-9 rad slack) rather than clamped,
+    so the caller learns that its preferred branch is not reachable as given.
+
+    Parameters
+    ----------
+    parts : RobotParts
+        The resolved robot (joint count and limits).
+    q_init : array_like, shape (nq,)
+        Initial joint positions, rad.
+
+    Returns
+    -------
+    ndarray, shape (nq,)
+    """
+    model = parts.model
+    q0 = np.asarray(q_init, dtype=float).ravel()
+    if q0.shape != (model.nq,) or not np.all(np.isfinite(q0)):
+        raise ParameterError(f"q_init must be {model.nq} finite joint positions (rad), got {q0.tolist()}")
+    outside = np.flatnonzero((q0 < parts.lower - 1e-9) | (q0 > parts.upper + 1e-9))
+    if outside.size:
+        j = int(outside[0])
+        raise ParameterError(
+            f"q_init[{j}] = {q0[j]:.6g} rad is outside the limits "
+            f"[{parts.lower[j]:.6g}, {parts.upper[j]:.6g}] rad of joint {model.names[j + 1]!r}"
+        )
+    return q0
+
+
+def _dls(parts: RobotParts, data: pin.Data, target: pin.SE3, q0: np.ndarray, tuning: _IKTuning):
+    """One damped-least-squares solve from ``q0``, joints clamped to their limits.
+
+    Returns
+    -------
+    q : ndarray, shape (nq,)
+        The converged joint positions, rad, else the best iterate (smallest sum of the
+        position error, m, and orientation error, rad).
+    converged : bool
+        Both errors within their tolerances.
+    iterations : int
+        Iterations used.
+    position_error, orientation_error : float
+        Errors of the returned q, m and rad.
+    """
     model, fid = parts.model, parts.frame_id
+    damping, max_iter, max_step = tuning.damping, int(tuning.max_iter), tuning.max_step
+    pos_tol, rot_tol = tuning.position_tol, tuning.orientation_tol
     q = q0.copy()
     best = None
     for it in range(1, max_iter + 1):
@@ -261,37 +344,56 @@ def solve_ik(
     """
     parts = robot_parts(robot, tool_frame=tool_frame)
     tgt = as_se3(target, position=position, rotation=rotation)
-    model = parts.model
-    q0 = np.asarray(q_init, dtype=float).ravel()
-    if q0.shape != (model.nq,) or not np.all(np.isfinite(q0)):
-        raise ParameterError(f"q_init must be {model.nq} finite joint positions (rad), got {q0.tolist()}")
-    outside = np.flatnonzero((q0 < parts.lower - 1e-9) | (q0 > parts.upper + 1e-9))
-    if outside.size:
-        j = int(outside[0])
-        raise ParameterError(
-            f"q_init[{j}] = {q0[j]:.6g} rad is outside the limits "
-            f"[{parts.lower[j]:.6g}, {parts.upper[j]:.6g}] rad of joint {model.names[j + 1]!r}"
-        )
-    for name, val in (("position_tol", position_tol), ("orientation_tol", orientation_tol),
-                      ("damping", damping), ("max_step", max_step)):
-        if not (np.isfinite(val) and val > 0.0):
-            raise ParameterError(f"{name} must be finite and > 0, got {val}")
-    data = model.createData()
-    kw = dict(damping=damping, max_iter=int(max_iter), pos_tol=position_tol,
-              rot_tol=orientation_tol, max_step=max_step)
-    q, ok, iters, pos, rot = _dls(parts, data, tgt, q0, **kw)
+    q0 = _checked_q_init(parts, q_init)
+    tuning = _IKTuning(position_tol=position_tol, orientation_tol=orientation_tol,
+                       damping=damping, max_iter=max_iter, max_step=max_step,
+                       n_restarts=n_restarts, seed=seed)
+    result = _solve_with_restarts(parts, tgt, q0, tuning)
+    if raise_on_failure and not result.converged:
+        raise IKError(_unreached_message(parts, tgt, result, tuning))
+    return result
+
+
+def _solve_with_restarts(parts: RobotParts, target: pin.SE3, q0: np.ndarray,
+                         tuning: _IKTuning) -> IKResult:
+    """Solve from ``q0``, then if that stalls from seeds scattered ever wider around it.
+
+    The restart spread grows linearly to a quarter of each joint's range (capped at
+    2 pi rad); the search stops after three converged restarts, and of those the one
+    with the smallest largest joint excursion from ``q0`` wins, which keeps chained
+    solves on the branch of the first one.
+
+    Parameters
+    ----------
+    parts : RobotParts
+        The resolved robot.
+    target : pinocchio.SE3
+        Target pose of the tool frame in the base frame.
+    q0 : ndarray, shape (nq,)
+        Checked initial joint positions, rad.
+    tuning : _IKTuning
+        Tolerances, step control, restart count and seed.
+
+    Returns
+    -------
+    IKResult
+        Converged, or the smallest residual found (``restarts`` = ``n_restarts``).
+    """
+    data = parts.model.createData()
+    q, ok, iters, pos, rot = _dls(parts, data, target, q0, tuning)
     if ok:
         return IKResult(q=q, converged=True, iterations=iters, position_error=pos,
                         orientation_error=rot, restarts=0)
-    rng = np.random.default_rng(seed)
+    n_restarts = int(tuning.n_restarts)
+    rng = np.random.default_rng(tuning.seed)
     span = np.minimum(parts.upper - parts.lower, 2.0 * np.pi)
     best = (q, pos, rot)
     solutions = []
     total = iters
-    for k in range(1, int(n_restarts) + 1):
-        spread = 0.25 * span * k / max(int(n_restarts), 1)
+    for k in range(1, n_restarts + 1):
+        spread = 0.25 * span * k / max(n_restarts, 1)
         start = np.clip(q0 + rng.normal(scale=spread), parts.lower, parts.upper)
-        q, ok, iters, pos, rot = _dls(parts, data, tgt, start, **kw)
+        q, ok, iters, pos, rot = _dls(parts, data, target, start, tuning)
         total += iters
         if ok:
             solutions.append((q, pos, rot, k))
@@ -304,15 +406,35 @@ def solve_ik(
         return IKResult(q=q, converged=True, iterations=total, position_error=pos,
                         orientation_error=rot, restarts=k)
     q, pos, rot = best
-    if raise_on_failure:
-        raise IKError(
-            f"IK for frame {parts.frame_name!r} of {model.name!r} did not reach the target "
-            f"({_describe(tgt)}) within the joint limits after {int(n_restarts)} restarts: "
-            f"smallest residual {pos:.3g} m, {rot:.3g} rad (tolerances {position_tol:.1g} m, "
-            f"{orientation_tol:.1g} rad)"
-        )
     return IKResult(q=q, converged=False, iterations=total, position_error=pos,
-                    orientation_error=rot, restarts=int(n_restarts))
+                    orientation_error=rot, restarts=n_restarts)
+
+
+def _unreached_message(parts: RobotParts, target: pin.SE3, result: IKResult,
+                       tuning: _IKTuning) -> str:
+    """Text of the :class:`IKError` for a target no start reached.
+
+    Parameters
+    ----------
+    parts : RobotParts
+        The resolved robot (frame and model names).
+    target : pinocchio.SE3
+        The target pose.
+    result : IKResult
+        The best non-converged result (its residuals, m and rad, are quoted).
+    tuning : _IKTuning
+        Restart count and tolerances, quoted.
+
+    Returns
+    -------
+    str
+    """
+    return (
+        f"IK for frame {parts.frame_name!r} of {parts.model.name!r} did not reach the target "
+        f"({_describe(target)}) within the joint limits after {int(tuning.n_restarts)} restarts: "
+        f"smallest residual {result.position_error:.3g} m, {result.orientation_error:.3g} rad "
+        f"(tolerances {tuning.position_tol:.1g} m, {tuning.orientation_tol:.1g} rad)"
+    )
 
 
 def tool_pose(robot, q, *, tool_frame: str | None = None) -> pin.SE3:

@@ -73,6 +73,14 @@ def _check_fraction(name: str, value: float) -> float:
     return value
 
 
+def _check_rate(rate_hz: float) -> float:
+    """Sampling rate as a float, Hz, checked finite and > 0."""
+    rate_hz = float(rate_hz)
+    if not (np.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ParameterError(f"rate_hz must be finite and > 0, got {rate_hz}")
+    return rate_hz
+
+
 @dataclass(frozen=True)
 class SegmentTiming:
     """Least duration of one synchronised point-to-point move.
@@ -266,9 +274,7 @@ class JointSchedule:
         rate_hz : float
             Sampling rate, Hz (default 1000).
         """
-        rate_hz = float(rate_hz)
-        if not (np.isfinite(rate_hz) and rate_hz > 0.0):
-            raise ParameterError(f"rate_hz must be finite and > 0, got {rate_hz}")
+        rate_hz = _check_rate(rate_hz)
         n_samples = int(math.floor(self.duration * rate_hz + 1e-6)) + 1
         t = np.arange(n_samples) / rate_hz
         return self.evaluate(np.minimum(t, self.duration))
@@ -365,68 +371,108 @@ def plan_schedule(
         Moves of zero length are skipped (only their dwell is kept).
     """
     profile = _canonical_profile(profile)
+    wp = _checked_waypoints(waypoints)
+    k_pts, n = wp.shape
+    f = _check_fraction("speed_fraction", speed_fraction)
+    v = _positive_vector("v_max", v_max, n) * f
+    a = _positive_vector("a_max", a_max, n) * f * f
+    dwell = _checked_dwells(dwell_s, k_pts)
+    names = [f"wp{i}" for i in range(k_pts)] if labels is None else [str(x) for x in labels]
+    if len(names) != k_pts:
+        raise ParameterError(f"labels must name the {k_pts} waypoints, got {len(names)}")
+    chain = _SegmentChain(rate_hz=_check_rate(rate_hz), quantize=quantize)
+    arrivals = [0.0]
+    chain.add_dwell(wp[0], float(dwell[0]), names[0])
+    for i in range(1, k_pts):
+        timing = segment_timing(q_start=wp[i - 1], q_end=wp[i], v_max=v, a_max=a, profile=profile)
+        if timing.duration > 0.0:
+            chain.add_move(wp[i - 1], wp[i], timing, profile, f"{names[i - 1]} -> {names[i]}")
+        arrivals.append(chain.t)
+        chain.add_dwell(wp[i], float(dwell[i]), names[i])
+    if not chain.segments:
+        raise ParameterError("the waypoints are all equal and no dwell is given: nothing to time")
+    return JointSchedule(segments=tuple(chain.segments), arrival_times=tuple(arrivals))
+
+
+def _checked_waypoints(waypoints) -> np.ndarray:
+    """Waypoints as a float array shaped (K >= 2, n), rad, checked finite."""
     wp = np.asarray(waypoints, dtype=float)
     if wp.ndim != 2 or wp.shape[0] < 2:
         raise ParameterError(f"waypoints must be shaped (K >= 2, n_joints), got {wp.shape}")
     if not np.all(np.isfinite(wp)):
         raise ParameterError("waypoints must be finite (NaN or inf found)")
-    k_pts, n = wp.shape
-    f = _check_fraction("speed_fraction", speed_fraction)
-    v = _positive_vector("v_max", v_max, n) * f
-    a = _positive_vector("a_max", a_max, n) * f * f
+    return wp
+
+
+def _checked_dwells(dwell_s, k_pts: int) -> np.ndarray:
+    """Dwell time of each of the ``k_pts`` waypoints, s, checked finite and >= 0 (None: 0)."""
     dwell = np.zeros(k_pts) if dwell_s is None else np.asarray(dwell_s, dtype=float).ravel()
     if dwell.shape != (k_pts,) or not np.all(np.isfinite(dwell)) or np.any(dwell < 0.0):
         raise ParameterError(f"dwell_s must be {k_pts} finite values >= 0 s, got {dwell.tolist()}")
-    names = [f"wp{i}" for i in range(k_pts)] if labels is None else [str(x) for x in labels]
-    if len(names) != k_pts:
-        raise ParameterError(f"labels must name the {k_pts} waypoints, got {len(names)}")
-    rate_hz = float(rate_hz)
-    if not (np.isfinite(rate_hz) and rate_hz > 0.0):
-        raise ParameterError(f"rate_hz must be finite and > 0, got {rate_hz}")
-    dt = 1.0 / rate_hz
+    return dwell
 
-    def _round_up(duration: float) -> float:
-        if not quantize:
+
+class _SegmentChain:
+    """Segments of :func:`plan_schedule` laid end to end on a clock starting at 0 s.
+
+    With ``quantize`` every duration is rounded up to whole sample periods and the clock
+    is advanced in whole samples (``t = ticks / rate_hz``), so segment boundaries coincide
+    exactly with the sample times i / rate_hz instead of drifting by summed rounding.
+
+    Parameters
+    ----------
+    rate_hz : float
+        Sampling rate, Hz (checked > 0).
+    quantize : bool
+        Round durations up to whole sample periods.
+
+    Attributes
+    ----------
+    segments : list of Segment
+        The chain so far, in time order.
+    t : float
+        End of the chain, s (start of the next segment).
+    """
+
+    def __init__(self, *, rate_hz: float, quantize: bool) -> None:
+        self.rate_hz = rate_hz
+        self.dt = 1.0 / rate_hz
+        self.quantize = quantize
+        self.segments: list[Segment] = []
+        self.t = 0.0
+        self.ticks = 0
+
+    def round_up(self, duration: float) -> float:
+        """``duration``, s, rounded up to whole sample periods when quantizing."""
+        if not self.quantize:
             return duration
         # the tolerance keeps an exact multiple from being bumped up by rounding noise
-        return math.ceil(duration / dt - 1e-9) * dt
+        return math.ceil(duration / self.dt - 1e-9) * self.dt
 
-    segments: list[Segment] = []
-    t = 0.0
-    # with quantized durations the clock is advanced in whole samples, so that segment
-    # boundaries coincide exactly with the sample times i / rate_hz
-    ticks = 0
-
-    def _advance(T: float) -> None:
-        nonlocal t, ticks
-        if quantize:
-            ticks += int(round(T * rate_hz))
-            t = ticks / rate_hz
+    def _append(self, segment: Segment) -> None:
+        """Add ``segment`` (starting at :attr:`t`) and move the clock to its end."""
+        self.segments.append(segment)
+        if self.quantize:
+            self.ticks += int(round(segment.duration * self.rate_hz))
+            self.t = self.ticks / self.rate_hz
         else:
-            t += T
+            self.t += segment.duration
 
-    def _dwell(i: int) -> None:
-        T = _round_up(float(dwell[i]))
+    def add_dwell(self, q: np.ndarray, duration: float, name: str) -> None:
+        """Hold ``q`` (rad) for ``duration`` (s, rounded up); nothing for a zero dwell."""
+        T = self.round_up(duration)
         if T > 0.0:
-            segments.append(Segment(t_start=t, duration=T, q_start=wp[i].copy(),
-                                    q_end=wp[i].copy(), profile="dwell",
-                                    label=f"dwell at {names[i]}"))
-            _advance(T)
+            self._append(Segment(t_start=self.t, duration=T, q_start=q.copy(), q_end=q.copy(),
+                                 profile="dwell", label=f"dwell at {name}"))
 
-    arrivals = [0.0]
-    _dwell(0)
-    for i in range(1, k_pts):
-        timing = segment_timing(q_start=wp[i - 1], q_end=wp[i], v_max=v, a_max=a, profile=profile)
-        if timing.duration > 0.0:
-            T = _round_up(timing.duration)
-            # stretching T keeps the trapezoid's shape (t_acc / T) so v and a only fall
-            ta = timing.accel_time * T / timing.duration if profile == "trapezoidal" else 0.0
-            segments.append(Segment(t_start=t, duration=T, q_start=wp[i - 1].copy(),
-                                    q_end=wp[i].copy(), profile=profile, accel_time=ta,
-                                    label=f"{names[i - 1]} -> {names[i]}"))
-            _advance(T)
-        arrivals.append(t)
-        _dwell(i)
-    if not segments:
-        raise ParameterError("the waypoints are all equal and no dwell is given: nothing to time")
-    return JointSchedule(segments=tuple(segments), arrival_times=tuple(arrivals))
+    def add_move(self, q_a: np.ndarray, q_b: np.ndarray, timing: SegmentTiming, profile: str,
+                 label: str) -> None:
+        """Move from ``q_a`` to ``q_b`` (rad) in the least duration ``timing``, rounded up.
+
+        Stretching the duration keeps the trapezoid's shape (t_acc / T), so speeds and
+        accelerations only fall.
+        """
+        T = self.round_up(timing.duration)
+        ta = timing.accel_time * T / timing.duration if profile == "trapezoidal" else 0.0
+        self._append(Segment(t_start=self.t, duration=T, q_start=q_a.copy(), q_end=q_b.copy(),
+                             profile=profile, accel_time=ta, label=label))

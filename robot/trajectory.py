@@ -128,6 +128,36 @@ def trajectory_from_dataframe(
         samples for the spline.
     """
     cols = list(df.columns)
+    groups = _joint_column_groups(cols, source)
+    n = _joint_count(groups["q"], source, n_joints)
+    for prefix in ("dq", "ddq"):
+        _check_derivative_columns(prefix, groups[prefix], n, source)
+    t = _time_column(df, source)
+    q, dq, ddq = _joint_blocks(df, groups, n, source)
+    meta = {"source": source}
+    if dq is None or ddq is None:
+        dq, ddq = _spline_derivatives(t, q, dq, ddq, source)
+        meta["derivatives"] = DERIVATIVE_METHOD
+    payload = _payload_column(df, source) if "payload_kg" in cols else None
+    return Trajectory(t=t, q=q, dq=dq, ddq=ddq, payload_kg=payload,
+                      joint_names=tuple(joint_names), meta=meta)
+
+
+def _joint_column_groups(cols: list, source: str) -> dict[str, list[int]]:
+    """Joint numbers of the q, dq and ddq columns, after checking for t, q and strays.
+
+    Parameters
+    ----------
+    cols : list
+        Column names of the table, in order.
+    source : str
+        Names the file in error messages.
+
+    Returns
+    -------
+    dict of str to list of int
+        ``{"q": [...], "dq": [...], "ddq": [...]}``, joint numbers in column order.
+    """
     groups: dict[str, list[int]] = {"q": [], "dq": [], "ddq": []}
     unknown = []
     for c in cols:
@@ -145,10 +175,29 @@ def trajectory_from_dataframe(
             f"{source}: unknown column(s) {', '.join(map(str, unknown))} (allowed: t, "
             "q1..qn, dq1..dqn, ddq1..ddqn, payload_kg)"
         )
-    n = max(groups["q"])
-    if sorted(groups["q"]) != list(range(1, n + 1)):
-        missing = sorted(set(range(1, n + 1)) - set(groups["q"]))
-        extra = sorted(i for i in set(groups["q"]) if i < 1)
+    return groups
+
+
+def _joint_count(numbers: list[int], source: str, n_joints: int | None) -> int:
+    """Joint count n of the table: the q columns must be exactly q1..qn.
+
+    Parameters
+    ----------
+    numbers : list of int
+        Joint numbers of the q columns (not empty).
+    source : str
+        Names the file in error messages.
+    n_joints : int, optional
+        Expected joint count (the robot's); a different n is an error.
+
+    Returns
+    -------
+    int
+    """
+    n = max(numbers)
+    if sorted(numbers) != list(range(1, n + 1)):
+        missing = sorted(set(range(1, n + 1)) - set(numbers))
+        extra = sorted(i for i in set(numbers) if i < 1)
         parts = ([f"missing column(s) {', '.join(f'q{i}' for i in missing)}"] if missing else []) \
             + ([f"column(s) {', '.join(f'q{i}' for i in extra)} not allowed"] if extra else [])
         raise InputFileError(f"{source}: joint columns are numbered from 1 (q1..q{n}): "
@@ -158,16 +207,48 @@ def trajectory_from_dataframe(
             f"{source}: wrong joint count: the file has {n} joint columns (q1..q{n}), the "
             f"robot has {n_joints}"
         )
-    for prefix in ("dq", "ddq"):
-        got = sorted(groups[prefix])
-        if got and got != list(range(1, n + 1)):
-            missing = sorted(set(range(1, n + 1)) - set(got))
-            extra = sorted(set(got) - set(range(1, n + 1)))
-            raise InputFileError(
-                f"{source}: {prefix} columns must be all of {prefix}1..{prefix}{n} or none"
-                + (f"; missing {', '.join(f'{prefix}{i}' for i in missing)}" if missing else "")
-                + (f"; extra {', '.join(f'{prefix}{i}' for i in extra)}" if extra else "")
-            )
+    return n
+
+
+def _check_derivative_columns(prefix: str, numbers: list[int], n: int, source: str) -> None:
+    """Check that a derivative block (dq or ddq) is complete, 1..n, or absent.
+
+    Parameters
+    ----------
+    prefix : {"dq", "ddq"}
+        Column prefix.
+    numbers : list of int
+        Joint numbers of the columns with that prefix.
+    n : int
+        Joint count.
+    source : str
+        Names the file in error messages.
+    """
+    got = sorted(numbers)
+    if got and got != list(range(1, n + 1)):
+        missing = sorted(set(range(1, n + 1)) - set(got))
+        extra = sorted(set(got) - set(range(1, n + 1)))
+        raise InputFileError(
+            f"{source}: {prefix} columns must be all of {prefix}1..{prefix}{n} or none"
+            + (f"; missing {', '.join(f'{prefix}{i}' for i in missing)}" if missing else "")
+            + (f"; extra {', '.join(f'{prefix}{i}' for i in extra)}" if extra else "")
+        )
+
+
+def _time_column(df: pd.DataFrame, source: str) -> np.ndarray:
+    """The time column t, s, checked to be strictly increasing.
+
+    Parameters
+    ----------
+    df : DataFrame
+        The table (has a column t).
+    source : str
+        Names the file in error messages (which quote the 1-based file row, header = 1).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
     t = df["t"].to_numpy(dtype=float)
     if t.size > 1 and (np.diff(t) <= 0).any():
         i = int(np.argmax(np.diff(t) <= 0))
@@ -175,44 +256,95 @@ def trajectory_from_dataframe(
             f"{source}: time column 't' is not strictly increasing (row {i + 2}: "
             f"{float(t[i + 1])!r} after {float(t[i])!r})"
         )
+    return t
 
-    def block(prefix: str) -> np.ndarray | None:
-        if not groups[prefix]:
-            return None
-        return df[[f"{prefix}{j}" for j in range(1, n + 1)]].to_numpy(dtype=float)
 
-    q, dq, ddq = block("q"), block("dq"), block("ddq")
-    for name, arr in (("q", q), ("dq", dq), ("ddq", ddq)):
+def _joint_blocks(df: pd.DataFrame, groups: dict[str, list[int]], n: int,
+                  source: str) -> tuple[np.ndarray | None, ...]:
+    """The q, dq and ddq columns as (N, n) arrays, checked finite; None for an absent block.
+
+    Parameters
+    ----------
+    df : DataFrame
+        The table.
+    groups : dict of str to list of int
+        Joint numbers per prefix (from :func:`_joint_column_groups`; empty: absent).
+    n : int
+        Joint count.
+    source : str
+        Names the file in error messages.
+
+    Returns
+    -------
+    q, dq, ddq : ndarray, shape (N, n), or None
+        rad, rad/s, rad/s^2.
+    """
+    blocks = {prefix: df[[f"{prefix}{j}" for j in range(1, n + 1)]].to_numpy(dtype=float)
+              if groups[prefix] else None for prefix in ("q", "dq", "ddq")}
+    for name, arr in blocks.items():
         if arr is not None and not np.isfinite(arr).all():
             raise InputFileError(f"{source}: NaN or infinite value in the {name} columns")
-    meta = {"source": source}
-    if dq is None or ddq is None:
-        if t.size < 4:
-            raise InputFileError(
-                f"{source}: {t.size} samples; at least 4 are needed to compute missing "
-                "derivatives with a cubic spline"
-            )
-        # imported here: SciPy's interpolate is half a second of every command's start
-        from scipy.interpolate import CubicSpline
+    return blocks["q"], blocks["dq"], blocks["ddq"]
 
-        spline = CubicSpline(t, q, bc_type="not-a-knot", axis=0)
-        if dq is None:
-            dq = spline(t, 1)
-            ddq = spline(t, 2) if ddq is None else ddq
-        else:
-            ddq = CubicSpline(t, dq, bc_type="not-a-knot", axis=0)(t, 1)
-        meta["derivatives"] = DERIVATIVE_METHOD
-    payload = None
-    if "payload_kg" in cols:
-        payload = df["payload_kg"].to_numpy(dtype=float)
-        if not np.isfinite(payload).all() or (payload < 0).any():
-            i = int(np.argmax(~np.isfinite(payload) | (payload < 0)))
-            raise InputFileError(
-                f"{source}: payload_kg must be finite and >= 0 kg (row {i + 1}: {payload[i]!r})"
-            )
-    return Trajectory(t=t, q=q, dq=dq, ddq=ddq, payload_kg=payload,
-                      joint_names=tuple(joint_names), meta=meta)
 
+def _spline_derivatives(t: np.ndarray, q: np.ndarray, dq: np.ndarray | None,
+                        ddq: np.ndarray | None, source: str) -> tuple[np.ndarray, np.ndarray]:
+    """Fill in the missing dq and/or ddq by not-a-knot cubic splines (see DERIVATIVE_METHOD).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Time, s, N >= 4.
+    q : ndarray, shape (N, n)
+        Joint positions, rad.
+    dq, ddq : ndarray, shape (N, n), or None
+        Given velocities (rad/s) and accelerations (rad/s^2); None where missing.
+    source : str
+        Names the file in error messages.
+
+    Returns
+    -------
+    dq, ddq : ndarray, shape (N, n)
+        rad/s, rad/s^2; a given block is returned unchanged.
+    """
+    if t.size < 4:
+        raise InputFileError(
+            f"{source}: {t.size} samples; at least 4 are needed to compute missing "
+            "derivatives with a cubic spline"
+        )
+    # imported here: SciPy's interpolate is half a second of every command's start
+    from scipy.interpolate import CubicSpline
+
+    spline = CubicSpline(t, q, bc_type="not-a-knot", axis=0)
+    if dq is None:
+        dq = spline(t, 1)
+        ddq = spline(t, 2) if ddq is None else ddq
+    else:
+        ddq = CubicSpline(t, dq, bc_type="not-a-knot", axis=0)(t, 1)
+    return dq, ddq
+
+
+def _payload_column(df: pd.DataFrame, source: str) -> np.ndarray:
+    """The payload_kg column, kg, checked finite and >= 0.
+
+    Parameters
+    ----------
+    df : DataFrame
+        The table (has a column payload_kg).
+    source : str
+        Names the file in error messages (which quote the 1-based data row).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    payload = df["payload_kg"].to_numpy(dtype=float)
+    if not np.isfinite(payload).all() or (payload < 0).any():
+        i = int(np.argmax(~np.isfinite(payload) | (payload < 0)))
+        raise InputFileError(
+            f"{source}: payload_kg must be finite and >= 0 kg (row {i + 1}: {payload[i]!r})"
+        )
+    return payload
 
 @dataclass(frozen=True)
 class LimitUsage:
