@@ -3,7 +3,8 @@
 Runs the same set of commands (the demo, ``lqg compare`` in a fast setting, ``simulate``
 on the default pulse, ``platform simulate`` on the e-stop with the rod side locked and to
 tank, ``level`` on an uneven ground, ``leg move`` to a stroke with the rod side locked and
-to tank) and either records their tables into a folder or compares them
+to tank, ``level --then-cycle``, ``leg move`` at a retracting command with the
+damping valve open) and either records their tables into a folder or compares them
 with a recorded folder:
 
     python benchmarks/before_after.py record DIR     # on the old code
@@ -54,13 +55,25 @@ RUNS = {
     "leg_move": ["leg", "move", "--target-stroke", "0.3", "-o", "{out}/leg_move.csv"],
     "leg_move_tank": ["leg", "move", "--target-stroke", "0.3", "--rod-side", "tank", "-o",
                       "{out}/leg_move_tank.csv"],
+    "level_cycle": ["level", "--ground", "0", "0.03", "-0.02", "0", "--then-cycle", "-o",
+                    "{out}/level_cycle.csv"],
+    "leg_move_command": ["leg", "move", "--command", "-1.5", "--start-stroke", "0.6",
+                         "--damper-while-moving", "open", "--t-end", "3", "-o",
+                         "{out}/leg_move_command.csv"],
 }
 TABLES = ["demo/summary.csv", "demo/compare.csv", "demo/sim_none.csv", "demo/sim_passive.csv",
           "demo/sim_lqg.csv", "sim.csv", "sim_u2.csv", "lqg_sim.csv", "compare.csv",
           "platform_estop.csv", "platform_estop_tank.csv", "level.csv", "leg_move.csv",
-          "leg_move_tank.csv"]
+          "leg_move_tank.csv", "level_cycle.csv", "leg_move_command.csv"]
 ELEMENTWISE = {"summary.csv", "compare.csv"}
-SIDECARS = ["sim.csv.json", "sim_u2.csv.json", "lqg_sim.csv.json"]
+SIDECARS = ["sim.csv.json", "sim_u2.csv.json", "lqg_sim.csv.json", "level.csv.json",
+            "level_cycle.csv.json", "leg_move.csv.json", "leg_move_tank.csv.json",
+            "leg_move_command.csv.json"]
+#: Top-level sidecar keys of the runs that keep their scalars there (leveling, leg move).
+TOP_LEVEL = ("leveling_time_s", "final_tilt_arcmin", "final_height_m", "twist_N",
+             "min_foot_force_N", "max_tilt_deg", "relevel_events", "t_contact_s",
+             "t_liftoff_s", "t_locked_s", "t_verified_s", "relocks", "damper_open_s",
+             "end_tilt_arcmin", "t_lock_s", "damper_jump_m")
 
 
 def run_all(out: Path) -> None:
@@ -73,7 +86,10 @@ def run_all(out: Path) -> None:
 
 def _metrics(sidecar: Path) -> dict:
     meta = json.loads(sidecar.read_text())
-    return {k: v for k, v in (meta.get("metrics") or {}).items() if isinstance(v, (int, float))}
+    found = dict(meta.get("metrics") or {})
+    found.update({k: meta[k] for k in TOP_LEVEL if k in meta})
+    return {k: v for k, v in found.items() if isinstance(v, (int, float))
+            and not isinstance(v, bool)}
 
 
 def compare(old: Path, new: Path) -> int:

@@ -10,6 +10,11 @@ A controller is an object with
 * ``plant_options`` (dict): the one-leg model options it needs (``{"valve_lag": True}``
   for a controller that models the spool, ``{"damper": "none"}`` for the sealed leg),
   applied by :func:`controllers.loop.plant_for`;
+* ``done()``: True once the run may end (a phase machine that has finished; the driver
+  stops after that sample's plant step); ``events`` (dict of name to time, s), the
+  instants the controller has announced, which may start loads of the scenario
+  (:class:`controllers.loop.LoadTrigger`; the leveling's verified lock starts the
+  robot's cycle);
 * ``noise(n, seed)``: the sensor noise, shape (n, len(measurements)), in the units
   the controller's sensor model adds it in; ``sensor(y, n)`` (NumPy) is that model,
   ``y + n`` by default (SI);
@@ -83,6 +88,11 @@ class SampledController:
     def sensor(self, y: np.ndarray, n: np.ndarray) -> np.ndarray:
         """Measurements from the measured states y (SI) and a noise sample n: y + n."""
         return np.asarray(y, dtype=float) + np.asarray(n, dtype=float)
+
+    def done(self) -> bool:
+        """Whether the run ends after this sample's plant step (a phase machine that has
+        finished; Python controllers only). False by default: the scenario's whole grid."""
+        return False
 
     def structure_key(self):
         """Hashable description of the controller's structure (numbers excluded), or None.

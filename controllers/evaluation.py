@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
+from hydraulics.simulate import SimMetrics, reported_attribute
 from loads.scenarios import FORCE_T_END
 from rbs_base.errors import ParameterError
 
@@ -206,8 +207,10 @@ class EvalRow:
         The common cost (module docstring), -.
     J_design : float
         The controller's own design cost (the LQG's J), NaN where none.
-    delta_p, peak_pA, peak_dy_m, settling_s, rms_y, min_pB, energy_J
-        As :class:`hydraulics.simulate.SimMetrics` (-, Pa gauge, m, s, m, Pa gauge, J).
+    metrics : hydraulics.simulate.SimMetrics
+        The run's physical metrics; ``delta_p``, ``peak_pA``, ``peak_dy_m``,
+        ``settling_s``, ``rms_y``, ``min_pB`` and ``energy_J`` read through
+        (-, Pa gauge, m, s, m, Pa gauge, J).
     valve_jumps_per_s : float
         :func:`valve_jumps_per_s`, 1/s.
     step_time_median_s, step_time_p99_s : float
@@ -216,20 +219,21 @@ class EvalRow:
 
     J_eval: float
     J_design: float
-    delta_p: float
-    peak_pA: float
-    peak_dy_m: float
-    settling_s: float
-    rms_y: float
-    min_pB: float
-    energy_J: float
+    metrics: SimMetrics
     valve_jumps_per_s: float
     step_time_median_s: float = float("nan")
     step_time_p99_s: float = float("nan")
 
+    def __getattr__(self, name: str):
+        return reported_attribute(self, name)
+
     def to_dict(self) -> dict[str, float]:
-        """Plain dict (SI)."""
-        return {k: float(v) for k, v in asdict(self).items()}
+        """Plain dict (SI): J_eval, J_design, the reported metrics, the valve jumps and the
+        step times."""
+        return {"J_eval": float(self.J_eval), "J_design": float(self.J_design),
+                **self.metrics.reported(), "valve_jumps_per_s": float(self.valve_jumps_per_s),
+                "step_time_median_s": float(self.step_time_median_s),
+                "step_time_p99_s": float(self.step_time_p99_s)}
 
 
 def evaluate(sim, *, horizon: float, J_design: float = float("nan"), step_times=None,
@@ -247,13 +251,11 @@ def evaluate(sim, *, horizon: float, J_design: float = float("nan"), step_times=
     step_times : ndarray, optional
         Wall time of each controller step, s.
     """
-    m = sim.metrics
     st = None if step_times is None or len(step_times) == 0 else np.asarray(step_times, float)
     passive = "qc" in sim.state_names
     return EvalRow(
         J_eval=sim_j_eval(sim, horizon=horizon, weights=weights), J_design=float(J_design),
-        delta_p=m.delta_p, peak_pA=m.peak_pA, peak_dy_m=m.peak_dy_m, settling_s=m.settling_s,
-        rms_y=m.rms_y, min_pB=m.min_pB, energy_J=m.energy_J,
+        metrics=sim.metrics,
         valve_jumps_per_s=valve_jumps_per_s(sim.t, sim.u) if passive else 0.0,
         step_time_median_s=float(np.median(st)) if st is not None else float("nan"),
         step_time_p99_s=float(np.percentile(st, 99)) if st is not None else float("nan"))

@@ -3,9 +3,9 @@
 The plant is :func:`hydraulics.circuit_plant.build_circuit_plant` (the leg, its 4/3
 valve, the load-holding check valve, the end stops and the supply, carrying the load's
 mass). The run starts at rest (:func:`hydraulics.circuit_plant.circuit_rest_state`) and
-steps the SDIRK3 interval function one output step at a time, so that the stroke
-controller can act on each sample (:class:`hydraulics.integrator.RefiningStep`: a step
-whose Newton iteration does not converge is redone as 4, then 16 steps of dt/4, dt/16).
+runs in the one closed-loop driver (:func:`controllers.loop.drive`) with the valves'
+controller :class:`StrokeLoop` acting on each sample (:data:`LEG_MOVE_STEP`: a step whose
+Newton iteration does not converge is redone as 8, then 32 single steps).
 
 Stroke controller (``target_stroke``): a proportional position loop, the command
 udir = clip(gain (target - ys), -u_max, u_max), locked (udir = 0 from then on) when the
@@ -27,14 +27,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from controllers.base import PythonController
+from controllers.loop import Scenario, StepStrategy, drive
 from hydraulics.circuit import amplifier_ramp
 from hydraulics.circuit_plant import build_circuit_plant, circuit_rest_state
-from hydraulics.integrator import RefiningStep
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
-from hydraulics.simulate import NEWTON_TOL, CavitationError, check_cavitation
+from hydraulics.simulate import CavitationError
 from rbs_base.constants import GRAVITY
-from rbs_base.errors import LimitError, ParameterError, SolverError
+from rbs_base.errors import LimitError, ParameterError
 
 #: Columns of a leg-move table and their units.
 MOVE_COLUMNS = ("t", "ys", "vs", "pA", "pB", "pS", "udir", "q_PA", "q_BT")
@@ -44,6 +45,10 @@ MOVE_UNITS = {"t": "s", "ys": "m (stroke from fully retracted)",
               "q_PA": "m^3/s (into chamber A; negative A -> T)",
               "q_BT": "m^3/s (out of chamber B; negative P -> B)"}
 DAMPER_WHILE_MOVING = ("closed", "open")
+#: A leg move's plant step: one interval of two SDIRK3 steps with full Newton; where it
+#: does not converge, 8 then 32 single steps of dt / 8, dt / 32.
+LEG_MOVE_STEP = StepStrategy(substeps=2, newton=3, pieces=1, full_newton=True,
+                             refine=(1, 4, 16), extra_newton=0)
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,75 @@ class StrokeController:
         """Directional command, V, at the stroke ys (m) for the target (m)."""
         return float(np.clip(self.gain * (target - ys), -min(self.retract_limit, u_max),
                              u_max))
+
+
+class StrokeLoop(PythonController):
+    """One leg's valves during a move, a controller of the driver's protocol
+    (:mod:`controllers.base`): the directional command (held, or the stroke loop of
+    :class:`StrokeController` with its lock) after the amplifier's ramp, and the damping
+    valve (closed or open while moving, opened ``open_delay`` after the lock).
+
+    Parameters
+    ----------
+    y_s : float
+        The plant's stroke origin (``actuator.y_s``), m: the stroke is y_s - y.
+    dt : float
+        Sample time, s.
+    u_max, ramp : float
+        The directional valve's largest command (V) and amplifier ramp time (s).
+    command : float, optional
+        Directional command held over the run, V.
+    target_stroke : float, optional
+        Stroke to reach, m.
+    damper : {"closed", "open"}
+    u_open : float
+        Damping-valve command when open, V.
+    open_delay : float
+        Lock to opening a closed damping valve, s.
+    loop : StrokeController
+    """
+
+    name = "stroke loop"
+    measurements = ("y",)
+
+    def __init__(self, *, y_s: float, dt: float, u_max: float, ramp: float,
+                 command: float | None, target_stroke: float | None, damper: str,
+                 u_open: float, open_delay: float, loop: StrokeController) -> None:
+        self.y_s, self.Tp, self.u_max, self.ramp = y_s, float(dt), u_max, ramp
+        self.command, self.target, self.damper = command, target_stroke, damper
+        self.u_open, self.open_delay, self.loop = float(u_open), open_delay, loop
+
+    def reset(self, plant, x0) -> None:
+        self.t_lock = self.t_open = None
+        self.u_damp = self.u_open if self.damper == "open" else 0.0
+        self.udir = 0.0
+        self.retracted = False
+        self.nu = plant.nu
+
+    def step(self, k, t, y_m, preview):
+        """The plant's inputs: the damping-valve and the directional command (V), the
+        others (the pump's unloading) 0."""
+        ys = self.y_s - y_m[0]
+        if self.target is None:
+            udir = float(self.command)
+        elif self.t_lock is None and abs(self.target - ys) <= self.loop.tolerance:
+            self.t_lock, udir = float(t), 0.0
+        else:
+            udir = 0.0 if self.t_lock is not None else self.loop.command(
+                ys=ys, target=self.target, u_max=self.u_max)
+        if self.damper == "closed" and self.t_lock is not None and self.t_open is None \
+                and t >= self.t_lock + self.open_delay - 1e-12:
+            self.t_open, self.u_damp = float(t), self.u_open
+        # the valve amplifier's ramp: the command moves at most u_max per ramp time
+        # (a lock closes the valve at once: the amplifier's stop, not a ramped command)
+        if self.t_lock is None:
+            udir = amplifier_ramp(self.udir, udir, u_max=self.u_max, ramp=self.ramp,
+                                  dt=self.Tp)
+        self.udir = udir
+        self.retracted = self.retracted or udir < 0
+        u = np.zeros(self.nu)
+        u[:2] = self.u_damp, udir
+        return u
 
 
 @dataclass(frozen=True)
@@ -197,7 +271,7 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     ParameterError, LimitError
         Bad input (:func:`check_move`, the damper option, u_open).
     SolverError
-        A step that does not converge at 16 x the substeps.
+        A step that does not converge at the finest level of :data:`LEG_MOVE_STEP`.
     CavitationError
         A chamber below the oil's cavitation pressure.
     """
@@ -214,55 +288,20 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     mass = load / GRAVITY + p.actuator.m_rod
     plant = build_circuit_plant(p, options, mass=mass)
     x = circuit_rest_state(plant, W=load)
-    step = RefiningStep(plant, dt=dt, pieces=1, substeps=2, newton=3, full_newton=True,
-                        tol=NEWTON_TOL, compile=compile)
     n = int(round(t_end / dt))
     t = np.arange(n + 1) * dt
-    X = np.empty((n + 1, plant.nx))
-    U = np.zeros((n + 1, plant.nu))
-    X[0] = x
-    u_max = p.directional.u_max
-    ramp = p.directional.ramp
-    y_s = p.actuator.y_s
-    u_damp = u_open if damper == "open" else 0.0
-    t_lock = t_open = None
-    for k in range(n):
-        ys = y_s - x[0]
-        if target_stroke is None:
-            udir = float(command)
-        elif t_lock is None and abs(target_stroke - ys) <= controller.tolerance:
-            t_lock, udir = float(t[k]), 0.0
-        else:
-            udir = 0.0 if t_lock is not None else controller.command(
-                ys=ys, target=target_stroke, u_max=u_max)
-        if damper == "closed" and t_lock is not None and t_open is None \
-                and t[k] >= t_lock + open_delay - 1e-12:
-            t_open, u_damp = float(t[k]), float(u_open)
-        # the valve amplifier's ramp: the command moves at most u_max per ramp time
-        # (a lock closes the valve at once: the amplifier's stop, not a ramped command)
-        if t_lock is None:
-            udir = amplifier_ramp(U[k - 1, 1] if k else 0.0, udir, u_max=u_max, ramp=ramp,
-                                  dt=dt)
-        U[k, :2] = (u_damp, udir)
-        res = step(x, U[k], load, load)
-        if res is None:
-            raise SolverError(f"leg move: the step at t = {t[k]:.4f} s did not converge "
-                              "at 16 x the substeps")
-        x1 = res[0]
-        x = x1
-        X[k + 1] = x
-    U[n] = U[n - 1]
+    ctrl = StrokeLoop(y_s=p.actuator.y_s, dt=dt, u_max=p.directional.u_max,
+                      ramp=p.directional.ramp, command=command, target_stroke=target_stroke,
+                      damper=damper, u_open=u_open, open_delay=open_delay, loop=controller)
     try:
-        check_cavitation(plant, t, X)
+        tr = drive(ctrl, plant=plant, compile=bool(compile), strategy=LEG_MOVE_STEP,
+                   scenario=Scenario(t=t, loads=np.full((n + 1, 1), load), x0=x))
     except CavitationError as exc:
-        if "chamber B" in str(exc) and (U[:, 1] < 0).any():
-            hint = ("; retracting, the load overran what the pump fills (use a smaller "
-                    "retracting command)")
-        else:
-            hint = ("; the load ran ahead of its oil: stored pressure (a charged accumulator, "
-                    "a trapped chamber, a vented rod side) accelerated it beyond what the "
-                    "circuit feeds (docs/circuit.md §6)")
-        raise CavitationError(str(exc).split(" (the model")[0] + hint) from None
+        raise CavitationError(str(exc).split(" (the model")[0]
+                              + _cavitation_hint(exc, retracted=ctrl.retracted)) from None
+    X, U = tr.x, tr.u
+    t_lock, t_open = ctrl.t_lock, ctrl.t_open
+    y_s = p.actuator.y_s
     out = np.asarray(plant.outputs.map(n + 1)(X.T, U.T, np.full((1, n + 1), load)),
                      dtype=float).T
     col = {name: out[:, i] for i, name in enumerate(plant.output_names)}
@@ -278,7 +317,8 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
         "peak_pB_Pa": float(col["pB"].max()), "peak_pS_Pa": float(col["pS"].max()),
         "min_pS_Pa": float(col["pS"].min()), "pump_saturated_s": float(saturated[:-1].sum() * dt),
         "max_stop_force_N": float(np.abs(col["F_stop"]).max()),
-        "max_newton_correction": step.worst, "refined_steps": int(step.refined),
+        "max_newton_correction": float(tr.corr.max()) if tr.corr.size else 0.0,
+        "refined_steps": int(tr.retried.sum()),
     }
     if target_stroke is not None:
         metrics["stroke_error_m"] = float(ys[-1] - target_stroke)
@@ -296,5 +336,16 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
                          x=X, u=U, outputs=out)
 
 
-__all__ = ["DAMPER_WHILE_MOVING", "MOVE_COLUMNS", "MOVE_UNITS", "LegMoveResult",
-           "StrokeController", "check_move", "move_leg"]
+def _cavitation_hint(exc, *, retracted: bool) -> str:
+    """What a leg move's cavitation says about the move (``retracted``: a retracting
+    command was given)."""
+    if "chamber B" in str(exc) and retracted:
+        return ("; retracting, the load overran what the pump fills (use a smaller "
+                "retracting command)")
+    return ("; the load ran ahead of its oil: stored pressure (a charged accumulator, "
+            "a trapped chamber, a vented rod side) accelerated it beyond what the "
+            "circuit feeds (docs/circuit.md §6)")
+
+
+__all__ = ["DAMPER_WHILE_MOVING", "LEG_MOVE_STEP", "MOVE_COLUMNS", "MOVE_UNITS", "LegMoveResult",
+           "StrokeController", "StrokeLoop", "check_move", "move_leg"]

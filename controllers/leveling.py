@@ -36,8 +36,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from controllers.base import PythonController
+from controllers.loop import LoadTrigger, Scenario, StepStrategy, drive
 from hydraulics.circuit import amplifier_ramp
-from hydraulics.integrator import RefiningStep
 from hydraulics.leveling_plant import (
     S_REF,
     Ground,
@@ -47,8 +48,15 @@ from hydraulics.leveling_plant import (
     target_strokes,
 )
 from hydraulics.platform import TWIST_PATTERN, static_leg_forces
-from hydraulics.simulate import NEWTON_TOL, check_cavitation
 from rbs_base.errors import LimitError, ParameterError, SolverError
+
+#: The leveling's plant step: four pieces of T_p / 4 = 2.5 ms with full Newton (the
+#: simplified iteration diverges where a spool opens on a 13 MPa rod side, measured at
+#: 0.6 ms steps; at 2.5 ms the largest correction is 1e-4); a foot's landing and the
+#: damping valves' opening take the finer levels (0.6 ms with 6 iterations: with 4 and 5
+#: the opening did not converge at 0.16 ms).
+LEVELING_STEP = StepStrategy(substeps=1, newton=3, pieces=4, full_newton=True,
+                             refine=(1, 4, 16), extra_newton=3)
 
 #: Phases in order.
 PHASES = ("feet_down", "lift", "level", "equalise", "locked", "cycle", "relevel")
@@ -308,24 +316,11 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
     return height, s_t
 
 
-def _measure(rng, x, plant, ins: Inclinometer, filt, dt):
-    """Strokes, p_A and the filtered, quantised tilt the controller sees."""
-    from hydraulics.sensors import SensorNoise
-
-    noise = SensorNoise()
-    n = 4
-    ym = np.asarray(plant.leg_motion(x), dtype=float).ravel()[:n]
-    strokes = plant.legs[0].params.actuator.y_s - ym + rng.normal(0, noise.position_std, n)
-    pA = np.array([x[sl][0] for sl in plant.leg_slices]) + rng.normal(0, noise.pressure_std, n)
-    tilt = x[1:3] + rng.normal(0, ins.noise_std, 2)
-    a = dt / (ins.tau + dt)
-    filt = filt + a * (tilt - filt)
-    q = np.round(filt / ins.resolution) * ins.resolution
-    return strokes, pA, q, filt
-
-
-class LevelingController:
-    """The phase machine and the loops of the module docstring, one sample at a time.
+class LevelingController(PythonController):
+    """The phase machine and the loops of the module docstring, a controller of the
+    driver's protocol (:mod:`controllers.base`): every sample it reads the legs' strokes
+    and p_A and the inclinometer, and returns the plant's nine inputs (each leg's damping
+    valve and directional command after the amplifier's ramp, the pump's unloading).
 
     Parameters
     ----------
@@ -342,18 +337,39 @@ class LevelingController:
         The machine's weight, N (the twist tolerance's reference).
     u_max, retract : float
         Largest extending and retracting command, V.
+    ramp : float
+        The valve amplifier's ramp time (0 to u_max), s.
+    inclinometer : Inclinometer, optional
     checks : sequence of float
         Times after the cycle's start when the tilt is checked (between bricks), s.
+    cycle_s : float, optional
+        Duration of the robot's cycle run after the verified lock, s (None: the run ends
+        at the verified lock).
     """
+
+    name = "leveling"
+    measurements = (tuple(f"ys{i}" for i in range(1, 5)) + tuple(f"pA{i}" for i in range(1, 5))
+                    + ("roll", "pitch"))
 
     def __init__(self, *, platform, settings: LevelingSettings, height: float, A_A: float,
                  bottom: float, weight: float, u_max: float, retract: float = 2.0,
-                 checks=()) -> None:
+                 ramp: float = 0.0, inclinometer: Inclinometer | None = None, checks=(),
+                 cycle_s: float | None = None) -> None:
+        from hydraulics.sensors import SensorNoise
+
         self.s, self.height, self.A_A, self.bottom = settings, height, A_A, bottom
-        self.weight, self.u_max, self.retract = weight, u_max, retract
+        self.weight, self.u_max, self.retract, self.ramp = weight, u_max, retract, ramp
+        self.Tp = settings.dt
+        self.ins = Inclinometer() if inclinometer is None else inclinometer
+        self.sensor_noise = SensorNoise()
         self.xy = platform.leg_xy
         self.cos_a = np.cos(platform.inclination_array)
         self.tol = settings.tol_arcmin * ARCMIN
+        self.checks0, self.cycle_s = list(checks), cycle_s
+        self._start()
+
+    def _start(self) -> None:
+        """The phase machine at its first sample."""
         self.phase = "feet_down"
         self.s_start = None
         self.s_contact = np.full(4, np.nan)
@@ -365,9 +381,75 @@ class LevelingController:
         self.relocks = 0
         self.h_ref = None
         self.held = 0.0
-        self.events = 0
-        self.checks = list(checks)
+        self.events = {}
+        self.relevel_events = 0
+        self.checks = list(self.checks0)
         self.u_damp = 0.0
+        self.udir_prev = np.zeros(4)
+        self.phases = []
+        self.t_last = None
+
+    def measurement_function(self, plant):
+        """``x -> [ys1..ys4, pA1..pA4, roll, pitch]`` (m, Pa gauge, rad): the strokes from
+        the legs' kinematics, the pressures and the true tilt."""
+        y_s = plant.legs[0].params.actuator.y_s
+        ia = [sl.start for sl in plant.leg_slices]
+
+        def measure(x):
+            ym = np.asarray(plant.leg_motion(x), dtype=float).ravel()[:4]
+            return np.concatenate([y_s - ym, x[ia], x[1:3]])
+
+        return measure
+
+    def noise(self, n: int, seed: int) -> np.ndarray:
+        """(n, 10): the position and pressure transducers' and the inclinometer's noise
+        (m, Pa, rad), one row per sample in the order of ``measurements``."""
+        sig = np.array([self.sensor_noise.position_std] * 4
+                       + [self.sensor_noise.pressure_std] * 4 + [self.ins.noise_std] * 2)
+        return np.random.default_rng(seed).standard_normal((int(n), 10)) * sig
+
+    def reset(self, plant, x0) -> None:
+        self._start()
+        self.filt = np.asarray(x0, dtype=float)[1:3].copy()
+
+    def sensor(self, y, n):
+        """The transducers' readings (y + n) and the inclinometer's filtered, quantised
+        tilt (its first-order output filter, time constant ``tau``, and resolution)."""
+        m = np.asarray(y, dtype=float) + np.asarray(n, dtype=float)
+        a = self.s.dt / (self.ins.tau + self.s.dt)
+        self.filt = self.filt + a * (m[8:10] - self.filt)
+        m[8:10] = np.round(self.filt / self.ins.resolution) * self.ins.resolution
+        return m
+
+    def step(self, k, t, y_m, preview):
+        """The plant's inputs (V; the pump's unloading 0/1) for the measurements at t (s)."""
+        s = self.s
+        self.t_last = t
+        if self.phase == "locked" and self.cycle_s is not None and self.verified:
+            self.phase, self.t_cycle0 = "cycle", t
+            self.events["cycle"] = t
+        cmd = self.command(t, strokes=y_m[:4], pA=y_m[4:8], tilt=y_m[8:10])
+        if self.t_locked is None and t > s.max_time:
+            raise SolverError(f"leveling did not lock within {s.max_time:g} s "
+                              f"(phase {self.phase})")
+        udir = np.array([amplifier_ramp(self.udir_prev[i], cmd[i], u_max=self.u_max,
+                                        ramp=self.ramp, dt=s.dt) for i in range(4)])
+        if self.phase in ("locked", "cycle"):
+            udir = np.zeros(4)                       # the lock: the amplifier's stop
+        self.udir_prev = udir
+        u = np.empty(9)
+        u[0:8:2], u[1:8:2] = self.u_damp, udir
+        # every leg locked: the pump is unloaded (else the closed centres' leakage lifts
+        # each rod side to half the supply pressure and the level sinks)
+        u[8] = 1.0 if self.phase in ("locked", "cycle") else 0.0
+        self.phases.append(self.phase)
+        return u
+
+    def done(self) -> bool:
+        """The run ends at the verified lock, or with a cycle at the cycle's end."""
+        if self.cycle_s is None:
+            return self.verified
+        return self.t_cycle0 is not None and self.t_last - self.t_cycle0 >= self.cycle_s
 
     def height_estimate(self, strokes) -> float | None:
         """On-track height plus the mean vertical stroke since each foot's contact, m."""
@@ -382,7 +464,7 @@ class LevelingController:
         cmd = cmd - self.s.twist_gain * TWIST_PATTERN * twist
         return np.clip(cmd, -self.retract, self.u_max)
 
-    def step(self, t: float, *, strokes, pA, tilt) -> np.ndarray:
+    def command(self, t: float, *, strokes, pA, tilt) -> np.ndarray:
         """Directional commands (V, 4) from the measurements at time t (s)."""
         s = self.s
         if self.s_start is None:
@@ -454,7 +536,7 @@ class LevelingController:
             if self.checks and t - self.t_cycle0 >= self.checks[0]:
                 self.checks.pop(0)
                 if not tilt_ok:
-                    self.events += 1
+                    self.relevel_events += 1
                     self.phase, self.held, self.h_ref = "relevel", 0.0, h_est
             return cmd
         # relevel: the damping valves shut (an accumulator at its precharge would take the
@@ -518,75 +600,25 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     dt = settings.dt
     F_static = ground_loads(plant, platform=platform, ground=ground, Q0=Q0)
     x = rest_state(plant, loads=F_static)
-    # full Newton: the simplified iteration diverges where a spool opens on a 13 MPa rod
-    # side (measured at 0.6 ms steps); steps of 2.5 ms: largest correction 1e-4. A foot's
-    # landing and the damping valves' opening take the finer levels (0.6 ms, 6 Newton
-    # iterations: with 4 and 5 the opening did not converge at 0.16 ms)
-    step = RefiningStep(plant, dt=dt, pieces=4, substeps=1, newton=3, full_newton=True,
-                        refine=(1, 4, 16), tol=NEWTON_TOL, extra_newton=3)
     p = plant.legs[0].params
-    u_max = p.directional.u_max
     weight = -Q0[0]
     ctrl = LevelingController(platform=platform, settings=settings, height=height, A_A=p.A_A,
-                              bottom=tracks.bottom, weight=weight, u_max=u_max,
+                              bottom=tracks.bottom, weight=weight, u_max=p.directional.u_max,
+                              ramp=p.directional.ramp, inclinometer=ins,
                               checks=[] if cycle is None else
-                              [float(e["t_s"]) for e in cycle.placements])
-    rng = np.random.default_rng(seed)
-    filt = x[1:3].copy()
+                              [float(e["t_s"]) for e in cycle.placements],
+                              cycle_s=None if cycle is None else float(cycle.t[-1]))
     n_cycle = 0 if cycle is None else int(math.ceil(cycle.t[-1] / dt))
     N = int(math.ceil(settings.max_time / dt)) + n_cycle + int(math.ceil(2.0 / dt))
-    X = np.empty((N + 1, plant.nx))
-    U = np.zeros((N + 1, plant.nu))
-    L = np.tile(F_static, (N + 1, 1))
-    X[0] = x
-    phases = []
-    udir_prev = np.zeros(4)
-    k = 0
-    while k < N:
-        t = k * dt
-        strokes, pA_m, tilt_m, filt = _measure(rng, x, plant, ins, filt, dt)
-        if ctrl.phase == "locked" and cycle is not None and ctrl.verified:
-            ctrl.phase, ctrl.t_cycle0 = "cycle", t
-        cmd = ctrl.step(t, strokes=strokes, pA=pA_m, tilt=tilt_m)
-        if ctrl.t_locked is None and t > settings.max_time:
-            raise SolverError(f"leveling did not lock within {settings.max_time:g} s "
-                              f"(phase {ctrl.phase})")
-        udir = np.array([amplifier_ramp(udir_prev[i], cmd[i], u_max=u_max,
-                                        ramp=p.directional.ramp, dt=dt) for i in range(4)])
-        if ctrl.phase in ("locked", "cycle"):
-            udir = np.zeros(4)                       # the lock: the amplifier's stop
-        udir_prev = udir
-        if ctrl.t_cycle0 is not None:
-            t_end = float(cycle.t[-1])
-            for row, tc in ((k, t - ctrl.t_cycle0), (k + 1, t + dt - ctrl.t_cycle0)):
-                tc = min(tc, t_end)
-                L[row, :3] = [np.interp(tc, cycle.t, cycle.Q[:, j]) for j in range(3)]
-        u = np.empty(plant.nu)
-        u[0:8:2], u[1:8:2] = ctrl.u_damp, udir
-        # every leg locked: the pump is unloaded (else the closed centres' leakage lifts
-        # each rod side to half the supply pressure and the level sinks)
-        u[8] = 1.0 if ctrl.phase in ("locked", "cycle") else 0.0
-        U[k] = u
-        res = step(x, u, L[k], L[k + 1])
-        if res is None:
-            raise SolverError(f"leveling: the step at t = {t:.3f} s did not converge "
-                              "at 16 steps of dt/16")
-        x = res[0]
-        X[k + 1] = x
-        phases.append(ctrl.phase)
-        k += 1
-        if cycle is not None and ctrl.t_cycle0 is not None and t - ctrl.t_cycle0 >= cycle.t[-1]:
-            break
-        if cycle is None and ctrl.verified:
-            break
-    n = k
-    X, U, L = X[:n + 1], U[:n + 1], L[:n + 1]
-    U[n] = U[n - 1]
-    phases.append(phases[-1])
-    t = np.arange(n + 1) * dt
-    check_cavitation(plant, t, X)
-    return _leveling_result(plant=plant, t=t, X=X, U=U, L=L, phases=phases,
-                            height=height, events=ctrl.events if cycle is not None else None,
+    triggers = () if cycle is None else (
+        LoadTrigger(event="cycle", channels=(0, 1, 2), t=np.asarray(cycle.t, dtype=float),
+                    values=np.asarray(cycle.Q, dtype=float)[:, :3]),)
+    tr = drive(ctrl, plant=plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
+               scenario=Scenario(t=np.arange(N + 1) * dt, loads=np.tile(F_static, (N + 1, 1)),
+                                 x0=x, triggers=triggers))
+    return _leveling_result(plant=plant, t=tr.t, X=tr.x, U=tr.u, L=tr.loads,
+                            phases=ctrl.phases, height=height,
+                            events=ctrl.relevel_events if cycle is not None else None,
                             t_contact=ctrl.t_contact, t_locked=ctrl.t_locked,
                             t_open=ctrl.t_open, t_verified=ctrl.t_verified,
                             relocks=ctrl.relocks,

@@ -108,6 +108,9 @@ class Scenario:
     monitor : callable, optional
         ``monitor(t, x)`` on the finished run, raising the physical error it finds (the
         platform's tipping check).
+    triggers : tuple of LoadTrigger
+        Loads that start at an event of the controller (the robot's cycle, started by
+        the leveling controller's verified lock); Python controllers only.
     """
 
     t: np.ndarray
@@ -115,6 +118,39 @@ class Scenario:
     x0: np.ndarray
     plan: np.ndarray | None = None
     monitor: object = None
+    triggers: tuple = ()
+
+
+@dataclass(frozen=True, eq=False)
+class LoadTrigger:
+    """A load profile on some of the plant's load channels, started by a controller event.
+
+    From the sample at which the controller's ``events`` holds ``event`` (its time t_e,
+    s), the channels take ``values`` at t - t_e (linear between the profile's samples,
+    held after its end) in place of the scenario's loads.
+
+    Attributes
+    ----------
+    event : str
+        Key in the controller's ``events`` dict.
+    channels : tuple of int
+        The plant's load channels replaced (``plant.load_names``).
+    t : ndarray (n,)
+        Profile time from the event, s.
+    values : ndarray (n, len(channels))
+        Loads in the channels' units.
+    """
+
+    event: str
+    channels: tuple
+    t: np.ndarray
+    values: np.ndarray
+
+    def apply(self, F: np.ndarray, t_since: float) -> None:
+        """Write the loads at ``t_since`` s after the event into F (in place)."""
+        tc = min(t_since, float(self.t[-1]))
+        for j, c in enumerate(self.channels):
+            F[c] = np.interp(tc, self.t, self.values[:, j])
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,14 +159,18 @@ class LoopTrace:
 
     Attributes
     ----------
+    t : ndarray (N,)
+        Sample times, s (the scenario's grid, up to the controller's end).
     x : ndarray (N, nx)
         States, SI.
     u : ndarray (N, nu)
         Plant input at every sample, held to the next.
+    loads : ndarray (N, nF)
+        The loads applied (the scenario's, with its triggers).
     corr : ndarray (N - 1,)
         Largest last Newton correction per sample (scaled units).
     retried : ndarray (N - 1,) of bool
-        Samples the in-loop retry took.
+        Samples the in-loop retry took (a finer level of the step strategy).
     wall : float
         Wall time of the plant (Python path) or of the whole loop (CasADi path), s.
     step_time_s : ndarray (N,) or None
@@ -143,8 +183,10 @@ class LoopTrace:
         Whether the loop (or the plant step) ran compiled.
     """
 
+    t: np.ndarray
     x: np.ndarray
     u: np.ndarray
+    loads: np.ndarray
     corr: np.ndarray
     retried: np.ndarray
     wall: float
@@ -225,19 +267,114 @@ def controller_step_times(controller: CasadiController, sim, *, max_steps: int =
     return out * 1e-9
 
 
-def retry_step(plant, *, dt: float, substeps: int, newton: int,
-               retry: bool = True) -> ca.Function:
-    """One plant sample with an in-loop retry on a non-converged Newton iteration.
+@dataclass(frozen=True)
+class StepStrategy:
+    """How the driver steps the plant over one sample, and what it does where Newton fails.
 
-    ``(x, u, F0, F1) -> (x_next, corr, retried)``. The plant step runs with ``substeps``
-    SDIRK3 steps and ``newton`` iterations; when its largest last Newton correction is
-    not below :data:`hydraulics.simulate.NEWTON_TOL` (or NaN) the same interval is
-    evaluated again from the same start with :data:`RETRY_SUBSTEPS` x the substeps and
-    :data:`RETRY_NEWTON` more Newton iterations, and that result is used (``retried`` = 1).
-    The choice is a ``casadi.Function.conditional`` (a switch), so the fine step is
-    computed only on the few samples that need it. ``corr`` is the correction of the
-    step whose result is used; the caller refuses the run if it is still above the
-    tolerance.
+    Level 0 takes ``pieces`` calls of an SDIRK3 interval of T_p / pieces (``substeps``
+    steps each, ``newton`` iterations per stage); where its largest last Newton
+    correction is not below :data:`hydraulics.simulate.NEWTON_TOL` (or NaN), level i
+    (``refine[i]``) redoes the sample from the same start as pieces x refine[i] x
+    substeps single steps with ``newton + i extra_newton`` iterations. The default is
+    the one-leg loop's: one level of 16 x the substeps with 12 more iterations
+    (:data:`RETRY_SUBSTEPS`, :data:`RETRY_NEWTON`).
+
+    Attributes
+    ----------
+    substeps : int
+        SDIRK3 steps per piece of level 0.
+    newton : int
+        Newton iterations per stage at level 0.
+    pieces : int
+        Interval calls per sample at level 0.
+    full_newton : bool
+        Re-factor the Jacobian at every iterate (:func:`hydraulics.integrator.interval_function`).
+    refine : tuple of int
+        Refinement factor of each level, the first 1; ``(1,)``: no retry.
+    extra_newton : int
+        Newton iterations added per level.
+    """
+
+    substeps: int = 1
+    newton: int = 3
+    pieces: int = 1
+    full_newton: bool = False
+    refine: tuple = (1, RETRY_SUBSTEPS)
+    extra_newton: int = RETRY_NEWTON
+
+    def __post_init__(self) -> None:
+        ints = (self.substeps, self.newton, self.pieces, *self.refine)
+        if (not all(isinstance(v, (int, np.integer)) and v >= 1 for v in ints)
+                or self.refine[0] != 1 or not isinstance(self.extra_newton, (int, np.integer))
+                or self.extra_newton < 0):
+            raise ParameterError(f"step strategy {self!r}: substeps, newton, pieces and the "
+                                 "refinement factors must be integers >= 1, the first factor "
+                                 "1, extra_newton >= 0")
+
+    @property
+    def retry(self) -> bool:
+        """Whether a non-converged sample is redone (more than one level)."""
+        return len(self.refine) > 1
+
+    def describe(self) -> str:
+        """One line: the levels' pieces x substeps and iterations."""
+        first = f"{self.substeps} substeps" if self.pieces == 1 else (
+            f"{self.pieces} x {self.substeps} substeps")
+        lv = [f"{first}, {self.newton} Newton iterations"]
+        lv += [f"{self.pieces * r * self.substeps} substeps, "
+               f"{self.newton + i * self.extra_newton} iterations"
+               for i, r in enumerate(self.refine) if i]
+        return ", then ".join(lv)
+
+
+def _level_function(plant, *, dt: float, strategy: StepStrategy, level: int) -> ca.Function:
+    """Level ``level`` of the strategy: ``(x, u, F0, F1) -> (x_next, corr)`` over dt."""
+    s = strategy
+    if level == 0:
+        n, sub, nw = s.pieces, s.substeps, s.newton
+    else:
+        # single steps looped by a mapaccum (not unrolled): many steps and iterations cost
+        # little generated code and compile time
+        n, sub = s.pieces * s.refine[level] * s.substeps, 1
+        nw = s.newton + level * s.extra_newton
+    one = interval_function(plant, dt=dt / n, substeps=sub, newton=nw,
+                            **({"full_newton": True} if s.full_newton else {}))
+    if n == 1:
+        return one
+    x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u", plant.nu)
+    F0, F1 = ca.MX.sym("F0", plant.nF), ca.MX.sym("F1", plant.nF)
+    ramp = ca.DM(np.arange(n + 1) / n).T
+    # the loads, linear over the sample (an outer product for several load channels)
+    Fs = F0 + ((F1 - F0) * ramp if plant.nF == 1 else (F1 - F0) @ ramp)
+    X, C = one.mapaccum(f"level{level}_pieces", n, 1)(x, u, Fs[:, :n], Fs[:, 1:])
+    return ca.Function(f"level{level}", [x, u, F0, F1], [X[:, -1], ca.mmax(C)])
+
+
+def _escalate(plant, levels, level: int, sizes) -> ca.Function:
+    """``(x, u, F0, F1, xp, cp) -> (x_next, corr, level used)``: keep the previous level's
+    (xp, cp) where it converged, else compute this level (and the finer ones after it)."""
+    sx = [ca.MX.sym(n, sizes[n]) for n in ("x", "u", "F0", "F1", "xc", "cc")]
+    keep = ca.Function(f"keep_{level - 1}", sx, [sx[4], sx[5], ca.MX(float(level - 1))])
+    xi, ci = levels[level](*sx[:4])
+    if level == len(levels) - 1:
+        outs = [xi, ci, ca.MX(float(level))]
+    else:
+        outs = list(_escalate(plant, levels, level + 1, sizes)(*sx[:4], xi, ci))
+    redo = ca.Function(f"level_{level}", sx, outs)
+    switch = ca.Function.conditional(f"retry_{level}", [keep], redo)
+    # index 0 (kept) only when the previous level converged; NaN fails "<=" and refines
+    idx = ca.if_else(sx[5] <= NEWTON_TOL, 0.0, 1.0)
+    return ca.Function(f"escalate_{level}", sx, switch(idx, *sx))
+
+
+def plant_step(plant, *, dt: float, strategy: StepStrategy) -> ca.Function:
+    """One plant sample under a :class:`StepStrategy`, the driver's plant step.
+
+    ``(x, u, F0, F1) -> (x_next, corr, retried)``: the finer levels are a chain of
+    ``casadi.Function.conditional`` switches, so a fine level is computed only on the
+    samples that need it. ``corr`` is the correction of the level whose result is used
+    (the caller refuses the run if it is still above the tolerance); ``retried`` is that
+    level's index (0: the first attempt).
 
     Parameters
     ----------
@@ -245,58 +382,51 @@ def retry_step(plant, *, dt: float, substeps: int, newton: int,
         Any plant.
     dt : float
         Sample interval, s.
-    substeps : int
-        SDIRK3 steps per sample of the first attempt.
-    newton : int
-        Newton iterations per stage of the first attempt.
-    retry : bool
-        Build the retry switch; False: the first attempt only, ``retried`` always 0.
+    strategy : StepStrategy
 
     Returns
     -------
     casadi.Function
         ``"plant_step"``: x, x_next SI; u the plant inputs (``plant.input_names``);
-        F0, F1 the loads at both ends of the interval, N (linear in between); corr in
-        scaled units; retried 0 or 1.
+        F0, F1 the loads at both ends of the interval (linear in between); corr in
+        scaled units.
     """
-    coarse = interval_function(plant, dt=dt, substeps=substeps, newton=newton)
+    levels = [_level_function(plant, dt=dt, strategy=strategy, level=i)
+              for i in range(len(strategy.refine))]
     x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u", plant.nu)
     F0, F1 = ca.MX.sym("F0", plant.nF), ca.MX.sym("F1", plant.nF)
-    xc, cc = coarse(x, u, F0, F1)
+    xc, cc = levels[0](x, u, F0, F1)
     names = ["x", "u", "F0", "F1"]
-    if not retry:
+    if len(levels) == 1:
         return ca.Function("plant_step", [x, u, F0, F1], [xc, cc, ca.MX(0.0)],
                            names, ["x_next", "corr", "retried"])
-    # The fine step is ONE substep looped by a mapaccum (not unrolled), so its many
-    # substeps and iterations cost little generated code and compile time.
-    ns = RETRY_SUBSTEPS * int(substeps)
-    one = interval_function(plant, dt=dt / ns, substeps=1, newton=newton + RETRY_NEWTON)
-    fine = one.mapaccum("fine_substeps", ns, 1)
-    # Both branches of the switch share one signature: (x, u, F0, F1, xc, cc).
     sizes = {"x": plant.nx, "u": plant.nu, "F0": plant.nF, "F1": plant.nF, "xc": plant.nx,
              "cc": 1}
-    sx = [ca.MX.sym(n, sizes[n]) for n in ("x", "u", "F0", "F1", "xc", "cc")]
-    keep = ca.Function("keep_coarse", sx, [sx[4], sx[5], ca.MX(0.0)])
-    frac = np.arange(ns + 1) / ns
-    ramp = ca.DM(frac).T
-    # the loads, linear over the sample (an outer product for several load channels)
-    Fs = sx[2] + ((sx[3] - sx[2]) * ramp if plant.nF == 1 else (sx[3] - sx[2]) @ ramp)
-    X, C = fine(sx[0], sx[1], Fs[:, :ns], Fs[:, 1:])
-    redo = ca.Function("redo_fine", sx, [X[:, -1], ca.mmax(C), ca.MX(1.0)])
-    switch = ca.Function.conditional("retry", [keep], redo)
-    # index 0 (kept) only when the coarse step converged; NaN fails "<=" and retries
-    idx = ca.if_else(cc <= NEWTON_TOL, 0.0, 1.0)
-    xn, cn, rt = switch(idx, x, u, F0, F1, xc, cc)
+    xn, cn, rt = _escalate(plant, levels, 1, sizes)(x, u, F0, F1, xc, cc)
     return ca.Function("plant_step", [x, u, F0, F1], [xn, cn, rt], names,
                        ["x_next", "corr", "retried"])
+
+
+def retry_step(plant, *, dt: float, substeps: int, newton: int,
+               retry: bool = True) -> ca.Function:
+    """One plant sample with the one-leg loop's in-loop retry: :func:`plant_step` with
+    ``StepStrategy(substeps, newton)`` (``retry`` False: without the finer level).
+
+    A sample whose Newton iteration did not converge is evaluated again from the same
+    start with :data:`RETRY_SUBSTEPS` x the substeps and :data:`RETRY_NEWTON` more
+    iterations (``retried`` = 1).
+    """
+    return plant_step(plant, dt=dt, strategy=StepStrategy(
+        substeps=int(substeps), newton=int(newton),
+        refine=(1, RETRY_SUBSTEPS) if retry else (1,)))
 
 
 def _preview_size(controller, plant) -> int:
     return max(1, int(controller.preview) * plant.nF)
 
 
-def loop_function(plant, step, *, measurements, n_preview: int, dt: float, substeps: int,
-                  newton: int, retry: bool = True) -> ca.Function:
+def loop_function(plant, step, *, measurements, n_preview: int, dt: float,
+                  strategy: StepStrategy) -> ca.Function:
     """One sample of the whole loop, CasADi.
 
     ``(x, z, n, pv, F0, F1, P) -> (x_next, z_next, log)`` with
@@ -312,10 +442,12 @@ def loop_function(plant, step, *, measurements, n_preview: int, dt: float, subst
         Plant state indices the controller reads.
     n_preview : int
         Rows of the preview input.
-    dt, substeps, newton, retry
-        As in :func:`retry_step`.
+    dt : float
+        Sample interval, s.
+    strategy : StepStrategy
+        The plant step (:func:`plant_step`).
     """
-    pstep = retry_step(plant, dt=dt, substeps=substeps, newton=newton, retry=retry)
+    pstep = plant_step(plant, dt=dt, strategy=strategy)
     nz = step.size1_in(2)
     x = ca.MX.sym("x", plant.nx)
     z = ca.MX.sym("z", nz)
@@ -408,17 +540,14 @@ def _preview_windows(F_L: np.ndarray, npv: int, size: int) -> np.ndarray:
     return F_L[idx].reshape(N, -1)
 
 
-def _check_steps(t, corr, finite, *, sub, nw, fallback) -> None:
+def _check_steps(t, corr, finite, *, strategy: StepStrategy) -> None:
     bad = np.nonzero(~finite | ~(corr <= NEWTON_TOL))[0]
     if bad.size:
         k = bad[0]
         why = "NaN/inf state" if not finite[k] else (
             f"Newton correction {corr[k]:.3g} > {NEWTON_TOL:g} (scaled units)")
-        tried = (f"{sub} substeps, {nw} Newton iterations" + (
-            f", then {RETRY_SUBSTEPS * sub} substeps, {nw + RETRY_NEWTON} iterations"
-            if fallback else ""))
         raise SolverError(f"closed-loop plant step failed in {t[k]:.6g}..{t[k + 1]:.6g} s "
-                          f"with {tried}: {why}")
+                          f"with {strategy.describe()}: {why}")
 
 
 def _plant_outputs(plant, x, u, F_L, *, compile: bool = False) -> np.ndarray:
@@ -444,32 +573,84 @@ def _check_seed_and_controller(seed, controller) -> None:
 
 
 def _measurement(controller, plant):
-    """The measured state indices, or the matrix C (n_m, nx) of a controller that measures
-    linear combinations of states (``measurement_matrix(plant)``: a platform leg's stroke)."""
-    if hasattr(controller, "measurement_matrix"):
-        if isinstance(controller, CasadiController):
-            raise ParameterError(f"{controller.name}: a CasADi controller measures states by "
-                                 "name (measurements), not by a matrix")
+    """The measured state indices (a CasADi controller, or a Python one measuring states by
+    name), the matrix C (n_m, nx) of a controller measuring linear combinations of states
+    (``measurement_matrix(plant)``: a platform leg's stroke), or the callable ``x -> y`` of
+    one with a nonlinear measurement (``measurement_function(plant)``: the leveling's
+    strokes from the legs' kinematics)."""
+    special = [m for m in ("measurement_matrix", "measurement_function")
+               if hasattr(controller, m)]
+    if special and isinstance(controller, CasadiController):
+        raise ParameterError(f"{controller.name}: a CasADi controller measures states by "
+                             f"name (measurements), not by {special[0]}")
+    if "measurement_function" in special:
+        return controller.measurement_function(plant)
+    if "measurement_matrix" in special:
         return np.asarray(controller.measurement_matrix(plant), dtype=float)
     return [plant.index(n) for n in controller.measurements]
 
 
-def drive(controller: SampledController, *, plant, scenario: Scenario, seed: int = 0,
-          noise: bool = True, substeps: int = 1, newton: int = 3, compile: bool | str = "auto",
-          fallback: bool = True) -> LoopTrace:
-    """The closed loop on any plant: measurement (+ noise), controller, zero-order hold,
-    plant step with the in-loop retry of a non-converged sample, the scenario's monitor
-    and the cavitation guard.
+def _reader(midx):
+    """``x -> y`` of a measurement (:func:`_measurement`) on one state vector."""
+    if callable(midx):
+        return midx
+    if isinstance(midx, np.ndarray) and midx.ndim == 2:
+        return lambda x: midx @ x
+    return lambda x: x[midx]
 
-    :func:`run_closed_loop` is it on a one-leg load profile; the platform's runs
-    (:mod:`controllers.platform_control`) call it on the platform's scenario.
+
+def _scenario_arrays(controller, plant, scenario: Scenario, seed: int, noise: bool):
+    """(t, loads, x0, noise, preview windows) of a scenario, checked against the plant."""
+    t = np.asarray(scenario.t, dtype=float)
+    FL2 = np.asarray(scenario.loads, dtype=float).reshape(t.size, -1)
+    x0 = np.asarray(scenario.x0, dtype=float).ravel()
+    if FL2.shape != (t.size, plant.nF) or x0.shape != (plant.nx,):
+        raise ParameterError(f"scenario: loads {FL2.shape} and x0 {x0.shape} must be "
+                             f"{(t.size, plant.nF)} and {(plant.nx,)}")
+    if scenario.triggers and isinstance(controller, CasadiController):
+        raise ParameterError(f"{controller.name}: loads started by controller events need a "
+                             "Python controller")
+    midx = _measurement(controller, plant)
+    nm = len(controller.measurements) if callable(midx) else (
+        midx.shape[0] if isinstance(midx, np.ndarray) else len(midx))
+    nse = np.asarray(controller.noise(t.size, int(seed)), dtype=float).reshape(t.size, -1)
+    if nse.shape != (t.size, nm):
+        raise ParameterError(f"{controller.name}: noise has shape {nse.shape}, expected "
+                             f"{(t.size, nm)}")
+    if not noise:
+        nse = np.zeros_like(nse)
+    plan = FL2 if scenario.plan is None else np.asarray(scenario.plan, dtype=float)
+    pv = _preview_windows(plan.reshape(t.size, -1), int(controller.preview),
+                          _preview_size(controller, plant))
+    return t, FL2, x0, midx, nse, pv
+
+
+def drive(controller: SampledController, *, plant, scenario: Scenario, seed: int = 0,
+          noise: bool = True, strategy: StepStrategy | None = None,
+          compile: bool | str = "auto") -> LoopTrace:
+    """The closed loop on any plant: measurement (+ noise), controller, zero-order hold,
+    plant step under the step strategy, the scenario's triggers and monitor, the
+    cavitation guard.
+
+    Every closed loop of the project runs here: :func:`run_closed_loop` on a one-leg load
+    profile, the platform's controllers (:mod:`controllers.platform_control`), the
+    leveling (:func:`controllers.leveling.level_machine`) and the leg move
+    (:func:`controllers.leg_move.move_leg`). A Python controller whose ``done()`` turns
+    True ends the run after that sample's step (the scenario's grid is then the longest
+    the run may take).
 
     Parameters
     ----------
     controller : CasadiController or PythonController
     plant : hydraulics.plant.Plant
     scenario : Scenario
-    seed, noise, substeps, newton, compile, fallback
+    seed : int
+        Seed of the sensor noise.
+    noise : bool
+        Sensor noise on (default) or off.
+    strategy : StepStrategy, optional
+        The plant step and its refinement where Newton fails (default ``StepStrategy()``).
+    compile : bool or "auto"
         As :func:`run_closed_loop`.
 
     Returns
@@ -481,65 +662,55 @@ def drive(controller: SampledController, *, plant, scenario: Scenario, seed: int
     ParameterError
         A bad seed, controller, scenario shape or noise.
     SolverError
-        A plant step not converged after the retry, or cavitation (CavitationError);
-        what the scenario's monitor raises.
+        A plant step not converged at the finest level, or cavitation (CavitationError);
+        what the scenario's monitor or the controller raises.
     """
     _check_seed_and_controller(seed, controller)
-    t = np.asarray(scenario.t, dtype=float)
-    FL2 = np.asarray(scenario.loads, dtype=float).reshape(t.size, -1)
-    x0 = np.asarray(scenario.x0, dtype=float).ravel()
-    if FL2.shape != (t.size, plant.nF) or x0.shape != (plant.nx,):
-        raise ParameterError(f"scenario: loads {FL2.shape} and x0 {x0.shape} must be "
-                             f"{(t.size, plant.nF)} and {(plant.nx,)}")
-    midx = _measurement(controller, plant)
-    nm = midx.shape[0] if isinstance(midx, np.ndarray) else len(midx)
-    nse = np.asarray(controller.noise(t.size, int(seed)), dtype=float).reshape(t.size, -1)
-    if nse.shape != (t.size, nm):
-        raise ParameterError(f"{controller.name}: noise has shape {nse.shape}, expected "
-                             f"{(t.size, nm)}")
-    if not noise:
-        nse = np.zeros_like(nse)
-    npv = int(controller.preview)
-    nsize = _preview_size(controller, plant)
-    plan = FL2 if scenario.plan is None else np.asarray(scenario.plan, dtype=float)
-    pv = _preview_windows(plan.reshape(t.size, -1), npv, nsize)
-    sub, nw = int(substeps), int(newton)
+    strategy = StepStrategy() if strategy is None else strategy
+    t, FL2, x0, midx, nse, pv = _scenario_arrays(controller, plant, scenario, seed, noise)
     compile = _auto(compile, t.size - 1)
     if isinstance(controller, CasadiController):
-        step = controller.casadi_step(plant, x0)
-        fun, compile = _loop(plant, controller, step.function,
-                    key_extra=(controller.Tp, sub, nw, bool(fallback), tuple(midx), nsize),
-                    compile_=compile, measurements=midx, n_preview=nsize, dt=controller.Tp,
-                    substeps=sub, newton=nw, retry=bool(fallback))
-        P = np.ascontiguousarray(step.parameters, dtype=float)
-        nlog = fun.size1_out(2)
-        wall0 = time.perf_counter()
-        X, Z, LOG = run_horizon(
-            n=t.size - 1, carry0=[x0, np.asarray(step.z0, dtype=float)],
-            sequences=[nse[:-1], pv[:-1], FL2[:-1], FL2[1:]], constants=[P],
-            piece=lambda n: _piece(fun, n), n_out=(plant.nx, step.function.size1_in(2), nlog))
-        # the last sample: the controller once more, for the logged command and values
-        u_last, _, log_last = step.function(X[-1, midx], nse[-1], Z[-1], pv[-1], P)
-        wall = time.perf_counter() - wall0
-        corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
-        x = np.vstack([x0, X])
-        _check_steps(t, corr, np.isfinite(X).all(axis=1), sub=sub, nw=nw, fallback=fallback)
-        last = np.concatenate([np.asarray(u_last, dtype=float).ravel(),
-                               np.asarray(log_last, dtype=float).ravel()])
-        logs = np.vstack([LOG[:, :-2], last])
-        u = logs[:, :plant.nu]
-        log = {n: logs[:, plant.nu + i] for i, n in enumerate(step.log_names)}
-        log_units, step_times, path = dict(step.log_units), None, "casadi"
+        tr = _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, strategy=strategy,
+                          compile_=compile)
     else:
-        x, u, corr, retried, wall, step_times, compile = _python_loop(
-            controller, plant, t, x0, nse, pv, FL2, midx, sub=sub, nw=nw,
-            fallback=bool(fallback), compile_=compile)
-        log, log_units, path = {}, {}, "python"
+        tr = _python_loop(controller, plant, t, x0, nse, pv, FL2, _reader(midx),
+                          triggers=scenario.triggers, strategy=strategy, compile_=compile)
     if scenario.monitor is not None:
-        scenario.monitor(t, x)
-    check_cavitation(plant, t, x)
-    return LoopTrace(x=x, u=u, corr=corr, retried=retried, wall=wall, step_time_s=step_times,
-                     log=log, log_units=log_units, path=path, compiled=bool(compile))
+        scenario.monitor(tr.t, tr.x)
+    check_cavitation(plant, tr.t, tr.x)
+    return tr
+
+
+def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, compile_
+                 ) -> LoopTrace:
+    """The CasADi path: controller and plant step in one compiled horizon."""
+    nsize = pv.shape[1]
+    step = controller.casadi_step(plant, x0)
+    fun, compile_ = _loop(plant, controller, step.function,
+                          key_extra=(controller.Tp, strategy, tuple(midx), nsize),
+                          compile_=compile_, measurements=midx, n_preview=nsize,
+                          dt=controller.Tp, strategy=strategy)
+    P = np.ascontiguousarray(step.parameters, dtype=float)
+    nlog = fun.size1_out(2)
+    wall0 = time.perf_counter()
+    X, Z, LOG = run_horizon(
+        n=t.size - 1, carry0=[x0, np.asarray(step.z0, dtype=float)],
+        sequences=[nse[:-1], pv[:-1], FL2[:-1], FL2[1:]], constants=[P],
+        piece=lambda n: _piece(fun, n), n_out=(plant.nx, step.function.size1_in(2), nlog))
+    # the last sample: the controller once more, for the logged command and values
+    u_last, _, log_last = step.function(X[-1, midx], nse[-1], Z[-1], pv[-1], P)
+    wall = time.perf_counter() - wall0
+    corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
+    x = np.vstack([x0, X])
+    _check_steps(t, corr, np.isfinite(X).all(axis=1), strategy=strategy)
+    last = np.concatenate([np.asarray(u_last, dtype=float).ravel(),
+                           np.asarray(log_last, dtype=float).ravel()])
+    logs = np.vstack([LOG[:, :-2], last])
+    u = logs[:, :plant.nu]
+    log = {n: logs[:, plant.nu + i] for i, n in enumerate(step.log_names)}
+    return LoopTrace(t=t, x=x, u=u, loads=FL2, corr=corr, retried=retried, wall=wall,
+                     step_time_s=None, log=log, log_units=dict(step.log_units),
+                     path="casadi", compiled=bool(compile_))
 
 
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,
@@ -609,9 +780,10 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
         tq, FLq, _ = profile_arrays(plan)
         F_plan = np.interp(t, tq, FLq).reshape(t.size, -1)
     FL2 = F_L.reshape(t.size, plant.nF)
+    strategy = StepStrategy(substeps=int(substeps), newton=int(newton),
+                            refine=(1, RETRY_SUBSTEPS) if fallback else (1,))
     tr = drive(controller, plant=plant, scenario=Scenario(t=t, loads=FL2, x0=x0, plan=F_plan),
-               seed=seed, noise=noise, substeps=substeps, newton=newton, compile=compile,
-               fallback=fallback)
+               seed=seed, noise=noise, strategy=strategy, compile=compile)
     x, u, corr, retried, wall = tr.x, tr.u, tr.corr, tr.retried, tr.wall
     log, log_units, step_times, path, compile = (tr.log, tr.log_units, tr.step_time_s,
                                                  tr.path, tr.compiled)
@@ -636,67 +808,100 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
                    seed=int(seed), settings=settings, step_time_s=step_times)
 
 
-def _python_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, sub, nw, fallback, compile_):
-    """The Python-callback path: the controller in Python, the plant step compiled.
+def _refine(plant, dt: float, strategy: StepStrategy, x, u, F0, F1):
+    """The strategy's finer levels in turn on a sample level 0 did not converge on:
+    (x_next, corr, level used). Each level's function is built when first needed (a run
+    that never refines builds none) and kept in the plant's cache."""
+    xk, ck, level = None, np.inf, 0
+    for level in range(1, len(strategy.refine)):
+        key = ("loop_level", float(dt), strategy, level)
+        f = plant.cache.get(key)
+        if f is None:
+            f = plant.cache[key] = _level_function(plant, dt=dt, strategy=strategy,
+                                                   level=level)
+        xr, cr = f(x, u, F0, F1)
+        xk, ck = np.asarray(xr, dtype=float).ravel(), float(cr)
+        if ck <= NEWTON_TOL:
+            break
+    return xk, ck, level
 
-    ``midx``: the measured state indices, or a matrix C (n_m, nx) of a linear
-    measurement y = C x (a platform leg's stroke is a combination of states).
-    """
-    base = ("python_loop_step", float(controller.Tp), sub, nw, fallback)
+
+def _python_loop(controller, plant, t, x0, nse, pv, FL2, measure, *, triggers, strategy,
+                 compile_) -> LoopTrace:
+    """The Python-callback path: the controller in Python, the plant step compiled (or in
+    CasADi's virtual machine), the triggered loads, the controller's end."""
+    base = ("python_loop_level0", float(controller.Tp), strategy)
     pstep, done = _tiered(
         lambda c: plant.cache.get(base + (c,)),
         lambda c, f: plant.cache.__setitem__(base + (c,), f),
-        lambda: retry_step(plant, dt=controller.Tp, substeps=sub, newton=nw, retry=fallback),
+        lambda: _level_function(plant, dt=controller.Tp, strategy=strategy, level=0),
         compile_)
     N = t.size
     npv = int(controller.preview)
     x = np.empty((N, plant.nx))
     x[0] = x0
     u = np.empty((N, plant.nu))
+    loads = FL2.copy() if triggers else FL2
     corr = np.zeros(N - 1)
     retried = np.zeros(N - 1, dtype=bool)
     step_times = np.empty(N)
     controller.reset(plant, x0)
+    events = getattr(controller, "events", {})
     # one numeric buffer for the whole run: the arrays are bound once, refilled per sample
     xi, ui = np.empty(plant.nx), np.empty(plant.nu)
     F0, F1 = np.empty(plant.nF), np.empty(plant.nF)
-    xn, cn, rn = np.empty(plant.nx), np.empty(1), np.empty(1)
+    xn, cn = np.empty(plant.nx), np.empty(1)
     buf, trigger = pstep.buffer()
     for i, a in enumerate((xi, ui, F0, F1)):
         buf.set_arg(i, memoryview(a))
-    for i, r in enumerate((xn, cn, rn)):
+    for i, r in enumerate((xn, cn)):
         buf.set_res(i, memoryview(r))
     wall = 0.0
-    C = midx if isinstance(midx, np.ndarray) and midx.ndim == 2 else None
+    end = N
     for k in range(N):
-        ym = controller.sensor(x[k, midx] if C is None else C @ x[k], nse[k])
+        ym = controller.sensor(measure(x[k]), nse[k])
         window = pv[k, :npv * plant.nF].reshape(npv, plant.nF)
         t0 = time.perf_counter()
         uk = controller.step(k, float(t[k]), ym, window)
         step_times[k] = time.perf_counter() - t0
         u[k] = np.broadcast_to(np.asarray(uk, dtype=float), (plant.nu,))
-        if k == N - 1:
+        if k == end - 1:
             break
+        xi[:], ui[:], F0[:], F1[:] = x[k], u[k], loads[k], loads[k + 1]
+        for trg in triggers:
+            if trg.event in events:
+                trg.apply(F0, float(t[k]) - events[trg.event])
+                trg.apply(F1, float(t[k]) + controller.Tp - events[trg.event])
+                loads[k], loads[k + 1] = F0, F1
         t0 = time.perf_counter()
-        xi[:], ui[:], F0[:], F1[:] = x[k], u[k], FL2[k], FL2[k + 1]
         trigger()
+        x[k + 1], corr[k] = xn, cn[0]
+        if not cn[0] <= NEWTON_TOL and strategy.retry:
+            x[k + 1], corr[k], level = _refine(plant, controller.Tp, strategy, xi, ui, F0, F1)
+            retried[k] = level > 0
         wall += time.perf_counter() - t0
-        x[k + 1], corr[k], retried[k] = xn, cn[0], rn[0] > 0.5
-        if not (np.isfinite(xn).all() and cn[0] <= NEWTON_TOL):
-            _check_steps(t, corr[:k + 1], np.isfinite(x[1:k + 2]).all(axis=1), sub=sub, nw=nw,
-                         fallback=fallback)
-    return x, u, corr, retried, wall, step_times, done
+        if not (np.isfinite(x[k + 1]).all() and corr[k] <= NEWTON_TOL):
+            _check_steps(t, corr[:k + 1], np.isfinite(x[1:k + 2]).all(axis=1),
+                         strategy=strategy)
+        if controller.done():
+            end = k + 2
+    return LoopTrace(t=t[:end], x=x[:end], u=u[:end], loads=loads[:end], corr=corr[:end - 1],
+                     retried=retried[:end - 1], wall=wall, step_time_s=step_times[:end],
+                     log={}, log_units={}, path="python", compiled=bool(done))
 
 
 __all__ = [
     "RETRY_NEWTON",
     "RETRY_SUBSTEPS",
+    "LoadTrigger",
     "LoopRun",
     "LoopTrace",
     "Scenario",
+    "StepStrategy",
     "drive",
     "loop_function",
     "plant_for",
+    "plant_step",
     "retry_step",
     "run_closed_loop",
 ]

@@ -208,13 +208,13 @@ def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, fee
                             seed: int = 0, substeps: int = 2):
     """A Python controller's closed loop on the platform (the one driver,
     :func:`controllers.loop.drive`): (PlatformRun, step times s)."""
-    from controllers.loop import Scenario, drive
+    from controllers.loop import Scenario, StepStrategy, drive
     from hydraulics.platform_sim import platform_result
 
     t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start)
-    tr = drive(ctrl, plant=setup.plant, seed=int(seed), substeps=int(substeps), newton=3,
-               fallback=True, scenario=Scenario(t=t, loads=setup.loads, x0=setup.x0,
-                                                monitor=setup.monitor))
+    tr = drive(ctrl, plant=setup.plant, seed=int(seed),
+               strategy=StepStrategy(substeps=int(substeps), newton=3),
+               scenario=Scenario(t=t, loads=setup.loads, x0=setup.x0, monitor=setup.monitor))
     solver = dict(method=f"sdirk3 + {ctrl.name} (python)", dt=ctrl.Tp,
                   substeps=int(substeps), retried_samples=int(np.sum(tr.retried)),
                   qp_failures=int(ctrl.failures))

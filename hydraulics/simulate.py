@@ -73,6 +73,26 @@ class SimMetrics:
         """The metrics as a plain dict (SI)."""
         return {k: float(getattr(self, k)) for k in self.__dataclass_fields__}
 
+    def reported(self) -> dict[str, float]:
+        """The :data:`REPORTED_METRICS` as a plain dict (SI), in that order."""
+        return {k: float(getattr(self, k)) for k in REPORTED_METRICS}
+
+
+#: The physical metrics a comparison reports of each run, in its columns' order (those of
+#: :class:`SimMetrics` without p_set and min_pA); the judged records
+#: (:class:`lqg.cost.RunMetrics`, :class:`controllers.evaluation.EvalRow`) carry the run's
+#: SimMetrics and read these through.
+REPORTED_METRICS = ("delta_p", "peak_pA", "peak_dy_m", "settling_s", "rms_y", "min_pB",
+                    "energy_J")
+
+
+def reported_attribute(record, name: str) -> float:
+    """``record.metrics.<name>`` for a name in :data:`REPORTED_METRICS` (the judged
+    records' attribute access), else AttributeError."""
+    if name in REPORTED_METRICS and "metrics" in record.__dict__:
+        return getattr(record.__dict__["metrics"], name)
+    raise AttributeError(f"{type(record).__name__!r} object has no attribute {name!r}")
+
 
 @dataclass(frozen=True)
 class SimResult:
@@ -734,12 +754,14 @@ def simulate_scipy(model: HSDModel, *, profile, u=5.0, t_end=None, dt=1e-3,
 
 __all__ = [
     "COLUMNS",
+    "REPORTED_METRICS",
     "UNITS",
     "CavitationError",
     "SimMetrics",
     "SimResult",
     "check_cavitation",
     "compute_metrics",
+    "reported_attribute",
     "settling_time",
     "simulate",
     "simulate_scipy",

@@ -21,10 +21,11 @@ coordinates.)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
+from hydraulics.simulate import SimMetrics, reported_attribute
 from rbs_base.errors import ParameterError
 
 #: Relative tolerance for "the run is already on the T_p grid".
@@ -123,40 +124,28 @@ def lqr_cost(design, sim) -> float:
 
 @dataclass(frozen=True)
 class RunMetrics:
-    """Figures of merit of one run, SI (the columns of :func:`studies.lqg_compare.compare`).
+    """The LQR cost of one run beside its physical metrics (the columns of
+    :func:`studies.lqg_compare.compare`: ``J`` and
+    :data:`hydraulics.simulate.REPORTED_METRICS`).
 
     Attributes
     ----------
     J : float
         LQR cost (:func:`lqr_cost`), - (NaN when not evaluated).
-    delta_p : float
-        (peak p_A - p_set) / p_set, Eq. (79), -.
-    peak_pA : float
-        Largest p_A, Pa gauge.
-    peak_dy_m : float
-        Peak position deviation max |y - y(t_0)|, m (the leveling error).
-    settling_s : float
-        p_A settling time (2 % band, :func:`hydraulics.simulate.settling_time`), s.
-    rms_y : float
-        RMS of y - y(t_0) over the run, m.
-    min_pB : float
-        Smallest rod-side pressure, Pa gauge.
-    energy_J : float
-        Energy dissipated in valve, tube and viscous friction, J.
+    metrics : hydraulics.simulate.SimMetrics
+        The run's physical metrics; ``delta_p``, ``peak_pA``, ``peak_dy_m``,
+        ``settling_s``, ``rms_y``, ``min_pB`` and ``energy_J`` read through.
     """
 
     J: float
-    delta_p: float
-    peak_pA: float
-    peak_dy_m: float
-    settling_s: float
-    rms_y: float
-    min_pB: float
-    energy_J: float
+    metrics: SimMetrics
+
+    def __getattr__(self, name: str):
+        return reported_attribute(self, name)
 
     def to_dict(self) -> dict[str, float]:
-        """The metrics as a plain dict (SI)."""
-        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+        """J and the reported metrics as a plain dict (SI)."""
+        return {"J": float(self.J), **self.metrics.reported()}
 
 
 def run_metrics(sim, *, J: float = float("nan")) -> RunMetrics:
@@ -168,10 +157,7 @@ def run_metrics(sim, *, J: float = float("nan")) -> RunMetrics:
     J : float
         The run's LQR cost, if computed.
     """
-    m = sim.metrics
-    return RunMetrics(J=float(J), delta_p=m.delta_p, peak_pA=m.peak_pA,
-                      peak_dy_m=m.peak_dy_m, settling_s=m.settling_s, rms_y=m.rms_y,
-                      min_pB=m.min_pB, energy_J=m.energy_J)
+    return RunMetrics(J=float(J), metrics=sim.metrics)
 
 
 @dataclass(frozen=True)
