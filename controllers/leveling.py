@@ -39,6 +39,7 @@ import pandas as pd
 from controllers.base import PythonController
 from controllers.loop import LoadTrigger, Scenario, StepStrategy, drive
 from hydraulics.circuit import amplifier_ramp
+from hydraulics.laws import contact_spring
 from hydraulics.leveling_plant import (
     S_REF,
     Ground,
@@ -616,19 +617,19 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     tr = drive(ctrl, plant=plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
                scenario=Scenario(t=np.arange(N + 1) * dt, loads=np.tile(F_static, (N + 1, 1)),
                                  x0=x, triggers=triggers))
-    return _leveling_result(plant=plant, t=tr.t, X=tr.x, U=tr.u, L=tr.loads,
-                            phases=ctrl.phases, height=height,
-                            events=ctrl.relevel_events if cycle is not None else None,
-                            t_contact=ctrl.t_contact, t_locked=ctrl.t_locked,
-                            t_open=ctrl.t_open, t_verified=ctrl.t_verified,
-                            relocks=ctrl.relocks,
-                            weight=weight, settings=settings, ground=ground, tracks=tracks,
-                            inclinometer=ins)
+    return _leveling_result(plant=plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
+                            ground=ground, tracks=tracks)
 
 
-def _leveling_result(*, plant, t, X, U, L, phases, height, events, t_contact, t_locked,
-                     t_open, t_verified, relocks, weight, settings, ground, tracks,
-                     inclinometer) -> LevelingRun:
+def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, ground,
+                     tracks) -> LevelingRun:
+    """The table and summary of a leveling run from the driver's trace and the phase
+    machine's record."""
+    t, X, U, L, phases = trace.t, trace.x, trace.u, trace.loads, ctrl.phases
+    height, weight, settings, inclinometer = ctrl.height, ctrl.weight, ctrl.s, ctrl.ins
+    t_contact, t_locked, t_open = ctrl.t_contact, ctrl.t_locked, ctrl.t_open
+    t_verified, relocks = ctrl.t_verified, ctrl.relocks
+    events = ctrl.relevel_events if cycle else None
     load = plant.load
     n = t.size
     ym = np.asarray(plant.leg_motion.map(n)(X.T), dtype=float).T[:, :4]
@@ -638,8 +639,7 @@ def _leveling_result(*, plant, t, X, U, L, phases, height, events, t_contact, t_
     pB = np.column_stack([X[:, sl][:, 1] for sl in plant.leg_slices])
     tr = load.tracks
     pen = load.track_penetration(X, L)
-    track = (tr.stiffness * np.where(pen <= 0, 0.0, np.where(pen < tr.width, pen**2 / (2 * tr.width),
-                                                              pen - tr.width / 2))).sum(axis=1)
+    track = (tr.stiffness * contact_spring(pen, tr.width)).sum(axis=1)
     table = pd.DataFrame({"t": t, "height": X[:, 0], "roll": X[:, 1], "pitch": X[:, 2],
                           **{f"ys{i + 1}": strokes[:, i] for i in range(4)},
                           **{f"pA{i + 1}": pA[:, i] for i in range(4)},

@@ -29,7 +29,11 @@ def orifice(K, a, dp, dp_laminar):
 
 
 def contact_spring(d, eps):
-    """h(d): the smoothed unilateral spring's deflection at penetration d (m), m (CasADi)."""
+    """h(d): the smoothed unilateral spring's deflection at penetration d (m), m (CasADi,
+    or NumPy for an array or float: a run's contact forces after the fact)."""
+    if isinstance(d, (np.ndarray, float, int)):
+        d = np.asarray(d, dtype=float)
+        return np.where(d <= 0, 0.0, np.where(d < eps, d * d / (2 * eps), d - eps / 2))
     return ca.if_else(d <= 0, 0.0, ca.if_else(d < eps, d * d / (2 * eps), d - eps / 2))
 
 

@@ -202,6 +202,10 @@ class _IKTuning:
             val = getattr(self, name)
             if not (np.isfinite(val) and val > 0.0):
                 raise ParameterError(f"{name} must be finite and > 0, got {val}")
+        for name, least in (("max_iter", 1), ("n_restarts", 0)):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < least:
+                raise ParameterError(f"{name} must be an integer >= {least}, got {val!r}")
 
 
 def _checked_q_init(parts: RobotParts, q_init) -> np.ndarray:

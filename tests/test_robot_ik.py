@@ -137,6 +137,9 @@ def test_other_robot_from_example_robot_data():
         (dict(target=pin.SE3.Identity()), ParameterError, "not both"),
         (dict(tool_frame="nope"), ModelError, "no frame named 'nope'"),
         (dict(damping=0.0), ParameterError, "damping"),
+        (dict(max_iter=0), ParameterError, "max_iter must be an integer >= 1"),
+        (dict(max_iter=2.5), ParameterError, "max_iter must be an integer"),
+        (dict(n_restarts=-1), ParameterError, "n_restarts must be an integer >= 0"),
     ],
 )
 def test_bad_input(robot, kwargs, err, match):
