@@ -299,18 +299,37 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     except CavitationError as exc:
         raise CavitationError(str(exc).split(" (the model")[0]
                               + _cavitation_hint(exc, retracted=ctrl.retracted)) from None
-    X, U = tr.x, tr.u
-    t_lock, t_open = ctrl.t_lock, ctrl.t_open
-    y_s = p.actuator.y_s
+    table, metrics, out = _move_table(plant, tr, load=load, target_stroke=target_stroke)
+    jump = None
+    if ctrl.t_open is not None:
+        ys = table["ys"].to_numpy()
+        jump = float(ys[-1] - ys[int(round(ctrl.t_open / dt))])
+    settings = {"command_V": command, "target_stroke_m": target_stroke,
+                "start_stroke_m": float(start_stroke), "load_N": load, "mass_kg": mass,
+                "t_end_s": float(t_end), "dt_s": float(dt), "damper_while_moving": damper,
+                "u_open_V": float(u_open), "open_delay_s": float(open_delay),
+                "rod_side": options.rod_side, "controller_gain_V_m": controller.gain,
+                "controller_tolerance_m": controller.tolerance}
+    return LegMoveResult(table=table, t_lock_s=ctrl.t_lock, damper_open_s=ctrl.t_open,
+                         damper_jump_m=jump, metrics=metrics, settings=settings, plant=plant,
+                         x=tr.x, u=tr.u, outputs=out)
+
+
+def _move_table(plant, tr, *, load: float, target_stroke: float | None):
+    """(table, metrics, outputs) of a leg move's driver trace (:data:`MOVE_COLUMNS`; the
+    metrics of :func:`move_leg`)."""
+    X, U, t = tr.x, tr.u, tr.t
+    n = t.size - 1
+    dt = float(t[1] - t[0])
+    p = plant.legs[0].params
     out = np.asarray(plant.outputs.map(n + 1)(X.T, U.T, np.full((1, n + 1), load)),
                      dtype=float).T
     col = {name: out[:, i] for i, name in enumerate(plant.output_names)}
-    ys = y_s - X[:, 0]
+    ys = p.actuator.y_s - X[:, 0]
     table = pd.DataFrame({"t": t, "ys": ys, "vs": -X[:, 1], "pA": col["pA"], "pB": col["pB"],
                           "pS": col["pS"], "udir": U[:, 1], "q_PA": col["q_PA"],
                           "q_BT": col["q_BT"]})
-    q_pump = p.supply.q_pump
-    saturated = col["q_relief"] < 0.01 * q_pump
+    saturated = col["q_relief"] < 0.01 * p.supply.q_pump
     metrics = {
         "final_stroke_m": float(ys[-1]), "max_speed_m_s": float(table["vs"].max()),
         "min_speed_m_s": float(table["vs"].min()), "peak_pA_Pa": float(col["pA"].max()),
@@ -322,18 +341,7 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     }
     if target_stroke is not None:
         metrics["stroke_error_m"] = float(ys[-1] - target_stroke)
-    jump = None
-    if t_open is not None:
-        jump = float(ys[-1] - ys[int(round(t_open / dt))])
-    settings = {"command_V": command, "target_stroke_m": target_stroke,
-                "start_stroke_m": float(start_stroke), "load_N": load, "mass_kg": mass,
-                "t_end_s": float(t_end), "dt_s": float(dt), "damper_while_moving": damper,
-                "u_open_V": float(u_open), "open_delay_s": float(open_delay),
-                "rod_side": options.rod_side, "controller_gain_V_m": controller.gain,
-                "controller_tolerance_m": controller.tolerance}
-    return LegMoveResult(table=table, t_lock_s=t_lock, damper_open_s=t_open,
-                         damper_jump_m=jump, metrics=metrics, settings=settings, plant=plant,
-                         x=X, u=U, outputs=out)
+    return table, metrics, out
 
 
 def _cavitation_hint(exc, *, retracted: bool) -> str:
