@@ -61,38 +61,42 @@ LEG_INVARIANTS = ("side_A", "side_B")
 
 @dataclass(frozen=True)
 class RodTank:
-    """The rod side's path to the tank through the directional valve's centre land.
-
-    A float-centre land (B -> T open in the centre position) as a regularised orifice:
-    q = K dp / (dp^2 + dp_laminar^2)^(1/4), dp = p_B - p_tank (turbulent K sqrt|dp| above
-    dp_laminar, laminar below).
+    """The rod side's path to the tank through the directional valve's centre land, on a
+    plant without the valve's own model: the same land as the circuit's B -> T in the
+    centre (:class:`hydraulics.circuit.DirectionalLaw` with ``centre="tank"``), the
+    regularised orifice of :func:`hydraulics.laws.orifice` with the valve's K_v at full
+    opening and its laminar band, plus the B land's laminar leakage.
 
     Attributes
     ----------
     K : float
-        Flow coefficient, m^3/(s Pa^0.5): one land of the 35 L/min directional valve,
-        35 L/min at 0.5 MPa (the datasheet reading of its nominal flow; assumption: a
-        centre position with B -> T open at the working land's opening). A tenth of
-        it (3.5 L/min at 0.5 MPa) cannot refill chamber B from a vented tank under a
-        1 kN pulse: the rod side cavitates (measured).
+        Flow coefficient, m^3/(s Pa^0.5): ``directional.K_v``, one land of the 35 L/min
+        valve (35 L/min at 0.5 MPa). A tenth of it (3.5 L/min at 0.5 MPa) cannot refill
+        chamber B from a vented tank under a 1 kN pulse: the rod side cavitates
+        (measured).
     dp_laminar : float
-        Laminar/turbulent transition, Pa (0.05 MPa, assumption).
+        Laminar/turbulent transition, Pa (``directional.dp_laminar``).
+    G_leak : float
+        The B land's leakage conductance, m^3/(s Pa) (``directional.G_leak``).
     p_tank : float
-        Tank pressure, Pa gauge (0: a vented tank; the return line's back pressure is
-        neglected).
+        Tank pressure, Pa gauge (``supply.p_tank``).
     """
 
-    K: float = 35.0 / 6e4 / 0.5e6**0.5
-    dp_laminar: float = 5e4
+    K: float
+    dp_laminar: float
+    G_leak: float = 0.0
     p_tank: float = 0.0
+
+    @classmethod
+    def of(cls, params) -> RodTank:
+        """The centre land of ``params.directional`` to the tank of ``params.supply``."""
+        dv = params.directional
+        return cls(K=dv.K_v, dp_laminar=dv.dp_laminar, G_leak=dv.G_leak,
+                   p_tank=params.supply.p_tank)
 
     def flow(self, dp):
         """Flow from chamber B to the tank, m^3/s, for dp = p_B - p_tank (Pa)."""
-        return orifice(self.K, 1.0, dp, self.dp_laminar)
-
-
-#: The default rod-side path to the tank.
-ROD_TANK = RodTank()
+        return orifice(self.K, 1.0, dp, self.dp_laminar) + self.G_leak * dp
 
 
 def _phi(p, K: float):
@@ -161,7 +165,7 @@ class LegSubsystem:
         # with the directional valve, its lands (and its centre) carry the rod side
         self.circuit = DirectionalLaw(p, centre=rod_side) \
             if getattr(options, "directional", False) else None
-        self.tank = ROD_TANK if rod_side == "tank" and self.circuit is None else None
+        self.tank = RodTank.of(p) if rod_side == "tank" and self.circuit is None else None
         self.power_names = LEG_POWERS + (("tank",) if self.tank else ())
         self.invariant_names = ("side_A",) if self.tank else LEG_INVARIANTS
         self.has_lag = bool(self.passive and options.valve_lag and p.valve.tau > 0)
@@ -401,7 +405,6 @@ __all__ = [
     "LEG_OUTPUT_UNITS",
     "LEG_POWERS",
     "LEG_SCALE",
-    "ROD_TANK",
     "LegEquations",
     "LegSubsystem",
     "RodTank",

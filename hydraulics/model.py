@@ -99,7 +99,7 @@ class ModelOptions:
         Leakage-equivalent command of the closed valve, V (assumption: 1e-3 V).
     rod_side : {"locked", "tank"}
         Chamber B closed (Eq. 47 as printed, static p_B = p_B0) or open to the tank
-        through the directional valve's centre land (:data:`hydraulics.leg.ROD_TANK`;
+        through the directional valve's centre land (:class:`hydraulics.leg.RodTank`;
         static p_B = the tank pressure, 0 gauge). With the directional valve, the
         valve's centre: closed, or B -> T open.
     directional : bool

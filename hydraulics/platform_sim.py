@@ -255,14 +255,12 @@ def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
     -------
     tuple of HSDParams
     """
-    from hydraulics.leg import ROD_TANK
-
     if precharge is None:
         return (params,) * len(static_forces)
     if isinstance(precharge, str):
         if precharge != "auto":
             raise ParameterError(f"precharge = {precharge!r}: a pressure (Pa) or 'auto'")
-        pB = params.p_B0 if rod_side == "locked" else ROD_TANK.p_tank
+        pB = params.p_B0 if rod_side == "locked" else params.supply.p_tank
         return tuple(params.replace(**{"accumulator.p0": PRECHARGE_FRACTION * (F + params.A_B * pB)
                                        / params.A_A}) for F in static_forces)
     p0 = float(precharge)
