@@ -466,88 +466,110 @@ class LevelingController(PythonController):
         return np.clip(cmd, -self.retract, self.u_max)
 
     def command(self, t: float, *, strokes, pA, tilt) -> np.ndarray:
-        """Directional commands (V, 4) from the measurements at time t (s)."""
-        s = self.s
+        """Directional commands (V, 4) from the measurements at time t (s): the current
+        phase's (module docstring)."""
         if self.s_start is None:
             self.s_start = np.array(strokes, dtype=float)
         h_est = self.height_estimate(strokes)
         twist = float(TWIST_PATTERN @ (self.A_A * np.asarray(pA)))
         tilt_ok = math.hypot(*tilt) <= self.tol
+        phase = "level" if self.phase == "equalise" else self.phase
+        return getattr(self, f"_{phase}")(t, strokes=strokes, pA=pA, tilt=tilt, h_est=h_est,
+                                          twist=twist, tilt_ok=tilt_ok)
+
+    def _feet_down(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
+        """Each leg extends until its foot is on the ground, then holds that pressure."""
+        s = self.s
         cmd = np.zeros(4)
-        if self.phase == "feet_down":
-            for i in range(4):
-                if np.isfinite(self.s_contact[i]):
-                    # on the ground: hold the contact pressure while the others come down
-                    # (a centred spool would lock a vented rod side that the rising load
-                    # then sucks empty)
-                    cmd[i] = s.hold_gain * (self.p_hold[i] - pA[i])
-                    continue
-                moved = strokes[i] - self.s_start[i] > s.contact_travel
-                self.pA_min[i] = min(self.pA_min[i], pA[i])
-                if moved and pA[i] - self.pA_min[i] > s.contact_pressure:
-                    self.s_contact[i] = strokes[i]
-                    self.p_hold[i] = pA[i]
-                    self.t_contact = t if self.t_contact is None else self.t_contact
-                else:
-                    cmd[i] = s.feet_down_command
-            cmd = np.clip(cmd, -self.retract, self.u_max)
-            if np.isfinite(self.s_contact).all():
-                self.phase, self.h_ref = "lift", self.bottom
-            return cmd
-        if self.phase == "lift":
-            self.h_ref = min(self.height, self.h_ref + s.lift_speed * s.dt)
-            if self.h_ref >= self.height:
+        for i in range(4):
+            if np.isfinite(self.s_contact[i]):
+                # on the ground: hold the contact pressure while the others come down
+                # (a centred spool would lock a vented rod side that the rising load
+                # then sucks empty)
+                cmd[i] = s.hold_gain * (self.p_hold[i] - pA[i])
+                continue
+            moved = strokes[i] - self.s_start[i] > s.contact_travel
+            self.pA_min[i] = min(self.pA_min[i], pA[i])
+            if moved and pA[i] - self.pA_min[i] > s.contact_pressure:
+                self.s_contact[i] = strokes[i]
+                self.p_hold[i] = pA[i]
+                self.t_contact = t if self.t_contact is None else self.t_contact
+            else:
+                cmd[i] = s.feet_down_command
+        cmd = np.clip(cmd, -self.retract, self.u_max)
+        if np.isfinite(self.s_contact).all():
+            self.phase, self.h_ref = "lift", self.bottom
+        return cmd
+
+    def _lift(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
+        """The height reference ramps to the target; the tilt and twist loops act."""
+        s = self.s
+        self.h_ref = min(self.height, self.h_ref + s.lift_speed * s.dt)
+        if self.h_ref >= self.height:
+            self.phase, self.held = "level", 0.0
+        return self._loops(self.h_ref - h_est, tilt, twist)
+
+    def _level(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
+        """Level (then equalise the twist) until within tolerance for hold_s; then lock."""
+        s = self.s
+        h_ok = abs(self.h_ref - h_est) <= s.height_tol
+        tw_ok = abs(twist) <= s.twist_tol * self.weight
+        equalise = self.phase == "equalise"
+        done = tilt_ok and h_ok and (tw_ok or not equalise)
+        self.held = self.held + s.dt if done else 0.0
+        if self.held >= s.hold_s:
+            self.held = 0.0
+            if equalise:
+                self.phase, self.t_locked = "locked", t
+                if self.t_open is not None:
+                    self.t_check = t + s.settle_s
+                return np.zeros(4)
+            self.phase = "equalise"
+        return self._loops(self.h_ref - h_est, tilt, twist)
+
+    def _locked(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
+        """Valves centred; the damping valves open over damper_ramp_s; the lock verified
+        after settle_s (leveled again while out of tolerance, at most max_relocks)."""
+        s = self.s
+        if self.t_open is None and t >= self.t_locked + 0.2:
+            self.t_open = t
+            self.t_check = t + s.settle_s
+        if self.t_open is not None:
+            # the damping valves open over damper_ramp_s: a step lets the accumulators,
+            # charged at the start's p_A, slam into chambers A
+            self.u_damp = s.damper_u * min(1.0, (t - self.t_open) / s.damper_ramp_s)
+        if not self.verified and self.t_check is not None and t >= self.t_check:
+            # the lock settles (the closed centre's leakage pressurises the rod sides,
+            # the damping valves open): verify, and level again when out of tolerance
+            if tilt_ok or self.relocks >= s.max_relocks:
+                self.verified, self.t_verified = True, t
+            else:
+                self.relocks += 1
                 self.phase, self.held = "level", 0.0
-            return self._loops(self.h_ref - h_est, tilt, twist)
-        if self.phase in ("level", "equalise"):
-            h_ok = abs(self.h_ref - h_est) <= s.height_tol
-            tw_ok = abs(twist) <= s.twist_tol * self.weight
-            equalise = self.phase == "equalise"
-            done = tilt_ok and h_ok and (tw_ok or not equalise)
-            self.held = self.held + s.dt if done else 0.0
-            if self.held >= s.hold_s:
-                self.held = 0.0
-                if equalise:
-                    self.phase, self.t_locked = "locked", t
-                    if self.t_open is not None:
-                        self.t_check = t + s.settle_s
-                    return cmd
-                self.phase = "equalise"
-            return self._loops(self.h_ref - h_est, tilt, twist)
-        if self.phase == "locked":
-            if self.t_open is None and t >= self.t_locked + 0.2:
-                self.t_open = t
-                self.t_check = t + s.settle_s
-            if self.t_open is not None:
-                # the damping valves open over damper_ramp_s: a step lets the accumulators,
-                # charged at the start's p_A, slam into chambers A
-                self.u_damp = s.damper_u * min(1.0, (t - self.t_open) / s.damper_ramp_s)
-            if not self.verified and self.t_check is not None and t >= self.t_check:
-                # the lock settles (the closed centre's leakage pressurises the rod sides,
-                # the damping valves open): verify, and level again when out of tolerance
-                if tilt_ok or self.relocks >= s.max_relocks:
-                    self.verified, self.t_verified = True, t
-                else:
-                    self.relocks += 1
-                    self.phase, self.held = "level", 0.0
-            return cmd
-        if self.phase == "cycle":
-            if self.t_reopen is not None:
-                self.u_damp = s.damper_u * min(1.0, (t - self.t_reopen) / s.damper_ramp_s)
-            if self.checks and t - self.t_cycle0 >= self.checks[0]:
-                self.checks.pop(0)
-                if not tilt_ok:
-                    self.relevel_events += 1
-                    self.phase, self.held, self.h_ref = "relevel", 0.0, h_est
-            return cmd
-        # relevel: the damping valves shut (an accumulator at its precharge would take the
-        # oil meant to move the leg), the tilt loop with the height and twist held, until
-        # the tilt is within tolerance; then the valves open again over damper_ramp_s
+        return np.zeros(4)
+
+    def _cycle(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
+        """The robot's cycle: the tilt checked between bricks, a relevel when outside."""
+        s = self.s
+        if self.t_reopen is not None:
+            self.u_damp = s.damper_u * min(1.0, (t - self.t_reopen) / s.damper_ramp_s)
+        if self.checks and t - self.t_cycle0 >= self.checks[0]:
+            self.checks.pop(0)
+            if not tilt_ok:
+                self.relevel_events += 1
+                self.phase, self.held, self.h_ref = "relevel", 0.0, h_est
+        return np.zeros(4)
+
+    def _relevel(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
+        """The damping valves shut (an accumulator at its precharge would take the oil
+        meant to move the leg), the tilt loop with the height and twist held, until the
+        tilt is within tolerance; then the valves open again over damper_ramp_s."""
+        s = self.s
         self.u_damp = 0.0
         self.held = self.held + s.dt if tilt_ok else 0.0
         if self.held >= s.hold_s:
             self.phase, self.t_reopen = "cycle", t
-            return cmd
+            return np.zeros(4)
         return self._loops(self.h_ref - h_est, tilt, twist)
 
 

@@ -242,3 +242,11 @@ def test_modes_of_the_soft_tank_circuit_name_only_body_modes():
     rayleigh = np.sqrt(np.sum(np.array(k) * np.cos(PF.inclination_array) ** 2) / PF.mass) / (2 * np.pi)
     assert modes[0].frequency_hz == pytest.approx(rayleigh, rel=0.1)
     assert all(m.frequency_hz > 200 for m in modes[1:])
+
+
+def test_platform_simulate_without_placements_says_so(tmp_path, capsys):
+    """The impact case places no brick: the summary line names that instead of a NaN."""
+    out = tmp_path / "P.csv"
+    code, so, se = _run(capsys, "platform", "simulate", "--scenario", "impact", "-o", out)
+    assert code == 0, se
+    assert "no placements in this case" in so and "nan" not in so.lower()

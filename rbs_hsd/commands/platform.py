@@ -355,10 +355,11 @@ def run_simulate(args: argparse.Namespace) -> int:
                "precharge": args.precharge, "from_leveling": leveled})
     write_platform_run(run, args.output, sidecar=side)
     m = platform_metrics(run)
+    placed = (f"at placements max {m['placement_err_max_m'] * 1e3:.4f} mm"
+              if np.isfinite(m["placement_err_max_m"]) else "no placements in this case")
     print(f"platform: peak |z| {m['peak_abs_z_m'] * 1e3:.4f} mm, |roll| "
           f"{m['peak_abs_roll_rad'] * 1e3:.4f} mrad, |pitch| {m['peak_abs_pitch_rad'] * 1e3:.4f} "
-          f"mrad; tool error peak {m['tool_err_peak_m'] * 1e3:.4f} mm, at placements max "
-          f"{m['placement_err_max_m'] * 1e3:.4f} mm; worst delta_p "
+          f"mrad; tool error peak {m['tool_err_peak_m'] * 1e3:.4f} mm, {placed}; worst delta_p "
           f"{m['delta_p_worst'] * 100:.3f} % (leg {m['delta_p_worst_leg']}); neglected "
           f"robot inertia {run.coupling.get('force_ratio', float('nan')) * 100:.1f} % of the "
           f"dynamic force, {run.coupling.get('moment_ratio', float('nan')) * 100:.1f} % of "
