@@ -60,19 +60,16 @@ def _bound_cost(plant, *, n: int = int(round(5.0 / 1e-3)), whole: bool = True,
     form small plants compile whole, one per window length), else around the step
     compiled with its adjoint (the form of large plants); ``compile_`` as the bound does."""
     import controllers.optimal as opt
-    from controllers.evaluation import EvalWeights
 
     saved = opt.compiled, opt.WHOLE_WINDOW_MAX_STATES
     if not compile_:
         opt.compiled = lambda f, reverse=False: saved[0](f, reverse=True) if reverse else f
     opt.WHOLE_WINDOW_MAX_STATES = 10**9 if whole else -1
-    keys = (("optimal_cost", n, 1e-3), ("optimal_platform_cost", n, 1e-3))
+    keys = (("optimal_cost", n, 1e-3),)
     try:
         for k in keys:   # a cost built before in the other form is not this one
             plant.cache.pop(k, None)
-        if plant.nu == 1:
-            return opt._cost_function(plant, n=n, dt=1e-3, weights=EvalWeights())
-        return opt._platform_cost_function(plant, n=n, dt=1e-3)
+        return opt._cost_function(plant, n=n, dt=1e-3)
     finally:
         opt.compiled, opt.WHOLE_WINDOW_MAX_STATES = saved
         for k in keys:

@@ -48,18 +48,21 @@ MAX_ITER = 400
 
 @dataclass(frozen=True)
 class OptimalResult:
-    """The bound on one scenario.
+    """The bound on one scenario, on any plant.
 
     Attributes
     ----------
-    u : ndarray (N,)
-        Command per output sample, V (the last repeats the one before).
+    u : ndarray (N,) or (N, nu)
+        Command per output sample, V (one column per valve on a plant with several; the
+        last sample repeats the one before).
     J_optimizer : float
-        J_eval the optimiser found (its own trajectory).
+        J_eval the optimiser found (its own trajectory; NaN for a horizon of several
+        windows).
     J_eval : float
-        J_eval of the schedule re-simulated with :func:`hydraulics.simulate.simulate`.
-    sim : hydraulics.simulate.SimResult
-        That re-simulation.
+        J_eval of the schedule re-simulated (the reported value).
+    run : object
+        That re-simulation: a :class:`hydraulics.simulate.SimResult` on one leg, a
+        :class:`hydraulics.platform_sim.PlatformRun` on the platform.
     starts : dict
         Start name -> J_eval the optimiser reached from it.
     best_start : str
@@ -72,11 +75,16 @@ class OptimalResult:
     u: np.ndarray
     J_optimizer: float
     J_eval: float
-    sim: object
+    run: object
     starts: dict = field(default_factory=dict)
     best_start: str = ""
     wall_s: float = 0.0
     iterations: int = 0
+
+    @property
+    def sim(self):
+        """The re-simulation (the one-leg name of :attr:`run`)."""
+        return self.run
 
 
 #: Plants of at most this many states compile each window's cost and gradient whole
@@ -111,25 +119,56 @@ def _window(plant, *, n: int, dt: float):
     return _step_with_adjoint(plant, dt=dt).mapaccum("opt_acc", int(n)), False
 
 
-def _cost_function(model, *, n: int, dt: float, weights: EvalWeights):
-    """Compiled (u (n,), x0, F (n+1,), scale (4,)) -> (J, dJ/du) over n steps (cached)."""
+def _leg_state(plant, i: int, name: str) -> int:
+    """Index of leg i's state ``name`` (``pA``, ``qc``) in the plant's state vector."""
+    sl = plant.leg_slices[i]
+    local = [n.split(".")[-1] for n in plant.state_names[sl]]
+    return sl.start + local.index(name)
+
+
+def judged_signals(plant) -> ca.Function:
+    """``x -> s``: the J_eval signals of every leg, leg-major (each leg's stroke and rate
+    from the leg kinematics, its p_A and its line flow q_c; SI). On the one-leg plant the
+    stroke and rate are the states y and v."""
+    key = ("judged_signals",)
+    fun = plant.cache.get(key)
+    if fun is None:
+        x = ca.SX.sym("x", plant.nx)
+        yv = plant.leg_motion(x)
+        nl = len(plant.leg_slices)
+        rows = []
+        for i in range(nl):
+            rows += [yv[i], yv[nl + i], x[_leg_state(plant, i, "pA")],
+                     x[_leg_state(plant, i, "qc")]]
+        fun = plant.cache[key] = ca.Function("judged", [x], [ca.vertcat(*rows)], ["x"], ["s"])
+    return fun
+
+
+def _cost_function(plant, *, n: int, dt: float):
+    """(U (nu n), x0, L (nF, n+1), scale (4 n_legs,)) -> (J, dJ/dU) over n steps (cached).
+
+    J is the legs' J_eval: the judged signals' deviations from x0's over the scales
+    (:func:`judged_signals`; y, v, p_A, q_c per leg, leg-major); compiled whole on a
+    small plant (:data:`WHOLE_WINDOW_MAX_STATES`).
+    """
     key = ("optimal_cost", int(n), float(dt))
-    fun = model.cache.get(key)
+    fun = plant.cache.get(key)
     if fun is not None:
         return fun
-    acc, whole = _window(model, n=n, dt=dt)
-    U = ca.MX.sym("u", n)
-    x0 = ca.MX.sym("x0", model.nx)
-    F = ca.MX.sym("F", n + 1)
-    sc = ca.MX.sym("scale", 4)
-    X, _ = acc(x0, U.T, F[:-1].T, F[1:].T)
-    idx = [model.index(s) for s in ("y", "v", "pA", "qc")]
-    D = X[idx, :] - ca.repmat(x0[idx], 1, n)
+    acc, whole = _window(plant, n=n, dt=dt)
+    judged = judged_signals(plant)
+    nu = plant.nu
+    U = ca.MX.sym("u", nu * n)
+    x0 = ca.MX.sym("x0", plant.nx)
+    L = ca.MX.sym("L", plant.nF, n + 1)
+    sc = ca.MX.sym("scale", judged.size1_out(0))
+    X, _ = acc(x0, ca.reshape(U, nu, n), L[:, :-1], L[:, 1:])
+    D = judged.map(int(n))(X) - ca.repmat(judged(x0), 1, n)
     J = ca.sumsqr(D / ca.repmat(sc, 1, n))  # the k = 0 sample has no deviation
-    fun = ca.Function("optimal_cost", [U, x0, F, sc], [J, ca.gradient(J, U)],
-                      ["u", "x0", "F", "scale"], ["J", "dJdu"])
+    fun = ca.Function("optimal_cost", [U, x0, L, sc], [J, ca.gradient(J, U)],
+                      ["u", "x0", "L", "scale"], ["J", "dJdu"])
     fun = compiled(fun) if whole else fun
-    model.cache[key] = fun
+    plant.cache[key] = fun
     return fun
 
 
@@ -177,9 +216,108 @@ def _solve_window(fun, *, x0, F, scale, u_start, u_max: float):
     return np.asarray(res.x, dtype=float), float(res.fun), int(res.nit)
 
 
+def _with_spool(plant, x, u) -> np.ndarray:
+    """x with each leg's spool (``u_eff``, where the plant has one) at the command u (V)."""
+    x = np.asarray(x, dtype=float).copy()
+    for i, ui in enumerate(np.broadcast_to(np.asarray(u, dtype=float), (plant.nu,))):
+        local = [n.split(".")[-1] for n in plant.state_names[plant.leg_slices[i]]]
+        if "u_eff" in local:
+            x[_leg_state(plant, i, "u_eff")] = ui
+    return x
+
+
+def _start_schedule(start, *, n: int, nu: int) -> np.ndarray:
+    """A start as an (n, nu) schedule, V: a command for every valve and sample, or a
+    schedule cut to n samples (a shorter one held at its last command)."""
+    a = np.asarray(start, dtype=float)
+    if a.ndim == 0:
+        return np.full((n, nu), float(a))
+    a = a.reshape(a.shape[0], -1)[:n]
+    if a.shape[0] < n:
+        a = np.vstack([a, np.repeat(a[-1:], n - a.shape[0], axis=0)])
+    return np.broadcast_to(a, (n, nu)).copy()
+
+
+def optimal_bound(plant, *, t, loads, x_start, starts: dict, scale, resim,
+                  j_eval) -> OptimalResult:
+    """The J_eval-optimal valve schedule on any plant for a known load: the one bound.
+
+    Single shooting on the simulator's step, L-BFGS-B on the box [0, u_max] per valve
+    and sample, windows of at most :data:`WINDOW` s overlapping by :data:`OVERLAP` s
+    (module docstring), from every start; each start's schedule is re-simulated and the
+    one with the least J_eval kept. :func:`optimal_schedule` (one leg) and
+    :func:`optimal_platform_schedule` are this on their plants.
+
+    Parameters
+    ----------
+    plant : hydraulics.plant.Plant
+        Any plant with legs (its J_eval signals: :func:`judged_signals`).
+    t : ndarray (N,)
+        The sample grid, s (uniform).
+    loads : ndarray (N,) or (N, nF)
+        The known load at each sample (``plant.load_names``), linear between.
+    x_start : ndarray (nx,)
+        The state at t[0] (each start's spool is put at its first command).
+    starts : dict
+        Name -> a command (V, every valve) or a schedule (N,) or (N, nu), V.
+    scale : ndarray (4 n_legs,)
+        The J_eval scales of the judged signals (:class:`EvalWeights`).
+    resim : callable
+        ``resim(u (N, nu), x0) -> run``: the schedule re-simulated from x0.
+    j_eval : callable
+        ``j_eval(run) -> float``: the J_eval reported.
+
+    Returns
+    -------
+    OptimalResult
+        ``u`` (N,) on a one-valve plant, else (N, nu).
+
+    Raises
+    ------
+    ParameterError
+        No start.
+    SolverError
+        The kept schedule's re-simulation has a non-finite J_eval.
+    """
+    if not starts:
+        raise ParameterError("the bound needs at least one starting schedule")
+    dt = float(t[1] - t[0])
+    n_total, nu = t.size - 1, plant.nu
+    L = np.asarray(loads, dtype=float).reshape(t.size, -1)
+    u_max = float(plant.legs[0].params.valve.u_max)
+    win = int(round(WINDOW / dt))
+    t0 = time.perf_counter()
+    results = {}
+    for name, s0 in starts.items():
+        u0 = _start_schedule(s0, n=t.size, nu=nu)
+        u_opt, nit = _optimise_windows(
+            plant, cost=lambda n: _cost_function(plant, n=n, dt=dt),
+            x0=_with_spool(plant, x_start, u0[0]), loads=L, u_start=u0[:n_total],
+            scale=scale, u_max=u_max, dt=dt)
+        J = float("nan")
+        if n_total <= win:
+            full = _cost_function(plant, n=n_total, dt=dt)
+            J = float(full(u_opt.ravel(), _with_spool(plant, x_start, u_opt[0]), L.T,
+                           scale)[0])
+        results[name] = (np.vstack([u_opt, u_opt[-1:]]), J, nit)
+    wall = time.perf_counter() - t0
+    runs = {name: resim(r[0], _with_spool(plant, x_start, r[0][0]))
+            for name, r in results.items()}
+    Js = {name: float(j_eval(run)) for name, run in runs.items()}
+    best = min(Js, key=Js.get)
+    if not np.isfinite(Js[best]):
+        raise SolverError("the optimal schedule's re-simulation gave a non-finite J_eval")
+    u_best, J_opt, nit = results[best]
+    return OptimalResult(u=u_best[:, 0] if nu == 1 else u_best,
+                         J_optimizer=J_opt if np.isfinite(J_opt) else Js[best],
+                         J_eval=Js[best], run=runs[best], starts=Js, best_start=best,
+                         wall_s=wall, iterations=nit)
+
+
 def optimal_schedule(params, profile, *, horizon: float, starts: dict,
                      weights: EvalWeights | None = None, dt: float = 1e-3) -> OptimalResult:
-    """The J_eval-optimal valve schedule for a known load (module docstring).
+    """The J_eval-optimal valve schedule of one leg for a known load: :func:`optimal_bound`
+    on the one-leg plant with its spool lag.
 
     Parameters
     ----------
@@ -199,6 +337,7 @@ def optimal_schedule(params, profile, *, horizon: float, starts: dict,
     Returns
     -------
     OptimalResult
+        ``run`` (also ``sim``): the re-simulation, a SimResult.
 
     Raises
     ------
@@ -218,102 +357,18 @@ def optimal_schedule(params, profile, *, horizon: float, starts: dict,
     if t[-1] > profile.t[-1] + 1e-9:
         raise ParameterError(f"the profile ends before the horizon {horizon:g} s")
     F_L = profile.W + np.interp(t, profile.t, profile.F)
-    u_max = float(params.valve.u_max)
     x_start = equilibrium(model, W=float(F_L[0]), u=0.0)
-    scale = w.scales(float(x_start[model.index("pA")]))
-    t0 = time.perf_counter()
-    results = {}
-    for name, s in starts.items():
-        arr = np.broadcast_to(np.asarray(s, dtype=float), (t.size,)) if np.ndim(s) == 0 \
-            else np.asarray(s, dtype=float)
-        x0 = x_start.copy()
-        x0[model.index("u_eff")] = arr[0]
-        u_opt, nit = _optimise_windows(
-            model, cost=lambda n: _cost_function(model, n=n, dt=dt, weights=w), x0=x0,
-            loads=F_L, u_start=arr[:n_total], scale=scale, u_max=u_max, dt=dt)
-        full = _cost_function(model, n=n_total, dt=dt, weights=w) \
-            if n_total <= int(round(WINDOW / dt)) else None
-        if full is not None:
-            x00 = x_start.copy()
-            x00[model.index("u_eff")] = u_opt[0]
-            J = float(full(u_opt, x00, F_L, scale)[0])
-        else:
-            J = float("nan")
-        results[name] = (u_opt, J, nit)
-    wall = time.perf_counter() - t0
-
-    def resim(u):
-        uu = np.append(u, u[-1])
-        x0 = x_start.copy()
-        x0[model.index("u_eff")] = uu[0]
-        return simulate(model, profile=(t, F_L), u=uu, x0=x0)
-
-    sims = {name: resim(r[0]) for name, r in results.items()}
-    Js = {name: sim_j_eval(s, horizon=horizon, weights=w) for name, s in sims.items()}
-    best = min(Js, key=Js.get)
-    u_best, J_opt, nit = results[best]
-    sim = sims[best]
-    if not np.isfinite(Js[best]):
-        raise SolverError("the optimal schedule's re-simulation gave a non-finite J_eval")
-    return OptimalResult(u=np.append(u_best, u_best[-1]), J_optimizer=J_opt if np.isfinite(J_opt)
-                         else Js[best], J_eval=Js[best], sim=sim, starts=Js, best_start=best,
-                         wall_s=wall, iterations=nit)
-
-
-def _platform_cost_function(plant, *, n: int, dt: float):
-    """Compiled (U (4 n), x0, L (nF, n+1), scale (16,)) -> (J, dJ/dU) of a platform (cached).
-
-    J is the legs' J_eval over n steps: each leg's stroke and its rate (leg kinematics),
-    p_A and q_c, deviations from x0 over the scales (y, v, p_A, q_c per leg, leg-major).
-    """
-    key = ("optimal_platform_cost", int(n), float(dt))
-    fun = plant.cache.get(key)
-    if fun is not None:
-        return fun
-    acc, whole = _window(plant, n=n, dt=dt)
-    nu = plant.nu
-    U = ca.MX.sym("u", nu * n)
-    x0 = ca.MX.sym("x0", plant.nx)
-    L = ca.MX.sym("L", plant.nF, n + 1)
-    sc = ca.MX.sym("scale", 4 * nu)
-    X, _ = acc(x0, ca.reshape(U, nu, n), L[:, :-1], L[:, 1:])
-    yv = plant.leg_motion.map(int(n))(X)
-    yv0 = plant.leg_motion(x0)
-    rows, refs = [], []
-    for i in range(nu):
-        pa, qc = plant.index(f"leg{i + 1}.pA"), plant.index(f"leg{i + 1}.qc")
-        rows += [yv[i, :], yv[nu + i, :], X[pa, :], X[qc, :]]
-        refs += [yv0[i], yv0[nu + i], x0[pa], x0[qc]]
-    D = ca.vertcat(*rows) - ca.repmat(ca.vertcat(*refs), 1, n)
-    J = ca.sumsqr(D / ca.repmat(sc, 1, n))
-    fun = ca.Function("optimal_platform_cost", [U, x0, L, sc], [J, ca.gradient(J, U)],
-                      ["u", "x0", "L", "scale"], ["J", "dJdu"])
-    fun = compiled(fun) if whole else fun
-    plant.cache[key] = fun
-    return fun
-
-
-@dataclass(frozen=True)
-class PlatformOptimalResult:
-    """The bound on a platform scenario: ``u`` (N, 4) V, the re-simulated ``run``
-    (PlatformRun), ``J_eval`` of it, ``starts`` (start -> J_eval reached), ``best_start``,
-    ``wall_s``."""
-
-    u: np.ndarray
-    run: object
-    J_eval: float
-    starts: dict = field(default_factory=dict)
-    best_start: str = ""
-    wall_s: float = 0.0
+    return optimal_bound(
+        model, t=t, loads=F_L, x_start=x_start, starts=starts,
+        scale=w.scales(float(x_start[model.index("pA")])),
+        resim=lambda u, x0: simulate(model, profile=(t, F_L), u=u[:, 0], x0=x0),
+        j_eval=lambda s: sim_j_eval(s, horizon=horizon, weights=w))
 
 
 def optimal_platform_schedule(setup, *, case, t, starts: dict,
-                              weights: EvalWeights | None = None) -> PlatformOptimalResult:
-    """The J_eval-optimal four-valve schedule on the platform for the known load.
-
-    As :func:`optimal_schedule` (single shooting on the simulator's step, L-BFGS-B on the
-    box, windows of at most :data:`WINDOW` s with :data:`OVERLAP` s overlap, every start
-    kept and the best re-simulated), on the platform plant of ``setup``
+                              weights: EvalWeights | None = None) -> OptimalResult:
+    """The J_eval-optimal four-valve schedule on the platform for the known load:
+    :func:`optimal_bound` on the platform plant of ``setup``
     (:func:`hydraulics.platform_sim.platform_setup`) with the legs' J_eval.
 
     Parameters
@@ -325,52 +380,33 @@ def optimal_platform_schedule(setup, *, case, t, starts: dict,
     starts : dict
         Name -> a command (V, all valves) or an (N, 4) schedule.
     weights : EvalWeights, optional
+
+    Returns
+    -------
+    OptimalResult
+        ``u`` (N, 4); ``run``: the re-simulation, a PlatformRun.
     """
     from controllers.platform_control import platform_j_eval
     from hydraulics.platform_sim import platform_result
     from hydraulics.simulate import integrate
 
-    if not starts:
-        raise ParameterError("the bound needs at least one starting schedule")
     w = EvalWeights() if weights is None else weights
     plant, L = setup.plant, np.asarray(setup.loads, dtype=float)
     dt = float(t[1] - t[0])
-    n_total = t.size - 1
-    nu = plant.nu
-    u_max = float(plant.legs[0].params.valve.u_max)
-    pA0 = np.array([setup.x0[plant.index(f"leg{i + 1}.pA")] for i in range(nu)])
-    scale = np.concatenate([w.scales(float(p)) for p in pA0])
-    t0 = time.perf_counter()
-    results = {}
-    for name, s0 in starts.items():
-        a = np.asarray(s0, dtype=float)
-        u0 = np.broadcast_to(a, (t.size, nu)).copy() if a.ndim < 2 else a.copy()
-        u_opt = u0.copy()
-        u_opt[:n_total], _ = _optimise_windows(
-            plant, cost=lambda n: _platform_cost_function(plant, n=n, dt=dt), x0=setup.x0,
-            loads=L, u_start=u0[:n_total], scale=scale, u_max=u_max, dt=dt)
-        u_opt[-1] = u_opt[-2]
-        results[name] = u_opt
-    wall = time.perf_counter() - t0
+    pA0 = [setup.x0[_leg_state(plant, i, "pA")] for i in range(plant.nu)]
+    span = float(t[-1] - t[0])
 
-    def resim(u):
-        x0 = setup.x0.copy()
-        for i in range(nu):
-            x0[plant.index(f"leg{i + 1}.u_eff")] = u[0, i]
+    def resim(u, x0):
         x, w_s, solver = integrate(plant, t=t, x0=x0, u=u, loads=L, compile=True,
                                    monitor=setup.monitor)
         return platform_result(setup, case=case, t=t, x=x, u=u, damper="passive", wall=w_s,
                                solver=solver, dt=dt)
 
-    span = float(t[-1] - t[0])
-    runs = {name: resim(u) for name, u in results.items()}
-    Js = {name: platform_j_eval(r, horizon=span, weights=w) for name, r in runs.items()}
-    best = min(Js, key=Js.get)
-    if not np.isfinite(Js[best]):
-        raise SolverError("the optimal platform schedule's re-simulation gave a non-finite J_eval")
-    return PlatformOptimalResult(u=results[best], run=runs[best], J_eval=Js[best], starts=Js,
-                                 best_start=best, wall_s=wall)
+    return optimal_bound(
+        plant, t=t, loads=L, x_start=setup.x0, starts=starts,
+        scale=np.concatenate([w.scales(float(p)) for p in pA0]), resim=resim,
+        j_eval=lambda r: platform_j_eval(r, horizon=span, weights=w))
 
 
-__all__ = ["MAX_ITER", "OVERLAP", "WINDOW", "OptimalResult", "PlatformOptimalResult",
+__all__ = ["MAX_ITER", "OVERLAP", "WINDOW", "OptimalResult", "judged_signals", "optimal_bound",
            "optimal_platform_schedule", "optimal_schedule"]
