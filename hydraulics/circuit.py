@@ -28,8 +28,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from hydraulics.laws import contact_force, orifice
-from hydraulics.valve import _ops
+from hydraulics.laws import _ops, contact_force, orifice
 
 #: Smoothing band of the relief valve's cracking point, Pa.
 RELIEF_BAND = 2e4

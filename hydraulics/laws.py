@@ -1,5 +1,5 @@
-"""The two smooth laws the plants share: the regularised orifice and the unilateral
-contact.
+"""The smooth laws the plants share: the regularised orifice (and its small-signal
+resistance) and the unilateral contact; the NumPy/CasADi dispatch of their operations.
 
 **Orifice.** q = K a dp / (dp^2 + dp_l^2)^(1/4): turbulent K a sqrt(|dp|) sign(dp) above
 the laminar band dp_l, linear (K a dp / sqrt(dp_l)) below, smooth through zero. Every
@@ -19,7 +19,36 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from hydraulics.valve import _ops
+
+class _NumPyOps:
+    sqrt = staticmethod(np.sqrt)
+    fabs = staticmethod(np.abs)
+    fmax = staticmethod(np.maximum)
+    fmin = staticmethod(np.minimum)
+    where = staticmethod(np.where)
+
+
+class _CasADiOps:
+    sqrt = staticmethod(ca.sqrt)
+    fabs = staticmethod(ca.fabs)
+    fmax = staticmethod(ca.fmax)
+    fmin = staticmethod(ca.fmin)
+    where = staticmethod(ca.if_else)
+
+
+def _ops(*values):
+    """CasADi operations if any value is a CasADi matrix, NumPy's otherwise."""
+    if any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values):
+        return _CasADiOps
+    return _NumPyOps
+
+
+def orifice_resistance(G, dp):
+    """Small-signal resistance of an orifice of conductance G (m^3/(s Pa^0.5)) at the
+    drop dp (Pa): d dp / d q = 2 sqrt(dp) / G, Pa s/m^3. The linear valve law is it at
+    the nominal drop dp_n (the paper's Eqs. 24-25); the frequency analysis takes it at
+    p_A (:meth:`hydraulics.params.HSDParams.R`)."""
+    return 2.0 * _ops(G, dp).sqrt(dp) / G
 
 
 def orifice(K, a, dp, dp_laminar):
@@ -60,4 +89,5 @@ def contact_force(d, rate, *, k: float, c: float, eps: float, never_pull: bool =
     return ca.fmax(f, 0.0) if never_pull else f
 
 
-__all__ = ["contact_force", "contact_potential", "contact_ramp", "contact_spring", "orifice"]
+__all__ = ["contact_force", "contact_potential", "contact_ramp", "contact_spring", "orifice",
+           "orifice_resistance"]

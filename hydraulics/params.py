@@ -881,9 +881,11 @@ class HSDParams:
         if not np.all(np.isfinite(dp)) or np.any(dp < 0):
             raise ParameterError("valve operating pressure drop dp0 must be finite and >= 0 Pa")
         u, dp = np.broadcast_arrays(u, dp)
+        from hydraulics.laws import orifice_resistance
+
         gain = self.K_q * self.K_z * u
         with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.where(u > 0, 2.0 * np.sqrt(dp) / np.where(u > 0, gain, 1.0), np.inf)
+            r = np.where(u > 0, orifice_resistance(np.where(u > 0, gain, 1.0), dp), np.inf)
         return _scalar_or_array(r)
 
     # ---- conversions ---------------------------------------------------------------

@@ -22,36 +22,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
+
+from hydraulics.laws import _NumPyOps, _ops, orifice_resistance
 
 VALVE_LAWS = ("orifice", "linear")
 
 #: Smallest drop the inverse divides by, Pa (keeps 1/dp^2 finite at dp = 0).
 DP_GUARD = 1e-3
-
-
-class _NumPyOps:
-    sqrt = staticmethod(np.sqrt)
-    fabs = staticmethod(np.abs)
-    fmax = staticmethod(np.maximum)
-    fmin = staticmethod(np.minimum)
-    where = staticmethod(np.where)
-
-
-class _CasADiOps:
-    sqrt = staticmethod(ca.sqrt)
-    fabs = staticmethod(ca.fabs)
-    fmax = staticmethod(ca.fmax)
-    fmin = staticmethod(ca.fmin)
-    where = staticmethod(ca.if_else)
-
-
-def _ops(*values):
-    """CasADi operations if any value is a CasADi matrix, NumPy's otherwise."""
-    if any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values):
-        return _CasADiOps
-    return _NumPyOps
 
 
 @dataclass(frozen=True)
@@ -117,7 +95,7 @@ class ValveLaw:
         ops, (q, u) = self._args(q, u)
         G = self.K * ops.sqrt(u * u + self.u_leak**2)
         if self.law == "linear":
-            return 2.0 * ops.sqrt(self.dp_n) / G * q
+            return orifice_resistance(G, self.dp_n) * q
         q_l2 = G * G * self.dp_laminar
         return q * ops.sqrt(q * q + q_l2) / (G * G)
 
@@ -139,7 +117,7 @@ class ValveLaw:
         ops, (dp, u) = self._args(dp, u)
         G = self.K * ops.sqrt(u * u + self.u_leak**2)
         if self.law == "linear":
-            return dp * G / (2.0 * ops.sqrt(self.dp_n))
+            return dp / orifice_resistance(G, self.dp_n)
         G2 = G * G
         q_l2 = G2 * self.dp_laminar
         # q^2 (q^2 + q_l^2) = dp^2 G^4, solved for q^2 in the cancellation-free form.

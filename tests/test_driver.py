@@ -98,6 +98,7 @@ def test_python_path_refines_as_the_casadi_switch(leg):
         xn, c, lv = step(x, 0.5, loads[k], loads[k + 1])
         x = np.asarray(xn, dtype=float).ravel()
         assert bool(float(lv) > 0) == tr.retried[k]
+        assert tr.corr[k] == pytest.approx(float(c), rel=1e-6, abs=1e-12)
         np.testing.assert_allclose(tr.x[k + 1], x, rtol=1e-12, atol=1e-9)
 
 
