@@ -33,6 +33,7 @@ from hydraulics.circuit import amplifier_ramp
 from hydraulics.circuit_plant import build_circuit_plant, circuit_rest_state
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
+from hydraulics.run import PlantRun
 from hydraulics.simulate import CavitationError
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import LimitError, ParameterError
@@ -157,7 +158,7 @@ class StrokeLoop(PythonController):
 
 
 @dataclass(frozen=True)
-class LegMoveResult:
+class LegMoveResult(PlantRun):
     """A leg-move run.
 
     Attributes
@@ -178,6 +179,8 @@ class LegMoveResult:
         The circuit plant that ran (``actuator.y_s`` = the start stroke).
     x, u, outputs : ndarray (N, nx), (N, nu), (N, n_out)
         Its states, inputs (damping valve, directional command; V) and outputs, SI.
+    loads : ndarray (N, 1)
+        The axial load on the piston, N.
     """
 
     table: pd.DataFrame
@@ -190,6 +193,12 @@ class LegMoveResult:
     x: np.ndarray | None = None
     u: np.ndarray | None = None
     outputs: np.ndarray | None = None
+    loads: np.ndarray | None = None
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times, s."""
+        return self.table["t"].to_numpy()
 
 
 def check_move(*, params: HSDParams, command: float | None, target_stroke: float | None,
@@ -312,7 +321,7 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
                 "controller_tolerance_m": controller.tolerance}
     return LegMoveResult(table=table, t_lock_s=ctrl.t_lock, damper_open_s=ctrl.t_open,
                          damper_jump_m=jump, metrics=metrics, settings=settings, plant=plant,
-                         x=tr.x, u=tr.u, outputs=out)
+                         x=tr.x, u=tr.u, outputs=out, loads=tr.loads)
 
 
 def _move_table(plant, tr, *, load: float, target_stroke: float | None):

@@ -49,6 +49,7 @@ from hydraulics.leveling_plant import (
     target_strokes,
 )
 from hydraulics.platform import TWIST_PATTERN, static_leg_forces
+from hydraulics.run import PlantRun
 from rbs_base.errors import LimitError, ParameterError, SolverError
 
 #: The leveling's plant step: four pieces of T_p / 4 = 2.5 ms with full Newton (the
@@ -162,7 +163,7 @@ class LevelingSettings:
 
 
 @dataclass(frozen=True)
-class LevelingRun:
+class LevelingRun(PlantRun):
     """A leveling run: the table, the summary and what it ran on.
 
     Attributes
@@ -181,6 +182,11 @@ class LevelingRun:
     u: np.ndarray | None = None
     loads: np.ndarray | None = None
     settings: dict = field(default_factory=dict)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times, s."""
+        return self.table["t"].to_numpy()
 
 
 LEVELING_COLUMNS = ("t", "height", "roll", "pitch", "ys1", "ys2", "ys3", "ys4", "pA1", "pA2",

@@ -22,6 +22,7 @@ from hydraulics.model import AccumulatorInactiveWarning, ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
 from hydraulics.platform import StaticState, build_platform_plant, static_leg_forces
+from hydraulics.run import PlantRun
 from hydraulics.simulate import PhysicsError, integrate, time_grid
 from machine.case import PlatformCase
 from machine.platform import MassProperties, Platform
@@ -61,7 +62,7 @@ def tool_displacement(*, q: np.ndarray, tool: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class PlatformRun:
+class PlatformRun(PlantRun):
     """A platform simulation.
 
     Attributes

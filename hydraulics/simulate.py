@@ -25,6 +25,7 @@ from hydraulics.integrator import interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
+from hydraulics.run import PlantRun
 from rbs_base.errors import ParameterError, SolverError
 
 COLUMNS = ("t", "y", "v", "pA", "pB", "qc", "pacc", "pL", "F")
@@ -95,7 +96,7 @@ def reported_attribute(record, name: str) -> float:
 
 
 @dataclass(frozen=True)
-class SimResult:
+class SimResult(PlantRun):
     """Result of :func:`simulate`, SI units.
 
     Attributes
@@ -140,6 +141,10 @@ class SimResult:
     def state(self, name: str) -> np.ndarray:
         """Time series of the state ``name`` (SI)."""
         return self.x[:, self.state_names.index(name)]
+
+    def load_history(self) -> np.ndarray:
+        """The load along the cylinder axis W + F at every sample, (N, 1), N."""
+        return np.asarray(self.F_L, dtype=float).reshape(self.n_samples, -1)
 
     def output(self, name: str) -> np.ndarray:
         """Time series of the output ``name`` (SI)."""
