@@ -244,6 +244,9 @@ def energy_balance(model: Plant, *, t: np.ndarray, x: np.ndarray, outputs: np.nd
     P_in = map_rows(model.power, [x, np.zeros((x.shape[0], model.nu)), F],
                     cache=model.cache, key=("power_in_map",))[:, 0]
     work = float(_cumtrapz(t, P_in)[-1])
+    if hasattr(model.load, "extra_work"):
+        # work the loads' power does not carry (the robot's changing inertia on the platform)
+        work += model.load.extra_work(t, x[:, :len(model.load.state_names)], F)
     st = stored_energy(model, x, loads=F)
     diss = dissipated_energy(model, t=t, x=x, outputs=outputs, loads=F)
     out = {"work": work}

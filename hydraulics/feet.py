@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from hydraulics.laws import contact_force, contact_potential, contact_ramp
-from hydraulics.platform import PLATFORM_SCALE, RigidPlatform
+from hydraulics.platform import PLATFORM_SCALE, Q_NAMES, ROBOT_MASS_NAMES, RigidPlatform
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import ParameterError
 
@@ -136,7 +136,8 @@ class FootedPlatform:
     @property
     def load_names(self) -> tuple:
         """Q_z, Q_roll, Q_pitch (N, N m, N m), then each foot's static force N0_i (N)."""
-        return (*RigidPlatform.load_names, *(f"N0_{i + 1}" for i in range(self.n_legs)))
+        return (*Q_NAMES, *(f"N0_{i + 1}" for i in range(self.n_legs)),
+                *(ROBOT_MASS_NAMES if self.body.robot_inertia else ()))
 
     @property
     def state_names(self) -> tuple:
@@ -226,9 +227,16 @@ class FootedPlatform:
         return d0 - x[:, 6:6 + n] * np.cos(self.inclination)[None, :]
 
     def stored_energy(self, x: np.ndarray, loads: np.ndarray) -> dict:
-        """Contact springs' energy k_c H(delta), J, per sample (``contact``)."""
+        """Contact springs' energy k_c H(delta), J, per sample (``contact``), and the body's
+        own (the robot's kinetic energy when it rides the platform)."""
         d = self.penetration(x, loads)
-        return {"contact": self.feet.stiffness * contact_potential(d, self.feet.width).sum(axis=1)}
+        out = self.body.stored_energy(np.asarray(x, dtype=float)[:, :6], loads)
+        out["contact"] = self.feet.stiffness * contact_potential(d, self.feet.width).sum(axis=1)
+        return out
+
+    def extra_work(self, t, x, loads) -> float:
+        """The body's (:meth:`hydraulics.platform.RigidPlatform.extra_work`), J."""
+        return self.body.extra_work(t, np.asarray(x, dtype=float)[:, :6], loads)
 
     def rest_state(self) -> list[float]:
         """q = 0 and every foot at its static penetration, at rest."""

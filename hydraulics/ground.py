@@ -31,7 +31,7 @@ import numpy as np
 
 from hydraulics.feet import FootedPlatform
 from hydraulics.laws import contact_force, contact_ramp
-from hydraulics.platform import RigidPlatform
+from hydraulics.platform import Q_NAMES
 from rbs_base.errors import ParameterError
 
 
@@ -115,7 +115,7 @@ class GroundedPlatform(FootedPlatform):
     @property
     def load_names(self) -> tuple:
         """Q (N, N m, N m), each foot's initial penetration d0_i (m), the ground's slope."""
-        return (*RigidPlatform.load_names, *(f"d0_{i + 1}" for i in range(self.n_legs)),
+        return (*Q_NAMES, *(f"d0_{i + 1}" for i in range(self.n_legs)),
                 "ground_roll", "ground_pitch")
 
     def _contact(self, x, F):

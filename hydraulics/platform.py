@@ -29,6 +29,45 @@ from rbs_base.errors import ParameterError
 #: Engineering scale of the platform states (mm, mrad, 10 mm/s, 10 mrad/s).
 PLATFORM_SCALE = {"z": 1e-3, "roll": 1e-3, "pitch": 1e-3, "vz": 1e-2, "wroll": 1e-2,
                   "wpitch": 1e-2}
+#: The platform body's generalised force channels (N, N m, N m).
+Q_NAMES = ("Q_z", "Q_roll", "Q_pitch")
+#: The robot's generalised mass on (z, roll, pitch) about the pivot-plane centre, its six
+#: independent entries (kg, kg m, kg m, kg m^2, kg m^2, kg m^2): load channels of a body
+#: that carries the robot (two-way coupling), last in the plant's load vector.
+ROBOT_MASS_NAMES = ("M_zz", "M_zroll", "M_zpitch", "M_rollroll", "M_rollpitch",
+                    "M_pitchpitch")
+#: The couplings of the robot to the platform.
+COUPLINGS = ("one-way", "two-way")
+
+
+def robot_mass_entries(M) -> np.ndarray:
+    """The six :data:`ROBOT_MASS_NAMES` entries of (N, 3, 3) (or (3, 3)) generalised masses."""
+    M = np.asarray(M, dtype=float)
+    return np.stack([M[..., 0, 0], M[..., 0, 1], M[..., 0, 2], M[..., 1, 1], M[..., 1, 2],
+                     M[..., 2, 2]], axis=-1)
+
+
+def robot_mass_matrix(entries) -> np.ndarray:
+    """The (..., 3, 3) generalised masses of (..., 6) :data:`ROBOT_MASS_NAMES` entries."""
+    e = np.asarray(entries, dtype=float)
+    zz, zr, zp, rr, rp, pp = (e[..., k] for k in range(6))
+    return np.stack([np.stack([zz, zr, zp], -1), np.stack([zr, rr, rp], -1),
+                     np.stack([zp, rp, pp], -1)], -2)
+
+
+def _solve3(M, b):
+    """x = M^-1 b for a symmetric 3 x 3 M given as nested entries (CasADi), by cofactors."""
+    c00 = M[1][1] * M[2][2] - M[1][2] * M[1][2]
+    c01 = M[0][2] * M[1][2] - M[0][1] * M[2][2]
+    c02 = M[0][1] * M[1][2] - M[0][2] * M[1][1]
+    c11 = M[0][0] * M[2][2] - M[0][2] * M[0][2]
+    c12 = M[0][1] * M[0][2] - M[0][0] * M[1][2]
+    c22 = M[0][0] * M[1][1] - M[0][1] * M[0][1]
+    det = M[0][0] * c00 + M[0][1] * c01 + M[0][2] * c02
+    inv = [[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]]
+    return [sum(inv[r][j] * b[j] for j in range(3)) / det for r in range(3)]
+
+
 #: Sign pattern of the twist f1 - f2 - f3 + f4 (legs 1 left front .. 4 right rear).
 TWIST_PATTERN = np.array([1.0, -1.0, -1.0, 1.0])
 #: Least share of a mode's scaled eigenvector in the body's states for it to be named a
@@ -57,6 +96,14 @@ class RigidPlatform:
     generalised force (N, N m, N m; gravity included), F the legs' axial forces (N,
     compression positive), y = J q each leg's compression (m).
 
+    With the robot riding the platform (``robot_inertia``, two-way coupling) the mass is
+    ``mass_matrix + M_r(t)``, the robot's composite inertia at its pose as six load
+    channels (:data:`ROBOT_MASS_NAMES`, last in the load vector, linear between samples);
+    Q stays the fixed-base reaction, so the robot's weight and inertial reaction to its
+    joint motion are counted once and its mass times the base's acceleration enters
+    through M_r. The velocity-product terms of the base's rates are left out
+    (docs/platform.md §3).
+
     Attributes
     ----------
     mass_matrix : ndarray (3, 3)
@@ -64,13 +111,20 @@ class RigidPlatform:
         (:class:`machine.platform.MassProperties.generalized`).
     J : ndarray (n, 3)
         Leg Jacobian (:func:`leg_jacobian`).
+    robot_inertia : bool
+        The robot's generalised mass as load channels (two-way coupling).
     """
 
     mass_matrix: np.ndarray
     J: np.ndarray
+    robot_inertia: bool = False
 
     state_names = ("z", "roll", "pitch", "vz", "wroll", "wpitch")
-    load_names = ("Q_z", "Q_roll", "Q_pitch")
+
+    @property
+    def load_names(self) -> tuple:
+        """Q_z, Q_roll, Q_pitch (N, N m, N m), with the robot's mass entries if it rides."""
+        return Q_NAMES + (ROBOT_MASS_NAMES if self.robot_inertia else ())
 
     def __post_init__(self) -> None:
         M = np.asarray(self.mass_matrix, dtype=float)
@@ -101,11 +155,22 @@ class RigidPlatform:
         return [(sum(self.J[i, j] * x[j] for j in range(3)),
                  sum(self.J[i, j] * x[3 + j] for j in range(3))) for i in range(self.n_legs)]
 
+    def robot_mass(self, F):
+        """The robot's generalised mass (3 x 3 nested entries) from the loads' last six
+        channels (CasADi or NumPy)."""
+        zz, zr, zp, rr, rp, pp = (F[-6 + k] for k in range(6))
+        return [[zz, zr, zp], [zr, rr, rp], [zp, rp, pp]]
+
     def dynamics(self, x, leg_forces, F):
         """dx/dt for the legs' force terms (each leg's list, summed) and the loads Q."""
         Fl = [sum(terms[1:], terms[0]) for terms in leg_forces]
         Q = [F[j] - sum(self.J[i, j] * Fl[i] for i in range(self.n_legs)) for j in range(3)]
-        acc = [sum(self._Minv[r, j] * Q[j] for j in range(3)) for r in range(3)]
+        if self.robot_inertia:
+            Mr = self.robot_mass(F)
+            M = [[self.mass_matrix[r, j] + Mr[r][j] for j in range(3)] for r in range(3)]
+            acc = _solve3(M, Q)
+        else:
+            acc = [sum(self._Minv[r, j] * Q[j] for j in range(3)) for r in range(3)]
         return ca.vertcat(x[3], x[4], x[5], *acc)
 
     def input_power(self, x, F):
@@ -113,9 +178,35 @@ class RigidPlatform:
         return F[0] * x[3] + F[1] * x[4] + F[2] * x[5]
 
     def kinetic_energy(self, x: np.ndarray) -> np.ndarray:
-        """1/2 qdot^T M qdot per sample, J, for states (N, 6)."""
+        """1/2 qdot^T M qdot per sample, J, for states (N, 6) (the platform's own mass)."""
         w = np.asarray(x, dtype=float)[:, 3:6]
         return 0.5 * np.einsum("ni,ij,nj->n", w, self.mass_matrix, w)
+
+    def stored_energy(self, x: np.ndarray, loads) -> dict:
+        """The robot's share of the kinetic energy, 1/2 qdot^T M_r(t) qdot, J (two-way)."""
+        if not self.robot_inertia:
+            return {}
+        w = np.asarray(x, dtype=float)[:, 3:6]
+        Mr = np.array(self.robot_mass(np.asarray(loads, dtype=float).T)).transpose(2, 0, 1)
+        return {"robot_kinetic": 0.5 * np.einsum("ni,nij,nj->n", w, Mr, w)}
+
+    def extra_work(self, t: np.ndarray, x: np.ndarray, loads) -> float:
+        """The robot's work on the platform through its changing inertia, J (two-way):
+        the integral of 1/2 qdot^T dM_r/dt qdot, dM_r/dt constant over each sample (the
+        channels are linear between samples), by the trapezoidal rule in each.
+
+        With M(t) qdd = Q - J^T F, d/dt (1/2 qdot^T M qdot) = qdot . (Q - J^T F) +
+        1/2 qdot^T dM/dt qdot: this is the last term, the work of the robot's joint motion
+        on the platform (zero when the robot's pose does not change)."""
+        if not self.robot_inertia:
+            return 0.0
+        t = np.asarray(t, dtype=float)
+        w = np.asarray(x, dtype=float)[:, 3:6]
+        Mr = np.array(self.robot_mass(np.asarray(loads, dtype=float).T)).transpose(2, 0, 1)
+        dM = (Mr[1:] - Mr[:-1]) / np.diff(t)[:, None, None]
+        p0 = np.einsum("ni,nij,nj->n", w[:-1], dM, w[:-1])
+        p1 = np.einsum("ni,nij,nj->n", w[1:], dM, w[1:])
+        return float(np.sum(0.25 * (p0 + p1) * np.diff(t)))
 
     def rest_state(self) -> list[float]:
         """q = 0, qdot = 0: the static pose defines the origin of z, roll and pitch."""
@@ -242,17 +333,22 @@ def _compressed(st: StaticState) -> StaticState:
     return st
 
 
-def platform_body(platform: Platform) -> RigidPlatform:
-    """The rigid platform of a platform file (its own masses; robot excluded)."""
+def platform_body(platform: Platform, *, coupling: str = "one-way") -> RigidPlatform:
+    """The rigid platform of a platform file: its own masses, and with ``coupling =
+    "two-way"`` the robot's generalised mass as load channels (:class:`RigidPlatform`)."""
+    if coupling not in COUPLINGS:
+        raise ParameterError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
     mp = platform.mass_properties()
     return RigidPlatform(
         mass_matrix=mp.generalized,
-        J=leg_jacobian(leg_xy=platform.leg_xy, inclination=platform.inclination_array))
+        J=leg_jacobian(leg_xy=platform.leg_xy, inclination=platform.inclination_array),
+        robot_inertia=coupling == "two-way")
 
 
 def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
                          options: ModelOptions | None = None,
-                         body: RigidPlatform | None = None, feet=None) -> Plant:
+                         body: RigidPlatform | None = None, feet=None,
+                         coupling: str = "one-way") -> Plant:
     """The platform on four identical legs (each a :class:`~hydraulics.leg.LegSubsystem`).
 
     Parameters
@@ -269,13 +365,17 @@ def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through contacts (:class:`hydraulics.feet.FootedPlatform`);
         None: rigid feet.
+    coupling : {"one-way", "two-way"}
+        The robot acts through its fixed-base reaction alone, or rides the platform too
+        (its generalised mass as load channels, :class:`RigidPlatform`).
 
     Returns
     -------
     Plant
         States z, roll, pitch, vz, wroll, wpitch (with feet: ``foot<i>.w``,
         ``foot<i>.wd``), then ``leg<i>.*``; inputs ``leg<i>.u`` (V); loads Q_z, Q_roll,
-        Q_pitch (N, N m, N m) (with feet: and the static foot forces N0_i, N).
+        Q_pitch (N, N m, N m) (with feet: and the static foot forces N0_i, N; two-way:
+        last the robot's mass entries :data:`ROBOT_MASS_NAMES`).
     """
     params = HSDParams() if params is None else params
     params = tuple(params) if isinstance(params, (list, tuple)) else params
@@ -283,12 +383,12 @@ def build_platform_plant(*, platform: Platform, params: HSDParams | None = None,
     if body is None:
         # built once per (platform, parameters, options, feet): the plant carries its
         # compiled integrator functions in its cache
-        key = (platform, params, options, feet)
+        key = (platform, params, options, feet, coupling)
         plant = _PLANTS.get(key)
         if plant is None:
             plant = _PLANTS[key] = build_platform_plant(
-                platform=platform, params=params, options=options, body=platform_body(platform),
-                feet=feet)
+                platform=platform, params=params, options=options,
+                body=platform_body(platform, coupling=coupling), feet=feet)
         return plant
     per_leg = params if isinstance(params, tuple) else (params,) * body.n_legs
     if len(per_leg) != body.n_legs:
@@ -405,7 +505,10 @@ def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> 
 
 __all__ = [
     "BODY_SHARE",
+    "COUPLINGS",
     "PLATFORM_SCALE",
+    "Q_NAMES",
+    "ROBOT_MASS_NAMES",
     "STATIC_LOAD_RTOL",
     "TWIST_PATTERN",
     "PlatformMode",
@@ -415,5 +518,7 @@ __all__ = [
     "leg_jacobian",
     "platform_body",
     "platform_modes",
+    "robot_mass_entries",
+    "robot_mass_matrix",
     "static_leg_forces",
 ]

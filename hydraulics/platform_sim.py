@@ -21,7 +21,14 @@ import pandas as pd
 from hydraulics.model import AccumulatorInactiveWarning, ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
-from hydraulics.platform import StaticState, build_platform_plant, static_leg_forces
+from hydraulics.platform import (
+    ROBOT_MASS_NAMES,
+    StaticState,
+    build_platform_plant,
+    robot_mass_entries,
+    robot_mass_matrix,
+    static_leg_forces,
+)
 from hydraulics.run import PlantRun
 from hydraulics.simulate import PhysicsError, integrate, time_grid
 from machine.case import PlatformCase
@@ -275,7 +282,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                       twist: float | None = None, static_loads=None, t_end: float | None = None,
                       dt: float = 1e-3, compile: bool | str = "auto", feet=None,
                       rod_side: str = "locked", precharge=None, leg_changes=None,
-                      progress: Callable[[int, int], None] | None = None) -> PlatformRun:
+                      progress: Callable[[int, int], None] | None = None,
+                      coupling: str = "one-way") -> PlatformRun:
     """Simulate the rigid platform on its legs (four, or the file's n) over a load case.
 
     Parameters
@@ -315,6 +323,10 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         ``actuator.y_s`` and rod-side pressure ``p_B0`` a leveling left it at.
     progress : callable, optional
         ``progress(done, total)``.
+    coupling : {"one-way", "two-way"}
+        The robot acts through its fixed-base reaction alone, or also rides the
+        platform: its composite inertia at each pose in the body's mass
+        (:class:`hydraulics.platform.RigidPlatform`; the case must carry ``M_robot``).
 
     Returns
     -------
@@ -338,7 +350,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         raise ParameterError(f"valve commands {uu[0].tolist()} V must be in 0..{u_max:g} V")
     setup = platform_setup(platform=platform, case=case, params=params, options=options, t=t,
                            u0=uu[0], twist=twist, static_loads=static_loads, feet=feet,
-                           rod_side=rod_side, precharge=precharge, leg_changes=leg_changes)
+                           rod_side=rod_side, precharge=precharge, leg_changes=leg_changes,
+                           coupling=coupling)
     plant = setup.plant
     x, wall, solver = integrate(plant, t=t, x0=setup.x0, u=uu, loads=setup.loads,
                                 compile=compile, progress=progress, monitor=setup.monitor)
@@ -377,10 +390,27 @@ class PlatformSetup:
     feet: object = None
 
 
+def robot_mass_loads(case: PlatformCase, t: np.ndarray) -> np.ndarray:
+    """The robot's generalised-mass channels (:data:`hydraulics.platform.ROBOT_MASS_NAMES`)
+    of a case on the grid t, (N, 6), linear between the case's samples.
+
+    Raises
+    ------
+    ParameterError
+        The case carries no robot inertia (built without a robot).
+    """
+    if case.M_robot is None:
+        raise ParameterError("two-way coupling needs the robot's inertia along the case "
+                             "(a case built from a robot trajectory); this one has none: "
+                             "use coupling one-way")
+    E = robot_mass_entries(case.M_robot)
+    return np.column_stack([np.interp(t, case.t, E[:, j]) for j in range(6)])
+
+
 def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
                    options: ModelOptions, t: np.ndarray, u0, twist=None, static_loads=None,
                    feet=None, rod_side: str = "locked", precharge=None,
-                   leg_changes=None) -> PlatformSetup:
+                   leg_changes=None, coupling: str = "one-way") -> PlatformSetup:
     """The plant, its loads on the grid t, the rest state and the tipping monitor of a run.
 
     Parameters as :func:`simulate_platform`; ``u0`` the commands (V, 4) the rest state's
@@ -394,12 +424,14 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
     if leg_changes is not None:
         legs_params = tuple(p.replace(**c) for p, c in zip(legs_params, leg_changes, strict=True))
     plant = build_platform_plant(platform=platform, params=legs_params, options=options,
-                                 feet=feet)
+                                 feet=feet, coupling=coupling)
     Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])
     loads = Q
     if feet is not None:
         N0 = plant.load.static_loads(static.forces)
         loads = np.column_stack([Q, np.tile(N0, (t.size, 1))])
+    if coupling == "two-way":
+        loads = np.column_stack([loads, robot_mass_loads(case, t)])
     # the robot at rest in its initial pose defines the static state; a trajectory that
     # starts moving shows as the difference
     x0 = plant.rest_state(W=static.forces, u=u0)
@@ -413,7 +445,7 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
             warnings.warn(f"leg {i + 1}: {msg}", AccumulatorInactiveWarning, stacklevel=3)
     monitor = None
     if feet is not None:
-        N0_row = loads[:1]
+        N0_row = loads[:1, :3 + platform.n_legs]
 
         n_legs = platform.n_legs
 
@@ -462,6 +494,16 @@ def platform_result(setup: PlatformSetup, *, case: PlatformCase, t, x, u, damper
         Qr = np.column_stack([np.interp(t, case.t, case.Q_robot[:, j]) for j in range(3)])
         coupling = coupling_term(t=t, x=x, plant=plant, robot_com=com,
                                  robot_mass=case.robot_mass, Q_robot=Qr)
+    coupling = {"mode": "two-way" if "M_zz" in plant.load_names else "one-way", **coupling}
+    if coupling["mode"] == "two-way":
+        E = loads[:, -6:]
+        Mp = np.asarray(plant.load.mass_matrix if hasattr(plant.load, "mass_matrix")
+                        else plant.load.body.mass_matrix)
+        M0 = Mp + robot_mass_matrix(E[0])
+        coupling.update(robot_mass_entries=list(ROBOT_MASS_NAMES),
+                        robot_mass_t0=E[0].tolist(), robot_mass_min=E.min(axis=0).tolist(),
+                        robot_mass_max=E.max(axis=0).tolist(),
+                        mass_matrix_t0=M0.tolist(), supported_mass_kg=float(M0[0, 0]))
     return PlatformRun(t=t, x=x, u=np.asarray(u, dtype=float), Q=loads[:, :3], foot=foot,
                        tool_d=tool_d, plant=plant, static=setup.static, mass=setup.mass,
                        damper=damper, solver_wall_s=wall, solver=solver, coupling=coupling,

@@ -52,6 +52,7 @@ def platform_case(*, robot, trajectory, platform: Platform, wrench=None,
     Q = generalized_force(platform_loads(wrench=wrench.wrench, platform=platform, g=gravity))
     Q_own = generalized_force(platform_loads(wrench=np.zeros(6), platform=platform, g=gravity))
     Q_static = generalized_force(platform_loads(wrench=w_rest, platform=platform, g=gravity))
+    M_robot = robot_generalized_mass(robot, trajectory, platform=platform)
     events = (trajectory.meta or {}).get("events", [])
     placements = tuple({"brick": int(e["brick"]), "t_s": float(e["t_s"]),
                         "sample": int(e["sample"])} for e in events if e.get("kind") == "release")
@@ -59,9 +60,35 @@ def platform_case(*, robot, trajectory, platform: Platform, wrench=None,
         t=np.asarray(trajectory.t, dtype=float), Q=Q, Q_static=Q_static, Q_robot=Q - Q_own,
         tool=tool_positions(robot, trajectory.q) + base,
         robot_com=robot_com(robot, trajectory.q) + base, robot_mass=robot.total_mass,
-        placements=placements,
+        placements=placements, M_robot=M_robot,
         meta={"robot": robot.describe(), "wrench_method": wrench.method,
               "n_samples": int(trajectory.n_samples)})
+
+
+def robot_generalized_mass(robot, trajectory, *, platform: Platform) -> np.ndarray:
+    """The robot's generalised mass on the platform's (z, roll, pitch) about the
+    pivot-plane centre at each sample of a trajectory, (N, 3, 3), kg, kg m, kg m^2.
+
+    Its composite inertia at the pose (:func:`robot.inertia.robot_inertia`: base link,
+    arm and the payload held), moved from the robot base to the centre (the base's
+    position in the platform file; the root frame has the platform's axes): the rows and
+    columns (vz, w_x, w_y) of its spatial inertia there, as the platform's own masses
+    (:func:`machine.platform.mass_properties`).
+    """
+    from robot.inertia import robot_inertia
+
+    ri = robot_inertia(robot, trajectory.q, payload_kg=trajectory.payload_kg)
+    c = ri.com + np.asarray(platform.base_position, dtype=float)
+    m = ri.mass
+    I_o = ri.inertia + m[:, None, None] * (np.einsum("ki,ki->k", c, c)[:, None, None]
+                                           * np.eye(3) - np.einsum("ki,kj->kij", c, c))
+    h = m[:, None] * c
+    M = np.empty((m.size, 3, 3))
+    M[:, 0, 0] = m
+    M[:, 0, 1] = M[:, 1, 0] = h[:, 1]
+    M[:, 0, 2] = M[:, 2, 0] = -h[:, 0]
+    M[:, 1:, 1:] = I_o[:, :2, :2]
+    return M
 
 
 
@@ -151,4 +178,5 @@ def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) ->
 
 
 
-__all__ = ["SCENARIOS", "RobotScenario", "platform_case", "robot_scenario_case"]
+__all__ = ["SCENARIOS", "RobotScenario", "platform_case", "robot_generalized_mass",
+           "robot_scenario_case"]

@@ -47,6 +47,10 @@ class PlatformCase:
         ``{"brick", "t_s", "sample"}`` of every brick release.
     meta : dict
         Where it came from.
+    M_robot : ndarray (N, 3, 3) or None
+        The robot's generalised mass on (z, roll, pitch) about the pivot-plane centre at
+        each sample (its composite inertia at its pose, the payload held included), kg,
+        kg m, kg m^2; None: the case carries no robot inertia (one-way coupling only).
     """
 
     t: np.ndarray
@@ -58,6 +62,7 @@ class PlatformCase:
     robot_mass: float = 0.0
     placements: tuple = ()
     meta: dict = field(default_factory=dict)
+    M_robot: np.ndarray | None = None
 
 
 def case_window(case: PlatformCase, *, t0: float, t1: float) -> PlatformCase:
@@ -81,7 +86,8 @@ def case_window(case: PlatformCase, *, t0: float, t1: float) -> PlatformCase:
     return PlatformCase(t=t[keep] - t0, Q=Q, Q_static=Q[0].copy(), Q_robot=cut(case.Q_robot),
                         tool=cut(case.tool), robot_com=cut(case.robot_com),
                         robot_mass=case.robot_mass, placements=places,
-                        meta=dict(case.meta, window_s=[float(t0), float(t1)]))
+                        meta=dict(case.meta, window_s=[float(t0), float(t1)]),
+                        M_robot=cut(case.M_robot))
 
 
 __all__ = ["PlatformCase", "case_window", "generalized_force"]

@@ -1,0 +1,142 @@
+"""The robot riding the platform (two-way coupling) against Pinocchio itself.
+
+Reference: one Pinocchio model of the platform on a base restricted to heave, roll and
+pitch (a prismatic z joint and revolute x and y joints at the pivot-plane centre, the
+platform's own inertia on the last) with the robot appended at its base position (its
+payload at each sample as the load case holds it). At the platform's static pose and at
+rest (q_b = 0, v_b = 0), driven by the cycle's joint motion (q, dq, ddq) and the plant's
+leg forces as external forces along the leg axes at the pivots, the base's accelerations
+follow from the partitioned equations of motion
+M_bb a_b = J_b^T f_ext - b_b - M_br a_r. The project's plant must give the same from its
+own right-hand side (the fixed-base reaction Q and the robot's generalised mass as load
+channels), to 1e-6 relative at 20 samples of the cycle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hydraulics.platform import build_platform_plant, robot_mass_entries, static_leg_forces
+from loads.platform_case import platform_case
+from machine.platform import default_platform
+from robot.bricklaying import bricklaying_cycle
+from robot.model import load_robot
+from robot.payload import Payload, attach_payload
+
+
+@pytest.fixture(scope="module")
+def setting():
+    robot, platform = load_robot("irb4600"), default_platform()
+    cycle = bricklaying_cycle(robot, n_bricks=1)
+    case = platform_case(robot=robot, trajectory=cycle, platform=platform)
+    return robot, platform, cycle, case
+
+
+def _reference_model(robot, platform, payload_kg: float):
+    """Platform on (Pz, Rx, Ry) at the pivot-plane centre, the robot appended at its base."""
+    mp = platform.mass_properties()
+    c = np.asarray(mp.com)
+    I_c = mp.inertia_origin - mp.mass * (c @ c * np.eye(3) - np.outer(c, c))
+    base = pin.Model()
+    j1 = base.addJoint(0, pin.JointModelPZ(), pin.SE3.Identity(), "heave")
+    j2 = base.addJoint(j1, pin.JointModelRX(), pin.SE3.Identity(), "roll")
+    j3 = base.addJoint(j2, pin.JointModelRY(), pin.SE3.Identity(), "pitch")
+    base.appendBodyToJoint(j3, pin.Inertia(mp.mass, c, I_c), pin.SE3.Identity())
+    mount = base.addFrame(pin.Frame("robot_mount", j3, 0, pin.SE3(
+        np.eye(3), np.asarray(platform.base_position, dtype=float)), pin.FrameType.OP_FRAME))
+    r = robot if payload_kg == 0 else attach_payload(robot, Payload.brick().with_mass(payload_kg))
+    full = pin.appendModel(base, r.model, mount, pin.SE3.Identity())
+    full.gravity = pin.Motion(np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+    return full
+
+
+def _pinocchio_base_acceleration(model, q_r, v_r, a_r, *, pivots, forces):
+    data = model.createData()
+    q = np.concatenate([np.zeros(3), q_r])
+    v = np.concatenate([np.zeros(3), v_r])
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    b = pin.nonLinearEffects(model, data, q, v)
+    # the external forces on the platform body (joint 3, at the origin, world-aligned at q_b = 0)
+    f = sum((pin.Force(F, np.cross(p, F)) for p, F in zip(pivots, forces, strict=True)),
+            pin.Force.Zero())
+    tau_ext = np.zeros(model.nv)
+    pin.computeJointJacobians(model, data, q)
+    J3 = pin.getJointJacobian(model, data, 3, pin.ReferenceFrame.LOCAL)
+    tau_ext += J3.T @ f.vector
+    rhs = tau_ext[:3] - b[:3] - M[:3, 3:] @ a_r
+    return np.linalg.solve(M[:3, :3], rhs), float(M[0, 0])
+
+
+def test_two_way_plant_accelerations_equal_pinocchio(setting):
+    robot, platform, cycle, case = setting
+    assert robot.model.gravity.linear[2] == pytest.approx(-9.81)
+    plant = build_platform_plant(platform=platform, coupling="two-way")
+    static = static_leg_forces(platform=platform, Q0=case.Q_static)
+    x = plant.rest_state(W=static.forces, u=5.0)
+    # leg forces away from the static split: a different p_A in each leg
+    for i, dp in enumerate((0.4e6, -0.3e6, 0.2e6, -0.5e6)):
+        x[plant.index(f"leg{i + 1}.pA")] += dp
+    F_leg = np.asarray(plant.leg_forces(x), dtype=float).ravel()
+    pivots = [np.array([px, py, 0.0]) for px, py in platform.leg_xy]
+    forces = [F * a for F, a in zip(F_leg, platform.axis_directions, strict=True)]
+    E = robot_mass_entries(case.M_robot)
+    ks = np.linspace(0, cycle.n_samples - 1, 20).astype(int)
+    models: dict = {}
+    brick = 0
+    for k in ks:
+        m_pay = 0.0 if cycle.payload_kg is None else float(cycle.payload_kg[k])
+        brick += m_pay > 0
+        model = models.setdefault(m_pay, _reference_model(robot, platform, m_pay))
+        a_ref, m_total = _pinocchio_base_acceleration(
+            model, cycle.q[k], cycle.dq[k], cycle.ddq[k], pivots=pivots, forces=forces)
+        loads = np.concatenate([case.Q[k], E[k]])
+        xdot = np.asarray(plant.f(x, np.full(4, 5.0), loads), dtype=float).ravel()
+        a = xdot[3:6]
+        assert m_total == pytest.approx(platform.mass + robot.total_mass + m_pay, rel=1e-12)
+        np.testing.assert_allclose(a, a_ref, rtol=1e-6, atol=1e-6 * np.abs(a_ref).max())
+    assert brick > 0                     # samples with the brick held are among them
+
+
+def test_one_way_differs_from_the_reference_by_the_robot_inertia(setting):
+    """The one-way plant (the robot's mass not in the body) misses the reference: the
+    test above is not passed by either coupling."""
+    _robot, platform, cycle, case = setting
+    plant = build_platform_plant(platform=platform)
+    two = build_platform_plant(platform=platform, coupling="two-way")
+    static = static_leg_forces(platform=platform, Q0=case.Q_static)
+    x = plant.rest_state(W=static.forces, u=5.0)
+    x[plant.index("leg1.pA")] += 0.4e6
+    k = cycle.n_samples // 2
+    a1 = np.asarray(plant.f(x, np.full(4, 5.0), case.Q[k]), dtype=float).ravel()[3:6]
+    E = robot_mass_entries(case.M_robot)
+    a2 = np.asarray(two.f(x, np.full(4, 5.0), np.concatenate([case.Q[k], E[k]])),
+                    dtype=float).ravel()[3:6]
+    assert np.abs(a1 - a2).max() > 0.05 * np.abs(a2).max()
+
+
+def test_at_rest_two_way_equals_one_way_and_carries_the_weight(setting):
+    """Static limit: the rest state and the foot forces do not depend on the coupling; the
+    legs carry platform and robot once: sum F_i cos(alpha_i) = (M_platform + m_robot) g."""
+    from hydraulics.platform_sim import platform_metrics, simulate_platform
+    from machine.case import PlatformCase
+
+    robot, platform, _cycle, case = setting
+    t = np.linspace(0.0, 0.2, 201)
+    rest = PlatformCase(t=t, Q=np.tile(case.Q_static, (t.size, 1)), Q_static=case.Q_static,
+                        Q_robot=np.zeros((t.size, 3)),
+                        M_robot=np.repeat(case.M_robot[:1], t.size, axis=0))
+    runs = {c: simulate_platform(platform=platform, case=rest, u=5.0, coupling=c)
+            for c in ("one-way", "two-way")}
+    # the same rest: the runs differ only by the rounding of the static balance (1e-21 m)
+    scale = runs["one-way"].plant.state_scale
+    assert (np.abs(runs["one-way"].x - runs["two-way"].x) <= 1e-9 * scale).all()
+    cos = np.cos(platform.inclination_array)
+    g = 9.81
+    total = (runs["two-way"].foot[-1] * cos).sum()
+    assert total == pytest.approx((platform.mass + robot.total_mass) * g, rel=1e-9)
+    assert runs["two-way"].coupling["supported_mass_kg"] == pytest.approx(
+        platform.mass + robot.total_mass, rel=1e-12)
+    assert platform_metrics(runs["two-way"])["delta_p_worst"] == pytest.approx(0.0, abs=1e-12)
