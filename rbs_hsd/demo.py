@@ -495,6 +495,28 @@ def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
     return run.summary
 
 
+def _largest_shock(profile: LoadProfile) -> float:
+    """The load profile's shock force F of largest magnitude, N, with its sign.
+
+    The size of the isolated step; the sign is kept so that an unloading shock stays one.
+    """
+    return float(profile.F[np.argmax(np.abs(profile.F))])
+
+
+def _demo_objects(*, cycle: CycleStage, passive: PassiveStage, lqg: LQGStage,
+                  step_runs: dict) -> dict:
+    """The demo's computed objects by name, for :attr:`DemoResult.objects`.
+
+    The trajectory, base wrench, leg loads and load profile of the cycle, the plant
+    parameters, the runs without damper, of the passive grid and of the LQG, the LQG
+    design and the isolated-step runs.
+    """
+    return {"trajectory": cycle.trajectory, "wrench": cycle.wrench, "legs": cycle.legs,
+            "profile": cycle.profile, "params": passive.params, "sim_none": passive.sim_none,
+            "passive_runs": passive.passive_runs, "design": lqg.design,
+            "lqg_run": lqg.lqg_run, "step_runs": step_runs}
+
+
 def run_demo(
     *, out_dir: str | Path = DEFAULT_OUT, n_bricks: int | None = None, t_end: float | None = None,
     passive_grid=PASSIVE_GRID, seed: int = 0, log: Callable[[str], None] | None = print,
@@ -550,8 +572,7 @@ def run_demo(
         with steps("LQG design and closed loop on the nonlinear plant"):
             lqg = _lqg_stage(params=passive.params, profile=cycle.profile, seed=seed,
                              passive=passive)
-        # the signed force of largest magnitude: an unloading shock stays one
-        F_step = float(cycle.profile.F[np.argmax(np.abs(cycle.profile.F))])
+        F_step = _largest_shock(cycle.profile)
         with warnings.catch_warnings():
             warnings.simplefilter("always")
             with steps(f"isolated step of the largest shock ({F_step:.0f} N): settling"):
@@ -567,10 +588,7 @@ def run_demo(
             _figures_stage(stage, files, cycle=cycle, passive=passive, lqg=lqg,
                            step_runs=step_runs, cases=cases, F_step=F_step)
         files = replace_files(stage, out, files)
-    objects = {"trajectory": cycle.trajectory, "wrench": cycle.wrench, "legs": cycle.legs,
-               "profile": cycle.profile, "params": passive.params, "sim_none": passive.sim_none,
-               "passive_runs": passive.passive_runs, "design": lqg.design,
-               "lqg_run": lqg.lqg_run, "step_runs": step_runs}
+    objects = _demo_objects(cycle=cycle, passive=passive, lqg=lqg, step_runs=step_runs)
     return DemoResult(out_dir=out, summary=summary, files=files, leg=cycle.leg,
                       endurance=cycle.endurance, loads_table=cycle.loads_table,
                       passive_table=lqg.passive_table, timings=dict(steps.timings),

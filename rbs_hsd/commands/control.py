@@ -260,32 +260,123 @@ def run_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_simulate(args: argparse.Namespace) -> int:
-    import warnings
+def _check_leg_simulate(args: argparse.Namespace) -> None:
+    """Check the input and controller of a one-leg ``control simulate`` before any work.
 
-    from controllers.evaluation import evaluate
-    from controllers.lqg_loop import EXTRA_UNITS
-    from controllers.registry import controller_info
-    from hydraulics.simulate import UNITS
+    Raises
+    ------
+    ParameterError
+        ``--scenario`` without ``--platform``, neither ``--profile`` nor ``--loads``, or a
+        controller that does not drive one leg.
+    """
+    from controllers.registry import controller_names
     from rbs_base.errors import ParameterError
-    from rbs_hsd.commands.simulate import _read_profile
-    from rbs_hsd.io import make_sidecar
 
-    if args.platform:
-        return _run_simulate_platform(args)
     if args.scenario is not None:
         raise ParameterError("--scenario applies with --platform")
     if not (args.loads or args.profile):
         raise ParameterError("give --profile X.csv or --loads L.csv --leg N (or --platform "
                              "--scenario S)")
-    from controllers.registry import controller_names
-
     known = controller_names(plant="leg")
     if args.controller in controller_names(plant="platform") and args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r} drives the platform only: give "
                              "--platform --scenario S")
     if args.controller not in known:
         raise ParameterError(f"--controller {args.controller!r}: one of {', '.join(known)}")
+
+
+def _best_fixed_leg(params, prof, *, span: float) -> tuple[float, float]:
+    """The fixed valve command (V) of least J_eval over ``span`` s, and that J_eval.
+
+    The start and reference of the controllers that are judged against the best fixed
+    valve (optimal, mpc, mpc-preview); :func:`best_fixed` on the passive run.
+    """
+    from controllers.evaluation import sim_j_eval
+    from controllers.registry import controller_info
+
+    fixed = controller_info("passive")
+    return best_fixed(lambda u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span))
+
+
+def _lqg_leg_run(args: argparse.Namespace, params, prof):
+    """The LQG (or, with ``--controller preview``, the LQG with the plan) on the profile.
+
+    The design is about ``--u0`` V with the semi-active valve.
+
+    Returns
+    -------
+    tuple
+        The run's DataFrame (with the estimates yhat [m] and pAhat [Pa gauge]), its
+        :class:`hydraulics.simulate.SimResult` and the :class:`lqg.design.LQGDesign`.
+    """
+    from controllers.lqg_loop import simulate_lqg
+    from controllers.registry import PREVIEW_SAMPLES
+    from lqg.design import design_lqg
+    from lqg.semiactive import SEMIACTIVE
+
+    design = design_lqg(params, W=prof.W, u0=args.u0,
+                        semiactive=SEMIACTIVE)
+    run = simulate_lqg(design, profile=prof, seed=args.seed,
+                       preview=PREVIEW_SAMPLES if args.controller == "preview" else 0)
+    return run.to_dataframe(), run.sim, design
+
+
+def _optimal_leg_run(params, prof, *, span: float, u_best: float):
+    """The offline optimum (the bound) over ``span`` s, started from the best fixed command.
+
+    Returns
+    -------
+    tuple
+        The :class:`hydraulics.simulate.SimResult` and the optimiser's summary for the
+        sidecar (J_optimizer, starts, wall_s in s, iterations).
+    """
+    from controllers.optimal import optimal_schedule
+
+    opt = optimal_schedule(params, prof, horizon=span,
+                           starts={f"passive {u_best:g} V": u_best})
+    return opt.sim, {"J_optimizer": opt.J_optimizer, "starts": opt.starts,
+                     "wall_s": opt.wall_s, "iterations": opt.iterations}
+
+
+def _registry_leg_run(args: argparse.Namespace, params, prof, *, u_best: float | None):
+    """A controller of the registry on the profile: none, passive (``--u`` V) or an MPC.
+
+    The MPCs (mpc, mpc-preview) start at ``u_best`` V, the best fixed command, with
+    ``--seed``.
+    """
+    from controllers.registry import controller_info
+
+    kw = {"u": args.u} if args.controller == "passive" else {}
+    if u_best is not None:
+        kw = {"u_best": u_best, "seed": args.seed}
+    return controller_info(args.controller).run(params, prof, **kw)
+
+
+def _leg_frame(sim, controller: str):
+    """The run's DataFrame with the command u (V; 0 without a damper) and empty estimates.
+
+    The columns yhat [m] and pAhat [Pa gauge] are NaN: only the LQG makes estimates.
+    """
+    df = sim.to_dataframe()
+    df["u"] = sim.u if controller != "none" else 0.0
+    df["yhat"] = np.nan
+    df["pAhat"] = np.nan
+    return df
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    """``rbs-hsd control simulate``: one controller over a load history, written as CSV."""
+    import warnings
+
+    from controllers.evaluation import evaluate
+    from controllers.lqg_loop import EXTRA_UNITS
+    from hydraulics.simulate import UNITS
+    from rbs_hsd.commands.simulate import _read_profile
+    from rbs_hsd.io import make_sidecar
+
+    if args.platform:
+        return _run_simulate_platform(args)
+    _check_leg_simulate(args)
     params = _checked_params(args)
     prof = _read_profile(args)
     span = float(prof.t[-1] - prof.t[0])
@@ -294,42 +385,17 @@ def run_simulate(args: argparse.Namespace) -> int:
         warnings.simplefilter("ignore")
         u_best = None
         if args.controller in ("optimal", "mpc", "mpc-preview"):
-            from controllers.evaluation import sim_j_eval
-
-            fixed = controller_info("passive")
-            u_best, extra["J_best_fixed"] = best_fixed(
-                lambda u: sim_j_eval(fixed.run(params, prof, u=u), horizon=span))
+            u_best, extra["J_best_fixed"] = _best_fixed_leg(params, prof, span=span)
             extra["u_best_fixed_V"] = u_best
         if args.controller in ("lqg", "preview"):
-            from controllers.lqg_loop import simulate_lqg
-            from controllers.registry import PREVIEW_SAMPLES
-            from lqg.design import design_lqg
-            from lqg.semiactive import SEMIACTIVE
-
-            design = design_lqg(params, W=prof.W, u0=args.u0,
-                                semiactive=SEMIACTIVE)
-            run = simulate_lqg(design, profile=prof, seed=args.seed,
-                               preview=PREVIEW_SAMPLES if args.controller == "preview" else 0)
-            df, sim = run.to_dataframe(), run.sim
+            df, sim, design = _lqg_leg_run(args, params, prof)
             extra["design"] = design.summary()
         else:
             if args.controller == "optimal":
-                from controllers.optimal import optimal_schedule
-
-                opt = optimal_schedule(params, prof, horizon=span,
-                                       starts={f"passive {u_best:g} V": u_best})
-                sim = opt.sim
-                extra["optimal"] = {"J_optimizer": opt.J_optimizer, "starts": opt.starts,
-                                    "wall_s": opt.wall_s, "iterations": opt.iterations}
+                sim, extra["optimal"] = _optimal_leg_run(params, prof, span=span, u_best=u_best)
             else:
-                kw = {"u": args.u} if args.controller == "passive" else {}
-                if u_best is not None:
-                    kw = {"u_best": u_best, "seed": args.seed}
-                sim = controller_info(args.controller).run(params, prof, **kw)
-            df = sim.to_dataframe()
-            df["u"] = sim.u if args.controller != "none" else 0.0
-            df["yhat"] = np.nan
-            df["pAhat"] = np.nan
+                sim = _registry_leg_run(args, params, prof, u_best=u_best)
+            df = _leg_frame(sim, args.controller)
     ev = evaluate(sim, horizon=span, step_times=sim.extra.get("step_time_s"))
     side = make_sidecar(kind="lqg_run", units={**UNITS, **EXTRA_UNITS},
                         parameters=params.to_dict(), controller=args.controller,

@@ -53,6 +53,180 @@ def envelope_excess(passive: pd.DataFrame, dy: float, dp: float) -> float:
     return float(dp / np.interp(abs(dy), x, y) - 1.0)
 
 
+_DP_LABEL = "delta_p = (p_A,peak − p_set)/p_set [%]"
+"""Y-axis label of the delta_p panels (delta_p is stored as a fraction, drawn in %)."""
+
+
+def _compare_frame(data: Any) -> pd.DataFrame:
+    """A copy of the comparison table with text keys, ``force_N`` (N) and numeric ``u_V``.
+
+    ``force_N`` is the pulse force of a ``force_<N>`` scenario and NaN for the others;
+    ``u_V`` (V) is NaN where it is empty (no damper, feedback controllers).
+    """
+    frame = _as_frame(data, "compare").copy()
+    frame["scenario"] = frame["scenario"].astype(str)
+    frame["controller"] = frame["controller"].astype(str)
+    frame["force_N"] = frame["scenario"].map(
+        lambda s: float(m.group(1)) if (m := _FORCE_SCENARIO.match(s)) else np.nan)
+    frame["u_V"] = pd.to_numeric(frame["u_V"], errors="coerce")  # empty for none / lqg
+    return frame
+
+
+def _passive_force_lines(fig: Figure, ax: Any, passive: pd.DataFrame) -> None:
+    """Delta_p (%) against force (N), one thin line per fixed command, and the best one.
+
+    The lines are coloured by the command u (V, with a colour bar); the bold line joins,
+    per scenario, the passive row of least J_eval (:func:`_passive_best`).
+    """
+    import matplotlib as mpl
+
+    u_values = np.sort(passive["u_V"].unique())
+    norm = mpl.colors.Normalize(vmin=u_values.min(), vmax=max(u_values.max(),
+                                                              u_values.min() + 1e-9))
+    cmap = mpl.colormaps["viridis"]
+    for u in u_values:
+        g = passive[passive["u_V"] == u].sort_values("force_N")
+        ax.plot(g["force_N"], g["delta_p"] * PERCENT, color=cmap(norm(u)), lw=0.7,
+                alpha=0.8)
+    fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
+                 label="passive u [V]")
+    best = _passive_best(passive).sort_values("force_N")
+    ax.plot(best["force_N"], best["delta_p"] * PERCENT, "o-", color="tab:blue", lw=2.0,
+            label="passive, least J_eval")
+
+
+def _force_panel(fig: Figure, ax: Any, shocks: pd.DataFrame) -> None:
+    """The Figure 22 analogue: delta_p (%) against shock force (N, log) per controller.
+
+    The fixed commands (:func:`_passive_force_lines`), then one line per other
+    controller in its registry style.
+    """
+    passive = shocks[shocks["controller"] == "passive"]
+    if len(passive):
+        _passive_force_lines(fig, ax, passive)
+    for i, ctrl in enumerate(_feedback_controllers(shocks)):
+        g = shocks[shocks["controller"] == ctrl].sort_values("force_N")
+        label, style = style_of(ctrl, i)
+        ax.plot(g["force_N"], g["delta_p"] * PERCENT, lw=1.6, label=label, **style)
+    ax.set_xscale("log")
+    ax.set_xlabel("shock force (rectangular pulse) [N]")
+    ax.set_ylabel(_DP_LABEL)
+    ax.set_title("pressure rise against shock force (Figure 22 analogue)", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def _scenario_bars(ax: Any, others: pd.DataFrame, *, with_pulses: bool) -> None:
+    """Grouped bars of delta_p (%) for the scenarios that are not pulses.
+
+    Per scenario one bar for the passive setting of least J_eval and one per other
+    controller; ``with_pulses`` (a force panel above) only changes the title.
+    """
+    names = list(dict.fromkeys(others["scenario"]))
+    ctrls = _feedback_controllers(others)
+    cases = [("passive", "passive, least J_eval")] + [(c, style_of(c, i)[0])
+                                                 for i, c in enumerate(ctrls)]
+    best = _passive_best(others[others["controller"] == "passive"])
+    width = 0.8 / len(cases)
+    for k, (ctrl, label) in enumerate(cases):
+        rows = best if ctrl == "passive" else others[others["controller"] == ctrl]
+        vals = [rows.loc[rows["scenario"] == s, "delta_p"] for s in names]
+        vals = [float(v.iloc[0]) * PERCENT if len(v) else np.nan for v in vals]
+        color = style_of(ctrl, k)[1]["color"]
+        ax.bar(np.arange(len(names)) + (k - (len(cases) - 1) / 2) * width, vals, width,
+               label=label, color=color)
+    ax.set_xticks(np.arange(len(names)), names)
+    ax.set_ylabel(_DP_LABEL)
+    ax.set_title("delta_p per load scenario" if not with_pulses else
+                 "other load scenarios (not pulses)", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(True, axis="y", alpha=0.3)
+
+
+def _passive_curve(ax: Any, pas: pd.DataFrame, scenario: str, color: str) -> None:
+    """One scenario's passive points, delta_p (%) against peak |dy| (mm), and envelope.
+
+    The points are joined in the order of u (the first and last labelled with their
+    command, V); the envelope (dashed) is the least delta_p reached at or below each
+    deflection (:func:`envelope_excess`).
+    """
+    ax.plot(pas["peak_dy_m"].abs() * MM_PER_M, pas["delta_p"] * PERCENT, "o-", ms=3,
+            color=color, lw=1.0, label=scenario)
+    first, last = pas.iloc[0], pas.iloc[-1]
+    for row in (first, last):
+        ax.annotate(f"{float(row['u_V']):g} V",
+                    (abs(row["peak_dy_m"]) * MM_PER_M, row["delta_p"] * PERCENT),
+                    fontsize=6, color=color, xytext=(3, 3), textcoords="offset points")
+    env = pas.assign(a=pas["peak_dy_m"].abs()).sort_values("a")
+    ax.plot(env["a"] * MM_PER_M, np.minimum.accumulate(env["delta_p"].to_numpy(float))
+            * PERCENT, "--", color=color, lw=0.7, alpha=0.6)
+
+
+def _controller_points(ax: Any, g: pd.DataFrame, pas: pd.DataFrame, scenario: str,
+                       color: str) -> None:
+    """One scenario's other controllers as markers, labelled with their envelope excess.
+
+    The label is :func:`envelope_excess` in % (only where the scenario has passive
+    points and the excess is finite); without passive points the markers go in the
+    legend instead.
+    """
+    for j, ctrl in enumerate(_feedback_controllers(g)):
+        r = g[g["controller"] == ctrl]
+        style = style_of(ctrl, j)[1]
+        ax.plot(r["peak_dy_m"].abs() * MM_PER_M, r["delta_p"] * PERCENT, ls="none",
+                marker=style["marker"], ms=style["ms"], color=color,
+                label=None if len(pas) else f"{scenario} ({ctrl})")
+        if len(pas) and len(r):
+            ex = envelope_excess(pas, float(r["peak_dy_m"].iloc[0]),
+                                 float(r["delta_p"].iloc[0]))
+            if np.isfinite(ex):
+                ax.annotate(f"{ex * 100:+.0f} %", (abs(float(r["peak_dy_m"].iloc[0])) *
+                            MM_PER_M, float(r["delta_p"].iloc[0]) * PERCENT), fontsize=6,
+                            color=color, xytext=(4, -8), textcoords="offset points")
+
+
+def _tradeoff_axes(ax: Any, frame: pd.DataFrame) -> None:
+    """Scales, labels, title and legend of the trade-off panel.
+
+    Both axes are logarithmic when every point is positive and both span more than a
+    factor of 20; the title names each controller's marker.
+    """
+    import textwrap
+
+    x = frame["peak_dy_m"].abs().to_numpy(float)
+    y = frame["delta_p"].to_numpy(float)
+    if (x > 0).all() and (y > 0).all() and x.max() / x.min() > 20 and y.max() / y.min() > 20:
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+    ax.set_xlabel("peak position deviation |Δy|max [mm]")
+    ax.set_ylabel(_DP_LABEL)
+    marks = ", ".join(f"{style_of(c, j)[1]['marker']} {style_of(c, j)[0]}"
+                      for j, c in enumerate(_feedback_controllers(frame)))
+    ax.set_title("\n".join(textwrap.wrap(
+        "trade-off: passive curves (dashed: envelope), " + marks +
+        "; labels: delta_p above the envelope at the same deflection", 140)), fontsize=8)
+    ax.legend(fontsize=7, loc="best", ncol=2)
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def _tradeoff_panel(ax: Any, frame: pd.DataFrame) -> None:
+    """Delta_p (%) against peak position deviation (mm), per scenario in its own colour.
+
+    Each scenario's passive curve (:func:`_passive_curve`) and other controllers
+    (:func:`_controller_points`), then the axes (:func:`_tradeoff_axes`).
+    """
+    colors = [f"C{i}" for i in range(10)]
+    scen_names = list(dict.fromkeys(frame["scenario"]))
+    for i, s in enumerate(scen_names):
+        c = colors[i % len(colors)]
+        g = frame[frame["scenario"] == s]
+        pas = g[g["controller"] == "passive"].sort_values("u_V")
+        if len(pas):
+            _passive_curve(ax, pas, s, c)
+        _controller_points(ax, g, pas, s, c)
+    _tradeoff_axes(ax, frame)
+
+
 def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
                    figsize: tuple[float, float] | None = None) -> Figure:
     """Controller comparison: delta_p against shock force, and the trade-off curve.
@@ -81,119 +255,17 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
         in the scenario's colour, labelled with its distance above the envelope
         (:func:`envelope_excess`, % of the envelope's delta_p at the same deflection).
     """
-    frame = _as_frame(data, "compare").copy()
-    frame["scenario"] = frame["scenario"].astype(str)
-    frame["controller"] = frame["controller"].astype(str)
-    force = frame["scenario"].map(
-        lambda s: float(m.group(1)) if (m := _FORCE_SCENARIO.match(s)) else np.nan)
-    frame["force_N"] = force
-    frame["u_V"] = pd.to_numeric(frame["u_V"], errors="coerce")  # empty for none / lqg
-    shocks = frame[force.notna()]
-    others = frame[force.isna()]
+    frame = _compare_frame(data)
+    shocks = frame[frame["force_N"].notna()]
+    others = frame[frame["force_N"].isna()]
     panels = int(len(shocks) > 0) + int(len(others) > 0) + 1
     fig, axes = _figure(panels, figsize=figsize, default=(9.0, 3.6 * panels), sharex=False)
     axes = list(axes[:, 0])
-    dp = "delta_p = (p_A,peak − p_set)/p_set [%]"
-
     if len(shocks):
-        ax = axes.pop(0)
-        passive = shocks[shocks["controller"] == "passive"]
-        if len(passive):
-            import matplotlib as mpl
-
-            u_values = np.sort(passive["u_V"].unique())
-            norm = mpl.colors.Normalize(vmin=u_values.min(), vmax=max(u_values.max(),
-                                                                      u_values.min() + 1e-9))
-            cmap = mpl.colormaps["viridis"]
-            for u in u_values:
-                g = passive[passive["u_V"] == u].sort_values("force_N")
-                ax.plot(g["force_N"], g["delta_p"] * PERCENT, color=cmap(norm(u)), lw=0.7,
-                        alpha=0.8)
-            fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
-                         label="passive u [V]")
-            best = _passive_best(passive).sort_values("force_N")
-            ax.plot(best["force_N"], best["delta_p"] * PERCENT, "o-", color="tab:blue", lw=2.0,
-                    label="passive, least J_eval")
-        for i, ctrl in enumerate(_feedback_controllers(shocks)):
-            g = shocks[shocks["controller"] == ctrl].sort_values("force_N")
-            label, style = style_of(ctrl, i)
-            ax.plot(g["force_N"], g["delta_p"] * PERCENT, lw=1.6, label=label, **style)
-        ax.set_xscale("log")
-        ax.set_xlabel("shock force (rectangular pulse) [N]")
-        ax.set_ylabel(dp)
-        ax.set_title("pressure rise against shock force (Figure 22 analogue)", fontsize=9)
-        ax.legend(fontsize=7, loc="best")
-        ax.grid(True, which="both", alpha=0.3)
-
+        _force_panel(fig, axes.pop(0), shocks)
     if len(others):
-        ax = axes.pop(0)
-        names = list(dict.fromkeys(others["scenario"]))
-        ctrls = _feedback_controllers(others)
-        cases = [("passive", "passive, least J_eval")] + [(c, style_of(c, i)[0])
-                                                     for i, c in enumerate(ctrls)]
-        best = _passive_best(others[others["controller"] == "passive"])
-        width = 0.8 / len(cases)
-        for k, (ctrl, label) in enumerate(cases):
-            rows = best if ctrl == "passive" else others[others["controller"] == ctrl]
-            vals = [rows.loc[rows["scenario"] == s, "delta_p"] for s in names]
-            vals = [float(v.iloc[0]) * PERCENT if len(v) else np.nan for v in vals]
-            color = style_of(ctrl, k)[1]["color"]
-            ax.bar(np.arange(len(names)) + (k - (len(cases) - 1) / 2) * width, vals, width,
-                   label=label, color=color)
-        ax.set_xticks(np.arange(len(names)), names)
-        ax.set_ylabel(dp)
-        ax.set_title("delta_p per load scenario" if not len(shocks) else
-                     "other load scenarios (not pulses)", fontsize=9)
-        ax.legend(fontsize=7, loc="best")
-        ax.grid(True, axis="y", alpha=0.3)
-
-    ax = axes.pop(0)
-    colors = [f"C{i}" for i in range(10)]
-    scen_names = list(dict.fromkeys(frame["scenario"]))
-    for i, s in enumerate(scen_names):
-        c = colors[i % len(colors)]
-        g = frame[frame["scenario"] == s]
-        pas = g[g["controller"] == "passive"].sort_values("u_V")
-        if len(pas):
-            ax.plot(pas["peak_dy_m"].abs() * MM_PER_M, pas["delta_p"] * PERCENT, "o-", ms=3,
-                    color=c, lw=1.0, label=s)
-            first, last = pas.iloc[0], pas.iloc[-1]
-            for row in (first, last):
-                ax.annotate(f"{float(row['u_V']):g} V",
-                            (abs(row["peak_dy_m"]) * MM_PER_M, row["delta_p"] * PERCENT),
-                            fontsize=6, color=c, xytext=(3, 3), textcoords="offset points")
-            env = pas.assign(a=pas["peak_dy_m"].abs()).sort_values("a")
-            ax.plot(env["a"] * MM_PER_M, np.minimum.accumulate(env["delta_p"].to_numpy(float))
-                    * PERCENT, "--", color=c, lw=0.7, alpha=0.6)
-        for j, ctrl in enumerate(_feedback_controllers(g)):
-            r = g[g["controller"] == ctrl]
-            style = style_of(ctrl, j)[1]
-            ax.plot(r["peak_dy_m"].abs() * MM_PER_M, r["delta_p"] * PERCENT, ls="none",
-                    marker=style["marker"], ms=style["ms"], color=c,
-                    label=None if len(pas) else f"{s} ({ctrl})")
-            if len(pas) and len(r):
-                ex = envelope_excess(pas, float(r["peak_dy_m"].iloc[0]),
-                                     float(r["delta_p"].iloc[0]))
-                if np.isfinite(ex):
-                    ax.annotate(f"{ex * 100:+.0f} %", (abs(float(r["peak_dy_m"].iloc[0])) *
-                                MM_PER_M, float(r["delta_p"].iloc[0]) * PERCENT), fontsize=6,
-                                color=c, xytext=(4, -8), textcoords="offset points")
-    x = frame["peak_dy_m"].abs().to_numpy(float)
-    y = frame["delta_p"].to_numpy(float)
-    if (x > 0).all() and (y > 0).all() and x.max() / x.min() > 20 and y.max() / y.min() > 20:
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-    ax.set_xlabel("peak position deviation |Δy|max [mm]")
-    ax.set_ylabel(dp)
-    marks = ", ".join(f"{style_of(c, j)[1]['marker']} {style_of(c, j)[0]}"
-                      for j, c in enumerate(_feedback_controllers(frame)))
-    import textwrap
-
-    ax.set_title("\n".join(textwrap.wrap(
-        "trade-off: passive curves (dashed: envelope), " + marks +
-        "; labels: delta_p above the envelope at the same deflection", 140)), fontsize=8)
-    ax.legend(fontsize=7, loc="best", ncol=2)
-    ax.grid(True, which="both", alpha=0.3)
+        _scenario_bars(axes.pop(0), others, with_pulses=bool(len(shocks)))
+    _tradeoff_panel(axes.pop(0), frame)
     _decorate(fig, title=title, sidecar=sidecar)
     return fig
 

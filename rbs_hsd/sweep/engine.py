@@ -32,10 +32,10 @@ import json
 import math
 import numbers
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import numpy as np
 import pandas as pd
@@ -263,6 +263,221 @@ def _chunks(items: list, n_workers: int, executor: str) -> list[list]:
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
+def _checked_inputs(run: Callable, space: Any, executor: str,
+                    out: str | os.PathLike | None) -> tuple[SweepFiles | None, str]:
+    """Check a sweep's space, run and output before any work; name its files and run.
+
+    Returns
+    -------
+    tuple
+        The :class:`SweepFiles` of ``out`` (None without an output file) and
+        :func:`describe_run` of ``run``.
+
+    Raises
+    ------
+    ParameterError
+        ``space`` is no ParameterSpace, or ``out`` has a bad suffix.
+    TypeError
+        ``run`` cannot be pickled for the "processes" or "dask" executor.
+    """
+    if not isinstance(space, ParameterSpace):
+        raise ParameterError(f"space must be a ParameterSpace, got {type(space).__name__}")
+    if executor != "serial":
+        check_picklable(run)
+    files = SweepFiles.for_output(out) if out is not None else None
+    return files, describe_run(run)
+
+
+def _resumed_rows(files: SweepFiles | None, run_text: str, space: ParameterSpace, *,
+                  resume: bool) -> dict[str, dict]:
+    """Rows an earlier run into ``files`` finished, run_id -> metrics (module docstring).
+
+    Without ``resume`` the old journal is deleted and nothing is kept; without files
+    there is nothing to resume.
+
+    Raises
+    ------
+    ParameterError
+        The output or journal comes from another run function or space, or holds rows
+        that are not points of ``space``.
+    """
+    done: dict[str, dict] = {}
+    if files is None:
+        return done
+    if not resume:
+        files.journal.unlink(missing_ok=True)
+        return done
+    if files.out.exists():
+        done.update(_read_output(files, run_text, space.names))
+    if files.journal.exists():
+        done.update(_read_journal(files.journal, run_text))
+    known = set(space.run_ids)
+    stray = [r for r in done if r not in known]
+    if stray:
+        raise ParameterError(
+            f"{files.out} (or its journal) holds {len(stray)} row(s) that are not points "
+            "of this sweep; use another output file or start afresh "
+            "(resume=False / --no-resume)"
+        )
+    return done
+
+
+def _metric_names(metrics_by_index: Mapping[int, Mapping]) -> tuple[str, ...] | None:
+    """Metric names of the first resumed point that ran (None when none did).
+
+    The points still to run must return the same names.
+    """
+    ran = [i for i in sorted(metrics_by_index) if not _failed(metrics_by_index[i])]
+    return tuple(metrics_by_index[ran[0]]) if ran else None
+
+
+def _open_journal(files: SweepFiles, run_text: str, names: tuple[str, ...]) -> TextIO:
+    """The journal of ``files`` opened for appending rows; a new one gets its header line.
+
+    An existing journal is first cut back to its last complete line
+    (:func:`_drop_torn_line`).
+    """
+    fresh = not files.journal.exists()
+    files.journal.parent.mkdir(parents=True, exist_ok=True)
+    if not fresh:
+        _drop_torn_line(files.journal)
+    journal = Path(files.journal).open("a", encoding="utf-8")
+    if fresh:
+        journal.write(json.dumps({"format": JOURNAL_FORMAT, "run": run_text,
+                                  "inputs": list(names)}) + "\n")
+        journal.flush()
+    return journal
+
+
+@contextlib.contextmanager
+def _recording(files: SweepFiles | None, run_text: str, space: ParameterSpace, *,
+               n_todo: int, executor: str, progress: bool) -> Iterator[tuple[TextIO | None, Any]]:
+    """Journal (None without files or work) and progress bar of a sweep, closed on exit.
+
+    Parameters
+    ----------
+    files : SweepFiles or None
+        Where the sweep writes.
+    run_text : str
+        :func:`describe_run` of the run, for a new journal's header.
+    space : ParameterSpace
+        The points (their count sizes the bar).
+    n_todo : int
+        Points still to run.
+    executor : str
+        Shown in the bar's label.
+    progress : bool
+        Show the bar.
+    """
+    journal = _open_journal(files, run_text, space.names) if files is not None and n_todo else None
+    bar = tqdm(total=len(space), initial=len(space) - n_todo, unit="run",
+               desc=f"sweep ({executor})", disable=not progress, leave=False)
+    try:
+        yield journal, bar
+    finally:
+        bar.close()
+        if journal is not None:
+            journal.close()
+
+
+def _checked_metrics(index: int, metrics: Any, space: ParameterSpace,
+                     expected: tuple[str, ...] | None) -> tuple[dict, tuple[str, ...] | None]:
+    """One point's cleaned metrics (:func:`_clean_metrics`) and the names all must return.
+
+    The first point that runs sets the names; a recorded failure leaves them as they are.
+
+    Raises
+    ------
+    SolverError
+        The point returned other metric names than the points before it.
+    """
+    m = _clean_metrics(index, space.point(index), metrics, space.names)
+    if _failed(m):
+        pass
+    elif expected is None:
+        expected = tuple(m)
+    elif set(m) != set(expected):
+        raise SolverError(
+            f"sweep point {index} returned metrics {sorted(m)}, other points "
+            f"returned {sorted(expected)}"
+        )
+    return m, expected
+
+
+def _collect(results: Iterator, space: ParameterSpace, metrics_by_index: dict[int, dict],
+             expected: tuple[str, ...] | None, *, journal: TextIO | None,
+             bar: Any) -> tuple[str, ...] | None:
+    """Take the executor's results into ``metrics_by_index`` as they arrive.
+
+    Each row is checked, appended to the journal at once (so an interrupted sweep keeps
+    it) and counted on the bar.
+
+    Returns
+    -------
+    tuple of str or None
+        The metric names of the points that ran (``expected`` if none ran here).
+    """
+    ids = space.run_ids
+    # closing(): a failing row shuts the pool / cancels Dask futures at once
+    with contextlib.closing(results):
+        for result in results:
+            for index, metrics in result:
+                m, expected = _checked_metrics(index, metrics, space, expected)
+                metrics_by_index[index] = m
+                if journal is not None:
+                    journal.write(json.dumps({POINT_COLUMN: index, RUN_ID_COLUMN: ids[index],
+                                              "metrics": m}) + "\n")
+                    journal.flush()
+                bar.update(1)
+    return expected
+
+
+def _sweep_frame(space: ParameterSpace, metrics_by_index: Mapping[int, Mapping],
+                 expected: tuple[str, ...] | None, *, on_error: str) -> tuple[pd.DataFrame, set]:
+    """The sweep's table: the space's columns, the metrics, and the ``error`` column.
+
+    A failed point has NaN metrics. The ``error`` column is there with
+    ``on_error="record"`` or when a resumed row had failed.
+
+    Returns
+    -------
+    tuple
+        The DataFrame, ordered by point, and the set of failed point indices.
+    """
+    df = space.frame()
+    failed = {i for i in range(len(space)) if _failed(metrics_by_index[i])}
+    for name in expected or ():
+        df[name] = [math.nan if i in failed else metrics_by_index[i][name]
+                    for i in range(len(space))]
+    # Earlier rows (read from CSV) and new ones must give one dtype per column.
+    for name in expected or ():
+        if all(isinstance(v, float) for v in df[name]):
+            df[name] = df[name].astype(np.float64)
+    if on_error == "record" or failed:
+        df[ERROR_KEY] = [metrics_by_index[i][ERROR_KEY] if i in failed else ""
+                         for i in range(len(space))]
+    return df, failed
+
+
+def _sweep_sidecar(df: pd.DataFrame, *, run_text: str, space: ParameterSpace,
+                   metrics: tuple[str, ...], n_failed: int, executor: str,
+                   units: Mapping[str, str] | None,
+                   parameters: Mapping[str, Any] | None) -> dict:
+    """Sidecar of a sweep table: units, parameters, run, inputs, metrics and space.
+
+    Everything needed to repeat the sweep and to refuse resuming it with another run.
+    """
+    side_units = {POINT_COLUMN: "1", RUN_ID_COLUMN: "hash of the inputs"}
+    side_units.update(units or {})
+    if ERROR_KEY in df.columns:
+        side_units[ERROR_KEY] = "text (empty: the run succeeded)"
+    return make_sidecar(
+        kind="sweep", units=side_units, parameters=parameters or {}, run=run_text,
+        inputs=list(space.names), metrics=list(metrics), space=space.spec,
+        executor=executor, n_points=len(space), n_failed=n_failed,
+    )
+
+
 def run_sweep(
     *, run: Callable[[dict], dict], space: ParameterSpace, executor: str = "serial",
     scheduler: Any = None, n_workers: int | None = None, out: str | os.PathLike | None = None,
@@ -318,106 +533,25 @@ def run_sweep(
         rest. Exceptions raised by ``run`` itself propagate unchanged; finished rows are
         kept in the journal.
     """
-    if not isinstance(space, ParameterSpace):
-        raise ParameterError(f"space must be a ParameterSpace, got {type(space).__name__}")
-    if executor != "serial":
-        check_picklable(run)
-    files = SweepFiles.for_output(out) if out is not None else None
-    run_text = describe_run(run)
+    files, run_text = _checked_inputs(run, space, executor, out)
     ids = space.run_ids
-    known = set(ids)
-
-    done: dict[str, dict] = {}
-    if files is not None:
-        if not resume:
-            files.journal.unlink(missing_ok=True)
-        else:
-            if files.out.exists():
-                done.update(_read_output(files, run_text, space.names))
-            if files.journal.exists():
-                done.update(_read_journal(files.journal, run_text))
-            stray = [r for r in done if r not in known]
-            if stray:
-                raise ParameterError(
-                    f"{files.out} (or its journal) holds {len(stray)} row(s) that are not points "
-                    "of this sweep; use another output file or start afresh "
-                    "(resume=False / --no-resume)"
-                )
-
+    done = _resumed_rows(files, run_text, space, resume=resume)
     todo = [(i, space.point(i)) for i, rid in enumerate(ids) if rid not in done]
     metrics_by_index: dict[int, dict] = {i: done[rid] for i, rid in enumerate(ids) if rid in done}
-    expected: tuple[str, ...] | None = None
-    ran = [i for i in sorted(metrics_by_index) if not _failed(metrics_by_index[i])]
-    if ran:
-        expected = tuple(metrics_by_index[ran[0]])
-
-    journal = None
-    if files is not None and todo:
-        fresh = not files.journal.exists()
-        files.journal.parent.mkdir(parents=True, exist_ok=True)
-        if not fresh:
-            _drop_torn_line(files.journal)
-        journal = Path(files.journal).open("a", encoding="utf-8")
-        if fresh:
-            journal.write(json.dumps({"format": JOURNAL_FORMAT, "run": run_text,
-                                      "inputs": list(space.names)}) + "\n")
-            journal.flush()
-    workers = int(n_workers or usable_cores())
-    bar = tqdm(total=len(space), initial=len(space) - len(todo), unit="run",
-               desc=f"sweep ({executor})", disable=not progress, leave=False)
-    try:
+    expected = _metric_names(metrics_by_index)
+    with _recording(files, run_text, space, n_todo=len(todo), executor=executor,
+                    progress=progress) as (journal, bar):
         if todo:
-            tasks = _chunks(todo, workers, executor)
+            tasks = _chunks(todo, int(n_workers or usable_cores()), executor)
             results = run_tasks(run=run, tasks=tasks, executor=executor,
                                 scheduler=scheduler, n_workers=n_workers, on_error=on_error)
-            # closing(): a failing row shuts the pool / cancels Dask futures at once
-            with contextlib.closing(results):
-                for result in results:
-                    for index, metrics in result:
-                        m = _clean_metrics(index, space.point(index), metrics, space.names)
-                        if _failed(m):
-                            pass
-                        elif expected is None:
-                            expected = tuple(m)
-                        elif set(m) != set(expected):
-                            raise SolverError(
-                                f"sweep point {index} returned metrics {sorted(m)}, other points "
-                                f"returned {sorted(expected)}"
-                            )
-                        metrics_by_index[index] = m
-                        if journal is not None:
-                            journal.write(json.dumps({POINT_COLUMN: index, RUN_ID_COLUMN: ids[index],
-                                                      "metrics": m}) + "\n")
-                            journal.flush()
-                        bar.update(1)
-    finally:
-        bar.close()
-        if journal is not None:
-            journal.close()
-
-    df = space.frame()
-    failed = {i for i in range(len(space)) if _failed(metrics_by_index[i])}
-    for name in expected or ():
-        df[name] = [math.nan if i in failed else metrics_by_index[i][name]
-                    for i in range(len(space))]
-    # Earlier rows (read from CSV) and new ones must give one dtype per column.
-    for name in expected or ():
-        if all(isinstance(v, float) for v in df[name]):
-            df[name] = df[name].astype(np.float64)
-    if on_error == "record" or failed:
-        df[ERROR_KEY] = [metrics_by_index[i][ERROR_KEY] if i in failed else ""
-                         for i in range(len(space))]
-
+            expected = _collect(results, space, metrics_by_index, expected, journal=journal,
+                                bar=bar)
+    df, failed = _sweep_frame(space, metrics_by_index, expected, on_error=on_error)
     if files is not None:
-        side_units = {POINT_COLUMN: "1", RUN_ID_COLUMN: "hash of the inputs"}
-        side_units.update(units or {})
-        if ERROR_KEY in df.columns:
-            side_units[ERROR_KEY] = "text (empty: the run succeeded)"
-        sidecar = make_sidecar(
-            kind="sweep", units=side_units, parameters=parameters or {}, run=run_text,
-            inputs=list(space.names), metrics=list(expected or ()), space=space.spec,
-            executor=executor, n_points=len(space), n_failed=len(failed),
-        )
+        sidecar = _sweep_sidecar(df, run_text=run_text, space=space, metrics=expected or (),
+                                 n_failed=len(failed), executor=executor, units=units,
+                                 parameters=parameters)
         write_table(files.out, df, sidecar=sidecar, allow_empty=tuple(expected or ()))
         files.journal.unlink(missing_ok=True)
     return df

@@ -66,6 +66,110 @@ def _relative(value: float, base: float) -> float:
     return 0.0 if value == base else math.copysign(math.inf, value - base)
 
 
+def _checked_units(ranges: Mapping[str, tuple[float, float]], defaults: Mapping[str, Any],
+                   metrics: Sequence[str], units: Mapping[str, str] | None) -> dict:
+    """Check the parameters, ranges and metrics of a study; its units as a new dict.
+
+    Raises
+    ------
+    ParameterError
+        No parameter or no metric, a range that is not finite with low < high, or a
+        parameter without a default.
+    """
+    if not ranges:
+        raise ParameterError("sensitivity needs at least one parameter with a (low, high) range")
+    if not metrics:
+        raise ParameterError("sensitivity needs at least one metric")
+    units = dict(units or {})
+    for n in ranges:
+        lo, hi = ranges[n]
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ParameterError(f"sensitivity range of '{n}' must be finite with low < high, "
+                                 f"got ({lo!r}, {hi!r})")
+        if n not in defaults:
+            raise ParameterError(f"sensitivity parameter '{n}' has no default value")
+    return units
+
+
+def _study_points(ranges: Mapping[str, tuple[float, float]], base: Mapping[str, Any]
+                  ) -> list[dict]:
+    """The points of the study: the baseline, then low and high of each parameter.
+
+    A range end equal to the default is the baseline point, so it runs once.
+    """
+    wanted = [dict(base)]
+    for n in ranges:
+        for v in ranges[n]:
+            wanted.append({**base, n: v})
+    unique: dict[str, dict] = {}
+    for p in wanted:
+        unique.setdefault(run_id(p), p)
+    return list(unique.values())
+
+
+def _error_lookup(rows: pd.DataFrame) -> Callable[[dict], str]:
+    """Point -> the error its run recorded in the sweep ``rows`` ("" when it ran)."""
+    errors = rows.set_index("run_id")["error"] if "error" in rows.columns else None
+
+    def error_of(point: dict) -> str:
+        return "" if errors is None else str(errors.loc[run_id(point)] or "")
+
+    return error_of
+
+
+def _check_metrics(rows: pd.DataFrame, metrics: Sequence[str], names: Sequence[str]) -> None:
+    """Raise ParameterError if the run did not return every metric of the study."""
+    missing = [m for m in metrics if m not in rows.columns]
+    if missing:
+        raise ParameterError(f"the run does not return metric(s) {missing}; it returns "
+                             f"{[c for c in rows.columns if c not in ('point', 'run_id', *names)]}")
+
+
+def _table_row(by_id: pd.DataFrame, parameter: str, metric: str, *,
+               ranges: Mapping[str, tuple[float, float]], base: Mapping[str, Any],
+               baseline: float, units: Mapping[str, str],
+               error_of: Callable[[dict], str]) -> dict:
+    """One (metric, parameter) row of the table: the values at low and high, and changes.
+
+    Parameters
+    ----------
+    by_id : pandas.DataFrame
+        The sweep rows indexed by run_id.
+    parameter, metric : str
+        The parameter varied and the metric reported.
+    ranges, base : mapping
+        Parameter -> (low, high), and parameter -> default (SI).
+    baseline : float
+        The metric at the defaults.
+    units : mapping
+        Parameter and metric units.
+    error_of : callable
+        Point -> its recorded run error (:func:`_error_lookup`).
+    """
+    lo, hi = ranges[parameter]
+    v_lo = float(by_id.loc[run_id({**base, parameter: lo}), metric])
+    v_hi = float(by_id.loc[run_id({**base, parameter: hi}), metric])
+    c_lo, c_hi = _relative(v_lo, baseline), _relative(v_hi, baseline)
+    failed = "; ".join(f"{end} {v:g}: {err}" for end, v in (("low", lo), ("high", hi))
+                       if (err := error_of({**base, parameter: v})))
+    return {
+        "parameter": parameter, "unit": units.get(parameter, ""), "low": float(lo),
+        "high": float(hi), "default": float(base[parameter]), "metric": metric,
+        "metric_unit": units.get(metric, ""), "baseline": baseline, "value_low": v_lo,
+        "value_high": v_hi, "change_low": c_lo, "change_high": c_hi,
+        "swing": abs(c_hi - c_lo), "failed": failed,
+    }
+
+
+def _sorted_table(table: pd.DataFrame, metrics: Sequence[str]) -> pd.DataFrame:
+    """The table ordered by metric (as asked), then by decreasing swing, then parameter."""
+    order = {m: i for i, m in enumerate(metrics)}
+    return (table.assign(_m=table["metric"].map(order))
+            .sort_values(["_m", "swing", "parameter"], ascending=[True, False, True],
+                         kind="stable")
+            .drop(columns="_m").reset_index(drop=True))
+
+
 def sensitivity(
     *, run: Callable[[dict], dict], ranges: Mapping[str, tuple[float, float]],
     defaults: Mapping[str, Any], metrics: Sequence[str], units: Mapping[str, str] | None = None,
@@ -109,71 +213,27 @@ def sensitivity(
     SolverError
         The baseline run failed (with ``on_error="record"``).
     """
-    if not ranges:
-        raise ParameterError("sensitivity needs at least one parameter with a (low, high) range")
-    if not metrics:
-        raise ParameterError("sensitivity needs at least one metric")
-    units = dict(units or {})
+    units = _checked_units(ranges, defaults, metrics, units)
     names = list(ranges)
-    for n in names:
-        lo, hi = ranges[n]
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ParameterError(f"sensitivity range of '{n}' must be finite with low < high, "
-                                 f"got ({lo!r}, {hi!r})")
-        if n not in defaults:
-            raise ParameterError(f"sensitivity parameter '{n}' has no default value")
     base = {n: defaults[n] for n in names}
-    wanted = [dict(base)]
-    for n in names:
-        for v in ranges[n]:
-            wanted.append({**base, n: v})
-    # A range end equal to the default is the baseline point: run it once.
-    unique: dict[str, dict] = {}
-    for p in wanted:
-        unique.setdefault(run_id(p), p)
-    space = ParameterSpace.from_points(list(unique.values()), purpose="sensitivity",
+    space = ParameterSpace.from_points(_study_points(ranges, base), purpose="sensitivity",
                                        ranges={k: list(v) for k, v in ranges.items()})
     rows = run_sweep(run=run, space=space, executor=executor, scheduler=scheduler,
                      n_workers=n_workers, out=out, resume=resume, progress=progress,
                      units=units, parameters={"ranges": ranges, "defaults": base},
                      on_error=on_error)
-    errors = rows.set_index("run_id")["error"] if "error" in rows.columns else None
-
-    def error_of(point: dict) -> str:
-        return "" if errors is None else str(errors.loc[run_id(point)] or "")
-
+    error_of = _error_lookup(rows)
     if error_of(base):
         raise SolverError(f"sensitivity: the baseline run (every parameter at its default "
                           f"{base}) failed: {error_of(base)}")
-    missing = [m for m in metrics if m not in rows.columns]
-    if missing:
-        raise ParameterError(f"the run does not return metric(s) {missing}; it returns "
-                             f"{[c for c in rows.columns if c not in ('point', 'run_id', *names)]}")
+    _check_metrics(rows, metrics, names)
     by_id = rows.set_index("run_id")
     baseline = {m: float(by_id.loc[run_id(base), m]) for m in metrics}
-    recs = []
-    for m in metrics:
-        for n in names:
-            lo, hi = ranges[n]
-            v_lo = float(by_id.loc[run_id({**base, n: lo}), m])
-            v_hi = float(by_id.loc[run_id({**base, n: hi}), m])
-            c_lo, c_hi = _relative(v_lo, baseline[m]), _relative(v_hi, baseline[m])
-            failed = "; ".join(f"{end} {v:g}: {err}" for end, v in (("low", lo), ("high", hi))
-                               if (err := error_of({**base, n: v})))
-            recs.append({
-                "parameter": n, "unit": units.get(n, ""), "low": float(lo), "high": float(hi),
-                "default": float(base[n]), "metric": m, "metric_unit": units.get(m, ""),
-                "baseline": baseline[m], "value_low": v_lo, "value_high": v_hi,
-                "change_low": c_lo, "change_high": c_hi, "swing": abs(c_hi - c_lo),
-                "failed": failed,
-            })
-    table = pd.DataFrame(recs)
-    order = {m: i for i, m in enumerate(metrics)}
-    table = (table.assign(_m=table["metric"].map(order))
-             .sort_values(["_m", "swing", "parameter"], ascending=[True, False, True],
-                          kind="stable")
-             .drop(columns="_m").reset_index(drop=True))
-    return SensitivityResult(table=table, runs=rows, baseline=baseline)
+    recs = [_table_row(by_id, n, m, ranges=ranges, base=base, baseline=baseline[m],
+                       units=units, error_of=error_of)
+            for m in metrics for n in names]
+    return SensitivityResult(table=_sorted_table(pd.DataFrame(recs), metrics), runs=rows,
+                             baseline=baseline)
 
 
 def tornado_png(result: SensitivityResult, path: str | os.PathLike, *,
