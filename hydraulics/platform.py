@@ -433,7 +433,8 @@ class PlatformMode:
         return self.omega / (2 * np.pi)
 
 
-def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> list[PlatformMode]:
+def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5,
+                   robot_mass=None) -> list[PlatformMode]:
     """The lightly damped modes of the platform plant linearised at x0.
 
     Parameters
@@ -451,6 +452,9 @@ def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> 
         cause at a leg, which decide the dominant coordinate.
     zeta_max : float
         Keep modes with damping ratio below this.
+    robot_mass : array_like (3, 3), optional
+        The robot's generalised mass at its pose (kg, kg m, kg m^2): needed by a plant
+        that carries the robot (two-way coupling), ignored otherwise.
 
     Returns
     -------
@@ -460,7 +464,13 @@ def platform_modes(plant: Plant, x0, *, u, Q0, lever, zeta_max: float = 0.5) -> 
         among the modes that move the body (at least :data:`BODY_SHARE` of the scaled
         eigenvector in the body's states); the others are ``hydraulic_<k>``.
     """
-    A = plant.linearize(x0, u0=u, F0=Q0)["A"]
+    F0 = np.asarray(Q0, dtype=float).ravel()
+    if "M_zz" in plant.load_names:
+        if robot_mass is None:
+            raise ParameterError("the plant carries the robot (two-way coupling): give the "
+                                 "robot's generalised mass at its pose (robot_mass)")
+        F0 = np.concatenate([F0, robot_mass_entries(robot_mass)])
+    A = plant.linearize(x0, u0=u, F0=F0)["A"]
     s = plant.state_scale
     As = (A * s[None, :]) / s[:, None]
     lam, V = np.linalg.eig(As)

@@ -319,15 +319,18 @@ def leg_loads(*, wrench, platform: Platform | None = None, t=None, static_wrench
     return LegLoads(t=t, W=W, F=F, meta=info)
 
 
-def rest_trajectory(trajectory: Trajectory) -> Trajectory:
-    """The first sample of a trajectory, at rest (zero speed and acceleration)."""
+def rest_trajectory(trajectory: Trajectory, *, sample: int = 0) -> Trajectory:
+    """One sample of a trajectory (default its first), at rest (zero speed and
+    acceleration), with the payload it holds there."""
     from robot.trajectory import Trajectory
 
-    zero = np.zeros_like(trajectory.q[:1])
-    pay = None if trajectory.payload_kg is None else trajectory.payload_kg[:1]
-    return Trajectory(t=trajectory.t[:1], q=trajectory.q[:1], dq=zero, ddq=zero.copy(),
+    k = slice(int(sample), int(sample) + 1)
+    zero = np.zeros_like(trajectory.q[k])
+    pay = None if trajectory.payload_kg is None else trajectory.payload_kg[k]
+    what = "the initial pose" if sample == 0 else f"the pose of sample {int(sample)}"
+    return Trajectory(t=trajectory.t[k], q=trajectory.q[k], dq=zero, ddq=zero.copy(),
                       payload_kg=pay, joint_names=trajectory.joint_names,
-                      meta={"generator": "rest in the initial pose"})
+                      meta={"generator": f"rest in {what}"})
 
 
 def leg_loads_from_trajectory(robot: RobotModel, trajectory: Trajectory, *,

@@ -377,8 +377,14 @@ def platform_run_sidecar(run, *, params, platform, robot, input: dict, scenario=
         lift_offs=run.lift_offs,
         mass_properties={"platform": run.mass.to_dict(),
                          "supported_mass_kg": run.mass.mass + robot.total_mass,
+                         "coupling": run.coupling.get("mode", "one-way"),
                          "note": "the moving body is the platform's own masses; the robot "
-                                 "acts through its base wrench (one-way coupling)"},
+                                 "acts through its base wrench (one-way coupling)"
+                         if run.coupling.get("mode", "one-way") == "one-way" else
+                                 "the moving body is the platform's own masses and the robot "
+                                 "at its pose (two-way coupling: coupling.mass_matrix_t0, "
+                                 "robot_mass_min/max); the robot's fixed-base reaction acts "
+                                 "on it"},
         **run.static.to_dict(), solver=run.solver, solver_wall_s=run.solver_wall_s,
         placements=run.placements, coupling=run.coupling, warnings=run.warnings,
         metrics=platform_metrics(run))

@@ -28,13 +28,14 @@ COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", 
 def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                         params: HSDParams | None = None, u=5.0, damper: str = "passive",
                         feet=None, rod_side: str = "locked", precharge=None,
-                        run: PlatformRun | None = None):
+                        run: PlatformRun | None = None, coupling: str = "one-way"):
     """The coupled platform against each leg alone on the quasi-static split, one case.
 
     The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
     leg's share of the same generalised force by the least-squares split
     (``machine.split``), with the same valve command, circuit and precharge. ``run``: the
-    coupled run of these settings when it is already computed.
+    coupled run of these settings when it is already computed; ``coupling``: the robot's
+    (:func:`hydraulics.platform_sim.simulate_platform`).
 
     Returns
     -------
@@ -53,7 +54,8 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
     cmds = commands_per_leg(u, 1, platform.n_legs)[0]
     if run is None:
         run = simulate_platform(platform=platform, case=case, params=params, damper=damper,
-                                u=cmds, feet=feet, rod_side=rod_side, precharge=precharge)
+                                u=cmds, feet=feet, rod_side=rod_side, precharge=precharge,
+                                coupling=coupling)
     dt = float(run.t[1] - run.t[0])
     yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
     n = platform.n_legs

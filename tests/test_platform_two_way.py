@@ -140,3 +140,127 @@ def test_at_rest_two_way_equals_one_way_and_carries_the_weight(setting):
     assert runs["two-way"].coupling["supported_mass_kg"] == pytest.approx(
         platform.mass + robot.total_mass, rel=1e-12)
     assert platform_metrics(runs["two-way"])["delta_p_worst"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_two_way_modes_equal_the_spring_platform_with_the_robot(setting):
+    """Sealed legs (b = 0) are axial springs: the two-way plant's frequencies at the
+    cycle's first pose = sqrt(eig(M_total^-1 J^T k J)), M_total the Pinocchio model's
+    base block (platform and robot at that pose), k and J the test's own."""
+    import platform_refs as refs
+
+    from hydraulics.model import ModelOptions
+    from hydraulics.params import HSDParams
+    from hydraulics.platform import platform_modes
+
+    robot, platform, cycle, case = setting
+    params = HSDParams().replace(**{"actuator.b": 0.0})
+    plant = build_platform_plant(platform=platform, params=params, coupling="two-way",
+                                 options=ModelOptions(damper="none"))
+    st = static_leg_forces(platform=platform, Q0=case.Q_static)
+    x0 = plant.rest_state(W=st.forces, u=0.0)
+    modes = platform_modes(plant, x0, u=[0.0] * 4, Q0=case.Q_static,
+                           robot_mass=case.M_robot[0],
+                           lever=(platform.transverse_spacing / 2,
+                                  platform.longitudinal_spacing / 2))
+    model = _reference_model(robot, platform, float(cycle.payload_kg[0]))
+    data = model.createData()
+    M = pin.crba(model, data, np.concatenate([np.zeros(3), cycle.q[0]]))
+    M_total = np.triu(M) + np.triu(M, 1).T
+    J = refs.leg_jacobian(platform)
+    K = J.T @ (refs.sealed_stiffness(params) * J)
+    expected = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(M_total[:3, :3], K)).real))
+    np.testing.assert_allclose(np.sort([m.omega for m in modes]), expected, rtol=1e-6)
+    one = np.sqrt(np.sort(np.linalg.eigvals(np.linalg.solve(refs.mass_matrix(platform), K)).real))
+    assert (expected < 0.97 * one).all()        # the robot lowers every mode
+    with pytest.raises(Exception, match="robot_mass"):
+        platform_modes(plant, x0, u=[0.0] * 4, Q0=case.Q_static, lever=(1.0, 1.0))
+
+
+def test_two_way_energy_balance_closes(setting):
+    """Loads' work + the robot's work through its changing inertia = stored changes
+    (the robot's kinetic share included) + dissipation, as tight as the one-way plant's."""
+    from hydraulics.energy import energy_balance
+    from hydraulics.platform_sim import simulate_platform
+
+    _robot, platform, _cycle, case = setting
+    run = simulate_platform(platform=platform, case=case, u=2.0, t_end=case.t[0] + 3.0,
+                            dt=2e-4, coupling="two-way")
+    plant = run.plant
+    outs = np.asarray(plant.outputs.map(run.t.size)(run.x.T, run.u.T, run.loads.T)).T
+    eb = energy_balance(plant, t=run.t, x=run.x, outputs=outs, F_L=run.loads)
+    assert eb["relative"] < 1e-4
+    assert eb["d_robot_kinetic"] != 0 and eb["valve"] > 0
+    robot_work = plant.load.extra_work(run.t, run.x[:, :6], run.loads)
+    assert robot_work != 0.0
+
+
+def test_robot_work_term_by_hand():
+    """1/2 qdot^T dM/dt qdot integrated: qdot = (vz, 0, w) constant and M_zz, M_pp, M_zp
+    ramping linearly over 1 s give 1/2 (vz^2 dM_zz + 2 vz w dM_zp + w^2 dM_pp), J."""
+    from hydraulics.platform import platform_body
+
+    body = platform_body(default_platform(), coupling="two-way")
+    t = np.linspace(0.0, 1.0, 11)
+    x = np.zeros((t.size, 6))
+    x[:, 3], x[:, 5] = 0.02, -0.01
+    E = np.zeros((t.size, 6))
+    E[:, 0], E[:, 2], E[:, 5] = 100.0 * t, -30.0 * t, 50.0 * t      # M_zz, M_zpitch, M_pp
+    loads = np.column_stack([np.zeros((t.size, 3)), E])
+    expected = 0.5 * (0.02**2 * 100.0 + 2 * 0.02 * -0.01 * -30.0 + 0.01**2 * 50.0)
+    assert body.extra_work(t, x, loads) == pytest.approx(expected, rel=1e-12)
+    ke = body.stored_energy(x, loads)["robot_kinetic"]
+    assert ke[-1] - ke[0] == pytest.approx(expected, rel=1e-12)   # at constant rates: all of it
+
+
+def _cli(capsys, *argv):
+    from rbs_hsd.cli import main
+
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:          # argparse's own usage errors
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_modes_and_simulate_with_the_robot_riding(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    one, two = tmp_path / "M1.csv", tmp_path / "M2.csv"
+    assert _cli(capsys, "platform", "modes", "-o", one)[0] == 0
+    assert _cli(capsys, "platform", "modes", "--coupling", "two-way", "-o", two)[0] == 0
+    f1, f2 = (pd.read_csv(p).set_index("mode")["frequency_hz"] for p in (one, two))
+    for m in ("heave", "roll", "pitch"):
+        assert f2[m] < 0.97 * f1[m]
+    side = json.loads(two.with_name(two.name + ".json").read_text())
+    assert side["input"]["coupling"] == "two-way" and side["input"]["pose_time_s"] == 0.0
+    M = np.array(side["mass_matrix"])
+    assert M[0, 0] == pytest.approx(3550.0, rel=1e-9) and np.allclose(M, M.T)
+    run = tmp_path / "P.csv"
+    code, _so, se = _cli(capsys, "platform", "simulate", "--scenario", "impact", "--coupling",
+                        "two-way", "-o", run)
+    assert code == 0, se
+    meta = json.loads(run.with_name(run.name + ".json").read_text())
+    assert meta["coupling"]["mode"] == "two-way"
+    assert meta["mass_properties"]["coupling"] == "two-way"
+    # the impact presses the brick it holds: platform + robot + brick
+    brick = Payload.brick().mass
+    assert meta["coupling"]["supported_mass_kg"] == pytest.approx(3550.0 + brick, rel=1e-9)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--coupling", "two-way", "--pose-time", "1e6"], "beyond the cycle"),
+    (["--coupling", "two-way", "--pose-time", "-1"], "--pose-time"),
+    (["--coupling", "two-way", "--pose-time", "nan"], "--pose-time"),
+    (["--pose-time", "5"], "needs --coupling two-way"),
+    (["--coupling", "twoway"], "--coupling"),
+])
+def test_cli_bad_coupling_and_pose_time(tmp_path, capsys, argv, match):
+    out = tmp_path / "M.csv"
+    code, _so, se = _cli(capsys, "platform", "modes", *argv, "-o", out)
+    problem = [ln for ln in se.strip().splitlines()
+               if ln.strip() and not ln.startswith("usage:") and not ln.startswith(" ")]
+    assert code == 2 and len(problem) == 1 and match in problem[0], se
+    assert not out.exists()

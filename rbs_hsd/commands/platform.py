@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from hydraulics.platform import COUPLINGS
 from rbs_hsd.commands.params import add_params_argument, params_from_args
 
 DESCRIPTION = """\
@@ -92,6 +93,10 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--precharge", default=None, metavar="PA|auto",
                    help="accumulator precharge, Pa gauge, or 'auto' (0.9 of each leg's static "
                         "p_A); default the parameter file's")
+    p.add_argument("--coupling", choices=COUPLINGS, default="one-way",
+                   help="the robot acts on the platform through its fixed-base reaction "
+                        "alone (one-way, default) or also rides it, its composite inertia at "
+                        "each pose in the moving body (two-way; docs/platform.md §3)")
     if feet:
         p.add_argument("--rigid-feet", action="store_true",
                        help="feet fixed to the ground (no contact, no lift-off)")
@@ -197,6 +202,9 @@ def _register_modes(sub) -> argparse.ArgumentParser:
                        description=MODES_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_common(p, feet=False)
+    p.add_argument("--pose-time", type=float, default=None, metavar="S",
+                   help="with --coupling two-way: the robot at rest in the default cycle's "
+                        "pose at this time, s from its start (default 0: its first pose)")
     p.set_defaults(func=run_modes)
     return p
 
@@ -343,7 +351,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                                 damper=args.damper, u=u, twist=args.twist,
                                 static_loads=static_loads, feet=feet,
                                 rod_side=args.rod_side, precharge=precharge,
-                                leg_changes=leg_changes,
+                                leg_changes=leg_changes, coupling=args.coupling,
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
     for note in run.warnings:
         print(f"warning: {note}", file=sys.stderr)
@@ -379,6 +387,8 @@ MODE_UNITS = {"mode": "-", "omega_rad_s": "rad/s", "frequency_hz": "Hz", "zeta":
 
 
 def run_modes(args: argparse.Namespace) -> int:
+    import math
+
     import pandas as pd
 
     from hydraulics.model import ModelOptions
@@ -386,6 +396,7 @@ def run_modes(args: argparse.Namespace) -> int:
     from hydraulics.platform_sim import leg_params
     from loads.legloads import platform_loads, rest_trajectory
     from machine.case import generalized_force
+    from rbs_base.errors import ParameterError
     from rbs_hsd.commands.legloads import platform_from_args
     from rbs_hsd.io import make_sidecar, write_csv
     from robot.bricklaying import bricklaying_cycle
@@ -396,14 +407,34 @@ def run_modes(args: argparse.Namespace) -> int:
     platform = platform_from_args(args)
     platform.mass_properties()
     u = _commands(args, params, platform.n_legs)
+    if args.pose_time is not None and args.coupling != "two-way":
+        raise ParameterError("--pose-time needs --coupling two-way (the one-way body has no "
+                             "robot in it)")
+    if args.pose_time is not None and not (math.isfinite(args.pose_time)
+                                           and args.pose_time >= 0):
+        raise ParameterError(f"--pose-time {args.pose_time!r} s must be finite and >= 0")
     robot = load_robot("irb4600")
-    w0 = base_wrench(robot, rest_trajectory(bricklaying_cycle(robot, n_bricks=1))).wrench[0]
+    cycle = bricklaying_cycle(robot, n_bricks=None if args.pose_time else 1)
+    pose = 0
+    if args.pose_time is not None:
+        span = float(cycle.t[-1] - cycle.t[0])
+        if args.pose_time > span:
+            raise ParameterError(f"--pose-time {args.pose_time:g} s is beyond the cycle's "
+                                 f"{span:g} s")
+        pose = int(np.argmin(np.abs(cycle.t - cycle.t[0] - args.pose_time)))
+    at_rest = rest_trajectory(cycle, sample=pose)
+    w0 = base_wrench(robot, at_rest).wrench[0]
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
     static = static_leg_forces(platform=platform, Q0=Q0)
     legs = leg_params(params, static_forces=static.forces, rod_side=args.rod_side,
                       precharge=precharge_from_args(args, params))
-    plant = build_platform_plant(platform=platform, params=legs,
+    plant = build_platform_plant(platform=platform, params=legs, coupling=args.coupling,
                                  options=ModelOptions(damper=args.damper, rod_side=args.rod_side))
+    M_r = None
+    if args.coupling == "two-way":
+        from loads.platform_case import robot_generalized_mass
+
+        M_r = robot_generalized_mass(robot, at_rest, platform=platform)[0]
     x0 = plant.rest_state(W=static.forces, u=u)
     notes = []
     if args.damper == "passive":   # modes at a point where an accumulator takes no oil
@@ -412,7 +443,7 @@ def run_modes(args: argparse.Namespace) -> int:
             if msg:
                 notes.append(f"leg {i + 1}: {msg}")
                 print(f"warning: leg {i + 1}: {msg}", file=sys.stderr)
-    modes = platform_modes(plant, x0, u=u, Q0=Q0,
+    modes = platform_modes(plant, x0, u=u, Q0=Q0, robot_mass=M_r,
                            lever=(platform.transverse_spacing / 2, platform.longitudinal_spacing / 2))
     df = pd.DataFrame([{"mode": m.name, "omega_rad_s": m.omega, "frequency_hz": m.frequency_hz,
                         "zeta": m.zeta, "heave": m.shape[0], "roll": m.shape[1],
@@ -420,7 +451,12 @@ def run_modes(args: argparse.Namespace) -> int:
     side = make_sidecar(kind="platform_modes", units=MODE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), mass_properties=platform.mass_properties().to_dict(),
                         input={"damper": args.damper, "u_V": u, "rod_side": args.rod_side,
-                               "precharge": args.precharge}, warnings=notes, **static.to_dict())
+                               "precharge": args.precharge, "coupling": args.coupling,
+                               "pose_time_s": float(cycle.t[pose] - cycle.t[0])},
+                        robot_mass_matrix=None if M_r is None else M_r.tolist(),
+                        mass_matrix=(platform.mass_properties().generalized
+                                     + (0 if M_r is None else M_r)).tolist(),
+                        warnings=notes, **static.to_dict())
     write_csv(args.output, df, sidecar=side)
     for m in modes:
         print(f"{m.name:12s} {m.frequency_hz:8.3f} Hz  zeta {m.zeta:.4f}  shape "
@@ -456,13 +492,14 @@ def run_compare(args: argparse.Namespace) -> int:
             warnings.simplefilter("ignore", AccumulatorInactiveWarning)
             frames.append(coupled_vs_isolated(
                 name=name, platform=platform, case=sc.case, params=params, u=u,
-                damper=args.damper, feet=feet, rod_side=args.rod_side, precharge=precharge))
+                damper=args.damper, feet=feet, rod_side=args.rod_side, precharge=precharge,
+                coupling=args.coupling))
         infos[name] = sc.info
     df = pd.concat(frames, ignore_index=True)
     side = make_sidecar(kind="platform_compare", units=COMPARE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), scenarios=infos,
                         input={"u_V": u, "damper": args.damper, "rod_side": args.rod_side,
-                               "precharge": args.precharge,
+                               "precharge": args.precharge, "coupling": args.coupling,
                                "feet": None if feet is None else feet.to_dict()})
     write_table(args.output, df, sidecar=side)
     with pd.option_context("display.width", 160, "display.float_format", lambda v: f"{v:.4g}"):
