@@ -99,6 +99,40 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
 
 
 
+def coupling_study(*, name: str, platform: Platform, case: PlatformCase,
+                   params: HSDParams | None = None, u=5.0, feet=None, rod_side: str = "locked",
+                   precharge=None) -> pd.DataFrame:
+    """The robot riding the platform (two-way) against its fixed-base reaction alone
+    (one-way), one case: each leg's pressure rise, deflection and peak force, the tool's
+    peak error and its error at each placement.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (coupling, leg): scenario, coupling, leg, delta_p (-), peak_dy_m (m),
+        peak_foot_N (N), tool_err_peak_m (m), placement_err_max_m (m, NaN without
+        placements), placement_err_m (list, m, per brick).
+    """
+    params = HSDParams() if params is None else params
+    rows = []
+    for coupling in ("one-way", "two-way"):
+        run = simulate_platform(platform=platform, case=case, params=params, u=u, feet=feet,
+                                rod_side=rod_side, precharge=precharge, coupling=coupling)
+        yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
+        err = run.tool_err
+        places = [p["tool_err_m"] for p in run.placements]
+        for i in range(platform.n_legs):
+            pA = run.state(f"leg{i + 1}.pA")
+            rows.append({"scenario": name, "coupling": coupling, "leg": i + 1,
+                         "delta_p": float((pA.max() - pA[0]) / pA[0]),
+                         "peak_dy_m": float(np.abs(yv[:, i] - yv[0, i]).max()),
+                         "peak_foot_N": float(run.foot[:, i].max()),
+                         "tool_err_peak_m": float(err.max()) if err is not None else np.nan,
+                         "placement_err_max_m": float(max(places)) if places else np.nan,
+                         "placement_err_m": places})
+    return pd.DataFrame(rows)
+
+
 #: The leg circuits of :func:`circuit_study`: (rod side, precharge).
 CIRCUITS = (("locked", None), ("locked", "auto"), ("tank", None), ("tank", "auto"))
 
@@ -163,4 +197,5 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
     return pd.DataFrame(rows)
 
 
-__all__ = ["CIRCUITS", "COMPARE_UNITS", "circuit_study", "coupled_vs_isolated"]
+__all__ = ["CIRCUITS", "COMPARE_UNITS", "circuit_study", "coupled_vs_isolated",
+           "coupling_study"]
