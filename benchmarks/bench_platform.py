@@ -7,7 +7,10 @@ of the same cycle (``hydraulics.simulate.simulate`` on each leg's load from
 built and cached before the clock starts. Printed: the integration wall time of each
 (median of REPEAT runs), the ratio coupled / sum of the four, and the real-time factor
 of the coupled run (simulated s per wall s). Targets: ratio <= 1.5, real time >= 150x
-on a 2-core machine.
+on a 2-core machine. Then the robot riding the platform (two-way coupling: its
+generalised mass as six more load channels, the 3 x 3 solve in the right-hand side)
+against the one-way plant, interleaved in the same run: target two-way / one-way <= 1.3
+and >= 150x real time.
 
 Run: .venv/bin/python benchmarks/bench_platform.py
 """
@@ -61,6 +64,20 @@ def main() -> None:
     simulate_platform(platform=platform, case=case, u=U)
     print(f"whole platform call (case given; integration, foot forces, tool error, "
           f"coupling): {time.perf_counter() - t0:.2f} s")
+
+    def two_way():
+        return simulate_platform(platform=platform, case=case, u=U,
+                                 coupling="two-way").solver_wall_s
+
+    two_way()  # compile and cache
+    t_1, t_2 = [], []
+    for _ in range(REPEAT):
+        t_1.append(coupled())
+        t_2.append(two_way())
+    one, two = statistics.median(t_1), statistics.median(t_2)
+    print(f"robot riding (two-way, 22 states, 9 load channels): {two:.3f} s "
+          f"({span / two:.0f}x real time; target >= 150x) against one-way {one:.3f} s: "
+          f"ratio {two / one:.2f} (target <= 1.3)")
 
 
 if __name__ == "__main__":

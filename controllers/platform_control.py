@@ -191,8 +191,10 @@ class DecentralisedMPC(PlatformSensors):
                          for i, leg in enumerate(self.legs)])
 
 
-def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0):
-    """(t, PlatformSetup) of a scenario on the 1 ms grid with the spool lag."""
+def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0,
+                   coupling: str = "one-way"):
+    """(t, PlatformSetup) of a scenario on the 1 ms grid with the spool lag (``coupling``:
+    the robot's, :func:`hydraulics.platform_sim.simulate_platform`)."""
     from hydraulics.model import ModelOptions
     from hydraulics.platform_sim import platform_setup
     from hydraulics.simulate import time_grid
@@ -200,18 +202,20 @@ def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0):
     t = time_grid(sc.case.t, dt=1e-3, t_end=None)
     setup = platform_setup(platform=platform, case=sc.case, params=params,
                            options=ModelOptions(valve_lag=True), t=t,
-                           u0=np.broadcast_to(np.asarray(u0, float), (4,)), feet=feet)
+                           u0=np.broadcast_to(np.asarray(u0, float), (4,)), feet=feet,
+                           coupling=coupling)
     return t, setup
 
 
 def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, feet,
-                            seed: int = 0, substeps: int = 2):
+                            seed: int = 0, substeps: int = 2, coupling: str = "one-way"):
     """A Python controller's closed loop on the platform (the one driver,
     :func:`controllers.loop.drive`): (PlatformRun, step times s)."""
     from controllers.loop import Scenario, StepStrategy, drive
     from hydraulics.platform_sim import platform_result
 
-    t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start)
+    t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=ctrl.u_start,
+                              coupling=coupling)
     tr = drive(ctrl, plant=setup.plant, seed=int(seed),
                strategy=StepStrategy(substeps=int(substeps), newton=3),
                scenario=Scenario(t=t, loads=setup.loads, x0=setup.x0, monitor=setup.monitor))
@@ -256,16 +260,17 @@ def evaluate_platform(run, *, horizon: float, step_times=None) -> dict:
             **{f"delta_p_leg{i + 1}": float(dp[i]) for i in range(4)}}
 
 
-def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet):
+def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet,
+              coupling: str = "one-way"):
     """The platform with all four valves at the fixed command u (V), spool lag on."""
     from hydraulics.platform_sim import simulate_platform
 
     return simulate_platform(platform=platform, case=sc.case, params=params, u=float(u),
-                             valve_lag=True, feet=feet)
+                             valve_lag=True, feet=feet, coupling=coupling)
 
 
 def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, seed: int = 0,
-                 u_best: float = 1.5, starts=None):
+                 u_best: float = 1.5, starts=None, coupling: str = "one-way"):
     """One registered platform controller (:mod:`controllers.registry`) on one scenario:
     (PlatformRun, step times or None)."""
     from controllers.registry import controller_info, controller_names
@@ -274,19 +279,20 @@ def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, see
     if name not in known:
         raise ParameterError(f"unknown platform controller {name!r}; known: {', '.join(known)}")
     return controller_info(name).run_platform(sc, platform=platform, params=params, feet=feet,
-                                              seed=seed, u_best=u_best, starts=starts)
+                                              seed=seed, u_best=u_best, starts=starts,
+                                              coupling=coupling)
 
 
 def _scenario_rows(args) -> list[dict]:
     import warnings
 
-    sc, controllers, grid, seed, platform, params, feet = args
+    sc, controllers, grid, seed, platform, params, feet, coupling = args
+    on = {"platform": platform, "params": params, "feet": feet, "coupling": coupling}
     span = float(sc.case.t[-1] - sc.case.t[0])
     rows, runs = [], {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        fixed = {float(u): run_fixed(sc, u, platform=platform, params=params, feet=feet)
-                 for u in grid}
+        fixed = {float(u): run_fixed(sc, u, **on) for u in grid}
         J = {u: platform_j_eval(r, horizon=span) for u, r in fixed.items()}
         u_best = min(J, key=J.get)
         for name in controllers:
@@ -296,16 +302,14 @@ def _scenario_rows(args) -> list[dict]:
                 continue
             if name == "optimal":
                 continue
-            run, st = platform_run(name, sc, platform=platform, params=params, feet=feet,
-                                   seed=seed, u_best=u_best)
+            run, st = platform_run(name, sc, **on, seed=seed, u_best=u_best)
             runs[name] = run
             rows.append({"scenario": sc.name, "controller": name, "u_V": np.nan,
                          **evaluate_platform(run, horizon=span, step_times=st)})
         if "optimal" in controllers:
             starts = {f"passive {u_best:g} V": u_best}
             starts.update({n: r.u for n, r in runs.items()})
-            run, _ = platform_run("optimal", sc, platform=platform, params=params, feet=feet,
-                                  u_best=u_best, starts=starts)
+            run, _ = platform_run("optimal", sc, **on, u_best=u_best, starts=starts)
             rows.append({"scenario": sc.name, "controller": "optimal", "u_V": np.nan,
                          **evaluate_platform(run, horizon=span)})
     return rows
@@ -313,8 +317,8 @@ def _scenario_rows(args) -> list[dict]:
 
 def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SCENARIOS,
                      controllers=None, passive_grid=None, seed: int = 0,
-                     feet=None, workers: int | None = None, progress: bool = True
-                     ) -> pd.DataFrame:
+                     feet=None, workers: int | None = None, progress: bool = True,
+                     coupling: str = "one-way") -> pd.DataFrame:
     """Every controller on every platform scenario (module docstring).
 
     Parameters
@@ -336,6 +340,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
         Default ``FootParams()`` (the feet on the ground).
     workers : int, optional
         Processes (default min(2, cores)).
+    coupling : {"one-way", "two-way"}
+        The robot's coupling to the platform (:func:`hydraulics.platform_sim.simulate_platform`).
 
     Returns
     -------
@@ -358,7 +364,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     params = HSDParams() if params is None else params
     feet = FootParams() if feet is None else feet
     grid = tuple(PASSIVE_GRID if passive_grid is None else passive_grid)
-    jobs = [(sc, tuple(controllers), grid, int(seed), platform, params, feet) for sc in scs]
+    jobs = [(sc, tuple(controllers), grid, int(seed), platform, params, feet, coupling)
+            for sc in scs]
     out = map_jobs(_scenario_rows, jobs, workers=workers, desc="platform compare",
                    unit="scenario", progress=progress)
     rows = [r for res in out for r in res]

@@ -48,7 +48,7 @@ class ControllerInfo:
         default) and ``"platform"`` (the platform on four legs with feet).
     platform_runner : str or callable, optional
         ``"module:attribute"`` or a callable ``(scenario, *, platform, params, feet, seed,
-        u_best, starts) -> (PlatformRun, step times s or None)`` that runs it on a
+        u_best, starts, coupling) -> (PlatformRun, step times s or None)`` that runs it on a
         platform scenario (:func:`controllers.platform_control.platform_run`); given
         exactly when ``"platform"`` is in ``plants``.
     """
@@ -138,15 +138,18 @@ def _make_lqg(*, design, actuator: str = "valve", **_):
     return LQGController(design, actuator=actuator)
 
 
-def _platform_fixed(sc, *, platform, params, feet, u_best: float = 1.5, **_):
+def _platform_fixed(sc, *, platform, params, feet, u_best: float = 1.5,
+                    coupling: str = "one-way", **_):
     from controllers.platform_control import run_fixed
 
-    return run_fixed(sc, u_best, platform=platform, params=params, feet=feet), None
+    return run_fixed(sc, u_best, platform=platform, params=params, feet=feet,
+                     coupling=coupling), None
 
 
 def _platform_mpc(preview: bool, central: bool):
     """The platform's MPC: one per leg (decentralised) or one for the four valves."""
-    def run(sc, *, platform, params, feet, seed: int = 0, u_best: float = 1.5, **_):
+    def run(sc, *, platform, params, feet, seed: int = 0, u_best: float = 1.5,
+            coupling: str = "one-way", **_):
         from controllers.platform_control import DecentralisedMPC, run_platform_controller
 
         if central:
@@ -158,16 +161,18 @@ def _platform_mpc(preview: bool, central: bool):
                                     Q_static=sc.case.Q_static, preview=preview,
                                     u_start=u_best)
         return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
-                                       seed=seed)
+                                       seed=seed, coupling=coupling)
 
     return run
 
 
-def _platform_optimal(sc, *, platform, params, feet, u_best: float = 1.5, starts=None, **_):
+def _platform_optimal(sc, *, platform, params, feet, u_best: float = 1.5, starts=None,
+                      coupling: str = "one-way", **_):
     from controllers.optimal import optimal_platform_schedule
     from controllers.platform_control import scenario_setup
 
-    t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=u_best)
+    t, setup = scenario_setup(sc, platform=platform, params=params, feet=feet, u0=u_best,
+                              coupling=coupling)
     opt = optimal_platform_schedule(setup, case=sc.case, t=t,
                                     starts=starts or {"passive": u_best})
     return opt.run, None

@@ -264,3 +264,24 @@ def test_cli_bad_coupling_and_pose_time(tmp_path, capsys, argv, match):
                if ln.strip() and not ln.startswith("usage:") and not ln.startswith(" ")]
     assert code == 2 and len(problem) == 1 and match in problem[0], se
     assert not out.exists()
+
+
+def test_control_simulate_on_the_platform_with_the_robot_riding(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    runs = {}
+    for c in ("one-way", "two-way"):
+        out = tmp_path / f"C_{c}.csv"
+        code, _so, se = _cli(capsys, "control", "simulate", "--platform", "--scenario",
+                             "impact", "--controller", "passive", "--u", "1.5", "--coupling",
+                             c, "-o", out)
+        assert code == 0, se
+        meta = json.loads(out.with_name(out.name + ".json").read_text())
+        assert meta["coupling"]["mode"] == c and meta["input"]["coupling"] == c
+        runs[c] = pd.read_csv(out)
+    assert not np.allclose(runs["one-way"]["pA3"], runs["two-way"]["pA3"], rtol=1e-6, atol=0)
+    code, _so, se = _cli(capsys, "control", "simulate", "--controller", "passive", "--profile",
+                         tmp_path / "none.csv", "--coupling", "two-way", "-o", tmp_path / "x.csv")
+    assert code == 2 and "--coupling applies with --platform" in se

@@ -96,6 +96,10 @@ def _register_compare(sub) -> argparse.ArgumentParser:
                    help="the platform on four legs with feet (scenarios cycle, estop, impact; "
                         "controllers passive, mpc, mpc-preview, central-mpc, "
                         "central-mpc-preview, optimal)")
+    p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
+                   help="with --platform: the robot acts through its fixed-base reaction "
+                        "alone (default) or also rides the platform (two-way, "
+                        "docs/platform.md §3)")
     p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
     p.set_defaults(func=run_compare)
     return p
@@ -114,6 +118,10 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                         "mpc, mpc-preview, central-mpc, central-mpc-preview, optimal)")
     p.add_argument("--scenario", default=None, choices=("cycle", "estop", "impact"),
                    help="platform scenario (with --platform)")
+    p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
+                   help="with --platform: the robot acts through its fixed-base reaction "
+                        "alone (default) or also rides the platform (two-way, "
+                        "docs/platform.md §3)")
     src = p.add_mutually_exclusive_group(required=False)
     src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4; s, N)")
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
@@ -231,6 +239,10 @@ def run_compare(args: argparse.Namespace) -> int:
     from rbs_hsd.io import make_sidecar
     from studies.lqg_compare import FORCES, UNITS, check_controllers, compare, gap_summary
 
+    if args.coupling != "one-way" and not args.platform:
+        from rbs_base.errors import ParameterError
+
+        raise ParameterError("--coupling applies with --platform (the robot riding the platform)")
     if args.platform:
         return _run_compare_platform(args)
 
@@ -374,6 +386,10 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rbs_hsd.commands.simulate import _read_profile
     from rbs_hsd.io import make_sidecar
 
+    if args.coupling != "one-way" and not args.platform:
+        from rbs_base.errors import ParameterError
+
+        raise ParameterError("--coupling applies with --platform (the robot riding the platform)")
     if args.platform:
         return _run_simulate_platform(args)
     _check_leg_simulate(args)
@@ -475,7 +491,7 @@ def _run_compare_platform(args: argparse.Namespace) -> int:
     platform, robot = _platform_context()
     df = platform_compare(platform=platform, robot=robot, scenario_names=scen, controllers=need,
                           passive_grid=grid, seed=args.seed, workers=args.workers,
-                          progress=not args.no_progress)
+                          progress=not args.no_progress, coupling=args.coupling)
     summary = platform_summary(df)
     if "passive" not in names:
         df = df[df["controller"] != "passive"]
@@ -553,16 +569,17 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
         u_best = args.u
         if args.controller != "passive":
             u_best, extra["J_best_fixed"] = best_fixed(lambda u: platform_j_eval(
-                run_fixed(sc, u, platform=platform, params=params, feet=feet), horizon=span))
+                run_fixed(sc, u, platform=platform, params=params, feet=feet,
+                          coupling=args.coupling), horizon=span))
             extra["u_best_fixed_V"] = u_best
         run, st = platform_run(args.controller, sc, platform=platform, params=params, feet=feet,
-                               seed=args.seed, u_best=u_best)
+                               seed=args.seed, u_best=u_best, coupling=args.coupling)
     ev = evaluate_platform(run, horizon=span, step_times=st)
     side = platform_run_sidecar(run, params=params, platform=platform, robot=robot,
                                 scenario=sc.info,
                                 input={"source": f"scenario {args.scenario}",
                                        "controller": args.controller, "u_V": args.u,
-                                       "seed": args.seed})
+                                       "seed": args.seed, "coupling": args.coupling})
     side["control"] = {"controller": args.controller, **ev, **extra}
     write_platform_run(run, args.output, sidecar=side)
     print(f"platform {args.scenario}, {args.controller}: J_eval = {ev['J_eval']:.5g}"
