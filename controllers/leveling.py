@@ -48,7 +48,7 @@ from hydraulics.leveling_plant import (
     rest_state,
     target_strokes,
 )
-from hydraulics.platform import TWIST_PATTERN, static_leg_forces
+from hydraulics.platform import TWIST_PATTERN, robot_mass_entries, static_leg_forces
 from hydraulics.run import PlantRun
 from rbs_base.errors import LimitError, ParameterError, SolverError
 
@@ -582,7 +582,7 @@ class LevelingController(PythonController):
 def level_machine(*, platform, params, options=None, ground: Ground | None = None,
                   settings: LevelingSettings | None = None, tracks=None, feet=None,
                   Q0=None, inclinometer: Inclinometer | None = None, cycle=None,
-                  seed: int = 0) -> LevelingRun:
+                  seed: int = 0, robot_mass=None) -> LevelingRun:
     """Lift the machine off its tracks, level it, lock it; optionally run a cycle.
 
     Parameters
@@ -603,6 +603,10 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
         instants between bricks when the tilt is checked).
     seed : int
         Sensor noise.
+    robot_mass : array_like (3, 3), optional
+        The robot's generalised mass at rest in its pose (kg, kg m, kg m^2): given, the
+        robot rides the platform (two-way coupling, docs/platform.md §3) and a cycle's
+        ``M_robot`` follows it over the cycle; None: one-way.
 
     Returns
     -------
@@ -624,10 +628,16 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     Q0 = np.asarray(Q0, dtype=float)
     height, _ = check_leveling(platform=platform, params=params, ground=ground,
                                settings=settings, tracks=tracks, Q0=Q0, inclinometer=ins)
+    two_way = robot_mass is not None
+    if two_way and cycle is not None and cycle.M_robot is None:
+        raise ParameterError("two-way leveling with a cycle needs the cycle's robot inertia "
+                             "(a case built from a robot trajectory)")
     plant = build_leveling_plant(platform=platform, params=params, options=options,
-                                 tracks=tracks, feet=feet)
+                                 tracks=tracks, feet=feet,
+                                 coupling="two-way" if two_way else "one-way")
     dt = settings.dt
-    F_static = ground_loads(plant, platform=platform, ground=ground, Q0=Q0)
+    F_static = ground_loads(plant, platform=platform, ground=ground, Q0=Q0,
+                            robot_mass=robot_mass)
     x = rest_state(plant, loads=F_static)
     p = plant.legs[0].params
     weight = -Q0[0]
@@ -642,6 +652,11 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     triggers = () if cycle is None else (
         LoadTrigger(event="cycle", channels=(0, 1, 2), t=np.asarray(cycle.t, dtype=float),
                     values=np.asarray(cycle.Q, dtype=float)[:, :3]),)
+    if cycle is not None and two_way:
+        # the robot's pose over the cycle: its generalised mass, the plant's last channels
+        triggers += (LoadTrigger(event="cycle", channels=tuple(range(plant.nF - 6, plant.nF)),
+                                 t=np.asarray(cycle.t, dtype=float),
+                                 values=robot_mass_entries(cycle.M_robot)),)
     tr = drive(ctrl, plant=plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
                scenario=Scenario(t=np.arange(N + 1) * dt, loads=np.tile(F_static, (N + 1, 1)),
                                  x0=x, triggers=triggers))

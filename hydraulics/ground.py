@@ -31,7 +31,7 @@ import numpy as np
 
 from hydraulics.feet import FootedPlatform
 from hydraulics.laws import contact_force, contact_ramp
-from hydraulics.platform import Q_NAMES
+from hydraulics.platform import Q_NAMES, ROBOT_MASS_NAMES
 from rbs_base.errors import ParameterError
 
 
@@ -114,9 +114,11 @@ class GroundedPlatform(FootedPlatform):
 
     @property
     def load_names(self) -> tuple:
-        """Q (N, N m, N m), each foot's initial penetration d0_i (m), the ground's slope."""
+        """Q (N, N m, N m), each foot's initial penetration d0_i (m), the ground's slope
+        (rad); with the robot riding, its generalised-mass entries last."""
         return (*Q_NAMES, *(f"d0_{i + 1}" for i in range(self.n_legs)),
-                "ground_roll", "ground_pitch")
+                "ground_roll", "ground_pitch",
+                *(ROBOT_MASS_NAMES if self.body.robot_inertia else ()))
 
     def _contact(self, x, F):
         _, w, wd = self._split(x)

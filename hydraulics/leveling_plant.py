@@ -25,7 +25,7 @@ from hydraulics.leg import LegSubsystem
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant, assemble_plant
-from hydraulics.platform import platform_body
+from hydraulics.platform import platform_body, robot_mass_entries
 from hydraulics.rest import solve_rest
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import LimitError, ParameterError
@@ -95,12 +95,14 @@ _PLANTS: dict = {}
 
 def build_leveling_plant(*, platform, params: HSDParams | None = None,
                          options: ModelOptions | None = None, tracks: TrackParams | None = None,
-                         feet: FootParams | None = None) -> Plant:
+                         feet: FootParams | None = None, coupling: str = "one-way") -> Plant:
     """The grounded platform on four legs with their circuits and the shared supply.
 
     States: z, roll, pitch and rates (absolute), foot<i>.w, foot<i>.wd, leg<i>.*, pS;
     inputs leg<i>.u (damping valve, V), leg<i>.udir (V); loads Q, d0_1..d0_4, ground_roll,
-    ground_pitch. Cached per arguments (the plant carries its compiled functions).
+    ground_pitch (two-way ``coupling``: and the robot's generalised-mass entries,
+    :data:`hydraulics.platform.ROBOT_MASS_NAMES`). Cached per arguments (the plant carries
+    its compiled functions).
     """
     params = HSDParams() if params is None else params
     options = ModelOptions() if options is None else options
@@ -109,12 +111,12 @@ def build_leveling_plant(*, platform, params: HSDParams | None = None,
     if platform.n_legs != 4:
         raise ParameterError(f"leveling needs the machine's four legs (its tracks, four feet "
                              f"and --ground H1 H2 H3 H4); this platform has {platform.n_legs}")
-    key = (platform, params, options, tracks, feet)
+    key = (platform, params, options, tracks, feet, coupling)
     if key in _PLANTS:
         return _PLANTS[key]
     p = params.replace(**{"actuator.y_s": S_REF})
     opts = dataclasses.replace(options, directional=True)
-    load = GroundedPlatform(body=platform_body(platform), feet=feet,
+    load = GroundedPlatform(body=platform_body(platform, coupling=coupling), feet=feet,
                             inclination=platform.inclination_array, tracks=tracks)
     legs = [LegSubsystem(p, opts) for _ in range(4)]
     plant = assemble_plant(load, legs, supply=SupplyNode(p, volumes=opts.volumes))
@@ -129,10 +131,17 @@ def foot_gaps(*, platform, tracks: TrackParams, ground: Ground) -> np.ndarray:
     return ground.plane(foot_xy(platform, tracks)) + np.asarray(ground.offsets) - sole
 
 
-def ground_loads(plant: Plant, *, platform, ground: Ground, Q0) -> np.ndarray:
-    """The plant's load row for a ground and the static generalised force Q0 (3,)."""
+def ground_loads(plant: Plant, *, platform, ground: Ground, Q0, robot_mass=None) -> np.ndarray:
+    """The plant's load row for a ground and the static generalised force Q0 (3,); on a
+    plant that carries the robot, its generalised mass at rest (3, 3) last."""
     d0 = foot_gaps(platform=platform, tracks=plant.load.tracks, ground=ground)
-    return np.concatenate([np.asarray(Q0, dtype=float), d0, [ground.roll, ground.pitch]])
+    row = [np.asarray(Q0, dtype=float), d0, [ground.roll, ground.pitch]]
+    if "M_zz" in plant.load_names:
+        if robot_mass is None:
+            raise ParameterError("the leveling plant carries the robot (two-way coupling): "
+                                 "give its generalised mass at rest (robot_mass)")
+        row.append(robot_mass_entries(robot_mass))
+    return np.concatenate(row)
 
 
 def rest_state(plant: Plant, *, loads) -> np.ndarray:

@@ -285,3 +285,28 @@ def test_control_simulate_on_the_platform_with_the_robot_riding(tmp_path, capsys
     code, _so, se = _cli(capsys, "control", "simulate", "--controller", "passive", "--profile",
                          tmp_path / "none.csv", "--coupling", "two-way", "-o", tmp_path / "x.csv")
     assert code == 2 and "--coupling applies with --platform" in se
+
+
+def test_two_way_leveling_carries_the_robot_once(setting):
+    """Leveling with the robot riding: at the verified lock the legs carry platform and
+    robot once (sum of axial forces cos(alpha) = weight, the tracks off), the plant's mass
+    channels hold the robot's generalised mass at rest, and the lock is within tolerance."""
+    from controllers.leveling import level_machine
+    from hydraulics.leveling_plant import Ground, build_leveling_plant, ground_loads
+    from hydraulics.params import HSDParams
+
+    robot, platform, _cycle, case = setting
+    run = level_machine(platform=platform, params=HSDParams(), Q0=case.Q_static,
+                        ground=Ground(offsets=(0.0, 0.03, -0.02, 0.0)),
+                        robot_mass=case.M_robot[0])
+    assert run.plant.load_names[-6:] == ("M_zz", "M_zroll", "M_zpitch", "M_rollroll",
+                                         "M_rollpitch", "M_pitchpitch")
+    np.testing.assert_array_equal(run.loads[-1, -6:], robot_mass_entries(case.M_robot[0]))
+    s = run.summary
+    assert s["final_tilt_arcmin"] <= 1.0
+    cos = np.cos(platform.inclination_array)
+    weight = (platform.mass + robot.total_mass) * 9.81
+    assert float(np.dot(s["final_leg_forces_N"], cos)) == pytest.approx(weight, rel=2e-3)
+    plant = build_leveling_plant(platform=platform, coupling="two-way")
+    with pytest.raises(Exception, match="robot_mass"):
+        ground_loads(plant, platform=platform, ground=Ground(), Q0=case.Q_static)

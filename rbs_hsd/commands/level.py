@@ -52,6 +52,10 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--then-cycle", action="store_true",
                    help="run the bricklaying cycle after the lock, re-leveling between bricks")
     p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
+                   help="the robot acts through its fixed-base reaction alone (default) or "
+                        "also rides the platform (two-way: its inertia at its pose in the "
+                        "body, docs/platform.md §3)")
     p.add_argument("-o", "--output", required=True, metavar="L.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p
@@ -105,11 +109,13 @@ def run(args: argparse.Namespace) -> int:
     checked(Q0)
     run_ = level_machine(platform=platform, params=params, ground=ground, settings=settings,
                          tracks=tracks, Q0=Q0, inclinometer=ins,
-                         cycle=sc.case if args.then_cycle else None, seed=args.seed)
+                         cycle=sc.case if args.then_cycle else None, seed=args.seed,
+                         robot_mass=sc.case.M_robot[0] if args.coupling == "two-way" else None)
     s = run_.summary
     side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), settings=run_.settings,
-                        robot=robot.describe(), Q_static=Q0.tolist(), **s)
+                        robot=robot.describe(), Q_static=Q0.tolist(), coupling=args.coupling,
+                        **s)
     write_csv(args.output, run_.table, sidecar=side)
     lt = "not locked" if s["leveling_time_s"] is None else f"{s['leveling_time_s']:.2f} s"
     mt = "-" if s["max_tilt_deg"] is None else f"{s['max_tilt_deg']:.3f} deg"
