@@ -273,7 +273,8 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
         ``metrics``: final_stroke_m, max_speed_m_s (extending), min_speed_m_s,
         peak_pA_Pa, peak_pB_Pa, peak_pS_Pa, min_pS_Pa, pump_saturated_s (time with the
         relief valve passing < 1 % of the pump flow), max_stop_force_N,
-        max_newton_correction, refined_steps; with a target also stroke_error_m.
+        max_newton_correction, refined_steps; with a target also stroke_error_m and
+        target_reached (whether the stroke loop locked; :func:`target_notice`).
 
     Raises
     ------
@@ -309,6 +310,8 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
         raise CavitationError(str(exc).split(" (the model")[0]
                               + _cavitation_hint(exc, retracted=ctrl.retracted)) from None
     table, metrics, out = _move_table(plant, tr, load=load, target_stroke=target_stroke)
+    if target_stroke is not None:
+        metrics["target_reached"] = ctrl.t_lock is not None
     jump = None
     if ctrl.t_open is not None:
         ys = table["ys"].to_numpy()
@@ -353,6 +356,17 @@ def _move_table(plant, tr, *, load: float, target_stroke: float | None):
     return table, metrics, out
 
 
+def target_notice(res: LegMoveResult) -> str | None:
+    """The one-line notice of a move that did not lock at its target stroke, else None."""
+    target = res.settings.get("target_stroke_m")
+    if target is None or res.t_lock_s is not None:
+        return None
+    m = res.metrics
+    return (f"the target stroke {target:g} m was not reached in {res.settings['t_end_s']:g} s "
+            f"(final stroke {m['final_stroke_m']:.4f} m, {abs(m['stroke_error_m']):.4f} m "
+            "short): give a longer --t-end")
+
+
 def _cavitation_hint(exc, *, retracted: bool) -> str:
     """What a leg move's cavitation says about the move (``retracted``: a retracting
     command was given)."""
@@ -365,4 +379,4 @@ def _cavitation_hint(exc, *, retracted: bool) -> str:
 
 
 __all__ = ["DAMPER_WHILE_MOVING", "LEG_MOVE_STEP", "MOVE_COLUMNS", "MOVE_UNITS", "LegMoveResult",
-           "StrokeController", "StrokeLoop", "check_move", "move_leg"]
+           "StrokeController", "StrokeLoop", "check_move", "move_leg", "target_notice"]

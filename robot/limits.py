@@ -17,7 +17,8 @@ from rbs_base.errors import ModelError
 #: [ASSUMPTION] IRB-4600 joint acceleration limits, rad/s^2, axes 1-6. ABB publishes no
 #: acceleration limits; the real robot reaches its top speeds (3.05 rad/s on axes 1-3,
 #: 4.36-6.28 rad/s on axes 4-6) in about 0.3 s, which gives about 10 rad/s^2 on axes 1-3
-#: and 15-21 rad/s^2 on axes 4-6. Issue 2 asks for no less than 10 / 20 rad/s^2.
+#: and 15-21 rad/s^2 on axes 4-6. Required of these limits: no less than 10 rad/s^2 on
+#: axes 1-3 and 20 rad/s^2 on axes 4-6.
 IRB4600_ACCELERATION = (10.0, 10.0, 10.0, 20.0, 20.0, 20.0)
 
 #: [ASSUMPTION] Time in which a robot without published acceleration limits reaches its

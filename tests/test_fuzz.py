@@ -261,3 +261,23 @@ def test_bad_arguments_through_the_console_script(tmp_path, small_profile, case,
     assert len(lines) == 1 and "Traceback" not in r.stderr, (argv, r.stderr)
     assert not out.exists()
     assert small_profile.read_bytes() == before
+
+
+@pytest.mark.parametrize("argv", [
+    ["level"], ["lqg", "simulate"], ["lqg", "compare"], ["control", "compare"],
+    ["control", "simulate", "--controller", "passive"], ["control", "robustness"], ["demo"],
+    ["profile", "irregular"], ["sweep"],
+])
+@pytest.mark.parametrize("value, why", [("-1", "must be >= 0"), ("1.5", "not an integer")])
+def test_every_seed_flag_refuses_a_negative_or_fractional_seed(tmp_path, capsys, argv, value,
+                                                               why):
+    """One argparse type for every --seed: one line naming the flag, exit 2, no file."""
+    out = tmp_path / "out.csv"
+    try:
+        code = main([*argv, "--seed", value, "-o", str(out)])
+    except SystemExit as exc:
+        code = exc.code
+    err = [ln for ln in capsys.readouterr().err.splitlines()
+           if ln.strip() and not ln.startswith("usage:") and not ln.startswith(" ")]
+    assert code == 2 and len(err) == 1 and "--seed" in err[0] and why in err[0], err
+    assert not out.exists()

@@ -291,3 +291,19 @@ def test_two_legs_share_the_pump_by_their_loads():
     assert relief(pS) < 1e-3 * SUP.q_pump
     assert q[0] + q[1] == pytest.approx(SUP.q_pump - leak, rel=2e-3)
     assert v[0] > 1.3 * v[1] > 0
+
+
+def test_a_target_not_reached_is_said(tmp_path, capsys):
+    """0.5 s is too short for 0.3 m: the run is written, its sidecar says target_reached
+    false and stderr says how far short it stopped; a reached target says nothing."""
+    out = tmp_path / "M.csv"
+    assert main(["leg", "move", "--target-stroke", "0.3", "--t-end", "0.5", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    meta = json.loads(out.with_name(out.name + ".json").read_text())
+    assert meta["metrics"]["target_reached"] is False and meta["t_lock_s"] is None
+    short = 0.3 - meta["metrics"]["final_stroke_m"]
+    assert "not reached" in err and f"{short:.4f} m short" in err
+    assert len(err.strip().splitlines()) == 1
+    assert main(["leg", "move", "--target-stroke", "0.05", "--t-end", "2", "-o", str(out)]) == 0
+    assert "not reached" not in capsys.readouterr().err
+    assert json.loads(out.with_name(out.name + ".json").read_text())["metrics"]["target_reached"]

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from rbs_hsd.commands.params import add_params_argument, params_from_args
+from rbs_hsd.commands.params import add_params_argument, params_from_args, seed_value
 
 DESCRIPTION = """\
 Compare valve controllers honestly: the same plant, loads, sensor noise and one cost,
@@ -87,7 +87,7 @@ def _register_compare(sub) -> argparse.ArgumentParser:
                    help="keep only these scenarios (force_<N>, irregular, robot)")
     p.add_argument("--grid-step", type=float, default=0.5, metavar="V",
                    help="step of the fixed-command grid up to 10 V, V (default 0.5)")
-    p.add_argument("--seed", type=int, default=0, metavar="K",
+    p.add_argument("--seed", type=seed_value, default=0, metavar="K",
                    help="seed of the irregular train and the sensor noise (default 0)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes (default min(2, cores))")
@@ -130,7 +130,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                    help="fixed command of passive, V (0..10)")
     p.add_argument("--u0", type=float, default=DEFAULT_U0, metavar="V",
                    help=f"nominal command of the LQG design, V (default {DEFAULT_U0:g})")
-    p.add_argument("--seed", type=int, default=0, metavar="K", help="sensor-noise seed")
+    p.add_argument("--seed", type=seed_value, default=0, metavar="K", help="sensor-noise seed")
     add_params_argument(p)
     p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
     p.set_defaults(func=run_simulate)
@@ -145,7 +145,7 @@ def _register_robustness(sub) -> argparse.ArgumentParser:
                    help="scenarios (default force_1000 robot)")
     p.add_argument("--controllers", default="preview,mpc,mpc-preview", metavar="A,B,...",
                    help="any of lqg, preview, mpc, mpc-preview (default preview,mpc,mpc-preview)")
-    p.add_argument("--seed", type=int, default=0, metavar="K", help="sensor-noise seed")
+    p.add_argument("--seed", type=seed_value, default=0, metavar="K", help="sensor-noise seed")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes (default min(2, cores))")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -185,8 +185,6 @@ def _checked_params(args):
         params.check_u(args.u)
     elif args.u is not None:
         raise ParameterError(f"--u applies to --controller passive, not {args.controller}")
-    if args.seed < 0:
-        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
     return params
 
 
@@ -252,8 +250,6 @@ def run_compare(args: argparse.Namespace) -> int:
     forces = tuple(args.forces) if args.forces is not None else FORCES
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers!r} must be >= 1")
-    if args.seed < 0:
-        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
     need = names if "passive" in names else ("passive", *names)
     df = compare(forces=forces, passive_grid=grid, seed=args.seed,
                  progress=not args.no_progress, workers=args.workers, controllers=need,
@@ -432,8 +428,6 @@ def run_robustness(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers!r} must be >= 1")
-    if args.seed < 0:
-        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
     names = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     df = robustness_table(scenario_names=tuple(args.scenarios), controllers=names,
                           seed=args.seed, workers=args.workers, progress=not args.no_progress)
@@ -484,8 +478,6 @@ def _run_compare_platform(args: argparse.Namespace) -> int:
         raise ParameterError("--forces applies to the one-leg pulses, not --platform")
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers!r} must be >= 1")
-    if args.seed < 0:
-        raise ParameterError(f"--seed {args.seed!r} must be >= 0")
     grid = passive_grid(args.grid_step)
     need = names if "passive" in names else ("passive", *names)
     platform, robot = _platform_context()

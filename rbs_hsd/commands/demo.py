@@ -6,6 +6,8 @@ import argparse
 
 import pandas as pd
 
+from rbs_hsd.commands.params import seed_value
+
 
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
@@ -28,7 +30,7 @@ def register(sub) -> argparse.ArgumentParser:
                    help="bricks of the default wall to lay (default: all 12)")
     p.add_argument("--t-end", type=float, default=None,
                    help="hydraulic simulation horizon, s (default: the whole cycle)")
-    p.add_argument("--seed", type=int, default=0,
+    p.add_argument("--seed", type=seed_value, default=0,
                    help="seed of the LQG measurement noise (default 0)")
     p.add_argument("-q", "--quiet", action="store_true", help="no step log")
     p.set_defaults(func=run)

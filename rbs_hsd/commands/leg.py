@@ -84,7 +84,9 @@ def _params(args):
 
 
 def run_move(args: argparse.Namespace) -> int:
-    from controllers.leg_move import MOVE_UNITS, check_move, move_leg
+    import sys
+
+    from controllers.leg_move import MOVE_UNITS, check_move, move_leg, target_notice
     from hydraulics.model import ModelOptions
     from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
@@ -118,6 +120,9 @@ def run_move(args: argparse.Namespace) -> int:
                         t_lock_s=res.t_lock_s, damper_open_s=res.damper_open_s,
                         damper_jump_m=res.damper_jump_m)
     write_csv(args.output, res.table, sidecar=side)
+    notice = target_notice(res)
+    if notice:
+        print(f"warning: {notice}", file=sys.stderr)
     m = res.metrics
     lock = "" if res.t_lock_s is None else f", locked at {res.t_lock_s:.3f} s"
     jump = "" if res.damper_jump_m is None else \

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from rbs_hsd.commands.params import seed_value
+
 DESCRIPTION = """\
 Lift the machine off its tracks and level it on its four legs (docs/leveling.md): feet
 down to ground contact, lift to the target height, level to the tilt tolerance, equalise
@@ -51,7 +53,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     add_params_argument(p)
     p.add_argument("--then-cycle", action="store_true",
                    help="run the bricklaying cycle after the lock, re-leveling between bricks")
-    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--seed", type=seed_value, default=0, help="sensor noise seed (default 0)")
     p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
                    help="the robot acts through its fixed-base reaction alone (default) or "
                         "also rides the platform (two-way: its inertia at its pose in the "

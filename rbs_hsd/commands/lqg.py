@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from rbs_hsd.commands.params import add_params_argument, params_from_args
+from rbs_hsd.commands.params import add_params_argument, params_from_args, seed_value
 
 DESCRIPTION = """\
 LQG control of the damping valve (paper Sec. 5), designed on the valve pressure drop
@@ -120,7 +120,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
     p.add_argument("--leg", type=int, default=None, metavar="N",
                    help="leg 1..4 (required with --loads)")
-    p.add_argument("--seed", type=int, default=0, metavar="K",
+    p.add_argument("--seed", type=seed_value, default=0, metavar="K",
                    help="seed of the measurement noise (default 0)")
     p.add_argument("--no-noise", action="store_true", help="noise-free sensors")
     p.add_argument("--Tp", type=float, default=1e-3, metavar="S",
@@ -146,7 +146,7 @@ def _register_compare(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-robot", action="store_true", help="leave out the robot scenario")
     p.add_argument("--no-irregular", action="store_true",
                    help="leave out the irregular scenario")
-    p.add_argument("--seed", type=int, default=0, metavar="K",
+    p.add_argument("--seed", type=seed_value, default=0, metavar="K",
                    help="seed of the irregular train and the LQG noise (default 0)")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="horizon of every scenario, s (default 2 s pulses, 5 s irregular, "

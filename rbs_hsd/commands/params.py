@@ -59,6 +59,18 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def seed_value(text: str) -> int:
+    """The argparse type of every ``--seed``: a non-negative integer (NumPy's generators
+    take no negative seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} must be >= 0")
+    return value
+
+
 def add_params_argument(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add ``--params P.toml`` to ``parser`` (read with :func:`params_from_args`)."""
     parser.add_argument(

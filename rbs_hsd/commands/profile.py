@@ -12,6 +12,7 @@ from rbs_hsd.commands.legloads import (
     robot_from_args,
     with_payload,
 )
+from rbs_hsd.commands.params import seed_value
 from rbs_hsd.files import legloads_sidecar
 
 KINDS = ("bricklaying", "fourier", "estop", "impact", "step", "pulse", "risefall", "irregular")
@@ -97,7 +98,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--count", type=int, metavar="K", help="irregular: number of shocks (default 10)")
     s.add_argument("--duration-range", type=float, nargs=2, metavar=("LO", "HI"),
                    help="irregular: shock durations, s (default 0.01 0.2)")
-    s.add_argument("--seed", type=int,
+    s.add_argument("--seed", type=seed_value,
                    help="random seed (irregular default 20240611; fourier default 0)")
     s.add_argument("--t-end", type=float, metavar="S",
                    help="profile length, s (default 2; irregular 5; fourier one period)")

@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 from rbs_base.errors import ParameterError
+from rbs_hsd.commands.params import seed_value
 
 DESCRIPTION = """\
 Run a sweep over named parameters and write one row per run (point, run_id, inputs,
@@ -46,7 +47,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                         "varies slowest)")
     p.add_argument("--random", type=int, default=None, metavar="N",
                    help="seeded random sample of N points (with --range/--choice)")
-    p.add_argument("--seed", type=int, default=0, metavar="K",
+    p.add_argument("--seed", type=seed_value, default=0, metavar="K",
                    help="seed of --random (default 0); same seed, same points on any executor")
     p.add_argument("--range", action="append", default=[], metavar="NAME=LO:HI",
                    help="uniform range for --random, SI units, LO < HI (repeatable)")
