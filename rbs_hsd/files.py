@@ -30,6 +30,7 @@ from loads.profiles import LoadProfile
 from rbs_base.errors import InputFileError, ParameterError
 from rbs_hsd.io import (
     atomic_text_file,
+    check_unique_columns,
     make_sidecar,
     read_csv_checked,
     write_csv,
@@ -113,6 +114,7 @@ def iter_trajectory_csv(
         raise ParameterError(f"chunk = {chunk!r} must be an integer >= 1 row")
     if not path.exists():
         raise InputFileError(f"{path}: file not found")
+    check_unique_columns(path)
     try:
         header = list(pd.read_csv(path, nrows=0).columns)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

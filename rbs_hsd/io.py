@@ -402,6 +402,30 @@ def read_sidecar(path: str | os.PathLike) -> dict | None:
         raise InputFileError(f"{sp}: sidecar is not valid JSON ({exc})") from exc
 
 
+def check_unique_columns(path: str | os.PathLike) -> None:
+    """Refuse a CSV whose header names a column twice (pandas would read the second as
+    ``F.1`` and every reader would take the first silently).
+
+    Raises
+    ------
+    InputFileError
+        Naming the file and the repeated column.
+    """
+    import csv
+    from collections import Counter
+
+    try:
+        with Path(path).open(newline="", encoding="utf-8") as fh:
+            header = next(csv.reader(fh), [])
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return      # the reader that follows names what is wrong with the file
+    counts = Counter(name.strip() for name in header)
+    twice = [name for name, n in counts.items() if n > 1]
+    if twice:
+        raise InputFileError(f"{path}: column {twice[0]!r} appears {counts[twice[0]]} times "
+                             "(each column name must be unique)")
+
+
 def read_csv_checked(
     path: str | os.PathLike, *, required: list[str] | tuple[str, ...] = (),
     time_column: str | None = "t", allow_empty: tuple[str, ...] = (),
@@ -433,13 +457,14 @@ def read_csv_checked(
     Raises
     ------
     InputFileError
-        Missing or unreadable file, missing required column, no data rows, a
-        non-numeric, NaN/empty or infinite value, or a time column that is not
-        strictly increasing (message names file, column and row).
+        Missing or unreadable file, a column named twice, missing required column, no
+        data rows, a non-numeric, NaN/empty or infinite value, or a time column that is
+        not strictly increasing (message names file, column and row).
     """
     path = Path(path)
     if not path.exists():
         raise InputFileError(f"{path}: file not found")
+    check_unique_columns(path)
     try:
         df = pd.read_csv(path)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:

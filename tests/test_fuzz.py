@@ -281,3 +281,22 @@ def test_every_seed_flag_refuses_a_negative_or_fractional_seed(tmp_path, capsys,
            if ln.strip() and not ln.startswith("usage:") and not ln.startswith(" ")]
     assert code == 2 and len(err) == 1 and "--seed" in err[0] and why in err[0], err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("header, row, argv", [
+    ("t,W,F,F", "7500,0,1000", ["simulate", "--profile", "{inp}"]),
+    ("t,W,W,F", "7500,7000,0", ["lqg", "simulate", "--profile", "{inp}"]),
+    ("t,q1,q2,q3,q4,q5,q6,q1", "0.4,0.3,-0.5,0.7,0.6,-0.2,0.1",
+     ["platform", "simulate", "--trajectory", "{inp}"]),
+    ("t,W1,F1,W1,F1", "9000,0,9000,0", ["simulate", "--loads", "{inp}", "--leg", "1"]),
+])
+def test_a_column_named_twice_is_refused(tmp_path, capsys, header, row, argv):
+    """pandas reads a repeated name as 'F.1' and the first would be used silently: every
+    reader refuses it, naming the file and the column."""
+    inp = tmp_path / "in.csv"
+    inp.write_text(header + "\n" + "".join(f"{k * 0.1:g},{row}\n" for k in range(5)))
+    out = tmp_path / "out.csv"
+    code = main([a.format(inp=inp) for a in argv] + ["-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "appears 2 times" in err[0] and str(inp) in err[0]
+    assert not out.exists()

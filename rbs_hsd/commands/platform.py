@@ -309,7 +309,9 @@ def leveled_state(path, *, rod_side: str) -> tuple[list, list, dict]:
     import pandas as pd
 
     from controllers.leveling import locked_state
+    from rbs_hsd.io import check_unique_columns
 
+    check_unique_columns(path)
     try:
         table = pd.read_csv(path)
         state = locked_state(table, t_verified=side.get("t_verified_s"))
