@@ -39,6 +39,11 @@ DEFAULT_SEED = 20240611
 UNITS = {"t": "s", "W": "N", "F": "N"}
 
 
+#: A static load in tension: refused (a supporting leg carries compression).
+_TENSION = ("static load W = {W:g} N is in tension: a supporting leg carries compression "
+            "(W >= 0 N, compression positive)")
+
+
 @dataclass(frozen=True)
 class LoadProfile:
     """Load on one actuator, along its axis, compression positive.
@@ -69,6 +74,8 @@ class LoadProfile:
             raise ParameterError("t, W and F must be finite")
         if t.size > 1 and (np.diff(t) <= 0).any():
             raise ParameterError("t must be strictly increasing")
+        if self.W < 0:
+            raise ParameterError(_TENSION.format(W=self.W))
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "F", F + 0.0)  # -0.0 (a negative amplitude times 0) -> 0.0
         object.__setattr__(self, "W", float(self.W))
@@ -94,6 +101,8 @@ class LoadProfile:
         W = df["W"].to_numpy(dtype=float)
         if (W != W[0]).any():
             raise ParameterError(f"{source}: column W (static load, N) must be constant")
+        if W[0] < 0:
+            raise ParameterError(f"{source}: column W: " + _TENSION.format(W=float(W[0])))
         return cls(t=df["t"].to_numpy(dtype=float), W=float(W[0]),
                    F=df["F"].to_numpy(dtype=float), meta={"source": source})
 

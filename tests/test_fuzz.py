@@ -300,3 +300,16 @@ def test_a_column_named_twice_is_refused(tmp_path, capsys, header, row, argv):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "appears 2 times" in err[0] and str(inp) in err[0]
     assert not out.exists()
+
+
+def test_a_static_load_in_tension_is_refused(tmp_path, capsys):
+    """A profile whose W is negative (the leg pulled) was run with its sidecar showing the
+    parameters' W: refused from the file (named) and from the flag."""
+    inp = tmp_path / "neg.csv"
+    inp.write_text("t,W,F\n0,-7500,0\n0.1,-7500,500\n0.2,-7500,0\n")
+    out = tmp_path / "out.csv"
+    for argv in (["simulate", "--profile", str(inp)], ["profile", "pulse", "--W", "-7500"]):
+        code = main([*argv, "-o", str(out)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and "in tension" in err[0], err
+        assert not out.exists()
