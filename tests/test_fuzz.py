@@ -312,4 +312,5 @@ def test_a_static_load_in_tension_is_refused(tmp_path, capsys):
         code = main([*argv, "-o", str(out)])
         err = capsys.readouterr().err.strip().splitlines()
         assert code == 2 and len(err) == 1 and "in tension" in err[0], err
+        assert argv[0] != "simulate" or str(inp) in err[0]
         assert not out.exists()
