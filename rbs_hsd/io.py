@@ -61,8 +61,10 @@ def check_paths(*, output: str | os.PathLike | None, inputs: Mapping[str, Any],
     Raises
     ------
     InputFileError
-        An input that is a folder; an output that is a folder, that is one of the inputs
-        (the same file by any path), or whose folder cannot be written.
+        An input that is a folder; an output that is a folder or another non-regular file
+        (a device, a pipe), that is one of the inputs or an input's sidecar (the same file
+        by any path), whose own sidecar is an input, an input's sidecar or not a regular
+        file, or whose folder cannot be written.
     """
     given = {flag: Path(p) for flag, p in inputs.items() if p is not None}
     for flag, p in given.items():
@@ -73,11 +75,26 @@ def check_paths(*, output: str | os.PathLike | None, inputs: Mapping[str, Any],
     out = Path(output)
     if out.is_dir():
         raise InputFileError(f"{output_flag} {out}: is a folder; give a file name")
+    if out.exists() and not out.is_file():
+        raise InputFileError(f"{output_flag} {out}: exists and is not a regular file (a device "
+                             "or a pipe); give a file name")
+    side = sidecar_path(out)
+    if side.is_dir() or (side.exists() and not side.is_file()):
+        raise InputFileError(f"{output_flag} {out}: its sidecar {side} exists and is not a "
+                             "regular file")
+
+    def _same(a: Path, b: Path) -> bool:
+        return (a.exists() and b.exists() and a.samefile(b)) or a.resolve() == b.resolve()
+
     for flag, p in given.items():
-        same = out.exists() and p.exists() and out.samefile(p)
-        if same or out.resolve() == p.resolve():
+        if _same(out, p):
             raise InputFileError(f"{output_flag} {out}: is the input {flag} {p}; "
                                  "write the result to another file")
+        for written in (out, side):
+            if _same(written, sidecar_path(p)) or _same(side, p):
+                raise InputFileError(f"{output_flag} {out}: it or its sidecar {side} is the "
+                                     f"input {flag} {p} or its sidecar; write the result to "
+                                     "another file")
     folder = out.parent
     while not folder.exists() and folder != folder.parent:
         folder = folder.parent

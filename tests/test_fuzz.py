@@ -314,3 +314,29 @@ def test_a_static_load_in_tension_is_refused(tmp_path, capsys):
         assert code == 2 and len(err) == 1 and "in tension" in err[0], err
         assert argv[0] != "simulate" or str(inp) in err[0]
         assert not out.exists()
+
+
+def test_special_files_and_sidecar_paths_are_refused(tmp_path, small_profile, capsys):
+    """An output that exists and is not a regular file (a FIFO here; a device as root)
+    is not replaced; an output whose sidecar is a folder, an output that is an input's
+    sidecar, and an input that is the output's sidecar are refused before any work."""
+    import os
+
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    (tmp_path / "side.csv.json").mkdir()
+    side_in = tmp_path / "in.csv"
+    side_in.write_bytes(small_profile.read_bytes())
+    (tmp_path / "in.csv.json").write_text("{}")
+    cases = [
+        (["-o", str(fifo)], "not a regular file"),
+        (["-o", str(tmp_path / "side.csv")], "its sidecar"),
+        (["-o", str(tmp_path / "in.csv.json")], "its sidecar"),
+    ]
+    for argv, why in cases:
+        before = (tmp_path / "in.csv.json").read_text()
+        code = main(["simulate", "--profile", str(side_in), *argv])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1 and why in err[0], (argv, err)
+        assert (tmp_path / "in.csv.json").read_text() == before
+    assert fifo.exists() and not fifo.is_file()
