@@ -340,3 +340,21 @@ def test_special_files_and_sidecar_paths_are_refused(tmp_path, small_profile, ca
         assert code == 2 and len(err) == 1 and why in err[0], (argv, err)
         assert (tmp_path / "in.csv.json").read_text() == before
     assert fifo.exists() and not fifo.is_file()
+
+
+@pytest.mark.parametrize("argv, why", [
+    (["leg", "move", "--target-stroke", "0.3", "--dt", "1e-9", "--t-end", "1e6"], "GiB"),
+    (["leg", "move", "--command", "1", "--t-end", "1e300"], "GiB"),
+    (["control", "compare", "--grid-step", "1e-9"], "at most 1000"),
+    (["lqg", "compare", "--t-end", "1e300"], "GiB"),
+    (["simulate", "--profile", "{inp}", "--t-end", "1e300"], "GiB"),
+])
+def test_requests_too_large_are_refused_before_any_work(tmp_path, small_profile, capsys, argv,
+                                                        why):
+    """A request whose size is known from its arguments is refused at once, its step
+    count written as a number (not a 300-digit integer)."""
+    out = tmp_path / "out.csv"
+    code = main([a.format(inp=small_profile) for a in argv] + ["-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and why in err[0], err
+    assert len(err[0]) < 300 and not out.exists()

@@ -165,12 +165,21 @@ def register(subparsers) -> argparse.ArgumentParser:
                           description=DESCRIPTION, subcommands=SUBCOMMANDS)
 
 
+#: Most fixed commands of a grid: each is a whole run per scenario (0.01 V steps).
+MAX_GRID_COMMANDS = 1000
+
+
 def passive_grid(step: float) -> tuple[float, ...]:
     """Fixed commands step, 2 step, ... up to 10 V (``--grid-step``)."""
     from rbs_base.errors import ParameterError
 
     if not (np.isfinite(step) and 0 < step <= 10):
         raise ParameterError(f"--grid-step {step!r} V must be in (0, 10]")
+    n = int(np.floor(10.0 / step + 1e-9))
+    if n > MAX_GRID_COMMANDS:
+        raise ParameterError(f"--grid-step {step:g} V makes {n} fixed commands, each a whole "
+                             f"run per scenario; at most {MAX_GRID_COMMANDS} (a step of at "
+                             f"least {10.0 / MAX_GRID_COMMANDS:g} V)")
     return tuple(np.round(np.arange(step, 10.0 + 1e-9, step), 10))
 
 

@@ -83,6 +83,11 @@ def _params(args):
     return params.replace(**changes) if changes else params
 
 
+#: Peak memory of a leg move per output step, bytes: states, inputs, outputs and the
+#: table (about 32 doubles), with the copies the driver and the output map make.
+MOVE_BYTES_PER_STEP = 800
+
+
 def run_move(args: argparse.Namespace) -> int:
     import sys
 
@@ -90,6 +95,7 @@ def run_move(args: argparse.Namespace) -> int:
     from hydraulics.model import ModelOptions
     from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.resources import check_memory
 
     params = _params(args)
     load = params.load.W if args.load is None else args.load
@@ -110,6 +116,9 @@ def run_move(args: argparse.Namespace) -> int:
         params.check_u(args.u)
     except LimitError as exc:
         raise LimitError(f"--u: {exc}") from None
+    steps = int(round(args.t_end / args.dt))
+    check_memory(steps * MOVE_BYTES_PER_STEP, what=f"--dt {args.dt:g} s over --t-end "
+                 f"{args.t_end:g} s ({float(steps):.3g} steps)")
     opts = ModelOptions(rod_side=args.rod_side)
     res = move_leg(params=params, options=opts, command=args.udir,
                    target_stroke=args.target_stroke, start_stroke=args.start_stroke, load=load,

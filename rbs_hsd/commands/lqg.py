@@ -362,6 +362,16 @@ def run_compare(args: argparse.Namespace) -> int:
     forces = tuple(args.forces) if args.forces is not None else FORCES
     if args.workers is not None and args.workers < 1:
         raise ParameterError(f"--workers {args.workers!r} must be >= 1")
+    if args.t_end is not None:
+        from rbs_hsd.commands.simulate import BYTES_PER_STEP
+        from rbs_hsd.resources import check_memory
+
+        if not (np.isfinite(args.t_end) and args.t_end > 0):
+            raise ParameterError(f"--t-end {args.t_end!r} s must be finite and > 0")
+        steps = int(args.t_end / 1e-3)
+        # each worker holds one scenario's runs at 1 ms
+        check_memory(steps * BYTES_PER_STEP * (args.workers or 2),
+                     what=f"--t-end {args.t_end:g} s ({float(steps):.3g} steps at 1 ms per run)")
     df = compare(forces=forces, passive_grid=grid, include_irregular=not args.no_irregular,
                  include_robot=not args.no_robot, seed=args.seed, t_end=args.t_end,
                  progress=not args.no_progress, workers=args.workers)

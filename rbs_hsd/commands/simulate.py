@@ -149,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
     t_end = float(prof.t[-1]) if args.t_end is None else float(args.t_end)
     steps = int((t_end - float(prof.t[0])) / args.dt)
     check_memory(steps * BYTES_PER_STEP, what=f"--dt {args.dt:g} s over {t_end:g} s "
-                 f"({steps} output steps)")
+                 f"({float(steps):.3g} output steps)")
     bar = None
     if steps >= LONG_RUN_STEPS:
         integrate = steps * args.substeps * SECONDS_PER_SUBSTEP
