@@ -49,7 +49,8 @@ def _available() -> dict[str, tuple[str, str]]:
 
 
 class Parser(argparse.ArgumentParser):
-    """ArgumentParser that reads every negative number as a value, ``-1e5`` included.
+    """ArgumentParser that reads every negative number as a value, ``-1e5`` included, and
+    reports a usage error in one line.
 
     argparse takes a token that starts with ``-`` for an option unless it looks like a
     negative number, and its test misses the exponent form; the sub-command parsers
@@ -59,6 +60,10 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$")
+
+    def error(self, message: str):
+        """A usage error as one line (the README's promise), pointing at ``--help``."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -22,7 +22,10 @@ def test_bad_demo_arguments_are_refused_before_any_work(tmp_path, capsys, argv, 
     (out).mkdir()
     (out / "summary.csv").write_text("previous run\n")
     t0 = time.perf_counter()
-    code = main(["demo", "-q", "-o", str(out), *argv])
+    try:
+        code = main(["demo", "-q", "-o", str(out), *argv])
+    except SystemExit as exc:      # argparse's own usage errors (a flag's type)
+        code = exc.code
     elapsed = time.perf_counter() - t0
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and flag in err[0], err
