@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from rbs_base.constants import GRAVITY
+from rbs_base.constants import GRAVITY, MAX_MAGNITUDE
 from rbs_base.errors import LimitError, ParameterError
 
 #: Upper end of the pressure transducer's range, Pa (paper Sec. 6: 0-350 bar).
@@ -41,7 +41,8 @@ def _p(default: Any, unit: str, source: str) -> Any:
 
 
 def _check_finite(obj: Any, section: str) -> None:
-    """Every numeric field of ``obj`` is a finite real number (not a bool)."""
+    """Every numeric field of ``obj`` is a finite real number (not a bool) of magnitude at
+    most :data:`rbs_base.constants.MAX_MAGNITUDE`."""
     for f in dataclasses.fields(obj):
         v = getattr(obj, f.name)
         if f.type in ("str", str):
@@ -54,6 +55,10 @@ def _check_finite(obj: Any, section: str) -> None:
             )
         if not math.isfinite(float(v)):
             raise ParameterError(f"{section}.{f.name} = {v!r} must be finite")
+        if abs(float(v)) > MAX_MAGNITUDE:
+            raise ParameterError(f"{section}.{f.name} = {float(v):g} "
+                                 f"{f.metadata.get('unit', '')} is out of range: |value| <= "
+                                 f"{MAX_MAGNITUDE:g} in SI units")
 
 
 def _require(cond: bool, msg: str) -> None:

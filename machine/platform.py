@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from rbs_base.constants import MAX_MAGNITUDE
 from rbs_base.errors import InputFileError, ParameterError
 
 if sys.version_info >= (3, 11):
@@ -371,13 +372,21 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _in_range(v: float, name: str) -> float:
+    """v, refused beyond :data:`rbs_base.constants.MAX_MAGNITUDE` (SI) or non-finite."""
+    if not math.isfinite(v) or abs(v) > MAX_MAGNITUDE:
+        raise ParameterError(f"{name} = {v:g} is out of range: a finite number with |value| "
+                             f"<= {MAX_MAGNITUDE:g} in SI units")
+    return v
+
+
 def _number(table: dict, key: str, where: str) -> float:
     if key not in table:
         raise ParameterError(f"missing key '{where}.{key}'")
     v = table[key]
     if not _is_number(v):
         raise ParameterError(f"{where}.{key} = {v!r} must be a number")
-    return float(v)
+    return _in_range(float(v), f"{where}.{key}")
 
 
 def _numbers(table: dict, key: str, where: str, n: int, *, scalar_ok: bool) -> tuple:
@@ -385,11 +394,11 @@ def _numbers(table: dict, key: str, where: str, n: int, *, scalar_ok: bool) -> t
         raise ParameterError(f"missing key '{where}.{key}'")
     v = table[key]
     if scalar_ok and _is_number(v):
-        return (float(v),) * n
+        return (_in_range(float(v), f"{where}.{key}"),) * n
     if not (isinstance(v, list) and len(v) == n and all(_is_number(x) for x in v)):
         what = f"a number or a list of {n} numbers" if scalar_ok else f"a list of {n} numbers"
         raise ParameterError(f"{where}.{key} = {v!r} must be {what}")
-    return tuple(float(x) for x in v)
+    return tuple(_in_range(float(x), f"{where}.{key}") for x in v)
 
 
 def _unknown(table: dict, allowed: set, where: str) -> None:

@@ -9,4 +9,9 @@ from __future__ import annotations
 GRAVITY = 9.81
 """Gravitational acceleration, m/s^2 (Pinocchio's default ``model.gravity``)."""
 
-__all__ = ["GRAVITY"]
+MAX_MAGNITUDE = 1e15
+"""Largest magnitude a number read from a file may have, SI units. Every quantity of the
+machine is far inside it (the largest, a contact stiffness, is 1e9 N/m), and it keeps
+the squares and products of a few inputs finite (1e300 overflowed inside the checks)."""
+
+__all__ = ["GRAVITY", "MAX_MAGNITUDE"]

@@ -358,3 +358,28 @@ def test_requests_too_large_are_refused_before_any_work(tmp_path, small_profile,
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and why in err[0], err
     assert len(err[0]) < 300 and not out.exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["params", "--check", "{params}"],
+    ["simulate", "--profile", "{inp}", "--params", "{params}", "-o", "{out}"],
+    ["frequency", "--params", "{params}", "-o", "{out}"],
+    ["lqg", "design", "--params", "{params}"],
+    ["platform", "modes", "--platform", "{platform}", "-o", "{out}"],
+    ["platform", "simulate", "--scenario", "impact", "--platform", "{platform}", "-o", "{out}"],
+])
+def test_huge_finite_numbers_in_files_are_refused_where_they_enter(tmp_path, small_profile,
+                                                                   capsys, argv):
+    """1e300 in a parameter or platform file overflowed inside the checks (a traceback):
+    each is refused as it is read, naming the file, the key, the unit and the range."""
+    params = tmp_path / "P.toml"
+    params.write_text("[actuator]\nD = 1e300\n")
+    pf = tmp_path / "platform.toml"
+    text = (Path(__file__).resolve().parents[1] / "machine" / "data" / "platform.toml").read_text()
+    pf.write_text(text.replace("mass_kg = 1600.0", "mass_kg = 1e300", 1))
+    out = tmp_path / "out.csv"
+    code = main([a.format(params=params, inp=small_profile, platform=pf, out=out) for a in argv])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "out of range" in err[0] and "1e+15" in err[0], err
+    assert ("actuator.D" in err[0] and " m " in err[0]) or "mass_kg" in err[0]
+    assert not out.exists()
