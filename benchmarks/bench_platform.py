@@ -34,6 +34,18 @@ REPEAT = 5
 U = 5.0
 
 
+def interleaved(a, b) -> tuple[float, float]:
+    """Median wall times (s) of two runs each returning its own, called in turn REPEAT
+    times after one call each to compile and cache."""
+    a()
+    b()
+    ta, tb = [], []
+    for _ in range(REPEAT):
+        ta.append(a())
+        tb.append(b())
+    return statistics.median(ta), statistics.median(tb)
+
+
 def main() -> None:
     robot = load_robot("irb4600")
     traj = bricklaying_cycle(robot)
@@ -49,13 +61,7 @@ def main() -> None:
         return sum(simulate(HSDParams().for_leg(legs.W[i]), profile=legs.profile(i + 1),
                             u=U).solver_wall_s for i in range(4))
 
-    coupled()
-    four()  # compile and cache
-    t_c, t_4 = [], []
-    for _ in range(REPEAT):
-        t_c.append(coupled())
-        t_4.append(four())
-    c, f = statistics.median(t_c), statistics.median(t_4)
+    c, f = interleaved(coupled, four)
     print(f"machine: {os.cpu_count()} cores; cycle {span:.1f} s at 1 kHz, passive {U:g} V")
     print(f"coupled platform (22 states): {c:.3f} s  ({span / c:.0f}x real time; target >= 150x)")
     print(f"four one-leg runs (4 x 6 states): {f:.3f} s  ({span / f:.0f}x real time)")
@@ -69,12 +75,7 @@ def main() -> None:
         return simulate_platform(platform=platform, case=case, u=U,
                                  coupling="two-way").solver_wall_s
 
-    two_way()  # compile and cache
-    t_1, t_2 = [], []
-    for _ in range(REPEAT):
-        t_1.append(coupled())
-        t_2.append(two_way())
-    one, two = statistics.median(t_1), statistics.median(t_2)
+    one, two = interleaved(coupled, two_way)
     print(f"robot riding (two-way, 22 states, 9 load channels): {two:.3f} s "
           f"({span / two:.0f}x real time; target >= 150x) against one-way {one:.3f} s: "
           f"ratio {two / one:.2f} (target <= 1.3)")

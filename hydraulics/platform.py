@@ -157,7 +157,7 @@ class RigidPlatform:
 
     def robot_mass(self, F):
         """The robot's generalised mass (3 x 3 nested entries) from the loads' last six
-        channels (CasADi or NumPy)."""
+        channels, for the CasADi right-hand side (NumPy: :func:`robot_mass_matrix`)."""
         zz, zr, zp, rr, rp, pp = (F[-6 + k] for k in range(6))
         return [[zz, zr, zp], [zr, rr, rp], [zp, rp, pp]]
 
@@ -187,7 +187,7 @@ class RigidPlatform:
         if not self.robot_inertia:
             return {}
         w = np.asarray(x, dtype=float)[:, 3:6]
-        Mr = np.array(self.robot_mass(np.asarray(loads, dtype=float).T)).transpose(2, 0, 1)
+        Mr = robot_mass_matrix(np.asarray(loads, dtype=float)[:, -6:])
         return {"robot_kinetic": 0.5 * np.einsum("ni,nij,nj->n", w, Mr, w)}
 
     def extra_work(self, t: np.ndarray, x: np.ndarray, loads) -> float:
@@ -202,7 +202,7 @@ class RigidPlatform:
             return 0.0
         t = np.asarray(t, dtype=float)
         w = np.asarray(x, dtype=float)[:, 3:6]
-        Mr = np.array(self.robot_mass(np.asarray(loads, dtype=float).T)).transpose(2, 0, 1)
+        Mr = robot_mass_matrix(np.asarray(loads, dtype=float)[:, -6:])
         dM = (Mr[1:] - Mr[:-1]) / np.diff(t)[:, None, None]
         p0 = np.einsum("ni,nij,nj->n", w[:-1], dM, w[:-1])
         p1 = np.einsum("ni,nij,nj->n", w[1:], dM, w[1:])

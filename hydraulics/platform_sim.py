@@ -497,9 +497,7 @@ def platform_result(setup: PlatformSetup, *, case: PlatformCase, t, x, u, damper
     coupling = {"mode": "two-way" if "M_zz" in plant.load_names else "one-way", **coupling}
     if coupling["mode"] == "two-way":
         E = loads[:, -6:]
-        Mp = np.asarray(plant.load.mass_matrix if hasattr(plant.load, "mass_matrix")
-                        else plant.load.body.mass_matrix)
-        M0 = Mp + robot_mass_matrix(E[0])
+        M0 = np.asarray(plant.load.mass_matrix) + robot_mass_matrix(E[0])
         coupling.update(robot_mass_entries=list(ROBOT_MASS_NAMES),
                         robot_mass_t0=E[0].tolist(), robot_mass_min=E.min(axis=0).tolist(),
                         robot_mass_max=E.max(axis=0).tolist(),
