@@ -1,15 +1,16 @@
 """Benchmark of the coupled platform against four one-leg runs (a script, not a test).
 
 The default bricklaying cycle (about 80 s at 1 kHz): the rigid platform on four legs
-(``hydraulics.platform_sim.simulate_platform``, 22 states) against the four one-leg runs
+(``hydraulics.platform_sim.simulate_platform``, 22 states, one-way: the robot through its
+fixed-base reaction, as each one-leg run has it) against the four one-leg runs
 of the same cycle (``hydraulics.simulate.simulate`` on each leg's load from
 ``loads.legloads``, each with m = W/g), passive dampers at 5 V. Compiled functions are
 built and cached before the clock starts. Printed: the integration wall time of each
 (median of REPEAT runs), the ratio coupled / sum of the four, and the real-time factor
 of the coupled run (simulated s per wall s). Targets: ratio <= 1.5, real time >= 150x
-on a 2-core machine. Then the robot riding the platform (two-way coupling: its
-generalised mass as six more load channels, the 3 x 3 solve in the right-hand side)
-against the one-way plant, interleaved in the same run: target two-way / one-way <= 1.3
+on a 2-core machine. Then the robot riding the platform (two-way coupling, the default of
+every platform run: its generalised mass as six more load channels, the 3 x 3 solve in
+the right-hand side) against the one-way plant, interleaved in the same run: target two-way / one-way <= 1.3
 and >= 150x real time.
 
 Run: .venv/bin/python benchmarks/bench_platform.py
@@ -55,7 +56,8 @@ def main() -> None:
     span = float(traj.t[-1] - traj.t[0])
 
     def coupled():
-        return simulate_platform(platform=platform, case=case, u=U).solver_wall_s
+        return simulate_platform(platform=platform, case=case, u=U,
+                                 coupling="one-way").solver_wall_s
 
     def four():
         return sum(simulate(HSDParams().for_leg(legs.W[i]), profile=legs.profile(i + 1),
@@ -67,7 +69,7 @@ def main() -> None:
     print(f"four one-leg runs (4 x 6 states): {f:.3f} s  ({span / f:.0f}x real time)")
     print(f"ratio coupled / four one-leg: {c / f:.2f}  (target <= 1.5)")
     t0 = time.perf_counter()
-    simulate_platform(platform=platform, case=case, u=U)
+    simulate_platform(platform=platform, case=case, u=U, coupling="one-way")
     print(f"whole platform call (case given; integration, foot forces, tool error, "
           f"coupling): {time.perf_counter() - t0:.2f} s")
 

@@ -192,7 +192,7 @@ class DecentralisedMPC(PlatformSensors):
 
 
 def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0,
-                   coupling: str = "one-way"):
+                   coupling: str | None = None):
     """(t, PlatformSetup) of a scenario on the 1 ms grid with the spool lag (``coupling``:
     the robot's, :func:`hydraulics.platform_sim.simulate_platform`)."""
     from hydraulics.model import ModelOptions
@@ -208,7 +208,7 @@ def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0,
 
 
 def run_platform_controller(ctrl, sc: PlatformScenario, *, platform, params, feet,
-                            seed: int = 0, substeps: int = 2, coupling: str = "one-way"):
+                            seed: int = 0, substeps: int = 2, coupling: str | None = None):
     """A Python controller's closed loop on the platform (the one driver,
     :func:`controllers.loop.drive`): (PlatformRun, step times s)."""
     from controllers.loop import Scenario, StepStrategy, drive
@@ -261,7 +261,7 @@ def evaluate_platform(run, *, horizon: float, step_times=None) -> dict:
 
 
 def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet,
-              coupling: str = "one-way"):
+              coupling: str | None = None):
     """The platform with all four valves at the fixed command u (V), spool lag on."""
     from hydraulics.platform_sim import simulate_platform
 
@@ -270,7 +270,7 @@ def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet,
 
 
 def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, seed: int = 0,
-                 u_best: float = 1.5, starts=None, coupling: str = "one-way"):
+                 u_best: float = 1.5, starts=None, coupling: str | None = None):
     """One registered platform controller (:mod:`controllers.registry`) on one scenario:
     (PlatformRun, step times or None)."""
     from controllers.registry import controller_info, controller_names
@@ -318,7 +318,7 @@ def _scenario_rows(args) -> list[dict]:
 def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SCENARIOS,
                      controllers=None, passive_grid=None, seed: int = 0,
                      feet=None, workers: int | None = None, progress: bool = True,
-                     coupling: str = "one-way") -> pd.DataFrame:
+                     coupling: str | None = None) -> pd.DataFrame:
     """Every controller on every platform scenario (module docstring).
 
     Parameters
@@ -340,8 +340,9 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
         Default ``FootParams()`` (the feet on the ground).
     workers : int, optional
         Processes (default min(2, cores)).
-    coupling : {"one-way", "two-way"}
-        The robot's coupling to the platform (:func:`hydraulics.platform_sim.simulate_platform`).
+    coupling : {"one-way", "two-way"}, optional
+        The robot's coupling to the platform (default two-way,
+        :func:`hydraulics.platform_sim.run_coupling`).
 
     Returns
     -------

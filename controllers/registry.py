@@ -139,7 +139,7 @@ def _make_lqg(*, design, actuator: str = "valve", **_):
 
 
 def _platform_fixed(sc, *, platform, params, feet, u_best: float = 1.5,
-                    coupling: str = "one-way", **_):
+                    coupling: str | None = None, **_):
     from controllers.platform_control import run_fixed
 
     return run_fixed(sc, u_best, platform=platform, params=params, feet=feet,
@@ -149,7 +149,7 @@ def _platform_fixed(sc, *, platform, params, feet, u_best: float = 1.5,
 def _platform_mpc(preview: bool, central: bool):
     """The platform's MPC: one per leg (decentralised) or one for the four valves."""
     def run(sc, *, platform, params, feet, seed: int = 0, u_best: float = 1.5,
-            coupling: str = "one-way", **_):
+            coupling: str | None = None, **_):
         from controllers.platform_control import DecentralisedMPC, run_platform_controller
 
         if central:
@@ -167,7 +167,7 @@ def _platform_mpc(preview: bool, central: bool):
 
 
 def _platform_optimal(sc, *, platform, params, feet, u_best: float = 1.5, starts=None,
-                      coupling: str = "one-way", **_):
+                      coupling: str | None = None, **_):
     from controllers.optimal import optimal_platform_schedule
     from controllers.platform_control import scenario_setup
 

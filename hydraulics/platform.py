@@ -38,6 +38,10 @@ ROBOT_MASS_NAMES = ("M_zz", "M_zroll", "M_zpitch", "M_rollroll", "M_rollpitch",
                     "M_pitchpitch")
 #: The couplings of the robot to the platform.
 COUPLINGS = ("one-way", "two-way")
+#: The coupling of every platform run and command unless one is asked for: the robot
+#: rides the platform (its composite inertia in the moving body, docs/platform.md §3).
+#: A case without the robot's inertia (a synthetic generalised force) runs one-way.
+DEFAULT_COUPLING = "two-way"
 
 
 def robot_mass_entries(M) -> np.ndarray:

@@ -6,7 +6,8 @@ integrates it with the same SDIRK3 horizon as the one-leg model
 (:func:`hydraulics.simulate.integrate`) and derives what a user judges it on: the
 platform's pose, each leg's pressures and foot force, the displacement of the tool
 point caused by the platform's motion, the error at each brick placement, and the size
-of the inertial coupling that the fixed-base load model leaves out.
+of the robot's inertia riding the base (in the body with two-way coupling, the default;
+left out with one-way).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from hydraulics.model import AccumulatorInactiveWarning, ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.plant import Plant
 from hydraulics.platform import (
+    COUPLINGS,
+    DEFAULT_COUPLING,
     ROBOT_MASS_NAMES,
     StaticState,
     build_platform_plant,
@@ -94,8 +97,9 @@ class PlatformRun(PlantRun):
     solver_wall_s : float
     solver : dict
     coupling : dict
-        The neglected robot inertia term (:func:`coupling_term`), if the case has the
-        robot's centre of mass.
+        ``mode`` (one-way, two-way); the robot's inertia term (:func:`coupling_term`: in
+        the body or neglected) if the case carries the robot's inertia; two-way: the
+        mass matrix at t = 0 and the range of its robot entries.
     placements : list of dict
         Tool error at each brick placement.
     warnings : list of str
@@ -166,34 +170,47 @@ class PlatformRun(PlantRun):
         return pd.DataFrame(cols)
 
 
-def coupling_term(*, t, x, plant: Plant, robot_com: np.ndarray, robot_mass: float,
-                  Q_robot: np.ndarray) -> dict:
-    """The robot inertia the fixed-base load model neglects, beside the wrench it keeps.
+def coupling_term(*, t, x, robot_mass_entries: np.ndarray, robot_mass: float,
+                  Q_robot: np.ndarray, included: bool) -> dict:
+    """The robot's inertia riding the moving base, beside the fixed-base wrench.
 
-    The robot rides on the platform: its mass m_r at its centre of mass c (platform
-    frame) would add -m_r a_c with a_c = zdd e_z + (rolldd, pitchdd, 0) x c (the
-    platform's acceleration there; the robot's own rotational inertia is left out),
-    i.e. the generalised force -m_r (a_cz, c_y a_cz - c_z a_cy, c_z a_cx - c_x a_cz).
+    The generalised force -M_r(t) qdd (M_r the robot's composite inertia at its pose, on
+    heave, roll and pitch about the pivot-plane centre; qdd the run's platform
+    accelerations) is what two-way coupling adds to the one-way model's load: the
+    difference between the two models' right-hand sides at this motion. In a two-way run
+    it is in the body (``inertia_term = "included"``); in a one-way run it is what that
+    model leaves out (``"neglected"``).
+
+    Parameters
+    ----------
+    t : ndarray (N,)
+        s.
+    x : ndarray (N, nx)
+        Plant states (the first six: z, roll, pitch and their rates).
+    robot_mass_entries : ndarray (N, 6)
+        :data:`hydraulics.platform.ROBOT_MASS_NAMES` on the grid t (kg, kg m, kg m^2).
+    robot_mass : float
+        kg.
+    Q_robot : ndarray (N, 3)
+        The robot's fixed-base generalised force, N, N m, N m.
+    included : bool
+        The run is two-way.
 
     Returns
     -------
     dict
-        ``robot_mass_kg``; ``peak_force_N`` / ``peak_moment_Nm`` of that term (vertical
-        force; largest of the two moments); ``peak_dynamic_wrench_force_N`` /
-        ``peak_dynamic_wrench_moment_Nm`` of the robot's generalised force minus its
-        start value; their ratios.
+        ``inertia_term``; ``robot_mass_kg``; ``peak_force_N`` / ``peak_moment_Nm`` of the
+        term (heave force; the larger of the two moments); ``peak_dynamic_wrench_force_N``
+        / ``peak_dynamic_wrench_moment_Nm`` of the robot's generalised force minus its
+        start value; their ratios ``force_ratio``, ``moment_ratio``.
     """
-    acc = np.gradient(x[:, 3:6], t, axis=0)
-    c = robot_com
-    a = np.column_stack([acc[:, 2] * c[:, 2], -acc[:, 1] * c[:, 2],
-                         acc[:, 0] + acc[:, 1] * c[:, 1] - acc[:, 2] * c[:, 0]])
-    f = -robot_mass * a
-    Qn = np.column_stack([f[:, 2], c[:, 1] * f[:, 2] - c[:, 2] * f[:, 1],
-                          c[:, 2] * f[:, 0] - c[:, 0] * f[:, 2]])
+    qdd = np.gradient(x[:, 3:6], t, axis=0)
+    Qn = -np.einsum("nij,nj->ni", robot_mass_matrix(robot_mass_entries), qdd)
     dQ = Q_robot - Q_robot[0]
     peak_f, peak_m = float(np.abs(Qn[:, 0]).max()), float(np.abs(Qn[:, 1:]).max())
     ref_f, ref_m = float(np.abs(dQ[:, 0]).max()), float(np.abs(dQ[:, 1:]).max())
-    return {"robot_mass_kg": float(robot_mass), "peak_force_N": peak_f,
+    return {"inertia_term": "included" if included else "neglected",
+            "robot_mass_kg": float(robot_mass), "peak_force_N": peak_f,
             "peak_moment_Nm": peak_m, "peak_dynamic_wrench_force_N": ref_f,
             "peak_dynamic_wrench_moment_Nm": ref_m,
             "force_ratio": peak_f / ref_f if ref_f > 0 else float("nan"),
@@ -283,7 +300,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                       dt: float = 1e-3, compile: bool | str = "auto", feet=None,
                       rod_side: str = "locked", precharge=None, leg_changes=None,
                       progress: Callable[[int, int], None] | None = None,
-                      coupling: str = "one-way") -> PlatformRun:
+                      coupling: str | None = None) -> PlatformRun:
     """Simulate the rigid platform on its legs (four, or the file's n) over a load case.
 
     Parameters
@@ -323,10 +340,12 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         ``actuator.y_s`` and rod-side pressure ``p_B0`` a leveling left it at.
     progress : callable, optional
         ``progress(done, total)``.
-    coupling : {"one-way", "two-way"}
+    coupling : {"one-way", "two-way"}, optional
         The robot acts through its fixed-base reaction alone, or also rides the
         platform: its composite inertia at each pose in the body's mass
         (:class:`hydraulics.platform.RigidPlatform`; the case must carry ``M_robot``).
+        Default: two-way for a case built from the robot, one-way for one without its
+        inertia (:func:`run_coupling`).
 
     Returns
     -------
@@ -390,6 +409,23 @@ class PlatformSetup:
     feet: object = None
 
 
+def run_coupling(coupling: str | None, case: PlatformCase) -> str:
+    """The coupling a run uses: the one asked for, or with None :data:`DEFAULT_COUPLING`
+    (two-way) when the case carries the robot's inertia and one-way when it has none (a
+    generalised force not built from a robot trajectory).
+
+    Raises
+    ------
+    ParameterError
+        A coupling not in :data:`hydraulics.platform.COUPLINGS`.
+    """
+    if coupling is None:
+        return DEFAULT_COUPLING if case.M_robot is not None else "one-way"
+    if coupling not in COUPLINGS:
+        raise ParameterError(f"coupling {coupling!r} is not one of {', '.join(COUPLINGS)}")
+    return coupling
+
+
 def robot_mass_loads(case: PlatformCase, t: np.ndarray) -> np.ndarray:
     """The robot's generalised-mass channels (:data:`hydraulics.platform.ROBOT_MASS_NAMES`)
     of a case on the grid t, (N, 6), linear between the case's samples.
@@ -410,12 +446,13 @@ def robot_mass_loads(case: PlatformCase, t: np.ndarray) -> np.ndarray:
 def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
                    options: ModelOptions, t: np.ndarray, u0, twist=None, static_loads=None,
                    feet=None, rod_side: str = "locked", precharge=None,
-                   leg_changes=None, coupling: str = "one-way") -> PlatformSetup:
+                   leg_changes=None, coupling: str | None = None) -> PlatformSetup:
     """The plant, its loads on the grid t, the rest state and the tipping monitor of a run.
 
     Parameters as :func:`simulate_platform`; ``u0`` the commands (V, 4) the rest state's
     spools sit at.
     """
+    coupling = run_coupling(coupling, case)
     static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
                                static_loads=static_loads)
     mass = platform.mass_properties()
@@ -488,14 +525,15 @@ def platform_result(setup: PlatformSetup, *, case: PlatformCase, t, x, u, damper
                 placements.append({"brick": p["brick"], "t_s": float(t[k]),
                                    "tool_err_m": float(err[k]),
                                    "tool_d_m": tool_d[k].tolist()})
-    coupling = {}
-    if case.robot_com is not None:
-        com = np.column_stack([np.interp(t, case.t, case.robot_com[:, j]) for j in range(3)])
+    two_way = "M_zz" in plant.load_names
+    coupling = {"mode": "two-way" if two_way else "one-way"}
+    if case.M_robot is not None:
+        E = loads[:, -6:] if two_way else robot_mass_loads(case, t)
         Qr = np.column_stack([np.interp(t, case.t, case.Q_robot[:, j]) for j in range(3)])
-        coupling = coupling_term(t=t, x=x, plant=plant, robot_com=com,
-                                 robot_mass=case.robot_mass, Q_robot=Qr)
-    coupling = {"mode": "two-way" if "M_zz" in plant.load_names else "one-way", **coupling}
-    if coupling["mode"] == "two-way":
+        coupling.update(coupling_term(t=t, x=x, robot_mass_entries=E,
+                                      robot_mass=case.robot_mass, Q_robot=Qr,
+                                      included=two_way))
+    if two_way:
         E = loads[:, -6:]
         M0 = np.asarray(plant.load.mass_matrix) + robot_mass_matrix(E[0])
         coupling.update(robot_mass_entries=list(ROBOT_MASS_NAMES),
@@ -560,6 +598,7 @@ __all__ = [
     "platform_setup",
     "platform_units",
     "quasi_static_stiffness",
+    "run_coupling",
     "simulate_platform",
     "tool_displacement",
 ]

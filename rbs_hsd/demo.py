@@ -476,17 +476,21 @@ def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
     from controllers.leveling import LEVELING_UNITS, level_machine
     from hydraulics.leveling_plant import Ground
     from hydraulics.params import HSDParams
+    from hydraulics.platform import DEFAULT_COUPLING
     from loads.platform_case import platform_case
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.plotting.platform_figures import leveling_figure
 
     params = HSDParams()
-    Q0 = platform_case(robot=cycle.robot, trajectory=cycle.trajectory, platform=cycle.platform,
-                       wrench=cycle.wrench).Q_static
+    case = platform_case(robot=cycle.robot, trajectory=cycle.trajectory,
+                         platform=cycle.platform, wrench=cycle.wrench)
+    Q0 = case.Q_static
     run = level_machine(platform=cycle.platform, params=params,
-                        ground=Ground(offsets=DEMO_GROUND), Q0=Q0)
+                        ground=Ground(offsets=DEMO_GROUND), Q0=Q0,
+                        robot_mass=case.M_robot[0] if DEFAULT_COUPLING == "two-way" else None)
     side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
-                        settings=run.settings, Q_static=Q0.tolist(), **run.summary)
+                        settings=run.settings, Q_static=Q0.tolist(),
+                        coupling=DEFAULT_COUPLING, **run.summary)
     files.append(write_csv(out / "leveling.csv", run.table, sidecar=side))
     _save_fig(leveling_figure(run.table, sidecar=side,
                               title="Leveling on a warped ground (0, +30, -20, 0 mm): tilt, "

@@ -28,7 +28,7 @@ COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", 
 def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                         params: HSDParams | None = None, u=5.0, damper: str = "passive",
                         feet=None, rod_side: str = "locked", precharge=None,
-                        run: PlatformRun | None = None, coupling: str = "one-way"):
+                        run: PlatformRun | None = None, coupling: str | None = None):
     """The coupled platform against each leg alone on the quasi-static split, one case.
 
     The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
@@ -138,12 +138,13 @@ CIRCUITS = (("locked", None), ("locked", "auto"), ("tank", None), ("tank", "auto
 
 
 def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
-                  u: float = 5.0, feet=None, circuits=CIRCUITS):
+                  u: float = 5.0, feet=None, circuits=CIRCUITS,
+                  coupling: str | None = None):
     """The platform with each leg circuit: sag, tool error, pressure rise, cavitation margin.
 
     Parameters
     ----------
-    platform, case, params, u, feet
+    platform, case, params, u, feet, coupling
         As :func:`simulate_platform`.
     circuits : sequence of (rod_side, precharge)
         Default :data:`CIRCUITS`: locked or to tank, the parameters' precharge or
@@ -154,7 +155,8 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
     pandas.DataFrame
         One row per circuit: rod_side, precharge, p0_MPa (the legs' range), sag_mm_per_kN
         (quasi-static, valve open, the softest leg), f_heave_hz (sqrt(sum k cos^2 / M) /
-        2 pi), accumulator_active (precharge below every leg's static p_A),
+        2 pi, M the moving mass: with two-way coupling the platform's and the robot's at
+        t = 0), accumulator_active (precharge below every leg's static p_A),
         delta_p_worst (-), peak_tool_err_mm, peak_dy_mm (worst leg), min_pB_MPa,
         cavitation_margin_MPa (least absolute chamber pressure above the vapour
         pressure), error (why a run failed, else empty).
@@ -167,13 +169,14 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
         row = {"rod_side": rod, "precharge": "file" if pre is None else str(pre)}
         try:
             run = simulate_platform(platform=platform, case=case, params=params, u=u,
-                                    feet=feet, rod_side=rod, precharge=pre)
+                                    feet=feet, rod_side=rod, precharge=pre, coupling=coupling)
         except CavitationError as exc:
             rows.append({**row, "error": str(exc)})
             continue
         plant = run.plant
         x0 = run.x[0]
         pA0 = [float(x0[sl][0]) for sl in plant.leg_slices]
+        moving = run.coupling.get("supported_mass_kg", run.mass.mass)
         k = [quasi_static_stiffness(leg, pA=pa) for leg, pa in zip(plant.legs, pA0, strict=True)]
         ca = np.cos(platform.inclination_array)
         p0 = [leg.params.accumulator.p0 for leg in plant.legs]
@@ -183,7 +186,7 @@ def circuit_study(*, platform: Platform, case: PlatformCase, params: HSDParams |
         dps = [float((run.state(f"leg{i + 1}.pA").max() - pA0[i]) / pA0[i]) for i in range(len(plant.legs))]
         rows.append({**row, "p0_MPa": f"{min(p0) / 1e6:.3g}-{max(p0) / 1e6:.3g}",
                      "sag_mm_per_kN": 1e6 / min(k),
-                     "f_heave_hz": float(np.sqrt(np.sum(np.array(k) * ca**2) / run.mass.mass)
+                     "f_heave_hz": float(np.sqrt(np.sum(np.array(k) * ca**2) / moving)
                                          / (2 * np.pi)),
                      "accumulator_active": bool(all(a < b for a, b in zip(p0, pA0, strict=True))),
                      "delta_p_worst": max(dps),

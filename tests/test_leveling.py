@@ -67,10 +67,22 @@ def test_level_ground_ends_level_and_untwisted(leveled):
     assert order == ["feet_down", "lift", "level", "equalise", "locked"]
 
 
-def test_three_rigid_body_equations_hold_at_the_locked_states(leveled):
+@pytest.fixture(scope="module")
+def leveled_one_way(tmp_path_factory):
+    """The leveling with the robot's fixed-base reaction alone: its lock settles closer to
+    rest (the two-way body, 450 kg heavier, still accelerates at 1.7e-3 m/s^2 there, so
+    its leg forces differ from the weight by that inertia, 1.9e-4 of it)."""
+    out = tmp_path_factory.mktemp("level1") / "L.csv"
+    assert main(["level", "--coupling", "one-way", "-o", str(out)]) == 0
+    side = json.loads(out.with_name("L.csv.json").read_text())
+    return pd.read_csv(out), side, out
+
+
+def test_three_rigid_body_equations_hold_at_the_locked_states(leveled_one_way):
     """sum cos(a) F_i = weight; sum cos(a) F_i y_i = -Q_roll; sum cos(a) F_i x_i = Q_pitch,
     the axial leg forces (the feet carry the rest), at the verified lock and at the end."""
-    table, side, _ = leveled
+    table, side, _ = leveled_one_way
+    assert side["coupling"] == "one-way"
     Q = np.array(side["Q_static"])
     k_ver = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
     for k in (k_ver, len(table) - 1):

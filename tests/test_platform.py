@@ -147,7 +147,8 @@ def test_modes_equal_the_spring_platform_eigenvalues(case):
 
 
 def test_energy_balance_of_the_coupled_plant_closes(case):
-    run = simulate_platform(platform=PF, case=case, u=2.0, t_end=case.t[0] + 3.0, dt=2e-4)
+    run = simulate_platform(platform=PF, case=case, u=2.0, t_end=case.t[0] + 3.0, dt=2e-4,
+                            coupling="one-way")     # two-way: tests/test_platform_two_way.py
     plant = run.plant
     outs = np.asarray(plant.outputs.map(run.t.size)(run.x.T, run.u.T, run.Q.T)).T
     eb = energy_balance(plant, t=run.t, x=run.x, outputs=outs, F_L=run.Q)

@@ -229,8 +229,8 @@ def test_cli_modes_and_simulate_with_the_robot_riding(tmp_path, capsys):
     import pandas as pd
 
     one, two = tmp_path / "M1.csv", tmp_path / "M2.csv"
-    assert _cli(capsys, "platform", "modes", "-o", one)[0] == 0
-    assert _cli(capsys, "platform", "modes", "--coupling", "two-way", "-o", two)[0] == 0
+    assert _cli(capsys, "platform", "modes", "--coupling", "one-way", "-o", one)[0] == 0
+    assert _cli(capsys, "platform", "modes", "-o", two)[0] == 0      # two-way by default
     f1, f2 = (pd.read_csv(p).set_index("mode")["frequency_hz"] for p in (one, two))
     for m in ("heave", "roll", "pitch"):
         assert f2[m] < 0.97 * f1[m]
@@ -244,6 +244,7 @@ def test_cli_modes_and_simulate_with_the_robot_riding(tmp_path, capsys):
     assert code == 0, se
     meta = json.loads(run.with_name(run.name + ".json").read_text())
     assert meta["coupling"]["mode"] == "two-way"
+    assert meta["coupling"]["inertia_term"] == "included"
     assert meta["mass_properties"]["coupling"] == "two-way"
     # the impact presses the brick it holds: platform + robot + brick
     brick = Payload.brick().mass
@@ -254,7 +255,7 @@ def test_cli_modes_and_simulate_with_the_robot_riding(tmp_path, capsys):
     (["--coupling", "two-way", "--pose-time", "1e6"], "beyond the cycle"),
     (["--coupling", "two-way", "--pose-time", "-1"], "--pose-time"),
     (["--coupling", "two-way", "--pose-time", "nan"], "--pose-time"),
-    (["--pose-time", "5"], "needs --coupling two-way"),
+    (["--coupling", "one-way", "--pose-time", "5"], "needs --coupling two-way"),
     (["--coupling", "twoway"], "--coupling"),
 ])
 def test_cli_bad_coupling_and_pose_time(tmp_path, capsys, argv, match):

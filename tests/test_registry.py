@@ -55,7 +55,7 @@ def test_a_registered_platform_controller_runs_through_platform_run(monkeypatch)
         assert platform_run("mine", "SC", platform="P", params="H", feet="F", seed=3,
                             u_best=2.0) == ("run", None)
         assert seen == dict(scenario="SC", platform="P", params="H", feet="F", seed=3,
-                            u_best=2.0, starts=None, coupling="one-way")
+                            u_best=2.0, starts=None, coupling=None)
         assert "mine" in controller_names(plant="platform")
         assert "mine" not in controller_names(plant="leg")
     finally:

@@ -6,7 +6,13 @@ import argparse
 
 import numpy as np
 
-from rbs_hsd.commands.params import add_params_argument, params_from_args, seed_value
+from rbs_hsd.commands.params import (
+    add_coupling_argument,
+    add_params_argument,
+    coupling_from_args,
+    params_from_args,
+    seed_value,
+)
 
 DESCRIPTION = """\
 Compare valve controllers honestly: the same plant, loads, sensor noise and one cost,
@@ -96,10 +102,7 @@ def _register_compare(sub) -> argparse.ArgumentParser:
                    help="the platform on four legs with feet (scenarios cycle, estop, impact; "
                         "controllers passive, mpc, mpc-preview, central-mpc, "
                         "central-mpc-preview, optimal)")
-    p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
-                   help="with --platform: the robot acts through its fixed-base reaction "
-                        "alone (default) or also rides the platform (two-way, "
-                        "docs/platform.md §3)")
+    add_coupling_argument(p, platform_flag=True)
     p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
     p.set_defaults(func=run_compare)
     return p
@@ -118,10 +121,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                         "mpc, mpc-preview, central-mpc, central-mpc-preview, optimal)")
     p.add_argument("--scenario", default=None, choices=("cycle", "estop", "impact"),
                    help="platform scenario (with --platform)")
-    p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
-                   help="with --platform: the robot acts through its fixed-base reaction "
-                        "alone (default) or also rides the platform (two-way, "
-                        "docs/platform.md §3)")
+    add_coupling_argument(p, platform_flag=True)
     src = p.add_mutually_exclusive_group(required=False)
     src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4; s, N)")
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
@@ -246,10 +246,7 @@ def run_compare(args: argparse.Namespace) -> int:
     from rbs_hsd.io import make_sidecar
     from studies.lqg_compare import FORCES, UNITS, check_controllers, compare, gap_summary
 
-    if args.coupling != "one-way" and not args.platform:
-        from rbs_base.errors import ParameterError
-
-        raise ParameterError("--coupling applies with --platform (the robot riding the platform)")
+    args.coupling = coupling_from_args(args)
     if args.platform:
         return _run_compare_platform(args)
 
@@ -391,10 +388,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rbs_hsd.commands.simulate import _read_profile
     from rbs_hsd.io import make_sidecar
 
-    if args.coupling != "one-way" and not args.platform:
-        from rbs_base.errors import ParameterError
-
-        raise ParameterError("--coupling applies with --platform (the robot riding the platform)")
+    args.coupling = coupling_from_args(args)
     if args.platform:
         return _run_simulate_platform(args)
     _check_leg_simulate(args)

@@ -33,7 +33,7 @@ relevel_events (with --then-cycle), the damping valves' opening jump, every para
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from rbs_hsd.commands.params import add_params_argument
+    from rbs_hsd.commands.params import add_coupling_argument, add_params_argument
 
     p = subparsers.add_parser("level", help="lift the machine off its tracks and level it",
                               description=DESCRIPTION,
@@ -54,10 +54,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--then-cycle", action="store_true",
                    help="run the bricklaying cycle after the lock, re-leveling between bricks")
     p.add_argument("--seed", type=seed_value, default=0, help="sensor noise seed (default 0)")
-    p.add_argument("--coupling", choices=("one-way", "two-way"), default="one-way",
-                   help="the robot acts through its fixed-base reaction alone (default) or "
-                        "also rides the platform (two-way: its inertia at its pose in the "
-                        "body, docs/platform.md §3)")
+    add_coupling_argument(p)
     p.add_argument("-o", "--output", required=True, metavar="L.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p

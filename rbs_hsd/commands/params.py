@@ -81,6 +81,43 @@ def add_params_argument(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     return parser
 
 
+def add_coupling_argument(parser: argparse.ArgumentParser, *,
+                          platform_flag: bool = False) -> argparse.ArgumentParser:
+    """Add ``--coupling one-way|two-way`` (default two-way,
+    :data:`hydraulics.platform.DEFAULT_COUPLING`). With ``platform_flag`` the command also
+    runs one leg, where the flag does not apply: it defaults to None there (resolved by
+    :func:`coupling_from_args`)."""
+    from hydraulics.platform import COUPLINGS, DEFAULT_COUPLING
+
+    other = next(c for c in COUPLINGS if c != DEFAULT_COUPLING)
+    parser.add_argument(
+        "--coupling", choices=COUPLINGS, default=None if platform_flag else DEFAULT_COUPLING,
+        help=("with --platform: " if platform_flag else "")
+        + f"the robot rides the platform, its composite inertia at each pose in the moving "
+          f"body ({DEFAULT_COUPLING}, default), or acts through its fixed-base reaction "
+          f"alone ({other}); docs/platform.md §3")
+    return parser
+
+
+def coupling_from_args(args: argparse.Namespace) -> str | None:
+    """The coupling of a command with ``--platform`` (the default when not given).
+
+    Raises
+    ------
+    ParameterError
+        ``--coupling`` given without ``--platform``.
+    """
+    from hydraulics.platform import DEFAULT_COUPLING
+    from rbs_base.errors import ParameterError
+
+    if not getattr(args, "platform", False):
+        if args.coupling is not None:
+            raise ParameterError("--coupling applies with --platform (the robot riding the "
+                                 "platform)")
+        return None
+    return DEFAULT_COUPLING if args.coupling is None else args.coupling
+
+
 def params_from_args(args: argparse.Namespace) -> HSDParams:
     """HSDParams from ``args.params`` (a TOML path) or the defaults when not given."""
     path = getattr(args, "params", None)

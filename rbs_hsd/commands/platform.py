@@ -7,8 +7,7 @@ import sys
 
 import numpy as np
 
-from hydraulics.platform import COUPLINGS
-from rbs_hsd.commands.params import add_params_argument, params_from_args
+from rbs_hsd.commands.params import add_coupling_argument, add_params_argument, params_from_args
 
 DESCRIPTION = """\
 The robot platform as a rigid body (heave z, roll, pitch of the leg-pivot-plane
@@ -47,8 +46,10 @@ foot1..foot4 [N, axial leg force, compression positive]; tool_dx, tool_dy, tool_
 [m, platform frame: the tool point's displacement by the platform's motion]; tool_err
 [m, its norm]. The sidecar holds every parameter, the mass properties, the static leg
 forces, solver_wall_s, the tool error at each brick placement, the lift-offs, the
-feet and circuit, and the inertial coupling the fixed-base load model neglects (beside
-the wrench it keeps).
+feet and circuit, the coupling (two-way by default: the robot's composite inertia at
+each pose in the moving body; the mass matrix at t = 0 and the range of the robot's
+entries), and the robot's inertia term beside its fixed-base wrench (in the body
+two-way, left out one-way).
 """
 
 #: Named load cases (:data:`loads.platform_case.SCENARIOS`).
@@ -68,7 +69,8 @@ isolated runs].
 MODES_DESCRIPTION = """\
 The lightly damped modes (damping ratio < 0.5) of the platform on its legs (rigid
 feet), linearised at rest (static loads of the robot at rest in the default cycle's
-first pose).
+first pose; with two-way coupling, the default, the robot's inertia at that pose in
+the body).
 
 Output CSV: mode (heave, roll, pitch: the dominant coordinate, by the largest of |heave|,
 |roll| d_t/2, |pitch| d_l/2; other modes hydraulic_<k>), omega_rad_s, frequency_hz,
@@ -93,10 +95,7 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--precharge", default=None, metavar="PA|auto",
                    help="accumulator precharge, Pa gauge, or 'auto' (0.9 of each leg's static "
                         "p_A); default the parameter file's")
-    p.add_argument("--coupling", choices=COUPLINGS, default="one-way",
-                   help="the robot acts on the platform through its fixed-base reaction "
-                        "alone (one-way, default) or also rides it, its composite inertia at "
-                        "each pose in the moving body (two-way; docs/platform.md §3)")
+    add_coupling_argument(p)
     if feet:
         p.add_argument("--rigid-feet", action="store_true",
                        help="feet fixed to the ground (no contact, no lift-off)")
@@ -203,7 +202,7 @@ def _register_modes(sub) -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     _add_common(p, feet=False)
     p.add_argument("--pose-time", type=float, default=None, metavar="S",
-                   help="with --coupling two-way: the robot at rest in the default cycle's "
+                   help="two-way coupling only: the robot at rest in the default cycle's "
                         "pose at this time, s from its start (default 0: its first pose)")
     p.set_defaults(func=run_modes)
     return p
@@ -370,10 +369,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     print(f"platform: peak |z| {m['peak_abs_z_m'] * 1e3:.4f} mm, |roll| "
           f"{m['peak_abs_roll_rad'] * 1e3:.4f} mrad, |pitch| {m['peak_abs_pitch_rad'] * 1e3:.4f} "
           f"mrad; tool error peak {m['tool_err_peak_m'] * 1e3:.4f} mm, {placed}; worst delta_p "
-          f"{m['delta_p_worst'] * 100:.3f} % (leg {m['delta_p_worst_leg']}); neglected "
-          f"robot inertia {run.coupling.get('force_ratio', float('nan')) * 100:.1f} % of the "
-          f"dynamic force, {run.coupling.get('moment_ratio', float('nan')) * 100:.1f} % of "
-          f"the moment (solver {run.solver_wall_s:.2f} s) -> {args.output}")
+          f"{m['delta_p_worst'] * 100:.3f} % (leg {m['delta_p_worst_leg']}); {_inertia(run)}"
+          f" (solver {run.solver_wall_s:.2f} s) -> {args.output}")
     for lo in run.lift_offs:
         print(f"lift-off: leg {lo['leg']} off the ground {lo['t_start_s']:.4g}..{lo['t_end_s']:.4g} s "
               f"(least leg force {lo['min_leg_force_N']:.4g} N)")
@@ -386,6 +383,16 @@ def run_simulate(args: argparse.Namespace) -> int:
 #: Units of the modes table.
 MODE_UNITS = {"mode": "-", "omega_rad_s": "rad/s", "frequency_hz": "Hz", "zeta": "-",
               "heave": "m", "roll": "rad", "pitch": "rad"}
+
+
+def _inertia(run) -> str:
+    """The robot's inertia term of a run, in words (two-way: in the body; one-way: left out)."""
+    c = run.coupling
+    if "force_ratio" not in c:
+        return f"{c['mode']} coupling"
+    what = "in the body, two-way" if c["inertia_term"] == "included" else "left out, one-way"
+    return (f"robot inertia term ({what}) {c['force_ratio'] * 100:.1f} % of the robot's "
+            f"dynamic force, {c['moment_ratio'] * 100:.1f} % of its moment")
 
 
 def run_modes(args: argparse.Namespace) -> int:
