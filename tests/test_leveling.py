@@ -10,8 +10,10 @@ import pytest
 from hydraulics.ground import TrackParams
 from hydraulics.leveling_plant import Ground, build_leveling_plant, ground_loads, rest_state
 from hydraulics.params import HSDParams
+from loads.platform_case import robot_scenario_case
 from machine.platform import default_platform
 from rbs_hsd.cli import main
+from robot.model import load_robot
 
 P = HSDParams()
 #: One worker runs the leveling and the demo (whose first stage levels the machine): they
@@ -168,6 +170,34 @@ def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys)
     assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(bad),
                  "-o", str(tmp_path / "Q.csv")]) == 2
     assert "not an 'rbs-hsd level' file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("scenario", ["estop", "impact"])
+def test_every_scenario_starts_from_the_leveled_machine(leveled, tmp_path, capsys, scenario):
+    """A case that starts in another robot pose than the leveling's: the legs carry that
+    pose's static load (the three rigid-body equations at t = 0, by hand) with the leveled
+    twist f1 - f2 - f3 + f4, the leveled strokes and rod-side pressures; the note says so."""
+    table, side, out = leveled
+    res = tmp_path / "P.csv"
+    assert main(["platform", "simulate", "--scenario", scenario, "--from-leveling", str(out),
+                 "--rigid-feet", "--t-end", "0.05", "-o", str(res)]) == 0
+    assert "re-split for it keeping the leveled twist" in capsys.readouterr().err
+    meta = json.loads(res.with_name("P.csv.json").read_text())
+    run = pd.read_csv(res)
+    F = np.array([run[f"foot{i}"].iloc[0] for i in range(1, 5)])
+    v = math.cos(ALPHA) * F
+    Q = robot_scenario_case(scenario, robot=load_robot("irb4600"),
+                            platform=default_platform()).case.Q_static
+    assert not np.allclose(Q, side["Q_static"])          # another pose than the leveling's
+    assert v.sum() == pytest.approx(-Q[0], rel=1e-6)
+    assert (v * LEGS_XY[:, 1]).sum() == pytest.approx(-Q[1], abs=1e-6 * -Q[0])
+    assert (v * LEGS_XY[:, 0]).sum() == pytest.approx(Q[2], abs=1e-6 * -Q[0])
+    k = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
+    leveled_twist = sum(s * table[f"foot{i + 1}"].iloc[k] for i, s in enumerate((1, -1, -1, 1)))
+    assert F @ np.array([1, -1, -1, 1]) == pytest.approx(leveled_twist, abs=1e-6 * -Q[0])
+    for i in range(1, 5):
+        assert run[f"pB{i}"].iloc[0] == pytest.approx(table[f"pB{i}"].iloc[k])
+    assert "note" in meta["input"]["from_leveling"]
 
 
 def test_relevels_between_bricks_when_the_tilt_leaves_the_tolerance():

@@ -318,7 +318,42 @@ def leveled_state(path, *, rod_side: str) -> tuple[list, list, dict]:
         raise InputFileError(f"{path}: not a readable leveling table ({exc})") from None
     except ParameterError as exc:
         raise InputFileError(f"{path}: {exc}") from None
-    return list(state.static_loads), state.leg_changes, {"file": str(path), **state.to_dict()}
+    Q0 = side.get("Q_static")
+    if not (isinstance(Q0, list) and len(Q0) == 3):
+        raise InputFileError(f"{path}: its sidecar has no Q_static (the static generalised "
+                             "force the machine was leveled under, N, N m, N m)")
+    return list(state.static_loads), state.leg_changes, {"file": str(path), **state.to_dict(),
+                                                         "Q_static": Q0}
+
+
+def leveled_start(*, path, platform, case, static_loads, leveled: dict) -> tuple:
+    """(static_loads, twist, note) a run from a leveled machine starts with.
+
+    The leveled legs carry the robot at rest in the pose it was leveled in. A case that
+    starts there (the cycle) takes the leveled loads as they are; a case that starts in
+    another pose (the e-stop's, the impact's) keeps the leveled twist, the one force
+    pattern the leveling chose, and re-splits the legs for its own static load.
+
+    Raises
+    ------
+    InputFileError
+        The leveled loads do not carry this platform under the leveling's static load.
+    """
+    from hydraulics.platform import static_leg_forces
+    from rbs_base.errors import InputFileError, ParameterError
+
+    Q_level = np.asarray(leveled["Q_static"], dtype=float)
+    try:
+        st = static_leg_forces(platform=platform, Q0=Q_level, static_loads=static_loads)
+    except ParameterError as exc:
+        raise InputFileError(f"{path}: its leg loads do not fit this platform ({exc})") from None
+    if np.allclose(case.Q_static, Q_level, rtol=1e-9, atol=1e-6):
+        return static_loads, None, None
+    moved = static_leg_forces(platform=platform, Q0=case.Q_static, twist=st.twist).forces
+    note = (f"the case starts with the robot in another pose than the leveling's: the legs' "
+            f"static loads are re-split for it keeping the leveled twist {st.twist:.4g} N "
+            f"(each leg within {np.max(np.abs(moved - st.forces)):.4g} N of the leveled load)")
+    return None, st.twist, note
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -346,10 +381,18 @@ def run_simulate(args: argparse.Namespace) -> int:
 
         raise ParameterError(f"--t-end {args.t_end:g} s is beyond the trajectory's "
                              f"{traj.t[-1] - traj.t[0]:g} s")
+    twist = args.twist
+    if leveled is not None:
+        static_loads, twist, note = leveled_start(path=args.from_leveling, platform=platform,
+                                                  case=case, static_loads=static_loads,
+                                                  leveled=leveled)
+        if note:
+            leveled["note"] = note
+            print(f"note: {note}", file=sys.stderr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccumulatorInactiveWarning)
         run = simulate_platform(platform=platform, case=case, params=params,
-                                damper=args.damper, u=u, twist=args.twist,
+                                damper=args.damper, u=u, twist=twist,
                                 static_loads=static_loads, feet=feet,
                                 rod_side=args.rod_side, precharge=precharge,
                                 leg_changes=leg_changes, coupling=args.coupling,
@@ -359,7 +402,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     side = platform_run_sidecar(
         run, params=params, platform=platform, robot=robot, scenario=info,
         input={"source": source, "damper": args.damper,
-               "u_V": u if args.damper == "passive" else None, "twist_N": args.twist,
+               "u_V": u if args.damper == "passive" else None, "twist_N": twist,
                "static_loads_N": static_loads, "rod_side": args.rod_side,
                "precharge": args.precharge, "from_leveling": leveled})
     write_platform_run(run, args.output, sidecar=side)
