@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("rbs_hsd.build").setLevel(logging.WARNING)
     try:
         _check_paths(args)
+        _check_output_suffix(parser, args)
         _check_environment()
         return int(args.func(args) or 0)
     except RbsHsdError as exc:
@@ -140,6 +141,33 @@ def _check_paths(args) -> None:
     inputs = {flag: getattr(args, name) for name, flag in _INPUT_FLAGS.items()
               if isinstance(getattr(args, name, None), str)}
     check_paths(output=getattr(args, "output", None), inputs=inputs)
+
+
+def _check_output_suffix(parser, args) -> None:
+    """Refuse an output file whose suffix is not the command's format (``-o x.parquet`` of
+    a command that writes CSV): the formats are the output flag's metavar's suffixes."""
+    from pathlib import Path
+
+    from rbs_base.errors import InputFileError
+
+    p = parser
+    while True:
+        sub = next((a for a in p._actions if isinstance(a, argparse._SubParsersAction)), None)
+        name = None if sub is None else getattr(args, sub.dest, None)
+        if name not in getattr(sub, "choices", {}):
+            break
+        p = sub.choices[name]
+    action = next((a for a in p._actions if a.dest == "output"), None)
+    out = getattr(args, "output", None)
+    if action is None or out is None or not action.metavar:
+        return
+    allowed = tuple(dict.fromkeys(s.lower() for s in re.findall(r"\.\w+", action.metavar)))
+    suffix = Path(out).suffix.lower()
+    if allowed and suffix not in allowed:
+        raise InputFileError(f"{action.option_strings[0]} {out}: this command writes "
+                             f"{' or '.join(s.lstrip('.').upper() for s in allowed)}; the file "
+                             f"name must end in {' or '.join(allowed)} (got "
+                             f"{suffix or 'no suffix'!r})")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -316,6 +316,24 @@ def test_a_static_load_in_tension_is_refused(tmp_path, capsys):
         assert not out.exists()
 
 
+@pytest.mark.parametrize("argv, name, why", [
+    (["control", "compare", "--platform"], "x.parquet", "must end in .csv (got '.parquet')"),
+    (["simulate", "--profile", "{inp}"], "x.xlsx", "must end in .csv (got '.xlsx')"),
+    (["params", "--dump"], "x.csv", "must end in .toml (got '.csv')"),
+    (["level"], "L", "must end in .csv (got 'no suffix')"),
+    (["sweep", "--run", "stiffness", "--grid", "u=1"], "S.json", ".csv or .parquet"),
+])
+def test_an_output_in_another_format_is_refused(tmp_path, small_profile, capsys, argv, name,
+                                                why):
+    """A command writes one format: a file name that promises another (CSV text in a
+    .parquet file) is refused before any work, naming the flag and the formats."""
+    out = tmp_path / name
+    code = main([a.format(inp=small_profile) for a in argv] + ["-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and why in err[0] and str(out) in err[0], err
+    assert not out.exists()
+
+
 def test_special_files_and_sidecar_paths_are_refused(tmp_path, small_profile, capsys):
     """An output that exists and is not a regular file (a FIFO here; a device as root)
     is not replaced; an output whose sidecar is a folder, an output that is an input's

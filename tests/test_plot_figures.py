@@ -253,7 +253,7 @@ def test_cli_sweep_needs_its_sidecar(tmp_path, capsys):
     ("missing", "file not found"),
     ("nan", "NaN"),
     ("time", "not strictly increasing"),
-    ("format", "unsupported image format '.jpg'"),
+    ("format", "must end in .png or .pdf or .svg (got '.jpg')"),
     ("forced", r"kind 'lqg_run' needs column(s) u, yhat, pAhat"),
     ("passive_no_u", "passive row(s) without a valve command u_V"),
     ("controller", "unknown controller(s) ['skyhook']"),

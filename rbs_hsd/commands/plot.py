@@ -25,7 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("file", metavar="FILE.csv", help="data file written by rbs-hsd")
-    p.add_argument("-o", "--output", metavar="FILE.png", default=None,
+    p.add_argument("-o", "--output", metavar="FILE.png|FILE.pdf|FILE.svg", default=None,
                    help="image to write (.png, .pdf or .svg; default: FILE.png beside the "
                         "input; PNG at 120 dpi)")
     p.add_argument("--kind", choices=list(KINDS), default=None,
