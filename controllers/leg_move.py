@@ -34,7 +34,7 @@ from hydraulics.circuit_plant import build_circuit_plant, circuit_rest_state
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.run import PlantRun
-from hydraulics.simulate import CavitationError
+from hydraulics.simulate import CavitationError, step_times
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import LimitError, ParameterError
 
@@ -299,7 +299,7 @@ def move_leg(*, params: HSDParams | None = None, options: ModelOptions | None = 
     plant = build_circuit_plant(p, options, mass=mass)
     x = circuit_rest_state(plant, W=load)
     n = int(round(t_end / dt))
-    t = np.arange(n + 1) * dt
+    t = step_times(t0=0.0, dt=dt, n=n)
     ctrl = StrokeLoop(y_s=p.actuator.y_s, dt=dt, u_max=p.directional.u_max,
                       ramp=p.directional.ramp, command=command, target_stroke=target_stroke,
                       damper=damper, u_open=u_open, open_delay=open_delay, loop=controller)

@@ -50,6 +50,7 @@ from hydraulics.leveling_plant import (
 )
 from hydraulics.platform import TWIST_PATTERN, robot_mass_entries, static_leg_forces
 from hydraulics.run import PlantRun
+from hydraulics.simulate import step_times
 from rbs_base.errors import LimitError, ParameterError, SolverError
 
 #: The leveling's plant step: four pieces of T_p / 4 = 2.5 ms with full Newton (the
@@ -658,7 +659,7 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
                                  t=np.asarray(cycle.t, dtype=float),
                                  values=robot_mass_entries(cycle.M_robot)),)
     tr = drive(ctrl, plant=plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
-               scenario=Scenario(t=np.arange(N + 1) * dt, loads=np.tile(F_static, (N + 1, 1)),
+               scenario=Scenario(t=step_times(t0=0.0, dt=dt, n=N), loads=np.tile(F_static, (N + 1, 1)),
                                  x0=x, triggers=triggers))
     return _leveling_result(plant=plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
                             ground=ground, tracks=tracks)

@@ -248,7 +248,19 @@ def time_grid(t_profile: np.ndarray, *, dt: float, t_end: float | None) -> np.nd
     n = int(np.floor((t_end - t0) / dt + 1e-9))
     if n < 1:
         raise ParameterError(f"t_end - t0 = {t_end - t0!r} s is shorter than one step dt = {dt!r} s")
-    return t0 + dt * np.arange(n + 1)
+    return step_times(t0=t0, dt=dt, n=n)
+
+
+def step_times(*, t0: float, dt: float, n: int) -> np.ndarray:
+    """t0 + k dt for k = 0..n, s, rounded to the decimals of t0 and dt where those are
+    decimal numbers (12 places at most): 0.009 rather than the 0.009000000000000001 of
+    9 * 0.001, so that the written times join with a user's clean input times."""
+    t = t0 + dt * np.arange(n + 1)
+    places = [next((d for d in range(13) if abs(round(v, d) - v) <= 1e-15 * max(abs(v), 1e-300)),
+                   None) for v in (float(t0), float(dt))]
+    if None in places:
+        return t
+    return np.round(t, max(places))
 
 
 def settling_time(t: np.ndarray, pA: np.ndarray, F_L: np.ndarray, *, band: float = 0.02) -> float:
@@ -771,5 +783,6 @@ __all__ = [
     "simulate",
     "simulate_scipy",
     "step_function",
+    "step_times",
     "time_grid",
 ]

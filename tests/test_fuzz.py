@@ -334,6 +334,18 @@ def test_an_output_in_another_format_is_refused(tmp_path, small_profile, capsys,
     assert not out.exists()
 
 
+def test_written_times_are_the_clean_grid(tmp_path, small_profile):
+    """k * 0.001 is 0.009000000000000001 for k = 9: the written t column is the decimal grid
+    (each value the shortest decimal of k / 1000), so that it joins with clean input times."""
+    import pandas as pd
+
+    out = tmp_path / "out.csv"
+    assert main(["simulate", "--profile", str(small_profile), "--dt", "1e-3", "-o", str(out)]) == 0
+    t = pd.read_csv(out, dtype={"t": str})["t"]
+    assert len(t) > 100
+    assert all(s == repr(k / 1000) for k, s in enumerate(t)), [s for s in t if len(s) > 8][:3]
+
+
 def test_special_files_and_sidecar_paths_are_refused(tmp_path, small_profile, capsys):
     """An output that exists and is not a regular file (a FIFO here; a device as root)
     is not replaced; an output whose sidecar is a folder, an output that is an input's
