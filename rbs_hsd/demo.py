@@ -358,7 +358,8 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
             side["units"] = {**SIM_UNITS, **LQG_EXTRA_UNITS}
             frame = lqg.lqg_run.to_dataframe()
         files.append(write_csv(out / f"sim_{name}.csv", frame, sidecar=side))
-    side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, leg=leg,
+    side = make_sidecar(kind="demo_summary", units=_SUMMARY_UNITS, parameters=params.to_dict(),
+                        leg=leg,
                         columns=_SUMMARY_MEANING, step_force_N=F_step,
                         step_start_s=STEP_START, step_horizon_s=STEP_HORIZON)
     files.append(write_csv(out / "summary.csv", summary, sidecar=side,
@@ -489,6 +490,7 @@ def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
                         ground=Ground(offsets=DEMO_GROUND), Q0=Q0,
                         robot_mass=case.M_robot[0] if DEFAULT_COUPLING == "two-way" else None)
     side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
+                        platform=cycle.platform.to_dict(), robot=cycle.robot.describe(),
                         settings=run.settings, Q_static=Q0.tolist(),
                         coupling=DEFAULT_COUPLING, **run.summary)
     files.append(write_csv(out / "leveling.csv", run.table, sidecar=side))

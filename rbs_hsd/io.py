@@ -130,7 +130,9 @@ def git_commit() -> str | None:
 def to_jsonable(obj: Any) -> Any:
     """Convert dataclasses, NumPy values, paths and mappings to plain JSON types.
 
-    Non-finite floats become strings ("nan", "inf") because JSON has no such numbers.
+    JSON has no non-finite numbers: NaN (a value that does not apply or is undefined, e.g.
+    the placement error of a case without placements) becomes null, an infinity the
+    string "inf" or "-inf".
     """
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
@@ -144,7 +146,7 @@ def to_jsonable(obj: Any) -> Any:
         return int(obj)
     if isinstance(obj, (float, np.floating)):
         f = float(obj)
-        return f if math.isfinite(f) else str(f)
+        return f if math.isfinite(f) else None if math.isnan(f) else str(f)
     if isinstance(obj, (np.bool_,)):
         return bool(obj)
     if isinstance(obj, Path):

@@ -174,9 +174,17 @@ def test_control_cli_compare_and_simulate(tmp_path, capsys):
                      *extra, "-o", str(r)]) == 0, ctrl
         d = pd.read_csv(r)
         assert {"t", "y", "pA", "u", "yhat", "pAhat"} <= set(d.columns)
-        assert "J_eval" in json.loads((tmp_path / f"R_{ctrl}.csv.json").read_text())["metrics"]
-        # estimates are empty for the controllers that make none; the file still plots
+        side = json.loads((tmp_path / f"R_{ctrl}.csv.json").read_text())
+        assert "J_eval" in side["metrics"] and side["kind"] == "controller_run"
+        # estimates are empty for the controllers that make none; the file still plots,
+        # and its legends name the estimates only where they are drawn
         assert main(["plot", str(r), "-o", str(r.with_suffix(".png"))]) == 0, ctrl
+        from rbs_hsd.plotting.figures import figure_for
+
+        fig = figure_for(side["kind"], d, sidecar=side)
+        labels = [x.get_text() for ax in fig.axes if ax.get_legend()
+                  for x in ax.get_legend().get_texts()]
+        assert any("estimate" in s for s in labels) == (ctrl == "lqg"), (ctrl, labels)
     capsys.readouterr()
 
 

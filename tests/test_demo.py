@@ -118,6 +118,16 @@ def test_every_csv_the_demo_writes_can_be_plotted(demo, tmp_path):
         kinds[csv.stem] = res.detection.kind
     assert kinds["sim_lqg"] == "lqg_run" and kinds["sim_none"] == "simulation"
     assert kinds["summary"] == "demo_summary" and kinds["compare"] == "compare"
+    # every sidecar says what made its file: the parameters, and the robot and the platform
+    # where the machine is in it; no NaN written as text
+    for name in ("summary", "leveling", "platform_cycle", "platform_estop", "sim_lqg"):
+        text = (demo.out_dir / f"{name}.csv.json").read_text()
+        side = json.loads(text)
+        assert side["parameters"], name
+        assert '"nan"' not in text and "NaN" not in text, name
+    for name in ("leveling", "platform_cycle", "platform_estop"):
+        side = json.loads((demo.out_dir / f"{name}.csv.json").read_text())
+        assert side["robot"] and side["platform"], name
     compare = pd.read_csv(demo.out_dir / "compare.csv")
     cycle = compare[compare["scenario"] == f"cycle_leg{demo.leg}"]
     # the passive rows are the demo's grid, scored by the same J as the summary

@@ -412,7 +412,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                 sim = _registry_leg_run(args, params, prof, u_best=u_best)
             df = _leg_frame(sim, args.controller)
     ev = evaluate(sim, horizon=span, step_times=sim.extra.get("step_time_s"))
-    side = make_sidecar(kind="lqg_run", units={**UNITS, **EXTRA_UNITS},
+    side = make_sidecar(kind="controller_run", units={**UNITS, **EXTRA_UNITS},
                         parameters=params.to_dict(), controller=args.controller,
                         metrics=ev.to_dict(), solver=sim.solver, solver_wall_s=sim.solver_wall_s,
                         input={"file": args.loads or args.profile, "leg": args.leg,

@@ -45,6 +45,7 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "frequency": frequency_figure,
     "simulation": simulation_figure,
     "lqg_run": lqg_run_figure,
+    "controller_run": lqg_run_figure,
     "leg_move": leg_move_figure,
     "compare": compare_figure,
     "demo_summary": demo_summary_figure,

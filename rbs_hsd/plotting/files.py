@@ -110,7 +110,8 @@ _TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
                        "leveling": ("phase",)}
 #: Time-series columns that may be empty (NaN), as a pattern: a platform run without
 #: dampers has no accumulator pressure on any of its legs.
-_MAY_BE_EMPTY = {"platform": re.compile(r"^pacc\d+$"), "lqg_run": re.compile(r"^(yhat|pAhat)$")}
+_MAY_BE_EMPTY = {"platform": re.compile(r"^pacc\d+$"), "lqg_run": re.compile(r"^(yhat|pAhat)$"),
+                 "controller_run": re.compile(r"^(yhat|pAhat)$")}
 
 
 def _may_be_empty(kind: str, columns) -> tuple[str, ...]:
@@ -222,7 +223,7 @@ def run_title(path: Path, kind: str, sidecar: Mapping | None) -> str:
         bits.append(f"case {side['case']}")
     if side.get("leg") or inp.get("leg"):
         bits.append(f"leg {side.get('leg') or inp.get('leg')}")
-    if kind == "lqg_run":
+    if kind in ("lqg_run", "controller_run"):
         ctrl = sidecar.get("controller") if isinstance(sidecar, Mapping) else None
         label = "LQG"
         if ctrl:
@@ -235,7 +236,7 @@ def run_title(path: Path, kind: str, sidecar: Mapping | None) -> str:
                     f"{options['damper']} damper, {options.get('valve', '')} valve".strip(", "))
     if inp.get("u_V") is not None and kind == "simulation":
         bits.append(f"u = {float(inp['u_V']):g} V")
-    if kind == "lqg_run" and isinstance(side.get("design"), Mapping):
+    if kind in ("lqg_run", "controller_run") and isinstance(side.get("design"), Mapping):
         u0 = side["design"].get("u0_V")
         if u0 is not None:
             bits.append(f"LQG about u0 = {float(u0):g} V")

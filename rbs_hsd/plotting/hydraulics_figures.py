@@ -151,7 +151,8 @@ def simulation_figure(data: Any, *, sidecar: Mapping | None = None, title: str |
 
 def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
                    figsize: tuple[float, float] | None = None) -> Figure:
-    """A closed-loop LQG run: the simulation panels, estimates and the valve command.
+    """A closed-loop run (LQG or any controller): the simulation panels, the estimates
+    (when the controller has them) and the valve command.
 
     Parameters
     ----------
@@ -169,7 +170,9 @@ def lqg_run_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     """
     frame = _as_frame(data, "lqg_run")
     fig, axes = _figure(7, figsize=figsize, default=(9.0, 13.0))
-    _draw_time_domain(axes[:6, 0], frame, estimates=True)
+    # a controller without an estimator (fixed, the plan-only ones) leaves them empty
+    has_estimates = bool(np.isfinite(_col(frame, "yhat")).any())
+    _draw_time_domain(axes[:6, 0], frame, estimates=has_estimates)
     ax_u = axes[6, 0]
     t = _col(frame, "t")
     _trace(ax_u, t, _col(frame, "u"), lw=1.0, drawstyle="steps-post", label="command u")

@@ -65,6 +65,10 @@ KINDS: dict[str, KindSpec] = {
                  "t, ys, vs, pA, pB, pS, udir, q_PA, q_BT (rbs-hsd leg move)"),
         KindSpec("lqg_run", (*_SIM_COLUMNS, "u", "yhat", "pAhat"),
                  ", ".join(_SIM_COLUMNS) + ", u, yhat, pAhat"),
+        KindSpec("controller_run", (*_SIM_COLUMNS, "u", "yhat", "pAhat"),
+                 ", ".join(_SIM_COLUMNS) + ", u, yhat, pAhat (rbs-hsd control simulate; "
+                 "the estimates empty for a controller without an estimator)",
+                 by_columns=False),
         KindSpec("compare",
                  ("scenario", "controller", "u_V", "J_eval", "J_design", "delta_p", "peak_pA",
                   "peak_dy_m", "settling_s", "rms_y", "min_pB", "energy_J",
