@@ -268,6 +268,10 @@ def _leveling_feet():
     return FootParams(stiffness=2e7, width=1e-4)
 
 
+#: The largest tilt tolerance a leveling accepts, arcmin: 1 deg (the machine off its
+#: tracks must never tilt beyond 0.8 deg; a tolerance above that levels nothing).
+MAX_TOL_ARCMIN = 60.0
+
 #: The feet's contact on the site's ground during leveling (assumption: compacted gravel).
 LEVELING_FEET = _leveling_feet()
 
@@ -284,10 +288,16 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
         raise ParameterError(f"leveling needs the machine's four legs (its tracks, four feet "
                              f"and --ground H1 H2 H3 H4); this platform has {platform.n_legs}")
     h = params.actuator.h
-    tol = settings.tol_arcmin * ARCMIN
-    if not (math.isfinite(settings.tol_arcmin) and tol >= inclinometer.resolution):
+    res = inclinometer.resolution / ARCMIN
+    if not math.isfinite(settings.tol_arcmin):
+        raise LimitError(f"tilt tolerance {settings.tol_arcmin!r} arcmin must be a finite number "
+                         f"({res:.3g}..{MAX_TOL_ARCMIN:g} arcmin)")
+    if settings.tol_arcmin < res * (1 - 1e-12):
         raise LimitError(f"tilt tolerance {settings.tol_arcmin!r} arcmin is below the "
-                         f"inclinometer's resolution {inclinometer.resolution / ARCMIN:.3g} arcmin")
+                         f"inclinometer's resolution {res:.3g} arcmin")
+    if settings.tol_arcmin > MAX_TOL_ARCMIN:
+        raise LimitError(f"tilt tolerance {settings.tol_arcmin!r} arcmin is above "
+                         f"{MAX_TOL_ARCMIN:g} arcmin (1 deg): that does not level the machine")
     height = tracks.bottom + settings.default_lift if settings.height is None else settings.height
     if not math.isfinite(height):
         raise LimitError(f"target height {height!r} m must be finite")
@@ -320,7 +330,8 @@ def check_leveling(*, platform, params, ground: Ground, settings: LevelingSettin
     worst = int(np.argmax(forces - cap))
     if forces[worst] >= cap[worst]:
         raise LimitError(f"the supply cannot lift leg {worst + 1}: p_relief A_A cos(alpha) = "
-                         f"{cap[worst]:.6g} N is below its static load {forces[worst]:.6g} N")
+                         f"{cap[worst]:.6g} N is below its static load {forces[worst]:.6g} N "
+                         "(the platform's and the robot's weight on it)")
     return height, s_t
 
 

@@ -98,6 +98,9 @@ class LoadProfile:
         ParameterError
             A W that varies (named with ``source``), or bad t, F (see the class).
         """
+        if len(df) < 2:
+            raise ParameterError(f"{source}: a load profile needs at least two samples (rows "
+                                 f"of t, W, F); it has {len(df)}")
         W = df["W"].to_numpy(dtype=float)
         if (W != W[0]).any():
             raise ParameterError(f"{source}: column W (static load, N) must be constant")

@@ -334,6 +334,23 @@ def test_an_output_in_another_format_is_refused(tmp_path, small_profile, capsys,
     assert not out.exists()
 
 
+@pytest.mark.parametrize("header, row, argv", [
+    ("t,W,F", "0,7500,0", ["simulate", "--profile", "{inp}"]),
+    ("t,W,F", "0,7500,0", ["control", "simulate", "--controller", "passive", "--u", "1",
+                           "--profile", "{inp}"]),
+    ("t,W1,W2,W3,W4,F1,F2,F3,F4", "0,9000,9000,9000,9000,0,0,0,0",
+     ["simulate", "--loads", "{inp}", "--leg", "2"]),
+])
+def test_a_one_row_profile_is_refused_naming_the_file(tmp_path, capsys, header, row, argv):
+    inp = tmp_path / "one.csv"
+    inp.write_text(f"{header}\n{row}\n")
+    out = tmp_path / "out.csv"
+    code = main([a.format(inp=inp) for a in argv] + ["-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and str(inp) in err[0] and "two samples" in err[0], err
+    assert not out.exists()
+
+
 def test_written_times_are_the_clean_grid(tmp_path, small_profile):
     """k * 0.001 is 0.009000000000000001 for k = 9: the written t column is the decimal grid
     (each value the shortest decimal of k / 1000), so that it joins with clean input times."""

@@ -125,7 +125,9 @@ def test_leveling_file_columns_and_plot(leveled, capsys):
     (["--ground", "0", "0", "0", "-1.5"], "--ground"),
     (["--ground", "0", "0", "0", "0.9"], "--ground"),
     (["--height", "2.0"], "--height"),
-    (["--tol-arcmin", "0.1"], "--tol-arcmin"),
+    (["--tol-arcmin", "0.1"], "below the inclinometer's resolution"),
+    (["--tol-arcmin", "nan"], "must be a finite number"),
+    (["--tol-arcmin", "1e300"], "above 60 arcmin"),
     (["--track-slope", "12", "0"], "--track-slope"),
 ])
 def test_level_bad_input(tmp_path, capsys, argv, needle):
@@ -134,6 +136,15 @@ def test_level_bad_input(tmp_path, capsys, argv, needle):
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_the_tolerance_at_the_inclinometers_resolution_is_accepted():
+    """0.3 arcmin times ARCMIN falls a rounding below the resolution: still accepted."""
+    from controllers.leveling import Inclinometer, LevelingSettings, check_leveling
+
+    pf = default_platform()
+    check_leveling(platform=pf, params=P, ground=Ground(), tracks=TrackParams(), Q0=None,
+                   settings=LevelingSettings(tol_arcmin=0.3), inclinometer=Inclinometer())
 
 
 def test_level_refuses_a_supply_that_cannot_lift(tmp_path, capsys):

@@ -47,7 +47,7 @@ def register(subparsers) -> argparse.ArgumentParser:
                    help="target height of the pivot-plane centre above the track plane, m "
                         "(default the tracks' depth + 0.10 m = 0.85 m)")
     p.add_argument("--tol-arcmin", type=float, default=1.0, metavar="A",
-                   help="tilt tolerance, arcmin (default 1)")
+                   help="tilt tolerance, arcmin, 0.3 (the inclinometer's resolution) .. 60 (default 1)")
     p.add_argument("--platform", metavar="P.toml", default=None,
                    help="platform TOML (default: the shipped machine/data/platform.toml)")
     add_params_argument(p)
@@ -98,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
             flag = ("--tol-arcmin" if msg.startswith("tilt tolerance") else
                     "--ground" if msg.startswith("ground offset") else
                     "--height" if msg.startswith("target height") else
-                    "--params (supply.p_relief)" if msg.startswith("the supply") else None)
+                    "--params (supply.p_relief) or --platform (its masses)"
+                    if msg.startswith("the supply") else None)
             raise LimitError(f"{flag}: {msg}" if flag else msg) from None
 
     checked(None)              # the ground, the height, the tolerance: before the robot

@@ -58,7 +58,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def _read_profile(args):
     from loads.profiles import LoadProfile
-    from rbs_base.errors import InputFileError
+    from rbs_base.errors import InputFileError, ParameterError
     from rbs_hsd.files import read_profile
     from rbs_hsd.io import read_csv_checked
 
@@ -77,12 +77,12 @@ def _read_profile(args):
     if legs and n > legs:   # an unreadable file or one without legs: the reader says why
         raise InputFileError(f"--leg {n}: {args.loads} has legs 1..{legs}")
     df = read_csv_checked(args.loads, required=["t", f"W{n}", f"F{n}"])
-    W = df[f"W{n}"].to_numpy(dtype=float)
-    if (W != W[0]).any():
-        raise InputFileError(f"{args.loads}: column W{n} (static load, N) must be constant")
-    return LoadProfile(t=df["t"].to_numpy(dtype=float), W=float(W[0]),
-                       F=df[f"F{n}"].to_numpy(dtype=float),
-                       meta={"source": str(args.loads), "leg": n})
+    try:   # the profile's checks (W constant and not in tension, two samples at least)
+        prof = LoadProfile.from_dataframe(df[["t", f"W{n}", f"F{n}"]].set_axis(
+            ["t", "W", "F"], axis=1), source=f"{args.loads} (leg {n}: W{n}, F{n})")
+    except ParameterError as exc:
+        raise InputFileError(str(exc)) from None
+    return LoadProfile(t=prof.t, W=prof.W, F=prof.F, meta={"source": str(args.loads), "leg": n})
 
 
 def _legs_in(path) -> int:
