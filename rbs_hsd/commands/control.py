@@ -115,7 +115,8 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
                        description=SIMULATE_DESCRIPTION,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controller", required=True, metavar="NAME",
-                   help="none, passive, lqg, preview, mpc, mpc-preview or optimal")
+                   help="none, passive, lqg, preview, mpc, mpc-preview or optimal; with --platform "
+                        "also central-mpc, central-mpc-preview")
     p.add_argument("--platform", action="store_true",
                    help="the platform on four legs (with --scenario; controllers passive, "
                         "mpc, mpc-preview, central-mpc, central-mpc-preview, optimal)")

@@ -12,7 +12,9 @@ chamber A, the end stops and the supply (a fixed pump with a relief valve); docs
 MOVE_DESCRIPTION = """\
 Move one leg from rest: at a fixed directional command (--command V, -10..10, > 0
 extends) or to a stroke (--target-stroke M, a proportional stroke loop that locks the
-leg within 0.5 mm). The load is the axial compression on the piston (N); the moved mass
+leg within 0.5 mm; with the damping valve closed while moving, the default, the valve
+then opens and the leg moves by the damper's jump, printed and in the sidecar:
+about 1.8 mm at 7.5 kN, so the stroke ends that far from the target). The load is the axial compression on the piston (N); the moved mass
 is load / g plus the piston, rod and foot (actuator.m_rod). The command passes the valve
 amplifier's ramp (directional.ramp).
 
