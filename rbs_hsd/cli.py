@@ -105,12 +105,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0 if not argv else 2
     if getattr(args, "quiet", False):
         logging.getLogger("rbs_hsd.build").setLevel(logging.WARNING)
+    from rbs_hsd import interrupt
+
+    interrupt.install()
     try:
         _check_paths(args)
         _check_output_suffix(parser, args)
         _check_environment()
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        interrupt.check()    # a Ctrl-C a library swallowed still ends the command
+        return code
     except RbsHsdError as exc:
+        if interrupt.interrupted():   # an error raised on the way out of an interrupt
+            print("interrupted", file=sys.stderr)
+            return 130
         print(f"rbs-hsd {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -123,10 +131,19 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 141
     except OSError as exc:
+        if interrupt.interrupted():
+            print("interrupted", file=sys.stderr)
+            return 130
         # a file the command could not read or write (permissions, a full disk, ...)
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"rbs-hsd {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
+    except BaseException:
+        # CasADi reports a Ctrl-C inside its C++ code as a RuntimeError or a SystemError
+        if interrupt.interrupted():
+            print("interrupted", file=sys.stderr)
+            return 130
+        raise
 
 
 #: Flags of input files, checked before any work (a folder, or the output itself).

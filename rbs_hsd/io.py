@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import glob
 import json
 import math
 import os
@@ -29,7 +30,7 @@ import numpy as np
 import pandas as pd
 
 from rbs_base.errors import InputFileError
-from rbs_hsd import __version__
+from rbs_hsd import __version__, interrupt
 
 FLOAT_FORMAT = None
 """pandas ``float_format`` of every CSV: None is the shortest round-trip repr."""
@@ -194,6 +195,21 @@ def _umask() -> int:
     return mask
 
 
+def _remove_stale_temporaries(path: Path) -> None:
+    """Remove the temporaries of ``path`` (``.NAME.PID.tmp.*``) that a process no longer
+    running left behind (killed while writing); a running writer's are kept."""
+    for old in path.parent.glob(f".{glob.escape(path.name)}.*.tmp.*"):
+        pid = old.name[len(path.name) + 2:].split(".", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            old.unlink(missing_ok=True)
+        except PermissionError:   # another user's live process
+            continue
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, *, suffix: str = ""):
     """A temporary path in ``path``'s folder that replaces ``path`` when the block completes.
@@ -211,11 +227,14 @@ def atomic_path(path: str | os.PathLike, *, suffix: str = ""):
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix="." + path.name, suffix=suffix, dir=path.parent)
+    _remove_stale_temporaries(path)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.tmp.", suffix=suffix,
+                                dir=path.parent)
     os.close(fd)
     tmp = Path(name)
     try:
         yield tmp
+        interrupt.check()    # a Ctrl-C a library swallowed: keep the previous file
         # mkstemp creates the file 0600; give it the mode a plain open() would.
         tmp.chmod(0o666 & ~_umask())
         tmp.replace(path)
