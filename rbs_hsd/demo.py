@@ -283,10 +283,13 @@ def _cycle_stage(out: Path, files: list, *, n_bricks, t_end) -> CycleStage:
     leg = int(legs.most_loaded_leg)
     profile = legs.profile(leg)
     if t_end is not None:
+        from rbs_base.errors import ParameterError
+
+        span = float(profile.t[-1] - profile.t[0])
+        if t_end > span:   # before the long stages
+            raise ParameterError(f"--t-end {t_end!r} s: beyond the cycle's {span:g} s")
         keep = profile.t <= t_end
         if keep.sum() < 2:
-            from rbs_base.errors import ParameterError
-
             raise ParameterError(f"--t-end {t_end!r} s: shorter than two load samples "
                                  f"({profile.t[1] - profile.t[0]:g} s apart)")
         profile = type(profile)(t=profile.t[keep], W=profile.W, F=profile.F[keep],

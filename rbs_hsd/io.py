@@ -255,7 +255,8 @@ def atomic_text_file(path: str | os.PathLike):
 def staging_folder(out: str | os.PathLike, *, prefix: str):
     """A fresh folder inside ``out`` for a run's files, removed when the block ends.
 
-    ``out`` is created if needed. A run interrupted earlier (even by SIGKILL) left a
+    ``out`` is created if needed (and removed again if the run leaves it empty). A run
+    interrupted earlier (even by SIGKILL) left a
     staging folder and maybe a commit record (:func:`replace_files`): a recorded commit
     is completed first (its files moved into ``out``), then every leftover folder with
     ``prefix`` is removed.
@@ -268,6 +269,7 @@ def staging_folder(out: str | os.PathLike, *, prefix: str):
         Name prefix of the staging folders of this kind of run (e.g. ``.rbs-hsd-demo-``).
     """
     out = Path(out)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     for record in sorted(out.glob(prefix + "*.commit")):
         _finish_commit(out, record)
@@ -279,6 +281,8 @@ def staging_folder(out: str | os.PathLike, *, prefix: str):
         yield stage
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+        if created and not any(out.iterdir()):   # a run that failed leaves no empty folder
+            out.rmdir()
 
 
 def _finish_commit(out: Path, record: Path) -> None:
