@@ -457,7 +457,8 @@ def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
         files.append(write_platform_run(run, out / f"platform_{name}.csv", sidecar=side))
         _save_fig(platform_figure(run.to_dataframe(), sidecar=side,
                                   title=f"Platform on four legs, {name}, passive {u:g} V: "
-                                        "pose, legs, tool error (placements marked)"),
+                                        "pose, legs, tool error"
+                                        + (" (placements marked)" if run.placements else "")),
                   out / f"platform_{name}.png", files)
         m = platform_metrics(run)
         rows.append({"scenario": name, "u_V": u, "tool_err_peak_mm": 1e3 * m["tool_err_peak_m"],

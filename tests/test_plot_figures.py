@@ -557,3 +557,38 @@ def test_leg_move_figure_draws_the_stroke_and_marks_the_lock():
     # the lock (dashed) and the damping valve's opening (dotted) on every panel
     xs = sorted({float(line.get_xdata()[0]) for line in stroke.get_lines()[1:]})
     assert xs == [1.5, 1.7]
+
+
+def _platform_frame(u):
+    t = np.linspace(0.0, 1.0, 201)
+    cols = {"t": t, "z": 1e-5 * np.sin(20 * t), "roll": 1e-5 * np.cos(20 * t),
+            "pitch": 1e-5 * np.sin(30 * t)}
+    for key, base in (("y", 0.3), ("pA", 1e7), ("pB", 9.5e6), ("qc", 0.0), ("pacc", 1e7),
+                      ("foot", 9e3)):
+        for i in range(1, 5):
+            cols[f"{key}{i}"] = base * (1 + 1e-3 * np.sin(10 * t + i))
+    for i in range(1, 5):
+        cols[f"u{i}"] = u(t, i)
+    for c in ("tool_dx", "tool_dy", "tool_dz"):
+        cols[c] = 1e-5 * np.sin(15 * t)
+    cols["tool_err"] = np.sqrt(3) * np.abs(cols["tool_dx"])
+    return pd.DataFrame(cols)
+
+
+def test_platform_figure_shows_the_commands_when_they_change():
+    """A controlled run gets a fifth axes with u1..u4; a fixed one names its command
+    instead; legends sit beside the axes (not on the traces); the modes' frequency axis
+    is linear."""
+    from rbs_hsd.plotting.figures import figure_for
+
+    fixed = figure_for("platform", _platform_frame(lambda t, i: np.full(t.size, 1.5)))
+    assert len(fixed.axes) == 4 and "fixed at 1.5 V" in fixed.axes[0].get_title(loc="left")
+    moved = figure_for("platform", _platform_frame(lambda t, i: 1.5 + (t > 0.5) * i))
+    assert len(moved.axes) == 5 and moved.axes[4].get_ylabel() == "valve command u [V]"
+    assert len(moved.axes[4].get_lines()) == 4
+    for ax in moved.axes:
+        assert ax.get_legend().get_bbox_to_anchor().x0 > ax.get_window_extent().x1 - 1
+    modes = pd.DataFrame({"mode": ["heave", "hydraulic_1"], "omega_rad_s": [60.7, 1797.0],
+                          "frequency_hz": [9.66, 286.0], "zeta": [0.03, 0.29],
+                          "heave": [1.0, 0.1], "roll": [0.0, 1.0], "pitch": [-0.1, 0.2]})
+    assert figure_for("platform_modes", modes).axes[0].get_xscale() == "linear"

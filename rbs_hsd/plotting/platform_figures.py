@@ -41,19 +41,32 @@ def platform_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     Returns
     -------
     Figure
-        Five axes: heave (mm) and roll, pitch (mrad); each leg's p_A change (MPa); each
-        foot force change (kN); the tool displacement components and its norm (mm),
-        with the error at each brick placement.
+        Four axes, five when the valve commands change over the run: heave (mm) and roll,
+        pitch (mrad); each leg's p_A change (MPa); each foot force change (kN); the tool
+        displacement components and its norm (mm), with the error at each brick
+        placement; each leg's valve command u (V). Legends sit beside the axes, off the
+        traces; fixed commands are named in the title line of the pose axis.
     """
     f = _as_frame(data, "platform")
-    fig, axes = _figure(4, figsize=figsize, default=(9.0, 10.0))
+    legs_u = [i for i in _leg_numbers(f, "u")]
+    u = {i: _col(f, f"u{i}") for i in legs_u}
+    moving = any(np.ptp(v[np.isfinite(v)]) > 0 for v in u.values() if np.isfinite(v).any())
+    fig, axes = _figure(5 if moving else 4, figsize=figsize,
+                        default=(10.5, 12.0 if moving else 10.0))
     t = _col(f, "t")
+    outside = {"fontsize": 7, "loc": "upper left", "bbox_to_anchor": (1.01, 1.0),
+               "borderaxespad": 0.0}
     ax = axes[0, 0]
     _trace(ax, t, _col(f, "z") * MM_PER_M, label="heave z [mm]")
     _trace(ax, t, _col(f, "roll") * MRAD_PER_RAD, label="roll [mrad]")
     _trace(ax, t, _col(f, "pitch") * MRAD_PER_RAD, label="pitch [mrad]")
     ax.set_ylabel("pose: z [mm], roll, pitch [mrad]")
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(**outside)
+    if not moving and u:
+        fixed = sorted({float(v[0]) for v in u.values() if np.isfinite(v[0])})
+        if fixed:
+            ax.set_title("valve commands fixed at " + ", ".join(f"{x:g}" for x in fixed) + " V",
+                         fontsize=8, loc="left")
     for row, (key, scale, label) in enumerate(
             (("pA", MPA_PER_PA, "p_A - p_A(0) [MPa]"), ("foot", KN_PER_N, "foot force change [kN]")),
             start=1):
@@ -63,7 +76,7 @@ def platform_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
             v = _col(f, f"{key}{i}")
             _trace(ax, t, (v - v[0]) * scale, lw=0.8, label=_leg_label(i, len(legs)))
         ax.set_ylabel(label)
-        ax.legend(fontsize=7, loc="upper right", ncols=2)
+        ax.legend(**outside)
     ax = axes[3, 0]
     for c in ("tool_dx", "tool_dy", "tool_dz"):
         _trace(ax, t, _col(f, c) * MM_PER_M, lw=0.8, label=c.replace("tool_", ""))
@@ -73,8 +86,15 @@ def platform_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
         ax.plot([p["t_s"] for p in place], [p["tool_err_m"] * MM_PER_M for p in place], "rv",
                 ms=5, label="at placements")
     ax.set_ylabel("tool displacement [mm]")
-    ax.set_xlabel("t [s]")
-    ax.legend(fontsize=7, loc="upper right", ncols=3)
+    ax.legend(**outside)
+    if moving:
+        ax = axes[4, 0]
+        for i in legs_u:
+            _trace(ax, t, u[i], lw=0.8, drawstyle="steps-post", label=_leg_label(i, len(legs_u)))
+        ax.set_ylabel("valve command u [V]")
+        ax.set_ylim(-0.5, 10.5)
+        ax.legend(**outside)
+    axes[-1, 0].set_xlabel("t [s]")
     for a in axes[:, 0]:
         a.grid(True, alpha=0.3)
     _decorate(fig, title=title or "platform on four legs", sidecar=sidecar)
@@ -95,8 +115,9 @@ def platform_modes_figure(data: Any, *, sidecar: Mapping | None = None,
     Returns
     -------
     Figure
-        Left: each mode's frequency (Hz, log) with its damping ratio; right: its shape
-        components (largest scaled to 1).
+        Left: each mode's frequency (Hz, linear: the body's modes near 10-30 Hz against
+        the lines' near 290 Hz, each bar labelled) with its damping ratio; right: its
+        shape components (largest scaled to 1).
     """
     f = _as_frame(data, "platform_modes")
     fig, axes = _figure(1, 2, figsize=figsize, default=(10.0, 3.8), sharex=False)
@@ -106,7 +127,7 @@ def platform_modes_figure(data: Any, *, sidecar: Mapping | None = None,
     ax.barh(y, _col(f, "frequency_hz"), color="C0")
     for k, (fr, z) in enumerate(zip(_col(f, "frequency_hz"), _col(f, "zeta"), strict=True)):
         ax.text(fr, k, f"  {fr:.2f} Hz, zeta {z:.3f}", va="center", fontsize=7)
-    ax.set_xscale("log")
+    ax.set_xlim(0, 1.45 * float(np.nanmax(_col(f, "frequency_hz"))))
     ax.set_yticks(y, names)
     ax.invert_yaxis()
     ax.set_xlabel("frequency [Hz]")
