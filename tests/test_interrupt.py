@@ -25,11 +25,14 @@ def _default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.6, 1.2])
+@pytest.mark.parametrize("delay", [0.3, 0.8, 1.4])
 def test_ctrl_c_at_any_instant_keeps_the_previous_output(tmp_path, delay):
     """leg move at 0.2 ms over 3 s (a few seconds of work): SIGINT while Python imports
     the stack, while it builds, while it integrates (CasADi's C++ turns a Ctrl-C there
-    into a RuntimeError that the step-failure fallback used to take for a failed step)."""
+    into a RuntimeError that the step-failure fallback used to take for a failed step).
+    Not earlier than 0.3 s: in the interpreter's own start-up (before the console
+    script's first line; tens of ms, more on a busy machine that compiles every module
+    anew, PYTHONDONTWRITEBYTECODE) Python prints its own KeyboardInterrupt traceback."""
     out = tmp_path / "out.csv"
     out.write_text("previous\n")
     p = subprocess.Popen([EXE, "leg", "move", "--target-stroke", "0.3", "--t-end", "3",
