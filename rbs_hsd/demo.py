@@ -343,7 +343,7 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
             "peak_pA_MPa": m.peak_pA / 1e6, "delta_p": m.delta_p,
             "settling_shock_s": step_runs[name].metrics.settling_s,
             "settling_cycle_s": m.settling_s,
-            "leveling_error_mm": 1e3 * m.peak_dy_m,
+            "peak_dy_mm": 1e3 * m.peak_dy_m,
             "min_pB_MPa": m.min_pB / 1e6, "energy_J": m.energy_J, "J_eval": J,
             "J_design": lqg.J_design[name],
             "valve_jumps_per_s": valve_jumps_per_s(sim.t, sim.u) if name != "none" else 0.0,
@@ -608,7 +608,7 @@ def run_demo(
 
 _SUMMARY_UNITS = {"case": "-", "u_V": "V", "peak_leg_N": "N", "peak_pA_MPa": "MPa",
                   "delta_p": "-", "settling_shock_s": "s", "settling_cycle_s": "s",
-                  "leveling_error_mm": "mm", "min_pB_MPa": "MPa", "energy_J": "J",
+                  "peak_dy_mm": "mm", "min_pB_MPa": "MPa", "energy_J": "J",
                   "J_eval": "-", "J_design": "-", "valve_jumps_per_s": "1/s"}
 _SUMMARY_MEANING = {
     "peak_leg_N": "largest force on the leg over the cycle (the same load for every case)",
@@ -617,7 +617,7 @@ _SUMMARY_MEANING = {
                         "isolated step of the cycle's largest shock force",
     "settling_cycle_s": "the same definition on the cycle, from its first load change: the "
                         "load never rests, so this is about the cycle's length",
-    "leveling_error_mm": "largest |y - y(0)| over the cycle",
+    "peak_dy_mm": "largest |y - y(0)| over the cycle",
     "energy_J": "energy dissipated in valve, tube and viscous friction over the cycle",
     "J_eval": "the common cost of every case (state part of the Bryson-weighted cost over "
               "the cycle, docs/control.md)",

@@ -145,3 +145,20 @@ def test_every_csv_the_demo_writes_can_be_plotted(demo, tmp_path):
     s = demo.summary.set_index("case")
     assert cycle.loc[cycle["controller"] == "lqg", "J_eval"].iloc[0] == \
         pytest.approx(s.loc["lqg", "J_eval"])
+
+
+def test_the_printed_verdict_names_ties_and_a_saturated_lqg():
+    """A metric on which cases agree is a tie, not a win of the first; all at 0 valve jumps
+    is a tie of all; an LQG that held one command says so."""
+    from rbs_hsd.commands.demo import best_lines, printed_summary, verdict
+
+    s = pd.DataFrame({"case": ["none", "passive", "lqg"], "u_V": [np.nan, 0.5, np.nan],
+                      "delta_p": [0.03, 0.0012345, 0.0012345], "J_eval": [5.0, 1.0, 1.00000001],
+                      "valve_jumps_per_s": [0.0, 0.0, 0.0], "peak_dy_mm": [0.2, 0.1, 0.3]})
+    line = best_lines(printed_summary(s))
+    assert "delta_p: a tie of passive, lqg" in line
+    assert "valve jumps: a tie of all (0)" in line
+    assert "peak deflection: passive" in line and "leveling" not in line
+    said = verdict(s, lqg_u=(0.5, 0.5))
+    assert "held its command at 0.5 V in every sample" in said
+    assert "held" not in verdict(s, lqg_u=(0.5, 3.0))

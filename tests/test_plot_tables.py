@@ -24,7 +24,7 @@ def _summary() -> pd.DataFrame:
         "case": ["none", "passive", "lqg"], "u_V": [float("nan"), 0.5, float("nan")],
         "peak_leg_N": [1.04e4] * 3, "peak_pA_MPa": [11.6, 11.3, 11.3],
         "delta_p": [0.034, 0.0048, 0.0077], "settling_shock_s": [3.7, 0.17, 0.2],
-        "settling_cycle_s": [80.3, 80.0, 80.2], "leveling_error_mm": [0.14, 0.34, 0.33],
+        "settling_cycle_s": [80.3, 80.0, 80.2], "peak_dy_mm": [0.14, 0.34, 0.33],
         "min_pB_MPa": [9.2, 8.6, 8.7], "energy_J": [0.02, 0.56, 1.09],
         "J_eval": [1.37e4, 1819.0, 1814.0], "J_design": [1.4e4, 1900.0, 1800.0],
         "valve_jumps_per_s": [0.0, 0.0, 0.0]})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 import pandas as pd
 
 from rbs_hsd.commands.params import seed_value
@@ -62,7 +63,8 @@ def run(args) -> int:
         table = printed_summary(res.summary)
         print(table.to_string(index=False, na_rep="-"))
         print(best_lines(table))
-        print(verdict(res.summary))
+        u_lqg = np.asarray(res.objects["lqg_run"].u, dtype=float)
+        print(verdict(res.summary, lqg_u=(float(u_lqg.min()), float(u_lqg.max()))))
         if res.platform is not None:
             t = res.platform.table
             print("\nThe platform on four coupled legs (feet in contact), passive at the same command:")
@@ -97,7 +99,7 @@ PRINTED = {
     "peak_pA_MPa": ("peak p_A [MPa]", 1.0, True),
     "delta_p": ("delta_p [%]", 100.0, True),
     "settling_shock_s": ("settling after step [s]", 1.0, True),
-    "leveling_error_mm": ("leveling error [mm]", 1.0, True),
+    "peak_dy_mm": ("peak deflection [mm]", 1.0, True),
     "min_pB_MPa": ("min p_B [MPa]", 1.0, False),
     "energy_J": ("dissipated [J]", 1.0, None),
     "J_eval": ("J_eval [-]", 1.0, True),
@@ -115,8 +117,14 @@ def printed_summary(summary: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
+#: Two cases tie on a metric when their values agree to this relative difference (the
+#: printed four digits and better).
+TIE_RTOL = 1e-4
+
+
 def best_lines(table: pd.DataFrame) -> str:
-    """One line naming the best case on each judged metric (its direction stated)."""
+    """One line naming the best case on each judged metric (its direction stated); cases
+    within :data:`TIE_RTOL` of the best are a tie, named as one."""
     parts = []
     for head, _, lower in PRINTED.values():
         if lower is None or head not in table.columns:
@@ -124,14 +132,22 @@ def best_lines(table: pd.DataFrame) -> str:
         vals = pd.to_numeric(table[head], errors="coerce")
         if vals.notna().sum() < 2:
             continue
-        k = vals.idxmin() if lower else vals.idxmax()
-        parts.append(f"{head.split(' [')[0]}: {table.loc[k, 'case']}")
+        best = vals.min() if lower else vals.max()
+        tied = table.loc[np.isclose(vals, best, rtol=TIE_RTOL, atol=1e-12), "case"].tolist()
+        name = head.split(" [")[0]
+        if len(tied) == vals.notna().sum():
+            parts.append(f"{name}: a tie of all ({best:.4g})")
+        elif len(tied) > 1:
+            parts.append(f"{name}: a tie of {', '.join(tied)}")
+        else:
+            parts.append(f"{name}: {tied[0]}")
     return ("Best (lower is better; min p_B: higher, the cavitation margin): "
             + "; ".join(parts)) if parts else ""
 
 
-def verdict(summary: pd.DataFrame) -> str:
-    """Plainly, who wins on J_eval between the best fixed valve and the LQG, and by how much."""
+def verdict(summary: pd.DataFrame, *, lqg_u: tuple | None = None) -> str:
+    """Plainly, who wins on J_eval between the best fixed valve and the LQG, and by how much;
+    ``lqg_u`` the LQG's least and largest command (V): one value is said as such."""
     s = summary.set_index("case")
     if not {"passive", "lqg"} <= set(s.index):
         return ""
@@ -139,10 +155,14 @@ def verdict(summary: pd.DataFrame) -> str:
     u = float(s.loc["passive", "u_V"])
     dp, dl = float(s.loc["passive", "delta_p"]), float(s.loc["lqg", "delta_p"])
     who = "the best fixed valve" if Jp <= Jl else "the LQG"
-    return (f"On J_eval {who} wins: the LQG's J_eval is {Jl / Jp:.3g} x that of the fixed "
+    line = (f"On J_eval {who} wins: the LQG's J_eval is {Jl / Jp:.3g} x that of the fixed "
             f"valve at {u:g} V; delta_p {dl * 100:.3g} % (LQG) against {dp * 100:.3g} % "
             f"(fixed). A valve that can only add resistance has little to gain over a "
             f"well-chosen fixed setting on this leg (rbs-hsd control compare: the bound).")
+    if lqg_u is not None and lqg_u[1] - lqg_u[0] <= 1e-9:
+        line += (f" The LQG held its command at {lqg_u[0]:g} V in every sample (it saturates "
+                 "at the valve's end on the robot's loads): its row is that fixed valve's.")
+    return line
 
 
 SUMMARY_NOTES = """\
@@ -151,7 +171,7 @@ SUMMARY_NOTES = """\
   delta_p, peak p_A     over the whole cycle, p_set = p_A at t = 0 (a fraction in summary.csv)
   settling after step   p_A settling (2 % of its peak excursion, docs/model.md §5) after an
                         isolated step of the cycle's largest shock force on the leg
-  leveling error        largest |y - y(0)| over the cycle
+  peak deflection       largest |y - y(0)| over the cycle (the leg's part of the level's error)
   dissipated            energy dissipated in valve, tube and friction over the cycle
   J_eval                the same cost for every case: the state part of the Bryson-weighted
                         cost (y, v, p_A, q_c) over the cycle; summary.csv also holds

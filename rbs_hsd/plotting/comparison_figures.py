@@ -282,7 +282,7 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
     data : DataFrame
         ``rbs-hsd demo``'s ``summary.csv``: ``case`` (none, passive, lqg), ``u_V`` (V),
         ``peak_pA_MPa`` (MPa), ``delta_p`` (1), ``settling_shock_s`` and
-        ``settling_cycle_s`` (s, when present), ``leveling_error_mm`` (mm),
+        ``settling_cycle_s`` (s, when present), ``peak_dy_mm`` (mm),
         ``min_pB_MPa`` (MPa), ``energy_J`` (J), ``J_eval`` (1), ``valve_jumps_per_s`` (1/s).
     sidecar, title, figsize
         As in :func:`trajectory_figure`.
@@ -290,14 +290,14 @@ def demo_summary_figure(data: Any, *, sidecar: Mapping | None = None,
     Returns
     -------
     Figure
-        Bars of delta_p (%), settling after the isolated step (s), leveling error (mm),
+        Bars of delta_p (%), settling after the isolated step (s), peak leg deflection (mm),
         minimum p_B (MPa), dissipated energy (J), J_eval and the valve jumps, each bar
         labelled.
     """
     frame = _as_frame(data, "demo_summary")
     panels = [("delta_p", "delta_p on p_A [%]", PERCENT),
               ("settling_shock_s", "settling after the step [s]", 1.0),
-              ("leveling_error_mm", "leveling error [mm]", 1.0),
+              ("peak_dy_mm", "peak leg deflection [mm]", 1.0),
               ("min_pB_MPa", "min p_B [MPa]", 1.0),
               ("energy_J", "dissipated energy [J]", 1.0),
               ("J_eval", "J_eval (common cost) [-]", 1.0),

@@ -77,10 +77,10 @@ KINDS: dict[str, KindSpec] = {
                  "settling_s, rms_y, min_pB, energy_J, valve_jumps_per_s, step_time_median_s, "
                  "step_time_p99_s", time_series=False),
         KindSpec("demo_summary",
-                 ("case", "peak_pA_MPa", "delta_p", "leveling_error_mm", "min_pB_MPa",
+                 ("case", "peak_pA_MPa", "delta_p", "peak_dy_mm", "min_pB_MPa",
                   "energy_J", "J_eval"),
                  "case, peak_pA_MPa, delta_p, [settling_shock_s, settling_cycle_s,] "
-                 "leveling_error_mm, min_pB_MPa, energy_J, J_eval, J_design, "
+                 "peak_dy_mm, min_pB_MPa, energy_J, J_eval, J_design, "
                  "valve_jumps_per_s (rbs-hsd demo's summary.csv)",
                  time_series=False),
         KindSpec("sensitivity",
