@@ -156,12 +156,12 @@ FRAMES = {
 # (inches) that fixes the PNG's pixel size at 120 dpi.
 EXPECTED_AXES = {"trajectory": 4, "basewrench": 2, "legloads": 4, "profile": 2,
                  "frequency": 3, "simulation": 6, "lqg_run": 7,
-                 "compare": 4,  # force panel, bars, trade-off + colour bar
+                 "compare": 5,  # J_eval, force panel, bars, trade-off + colour bar
                  "sweep": 9,  # 3 metrics x 3 inputs
                  "leg_move": 5}
 FIGSIZE = {"trajectory": (9.0, 8.0), "basewrench": (9.0, 6.0), "legloads": (10.0, 6.5),
            "profile": (9.0, 5.5), "frequency": (9.0, 8.5), "simulation": (9.0, 11.5),
-           "lqg_run": (9.0, 13.0), "compare": (9.0, 10.8), "sweep": (9.4, 7.6),
+           "lqg_run": (9.0, 13.0), "compare": (9.0, 14.4), "sweep": (9.4, 7.6),
            "leg_move": (9.0, 10.0)}
 
 
@@ -406,8 +406,13 @@ def test_lqg_run_figure_overlays_estimates_and_shows_the_command():
 def test_compare_figure_panels_and_least_j_passive_line():
     frame = compare_frame()
     fig = F.compare_figure(frame)
-    force_ax, bar_ax, trade_ax, cbar = fig.axes
+    j_ax, force_ax, bar_ax, trade_ax, cbar = fig.axes
     assert cbar.get_label() == "<colorbar>"
+    # J_eval over the best fixed command's (f, at 5 V by construction): no damper 3, LQG 0.9
+    pts = {ln.get_label(): ln.get_ydata() for ln in j_ax.get_lines()}
+    np.testing.assert_allclose(pts["no damper"], [3.0] * 5)
+    np.testing.assert_allclose(pts["LQG"], [0.9] * 5)
+    assert [t.get_text() for t in j_ax.get_xticklabels()][:2] == ["force_250", "force_1000"]
     # one thin line per fixed command, least-J passive, no damper, LQG
     assert len(force_ax.get_lines()) == len(COMPARE_U) + 3
     best = force_ax.get_lines()[len(COMPARE_U)]
@@ -434,7 +439,7 @@ def test_compare_figure_without_other_scenarios_has_no_bar_panel():
     frame = compare_frame()
     frame = frame[frame["scenario"].str.startswith("force_")]
     fig = F.compare_figure(frame)
-    assert len(fig.axes) == 3  # force panel, trade-off, colour bar
+    assert len(fig.axes) == 4  # J_eval, force panel, trade-off, colour bar
 
 
 def test_sweep_axes_from_metric_names_and_from_the_sidecar():
@@ -540,7 +545,7 @@ def test_compare_least_j_ignores_runs_without_a_cost(tmp_path):
     frame.loc[five & (frame["scenario"] == "force_1000"), "J_eval"] = np.nan
     csv = write(tmp_path / "C.csv", "compare", frame.assign(J_eval=frame["J_eval"].astype(object)))
     data = read_plot_input(csv)
-    best = F.compare_figure(data.frame).axes[0].get_lines()[len(COMPARE_U)]
+    best = F.compare_figure(data.frame).axes[1].get_lines()[len(COMPARE_U)]
     # at 1000 N the 5 V run has no J; of 1 V (J = 5000) and 10 V (J = 6000), 1 V wins
     np.testing.assert_allclose(best.get_ydata()[1], 100 * 3e-5 * 1000.0 / 1.0**0.3)
 

@@ -87,7 +87,7 @@ def _passive_force_lines(fig: Figure, ax: Any, passive: pd.DataFrame) -> None:
     for u in u_values:
         g = passive[passive["u_V"] == u].sort_values("force_N")
         ax.plot(g["force_N"], g["delta_p"] * PERCENT, color=cmap(norm(u)), lw=0.7,
-                alpha=0.8)
+                alpha=0.8, marker=".", ms=4)   # a point per force: one force is a dot
     fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
                  label="passive u [V]")
     best = _passive_best(passive).sort_values("force_N")
@@ -227,6 +227,32 @@ def _tradeoff_panel(ax: Any, frame: pd.DataFrame) -> None:
     _tradeoff_axes(ax, frame)
 
 
+def _j_eval_points(ax: Any, frame: pd.DataFrame) -> None:
+    """Per scenario, every controller's J_eval over the best fixed command's (1 = as good
+    as the best fixed valve; below 1 better), the bound (``optimal``) among them."""
+    names = list(dict.fromkeys(frame["scenario"]))
+    best = _passive_best(frame[frame["controller"] == "passive"]).set_index("scenario")["J_eval"]
+    ctrls = [c for c in dict.fromkeys(frame["controller"]) if c != "passive"]
+    width = 0.6 / max(len(ctrls), 1)
+    for k, ctrl in enumerate(ctrls):
+        rows = frame[frame["controller"] == ctrl].set_index("scenario")["J_eval"]
+        vals = [float(rows[s] / best[s]) if s in rows.index and s in best.index else np.nan
+                for s in names]
+        label, style = style_of(ctrl, k)
+        ax.plot(np.arange(len(names)) + (k - (len(ctrls) - 1) / 2) * width, vals, ls="none",
+                marker=style.get("marker") or "o", ms=7, color=style["color"], label=label)
+    ax.axhline(1.0, color="k", lw=0.8, ls="--", label="the best fixed command")
+    ax.set_yscale("log")
+    ax.set_xlim(-0.5, len(names) - 0.5)
+    ax.set_xticks(np.arange(len(names)), names, rotation=20 if len(names) > 4 else 0,
+                  ha="right" if len(names) > 4 else "center", fontsize=8)
+    ax.set_ylabel("J_eval / best fixed [-]")
+    ax.set_title("J_eval, the judged cost, over the best fixed command's (log; below the "
+                 "dashed line better)", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.grid(True, axis="y", which="both", alpha=0.3)
+
+
 def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | None = None,
                    figsize: tuple[float, float] | None = None) -> Figure:
     """Controller comparison: delta_p against shock force, and the trade-off curve.
@@ -245,7 +271,8 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     Returns
     -------
     Figure
-        First axes (when there are ``force_<N>`` scenarios), the Figure 22 analogue:
+        First (when there are passive rows) each controller's J_eval over the best fixed
+        command's per scenario (log). Then (when there are ``force_<N>`` scenarios), the Figure 22 analogue:
         delta_p (%) against shock force (N, log), one thin line per fixed command
         (coloured by u, with a colour bar), a bold line for the passive setting of
         least J_eval, and lines for the other controllers. Next (when there are other
@@ -258,9 +285,12 @@ def compare_figure(data: Any, *, sidecar: Mapping | None = None, title: str | No
     frame = _compare_frame(data)
     shocks = frame[frame["force_N"].notna()]
     others = frame[frame["force_N"].isna()]
-    panels = int(len(shocks) > 0) + int(len(others) > 0) + 1
+    has_passive = bool((frame["controller"] == "passive").any())
+    panels = int(len(shocks) > 0) + int(len(others) > 0) + 1 + int(has_passive)
     fig, axes = _figure(panels, figsize=figsize, default=(9.0, 3.6 * panels), sharex=False)
     axes = list(axes[:, 0])
+    if has_passive:
+        _j_eval_points(axes.pop(0), frame)
     if len(shocks):
         _force_panel(fig, axes.pop(0), shocks)
     if len(others):

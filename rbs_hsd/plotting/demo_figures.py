@@ -16,21 +16,41 @@ import pandas as pd
 from controllers.registry import style_of
 from rbs_hsd.plotting.common import MM_PER_M, MPA_PER_PA, PERCENT, NotebookFigure
 
+#: Line styles of the cases, drawn in this order: the controlled ones last and dashed, so
+#: that one lying on another (the LQG held at the passive command) still shows.
+_CASE_STYLES = {"none": ("-", 1.2), "passive": ("-", 1.6), "lqg": ("--", 1.0)}
+
 
 def cases_pressure_figure(cases: Sequence, *, leg: int) -> NotebookFigure:
-    """p_A over the cycle for each case ``(name, SimResult, u_V or NaN)``."""
-    fig = NotebookFigure(figsize=(9, 4.5), layout="constrained")
-    ax = fig.subplots()
+    """p_A over the cycle for each case ``(name, SimResult, u_V or NaN)``, and below each
+    damped case's p_A minus the passive run's (a case on top of another is told apart
+    there: its difference is zero)."""
+    fig = NotebookFigure(figsize=(9, 6), layout="constrained")
+    ax, dax = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    ref = next((sim for name, sim, _ in cases if name == "passive"), None)
     for i, (name, sim, u) in enumerate(cases):
         label = name if not np.isfinite(u) else f"{name} ({u:g} V)"
-        ax.plot(sim.t, sim.state("pA") * MPA_PER_PA, label=label, lw=0.9,
-                color=style_of(name, i)[1]["color"])
-    ax.set_xlabel("t [s]")
+        ls, lw = _CASE_STYLES.get(name, ("-.", 1.0))
+        color = style_of(name, i)[1]["color"]
+        ax.plot(sim.t, sim.state("pA") * MPA_PER_PA, ls, label=label, lw=lw, color=color,
+                zorder=2 + i)
+        if ref is not None and name not in ("passive", "none"):
+            diff = (sim.state("pA") - ref.state("pA")) * 1e-3
+            worst = float(np.max(np.abs(diff)))
+            dax.plot(sim.t, diff, ls, lw=lw, color=color,
+                     label=f"{label} - passive (largest {worst:.3g} kPa)"
+                     + (": the same run" if worst < 1e-3 else ""))
     ax.set_ylabel("p_A [MPa, gauge]")
     ax.set_title(f"Actuator pressure of leg {leg}: "
                  + ", ".join(style_of(n, i)[0] for i, (n, _, _) in enumerate(cases)))
-    ax.legend()
-    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    dax.axhline(0.0, color="0.5", lw=0.8)
+    dax.set_ylabel("difference [kPa]")
+    dax.set_xlabel("t [s]")
+    if dax.lines[1:]:
+        dax.legend(fontsize=8)
+    for a in (ax, dax):
+        a.grid(alpha=0.3)
     return fig
 
 
@@ -81,11 +101,27 @@ def tradeoff_figure(passive_table: pd.DataFrame, points: Mapping) -> NotebookFig
     best = passive_table.loc[passive_table["J_eval"].idxmin()]
     ax.plot(MM_PER_M * best["peak_dy_m"], PERCENT * best["delta_p"], "o", ms=9, mfc="none",
             mec="k", label=f"passive, least J_eval ({best['u_V']:g} V, J_eval = {best['J_eval']:.4g})")
+    far = {}
     for i, (name, (sim, J)) in enumerate(points.items()):
         label, style = style_of(name, i)
-        ax.plot(MM_PER_M * sim.metrics.peak_dy_m, PERCENT * sim.metrics.delta_p, ls="none",
-                marker=style["marker"], ms=style["ms"], color=style["color"],
-                label=f"{label} (J_eval = {J:.4g})")
+        x, y = MM_PER_M * sim.metrics.peak_dy_m, PERCENT * sim.metrics.delta_p
+        if name == "none":       # far off the passive curve: in the inset, named here
+            far[name] = (x, y, style, label)
+            ax.plot([], [], ls="none", marker=style["marker"], color=style["color"],
+                    label=f"{label} (J_eval = {J:.4g}; {x:.3g} mm, {y:.3g} %: inset)")
+            continue
+        # hollow and larger than the passive dots: a point on top of one stays visible
+        ax.plot(x, y, ls="none", marker=style["marker"], ms=style["ms"] + 4, mfc="none",
+                mew=1.5, color=style["color"], label=f"{label} (J_eval = {J:.4g})", zorder=5)
+    if far:
+        ins = ax.inset_axes((0.62, 0.12, 0.35, 0.38))
+        ins.plot(MM_PER_M * passive_table["peak_dy_m"], PERCENT * passive_table["delta_p"],
+                 "o-", ms=2, lw=0.8)
+        for x, y, style, _ in far.values():
+            ins.plot(x, y, ls="none", marker=style["marker"], color=style["color"])
+        ins.set_title("with no damper", fontsize=7)
+        ins.tick_params(labelsize=6)
+        ins.grid(alpha=0.3)
     ax.set_xlabel("peak position deviation |y - y(0)|max over the cycle [mm]")
     ax.set_ylabel("delta_p = (p_A,peak - p_set)/p_set [%]")
     ax.set_title("Bricklaying cycle: passive trade-off, LQG and no damper\n"

@@ -72,8 +72,15 @@ def frequency_figure(data: Any, *, sidecar: Mapping | None = None, title: str | 
                    "domain (delta_p, settling)", fontsize=8)
     ax_za.set_ylabel("|Z_a| [Pa s/m³]")
     ax_ph.set_ylabel("arg Z_a [deg]")
-    if len(drawn_za) > 1:
-        ax_za.legend(fontsize=7, loc="best")
+    # Z_a, the accumulator branch, is the same at every valve command: one curve per p_A
+    # (the curves equal to one drawn are skipped), named so
+    same_at_every_u = len(drawn_za) == frame["pA_Pa"].nunique()
+    for ax in (ax_za, ax_ph):
+        if same_at_every_u:
+            for line in ax.get_lines():
+                line.set_label(line.get_label().split(", u =")[0])
+        ax.legend(fontsize=7, loc="best", title_fontsize=7,
+                  title="the same at every u" if same_at_every_u else None)
     ax_ph.set_xlabel("ω/ω_n [1]")
     for ax in axes[:, 0]:
         ax.grid(True, which="both", alpha=0.3)

@@ -203,62 +203,64 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     Returns
     -------
     Figure
-        Four axes: the tilt sqrt(roll^2 + pitch^2), roll and pitch (arcmin, on a symlog
-        scale that shows the degrees on the tracks and the fractions of an arcmin at the
-        lock alike) with the tolerance; the height (m); the legs' axial forces and the
-        tracks' total (kN); the directional commands (V). Phases shaded and named.
+        Five axes: the tilt sqrt(roll^2 + pitch^2) (arcmin, log: the degrees on the tracks
+        and the tenths of an arcmin at the lock alike) with the tolerance; roll and pitch
+        (arcmin, symlog, linear within 0.1 arcmin); the height (m); the legs' axial forces
+        and the tracks' total (kN); the directional commands (V). Every phase shaded and
+        named above its span (upright when the span is short).
     """
     f = _as_frame(data, "leveling")
-    fig, axes = _figure(4, figsize=figsize, default=(9.0, 10.0))
+    fig, axes = _figure(5, figsize=figsize, default=(9.0, 12.0))
     t = _col(f, "t")
     roll, pitch = _col(f, "roll"), _col(f, "pitch")
+    outside = {"fontsize": 7, "loc": "upper left", "bbox_to_anchor": (1.01, 1.0),
+               "borderaxespad": 0.0}
     ax = axes[0, 0]
-    _trace(ax, t, np.hypot(roll, pitch) * ARCMIN_PER_RAD, "k", lw=1.1, label="tilt")
-    _trace(ax, t, roll * ARCMIN_PER_RAD, lw=0.8, label="roll")
-    _trace(ax, t, pitch * ARCMIN_PER_RAD, lw=0.8, label="pitch")
+    tilt = np.hypot(roll, pitch) * ARCMIN_PER_RAD
+    _trace(ax, t, np.maximum(tilt, 1e-3), "k", lw=1.1, label="tilt")
     tol = (sidecar or {}).get("settings", {}).get("tol_arcmin") if isinstance(sidecar, Mapping) else None
     if tol:
         ax.axhline(tol, color="r", lw=0.8, ls="--", label=f"tolerance {tol:g} arcmin")
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_ylabel("tilt, roll, pitch [arcmin]\n(symlog)")
-    ax.legend(fontsize=7, loc="upper right", ncols=2)
+    ax.set_yscale("log")
+    ax.set_ylim(max(0.5 * float(np.min(tilt[len(tilt) // 2:])), 1e-3), 2.0 * float(tilt.max()))
+    ax.set_ylabel("tilt [arcmin]\n(log)")
+    ax.text(0.99, 0.04, f"at the end {tilt[-1]:.2f} arcmin", transform=ax.transAxes,
+            ha="right", va="bottom", fontsize=7)
+    ax.legend(**outside)
     ax = axes[1, 0]
+    _trace(ax, t, roll * ARCMIN_PER_RAD, lw=0.8, label="roll")
+    _trace(ax, t, pitch * ARCMIN_PER_RAD, lw=0.8, label="pitch")
+    ax.set_yscale("symlog", linthresh=0.1)
+    ax.set_ylabel("roll, pitch [arcmin]\n(symlog, linear < 0.1)")
+    ax.legend(**outside)
+    ax = axes[2, 0]
     _trace(ax, t, _col(f, "height"), lw=1.0)
     ax.set_ylabel("height [m]")
-    ax = axes[2, 0]
+    ax = axes[3, 0]
     for i in range(1, 5):
         _trace(ax, t, _col(f, f"foot{i}") * KN_PER_N, lw=0.9, label=f"leg {i} ({_LEG_NAMES[i]})")
     _trace(ax, t, _col(f, "track") * KN_PER_N, "k--", lw=0.9, label="tracks")
     ax.set_ylabel("force [kN]")
-    ax.legend(fontsize=7, loc="upper right", ncols=3)
-    ax = axes[3, 0]
+    ax.legend(**outside)
+    ax = axes[4, 0]
     for i in range(1, 5):
         _trace(ax, t, _col(f, f"udir{i}"), lw=0.8, label=f"leg {i}")
     ax.set_ylabel("directional\ncommand [V]")
     ax.set_xlabel("t [s]")
-    ax.legend(fontsize=7, loc="upper right", ncols=4)
+    ax.legend(**outside)
     # the phases, shaded on every panel and named on the first
     ph = f["phase"].astype(str).to_numpy()
     cut = np.flatnonzero(ph[1:] != ph[:-1]) + 1
     starts, ends = np.r_[0, cut], np.r_[cut, ph.size - 1]
     span = max(float(t[-1] - t[0]), 1e-12)
-    unnamed = []
     for a, b in zip(starts, ends, strict=True):
         colour = _PHASE_COLOURS.get(ph[a], "#ffffff")
         for ax in axes[:, 0]:
             ax.axvspan(t[a], t[b], color=colour, zorder=0, lw=0)
-        if (t[b] - t[a]) / span >= 0.08:
-            axes[0, 0].text(0.5 * (t[a] + t[b]), 1.02, ph[a].replace("_", " "), fontsize=6,
-                            ha="center", va="bottom", transform=axes[0, 0].get_xaxis_transform())
-        elif ph[a] not in unnamed:
-            unnamed.append(ph[a])
-    if unnamed:
-        # phases too short to name above their span: their colours in a caption
-        names = {"#dde8f5": "blue", "#e4f2dc": "green", "#fbf0d0": "yellow", "#f6dede": "red",
-                 "#eeeeee": "grey", "#ffffff": "white", "#f3d9f3": "violet"}
-        fig.text(0.01, 0.005, "shaded: " + ", ".join(
-            f"{p.replace('_', ' ')} ({names[_PHASE_COLOURS.get(p, '#ffffff')]})" for p in unnamed),
-            fontsize=6, color="0.3", ha="left", va="bottom")
+        short = (t[b] - t[a]) / span < 0.08
+        axes[0, 0].text(0.5 * (t[a] + t[b]), 1.02, ph[a].replace("_", " "), fontsize=6,
+                        ha="center", va="bottom", rotation=90 if short else 0,
+                        transform=axes[0, 0].get_xaxis_transform())
     for a in axes[:, 0]:
         a.grid(True, alpha=0.3)
     _decorate(fig, title=title or "leveling", sidecar=sidecar)
