@@ -12,6 +12,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(STAMP): $(PY) pyproject.toml
+	@echo "installing rbs-hsd and its dependencies into $(VENV) (once; 1-2 min, quiet)"
 	$(PY) -m pip install --quiet --upgrade pip
 	@# the editable install's notice "Editable installation. Please be careful with folders
 	@# in your working directory ..." is setuptools' note on every flat-layout editable

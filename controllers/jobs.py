@@ -2,13 +2,16 @@
 
 The comparison studies (one scenario or case per job) run in forked worker processes
 (``fork``: the compiled CasADi functions already loaded are shared) or, with one worker,
-in this process; a tqdm bar counts finished jobs.
+in this process; a tqdm bar counts finished jobs. A Ctrl-C stops the workers at once
+(they ignore SIGINT themselves, so that none prints a traceback of its own, and are
+terminated), instead of waiting for the jobs they are running.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -45,14 +48,32 @@ def map_jobs(fn: Callable, jobs: Sequence, *, workers: int | None = None, desc: 
                 out[i] = fn(j)
                 bar.update()
         else:
-            with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork")) as ex:
-                futs = {ex.submit(fn, j): i for i, j in enumerate(jobs)}
-                for f in as_completed(futs):
-                    out[futs[f]] = f.result()
-                    bar.update()
+            with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("fork"),
+                                     initializer=_ignore_sigint) as ex:
+                try:
+                    futs = {ex.submit(fn, j): i for i, j in enumerate(jobs)}
+                    for f in as_completed(futs):
+                        out[futs[f]] = f.result()
+                        bar.update()
+                except BaseException:
+                    _stop(ex)
+                    raise
     finally:
         bar.close()
     return [out[i] for i in range(len(jobs))]
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop(ex: ProcessPoolExecutor) -> None:
+    """Terminate the running jobs' processes and cancel the queued jobs (the processes
+    first: shutdown forgets them)."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    for proc in procs:
+        proc.terminate()
+    ex.shutdown(wait=False, cancel_futures=True)
 
 
 __all__ = ["map_jobs"]

@@ -100,3 +100,30 @@ def test_a_killed_writers_temporary_is_removed_by_the_next_write(tmp_path):
     finally:
         live.kill()
         live.wait()
+
+
+def test_ctrl_c_stops_the_worker_pool_at_once(tmp_path):
+    """A comparison on two worker processes: once the workers run, Ctrl-C (to the whole
+    process group, as a terminal sends it) ends the command within seconds, not after the
+    jobs the workers hold (this took 100 s), with one line and nothing written."""
+    out = tmp_path / "R.csv"
+    p = subprocess.Popen([EXE, "control", "robustness", "--no-progress", "-o", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_default_sigint, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and p.poll() is None:
+        kids = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True)
+        if len(kids.stdout.split()) >= 2:
+            break
+        time.sleep(0.2)
+    assert p.poll() is None, "the comparison ended before it could be interrupted"
+    time.sleep(1.0)                            # the workers are in their jobs
+    t0 = time.monotonic()
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    waited = time.monotonic() - t0
+    lines = [ln for ln in err.splitlines()
+             if ln.strip() and not ln.startswith(("rbs-hsd: compiling", "rbs-hsd: building"))]
+    assert p.returncode == 130 and lines == ["interrupted"], err
+    assert waited < 10.0, waited
+    assert not out.exists()
