@@ -351,6 +351,16 @@ def test_a_one_row_profile_is_refused_naming_the_file(tmp_path, capsys, header, 
     assert not out.exists()
 
 
+def test_substeps_beyond_what_the_integrator_unrolls_are_refused(tmp_path, small_profile, capsys):
+    """--substeps 1000000000 built an interval function for days with nothing said."""
+    out = tmp_path / "out.csv"
+    code = main(["simulate", "--profile", str(small_profile), "--substeps", "1000000000",
+                 "-o", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--substeps 1000000000: 1..64" in err[0], err
+    assert not out.exists()
+
+
 def test_written_times_are_the_clean_grid(tmp_path, small_profile):
     """k * 0.001 is 0.009000000000000001 for k = 9: the written t column is the decimal grid
     (each value the shortest decimal of k / 1000), so that it joins with clean input times."""

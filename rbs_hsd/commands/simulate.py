@@ -110,6 +110,11 @@ SECONDS_PER_SUBSTEP = 1.2e-6
 SECONDS_PER_ROW = 1.4e-5
 #: Memory per output step of a run (states, outputs, the table and its CSV text), bytes.
 BYTES_PER_STEP = 600
+#: Most implicit substeps per output step: each is unrolled into the integrator's
+#: compiled interval function (its build time grows with them: 2000 took minutes).
+MAX_SUBSTEPS = 64
+#: A run expected to take longer than this, s, says so first.
+ANNOUNCE_S = 60.0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -130,8 +135,10 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--dt {args.dt!r} s: the output step must be > 0")
     if args.t_end is not None and not (math.isfinite(args.t_end) and args.t_end > 0):
         raise ParameterError(f"--t-end {args.t_end!r} s: must be > 0")
-    if args.substeps < 1:
-        raise ParameterError(f"--substeps {args.substeps}: at least 1 implicit step per output step")
+    if not 1 <= args.substeps <= MAX_SUBSTEPS:
+        raise ParameterError(f"--substeps {args.substeps}: 1..{MAX_SUBSTEPS} implicit steps per "
+                             "output step (each is unrolled into the compiled integrator; for "
+                             "finer steps give a smaller --dt)")
     params = params_from_args(args)
     prof = _read_profile(args)
     source = args.profile if args.profile is not None else args.loads
@@ -151,9 +158,9 @@ def run(args: argparse.Namespace) -> int:
     check_memory(steps * BYTES_PER_STEP, what=f"--dt {args.dt:g} s over {t_end:g} s "
                  f"({float(steps):.3g} output steps)")
     bar = None
-    if steps >= LONG_RUN_STEPS:
-        integrate = steps * args.substeps * SECONDS_PER_SUBSTEP
-        write = steps * SECONDS_PER_ROW
+    integrate = steps * args.substeps * SECONDS_PER_SUBSTEP
+    write = steps * SECONDS_PER_ROW
+    if steps >= LONG_RUN_STEPS or integrate + write > ANNOUNCE_S:
         print(f"simulating {steps} output steps of {args.dt:g} s: about "
               f"{integrate + write:.0f} s on a 2-core machine (integration ~{integrate:.0f} s, "
               f"writing the CSV ~{write:.0f} s)", file=sys.stderr)
