@@ -160,5 +160,5 @@ def test_the_printed_verdict_names_ties_and_a_saturated_lqg():
     assert "valve jumps: a tie of all (0)" in line
     assert "peak deflection: passive" in line and "leveling" not in line
     said = verdict(s, lqg_u=(0.5, 0.5))
-    assert "held its command at 0.5 V in every sample" in said
+    assert "held its command at 0.5 V in every sample" in said and "passive 0.5 V row" in said
     assert "held" not in verdict(s, lqg_u=(0.5, 3.0))

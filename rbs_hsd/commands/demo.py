@@ -161,7 +161,8 @@ def verdict(summary: pd.DataFrame, *, lqg_u: tuple | None = None) -> str:
             f"well-chosen fixed setting on this leg (rbs-hsd control compare: the bound).")
     if lqg_u is not None and lqg_u[1] - lqg_u[0] <= 1e-9:
         line += (f" The LQG held its command at {lqg_u[0]:g} V in every sample (it saturates "
-                 "at the valve's end on the robot's loads): its row is that fixed valve's.")
+                 "at the end of its command range on the robot's loads): it is the fixed valve "
+                 f"at {lqg_u[0]:g} V (compare.csv's passive {lqg_u[0]:g} V row).")
     return line
 
 

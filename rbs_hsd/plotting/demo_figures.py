@@ -114,7 +114,7 @@ def tradeoff_figure(passive_table: pd.DataFrame, points: Mapping) -> NotebookFig
         ax.plot(x, y, ls="none", marker=style["marker"], ms=style["ms"] + 4, mfc="none",
                 mew=1.5, color=style["color"], label=f"{label} (J_eval = {J:.4g})", zorder=5)
     if far:
-        ins = ax.inset_axes((0.62, 0.12, 0.35, 0.38))
+        ins = ax.inset_axes((0.62, 0.56, 0.35, 0.36))   # the empty corner above the curve
         ins.plot(MM_PER_M * passive_table["peak_dy_m"], PERCENT * passive_table["delta_p"],
                  "o-", ms=2, lw=0.8)
         for x, y, style, _ in far.values():
@@ -127,7 +127,7 @@ def tradeoff_figure(passive_table: pd.DataFrame, points: Mapping) -> NotebookFig
     ax.set_title("Bricklaying cycle: passive trade-off, LQG and no damper\n"
                  "(J_eval = the common cost of every case, docs/control.md; lower is better)",
                  fontsize=10)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower left")   # the curve falls from upper left to lower right
     ax.grid(alpha=0.3)
     return fig
 
