@@ -28,6 +28,14 @@ from hydraulics.platform import PLATFORM_SCALE, Q_NAMES, ROBOT_MASS_NAMES, Rigid
 from rbs_base.constants import GRAVITY
 from rbs_base.errors import ParameterError
 
+#: Upper ends of the feet's parameters (key, unit, limit, why): beyond them the numbers
+#: describe no foot (the run would give zeros or NaN, not an error).
+FOOT_LIMITS = (
+    ("stiffness", "N/m", 1e12, "100x a rigid pad on concrete, 8.8e9 N/m"),
+    ("unsprung_mass", "kg", 1e3, "a rod and foot heavier than a third of the platform"),
+    ("width", "m", 1e-2, "the contact's smoothing, a 10 mm band"),
+)
+
 
 @dataclass(frozen=True)
 class FootParams:
@@ -60,6 +68,11 @@ class FootParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ParameterError(f"foot {name.replace('_', ' ')} = {v!r} {unit} must be > 0")
+        for name, unit, hi, why in FOOT_LIMITS:
+            v = getattr(self, name)
+            if v > hi:
+                raise ParameterError(f"foot {name.replace('_', ' ')} = {v:g} {unit} is above "
+                                     f"{hi:g} {unit} ({why})")
         if not (math.isfinite(self.damping_ratio) and self.damping_ratio >= 0):
             raise ParameterError(f"foot damping ratio = {self.damping_ratio!r} must be >= 0")
 

@@ -49,8 +49,8 @@ def _available() -> dict[str, tuple[str, str]]:
 
 
 class Parser(argparse.ArgumentParser):
-    """ArgumentParser that reads every negative number as a value, ``-1e5`` included, and
-    reports a usage error in one line.
+    """ArgumentParser that reads every negative number as a value, ``-1e5`` included,
+    bounds every float flag (:func:`bounded_float`) and reports a usage error in one line.
 
     argparse takes a token that starts with ``-`` for an option unless it looks like a
     negative number, and its test misses the exponent form; the sub-command parsers
@@ -60,10 +60,29 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-inf$")
+        # every float flag (argument groups too: they share the registry) is read by
+        # bounded_float: a number beyond any quantity of this tool is refused on entry
+        self.register("type", float, bounded_float)
 
     def error(self, message: str):
         """A usage error as one line (the README's promise), pointing at ``--help``."""
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+
+def bounded_float(text: str) -> float:
+    """A float flag's value: a number with |value| <= ``rbs_base.constants.MAX_MAGNITUDE``
+    in its SI unit (NaN passes on to the flag's own check, which names what it needs)."""
+    from rbs_base.constants import MAX_MAGNITUDE
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if abs(value) > MAX_MAGNITUDE:
+        raise argparse.ArgumentTypeError(f"{text} is beyond |value| <= {MAX_MAGNITUDE:g} (in "
+                                         "the flag's SI unit)")
+    return value
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

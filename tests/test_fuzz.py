@@ -351,6 +351,34 @@ def test_a_one_row_profile_is_refused_naming_the_file(tmp_path, capsys, header, 
     assert not out.exists()
 
 
+@pytest.mark.parametrize("argv, why", [
+    (["platform", "simulate", "--scenario", "impact", "--contact-stiffness", "1e300"],
+     "beyond |value| <= 1e+15"),
+    (["platform", "simulate", "--scenario", "impact", "--unsprung-mass", "1e15"], "above 1000 kg"),
+    (["platform", "simulate", "--scenario", "impact", "--contact-stiffness", "1e14"],
+     "above 1e+12 N/m"),
+    (["frequency", "--pA", "1e14"], "(0, 1e+08] Pa"),
+    (["basewrench", "--trajectory", "{traj}", "--gravity", "1e14"], "0..100 m/s^2"),
+    (["profile", "pulse", "--amplitude", "-1e300"], "beyond |value| <= 1e+15"),
+])
+def test_numbers_beyond_any_physical_range_are_refused_where_they_enter(tmp_path, capsys, argv,
+                                                                         why):
+    """A flag of 1e300 ran as if it were a number (an unsprung mass of 1e15 kg gave zeros
+    and NaN, a traceback at 1e300): every float flag is bounded at parse time, and the
+    quantities with a physical range check it, naming the unit and the range."""
+    traj = tmp_path / "T.csv"
+    traj.write_text("t,q1,q2,q3,q4,q5,q6\n" + "".join(f"{k * 0.1:g},0,0,0,0,0,0\n"
+                                                      for k in range(5)))
+    out = tmp_path / "out.csv"
+    try:
+        code = main([a.format(traj=traj) for a in argv] + ["-o", str(out)])
+    except SystemExit as exc:           # argparse's own (a flag's type)
+        code = exc.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and why in err[0], err
+    assert not out.exists()
+
+
 def test_substeps_beyond_what_the_integrator_unrolls_are_refused(tmp_path, small_profile, capsys):
     """--substeps 1000000000 built an interval function for days with nothing said."""
     out = tmp_path / "out.csv"
@@ -401,17 +429,22 @@ def test_special_files_and_sidecar_paths_are_refused(tmp_path, small_profile, ca
 
 @pytest.mark.parametrize("argv, why", [
     (["leg", "move", "--target-stroke", "0.3", "--dt", "1e-9", "--t-end", "1e6"], "GiB"),
-    (["leg", "move", "--command", "1", "--t-end", "1e300"], "GiB"),
+    (["leg", "move", "--command", "1", "--t-end", "1e12"], "GiB"),
     (["control", "compare", "--grid-step", "1e-9"], "at most 1000"),
-    (["lqg", "compare", "--t-end", "1e300"], "GiB"),
-    (["simulate", "--profile", "{inp}", "--t-end", "1e300"], "GiB"),
+    (["lqg", "compare", "--t-end", "1e12"], "GiB"),
+    (["simulate", "--profile", "{inp}", "--t-end", "1e12"], "GiB"),
+    (["leg", "move", "--command", "1", "--t-end", "1e300"], "beyond |value| <= 1e+15"),
+    (["lqg", "compare", "--t-end", "1e300"], "beyond |value| <= 1e+15"),
 ])
 def test_requests_too_large_are_refused_before_any_work(tmp_path, small_profile, capsys, argv,
                                                         why):
     """A request whose size is known from its arguments is refused at once, its step
     count written as a number (not a 300-digit integer)."""
     out = tmp_path / "out.csv"
-    code = main([a.format(inp=small_profile) for a in argv] + ["-o", str(out)])
+    try:
+        code = main([a.format(inp=small_profile) for a in argv] + ["-o", str(out)])
+    except SystemExit as exc:           # argparse's own (a flag's type)
+        code = exc.code
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and why in err[0], err
     assert len(err[0]) < 300 and not out.exists()

@@ -127,7 +127,7 @@ def test_leveling_file_columns_and_plot(leveled, capsys):
     (["--height", "2.0"], "--height"),
     (["--tol-arcmin", "0.1"], "below the inclinometer's resolution"),
     (["--tol-arcmin", "nan"], "must be a finite number"),
-    (["--tol-arcmin", "1e300"], "above 60 arcmin"),
+    (["--tol-arcmin", "1e6"], "above 60 arcmin"),
     (["--track-slope", "12", "0"], "--track-slope"),
 ])
 def test_level_bad_input(tmp_path, capsys, argv, needle):

@@ -86,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
         raise ParameterError(f"--payload-kg must be >= 0 kg, got {args.payload_kg}")
     if args.threads < 1:
         raise ParameterError(f"--threads must be >= 1, got {args.threads}")
+    if not 0 <= args.gravity <= 100.0:
+        raise ParameterError(f"--gravity {args.gravity!r} m/s^2: must be in 0..100 m/s^2 "
+                             "(9.81 on Earth)")
     if args.chunk < 1:
         raise ParameterError(f"--chunk must be >= 1 sample, got {args.chunk}")
     robot = load_robot(args.urdf if args.urdf else args.robot, tool_frame=args.tool_frame)

@@ -66,6 +66,10 @@ def register(subparsers) -> argparse.ArgumentParser:
 BYTES_PER_ROW = 500
 
 
+#: The largest operating pressure the frequency analysis takes, Pa gauge (4x the relief).
+MAX_PA = 1e8
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -85,6 +89,10 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.points < 2:
         raise ParameterError(f"--points {args.points}: at least 2 frequency points")
+    bad = [p for p in args.pA if not 0 < p <= MAX_PA]
+    if bad:
+        raise ParameterError(f"--pA {bad[0]:g} Pa: the operating pressure must be in "
+                             f"(0, {MAX_PA:g}] Pa gauge (the supply's relief is 25 MPa)")
     rows = (args.points + 1) * len(u) * len(args.pA)
     # per row: the complex impedances and the float columns (~10 x 16 B), the table
     # (8 x 8 B) and its CSV text (~150 B); measured: 450 B per row at 800k rows
