@@ -43,12 +43,14 @@ MODEL_LOAD_STEP = 100.0
 PLATFORM_COLUMNS = ("scenario", "controller", "u_V", "J_eval", "delta_p", "peak_pA",
                     "tool_err_peak_m", "peak_dy_m", "valve_jumps_per_s", "step_time_median_s",
                     "step_time_p99_s", "delta_p_leg1", "delta_p_leg2", "delta_p_leg3",
-                    "delta_p_leg4")
+                    "delta_p_leg4", "accumulator_margin_Pa")
 PLATFORM_COLUMN_UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J_eval": "-",
                          "delta_p": "- (worst leg)", "peak_pA": "Pa gauge (worst leg)",
                          "tool_err_peak_m": "m", "peak_dy_m": "m (worst leg)",
                          "valve_jumps_per_s": "1/s (all valves)", "step_time_median_s": "s",
-                         "step_time_p99_s": "s", **{f"delta_p_leg{i}": "-" for i in range(1, 5)}}
+                         "step_time_p99_s": "s", **{f"delta_p_leg{i}": "-" for i in range(1, 5)},
+                         "accumulator_margin_Pa": "Pa (the least leg's: least p_A minus its "
+                                                  "precharge; <= 0: no oil taken)"}
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,9 @@ def evaluate_platform(run, *, horizon: float, step_times=None) -> dict:
             "valve_jumps_per_s": valve_jumps_per_s(run.t, run.u),
             "step_time_median_s": float(np.median(st)) if st is not None else float("nan"),
             "step_time_p99_s": float(np.percentile(st, 99)) if st is not None else float("nan"),
-            **{f"delta_p_leg{i + 1}": float(dp[i]) for i in range(4)}}
+            **{f"delta_p_leg{i + 1}": float(dp[i]) for i in range(4)},
+            "accumulator_margin_Pa": float(min(pA[:, i].min() - leg.params.accumulator.p0
+                                               for i, leg in enumerate(run.plant.legs)))}
 
 
 def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet,

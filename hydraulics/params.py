@@ -166,6 +166,11 @@ class Tube:
         return math.pi * self.r**2
 
 
+#: Gas temperatures the accumulator model takes, K (-30..80 degC: a machine outdoors in
+#: winter to a hot hydraulic circuit).
+GAS_T_RANGE = (243.15, 353.15)
+
+
 @dataclass(frozen=True)
 class Accumulator:
     """Hydro-pneumatic (diaphragm) accumulator, nitrogen filled.
@@ -182,12 +187,16 @@ class Accumulator:
         Oil volume left on the oil side when the diaphragm rests on its seat (gas
         pressure below p0), m^3; gives the residual capacitance V_oil_seat / K there
         (assumption: 10 mL).
+    T_charge : float
+        Gas temperature at which p0 was set, K (assumption: 20 °C, a workshop's);
+        :meth:`HSDParams.at_gas_temperature` moves p0 to another temperature.
     """
 
     V0: float = _p(1e-3, "m^3", "paper Sec. 3.1")
     p0: float = _p(10e6, "Pa gauge", "paper Sec. 3.1 (precharge)")
     kappa: float = _p(1.4, "-", "paper Sec. 3.1 (adiabatic nitrogen)")
     V_oil_seat: float = _p(1e-5, "m^3", "assumption: oil left under the seated diaphragm")
+    T_charge: float = _p(293.15, "K", "assumption: precharged at 20 degC")
 
     def __post_init__(self) -> None:
         _check_finite(self, "accumulator")
@@ -197,6 +206,9 @@ class Accumulator:
             1.0 <= self.kappa <= 5.0 / 3.0,
             f"accumulator.kappa = {self.kappa!r} must be in [1 (isothermal), 5/3 (monatomic adiabatic)]",
         )
+        _require(GAS_T_RANGE[0] - 1e-9 <= self.T_charge <= GAS_T_RANGE[1] + 1e-9,
+                 f"accumulator.T_charge = {self.T_charge!r} K must be in "
+                 f"{GAS_T_RANGE[0]:g}..{GAS_T_RANGE[1]:g} K (-30..80 degC)")
         _require(
             0 <= self.V_oil_seat < self.V0,
             f"accumulator.V_oil_seat = {self.V_oil_seat!r} m^3 must be in [0, V0 = {self.V0!r})",
@@ -923,6 +935,26 @@ class HSDParams:
             raise ParameterError(f"static leg load W = {W!r} N must be finite and > 0")
         return self.replace(**{"load.W": W, "load.m": W / float(g)})
 
+    def at_gas_temperature(self, T: float) -> HSDParams:
+        """These parameters with the gas at temperature ``T`` (K): the precharge set at
+        ``accumulator.T_charge`` moves with it at constant volume (the diaphragm on its
+        seat; ideal gas: p0_abs(T) = p0_abs T / T_charge), and the polytropic process
+        runs from there; ``T_charge`` becomes ``T``.
+
+        Raises
+        ------
+        ParameterError
+            ``T`` outside :data:`GAS_T_RANGE`.
+        """
+        T = float(T)
+        lo, hi = GAS_T_RANGE
+        if not lo - 1e-9 <= T <= hi + 1e-9:      # -30 degC + 273.15 rounds below 243.15
+            raise ParameterError(f"gas temperature {T - 273.15:.6g} degC must be in "
+                                 f"{lo - 273.15:g}..{hi - 273.15:g} degC")
+        acc, p_atm = self.accumulator, self.oil.p_atm
+        p0 = (acc.p0 + p_atm) * T / acc.T_charge - p_atm
+        return self.replace(**{"accumulator.p0": p0, "accumulator.T_charge": T})
+
     def replace(self, **changes: Any) -> HSDParams:
         """A new, validated HSDParams with dotted-key changes.
 
@@ -1010,6 +1042,7 @@ DERIVED_UNITS: dict[str, str] = {
 
 __all__ = [
     "DERIVED_UNITS",
+    "GAS_T_RANGE",
     "INDUCTANCE_CHOICES",
     "OPERATING_META",
     "P_TRANSDUCER_MAX",

@@ -262,8 +262,8 @@ PRECHARGE_FRACTION = 0.9
 
 
 def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
-               precharge=None) -> tuple:
-    """Each leg's parameters for a precharge choice.
+               precharge=None, gas_temperature: float | None = None) -> tuple:
+    """Each leg's parameters for a precharge choice and a gas temperature.
 
     Parameters
     ----------
@@ -275,23 +275,35 @@ def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
     precharge : None, float or "auto"
         None: the parameters' own; a pressure (Pa gauge) for every leg; ``"auto"``:
         :data:`PRECHARGE_FRACTION` of each leg's static p_A.
+    gas_temperature : float, optional
+        The gas's temperature, K (:meth:`HSDParams.at_gas_temperature`): the parameters'
+        or the given precharge is the one set at ``accumulator.T_charge`` and moves with
+        the temperature; ``"auto"`` chooses the precharge at this temperature. None: the
+        charging temperature.
 
     Returns
     -------
     tuple of HSDParams
     """
-    if precharge is None:
-        return (params,) * len(static_forces)
+    n = len(static_forces)
     if isinstance(precharge, str):
         if precharge != "auto":
             raise ParameterError(f"precharge = {precharge!r}: a pressure (Pa) or 'auto'")
         pB = params.p_B0 if rod_side == "locked" else params.supply.p_tank
+        T = params.accumulator.T_charge if gas_temperature is None else float(gas_temperature)
+        if gas_temperature is not None:
+            params.at_gas_temperature(T)      # the range check
         return tuple(params.replace(**{"accumulator.p0": PRECHARGE_FRACTION * (F + params.A_B * pB)
-                                       / params.A_A}) for F in static_forces)
-    p0 = float(precharge)
-    if not (np.isfinite(p0) and p0 > 0):
-        raise ParameterError(f"precharge = {precharge!r} Pa must be > 0")
-    return (params.replace(**{"accumulator.p0": p0}),) * len(static_forces)
+                                       / params.A_A, "accumulator.T_charge": T})
+                     for F in static_forces)
+    if precharge is not None:
+        p0 = float(precharge)
+        if not (np.isfinite(p0) and p0 > 0):
+            raise ParameterError(f"precharge = {precharge!r} Pa must be > 0")
+        params = params.replace(**{"accumulator.p0": p0})
+    if gas_temperature is not None:
+        params = params.at_gas_temperature(gas_temperature)
+    return (params,) * n
 
 
 def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
@@ -300,7 +312,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
                       dt: float = 1e-3, compile: bool | str = "auto", feet=None,
                       rod_side: str = "locked", precharge=None, leg_changes=None,
                       progress: Callable[[int, int], None] | None = None,
-                      coupling: str | None = None) -> PlatformRun:
+                      coupling: str | None = None,
+                      gas_temperature: float | None = None) -> PlatformRun:
     """Simulate the rigid platform on its legs (four, or the file's n) over a load case.
 
     Parameters
@@ -346,6 +359,9 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         (:class:`hydraulics.platform.RigidPlatform`; the case must carry ``M_robot``).
         Default: two-way for a case built from the robot, one-way for one without its
         inertia (:func:`run_coupling`).
+    gas_temperature : float, optional
+        The accumulators' gas temperature, K (:func:`leg_params`); None: the charging
+        temperature, ``accumulator.T_charge``.
 
     Returns
     -------
@@ -370,7 +386,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     setup = platform_setup(platform=platform, case=case, params=params, options=options, t=t,
                            u0=uu[0], twist=twist, static_loads=static_loads, feet=feet,
                            rod_side=rod_side, precharge=precharge, leg_changes=leg_changes,
-                           coupling=coupling)
+                           coupling=coupling, gas_temperature=gas_temperature)
     plant = setup.plant
     x, wall, solver = integrate(plant, t=t, x0=setup.x0, u=uu, loads=setup.loads,
                                 compile=compile, progress=progress, monitor=setup.monitor)
@@ -446,7 +462,8 @@ def robot_mass_loads(case: PlatformCase, t: np.ndarray) -> np.ndarray:
 def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
                    options: ModelOptions, t: np.ndarray, u0, twist=None, static_loads=None,
                    feet=None, rod_side: str = "locked", precharge=None,
-                   leg_changes=None, coupling: str | None = None) -> PlatformSetup:
+                   leg_changes=None, coupling: str | None = None,
+                   gas_temperature: float | None = None) -> PlatformSetup:
     """The plant, its loads on the grid t, the rest state and the tipping monitor of a run.
 
     Parameters as :func:`simulate_platform`; ``u0`` the commands (V, 4) the rest state's
@@ -457,7 +474,7 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
                                static_loads=static_loads)
     mass = platform.mass_properties()
     legs_params = leg_params(params, static_forces=static.forces, rod_side=rod_side,
-                             precharge=precharge)
+                             precharge=precharge, gas_temperature=gas_temperature)
     if leg_changes is not None:
         legs_params = tuple(p.replace(**c) for p, c in zip(legs_params, leg_changes, strict=True))
     plant = build_platform_plant(platform=platform, params=legs_params, options=options,
@@ -565,12 +582,19 @@ def quasi_static_stiffness(leg, *, pA: float) -> float:
 
 
 def platform_metrics(run) -> dict:
-    """Peak pose, tool error (peak and at placements), per-leg delta_p of a run (SI)."""
-    dp = []
+    """Peak pose, tool error (peak and at placements), per-leg delta_p and accumulator
+    margin of a run (SI).
+
+    The accumulator margin of a leg is its least p_A over the run minus its precharge at
+    the gas temperature, Pa: at or below zero the gas takes no oil at some instant (at
+    rest: never), and the damper does nothing then. None without dampers.
+    """
+    dp, margin = [], []
     for i in range(run.n_legs):
         name = f"leg{i + 1}.pA"
         pA = run.state(name)
         dp.append(float((pA.max() - pA[0]) / pA[0]))
+        margin.append(float(pA.min() - run.plant.legs[i].params.accumulator.p0))
     err = run.tool_err
     place = [p["tool_err_m"] for p in run.placements]
     return {"peak_abs_z_m": float(np.abs(run.state("z")).max()),
@@ -580,6 +604,7 @@ def platform_metrics(run) -> dict:
             "placement_err_max_m": float(max(place)) if place else float("nan"),
             "delta_p_legs": dp, "delta_p_worst": float(max(dp)),
             "delta_p_worst_leg": int(np.argmax(dp)) + 1,
+            "accumulator_margin_Pa": margin if run.damper == "passive" else None,
             "foot_peak_N": np.abs(run.foot).max(axis=0).tolist()}
 
 

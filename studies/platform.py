@@ -22,20 +22,21 @@ from machine.platform import Platform
 
 COMPARE_UNITS = {"scenario": "-", "leg": "-", "model": "-", "peak_foot_N": "N", "delta_p": "-",
                  "peak_dy_m": "m", "min_pB": "Pa gauge", "lift_off_s": "s",
-                 "peak_tool_err_m": "m"}
+                 "peak_tool_err_m": "m", "accumulator_margin_Pa": "Pa"}
 
 
 def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                         params: HSDParams | None = None, u=5.0, damper: str = "passive",
                         feet=None, rod_side: str = "locked", precharge=None,
-                        run: PlatformRun | None = None, coupling: str | None = None):
+                        run: PlatformRun | None = None, coupling: str | None = None,
+                        gas_temperature: float | None = None):
     """The coupled platform against each leg alone on the quasi-static split, one case.
 
     The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
     leg's share of the same generalised force by the least-squares split
     (``machine.split``), with the same valve command, circuit and precharge. ``run``: the
-    coupled run of these settings when it is already computed; ``coupling``: the robot's
-    (:func:`hydraulics.platform_sim.simulate_platform`).
+    coupled run of these settings when it is already computed; ``coupling``: the robot's,
+    ``gas_temperature`` (K) the accumulators' (:func:`hydraulics.platform_sim.simulate_platform`).
 
     Returns
     -------
@@ -43,7 +44,9 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
         One row per (leg, model): scenario, leg, model (``coupled`` | ``isolated``),
         peak_foot_N (N), delta_p (-), peak_dy_m (m), min_pB (Pa gauge), lift_off_s (s:
         time off the ground, coupled; time the split's leg force is not in compression,
-        isolated), peak_tool_err_m (m, coupled only; NaN for isolated rows).
+        isolated), peak_tool_err_m (m, coupled only; NaN for isolated rows),
+        accumulator_margin_Pa (the least p_A minus the precharge at the gas temperature,
+        Pa; at or below zero the accumulator takes no oil; NaN without dampers).
     """
     from hydraulics.model import build_model
     from hydraulics.simulate import simulate
@@ -55,7 +58,7 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
     if run is None:
         run = simulate_platform(platform=platform, case=case, params=params, damper=damper,
                                 u=cmds, feet=feet, rod_side=rod_side, precharge=precharge,
-                                coupling=coupling)
+                                coupling=coupling, gas_temperature=gas_temperature)
     dt = float(run.t[1] - run.t[0])
     yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
     n = platform.n_legs
@@ -71,13 +74,17 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                      "peak_dy_m": float(np.abs(yv[:, i] - yv[0, i]).max()),
                      "min_pB": float(pB.min()), "lift_off_s": float(off[i]),
                      "peak_tool_err_m": float(run.tool_err.max()) if run.tool_err is not None
-                     else float("nan")})
+                     else float("nan"),
+                     "accumulator_margin_Pa": float(pA.min() - run.plant.legs[i].params
+                                                    .accumulator.p0)
+                     if damper == "passive" else float("nan")})
     S = split_matrix(leg_xy=platform.leg_xy, inclination=platform.inclination_array,
                      weights=platform.weights_array)
     down = np.array([-1.0, 1.0, 1.0])
     axial = (case.Q * down) @ S.T
     W = run.static.least_squares
-    legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge)
+    legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge,
+                             gas_temperature=gas_temperature)
     keep = case.t <= run.t[-1] + 1e-12  # the coupled run's horizon
     for i in range(n):
         p = legs_params[i].for_leg(W[i])
@@ -89,9 +96,11 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                      "delta_p": sim.metrics.delta_p, "peak_dy_m": sim.metrics.peak_dy_m,
                      "min_pB": sim.metrics.min_pB,
                      "lift_off_s": float(np.sum(axial[keep, i] <= 0) * dt),
-                     "peak_tool_err_m": float("nan")})
+                     "peak_tool_err_m": float("nan"),
+                     "accumulator_margin_Pa": float(sim.state("pA").min() - p.accumulator.p0)
+                     if damper == "passive" else float("nan")})
     cols = ["scenario", "leg", "model", "peak_foot_N", "delta_p", "peak_dy_m", "min_pB",
-            "lift_off_s", "peak_tool_err_m"]
+            "lift_off_s", "peak_tool_err_m", "accumulator_margin_Pa"]
     return pd.DataFrame(rows, columns=cols).sort_values(["leg", "model"], kind="stable") \
         .reset_index(drop=True)
 

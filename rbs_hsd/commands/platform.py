@@ -63,7 +63,8 @@ robot load cases. One row per (scenario, leg, model): scenario, leg (1..4), mode
 peak_dy_m [m, the leg's largest |deflection|], min_pB [Pa gauge], lift_off_s [s, time the
 foot is off the ground (coupled) or the split's leg force is in tension (isolated)],
 peak_tool_err_m [m, the platform's, the same on each leg row of a coupled run; empty for
-isolated runs].
+isolated runs], accumulator_margin_Pa [Pa, the leg's least p_A minus its precharge at the
+gas temperature: at or below 0 its accumulator takes no oil].
 """
 
 MODES_DESCRIPTION = """\
@@ -95,6 +96,7 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--precharge", default=None, metavar="PA|auto",
                    help="accumulator precharge, Pa gauge, or 'auto' (0.9 of each leg's static "
                         "p_A); default the parameter file's")
+    add_gas_temperature_argument(p)
     add_coupling_argument(p)
     if feet:
         p.add_argument("--rigid-feet", action="store_true",
@@ -149,6 +151,29 @@ def feet_from_args(args):
 
         flag = "--contact-stiffness" if "stiffness" in str(exc) else "--unsprung-mass"
         raise ParameterError(f"{flag}: {exc}") from None
+
+
+def add_gas_temperature_argument(p: argparse.ArgumentParser) -> None:
+    """--gas-temperature C (the accumulators' gas; read by :func:`gas_temperature_from_args`)."""
+    p.add_argument("--gas-temperature", type=float, default=None, metavar="C",
+                   help="accumulator gas temperature, degC, -30..80: the precharge, set at "
+                        "accumulator.T_charge (20 degC), moves with it at constant volume "
+                        "(--precharge auto is chosen at this temperature); default the "
+                        "charging temperature")
+
+
+def gas_temperature_from_args(args, params) -> float | None:
+    """The gas temperature in K, or None; checked against the model's range."""
+    from rbs_base.errors import ParameterError
+
+    c = getattr(args, "gas_temperature", None)
+    if c is None:
+        return None
+    try:
+        params.at_gas_temperature(c + 273.15)
+    except ParameterError as exc:
+        raise ParameterError(f"--gas-temperature {c:g}: {exc}") from None
+    return c + 273.15
 
 
 def precharge_from_args(args, params):
@@ -396,6 +421,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                                 static_loads=static_loads, feet=feet,
                                 rod_side=args.rod_side, precharge=precharge,
                                 leg_changes=leg_changes, coupling=args.coupling,
+                                gas_temperature=gas_temperature_from_args(args, params),
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
     for note in run.warnings:
         print(f"warning: {note}", file=sys.stderr)
@@ -404,7 +430,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         input={"source": source, "damper": args.damper,
                "u_V": u if args.damper == "passive" else None, "twist_N": twist,
                "static_loads_N": static_loads, "rod_side": args.rod_side,
-               "precharge": args.precharge, "from_leveling": leveled})
+               "precharge": args.precharge, "gas_temperature_C": args.gas_temperature,
+               "from_leveling": leveled})
     write_platform_run(run, args.output, sidecar=side)
     m = platform_metrics(run)
     placed = (f"at placements max {m['placement_err_max_m'] * 1e3:.4f} mm"
@@ -479,7 +506,8 @@ def run_modes(args: argparse.Namespace) -> int:
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
     static = static_leg_forces(platform=platform, Q0=Q0)
     legs = leg_params(params, static_forces=static.forces, rod_side=args.rod_side,
-                      precharge=precharge_from_args(args, params))
+                      precharge=precharge_from_args(args, params),
+                      gas_temperature=gas_temperature_from_args(args, params))
     plant = build_platform_plant(platform=platform, params=legs, coupling=args.coupling,
                                  options=ModelOptions(damper=args.damper, rod_side=args.rod_side))
     M_r = None
@@ -504,6 +532,7 @@ def run_modes(args: argparse.Namespace) -> int:
                         platform=platform.to_dict(), mass_properties=platform.mass_properties().to_dict(),
                         input={"damper": args.damper, "u_V": u, "rod_side": args.rod_side,
                                "precharge": args.precharge, "coupling": args.coupling,
+                               "gas_temperature_C": args.gas_temperature,
                                "pose_time_s": float(cycle.t[pose] - cycle.t[0])},
                         robot_mass_matrix=None if M_r is None else M_r.tolist(),
                         mass_matrix=(platform.mass_properties().generalized
@@ -545,13 +574,15 @@ def run_compare(args: argparse.Namespace) -> int:
             frames.append(coupled_vs_isolated(
                 name=name, platform=platform, case=sc.case, params=params, u=u,
                 damper=args.damper, feet=feet, rod_side=args.rod_side, precharge=precharge,
-                coupling=args.coupling))
+                coupling=args.coupling,
+                gas_temperature=gas_temperature_from_args(args, params)))
         infos[name] = sc.info
     df = pd.concat(frames, ignore_index=True)
     side = make_sidecar(kind="platform_compare", units=COMPARE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), scenarios=infos,
                         input={"u_V": u, "damper": args.damper, "rod_side": args.rod_side,
                                "precharge": args.precharge, "coupling": args.coupling,
+                               "gas_temperature_C": args.gas_temperature,
                                "feet": None if feet is None else feet.to_dict()})
     write_table(args.output, df, sidecar=side)
     with pd.option_context("display.width", 160, "display.float_format", lambda v: f"{v:.4g}"):
