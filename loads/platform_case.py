@@ -95,7 +95,7 @@ def robot_generalized_mass(robot, trajectory, *, platform: Platform) -> np.ndarr
 
 
 #: The platform's named load cases from the robot.
-SCENARIOS = ("cycle", "estop", "impact", "fullspeed")
+SCENARIOS = ("cycle", "estop", "estop-legs", "impact", "fullspeed")
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +126,9 @@ def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) ->
 
     ``cycle``: the default bricklaying cycle; ``estop``: an emergency stop from full
     speed braked to ABB's emergency-stop envelope (:func:`robot.cases.emergency_stop`);
+    ``estop-legs``: the same stop braked until only the loads the legs carry (vertical
+    force, tilting torque) reach that envelope, the others beyond it (``info`` says by
+    how much);
     ``impact``: the brick pressed into the mortar (:func:`robot.cases.press_impact`);
     ``fullspeed``: the cycle at speed fraction 1.0, beyond ABB's endurance envelope
     (flagged in ``info``). ``impact``: the :class:`robot.cases.ImpactParams` of the
@@ -154,13 +157,18 @@ def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) ->
             info.update(endurance_utilisation=use, beyond_endurance=max(use.values()) > 1.0,
                         note="the cycle at speed fraction 1.0: beyond ABB's endurance envelope "
                              "(for the foundation's fatigue life), kept as a load case")
-    elif name == "estop":
-        e = emergency_stop(robot)
+    elif name in ("estop", "estop-legs"):
+        from robot.cases import ENVELOPE_COMPONENTS, LEG_COMPONENTS
+
+        bound = LEG_COMPONENTS if name == "estop-legs" else ENVELOPE_COMPONENTS
+        e = emergency_stop(robot, components=bound)
         traj = e.trajectory
         info.update(stop_time_s=e.stop_time, t_stop_s=e.t_stop,
                     deceleration_rad_s2=e.deceleration.tolist(),
                     estop_utilisation=e.utilisation,
-                    endurance_utilisation=e.endurance_utilisation)
+                    endurance_utilisation=e.endurance_utilisation,
+                    bound_components=list(bound),
+                    beyond_estop_envelope={k: v for k, v in e.utilisation.items() if v > 1.0})
     else:
         im = press_impact(robot, params=impact)
         traj = im.trajectory

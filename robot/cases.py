@@ -92,9 +92,18 @@ def _utilisation(robot, traj, limits) -> dict:
     return endurance_check(w, ws, t=traj.t, limits=limits).utilisation
 
 
+#: The envelope's components: forces in the base plane and along z, the bending (tilting)
+#: torque and the yaw torque (ABB's table).
+ENVELOPE_COMPONENTS = ("force_xy", "force_z", "torque_xy", "torque_z")
+#: The components the legs carry: the vertical force and the tilting torque (the
+#: horizontal force and the yaw torque go to the platform's anchoring).
+LEG_COMPONENTS = ("force_z", "torque_xy")
+
+
 def emergency_stop(robot, *, cycle: Trajectory | None = None, lead: float = 0.5,
                    rest: float = 1.0, limits: EnduranceLimits = ESTOP_LIMITS,
-                   tol: float = 0.005) -> EmergencyStop:
+                   tol: float = 0.005,
+                   components: tuple = ENVELOPE_COMPONENTS) -> EmergencyStop:
     """An emergency stop from full speed during a bricklaying move (module docstring).
 
     Parameters
@@ -111,6 +120,12 @@ def emergency_stop(robot, *, cycle: Trajectory | None = None, lead: float = 0.5,
         The envelope the stop reaches (default ABB's e-stop loads).
     tol : float
         Relative tolerance on reaching the envelope.
+    components : tuple of str
+        The envelope's components the stop must keep within (of
+        :data:`ENVELOPE_COMPONENTS`; default all of them: the stop as hard as the
+        foundation is specified for). :data:`LEG_COMPONENTS` gives the hardest stop for
+        the legs, whose other components may exceed the envelope (``utilisation`` says
+        by how much).
 
     Returns
     -------
@@ -126,20 +141,27 @@ def emergency_stop(robot, *, cycle: Trajectory | None = None, lead: float = 0.5,
     if not (lead >= 0 and rest > 0 and 0 < tol < 0.1):
         raise ParameterError(f"lead = {lead!r} s, rest = {rest!r} s, tol = {tol!r}: need "
                              "lead >= 0, rest > 0, 0 < tol < 0.1")
+    unknown = [c for c in components if c not in ENVELOPE_COMPONENTS] or not components
+    if unknown:
+        raise ParameterError(f"components {components!r}: some of {', '.join(ENVELOPE_COMPONENTS)}")
+
+    def use(u: dict) -> float:
+        return max(u[c] for c in components)
+
     cycle = bricklaying_cycle(robot, speed_fraction=1.0, n_bricks=1) if cycle is None else cycle
     vmax = np.asarray(robot.limits.velocity, dtype=float)
     k = int(np.argmax(np.max(np.abs(cycle.dq) / vmax, axis=1)))
     # stop times, s: the hardest resolved by the 1 kHz samples (5 of them) and a gentle one
     lo, hi = 5e-3, 2.0
-    u_hi = max(_utilisation(robot, _braked(cycle, k, hi, lead=lead, rest=rest), limits).values())
+    u_hi = use(_utilisation(robot, _braked(cycle, k, hi, lead=lead, rest=rest), limits))
     if u_hi >= 1.0:
         raise ParameterError(f"the full-speed approach alone uses {u_hi:.3f} of the envelope")
-    u_lo = max(_utilisation(robot, _braked(cycle, k, lo, lead=lead, rest=rest), limits).values())
+    u_lo = use(_utilisation(robot, _braked(cycle, k, lo, lead=lead, rest=rest), limits))
     if u_lo < 1.0:
         raise ParameterError(f"even a {lo * 1e3:g} ms stop uses only {u_lo:.3f} of the envelope")
     for _ in range(60):
         mid = np.sqrt(lo * hi)
-        u = max(_utilisation(robot, _braked(cycle, k, mid, lead=lead, rest=rest), limits).values())
+        u = use(_utilisation(robot, _braked(cycle, k, mid, lead=lead, rest=rest), limits))
         if u > 1.0:
             lo = mid
         else:
@@ -151,7 +173,7 @@ def emergency_stop(robot, *, cycle: Trajectory | None = None, lead: float = 0.5,
     t_stop = float(traj.t[min(k, int(round(lead / (cycle.t[1] - cycle.t[0]))))])
     traj = replace(traj, meta={"generator": "emergency_stop", "stop_time_s": T,
                                "t_stop_s": t_stop, "from_cycle_sample": k,
-                               "limits": limits.source})
+                               "limits": limits.source, "bound_components": list(components)})
     return EmergencyStop(trajectory=traj, t_stop=t_stop, stop_time=float(T),
                          deceleration=np.abs(cycle.dq[k]) / T,
                          utilisation=_utilisation(robot, traj, limits),

@@ -124,3 +124,11 @@ def test_plot_draws_platform_runs_and_modes(tmp_path, capsys):
         assert code == 0, se
         assert f.with_suffix(".png").stat().st_size > 10_000
         assert "platform" in so
+
+
+def test_the_clis_scenario_names_are_the_load_cases():
+    """The parser's list is written out (no import of the robot's loads to build it)."""
+    from loads.platform_case import SCENARIOS
+    from rbs_hsd.commands.platform import SCENARIO_NAMES
+
+    assert SCENARIO_NAMES == SCENARIOS

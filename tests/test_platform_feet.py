@@ -127,6 +127,28 @@ def test_estop_reaches_the_estop_envelope_and_exceeds_the_endurance_one(robot):
     assert 0 < sc.info["stop_time_s"] < 2.0
 
 
+def test_estop_legs_brakes_until_the_legs_loads_reach_the_envelope(robot):
+    """The hardest stop for the legs: the vertical force (dynamic part) and the tilting
+    torque (whole wrench) of the base wrench, by hand from its samples, within ABB's
+    e-stop envelope with the tilting torque at it; the yaw torque and the horizontal
+    force beyond it, as the case says; a shorter stop than the envelope-bound e-stop."""
+    from robot.foundation import at_rest
+    from robot.wrench import base_wrench
+
+    legs = robot_scenario_case("estop-legs", robot=robot, platform=PF)
+    w = legs.wrench.wrench
+    ws = base_wrench(robot, at_rest(legs.trajectory)).wrench
+    fz = np.abs(w[:, 2] - ws[:, 2]).max()
+    txy = np.hypot(w[:, 3], w[:, 4]).max()
+    assert fz <= ESTOP_LIMITS.force_z and 0.99 * ESTOP_LIMITS.torque_xy <= txy <= ESTOP_LIMITS.torque_xy
+    tz = np.abs(w[:, 5] - ws[:, 5]).max()
+    beyond = legs.info["beyond_estop_envelope"]
+    assert set(beyond) == {"force_xy", "torque_z"}
+    assert beyond["torque_z"] == pytest.approx(tz / ESTOP_LIMITS.torque_z, rel=1e-9)
+    full = robot_scenario_case("estop", robot=robot, platform=PF)
+    assert legs.info["stop_time_s"] < 0.5 * full.info["stop_time_s"]
+
+
 def test_impact_wrench_is_the_tool_force_transported_to_the_base(robot):
     """At a static pose RNEA with fext = the gravity wrench minus the tool force moved to
     the base origin (statics by hand)."""

@@ -17,7 +17,7 @@ platform file's rectangular [legs] section gives the machine's four legs; [[leg]
 (pivot_m = [x, y], inclination_deg, lean_azimuth_deg) give any number n >= 3, and --u
 then takes one command or n (--twist and --static-loads need four legs).
 
-  rbs-hsd platform simulate (--trajectory T.csv | --scenario cycle|estop|impact|fullspeed)
+  rbs-hsd platform simulate (--trajectory T.csv | --scenario cycle|estop|estop-legs|impact|fullspeed)
                             [--u V | --u V1 V2 V3 V4] [--twist N | --static-loads N1 N2 N3 N4]
                             [--rod-side locked|tank] [--precharge PA|auto] [--rigid-feet] -o P.csv
   rbs-hsd platform modes [--u V] -o M.csv
@@ -52,8 +52,9 @@ entries), and the robot's inertia term beside its fixed-base wrench (in the body
 two-way, left out one-way).
 """
 
-#: Named load cases (:data:`loads.platform_case.SCENARIOS`).
-SCENARIO_NAMES = ("cycle", "estop", "impact", "fullspeed")
+#: Named load cases: :data:`loads.platform_case.SCENARIOS` (written out so that building
+#: the parser does not import the robot's loads, 0.8 s; a test keeps the two equal).
+SCENARIO_NAMES = ("cycle", "estop", "estop-legs", "impact", "fullspeed")
 
 COMPARE_DESCRIPTION = """\
 The coupled platform (rigid body on four legs, feet in contact) against today's isolated
