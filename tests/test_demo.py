@@ -75,7 +75,7 @@ def test_demo_horizon_beyond_the_cycle_is_refused_before_the_long_stages(tmp_pat
     """--t-end beyond the cycle: refused after the cycle's IK (its length), before the
     leveling and the simulations, and the folder the run created is not left behind."""
     out = tmp_path / "d"
-    assert main(["demo", "-o", str(out), "--n-bricks", "1", "--t-end", "1e300", "-q"]) == 2
+    assert main(["demo", "-o", str(out), "--n-bricks", "1", "--t-end", "1e6", "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "beyond the cycle's" in err[0]
     assert not out.exists()
