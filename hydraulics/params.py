@@ -697,8 +697,8 @@ class HSDParams:
         p0 = self.accumulator.p0
         if p0 > pw:
             return (
-                f"accumulator precharge p0 = {p0 / 1e6:.3g} MPa is above the working pressure "
-                f"{pw / 1e6:.3g} MPa: the accumulator takes no oil and the damper is inactive "
+                f"accumulator precharge p0 = {p0 / 1e6:.4g} MPa is above the working pressure "
+                f"{pw / 1e6:.4g} MPa: the accumulator takes no oil and the damper is inactive "
                 f"(practice: p0 ~ 0.9 x the minimum working pressure = {0.9 * pw / 1e6:.3g} MPa)"
             )
         return None

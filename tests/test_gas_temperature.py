@@ -75,3 +75,23 @@ def test_the_compare_table_carries_each_legs_margin(tmp_path):
     assert "accumulator_margin_Pa" in df.columns
     assert (df["accumulator_margin_Pa"] > 0).all()
     assert np.isfinite(df["accumulator_margin_Pa"]).all()
+
+
+def test_one_leg_at_the_papers_point_loses_its_margin_10_K_warmer(tmp_path, capsys):
+    """The default leg's static p_A is 0.34 MPa above the 10 MPa precharge; 10 K warmer the
+    isochoric precharge is 0.345 MPa higher: the margin is gone, the run says so."""
+    prof = tmp_path / "X.csv"
+    assert main(["profile", "pulse", "--t-end", "0.3", "-o", str(prof)]) == 0
+    margins = {}
+    for T in (20, 30):
+        out = tmp_path / f"S{T}.csv"
+        assert main(["simulate", "--profile", str(prof), "--gas-temperature", str(T),
+                     "-o", str(out)]) == 0
+        err = capsys.readouterr().err
+        side = json.loads(out.with_name(out.name + ".json").read_text())
+        p0 = (10e6 + 101325.0) * (T + 273.15) / 293.15 - 101325.0
+        hand = pd.read_csv(out)["pA"].min() - p0
+        margins[T] = side["accumulator_margin_Pa"]
+        assert margins[T] == pytest.approx(hand, abs=1.0)
+        assert ("accumulator precharge" in err) == (T == 30)
+    assert margins[20] > 0.3e6 and margins[30] < 0

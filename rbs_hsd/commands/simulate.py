@@ -51,6 +51,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="output step, s (default 1e-3)")
     p.add_argument("--substeps", type=int, default=2, help="implicit steps per output step (default 2)")
     add_params_argument(p)
+    from rbs_hsd.commands.platform import add_gas_temperature_argument
+
+    add_gas_temperature_argument(p)
     p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
     p.set_defaults(func=run)
     return p
@@ -140,6 +143,11 @@ def run(args: argparse.Namespace) -> int:
                              "output step (each is unrolled into the compiled integrator; for "
                              "finer steps give a smaller --dt)")
     params = params_from_args(args)
+    from rbs_hsd.commands.platform import gas_temperature_from_args
+
+    T_gas = gas_temperature_from_args(args, params)
+    if T_gas is not None:
+        params = params.at_gas_temperature(T_gas)
     prof = _read_profile(args)
     source = args.profile if args.profile is not None else args.loads
     step = float(np.min(np.diff(prof.t))) if prof.t.size > 1 else float("inf")
@@ -186,12 +194,18 @@ def run(args: argparse.Namespace) -> int:
         options=opts, solver=res.solver, solver_wall_s=res.solver_wall_s,
         metrics=met.to_dict(), derived=params.derived(),
         input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W,
-               "u_V": args.u if args.damper == "passive" else None},
+               "u_V": args.u if args.damper == "passive" else None,
+               "gas_temperature_C": args.gas_temperature},
+        accumulator_margin_Pa=met.min_pA - params.accumulator.p0
+        if args.damper == "passive" else None,
         warnings=notes,
     )
     write_csv(args.output, res.to_dataframe(), sidecar=side)
     print(f"peak pA = {met.peak_pA / 1e6:.4f} MPa, delta_p = {met.delta_p * 100:.3f} %, "
-          f"min pA = {met.min_pA / 1e6:.4f} MPa, min pB = {met.min_pB / 1e6:.4f} MPa, "
+          f"min pA = {met.min_pA / 1e6:.4f} MPa"
+          + (f" (accumulator margin {(met.min_pA - params.accumulator.p0) / 1e6:+.4f} MPa)"
+             if args.damper == "passive" else "")
+          + f", min pB = {met.min_pB / 1e6:.4f} MPa, "
           f"settling = {met.settling_s:.3f} s, dissipated = {met.energy_J:.4g} J "
           f"(solver {res.solver_wall_s * 1e3:.1f} ms) -> {args.output}")
     return 0
