@@ -118,6 +118,29 @@ def coupling_from_args(args: argparse.Namespace) -> str | None:
     return DEFAULT_COUPLING if args.coupling is None else args.coupling
 
 
+def add_gas_temperature_argument(p: argparse.ArgumentParser) -> None:
+    """--gas-temperature C (the accumulators' gas; read by :func:`gas_temperature_from_args`)."""
+    p.add_argument("--gas-temperature", type=float, default=None, metavar="C",
+                   help="accumulator gas temperature, degC, -30..80: the precharge, set at "
+                        "accumulator.T_charge (20 degC), moves with it at constant volume "
+                        "(--precharge auto is chosen at this temperature); default the "
+                        "charging temperature")
+
+
+def gas_temperature_from_args(args, params) -> float | None:
+    """The gas temperature in K, or None; checked against the model's range."""
+    from rbs_base.errors import ParameterError
+
+    c = getattr(args, "gas_temperature", None)
+    if c is None:
+        return None
+    try:
+        params.at_gas_temperature(c + 273.15)
+    except ParameterError as exc:
+        raise ParameterError(f"--gas-temperature {c:g}: {exc}") from None
+    return c + 273.15
+
+
 def params_from_args(args: argparse.Namespace) -> HSDParams:
     """HSDParams from ``args.params`` (a TOML path) or the defaults when not given."""
     path = getattr(args, "params", None)

@@ -7,7 +7,13 @@ import sys
 
 import numpy as np
 
-from rbs_hsd.commands.params import add_coupling_argument, add_params_argument, params_from_args
+from rbs_hsd.commands.params import (
+    add_coupling_argument,
+    add_gas_temperature_argument,
+    add_params_argument,
+    gas_temperature_from_args,
+    params_from_args,
+)
 
 DESCRIPTION = """\
 The robot platform as a rigid body (heave z, roll, pitch of the leg-pivot-plane
@@ -152,29 +158,6 @@ def feet_from_args(args):
 
         flag = "--contact-stiffness" if "stiffness" in str(exc) else "--unsprung-mass"
         raise ParameterError(f"{flag}: {exc}") from None
-
-
-def add_gas_temperature_argument(p: argparse.ArgumentParser) -> None:
-    """--gas-temperature C (the accumulators' gas; read by :func:`gas_temperature_from_args`)."""
-    p.add_argument("--gas-temperature", type=float, default=None, metavar="C",
-                   help="accumulator gas temperature, degC, -30..80: the precharge, set at "
-                        "accumulator.T_charge (20 degC), moves with it at constant volume "
-                        "(--precharge auto is chosen at this temperature); default the "
-                        "charging temperature")
-
-
-def gas_temperature_from_args(args, params) -> float | None:
-    """The gas temperature in K, or None; checked against the model's range."""
-    from rbs_base.errors import ParameterError
-
-    c = getattr(args, "gas_temperature", None)
-    if c is None:
-        return None
-    try:
-        params.at_gas_temperature(c + 273.15)
-    except ParameterError as exc:
-        raise ParameterError(f"--gas-temperature {c:g}: {exc}") from None
-    return c + 273.15
 
 
 def precharge_from_args(args, params):

@@ -25,7 +25,7 @@ cavitates or whose solver fails writes no file and exits with status 2.
 
 
 def register(subparsers) -> argparse.ArgumentParser:
-    from rbs_hsd.commands.params import add_params_argument
+    from rbs_hsd.commands.params import add_gas_temperature_argument, add_params_argument
 
     p = subparsers.add_parser(
         "simulate", help="nonlinear actuator + damper time simulation", description=DESCRIPTION,
@@ -51,8 +51,6 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--dt", type=float, default=1e-3, metavar="S", help="output step, s (default 1e-3)")
     p.add_argument("--substeps", type=int, default=2, help="implicit steps per output step (default 2)")
     add_params_argument(p)
-    from rbs_hsd.commands.platform import add_gas_temperature_argument
-
     add_gas_temperature_argument(p)
     p.add_argument("-o", "--output", required=True, metavar="R.csv", help="output CSV file")
     p.set_defaults(func=run)
@@ -130,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     from hydraulics.model import AccumulatorInactiveWarning, ModelOptions, build_model
     from hydraulics.simulate import UNITS, simulate
     from rbs_base.errors import ParameterError
-    from rbs_hsd.commands.params import params_from_args
+    from rbs_hsd.commands.params import gas_temperature_from_args, params_from_args
     from rbs_hsd.io import make_sidecar, write_csv
     from rbs_hsd.resources import check_memory
 
@@ -143,8 +141,6 @@ def run(args: argparse.Namespace) -> int:
                              "output step (each is unrolled into the compiled integrator; for "
                              "finer steps give a smaller --dt)")
     params = params_from_args(args)
-    from rbs_hsd.commands.platform import gas_temperature_from_args
-
     T_gas = gas_temperature_from_args(args, params)
     if T_gas is not None:
         params = params.at_gas_temperature(T_gas)
