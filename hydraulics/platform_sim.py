@@ -473,10 +473,13 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
     static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
                                static_loads=static_loads)
     mass = platform.mass_properties()
-    legs_params = leg_params(params, static_forces=static.forces, rod_side=rod_side,
-                             precharge=precharge, gas_temperature=gas_temperature)
-    if leg_changes is not None:
-        legs_params = tuple(p.replace(**c) for p, c in zip(legs_params, leg_changes, strict=True))
+    # each leg's own changes first (a leveled leg's stroke and rod-side pressure), then its
+    # precharge: "auto" is 0.9 of the p_A that leg has at rest with its own p_B
+    base = ([params.replace(**c) for c in leg_changes] if leg_changes is not None
+            else [params] * len(static.forces))
+    legs_params = tuple(leg_params(b, static_forces=[F], rod_side=rod_side, precharge=precharge,
+                                   gas_temperature=gas_temperature)[0]
+                        for b, F in zip(base, static.forces, strict=True))
     plant = build_platform_plant(platform=platform, params=legs_params, options=options,
                                  feet=feet, coupling=coupling)
     Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])

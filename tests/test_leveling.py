@@ -183,6 +183,23 @@ def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys)
     assert "not an 'rbs-hsd level' file" in capsys.readouterr().err
 
 
+def test_auto_precharge_on_the_leveled_machine_uses_each_legs_own_rod_pressure(leveled,
+                                                                             tmp_path):
+    """--precharge auto from a leveled state: 0.9 of each leg's p_A at rest there, with its
+    leveled p_B (2.8 MPa), not the paper's p_B0 (which put every precharge above the
+    leveled p_A: all four accumulators inactive); the margins are then positive."""
+    table, side, out = leveled
+    res = tmp_path / "P.csv"
+    assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(out),
+                 "--precharge", "auto", "--rigid-feet", "--t-end", "0.2", "-o", str(res)]) == 0
+    meta = json.loads(res.with_name("P.csv.json").read_text())
+    k = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
+    hand = [0.9 * (table[f"foot{i}"].iloc[k] + P.A_B * table[f"pB{i}"].iloc[k]) / P.A_A
+            for i in range(1, 5)]
+    assert meta["input"]["precharge_per_leg_Pa"] == pytest.approx(hand, rel=1e-3)
+    assert min(meta["metrics"]["accumulator_margin_Pa"]) > 0
+
+
 @pytest.mark.parametrize("scenario", ["estop", "impact"])
 def test_every_scenario_starts_from_the_leveled_machine(leveled, tmp_path, capsys, scenario):
     """A case that starts in another robot pose than the leveling's: the legs carry that
