@@ -478,12 +478,13 @@ DEMO_GROUND = (0.0, 0.03, -0.02, 0.0)
 
 def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
     """Lift the machine off its tracks on :data:`DEMO_GROUND` and level it (the robot at rest)."""
-    from controllers.leveling import LEVELING_UNITS, level_machine
+    from controllers.leveling import level_machine
     from hydraulics.leveling_plant import Ground
     from hydraulics.params import HSDParams
     from hydraulics.platform import DEFAULT_COUPLING
     from loads.platform_case import platform_case
-    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.files import leveling_sidecar
+    from rbs_hsd.io import write_csv
     from rbs_hsd.plotting.platform_figures import leveling_figure
 
     params = HSDParams()
@@ -493,10 +494,8 @@ def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
     run = level_machine(platform=cycle.platform, params=params,
                         ground=Ground(offsets=DEMO_GROUND), Q0=Q0,
                         robot_mass=case.M_robot[0] if DEFAULT_COUPLING == "two-way" else None)
-    side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
-                        platform=cycle.platform.to_dict(), robot=cycle.robot.describe(),
-                        settings=run.settings, Q_static=Q0.tolist(),
-                        coupling=DEFAULT_COUPLING, **run.summary)
+    side = leveling_sidecar(run, params=params, platform=cycle.platform, robot=cycle.robot,
+                            Q_static=Q0, coupling=DEFAULT_COUPLING)
     files.append(write_csv(out / "leveling.csv", run.table, sidecar=side))
     _save_fig(leveling_figure(run.table, sidecar=side,
                               title="Leveling on a warped ground (0, +30, -20, 0 mm): tilt, "

@@ -31,6 +31,7 @@ from rbs_base.errors import InputFileError, ParameterError
 from rbs_hsd.io import (
     atomic_text_file,
     check_unique_columns,
+    content_hash,
     make_sidecar,
     read_csv_checked,
     write_csv,
@@ -359,6 +360,21 @@ __all__ = [
     "trajectory_to_csv",
     "write_profile",
 ]
+
+
+def leveling_sidecar(run, *, params, platform, robot, Q_static, coupling: str) -> dict:
+    """The sidecar of a leveling (``rbs-hsd level``, the demo): the parameters, the
+    platform and the robot with the hashes a run that starts from this leveled state checks
+    (``parameters_sha256``, ``platform_sha256``), the settings, the static load and the
+    summary."""
+    from controllers.leveling import LEVELING_UNITS
+
+    return make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
+                        platform=platform.to_dict(), robot=robot.describe(),
+                        parameters_sha256=content_hash(params.to_dict()),
+                        platform_sha256=content_hash(platform.to_dict()),
+                        settings=run.settings, Q_static=list(map(float, Q_static)),
+                        coupling=coupling, **run.summary)
 
 
 def platform_run_sidecar(run, *, params, platform, robot, input: dict, scenario=None) -> dict:

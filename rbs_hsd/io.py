@@ -157,6 +157,15 @@ def to_jsonable(obj: Any) -> Any:
     return repr(obj)
 
 
+def content_hash(obj: Any) -> str:
+    """A short SHA-256 of ``obj``'s JSON form (keys sorted): what identifies a parameter set
+    or a platform file in the sidecar of a result made from it."""
+    import hashlib
+
+    text = json.dumps(to_jsonable(obj), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def make_sidecar(
     *, kind: str, units: Mapping[str, str], parameters: Mapping[str, Any] | None = None,
     **extra: Any,

@@ -183,6 +183,34 @@ def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys)
     assert "not an 'rbs-hsd level' file" in capsys.readouterr().err
 
 
+def test_a_leveled_state_from_other_parameters_or_platform_is_refused(leveled, tmp_path,
+                                                                      capsys):
+    """The leveling's sidecar records the hashes of its parameters and platform: a run
+    with another parameter set (p_B0 9.0 MPa), or a file without the hashes, is refused in
+    one line, nothing written."""
+    import shutil
+
+    _, _, out = leveled
+    params = tmp_path / "P.toml"
+    assert main(["params", "--dump", "-o", str(params)]) == 0
+    params.write_text(params.read_text().replace("p_B0 = 9500000.0", "p_B0 = 9.0e6"))
+    assert "p_B0 = 9.0e6" in params.read_text()
+    old = tmp_path / "old.csv"
+    shutil.copy(out, old)
+    side = json.loads(out.with_name("L.csv.json").read_text())
+    del side["parameters_sha256"]
+    old.with_name("old.csv.json").write_text(json.dumps(side))
+    capsys.readouterr()
+    for argv, why in ((["--from-leveling", str(out), "--params", str(params)],
+                       "leveled with another parameter set than --params gives"),
+                      (["--from-leveling", str(old)], "has no parameters_sha256")):
+        res = tmp_path / "R.csv"
+        assert main(["platform", "simulate", "--scenario", "cycle", *argv, "-o", str(res)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and why in err[0], err
+        assert not res.exists()
+
+
 def test_auto_precharge_on_the_leveled_machine_uses_each_legs_own_rod_pressure(leveled,
                                                                              tmp_path):
     """--precharge auto from a leveled state: 0.9 of each leg's p_A at rest there, with its

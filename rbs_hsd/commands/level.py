@@ -62,7 +62,6 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from controllers.leveling import (
-        LEVELING_UNITS,
         Inclinometer,
         LevelingSettings,
         check_leveling,
@@ -74,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     from rbs_base.errors import LimitError, ParameterError
     from rbs_hsd.commands.legloads import platform_from_args
     from rbs_hsd.commands.params import params_from_args
-    from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.files import leveling_sidecar
+    from rbs_hsd.io import write_csv
     from robot.model import load_robot
 
     for flag, values in (("--ground", args.ground), ("--track-slope", args.track_slope)):
@@ -112,10 +112,8 @@ def run(args: argparse.Namespace) -> int:
                          cycle=sc.case if args.then_cycle else None, seed=args.seed,
                          robot_mass=sc.case.M_robot[0] if args.coupling == "two-way" else None)
     s = run_.summary
-    side = make_sidecar(kind="leveling", units=LEVELING_UNITS, parameters=params.to_dict(),
-                        platform=platform.to_dict(), settings=run_.settings,
-                        robot=robot.describe(), Q_static=Q0.tolist(), coupling=args.coupling,
-                        **s)
+    side = leveling_sidecar(run_, params=params, platform=platform, robot=robot, Q_static=Q0,
+                            coupling=args.coupling)
     write_csv(args.output, run_.table, sidecar=side)
     lt = "not locked" if s["leveling_time_s"] is None else f"{s['leveling_time_s']:.2f} s"
     mt = "-" if s["max_tilt_deg"] is None else f"{s['max_tilt_deg']:.3f} deg"

@@ -298,19 +298,29 @@ def _check_static(args, platform) -> None:
     platform.mass_properties()  # every mass item needs an inertia: fail before the work
 
 
-def leveled_state(path, *, rod_side: str) -> tuple[list, list, dict]:
+def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list, dict]:
     """(static loads N, per-leg parameter changes, what was read) of a leveling file.
 
     The row at the verified lock (the sidecar's ``t_verified_s``): the axial leg forces,
-    each leg's stroke (``actuator.y_s``) and rod-side pressure (``p_B0``).
+    each leg's stroke (``actuator.y_s``) and rod-side pressure (``p_B0``). The file must
+    have been leveled with these parameters and this platform (the hashes its sidecar
+    records, ``parameters_sha256`` and ``platform_sha256``).
     """
     from rbs_base.errors import InputFileError, ParameterError
-    from rbs_hsd.io import read_sidecar
+    from rbs_hsd.io import content_hash, read_sidecar
 
     side = read_sidecar(path)
     if not side or side.get("kind") != "leveling":
         raise InputFileError(f"{path}: not an 'rbs-hsd level' file (its sidecar's kind is "
                              f"{(side or {}).get('kind')!r}, not 'leveling')")
+    for key, what, flag, obj in (("parameters_sha256", "parameter set", "--params", params),
+                                 ("platform_sha256", "platform", "--platform", platform)):
+        if key not in side:
+            raise InputFileError(f"{path}: its sidecar has no {key} (an older 'rbs-hsd "
+                                 "level' file): level again")
+        if side[key] != content_hash(obj.to_dict()):
+            raise InputFileError(f"{path}: leveled with another {what} than {flag} gives "
+                                 f"({key} {side[key]} against {content_hash(obj.to_dict())})")
     if rod_side != "locked":
         raise ParameterError("--from-leveling: the leveled legs' rod sides are closed; "
                              "--rod-side tank does not apply")
@@ -383,7 +393,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     static_loads, leg_changes, leveled = args.static_loads, None, None
     if args.from_leveling is not None:
         static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
-                                                           rod_side=args.rod_side)
+                                                           rod_side=args.rod_side,
+                                                           params=params, platform=platform)
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_base.errors import ParameterError
