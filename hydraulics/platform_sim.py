@@ -306,6 +306,20 @@ def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
     return (params,) * n
 
 
+def each_leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
+                    precharge=None, gas_temperature: float | None = None,
+                    leg_changes=None) -> tuple:
+    """Each leg's parameters: its own changes first (a leveled leg's stroke and rod-side
+    pressure, ``HSDParams.replace`` keys), then its precharge and gas temperature
+    (:func:`leg_params`), so that ``"auto"`` is 0.9 of the p_A that leg has at rest with
+    its own p_B."""
+    base = ([params.replace(**c) for c in leg_changes] if leg_changes is not None
+            else [params] * len(static_forces))
+    return tuple(leg_params(b, static_forces=[F], rod_side=rod_side, precharge=precharge,
+                            gas_temperature=gas_temperature)[0]
+                 for b, F in zip(base, static_forces, strict=True))
+
+
 def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDParams | None = None,
                       damper: str = "passive", u=5.0, valve_lag: bool = False,
                       twist: float | None = None, static_loads=None, t_end: float | None = None,
@@ -473,13 +487,9 @@ def platform_setup(*, platform: Platform, case: PlatformCase, params: HSDParams,
     static = static_leg_forces(platform=platform, Q0=case.Q_static, twist=twist,
                                static_loads=static_loads)
     mass = platform.mass_properties()
-    # each leg's own changes first (a leveled leg's stroke and rod-side pressure), then its
-    # precharge: "auto" is 0.9 of the p_A that leg has at rest with its own p_B
-    base = ([params.replace(**c) for c in leg_changes] if leg_changes is not None
-            else [params] * len(static.forces))
-    legs_params = tuple(leg_params(b, static_forces=[F], rod_side=rod_side, precharge=precharge,
-                                   gas_temperature=gas_temperature)[0]
-                        for b, F in zip(base, static.forces, strict=True))
+    legs_params = each_leg_params(params, static_forces=static.forces, rod_side=rod_side,
+                                  precharge=precharge, gas_temperature=gas_temperature,
+                                  leg_changes=leg_changes)
     plant = build_platform_plant(platform=platform, params=legs_params, options=options,
                                  feet=feet, coupling=coupling)
     Q = np.column_stack([np.interp(t, case.t, case.Q[:, j]) for j in range(3)])
@@ -619,6 +629,7 @@ __all__ = [
     "TippingError",
     "commands_per_leg",
     "coupling_term",
+    "each_leg_params",
     "leg_params",
     "lift_off_spans",
     "platform_metrics",

@@ -211,6 +211,28 @@ def test_a_leveled_state_from_other_parameters_or_platform_is_refused(leveled, t
         assert not res.exists()
 
 
+def test_modes_of_the_leveled_machine(leveled, tmp_path, capsys):
+    """platform modes --from-leveling: with every accumulator inactive at the leveled p_A
+    (6-7 MPa below the 10 MPa precharge, each leg warned) the legs are as stiff as sealed
+    ones (the seated diaphragm leaves 10 mL of oil: within 2 % of --damper none); with the
+    precharge at 0.9 of the leveled p_A the platform is softer than both."""
+    _, _, out = leveled
+    f = {}
+    for name, extra in (("file", []), ("sealed", ["--damper", "none"]),
+                        ("auto", ["--precharge", "auto"])):
+        res = tmp_path / f"M_{name}.csv"
+        assert main(["platform", "modes", "--from-leveling", str(out), *extra,
+                     "-o", str(res)]) == 0
+        err = capsys.readouterr().err
+        assert (err.count("accumulator precharge") == 4) == (name == "file"), err
+        f[name] = pd.read_csv(res).set_index("mode")["frequency_hz"]
+        side = json.loads(res.with_name(res.name + ".json").read_text())
+        assert side["input"]["from_leveling"]["file"] == str(out)
+    for m in ("heave", "roll", "pitch"):
+        assert f["file"][m] == pytest.approx(f["sealed"][m], rel=0.02)
+        assert f["auto"][m] < 0.7 * f["file"][m]
+
+
 def test_auto_precharge_on_the_leveled_machine_uses_each_legs_own_rod_pressure(leveled,
                                                                              tmp_path):
     """--precharge auto from a leveled state: 0.9 of each leg's p_A at rest there, with its

@@ -213,6 +213,10 @@ def _register_modes(sub) -> argparse.ArgumentParser:
     p.add_argument("--pose-time", type=float, default=None, metavar="S",
                    help="two-way coupling only: the robot at rest in the default cycle's "
                         "pose at this time, s from its start (default 0: its first pose)")
+    p.add_argument("--from-leveling", metavar="L.csv", default=None,
+                   help="the modes of a leveled machine ('rbs-hsd level' output): its legs' "
+                        "static loads, strokes and rod-side pressures at the verified lock "
+                        "(the robot in the cycle's first pose)")
     p.set_defaults(func=run_modes)
     return p
 
@@ -467,7 +471,7 @@ def run_modes(args: argparse.Namespace) -> int:
 
     from hydraulics.model import ModelOptions
     from hydraulics.platform import build_platform_plant, platform_modes, static_leg_forces
-    from hydraulics.platform_sim import leg_params
+    from hydraulics.platform_sim import each_leg_params
     from loads.legloads import platform_loads, rest_trajectory
     from machine.case import generalized_force
     from rbs_base.errors import ParameterError
@@ -487,6 +491,14 @@ def run_modes(args: argparse.Namespace) -> int:
     if args.pose_time is not None and not (math.isfinite(args.pose_time)
                                            and args.pose_time >= 0):
         raise ParameterError(f"--pose-time {args.pose_time!r} s must be finite and >= 0")
+    static_loads, leg_changes, leveled = None, None, None
+    if args.from_leveling is not None:
+        if args.pose_time:
+            raise ParameterError("--from-leveling: the machine was leveled with the robot in "
+                                 "the cycle's first pose; --pose-time does not apply")
+        static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
+                                                           rod_side=args.rod_side,
+                                                           params=params, platform=platform)
     robot = load_robot("irb4600")
     cycle = bricklaying_cycle(robot, n_bricks=None if args.pose_time else 1)
     pose = 0
@@ -499,10 +511,11 @@ def run_modes(args: argparse.Namespace) -> int:
     at_rest = rest_trajectory(cycle, sample=pose)
     w0 = base_wrench(robot, at_rest).wrench[0]
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
-    static = static_leg_forces(platform=platform, Q0=Q0)
-    legs = leg_params(params, static_forces=static.forces, rod_side=args.rod_side,
-                      precharge=precharge_from_args(args, params),
-                      gas_temperature=gas_temperature_from_args(args, params))
+    static = static_leg_forces(platform=platform, Q0=Q0, static_loads=static_loads)
+    legs = each_leg_params(params, static_forces=static.forces, rod_side=args.rod_side,
+                           precharge=precharge_from_args(args, params),
+                           gas_temperature=gas_temperature_from_args(args, params),
+                           leg_changes=leg_changes)
     plant = build_platform_plant(platform=platform, params=legs, coupling=args.coupling,
                                  options=ModelOptions(damper=args.damper, rod_side=args.rod_side))
     M_r = None
@@ -528,7 +541,8 @@ def run_modes(args: argparse.Namespace) -> int:
                         input={"damper": args.damper, "u_V": u, "rod_side": args.rod_side,
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
-                               "pose_time_s": float(cycle.t[pose] - cycle.t[0])},
+                               "pose_time_s": float(cycle.t[pose] - cycle.t[0]),
+                               "from_leveling": leveled},
                         robot_mass_matrix=None if M_r is None else M_r.tolist(),
                         mass_matrix=(platform.mass_properties().generalized
                                      + (0 if M_r is None else M_r)).tolist(),
