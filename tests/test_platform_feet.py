@@ -211,7 +211,8 @@ def test_platform_compare_cli(tmp_path, capsys):
     assert code == 0, se
     df = pd.read_csv(out)
     assert list(df.columns) == ["scenario", "leg", "model", "peak_foot_N", "delta_p",
-                                "peak_dy_m", "min_pB", "lift_off_s", "peak_tool_err_m"]
+                                "peak_dy_m", "min_pB", "lift_off_s", "peak_tool_err_m",
+                                "accumulator_margin_Pa"]
     assert len(df) == 8 and set(df["model"]) == {"coupled", "isolated"}
     assert df.loc[df.model == "isolated", "peak_tool_err_m"].isna().all()
     tool = df.loc[df.model == "coupled", "peak_tool_err_m"]
