@@ -94,6 +94,16 @@ class RodTank:
         return cls(K=dv.K_v, dp_laminar=dv.dp_laminar, G_leak=dv.G_leak,
                    p_tank=params.supply.p_tank)
 
+    @classmethod
+    def preload(cls, params) -> RodTank:
+        """A pressure-reducing and relieving valve on the B line set at ``params.p_B0``:
+        the same regularised orifice towards a source held at the set pressure, feeding
+        chamber B below it and relieving it above (assumption: a valve of the directional
+        valve's size, one land of the 35 L/min valve with its laminar band, no leakage;
+        the supply behind it keeps the set pressure)."""
+        dv = params.directional
+        return cls(K=dv.K_v, dp_laminar=dv.dp_laminar, G_leak=0.0, p_tank=params.p_B0)
+
     def flow(self, dp):
         """Flow from chamber B to the tank, m^3/s, for dp = p_B - p_tank (Pa)."""
         return orifice(self.K, 1.0, dp, self.dp_laminar) + self.G_leak * dp
@@ -165,7 +175,8 @@ class LegSubsystem:
         # with the directional valve, its lands (and its centre) carry the rod side
         self.circuit = DirectionalLaw(p, centre=rod_side) \
             if getattr(options, "directional", False) else None
-        self.tank = RodTank.of(p) if rod_side == "tank" and self.circuit is None else None
+        self.tank = (RodTank.of(p) if rod_side == "tank" else RodTank.preload(p)
+                     if rod_side == "preload" else None) if self.circuit is None else None
         self.power_names = LEG_POWERS + (("tank",) if self.tank else ())
         self.invariant_names = ("side_A",) if self.tank else LEG_INVARIANTS
         self.has_lag = bool(self.passive and options.valve_lag and p.valve.tau > 0)

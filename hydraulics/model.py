@@ -72,7 +72,7 @@ class AccumulatorInactiveWarning(UserWarning):
 
 
 #: Circuits of the rod side (chamber B).
-ROD_SIDES = ("locked", "tank")
+ROD_SIDES = ("locked", "tank", "preload")
 
 
 @dataclass(frozen=True)
@@ -97,11 +97,13 @@ class ModelOptions:
         0.5 % of the 10 MPa precharge).
     u_leak : float
         Leakage-equivalent command of the closed valve, V (assumption: 1e-3 V).
-    rod_side : {"locked", "tank"}
-        Chamber B closed (Eq. 47 as printed, static p_B = p_B0) or open to the tank
+    rod_side : {"locked", "tank", "preload"}
+        Chamber B closed (Eq. 47 as printed, static p_B = p_B0), open to the tank
         through the directional valve's centre land (:class:`hydraulics.leg.RodTank`;
-        static p_B = the tank pressure, 0 gauge). With the directional valve, the
-        valve's centre: closed, or B -> T open.
+        static p_B = the tank pressure, 0 gauge), or held at p_B0 by a pressure-reducing
+        and relieving valve on the B line (:meth:`hydraulics.leg.RodTank.preload`: it
+        feeds or relieves chamber B towards p_B0 while the leg is locked). With the
+        directional valve, the valve's centre: closed, or B -> T open (no preload).
     directional : bool
         The leg with its directional valve, load-holding check valve and end stops,
         fed by a supply (``hydraulics.circuit``; docs/circuit.md); its inputs are
@@ -132,6 +134,10 @@ class ModelOptions:
         if self.rod_side not in ROD_SIDES:
             raise ParameterError(f"model option rod_side = {self.rod_side!r} is not one of "
                                  f"{ROD_SIDES}")
+        if self.directional and self.rod_side == "preload":
+            raise ParameterError("model option rod_side = 'preload' is the locked leg's "
+                                 "B-line valve; with the directional valve the centre is "
+                                 "'locked' or 'tank'")
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

@@ -270,8 +270,8 @@ def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
     params : HSDParams
     static_forces : array_like (4,)
         Static axial leg forces, N.
-    rod_side : {"locked", "tank"}
-        Sets the static p_B (p_B0 or the tank pressure).
+    rod_side : {"locked", "tank", "preload"}
+        Sets the static p_B (p_B0, the tank pressure, or p_B0 held by the B-line valve).
     precharge : None, float or "auto"
         None: the parameters' own; a pressure (Pa gauge) for every leg; ``"auto"``:
         :data:`PRECHARGE_FRACTION` of each leg's static p_A.
@@ -289,7 +289,7 @@ def leg_params(params: HSDParams, *, static_forces, rod_side: str = "locked",
     if isinstance(precharge, str):
         if precharge != "auto":
             raise ParameterError(f"precharge = {precharge!r}: a pressure (Pa) or 'auto'")
-        pB = params.p_B0 if rod_side == "locked" else params.supply.p_tank
+        pB = params.supply.p_tank if rod_side == "tank" else params.p_B0
         T = params.accumulator.T_charge if gas_temperature is None else float(gas_temperature)
         if gas_temperature is not None:
             params.at_gas_temperature(T)      # the range check

@@ -100,6 +100,14 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--rod-side", choices=("locked", "tank"), default="locked",
                    help="rod side locked with p_B0 (default) or to the tank through the "
                         "directional valve's centre land")
+    p.add_argument("--rod-preload", type=float, default=None, metavar="PA",
+                   help="rod side held at PA (Pa gauge, up to the supply's relief) by a "
+                        "pressure-reducing and relieving valve on each B line while the leg "
+                        "is locked (docs/platform.md §10); with --from-leveling it replaces "
+                        "the leveled p_B")
+    p.add_argument("--rod-preload-mode", choices=("regulated", "charged"), default="regulated",
+                   help="with --rod-preload: the valve keeps regulating p_B (default) or "
+                        "charges chamber B to the preload and the leg is then locked")
     p.add_argument("--precharge", default=None, metavar="PA|auto",
                    help="accumulator precharge, Pa gauge, or 'auto' (0.9 of each leg's static "
                         "p_A); default the parameter file's")
@@ -158,6 +166,26 @@ def feet_from_args(args):
 
         flag = "--contact-stiffness" if "stiffness" in str(exc) else "--unsprung-mass"
         raise ParameterError(f"{flag}: {exc}") from None
+
+
+def rod_preload_from_args(args, params):
+    """(params, rod_side) of ``--rod-preload``: p_B0 the preload, and the rod side held at
+    it by the valve (``regulated``: rod side ``"preload"``) or charged to it and locked
+    (``charged``: ``"locked"``); without it the parameters and ``--rod-side``."""
+    from rbs_base.errors import ParameterError
+
+    pre = getattr(args, "rod_preload", None)
+    if pre is None:
+        return params, args.rod_side
+    if args.rod_side != "locked":
+        raise ParameterError("--rod-preload holds the locked rod side; --rod-side tank "
+                             "does not apply with it")
+    relief = params.supply.p_relief
+    if not 0 < pre <= relief:
+        raise ParameterError(f"--rod-preload {pre:g} Pa: must be in (0, {relief:g}] Pa gauge "
+                             "(the supply's relief, supply.p_relief)")
+    mode = getattr(args, "rod_preload_mode", "regulated")
+    return params.replace(p_B0=pre), "preload" if mode == "regulated" else "locked"
 
 
 def precharge_from_args(args, params):
@@ -325,7 +353,7 @@ def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list,
         if side[key] != content_hash(obj.to_dict()):
             raise InputFileError(f"{path}: leveled with another {what} than {flag} gives "
                                  f"({key} {side[key]} against {content_hash(obj.to_dict())})")
-    if rod_side != "locked":
+    if rod_side == "tank":
         raise ParameterError("--from-leveling: the leveled legs' rod sides are closed; "
                              "--rod-side tank does not apply")
     import pandas as pd
@@ -399,6 +427,9 @@ def run_simulate(args: argparse.Namespace) -> int:
         static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
                                                            rod_side=args.rod_side,
                                                            params=params, platform=platform)
+    params, rod_side = rod_preload_from_args(args, params)
+    if leg_changes is not None and args.rod_preload is not None:
+        leg_changes = [{**c, "p_B0": params.p_B0} for c in leg_changes]
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_base.errors import ParameterError
@@ -418,7 +449,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         run = simulate_platform(platform=platform, case=case, params=params,
                                 damper=args.damper, u=u, twist=twist,
                                 static_loads=static_loads, feet=feet,
-                                rod_side=args.rod_side, precharge=precharge,
+                                rod_side=rod_side, precharge=precharge,
                                 leg_changes=leg_changes, coupling=args.coupling,
                                 gas_temperature=gas_temperature_from_args(args, params),
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
@@ -428,7 +459,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         run, params=params, platform=platform, robot=robot, scenario=info,
         input={"source": source, "damper": args.damper,
                "u_V": u if args.damper == "passive" else None, "twist_N": twist,
-               "static_loads_N": static_loads, "rod_side": args.rod_side,
+               "static_loads_N": static_loads, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                "precharge": args.precharge, "gas_temperature_C": args.gas_temperature,
                "from_leveling": leveled})
     write_platform_run(run, args.output, sidecar=side)
@@ -499,6 +530,9 @@ def run_modes(args: argparse.Namespace) -> int:
         static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
                                                            rod_side=args.rod_side,
                                                            params=params, platform=platform)
+    params, rod_side = rod_preload_from_args(args, params)
+    if leg_changes is not None and args.rod_preload is not None:
+        leg_changes = [{**c, "p_B0": params.p_B0} for c in leg_changes]
     robot = load_robot("irb4600")
     cycle = bricklaying_cycle(robot, n_bricks=None if args.pose_time else 1)
     pose = 0
@@ -512,12 +546,12 @@ def run_modes(args: argparse.Namespace) -> int:
     w0 = base_wrench(robot, at_rest).wrench[0]
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
     static = static_leg_forces(platform=platform, Q0=Q0, static_loads=static_loads)
-    legs = each_leg_params(params, static_forces=static.forces, rod_side=args.rod_side,
+    legs = each_leg_params(params, static_forces=static.forces, rod_side=rod_side,
                            precharge=precharge_from_args(args, params),
                            gas_temperature=gas_temperature_from_args(args, params),
                            leg_changes=leg_changes)
     plant = build_platform_plant(platform=platform, params=legs, coupling=args.coupling,
-                                 options=ModelOptions(damper=args.damper, rod_side=args.rod_side))
+                                 options=ModelOptions(damper=args.damper, rod_side=rod_side))
     M_r = None
     if args.coupling == "two-way":
         from loads.platform_case import robot_generalized_mass
@@ -538,7 +572,7 @@ def run_modes(args: argparse.Namespace) -> int:
                         "pitch": m.shape[2]} for m in modes], columns=list(MODE_UNITS))
     side = make_sidecar(kind="platform_modes", units=MODE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), mass_properties=platform.mass_properties().to_dict(),
-                        input={"damper": args.damper, "u_V": u, "rod_side": args.rod_side,
+                        input={"damper": args.damper, "u_V": u, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
                                "pose_time_s": float(cycle.t[pose] - cycle.t[0]),
@@ -574,6 +608,7 @@ def run_compare(args: argparse.Namespace) -> int:
     u = _commands(args, params, platform.n_legs)
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
+    params, rod_side = rod_preload_from_args(args, params)
     robot = load_robot("irb4600")
     frames, infos = [], {}
     for name in dict.fromkeys(args.scenarios):
@@ -582,14 +617,14 @@ def run_compare(args: argparse.Namespace) -> int:
             warnings.simplefilter("ignore", AccumulatorInactiveWarning)
             frames.append(coupled_vs_isolated(
                 name=name, platform=platform, case=sc.case, params=params, u=u,
-                damper=args.damper, feet=feet, rod_side=args.rod_side, precharge=precharge,
+                damper=args.damper, feet=feet, rod_side=rod_side, precharge=precharge,
                 coupling=args.coupling,
                 gas_temperature=gas_temperature_from_args(args, params)))
         infos[name] = sc.info
     df = pd.concat(frames, ignore_index=True)
     side = make_sidecar(kind="platform_compare", units=COMPARE_UNITS, parameters=params.to_dict(),
                         platform=platform.to_dict(), scenarios=infos,
-                        input={"u_V": u, "damper": args.damper, "rod_side": args.rod_side,
+                        input={"u_V": u, "damper": args.damper, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
                                "feet": None if feet is None else feet.to_dict()})
