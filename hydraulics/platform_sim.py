@@ -358,7 +358,7 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through unilateral contacts with an unsprung mass each
         (lift-off reported in ``lift_offs``); None: rigid feet.
-    rod_side : {"locked", "tank"}
+    rod_side : {"locked", "tank", "preload"}
         The legs' rod-side circuit (:class:`hydraulics.model.ModelOptions`).
     precharge : None, float or "auto"
         The accumulators' precharge (:func:`leg_params`).
