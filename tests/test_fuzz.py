@@ -205,6 +205,14 @@ def small_profile(tmp_path_factory):
     return p
 
 
+def _exit_code(argv) -> int:
+    """The CLI's exit code of ``argv``, argparse's own usage errors (SystemExit) included."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
 def _argv(case, flag, value, folder: Path, inp: Path):
     base, _ = CHEAP[case]
     if flag in ("--grid", "--set"):
@@ -223,10 +231,7 @@ def test_bad_arguments_in_process(tmp_path_factory, small_profile, capsys, case,
     before = small_profile.read_bytes()
     argv, out = _argv(case, flag, value, folder, small_profile)
     capsys.readouterr()
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own usage errors
-        code = exc.code
+    code = _exit_code(argv)
     err = capsys.readouterr().err.strip().splitlines()
     assert small_profile.read_bytes() == before
     if code == 0:
@@ -273,10 +278,7 @@ def test_every_seed_flag_refuses_a_negative_or_fractional_seed(tmp_path, capsys,
                                                                why):
     """One argparse type for every --seed: one line naming the flag, exit 2, no file."""
     out = tmp_path / "out.csv"
-    try:
-        code = main([*argv, "--seed", value, "-o", str(out)])
-    except SystemExit as exc:
-        code = exc.code
+    code = _exit_code([*argv, "--seed", value, "-o", str(out)])
     err = [ln for ln in capsys.readouterr().err.splitlines()
            if ln.strip() and not ln.startswith("usage:") and not ln.startswith(" ")]
     assert code == 2 and len(err) == 1 and "--seed" in err[0] and why in err[0], err
@@ -370,10 +372,7 @@ def test_numbers_beyond_any_physical_range_are_refused_where_they_enter(tmp_path
     traj.write_text("t,q1,q2,q3,q4,q5,q6\n" + "".join(f"{k * 0.1:g},0,0,0,0,0,0\n"
                                                       for k in range(5)))
     out = tmp_path / "out.csv"
-    try:
-        code = main([a.format(traj=traj) for a in argv] + ["-o", str(out)])
-    except SystemExit as exc:           # argparse's own (a flag's type)
-        code = exc.code
+    code = _exit_code([a.format(traj=traj) for a in argv] + ["-o", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and why in err[0], err
     assert not out.exists()
@@ -441,10 +440,7 @@ def test_requests_too_large_are_refused_before_any_work(tmp_path, small_profile,
     """A request whose size is known from its arguments is refused at once, its step
     count written as a number (not a 300-digit integer)."""
     out = tmp_path / "out.csv"
-    try:
-        code = main([a.format(inp=small_profile) for a in argv] + ["-o", str(out)])
-    except SystemExit as exc:           # argparse's own (a flag's type)
-        code = exc.code
+    code = _exit_code([a.format(inp=small_profile) for a in argv] + ["-o", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and why in err[0], err
     assert len(err[0]) < 300 and not out.exists()

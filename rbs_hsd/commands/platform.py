@@ -377,6 +377,22 @@ def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list,
                                                          "Q_static": Q0}
 
 
+def machine_state_from_args(args, params, platform, *, static_loads=None) -> tuple:
+    """(params, rod_side, static_loads, leg_changes, leveled) of ``--from-leveling`` and
+    ``--rod-preload``: the leveled legs' loads and changes (checked against the parameters
+    and platform before the preload changes p_B0), each leveled leg's p_B replaced by the
+    preload when one is given."""
+    leg_changes, leveled = None, None
+    if args.from_leveling is not None:
+        static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
+                                                           rod_side=args.rod_side,
+                                                           params=params, platform=platform)
+    params, rod_side = rod_preload_from_args(args, params)
+    if leg_changes is not None and args.rod_preload is not None:
+        leg_changes = [{**c, "p_B0": params.p_B0} for c in leg_changes]
+    return params, rod_side, static_loads, leg_changes, leveled
+
+
 def leveled_start(*, path, platform, case, static_loads, leveled: dict) -> tuple:
     """(static_loads, twist, note) a run from a leveled machine starts with.
 
@@ -422,14 +438,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
     impact_from_args(args, args.scenario)  # checked before any work
-    static_loads, leg_changes, leveled = args.static_loads, None, None
-    if args.from_leveling is not None:
-        static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
-                                                           rod_side=args.rod_side,
-                                                           params=params, platform=platform)
-    params, rod_side = rod_preload_from_args(args, params)
-    if leg_changes is not None and args.rod_preload is not None:
-        leg_changes = [{**c, "p_B0": params.p_B0} for c in leg_changes]
+    params, rod_side, static_loads, leg_changes, leveled = machine_state_from_args(
+        args, params, platform, static_loads=args.static_loads)
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_base.errors import ParameterError
@@ -522,17 +532,11 @@ def run_modes(args: argparse.Namespace) -> int:
     if args.pose_time is not None and not (math.isfinite(args.pose_time)
                                            and args.pose_time >= 0):
         raise ParameterError(f"--pose-time {args.pose_time!r} s must be finite and >= 0")
-    static_loads, leg_changes, leveled = None, None, None
-    if args.from_leveling is not None:
-        if args.pose_time:
-            raise ParameterError("--from-leveling: the machine was leveled with the robot in "
-                                 "the cycle's first pose; --pose-time does not apply")
-        static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
-                                                           rod_side=args.rod_side,
-                                                           params=params, platform=platform)
-    params, rod_side = rod_preload_from_args(args, params)
-    if leg_changes is not None and args.rod_preload is not None:
-        leg_changes = [{**c, "p_B0": params.p_B0} for c in leg_changes]
+    if args.from_leveling is not None and args.pose_time:
+        raise ParameterError("--from-leveling: the machine was leveled with the robot in "
+                             "the cycle's first pose; --pose-time does not apply")
+    params, rod_side, static_loads, leg_changes, leveled = machine_state_from_args(
+        args, params, platform)
     robot = load_robot("irb4600")
     cycle = bricklaying_cycle(robot, n_bricks=None if args.pose_time else 1)
     pose = 0
