@@ -90,6 +90,10 @@ class Inclinometer:
                 "inclinometer_noise_std_rad": self.noise_std, "inclinometer_tau_s": self.tau}
 
 
+#: When the damping valves open in a leveling (:attr:`LevelingSettings.damper_open`).
+DAMPER_OPENINGS = ("lock", "lift")
+
+
 @dataclass(frozen=True)
 class LevelingSettings:
     """The leveling controller's settings (module docstring).
@@ -140,6 +144,15 @@ class LevelingSettings:
         constant of ~1.7 s).
     max_relocks : int
         Times the controller levels again when the verified tilt is out of tolerance (3).
+    damper_open : {"lock", "lift"}
+        When the damping valves open: 0.2 s after the lock (the accumulators then take
+        oil from the locked legs only) or at the lift's start (the pump charges them as
+        the legs rise, and the loops level the machine with them open).
+    preload_charge_s : float or None
+        With B-line preload valves: None, they hold the rod sides for as long as the
+        machine stands locked (regulated); a time, s: they charge the rod sides for that
+        long from each lock, then switch out (charged), the rod locks, if fitted,
+        closing then.
     """
 
     height: float | None = None
@@ -161,6 +174,13 @@ class LevelingSettings:
     damper_ramp_s: float = 0.5
     settle_s: float = 4.0
     max_relocks: int = 3
+    preload_charge_s: float | None = None
+    damper_open: str = "lock"
+
+    def __post_init__(self) -> None:
+        if self.damper_open not in DAMPER_OPENINGS:
+            raise ParameterError(f"damper_open {self.damper_open!r}: one of "
+                                 f"{', '.join(DAMPER_OPENINGS)}")
 
 
 @dataclass(frozen=True)
@@ -404,6 +424,7 @@ class LevelingController(PythonController):
         self.relevel_events = 0
         self.checks = list(self.checks0)
         self.u_damp = 0.0
+        self.t_still = None
         self.udir_prev = np.zeros(4)
         self.phases = []
         self.t_last = None
@@ -430,6 +451,15 @@ class LevelingController(PythonController):
     def reset(self, plant, x0) -> None:
         self._start()
         self.filt = np.asarray(x0, dtype=float)[1:3].copy()
+        names = plant.input_names
+        self.nu = len(names)
+        self.i_damp = [names.index(f"leg{i}.u") for i in range(1, 5)]
+        self.i_dir = [names.index(f"leg{i}.udir") for i in range(1, 5)]
+        self.i_pre = [names.index(f"leg{i}.pre") for i in range(1, 5)
+                      if f"leg{i}.pre" in names]
+        self.i_hold = [names.index(f"leg{i}.hold") for i in range(1, 5)
+                       if f"leg{i}.hold" in names]
+        self.i_unload = names.index("unload")
 
     def sensor(self, y, n):
         """The transducers' readings (y + n) and the inclinometer's filtered, quantised
@@ -456,11 +486,30 @@ class LevelingController(PythonController):
         if self.phase in ("locked", "cycle"):
             udir = np.zeros(4)                       # the lock: the amplifier's stop
         self.udir_prev = udir
-        u = np.empty(9)
-        u[0:8:2], u[1:8:2] = self.u_damp, udir
+        u = np.zeros(self.nu)
+        u[self.i_damp], u[self.i_dir] = self.u_damp, udir
         # every leg locked: the pump is unloaded (else the closed centres' leakage lifts
-        # each rod side to half the supply pressure and the level sinks)
-        u[8] = 1.0 if self.phase in ("locked", "cycle") else 0.0
+        # each rod side to half the supply pressure and the level sinks); a B-line
+        # preload valve, where there is one, holds each locked rod side from the lock on
+        locked = self.phase in ("locked", "cycle")
+        if locked and self.t_still is None:
+            self.t_still = t
+        elif not locked:
+            self.t_still = None
+        u[self.i_unload] = 1.0 if locked else 0.0
+        if self.i_pre:
+            # in while the machine stands locked (charged: for preload_charge_s), and with
+            # damper_open="lift" while the legs lift and level too (its relieving side
+            # then meters the rod sides' outflow)
+            charge = s.preload_charge_s
+            moving = s.damper_open == "lift" and self.t_open is not None
+            u[self.i_pre] = 1.0 if (locked and (charge is None or t - self.t_still < charge)) \
+                or (moving and not locked) else 0.0
+        if self.i_hold:
+            # the rod locks close with the lock (after the preload's charge, if any)
+            charge = s.preload_charge_s if self.i_pre else None
+            u[self.i_hold] = 1.0 if locked and (charge is None or t - self.t_still >= charge) \
+                else 0.0
         self.phases.append(self.phase)
         return u
 
@@ -520,8 +569,13 @@ class LevelingController(PythonController):
         return cmd
 
     def _lift(self, t, *, strokes, pA, tilt, h_est, twist, tilt_ok) -> np.ndarray:
-        """The height reference ramps to the target; the tilt and twist loops act."""
+        """The height reference ramps to the target; the tilt and twist loops act (with
+        ``damper_open="lift"`` the damping valves open over damper_ramp_s from its start:
+        the pump charges the accumulators as the legs rise)."""
         s = self.s
+        if s.damper_open == "lift":
+            self.t_open = t if self.t_open is None else self.t_open
+            self.u_damp = s.damper_u * min(1.0, (t - self.t_open) / s.damper_ramp_s)
         self.h_ref = min(self.height, self.h_ref + s.lift_speed * s.dt)
         if self.h_ref >= self.height:
             self.phase, self.held = "level", 0.0
@@ -594,7 +648,7 @@ class LevelingController(PythonController):
 def level_machine(*, platform, params, options=None, ground: Ground | None = None,
                   settings: LevelingSettings | None = None, tracks=None, feet=None,
                   Q0=None, inclinometer: Inclinometer | None = None, cycle=None,
-                  seed: int = 0, robot_mass=None) -> LevelingRun:
+                  seed: int = 0, robot_mass=None, leg_params=None) -> LevelingRun:
     """Lift the machine off its tracks, level it, lock it; optionally run a cycle.
 
     Parameters
@@ -619,6 +673,8 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
         The robot's generalised mass at rest in its pose (kg, kg m, kg m^2): given, the
         robot rides the platform (two-way coupling, docs/platform.md §3) and a cycle's
         ``M_robot`` follows it over the cycle; None: one-way.
+    leg_params : sequence of 4 HSDParams, optional
+        Each leg's own parameters (e.g. its precharge); default ``params`` for all.
 
     Returns
     -------
@@ -626,7 +682,8 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
         ``summary``: leveling_time_s (first foot contact to locked), final_tilt_arcmin,
         final_height_m, target_height_m, final_leg_forces_N (axial), twist_N,
         min_foot_force_N and max_tilt_deg (from track lift-off on), relevel_events (with
-        a cycle), t_contact_s, t_liftoff_s, t_locked_s, the damping valves' opening jump.
+        a cycle), t_contact_s, t_liftoff_s, t_locked_s, t_verified_s, t_cycle_start_s (the
+        cycle's first sample, None without one), the damping valves' opening jump.
     """
     from hydraulics.ground import TrackParams
 
@@ -646,7 +703,8 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
                              "(a case built from a robot trajectory)")
     plant = build_leveling_plant(platform=platform, params=params, options=options,
                                  tracks=tracks, feet=feet,
-                                 coupling="two-way" if two_way else "one-way")
+                                 coupling="two-way" if two_way else "one-way",
+                                 leg_params=leg_params)
     dt = settings.dt
     F_static = ground_loads(plant, platform=platform, ground=ground, Q0=Q0,
                             robot_mass=robot_mass)
@@ -701,7 +759,8 @@ def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, gro
                           **{f"pB{i + 1}": pB[:, i] for i in range(4)},
                           **{f"foot{i + 1}": forces[:, i] for i in range(4)},
                           "track": track,
-                          **{f"udir{i + 1}": U[:, 2 * i + 1] for i in range(4)},
+                          **{f"udir{i}": U[:, plant.input_names.index(f"leg{i}.udir")]
+                             for i in range(1, 5)},
                           "phase": phases})
     off = np.nonzero(track <= 0)[0]
     k_off = int(off[0]) if off.size else None
@@ -709,7 +768,7 @@ def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, gro
     k_lock = n - 1 if t_verified is None else min(n - 1, int(round(t_verified / settings.dt)))
     k_open = int(round(t_open / settings.dt)) if t_open is not None else None
     jump = None
-    if k_open is not None:
+    if k_open is not None and settings.damper_open == "lock":
         k_end = min(n - 1, k_open + int(round(1.5 / settings.dt)))
         jump = {"height_m": float(X[k_end, 0] - X[k_open, 0]),
                 "tilt_arcmin": float((tilt[k_end] - tilt[k_open]) / ARCMIN)}
@@ -726,6 +785,7 @@ def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, gro
         "relevel_events": events,
         "t_contact_s": t_contact, "t_liftoff_s": None if k_off is None else float(t[k_off]),
         "t_locked_s": t_locked, "t_verified_s": t_verified, "relocks": int(relocks),
+        "t_cycle_start_s": ctrl.t_cycle0,
         "damper_open_s": None if k_open is None else float(t[k_open]),
         "damper_open_jump": jump, "weight_N": weight,
         "end_tilt_arcmin": float(tilt[-1] / ARCMIN),

@@ -102,8 +102,12 @@ class DirectionalLaw:
         excess = cv.pilot_ratio * (pB - self.p_tank) - (pA - self.p_tank) - cv.dp_crack
         return ops.fmin(ops.fmax(excess / cv.dp_open, 0.0), 1.0)
 
-    def flows(self, spool, *, pA, pB, pS) -> LegFlows:
-        """The leg's flows at spool position ``spool`` (V) and pressures (Pa gauge)."""
+    def flows(self, spool, *, pA, pB, pS, hold=0.0) -> LegFlows:
+        """The leg's flows at spool position ``spool`` (V) and pressures (Pa gauge).
+
+        ``hold`` (0..1): a lock valve on the B port closed (the rod side's pilot-operated
+        check valve): B's land, leakage and make-up flows scaled by 1 - hold.
+        """
         ops = _ops(spool, pA, pB, pS)
         dv, cv, pT = self.dv, self.cv, self.p_tank
         dl = dv.dp_laminar
@@ -118,6 +122,8 @@ class DirectionalLaw:
         p_to_b = orifice(dv.K_v, a_minus, pS - pB, dl) + dv.G_leak * (pS - pB)
         # the make-up check valve refills B from the tank below its cracking pressure
         makeup = orifice(cv.K_makeup, 1.0, ops.fmax(pT - pB - cv.makeup_crack, 0.0), dl)
+        b_open = 1.0 - hold
+        b_to_t, p_to_b, makeup = b_open * b_to_t, b_open * p_to_b, b_open * makeup
         return LegFlows(q_PA=p_to_a - a_to_t, q_BT=b_to_t - p_to_b - makeup,
                         q_P=p_to_a + p_to_b, q_T=a_to_t + b_to_t - makeup)
 

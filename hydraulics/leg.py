@@ -173,17 +173,25 @@ class LegSubsystem:
         self.passive = options.damper == "passive"
         rod_side = getattr(options, "rod_side", "locked")
         # with the directional valve, its lands (and its centre) carry the rod side
-        self.circuit = DirectionalLaw(p, centre=rod_side) \
-            if getattr(options, "directional", False) else None
+        directional = getattr(options, "directional", False)
+        # with the directional valve, the B-line preload valve is switched in by an
+        # input (1: holding the leg locked; 0: off while the directional valve moves it)
+        self.circuit = DirectionalLaw(p, centre="locked" if rod_side == "preload" else
+                                      rod_side) if directional else None
+        self.preload = RodTank.preload(p) if directional and rod_side == "preload" else None
         self.tank = (RodTank.of(p) if rod_side == "tank" else RodTank.preload(p)
                      if rod_side == "preload" else None) if self.circuit is None else None
-        self.power_names = LEG_POWERS + (("tank",) if self.tank else ())
+        self.power_names = LEG_POWERS + (("tank",) if self.tank else ()) + \
+            (("preload",) if self.preload else ())
         self.invariant_names = ("side_A",) if self.tank else LEG_INVARIANTS
         self.has_lag = bool(self.passive and options.valve_lag and p.valve.tau > 0)
         self.has_spool = bool(self.circuit is not None and p.directional.tau > 0)
         names = ["pA", "pB"] + (["qc", "pa"] if self.passive else []) + \
             (["u_eff"] if self.has_lag else []) + (["spool"] if self.has_spool else [])
-        self.input_names: tuple[str, ...] = ("u",) if self.circuit is None else ("u", "udir")
+        self.rod_lock = bool(directional and getattr(options, "rod_lock", False))
+        self.input_names: tuple[str, ...] = ("u",) if self.circuit is None else \
+            ("u", "udir") + (("pre",) if self.preload else ()) + \
+            (("hold",) if self.rod_lock else ())
         self.output_names: tuple[str, ...] = LEG_OUTPUTS + \
             (CIRCUIT_OUTPUTS if self.circuit is not None else ())
         self.state_names: tuple[str, ...] = tuple(names)
@@ -239,8 +247,10 @@ class LegSubsystem:
             the design model's virtual input); the spool state is then frozen.
         ports : tuple, optional
             With the directional valve: (udir, pS), the directional command (V) and
-            the supply pressure (Pa gauge); None: command 0 at the relief pressure
-            (for the force alone).
+            the supply pressure (Pa gauge), then the inputs after ``udir`` in
+            :attr:`input_names` (``pre``: the B-line preload valve switched in, 0..1;
+            ``hold``: the rod side's lock valve closed, 0..1); None: command 0 at the
+            relief pressure, those valves off (for the force alone).
 
         Returns
         -------
@@ -283,11 +293,22 @@ class LegSubsystem:
             Vo = pa = None
         flows = None
         if self.circuit is not None:
-            udir, pS = (0.0, p.supply.p_relief) if ports is None else ports
+            udir, pS = (0.0, p.supply.p_relief) if ports is None else ports[:2]
             spool = xl[self.state_names.index("spool")] if self.has_spool else udir
-            flows = self.circuit.flows(spool, pA=pA, pB=pB, pS=pS)
+            extra = dict.fromkeys(self.input_names[2:], 0.0)
+            if ports is not None:
+                extra.update(zip(self.input_names[2:], ports[2:], strict=True))
+            # with a rod lock (the B port's pilot-operated check valve, as on outrigger
+            # cylinders) closed, B's land, leakage and make-up flows stop
+            flows = self.circuit.flows(spool, pA=pA, pB=pB, pS=pS,
+                                       hold=extra.get("hold", 0.0))
             q_int = p.actuator.C_int * (pA - pB)
             into_A, into_B = flows.q_PA - q_int, q_int - flows.q_BT
+            q_pre = None
+            if self.preload is not None:
+                # the B line's pressure-reducing and relieving valve, switched in
+                q_pre = extra["pre"] * self.preload.flow(pB - self.preload.p_tank)
+                into_B = into_B - q_pre
             if o.volumes == "varying":
                 # reference volumes in: the chamber's oil mass changes by exactly them
                 into_A, into_B = ca.exp(-pA / K) * into_A, ca.exp(-pB / K) * into_B
@@ -303,6 +324,10 @@ class LegSubsystem:
             q_bt = self.tank.flow(pB - self.tank.p_tank)
             parts[1] = parts[1] - K * q_bt / V_B
             power.append(q_bt * (K * ca.expm1(pB / K) if o.volumes == "varying" else pB))
+        if self.preload is not None:
+            # the oil's energy leaving chamber B through the preload valve (negative
+            # while the valve feeds B): an exchange with the valve's source, not a loss
+            power.append(q_pre * (K * ca.expm1(pB / K) if o.volumes == "varying" else pB))
         if o.volumes == "varying":
             side_A = ca.exp(pA / K) * V_A + (ca.exp(pa / K) * Vo if self.passive else 0.0)
             side_B = ca.exp(pB / K) * V_B

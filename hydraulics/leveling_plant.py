@@ -95,14 +95,17 @@ _PLANTS: dict = {}
 
 def build_leveling_plant(*, platform, params: HSDParams | None = None,
                          options: ModelOptions | None = None, tracks: TrackParams | None = None,
-                         feet: FootParams | None = None, coupling: str = "one-way") -> Plant:
+                         feet: FootParams | None = None, coupling: str = "one-way",
+                         leg_params=None) -> Plant:
     """The grounded platform on four legs with their circuits and the shared supply.
 
     States: z, roll, pitch and rates (absolute), foot<i>.w, foot<i>.wd, leg<i>.*, pS;
     inputs leg<i>.u (damping valve, V), leg<i>.udir (V); loads Q, d0_1..d0_4, ground_roll,
     ground_pitch (two-way ``coupling``: and the robot's generalised-mass entries,
-    :data:`hydraulics.platform.ROBOT_MASS_NAMES`). Cached per arguments (the plant carries
-    its compiled functions).
+    :data:`hydraulics.platform.ROBOT_MASS_NAMES`). ``leg_params``: each leg's own
+    :class:`HSDParams` (4; e.g. a precharge per leg), default ``params`` for all four (the
+    supply is always ``params``'). Cached per arguments (the plant carries its compiled
+    functions).
     """
     params = HSDParams() if params is None else params
     options = ModelOptions() if options is None else options
@@ -111,14 +114,17 @@ def build_leveling_plant(*, platform, params: HSDParams | None = None,
     if platform.n_legs != 4:
         raise ParameterError(f"leveling needs the machine's four legs (its tracks, four feet "
                              f"and --ground H1 H2 H3 H4); this platform has {platform.n_legs}")
-    key = (platform, params, options, tracks, feet, coupling)
+    each = (params,) * 4 if leg_params is None else tuple(leg_params)
+    if len(each) != 4:
+        raise ParameterError(f"leg_params: {len(each)} parameter sets for the four legs")
+    key = (platform, params, options, tracks, feet, coupling, each)
     if key in _PLANTS:
         return _PLANTS[key]
     p = params.replace(**{"actuator.y_s": S_REF})
     opts = dataclasses.replace(options, directional=True)
     load = GroundedPlatform(body=platform_body(platform, coupling=coupling), feet=feet,
                             inclination=platform.inclination_array, tracks=tracks)
-    legs = [LegSubsystem(p, opts) for _ in range(4)]
+    legs = [LegSubsystem(q.replace(**{"actuator.y_s": S_REF}), opts) for q in each]
     plant = assemble_plant(load, legs, supply=SupplyNode(p, volumes=opts.volumes))
     _PLANTS[key] = plant
     return plant

@@ -103,11 +103,19 @@ class ModelOptions:
         static p_B = the tank pressure, 0 gauge), or held at p_B0 by a pressure-reducing
         and relieving valve on the B line (:meth:`hydraulics.leg.RodTank.preload`: it
         feeds or relieves chamber B towards p_B0 while the leg is locked). With the
-        directional valve, the valve's centre: closed, or B -> T open (no preload).
+        directional valve, the valve's centre: closed, or B -> T open; ``"preload"``
+        there is a closed centre with the B-line valve switched in and out by the leg's
+        third input ``pre`` (0..1: in while the machine stands locked, out while the
+        directional valve moves the leg).
     directional : bool
         The leg with its directional valve, load-holding check valve and end stops,
         fed by a supply (``hydraulics.circuit``; docs/circuit.md); its inputs are
         ``u`` (damping valve) and ``udir`` (directional command, V).
+    rod_lock : bool
+        With the directional valve: a pilot-operated check valve on the B port too (a
+        hydraulic lock on both ports, as on outrigger cylinders), closed by the leg's
+        input ``hold`` (0..1) while the machine stands locked: the rod side is then
+        sealed, without the B lands' leakage (docs/circuit.md).
     """
 
     damper: str = "passive"
@@ -119,6 +127,7 @@ class ModelOptions:
     u_leak: float = 1e-3
     rod_side: str = "locked"
     directional: bool = False
+    rod_lock: bool = False
 
     def __post_init__(self) -> None:
         for name, allowed in (("damper", DAMPERS), ("valve", VALVE_LAWS),
@@ -134,10 +143,6 @@ class ModelOptions:
         if self.rod_side not in ROD_SIDES:
             raise ParameterError(f"model option rod_side = {self.rod_side!r} is not one of "
                                  f"{ROD_SIDES}")
-        if self.directional and self.rod_side == "preload":
-            raise ParameterError("model option rod_side = 'preload' is the locked leg's "
-                                 "B-line valve; with the directional valve the centre is "
-                                 "'locked' or 'tank'")
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

@@ -229,7 +229,8 @@ def plant_expressions(load, legs, x, u, F, *, drop_source: float | None = None,
         xl = x[k:k + leg.nx]
         k += leg.nx
         ui = u[j]
-        ports = (u[j + 1], pS) if leg.circuit is not None else None
+        ports = (u[j + 1], pS, *(u[j + m] for m in range(2, len(leg.input_names)))) \
+            if leg.circuit is not None else None
         j += len(leg.input_names)
         if drop_source is None:
             eq = leg.equations(y, v, xl, ui, ports=ports)

@@ -121,7 +121,8 @@ class RobotScenario:
     info: dict
 
 
-def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) -> RobotScenario:
+def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None,
+                        n_bricks: int | None = None) -> RobotScenario:
     """A named robot load case on the platform.
 
     ``cycle``: the default bricklaying cycle; ``estop``: an emergency stop from full
@@ -132,7 +133,8 @@ def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) ->
     ``impact``: the brick pressed into the mortar (:func:`robot.cases.press_impact`);
     ``fullspeed``: the cycle at speed fraction 1.0, beyond ABB's endurance envelope
     (flagged in ``info``). ``impact``: the :class:`robot.cases.ImpactParams` of the
-    impact case (default its defaults).
+    impact case (default its defaults). ``n_bricks``: the first K bricks of the cycle's
+    wall plan (cycle and fullspeed only; default all).
 
     Raises
     ------
@@ -147,10 +149,15 @@ def robot_scenario_case(name: str, *, robot, platform: Platform, impact=None) ->
 
     if name not in SCENARIOS:
         raise ParameterError(f"unknown scenario {name!r}; one of {', '.join(SCENARIOS)}")
+    if n_bricks is not None and name not in ("cycle", "fullspeed"):
+        raise ParameterError(f"n_bricks applies to the cycle (and fullspeed), not {name!r}")
     info: dict = {"scenario": name}
     wrench = None
     if name in ("cycle", "fullspeed"):
         kw = {"speed_fraction": 1.0} if name == "fullspeed" else {}
+        if n_bricks is not None:
+            kw["n_bricks"] = n_bricks
+            info["n_bricks"] = int(n_bricks)
         traj = bricklaying_cycle(robot, **kw)
         if name == "fullspeed":
             use = cycle_endurance(robot, traj).utilisation

@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "platform": ("rbs_hsd.commands.platform", "rigid platform on four coupled legs (simulate, modes)"),
     "leg": ("rbs_hsd.commands.leg", "one leg with its directional valve and supply (move)"),
     "level": ("rbs_hsd.commands.level", "lift the machine off its tracks and level it"),
+    "machine": ("rbs_hsd.commands.machine", "the whole machine in one run: level, lock, work"),
     "control": ("rbs_hsd.commands.control", "controllers compared on one cost; the bound"),
     "lqg": ("rbs_hsd.commands.lqg", "LQG design, closed-loop simulation, comparison"),
     "sweep": ("rbs_hsd.commands.sweep", "parameter sweeps and sensitivity"),

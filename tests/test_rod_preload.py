@@ -74,10 +74,3 @@ def test_bad_preload(tmp_path, capsys, argv, why):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and why in err[0], err
     assert not out.exists()
-
-
-def test_the_directional_circuit_has_no_preload_centre():
-    from rbs_base.errors import ParameterError
-
-    with pytest.raises(ParameterError, match="'preload' is the locked leg's B-line valve"):
-        ModelOptions(rod_side="preload", directional=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 
 from rbs_hsd.commands.params import seed_value
 
@@ -32,12 +33,11 @@ relevel_events (with --then-cycle), the damping valves' opening jump, every para
 """
 
 
-def register(subparsers) -> argparse.ArgumentParser:
-    from rbs_hsd.commands.params import add_coupling_argument, add_params_argument
+def add_ground_arguments(p: argparse.ArgumentParser) -> None:
+    """--ground, --track-slope, --height, --tol-arcmin, --platform, --params: the site and
+    the leveling's targets (read by :func:`leveling_inputs`)."""
+    from rbs_hsd.commands.params import add_params_argument
 
-    p = subparsers.add_parser("level", help="lift the machine off its tracks and level it",
-                              description=DESCRIPTION,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ground", type=float, nargs=4, default=[0.0, 0.0, 0.0, 0.0],
                    metavar=("H1", "H2", "H3", "H4"),
                    help="ground under each foot above the track plane, m (default 0 0 0 0)")
@@ -51,6 +51,15 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--platform", metavar="P.toml", default=None,
                    help="platform TOML (default: the shipped machine/data/platform.toml)")
     add_params_argument(p)
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    from rbs_hsd.commands.params import add_coupling_argument
+
+    p = subparsers.add_parser("level", help="lift the machine off its tracks and level it",
+                              description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_ground_arguments(p)
     p.add_argument("--then-cycle", action="store_true",
                    help="run the bricklaying cycle after the lock, re-leveling between bricks")
     p.add_argument("--seed", type=seed_value, default=0, help="sensor noise seed (default 0)")
@@ -60,39 +69,27 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def run(args: argparse.Namespace) -> int:
-    from controllers.leveling import (
-        Inclinometer,
-        LevelingSettings,
-        check_leveling,
-        level_machine,
-    )
-    from hydraulics.ground import TrackParams
-    from hydraulics.leveling_plant import Ground
-    from loads.platform_case import robot_scenario_case
-    from rbs_base.errors import LimitError, ParameterError
-    from rbs_hsd.commands.legloads import platform_from_args
-    from rbs_hsd.commands.params import params_from_args
-    from rbs_hsd.files import leveling_sidecar
-    from rbs_hsd.io import write_csv
-    from robot.model import load_robot
+@dataclass(frozen=True)
+class LevelingInputs:
+    """What a leveling needs from the command line, checked (:func:`leveling_inputs`)."""
 
-    for flag, values in (("--ground", args.ground), ("--track-slope", args.track_slope)):
-        if not all(math.isfinite(v) for v in values):
-            raise ParameterError(f"{flag} {values}: must be finite numbers")
-    params = params_from_args(args)
-    platform = platform_from_args(args)
-    settings = LevelingSettings(height=args.height, tol_arcmin=args.tol_arcmin)
-    tracks, ins = TrackParams(), Inclinometer()
-    try:
-        ground = Ground(offsets=tuple(args.ground), roll=math.radians(args.track_slope[0]),
-                        pitch=math.radians(args.track_slope[1]))
-    except LimitError as exc:
-        raise LimitError(f"--track-slope: {exc}") from None
-    def checked(Q0):
+    params: object
+    platform: object
+    settings: object
+    ground: object
+    tracks: object
+    inclinometer: object
+
+    def check(self, Q0) -> None:
+        """Refuse a leveling that cannot work, naming the flag (Q0 None: before the
+        robot's static load is known)."""
+        from controllers.leveling import check_leveling
+        from rbs_base.errors import LimitError
+
         try:
-            check_leveling(platform=platform, params=params, ground=ground, settings=settings,
-                           tracks=tracks, Q0=Q0, inclinometer=ins)
+            check_leveling(platform=self.platform, params=self.params, ground=self.ground,
+                           settings=self.settings, tracks=self.tracks, Q0=Q0,
+                           inclinometer=self.inclinometer)
         except LimitError as exc:
             msg = str(exc)
             flag = ("--tol-arcmin" if msg.startswith("tilt tolerance") else
@@ -102,13 +99,52 @@ def run(args: argparse.Namespace) -> int:
                     if msg.startswith("the supply") else None)
             raise LimitError(f"{flag}: {msg}" if flag else msg) from None
 
-    checked(None)              # the ground, the height, the tolerance: before the robot
+
+def leveling_inputs(args: argparse.Namespace, **settings) -> LevelingInputs:
+    """The parameters, platform, settings (``settings``: more LevelingSettings fields),
+    ground, tracks and inclinometer of :func:`add_ground_arguments`' flags, checked before
+    the robot is loaded."""
+    from controllers.leveling import Inclinometer, LevelingSettings
+    from hydraulics.ground import TrackParams
+    from hydraulics.leveling_plant import Ground
+    from rbs_base.errors import LimitError, ParameterError
+    from rbs_hsd.commands.legloads import platform_from_args
+    from rbs_hsd.commands.params import params_from_args
+
+    for flag, values in (("--ground", args.ground), ("--track-slope", args.track_slope)):
+        if not all(math.isfinite(v) for v in values):
+            raise ParameterError(f"{flag} {values}: must be finite numbers")
+    params = params_from_args(args)
+    platform = platform_from_args(args)
+    try:
+        ground = Ground(offsets=tuple(args.ground), roll=math.radians(args.track_slope[0]),
+                        pitch=math.radians(args.track_slope[1]))
+    except LimitError as exc:
+        raise LimitError(f"--track-slope: {exc}") from None
+    inputs = LevelingInputs(
+        params=params, platform=platform, ground=ground, tracks=TrackParams(),
+        settings=LevelingSettings(height=args.height, tol_arcmin=args.tol_arcmin, **settings),
+        inclinometer=Inclinometer())
+    inputs.check(None)              # the ground, the height, the tolerance: before the robot
+    return inputs
+
+
+def run(args: argparse.Namespace) -> int:
+    from controllers.leveling import level_machine
+    from loads.platform_case import robot_scenario_case
+    from rbs_hsd.files import leveling_sidecar
+    from rbs_hsd.io import write_csv
+    from robot.model import load_robot
+
+    li = leveling_inputs(args)
+    params, platform = li.params, li.platform
     robot = load_robot("irb4600")
     sc = robot_scenario_case("cycle", robot=robot, platform=platform)
     Q0 = sc.case.Q_static
-    checked(Q0)
-    run_ = level_machine(platform=platform, params=params, ground=ground, settings=settings,
-                         tracks=tracks, Q0=Q0, inclinometer=ins,
+    li.check(Q0)
+    run_ = level_machine(platform=platform, params=params, ground=li.ground,
+                         settings=li.settings, tracks=li.tracks, Q0=Q0,
+                         inclinometer=li.inclinometer,
                          cycle=sc.case if args.then_cycle else None, seed=args.seed,
                          robot_mass=sc.case.M_robot[0] if args.coupling == "two-way" else None)
     s = run_.summary

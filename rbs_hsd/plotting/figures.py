@@ -25,6 +25,7 @@ from rbs_hsd.plotting.hydraulics_figures import (
 )
 from rbs_hsd.plotting.platform_figures import (
     leveling_figure,
+    machine_figure,
     platform_compare_figure,
     platform_figure,
     platform_modes_figure,
@@ -54,6 +55,7 @@ FIGURES: dict[str, Callable[..., Figure]] = {
     "platform_modes": platform_modes_figure,
     "platform_compare": platform_compare_figure,
     "leveling": leveling_figure,
+    "machine": machine_figure,
     "sweep": sweep_figure,
 }
 

@@ -107,11 +107,12 @@ _TABLE_TEXT_COLUMNS = {"demo_summary": ("case",),
                        "sensitivity": ("parameter", "unit", "metric", "metric_unit"),
                        "platform_modes": ("mode",),
                        "platform_compare": ("scenario", "model"),
-                       "leveling": ("phase",)}
+                       "leveling": ("phase",), "machine": ("phase",)}
 #: Time-series columns that may be empty (NaN), as a pattern: a platform run without
 #: dampers has no accumulator pressure on any of its legs.
 _MAY_BE_EMPTY = {"platform": re.compile(r"^pacc\d+$"), "lqg_run": re.compile(r"^(yhat|pAhat)$"),
-                 "controller_run": re.compile(r"^(yhat|pAhat)$")}
+                 "controller_run": re.compile(r"^(yhat|pAhat)$"),
+                 "machine": re.compile(r"^tool_(dx|dy|dz|err)$")}
 
 
 def _may_be_empty(kind: str, columns) -> tuple[str, ...]:

@@ -110,6 +110,15 @@ KINDS: dict[str, KindSpec] = {
                   *(f"udir{i}" for i in range(1, 5)), "phase"),
                  "t, height, roll, pitch, ys1..ys4, pA1..pA4, pB1..pB4, foot1..foot4, track, "
                  "udir1..udir4, phase (rbs-hsd level)", time_series=False),
+        KindSpec("machine",
+                 ("t", "phase", "height", "roll", "pitch", *(f"ys{i}" for i in range(1, 5)),
+                  *(f"pA{i}" for i in range(1, 5)), *(f"pB{i}" for i in range(1, 5)),
+                  *(f"pacc{i}" for i in range(1, 5)), *(f"u{i}" for i in range(1, 5)),
+                  *(f"udir{i}" for i in range(1, 5)), *(f"foot{i}" for i in range(1, 5)),
+                  "track", "tool_dx", "tool_dy", "tool_dz", "tool_err"),
+                 "t, phase, height, roll, pitch, ys1..ys4, pA1..pA4, pB1..pB4, pacc1..pacc4, "
+                 "u1..u4, udir1..udir4, foot1..foot4, track, tool_dx..tool_err "
+                 "(rbs-hsd machine run)", time_series=False),
         KindSpec("sweep", (), "any table, with sidecar kind 'sweep'", time_series=False,
                  by_columns=False),
     )

@@ -209,8 +209,23 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
         and the tracks' total (kN); the directional commands (V). Every phase shaded and
         named above its span (upright when the span is short).
     """
-    f = _as_frame(data, "leveling")
-    fig, axes = _figure(5, figsize=figsize, default=(9.0, 12.0))
+    return _phase_figure(_as_frame(data, "leveling"), machine=False, sidecar=sidecar,
+                         title=title or "leveling", figsize=figsize)
+
+
+def machine_figure(data, *, sidecar=None, title=None, figsize=None):
+    """A machine run (``rbs-hsd machine run``): the leveling's five panels
+    (:func:`leveling_figure`), then each leg's p_A with its precharge (MPa, dashed) and the
+    tool error by the platform's motion from the work's start (mm), the placements
+    marked."""
+    return _phase_figure(_as_frame(data, "machine"), machine=True, sidecar=sidecar,
+                         title=title or "machine run", figsize=figsize)
+
+
+def _phase_figure(f, *, machine: bool, sidecar, title, figsize):
+    """The leveling's panels, and with ``machine`` the pressures and the tool error."""
+    fig, axes = _figure(7 if machine else 5, figsize=figsize,
+                        default=(9.0, 15.5 if machine else 12.0))
     t = _col(f, "t")
     roll, pitch = _col(f, "roll"), _col(f, "pitch")
     outside = {"fontsize": 7, "loc": "upper left", "bbox_to_anchor": (1.01, 1.0),
@@ -246,8 +261,27 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
     for i in range(1, 5):
         _trace(ax, t, _col(f, f"udir{i}"), lw=0.8, label=f"leg {i}")
     ax.set_ylabel("directional\ncommand [V]")
-    ax.set_xlabel("t [s]")
     ax.legend(**outside)
+    if machine:
+        side = sidecar if isinstance(sidecar, Mapping) else {}
+        ax = axes[5, 0]
+        pre = side.get("precharge_Pa") or [None] * 4
+        for i in range(1, 5):
+            (line,) = _trace(ax, t, _col(f, f"pA{i}") / 1e6, lw=0.9, label=f"p_A leg {i}")
+            if pre[i - 1] is not None:
+                ax.axhline(pre[i - 1] / 1e6, color=line.get_color(), lw=0.7, ls="--")
+        ax.plot([], [], "k--", lw=0.7, label="precharges (dashed)")
+        ax.set_ylabel("p_A [MPa]")
+        ax.legend(**outside)
+        ax = axes[6, 0]
+        err = _col(f, "tool_err") * 1e3
+        _trace(ax, t, err, "k", lw=0.9, label="tool error")
+        for p in side.get("placements", []):
+            ax.plot([p["t_s"]], [p["tool_err_m"] * 1e3], "rv", ms=5)
+        ax.plot([], [], "rv", ms=5, label="placements")
+        ax.set_ylabel("tool error [mm]")
+        ax.legend(**outside)
+    axes[-1, 0].set_xlabel("t [s]")
     # the phases, shaded on every panel and named on the first
     ph = f["phase"].astype(str).to_numpy()
     cut = np.flatnonzero(ph[1:] != ph[:-1]) + 1
@@ -263,9 +297,9 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
                         transform=axes[0, 0].get_xaxis_transform())
     for a in axes[:, 0]:
         a.grid(True, alpha=0.3)
-    _decorate(fig, title=title or "leveling", sidecar=sidecar)
+    _decorate(fig, title=title, sidecar=sidecar)
     return fig
 
 
-__all__ = ["leveling_figure", "platform_compare_figure", "platform_figure",
+__all__ = ["leveling_figure", "machine_figure", "platform_compare_figure", "platform_figure",
            "platform_modes_figure"]

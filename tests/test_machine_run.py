@@ -1,0 +1,149 @@
+"""The whole work cycle in one run: continuity from the leveling into the work, the damper
+options' physics by hand, the B-port lock and the preload valve, the CLI's bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from controllers.leveling import LevelingSettings, level_machine
+from controllers.machine import run_machine
+from hydraulics.circuit import DirectionalLaw
+from hydraulics.leveling_plant import Ground
+from hydraulics.params import HSDParams
+from hydraulics.platform import static_leg_forces
+from loads.platform_case import robot_scenario_case
+from machine.platform import default_platform
+from rbs_hsd.cli import main
+from robot.model import load_robot
+
+#: One worker builds the machine's plants (the leveling plant with rod locks and with
+#: preload valves): each ~10 s once per cache.
+pytestmark = pytest.mark.xdist_group("machine")
+P = HSDParams()
+GROUND = Ground(offsets=(0.0, 0.03, -0.02, 0.0))
+LIFT = LevelingSettings(damper_open="lift")
+
+
+@pytest.fixture(scope="module")
+def setting():
+    pf = default_platform()
+    sc = robot_scenario_case("cycle", robot=load_robot("irb4600"), platform=pf, n_bricks=1)
+    return pf, sc
+
+
+@pytest.fixture(scope="module")
+def file_run(setting):
+    pf, sc = setting
+    return run_machine(platform=pf, params=P, scenario=sc, ground=GROUND)
+
+
+@pytest.fixture(scope="module")
+def charged_run(setting):
+    pf, sc = setting
+    return run_machine(platform=pf, params=P, scenario=sc, ground=GROUND, settings=LIFT,
+                       rod_preload=12e6, rod_preload_mode="charged", rod_lock=True)
+
+
+def test_the_work_starts_from_the_leveled_state(setting, file_run):
+    """Continuity: the machine run's state at the work's first sample is the state a
+    leveling alone (same plant, ground, noise) ends with at its verified lock: every
+    pressure and gas state to 1e-6 relative (nothing re-initialised); and the step into
+    the work is no larger than the work's own largest step (no jump at the boundary)."""
+    pf, sc = setting
+    alone = level_machine(platform=pf, params=P, ground=GROUND, Q0=sc.case.Q_static,
+                          robot_mass=sc.case.M_robot[0])
+    run = file_run.leveling
+    t0 = file_run.summary["t_work_start_s"]
+    assert alone.t[-1] == pytest.approx(t0, abs=1e-12)
+    k0 = int(np.argmin(np.abs(run.t - t0)))
+    names = run.plant.state_names
+    cols = [i for i, n in enumerate(names) if n.split(".")[-1] in ("pA", "pB", "pa")]
+    a, b = alone.x[-1, cols], run.x[k0, cols]
+    assert np.max(np.abs(a - b) / np.abs(a)) < 1e-6
+    steps = np.abs(np.diff(run.x[:, cols], axis=0))
+    assert (steps[k0 - 1] <= steps[k0:].max(axis=0)).all()
+
+
+def test_file_precharge_leaves_the_accumulators_inactive(file_run):
+    """The file's 10 MPa precharge above the leveled p_A (6-7 MPa): every margin negative."""
+    s = file_run.summary
+    assert all(m < 0 for m in s["accumulator_margin_Pa"])
+    op = s["operating_point"]
+    assert all(p < P.accumulator.p0 for p in op["pA_Pa"])
+    # the seated diaphragm: the gas at its whole volume less the seat's oil
+    assert op["gas_volume_m3"] == pytest.approx([P.accumulator.V0] * 4, rel=1e-3)
+
+
+def test_charged_preload_sets_the_locked_rod_sides(setting, charged_run):
+    """(b) charged, rod locks closed: at the work's start p_B is the preload within the
+    valve's regulation (a 12 MPa source behind one land: within 5 kPa once charged), and
+    each leg's p_A = (F_axial + A_B p_B) / A_A with F_axial the rigid body's static split
+    at the lock's twist (by hand from the platform's statics; 1e-3: the feet's masses and
+    the legs' small motion), every accumulator active (p_A above its precharge)."""
+    pf, sc = setting
+    s = charged_run.summary
+    op = s["operating_point"]
+    assert np.allclose(op["pB_Pa"], 12e6, atol=5e3)
+    st = static_leg_forces(platform=pf, Q0=sc.case.Q_static, twist=op["twist_N"])
+    pA_hand = (st.forces + P.A_B * np.asarray(op["pB_Pa"])) / P.A_A
+    assert np.allclose(op["pA_Pa"], pA_hand, rtol=1e-3)
+    assert all(m > 1e6 for m in s["accumulator_margin_Pa"])
+    assert s["relevel_events"] == 0 and s["final_tilt_arcmin"] <= 1.0
+
+
+def test_the_rod_lock_seals_the_b_port_by_hand():
+    """hold = 1: no flow through B's land, leakage or make-up; the supply's draw loses
+    exactly the P -> B leakage G_leak (p_S - p_B) of the centred spool."""
+    law = DirectionalLaw(P)
+    pA, pB, pS = 9e6, 6e6, 0.5e6
+    open_ = law.flows(0.0, pA=pA, pB=pB, pS=pS)
+    shut = law.flows(0.0, pA=pA, pB=pB, pS=pS, hold=1.0)
+    assert float(shut.q_BT) == 0.0
+    G = P.directional.G_leak
+    assert float(open_.q_BT) == pytest.approx(G * (pB - 0.0) - G * (pS - pB), rel=1e-9)
+    assert float(open_.q_P) - float(shut.q_P) == pytest.approx(G * (pS - pB), rel=1e-9)
+    assert float(shut.q_PA) == float(open_.q_PA)
+
+
+def _bad(tmp_path, capsys, argv, why):
+    out = tmp_path / "M.csv"
+    assert main(["machine", "run", *argv, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and why in err[0], err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, why", [
+    (["--rod-preload", "30e6"], f"--rod-preload 3e+07 Pa: must be in (0, {P.supply.p_relief:g}]"),
+    (["--gas-temperature", "95"], "--gas-temperature 95"),
+    (["--precharge", "lots"], "--precharge 'lots'"),
+    (["--scenario", "estop", "--n-bricks", "2"], "--n-bricks applies to --scenario cycle"),
+    (["--n-bricks", "99"], "--n-bricks 99"),
+    (["--u", "12"], "10"),
+    (["--tol-arcmin", "0.01"], "--tol-arcmin"),
+])
+def test_machine_run_bad_input(tmp_path, capsys, argv, why):
+    _bad(tmp_path, capsys, argv, why)
+
+
+def test_machine_run_cli_writes_the_work_and_warns_inactive(tmp_path, capsys):
+    """The file's precharge: one warning line naming the legs, the margins in the sidecar,
+    the columns of the format, tool errors empty before the work and finite in it."""
+    import pandas as pd
+
+    from controllers.machine import MACHINE_COLUMNS
+
+    out = tmp_path / "M.csv"
+    assert main(["machine", "run", "--ground", "0", "0.03", "-0.02", "0", "--n-bricks", "1",
+                 "-o", str(out)]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("warning")]
+    assert len(err) == 1 and "legs 1, 2, 3, 4 inactive" in err[0], err
+    tab = pd.read_csv(out)
+    assert tuple(tab.columns) == MACHINE_COLUMNS
+    side = json.loads(out.with_name("M.csv.json").read_text())
+    assert side["kind"] == "machine" and len(side["accumulator_margin_Pa"]) == 4
+    assert side["warnings"] and side["placements"]
+    work = tab["t"] >= side["t_work_start_s"] - 1e-9
+    assert tab.loc[~work, "tool_err"].isna().all() and tab.loc[work, "tool_err"].notna().all()
+    assert set(tab["phase"]) >= {"feet_down", "lift", "level", "locked", "cycle"}
