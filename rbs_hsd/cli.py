@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
 #: Flags of input files, checked before any work (a folder, or the output itself).
 _INPUT_FLAGS = {"trajectory": "--trajectory", "loads": "--loads", "profile": "--profile",
                 "platform": "--platform", "params": "--params", "urdf": "--urdf",
-                "check": "--check", "file": "FILE", "from_leveling": "--from-leveling"}
+                "check": "--check", "file": "FILE", "operating_point": "--operating-point"}
 
 
 def _check_paths(args) -> None:

@@ -91,8 +91,8 @@ class DemoResult:
         The coupled platform on the cycle and the e-stop: runs, coupled-vs-isolated
         table, the tool error per case.
     leveling : dict
-        The leveling before the cycle (:data:`DEMO_GROUND`): its summary
-        (:func:`controllers.leveling.level_machine`).
+        The machine run on :data:`DEMO_GROUND` (leveling, lock, the cycle's bricks, with
+        :data:`DEMO_DAMPER`): its summary (:func:`controllers.machine.run_machine`).
     """
 
     out_dir: Path
@@ -476,32 +476,47 @@ def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
 DEMO_GROUND = (0.0, 0.03, -0.02, 0.0)
 
 
-def _leveling_stage(out: Path, files: list, *, cycle) -> dict:
-    """Lift the machine off its tracks on :data:`DEMO_GROUND` and level it (the robot at rest)."""
-    from controllers.leveling import level_machine
+#: The demo machine's damper (docs/leveling.md §7, option b): each B line charged to
+#: 12 MPa at the lift by its preload valve and sealed by its rod lock from the lock on,
+#: the damping valves open from the lift's start; the file's 10 MPa precharge is then
+#: below every leg's p_A (12.3-13.2 MPa), so each accumulator works.
+DEMO_DAMPER = {"rod_preload": 12e6, "rod_preload_mode": "charged", "rod_lock": True}
+
+
+def _machine_stage(out: Path, files: list, *, cycle, n_bricks) -> dict:
+    """The machine on :data:`DEMO_GROUND` in one run: lift off the tracks, level, lock,
+    lay the cycle's bricks, with the damper of :data:`DEMO_DAMPER`."""
+    from controllers.leveling import LevelingSettings
+    from controllers.machine import MACHINE_UNITS, run_machine
     from hydraulics.leveling_plant import Ground
     from hydraulics.params import HSDParams
-    from hydraulics.platform import DEFAULT_COUPLING
-    from loads.platform_case import platform_case
-    from rbs_hsd.files import leveling_sidecar
-    from rbs_hsd.io import write_csv
-    from rbs_hsd.plotting.platform_figures import leveling_figure
+    from loads.platform_case import robot_scenario_case
+    from rbs_hsd.io import content_hash, make_sidecar, write_csv
+    from rbs_hsd.plotting.platform_figures import machine_figure
 
     params = HSDParams()
-    case = platform_case(robot=cycle.robot, trajectory=cycle.trajectory,
-                         platform=cycle.platform, wrench=cycle.wrench)
-    Q0 = case.Q_static
-    run = level_machine(platform=cycle.platform, params=params,
-                        ground=Ground(offsets=DEMO_GROUND), Q0=Q0,
-                        robot_mass=case.M_robot[0] if DEFAULT_COUPLING == "two-way" else None)
-    side = leveling_sidecar(run, params=params, platform=cycle.platform, robot=cycle.robot,
-                            Q_static=Q0, coupling=DEFAULT_COUPLING)
-    files.append(write_csv(out / "leveling.csv", run.table, sidecar=side))
-    _save_fig(leveling_figure(run.table, sidecar=side,
-                              title="Leveling on a warped ground (0, +30, -20, 0 mm): tilt, "
-                                    "height, leg forces, commands"),
-              out / "leveling.png", files)
-    return run.summary
+    sc = robot_scenario_case("cycle", robot=cycle.robot, platform=cycle.platform,
+                             n_bricks=n_bricks)
+    m = run_machine(platform=cycle.platform, params=params, scenario=sc,
+                    ground=Ground(offsets=DEMO_GROUND),
+                    settings=LevelingSettings(damper_open="lift"), **DEMO_DAMPER)
+    s = m.summary
+    side = make_sidecar(kind="machine", units=MACHINE_UNITS, parameters=params.to_dict(),
+                        platform=cycle.platform.to_dict(), robot=cycle.robot.describe(),
+                        parameters_sha256=content_hash(params.to_dict()),
+                        platform_sha256=content_hash(cycle.platform.to_dict()),
+                        settings=m.settings, scenario=sc.info, coupling="two-way",
+                        input={**DEMO_DAMPER, "precharge": "file", "damper_open": "lift"},
+                        Q_static=list(map(float, sc.case.Q_static)),
+                        **{k: v for k, v in s.items() if k != "scenario"})
+    files.append(write_csv(out / "machine.csv", m.table, sidecar=side,
+                           allow_empty=("tool_dx", "tool_dy", "tool_dz", "tool_err")))
+    _save_fig(machine_figure(m.table, sidecar=side,
+                             title="The machine in one run on a warped ground (0, +30, -20, "
+                                   "0 mm): level, lock, lay the bricks (12 MPa charged rod "
+                                   "preload, rod locks)"),
+              out / "machine.png", files)
+    return s
 
 
 def _largest_shock(profile: LoadProfile) -> float:
@@ -574,8 +589,9 @@ def run_demo(
     with staging_folder(out, prefix=".rbs-hsd-demo-") as stage:
         with steps("bricklaying cycle (IK + timing), base wrench and leg loads"):
             cycle = _cycle_stage(stage, files, n_bricks=n_bricks, t_end=t_end)
-        with steps("leveling: lift off the tracks on a warped ground, level, lock"):
-            leveling = _leveling_stage(stage, files, cycle=cycle)
+        with steps("machine: lift off the tracks on a warped ground, level, lock, lay the "
+                   "bricks (one run)"):
+            leveling = _machine_stage(stage, files, cycle=cycle, n_bricks=n_bricks)
         passive = _passive_stage(cycle.profile, passive_grid=passive_grid, steps=steps,
                                  leg=cycle.leg)
         with steps("LQG design and closed loop on the nonlinear plant"):

@@ -12,8 +12,8 @@ from rbs_hsd.cli import main
 from rbs_hsd.demo import run_demo
 
 G = 9.81
-#: One worker runs the leveling and the demo (whose first stage levels the machine): they
-#: share the leveling plant's interval function, built once per process (~11 s).
+#: One worker runs the leveling and the demo (whose machine stage levels the machine): they
+#: share the leveling plant's interval functions, built once per process (~11 s each).
 pytestmark = pytest.mark.xdist_group("leveling")
 
 
@@ -130,14 +130,18 @@ def test_every_csv_the_demo_writes_can_be_plotted(demo, tmp_path):
     assert kinds["summary"] == "demo_summary" and kinds["compare"] == "compare"
     # every sidecar says what made its file: the parameters, and the robot and the platform
     # where the machine is in it; no NaN written as text
-    for name in ("summary", "leveling", "platform_cycle", "platform_estop", "sim_lqg"):
+    for name in ("summary", "machine", "platform_cycle", "platform_estop", "sim_lqg"):
         text = (demo.out_dir / f"{name}.csv.json").read_text()
         side = json.loads(text)
         assert side["parameters"], name
         assert '"nan"' not in text and "NaN" not in text, name
-    for name in ("leveling", "platform_cycle", "platform_estop"):
+    for name in ("machine", "platform_cycle", "platform_estop"):
         side = json.loads((demo.out_dir / f"{name}.csv.json").read_text())
         assert side["robot"] and side["platform"], name
+    # the machine stage: leveled, then the bricks with every accumulator working
+    m = json.loads((demo.out_dir / "machine.csv.json").read_text())
+    assert m["final_tilt_arcmin"] <= 1.0 and m["placements"]
+    assert all(v > 0 for v in m["accumulator_margin_Pa"])
     compare = pd.read_csv(demo.out_dir / "compare.csv")
     cycle = compare[compare["scenario"] == f"cycle_leg{demo.leg}"]
     # the passive rows are the demo's grid, scored by the same J as the summary

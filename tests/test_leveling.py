@@ -164,7 +164,7 @@ def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys)
     assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(out),
                  "--rigid-feet", "--damper", "none", "--t-end", "0.2", "-o", str(res)]) == 0
     run_side = json.loads(res.with_name("P.csv.json").read_text())
-    got = run_side["input"]["from_leveling"]
+    got = run_side["input"]["operating_point"]
     k = int(np.argmin(np.abs(table["t"] - side["t_verified_s"])))
     assert got["static_loads_N"] == pytest.approx([table[f"foot{i}"].iloc[k] for i in range(1, 5)])
     assert got["strokes_m"] == pytest.approx([table[f"ys{i}"].iloc[k] for i in range(1, 5)])
@@ -180,7 +180,7 @@ def test_platform_run_starts_from_the_leveled_machine(leveled, tmp_path, capsys)
     bad.write_text("t,a\n0,1\n")
     assert main(["platform", "simulate", "--scenario", "cycle", "--from-leveling", str(bad),
                  "-o", str(tmp_path / "Q.csv")]) == 2
-    assert "not an 'rbs-hsd level' file" in capsys.readouterr().err
+    assert "not an 'rbs-hsd level' or 'rbs-hsd machine run' file" in capsys.readouterr().err
 
 
 def test_a_leveled_state_from_other_parameters_or_platform_is_refused(leveled, tmp_path,
@@ -221,13 +221,13 @@ def test_modes_of_the_leveled_machine(leveled, tmp_path, capsys):
     for name, extra in (("file", []), ("sealed", ["--damper", "none"]),
                         ("auto", ["--precharge", "auto"])):
         res = tmp_path / f"M_{name}.csv"
-        assert main(["platform", "modes", "--from-leveling", str(out), *extra,
+        assert main(["platform", "modes", "--operating-point", str(out), *extra,
                      "-o", str(res)]) == 0
         err = capsys.readouterr().err
         assert (err.count("accumulator precharge") == 4) == (name == "file"), err
         f[name] = pd.read_csv(res).set_index("mode")["frequency_hz"]
         side = json.loads(res.with_name(res.name + ".json").read_text())
-        assert side["input"]["from_leveling"]["file"] == str(out)
+        assert side["input"]["operating_point"]["file"] == str(out)
     for m in ("heave", "roll", "pitch"):
         assert f["file"][m] == pytest.approx(f["sealed"][m], rel=0.02)
         assert f["auto"][m] < 0.7 * f["file"][m]
@@ -257,7 +257,7 @@ def test_every_scenario_starts_from_the_leveled_machine(leveled, tmp_path, capsy
     twist f1 - f2 - f3 + f4, the leveled strokes and rod-side pressures; the note says so."""
     table, side, out = leveled
     res = tmp_path / "P.csv"
-    assert main(["platform", "simulate", "--scenario", scenario, "--from-leveling", str(out),
+    assert main(["platform", "simulate", "--scenario", scenario, "--operating-point", str(out),
                  "--rigid-feet", "--t-end", "0.05", "-o", str(res)]) == 0
     assert "re-split for it keeping the leveled twist" in capsys.readouterr().err
     meta = json.loads(res.with_name("P.csv.json").read_text())
@@ -275,7 +275,7 @@ def test_every_scenario_starts_from_the_leveled_machine(leveled, tmp_path, capsy
     assert F @ np.array([1, -1, -1, 1]) == pytest.approx(leveled_twist, abs=1e-6 * -Q[0])
     for i in range(1, 5):
         assert run[f"pB{i}"].iloc[0] == pytest.approx(table[f"pB{i}"].iloc[k])
-    assert "note" in meta["input"]["from_leveling"]
+    assert "note" in meta["input"]["operating_point"]
 
 
 def test_relevels_between_bricks_when_the_tilt_leaves_the_tolerance():

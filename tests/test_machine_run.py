@@ -147,3 +147,12 @@ def test_machine_run_cli_writes_the_work_and_warns_inactive(tmp_path, capsys):
     work = tab["t"] >= side["t_work_start_s"] - 1e-9
     assert tab.loc[~work, "tool_err"].isna().all() and tab.loc[work, "tool_err"].notna().all()
     assert set(tab["phase"]) >= {"feet_down", "lift", "level", "locked", "cycle"}
+    # the machine file is an operating point for the platform's commands: its lock's
+    # strokes and rod-side pressures start the modes (the accumulators inactive there)
+    modes = tmp_path / "modes.csv"
+    assert main(["platform", "modes", "--operating-point", str(out), "-o", str(modes)]) == 0
+    ms = json.loads(modes.with_name("modes.csv.json").read_text())
+    op = ms["input"]["operating_point"]
+    k = int(np.argmin(np.abs(tab["t"].to_numpy() - side["t_verified_s"])))
+    assert op["strokes_m"] == pytest.approx([tab[f"ys{i}"][k] for i in range(1, 5)], rel=1e-12)
+    assert op["pB_Pa"] == pytest.approx([tab[f"pB{i}"][k] for i in range(1, 5)], rel=1e-12)

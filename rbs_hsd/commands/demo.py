@@ -47,11 +47,18 @@ def run(args) -> int:
                            "display.float_format", lambda v: f"{v:.4g}"):
         lv = res.leveling
         if lv is not None:
-            print(f"\nLeveling on a warped ground (0, +30, -20, 0 mm): locked "
+            margins = ", ".join(f"{v / 1e6:+.2f}" for v in lv["accumulator_margin_Pa"])
+            pe = lv["worst_placement_err_m"]
+            print(f"\nThe machine in one run on a warped ground (0, +30, -20, 0 mm; damper: "
+                  f"each rod side charged to 12 MPa and locked): leveled "
                   f"{lv['leveling_time_s']:.2f} s after the first foot contact, tilt "
                   f"{lv['final_tilt_arcmin']:.2f} arcmin, height {lv['final_height_m']:.4f} m, "
                   f"twist {lv['twist_N'] / 1e3:+.3f} kN, least foot force "
-                  f"{lv['min_foot_force_N'] / 1e3:.2f} kN off the tracks")
+                  f"{lv['min_foot_force_N'] / 1e3:.2f} kN off the tracks; then the bricks: "
+                  f"worst delta_p {max(lv['worst_delta_p_pct']):.2f} %, worst placement error "
+                  + ("-" if pe is None else f"{pe * 1e3:.3f} mm")
+                  + f", re-level events {lv['relevel_events']}; each leg's accumulator margin "
+                  f"(least p_A in the work minus its precharge) {margins} MPa")
         print(f"\nMost loaded leg: {res.leg}  (1 left front, 2 right front, 3 left rear, 4 right rear)")
         print("\nCycle loads: leg forces along the cylinder axes (N, compression +), "
               "base reaction fz (N) and moments (N m; peak = largest magnitude):")

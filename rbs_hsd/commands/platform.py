@@ -39,8 +39,9 @@ e-stop envelope; impact: the brick pressed into the mortar, --impact-force N,
 envelope). The run starts at rest: level platform, each leg's static axial force from
 the least-squares split (zero twist), or with --twist N (f1 - f2 - f3 + f4, N) or
 --static-loads N1 N2 N3 N4 (axial, compression positive, N; must carry the weight to
-0.1 %), or --from-leveling L.csv (an 'rbs-hsd level' file: its legs' loads, strokes and
-rod-side pressures at the verified lock). The feet stand on the ground through unilateral contacts with an unsprung mass
+0.1 %), or --operating-point L.csv (an 'rbs-hsd level' or 'rbs-hsd machine run' file: its
+legs' loads, strokes and rod-side pressures at the verified lock; --operating-point paper,
+the default, is the paper's assumed point, p_B0 = 9.5 MPa). The feet stand on the ground through unilateral contacts with an unsprung mass
 each (--contact-stiffness N/m, --unsprung-mass KG; --rigid-feet fixes them): a foot
 that lifts off is reported, two at once is a tipping error. Leg circuits: --rod-side
 locked (p_B0) or tank; --precharge PA or auto (0.9 of each leg's static p_A).
@@ -103,7 +104,7 @@ def _add_common(p: argparse.ArgumentParser, *, feet: bool = True) -> None:
     p.add_argument("--rod-preload", type=float, default=None, metavar="PA",
                    help="rod side held at PA (Pa gauge, up to the supply's relief) by a "
                         "pressure-reducing and relieving valve on each B line while the leg "
-                        "is locked (docs/platform.md §10); with --from-leveling it replaces "
+                        "is locked (docs/platform.md §10); with --operating-point FILE it replaces "
                         "the leveled p_B")
     p.add_argument("--rod-preload-mode", choices=("regulated", "charged"), default="regulated",
                    help="with --rod-preload: the valve keeps regulating p_B (default) or "
@@ -222,9 +223,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
     st.add_argument("--static-loads", type=float, nargs=4, default=None,
                     metavar=("N1", "N2", "N3", "N4"),
                     help="static axial leg loads, N, compression positive")
-    st.add_argument("--from-leveling", metavar="L.csv", default=None,
-                    help="start from a leveled machine ('rbs-hsd level' output): its legs' "
-                         "static loads, strokes and rod-side pressures at the verified lock")
+    add_operating_point_argument(st, what="start from")
     p.add_argument("--t-end", type=float, default=None, metavar="S",
                    help="end time, s (default the trajectory's end)")
     add_impact_arguments(p)
@@ -241,10 +240,7 @@ def _register_modes(sub) -> argparse.ArgumentParser:
     p.add_argument("--pose-time", type=float, default=None, metavar="S",
                    help="two-way coupling only: the robot at rest in the default cycle's "
                         "pose at this time, s from its start (default 0: its first pose)")
-    p.add_argument("--from-leveling", metavar="L.csv", default=None,
-                   help="the modes of a leveled machine ('rbs-hsd level' output): its legs' "
-                        "static loads, strokes and rod-side pressures at the verified lock "
-                        "(the robot in the cycle's first pose)")
+    add_operating_point_argument(p, what="the modes at")
     p.set_defaults(func=run_modes)
     return p
 
@@ -330,6 +326,21 @@ def _check_static(args, platform) -> None:
     platform.mass_properties()  # every mass item needs an inertia: fail before the work
 
 
+def operating_point_value(text: str) -> str | None:
+    """``--operating-point``: ``paper`` (None: the paper's assumed point) or a file."""
+    return None if text == "paper" else text
+
+
+def add_operating_point_argument(p, *, what: str) -> None:
+    """``--operating-point paper|FILE`` (``--from-leveling FILE``, its older name)."""
+    p.add_argument("--operating-point", "--from-leveling", dest="operating_point",
+                   type=operating_point_value, default=None, metavar="paper|L.csv",
+                   help=f"{what} the paper's assumed point (paper, the default: p_B0 and the "
+                        "static split) or a leveled machine: an 'rbs-hsd level' or 'rbs-hsd "
+                        "machine run' file, its legs' static loads, strokes and rod-side "
+                        "pressures at the verified lock (the robot in the cycle's first pose)")
+
+
 def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list, dict]:
     """(static loads N, per-leg parameter changes, what was read) of a leveling file.
 
@@ -342,9 +353,10 @@ def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list,
     from rbs_hsd.io import content_hash, read_sidecar
 
     side = read_sidecar(path)
-    if not side or side.get("kind") != "leveling":
-        raise InputFileError(f"{path}: not an 'rbs-hsd level' file (its sidecar's kind is "
-                             f"{(side or {}).get('kind')!r}, not 'leveling')")
+    if not side or side.get("kind") not in ("leveling", "machine"):
+        raise InputFileError(f"{path}: not an 'rbs-hsd level' or 'rbs-hsd machine run' file "
+                             f"(its sidecar's kind is {(side or {}).get('kind')!r}, not "
+                             "'leveling' or 'machine')")
     for key, what, flag, obj in (("parameters_sha256", "parameter set", "--params", params),
                                  ("platform_sha256", "platform", "--platform", platform)):
         if key not in side:
@@ -354,7 +366,7 @@ def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list,
             raise InputFileError(f"{path}: leveled with another {what} than {flag} gives "
                                  f"({key} {side[key]} against {content_hash(obj.to_dict())})")
     if rod_side == "tank":
-        raise ParameterError("--from-leveling: the leveled legs' rod sides are closed; "
+        raise ParameterError("--operating-point: the leveled legs' rod sides are closed; "
                              "--rod-side tank does not apply")
     import pandas as pd
 
@@ -378,13 +390,13 @@ def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list,
 
 
 def machine_state_from_args(args, params, platform, *, static_loads=None) -> tuple:
-    """(params, rod_side, static_loads, leg_changes, leveled) of ``--from-leveling`` and
+    """(params, rod_side, static_loads, leg_changes, leveled) of ``--operating-point`` and
     ``--rod-preload``: the leveled legs' loads and changes (checked against the parameters
     and platform before the preload changes p_B0), each leveled leg's p_B replaced by the
     preload when one is given."""
     leg_changes, leveled = None, None
-    if args.from_leveling is not None:
-        static_loads, leg_changes, leveled = leveled_state(args.from_leveling,
+    if args.operating_point is not None:
+        static_loads, leg_changes, leveled = leveled_state(args.operating_point,
                                                            rod_side=args.rod_side,
                                                            params=params, platform=platform)
     params, rod_side = rod_preload_from_args(args, params)
@@ -448,7 +460,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                              f"{traj.t[-1] - traj.t[0]:g} s")
     twist = args.twist
     if leveled is not None:
-        static_loads, twist, note = leveled_start(path=args.from_leveling, platform=platform,
+        static_loads, twist, note = leveled_start(path=args.operating_point, platform=platform,
                                                   case=case, static_loads=static_loads,
                                                   leveled=leveled)
         if note:
@@ -471,7 +483,7 @@ def run_simulate(args: argparse.Namespace) -> int:
                "u_V": u if args.damper == "passive" else None, "twist_N": twist,
                "static_loads_N": static_loads, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                "precharge": args.precharge, "gas_temperature_C": args.gas_temperature,
-               "from_leveling": leveled})
+               "operating_point": leveled or "paper"})
     write_platform_run(run, args.output, sidecar=side)
     m = platform_metrics(run)
     placed = (f"at placements max {m['placement_err_max_m'] * 1e3:.4f} mm"
@@ -532,8 +544,8 @@ def run_modes(args: argparse.Namespace) -> int:
     if args.pose_time is not None and not (math.isfinite(args.pose_time)
                                            and args.pose_time >= 0):
         raise ParameterError(f"--pose-time {args.pose_time!r} s must be finite and >= 0")
-    if args.from_leveling is not None and args.pose_time:
-        raise ParameterError("--from-leveling: the machine was leveled with the robot in "
+    if args.operating_point is not None and args.pose_time:
+        raise ParameterError("--operating-point: the machine was leveled with the robot in "
                              "the cycle's first pose; --pose-time does not apply")
     params, rod_side, static_loads, leg_changes, leveled = machine_state_from_args(
         args, params, platform)
@@ -580,7 +592,7 @@ def run_modes(args: argparse.Namespace) -> int:
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
                                "pose_time_s": float(cycle.t[pose] - cycle.t[0]),
-                               "from_leveling": leveled},
+                               "operating_point": leveled or "paper"},
                         robot_mass_matrix=None if M_r is None else M_r.tolist(),
                         mass_matrix=(platform.mass_properties().generalized
                                      + (0 if M_r is None else M_r)).tolist(),
