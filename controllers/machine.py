@@ -76,7 +76,8 @@ class MachineRun(PlantRun):
     summary : dict
         The leveling's figures (:func:`controllers.leveling.level_machine`) and the work
         phase's: ``t_work_start_s``, ``placements`` (brick, t_s, tool_err_m),
-        ``worst_delta_p_pct`` and ``accumulator_margin_Pa`` per leg over the work,
+        ``worst_delta_p_pct`` (:func:`work_delta_p`) and ``accumulator_margin_Pa`` per
+        leg over the work,
         ``peak_tool_err_m``, ``operating_point`` (the state the work starts from).
     leveling : LevelingRun
         The run itself (its table, plant, states).
@@ -252,6 +253,28 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
     return out
 
 
+def work_delta_p(pA: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """Each leg's worst delta_p in the work, %: over each span the robot works without a
+    re-level between (phase ``cycle``), (max p_A - p_A at the span's start) / p_A at its
+    start, the largest over the spans. A re-level's own pressure changes (the pump loaded
+    again) are not shocks and are left out.
+
+    Parameters
+    ----------
+    pA : ndarray (N, n_legs)
+        Pa gauge, from the work's start.
+    phase : ndarray (N,)
+        Phase names.
+    """
+    work = np.asarray(phase) == "cycle"
+    edges = np.flatnonzero(np.diff(np.r_[0, work.astype(int), 0]))
+    worst = np.zeros(pA.shape[1])
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        seg = pA[a:b]
+        worst = np.maximum(worst, (seg.max(axis=0) - seg[0]) / seg[0] * 100)
+    return worst
+
+
 def _sample(run, t: float | None) -> int:
     """The sample index of time t (s) in a leveling run."""
     if t is None:
@@ -306,7 +329,7 @@ def _machine_result(run, *, case, scenario, each, pre, settings, ground) -> Mach
                                "tool_err_m": float(err[k])})
     pA = np.column_stack([tab[f"pA{i}"] for i in range(1, 5)]).astype(float)[k0:]
     p0 = [float(q.accumulator.p0) for q in each]
-    dp = ((pA.max(axis=0) - pA[0]) / pA[0] * 100).tolist()
+    dp = work_delta_p(pA, tab["phase"].to_numpy()[k0:]).tolist()
     margin = (pA.min(axis=0) - np.asarray(p0)).tolist()
     place = [p["tool_err_m"] for p in placements]
     s.update(t_work_start_s=float(t[k0]), scenario=scenario.name, placements=placements,
@@ -327,4 +350,4 @@ def _machine_result(run, *, case, scenario, each, pre, settings, ground) -> Mach
 
 __all__ = ["MACHINE_COLUMNS", "MACHINE_UNITS", "PRELOAD_CHARGE_S", "PRELOAD_MODES",
            "MachineRun", "lock_state",
-           "machine_leg_params", "run_machine"]
+           "machine_leg_params", "run_machine", "work_delta_p"]

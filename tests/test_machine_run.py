@@ -156,3 +156,15 @@ def test_machine_run_cli_writes_the_work_and_warns_inactive(tmp_path, capsys):
     k = int(np.argmin(np.abs(tab["t"].to_numpy() - side["t_verified_s"])))
     assert op["strokes_m"] == pytest.approx([tab[f"ys{i}"][k] for i in range(1, 5)], rel=1e-12)
     assert op["pB_Pa"] == pytest.approx([tab[f"pB{i}"][k] for i in range(1, 5)], rel=1e-12)
+
+
+def test_work_delta_p_by_hand():
+    """Two work spans with a re-level between: the re-level's pressure rise is not a
+    shock; each span from its own start."""
+    from controllers.machine import work_delta_p
+
+    pA = np.array([[10.0], [11.0], [10.0], [30.0], [20.0], [21.0], [20.0]]) * 1e6
+    phase = np.array(["cycle", "cycle", "cycle", "relevel", "cycle", "cycle", "cycle"])
+    assert work_delta_p(pA, phase) == pytest.approx([10.0])
+    phase[3] = "cycle"
+    assert work_delta_p(pA, phase) == pytest.approx([200.0])

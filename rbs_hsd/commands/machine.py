@@ -24,7 +24,9 @@ leg's precharge set to 0.9 of its p_A at that lock, at the gas temperature; then
 the lock: --rod-preload-mode regulated keeps it in, charged switches it out after 2 s);
 --rod-lock (a pilot-operated check valve on each B port too, closed while the machine
 stands locked: without it the B lands' leakage lets an active accumulator push its leg
-out). --u sets the damping valves' command in the work.
+out). --damper-open: the damping valves open at the lift's start (the pump charges the
+accumulators as the legs rise) or after the lock (default: lift with a working damper,
+lock otherwise). --u sets the damping valves' command in the work.
 
 Output CSV (SI): t [s]; phase; height [m]; roll, pitch [rad]; ys1..ys4 [m, stroke];
 pA1..pA4, pB1..pB4, pacc1..pacc4 [Pa gauge]; u1..u4 [V, damping valves]; udir1..udir4 [V,
@@ -70,10 +72,11 @@ def _register_run(sub) -> argparse.ArgumentParser:
                         "charge chamber B for 2 s and switch out")
     p.add_argument("--rod-lock", action="store_true",
                    help="a pilot-operated check valve on each B port, closed while locked")
-    p.add_argument("--damper-open", choices=("lift", "lock"), default="lift",
+    p.add_argument("--damper-open", choices=("auto", "lift", "lock"), default="auto",
                    help="open the damping valves at the lift's start, the pump charging the "
-                        "accumulators as the legs rise (default), or 0.2 s after the lock "
-                        "(as 'rbs-hsd level')")
+                        "accumulators as the legs rise, or 0.2 s after the lock (as 'rbs-hsd "
+                        "level'); auto (default): lift with --precharge auto or --rod-preload "
+                        "(a working damper would take oil from the locked legs), else lock")
     p.add_argument("--u", type=float, default=5.0, metavar="V",
                    help="damping valve command in the work, V (default 5)")
     add_gas_temperature_argument(p)
@@ -111,7 +114,10 @@ def run(args: argparse.Namespace) -> int:
     from rbs_hsd.io import content_hash, make_sidecar, write_csv
     from robot.model import load_robot
 
-    li = leveling_inputs(args, damper_u=args.u, damper_open=args.damper_open)
+    opening = args.damper_open
+    if opening == "auto":
+        opening = "lift" if args.precharge == "auto" or args.rod_preload is not None else "lock"
+    li = leveling_inputs(args, damper_u=args.u, damper_open=opening)
     params, platform = li.params, li.platform
     params.check_u(args.u)
     precharge = _precharge(args, params)
@@ -148,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
                         input={"precharge": args.precharge, "rod_preload_Pa": args.rod_preload,
                                "rod_preload_mode": args.rod_preload_mode,
                                "rod_lock": args.rod_lock, "u_V": args.u,
-                               "damper_open": args.damper_open,
+                               "damper_open": opening,
                                "gas_temperature_C": args.gas_temperature},
                         pre_leveling=m.pre_leveling, warnings=warnings,
                         Q_static=list(map(float, sc.case.Q_static)),
