@@ -55,16 +55,29 @@ PLATFORM_COLUMN_UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J_eval
 
 @dataclass(frozen=True)
 class PlatformScenario:
-    """A platform load case of the comparison: ``name``, ``case`` (PlatformCase), ``info``."""
+    """A platform load case of the comparison: ``name``, ``case`` (PlatformCase), ``info``,
+    and ``start``: the operating point its runs start from
+    (:class:`controllers.operating_point.OperatingPoint`; None: the paper's assumed one)."""
 
     name: str
     case: object
     info: dict
+    start: object = None
+
+    def start_arguments(self, platform) -> dict:
+        """The run's static loads, twist and leg changes of ``start`` ({} at the paper's
+        point)."""
+        if self.start is None:
+            return {}
+        return self.start.run_arguments(platform=platform, Q_static=self.case.Q_static)
 
 
 def platform_scenarios(names=PLATFORM_SCENARIOS, *, platform, robot,
-                       window: float = CYCLE_WINDOW) -> list[PlatformScenario]:
-    """The named scenarios (``cycle`` windowed, module docstring)."""
+                       window: float = CYCLE_WINDOW,
+                       operating_point=None) -> list[PlatformScenario]:
+    """The named scenarios (``cycle`` windowed, module docstring), each starting from
+    ``operating_point`` (an :class:`controllers.operating_point.OperatingPoint`; None: the
+    paper's assumed point)."""
     from loads.platform_case import robot_scenario_case
     from machine.case import case_window
 
@@ -85,7 +98,11 @@ def platform_scenarios(names=PLATFORM_SCENARIOS, *, platform, robot,
             t0 = min(max(t_peak - 0.5, float(case.t[0])), float(case.t[-1]) - window)
             case = case_window(case, t0=t0, t1=t0 + window)
             info["window_s"] = [t0, t0 + window]
-        out.append(PlatformScenario(n, case, info))
+        if operating_point is not None:
+            _, _, note = operating_point.start_for(platform=platform, Q_static=case.Q_static)
+            info["operating_point"] = {**operating_point.source,
+                                       **({"note": note} if note else {})}
+        out.append(PlatformScenario(n, case, info, operating_point))
     return out
 
 
@@ -205,7 +222,7 @@ def scenario_setup(sc: PlatformScenario, *, platform, params, feet, u0,
     setup = platform_setup(platform=platform, case=sc.case, params=params,
                            options=ModelOptions(valve_lag=True), t=t,
                            u0=np.broadcast_to(np.asarray(u0, float), (4,)), feet=feet,
-                           coupling=coupling)
+                           coupling=coupling, **sc.start_arguments(platform))
     return t, setup
 
 
@@ -270,7 +287,8 @@ def run_fixed(sc: PlatformScenario, u: float, *, platform, params, feet,
     from hydraulics.platform_sim import simulate_platform
 
     return simulate_platform(platform=platform, case=sc.case, params=params, u=float(u),
-                             valve_lag=True, feet=feet, coupling=coupling)
+                             valve_lag=True, feet=feet, coupling=coupling,
+                             **sc.start_arguments(platform))
 
 
 def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, seed: int = 0,
@@ -322,7 +340,7 @@ def _scenario_rows(args) -> list[dict]:
 def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SCENARIOS,
                      controllers=None, passive_grid=None, seed: int = 0,
                      feet=None, workers: int | None = None, progress: bool = True,
-                     coupling: str | None = None) -> pd.DataFrame:
+                     coupling: str | None = None, operating_point=None) -> pd.DataFrame:
     """Every controller on every platform scenario (module docstring).
 
     Parameters
@@ -347,6 +365,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     coupling : {"one-way", "two-way"}, optional
         The robot's coupling to the platform (default two-way,
         :func:`hydraulics.platform_sim.run_coupling`).
+    operating_point : controllers.operating_point.OperatingPoint, optional
+        Where every run starts (default the paper's assumed point).
 
     Returns
     -------
@@ -365,7 +385,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     if bad or not controllers:
         raise ParameterError(f"unknown platform controller {bad[0] if bad else None!r}; "
                              f"known: {', '.join(known)}")
-    scs = platform_scenarios(tuple(scenario_names), platform=platform, robot=robot)
+    scs = platform_scenarios(tuple(scenario_names), platform=platform, robot=robot,
+                             operating_point=operating_point)
     params = HSDParams() if params is None else params
     feet = FootParams() if feet is None else feet
     grid = tuple(PASSIVE_GRID if passive_grid is None else passive_grid)

@@ -79,6 +79,12 @@ SI) and J_eval, the tool error and each leg's delta_p in the sidecar.
 """
 
 
+def _add_operating_point(p) -> None:
+    from rbs_hsd.commands.platform import add_operating_point_argument
+
+    add_operating_point_argument(p, what="with --platform: start every run from")
+
+
 def _register_compare(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="controllers on one cost and the physical metrics -> CSV",
                        description=COMPARE_DESCRIPTION,
@@ -103,6 +109,7 @@ def _register_compare(sub) -> argparse.ArgumentParser:
                         "controllers passive, mpc, mpc-preview, central-mpc, "
                         "central-mpc-preview, optimal)")
     add_coupling_argument(p, platform_flag=True)
+    _add_operating_point(p)
     p.add_argument("-o", "--output", required=True, metavar="C.csv", help="output CSV file")
     p.set_defaults(func=run_compare)
     return p
@@ -123,6 +130,7 @@ def _register_simulate(sub) -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, choices=("cycle", "estop", "impact"),
                    help="platform scenario (with --platform)")
     add_coupling_argument(p, platform_flag=True)
+    _add_operating_point(p)
     src = p.add_mutually_exclusive_group(required=False)
     src.add_argument("--loads", metavar="L.csv", help="leg-loads CSV (t, W1..W4, F1..F4; s, N)")
     src.add_argument("--profile", metavar="X.csv", help="load-profile CSV (t, W, F; s, N)")
@@ -248,6 +256,11 @@ def run_compare(args: argparse.Namespace) -> int:
     from studies.lqg_compare import FORCES, UNITS, check_controllers, compare, gap_summary
 
     args.coupling = coupling_from_args(args)
+    if args.operating_point is not None and not args.platform:
+        from rbs_base.errors import ParameterError
+
+        raise ParameterError("--operating-point applies with --platform (the one-leg "
+                             "commands reproduce the paper at its operating point)")
     if args.platform:
         return _run_compare_platform(args)
 
@@ -390,6 +403,11 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rbs_hsd.io import make_sidecar
 
     args.coupling = coupling_from_args(args)
+    if args.operating_point is not None and not args.platform:
+        from rbs_base.errors import ParameterError
+
+        raise ParameterError("--operating-point applies with --platform (the one-leg "
+                             "commands reproduce the paper at its operating point)")
     if args.platform:
         return _run_simulate_platform(args)
     _check_leg_simulate(args)
@@ -456,6 +474,17 @@ def _platform_context():
     return load_platform(), load_robot("irb4600")
 
 
+def _operating_point(args, params, platform):
+    """The OperatingPoint of ``--operating-point FILE`` (None: the paper's point)."""
+    from rbs_hsd.commands.platform import leveled_state
+
+    path = getattr(args, "operating_point", None)
+    if path is None:
+        return None
+    op, _ = leveled_state(path, rod_side="locked", params=params, platform=platform)
+    return op
+
+
 def _run_compare_platform(args: argparse.Namespace) -> int:
     from controllers.platform_control import (
         PLATFORM_COLUMN_UNITS,
@@ -485,15 +514,20 @@ def _run_compare_platform(args: argparse.Namespace) -> int:
     grid = passive_grid(args.grid_step)
     need = names if "passive" in names else ("passive", *names)
     platform, robot = _platform_context()
+    from hydraulics.params import HSDParams
+
+    op = _operating_point(args, HSDParams(), platform)
     df = platform_compare(platform=platform, robot=robot, scenario_names=scen, controllers=need,
                           passive_grid=grid, seed=args.seed, workers=args.workers,
-                          progress=not args.no_progress, coupling=args.coupling)
+                          progress=not args.no_progress, coupling=args.coupling,
+                          operating_point=op)
     summary = platform_summary(df)
     if "passive" not in names:
         df = df[df["controller"] != "passive"]
     side = make_sidecar(kind="compare_platform", units=PLATFORM_COLUMN_UNITS,
                         parameters={"controllers": list(names), "scenarios": list(scen),
                                     "passive_grid_V": list(grid), "seed": args.seed},
+                        operating_point="paper" if op is None else op.source,
                         summary=summary)
     write_table(args.output, df, sidecar=side)
     print("\nplatform: J_eval / best fixed; gap = (J_best_fixed - J) / (J_best_fixed - J_bound)")
@@ -557,7 +591,9 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
     params = _checked_params(args)
     platform, robot = _platform_context()
     feet = FootParams()
-    (sc,) = platform_scenarios((args.scenario,), platform=platform, robot=robot)
+    op = _operating_point(args, params, platform)
+    (sc,) = platform_scenarios((args.scenario,), platform=platform, robot=robot,
+                               operating_point=op)
     span = float(sc.case.t[-1] - sc.case.t[0])
     extra = {}
     with warnings.catch_warnings():
@@ -575,7 +611,9 @@ def _run_simulate_platform(args: argparse.Namespace) -> int:
                                 scenario=sc.info,
                                 input={"source": f"scenario {args.scenario}",
                                        "controller": args.controller, "u_V": args.u,
-                                       "seed": args.seed, "coupling": args.coupling})
+                                       "seed": args.seed, "coupling": args.coupling,
+                                       "operating_point": "paper" if op is None
+                                       else op.source})
     side["control"] = {"controller": args.controller, **ev, **extra}
     write_platform_run(run, args.output, sidecar=side)
     print(f"platform {args.scenario}, {args.controller}: J_eval = {ev['J_eval']:.5g}"

@@ -341,14 +341,15 @@ def add_operating_point_argument(p, *, what: str) -> None:
                         "pressures at the verified lock (the robot in the cycle's first pose)")
 
 
-def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list, dict]:
-    """(static loads N, per-leg parameter changes, what was read) of a leveling file.
+def leveled_state(path, *, rod_side: str, params, platform):
+    """(OperatingPoint, what was read) of a leveling or machine-run file.
 
     The row at the verified lock (the sidecar's ``t_verified_s``): the axial leg forces,
     each leg's stroke (``actuator.y_s``) and rod-side pressure (``p_B0``). The file must
     have been leveled with these parameters and this platform (the hashes its sidecar
     records, ``parameters_sha256`` and ``platform_sha256``).
     """
+    from controllers.operating_point import operating_point_from_lock
     from rbs_base.errors import InputFileError, ParameterError
     from rbs_hsd.io import content_hash, read_sidecar
 
@@ -385,54 +386,29 @@ def leveled_state(path, *, rod_side: str, params, platform) -> tuple[list, list,
     if not (isinstance(Q0, list) and len(Q0) == 3):
         raise InputFileError(f"{path}: its sidecar has no Q_static (the static generalised "
                              "force the machine was leveled under, N, N m, N m)")
-    return list(state.static_loads), state.leg_changes, {"file": str(path), **state.to_dict(),
-                                                         "Q_static": Q0}
-
-
-def machine_state_from_args(args, params, platform, *, static_loads=None) -> tuple:
-    """(params, rod_side, static_loads, leg_changes, leveled) of ``--operating-point`` and
-    ``--rod-preload``: the leveled legs' loads and changes (checked against the parameters
-    and platform before the preload changes p_B0), each leveled leg's p_B replaced by the
-    preload when one is given."""
-    leg_changes, leveled = None, None
-    if args.operating_point is not None:
-        static_loads, leg_changes, leveled = leveled_state(args.operating_point,
-                                                           rod_side=args.rod_side,
-                                                           params=params, platform=platform)
-    params, rod_side = rod_preload_from_args(args, params)
-    if leg_changes is not None and args.rod_preload is not None:
-        leg_changes = [{**c, "p_B0": params.p_B0} for c in leg_changes]
-    return params, rod_side, static_loads, leg_changes, leveled
-
-
-def leveled_start(*, path, platform, case, static_loads, leveled: dict) -> tuple:
-    """(static_loads, twist, note) a run from a leveled machine starts with.
-
-    The leveled legs carry the robot at rest in the pose it was leveled in. A case that
-    starts there (the cycle) takes the leveled loads as they are; a case that starts in
-    another pose (the e-stop's, the impact's) keeps the leveled twist, the one force
-    pattern the leveling chose, and re-splits the legs for its own static load.
-
-    Raises
-    ------
-    InputFileError
-        The leveled loads do not carry this platform under the leveling's static load.
-    """
-    from hydraulics.platform import static_leg_forces
-    from rbs_base.errors import InputFileError, ParameterError
-
-    Q_level = np.asarray(leveled["Q_static"], dtype=float)
+    record = {"file": str(path), **state.to_dict(), "Q_static": Q0}
+    op = operating_point_from_lock(static_loads=state.static_loads, strokes=state.strokes,
+                                   pB=state.pB, Q_static=Q0, source=record)
     try:
-        st = static_leg_forces(platform=platform, Q0=Q_level, static_loads=static_loads)
+        op.start_for(platform=platform, Q_static=Q0)
     except ParameterError as exc:
         raise InputFileError(f"{path}: its leg loads do not fit this platform ({exc})") from None
-    if np.allclose(case.Q_static, Q_level, rtol=1e-9, atol=1e-6):
-        return static_loads, None, None
-    moved = static_leg_forces(platform=platform, Q0=case.Q_static, twist=st.twist).forces
-    note = (f"the case starts with the robot in another pose than the leveling's: the legs' "
-            f"static loads are re-split for it keeping the leveled twist {st.twist:.4g} N "
-            f"(each leg within {np.max(np.abs(moved - st.forces)):.4g} N of the leveled load)")
-    return None, st.twist, note
+    return op, record
+
+
+def machine_state_from_args(args, params, platform) -> tuple:
+    """(params, rod_side, operating point or None, what was read or None) of
+    ``--operating-point`` and ``--rod-preload``: the leveled legs' state (checked against
+    the parameters and platform before the preload changes p_B0), each leveled leg's p_B
+    replaced by the preload when one is given."""
+    op, record = None, None
+    if args.operating_point is not None:
+        op, record = leveled_state(args.operating_point, rod_side=args.rod_side,
+                                   params=params, platform=platform)
+    params, rod_side = rod_preload_from_args(args, params)
+    if op is not None and args.rod_preload is not None:
+        op = op.with_rod_pressure(params.p_B0)
+    return params, rod_side, op, record
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -450,19 +426,17 @@ def run_simulate(args: argparse.Namespace) -> int:
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
     impact_from_args(args, args.scenario)  # checked before any work
-    params, rod_side, static_loads, leg_changes, leveled = machine_state_from_args(
-        args, params, platform, static_loads=args.static_loads)
+    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_base.errors import ParameterError
 
         raise ParameterError(f"--t-end {args.t_end:g} s is beyond the trajectory's "
                              f"{traj.t[-1] - traj.t[0]:g} s")
-    twist = args.twist
-    if leveled is not None:
-        static_loads, twist, note = leveled_start(path=args.operating_point, platform=platform,
-                                                  case=case, static_loads=static_loads,
-                                                  leveled=leveled)
+    twist, static_loads, leg_changes = args.twist, args.static_loads, None
+    if op is not None:
+        static_loads, twist, note = op.start_for(platform=platform, Q_static=case.Q_static)
+        leg_changes = list(op.leg_changes)
         if note:
             leveled["note"] = note
             print(f"note: {note}", file=sys.stderr)
@@ -547,8 +521,9 @@ def run_modes(args: argparse.Namespace) -> int:
     if args.operating_point is not None and args.pose_time:
         raise ParameterError("--operating-point: the machine was leveled with the robot in "
                              "the cycle's first pose; --pose-time does not apply")
-    params, rod_side, static_loads, leg_changes, leveled = machine_state_from_args(
-        args, params, platform)
+    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
+    static_loads = None if op is None else list(op.static_loads)
+    leg_changes = None if op is None else list(op.leg_changes)
     robot = load_robot("irb4600")
     cycle = bricklaying_cycle(robot, n_bricks=None if args.pose_time else 1)
     pose = 0
