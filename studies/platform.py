@@ -13,6 +13,7 @@ from hydraulics.params import HSDParams
 from hydraulics.platform_sim import (
     PlatformRun,
     commands_per_leg,
+    each_leg_params,
     leg_params,
     quasi_static_stiffness,
     simulate_platform,
@@ -29,14 +30,18 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                         params: HSDParams | None = None, u=5.0, damper: str = "passive",
                         feet=None, rod_side: str = "locked", precharge=None,
                         run: PlatformRun | None = None, coupling: str | None = None,
-                        gas_temperature: float | None = None):
+                        gas_temperature: float | None = None, operating_point=None):
     """The coupled platform against each leg alone on the quasi-static split, one case.
 
     The isolated legs: the one-leg model (m = W/g, :meth:`HSDParams.for_leg`) on each
     leg's share of the same generalised force by the least-squares split
     (``machine.split``), with the same valve command, circuit and precharge. ``run``: the
     coupled run of these settings when it is already computed; ``coupling``: the robot's,
-    ``gas_temperature`` (K) the accumulators' (:func:`hydraulics.platform_sim.simulate_platform`).
+    ``gas_temperature`` (K) the accumulators' (:func:`hydraulics.platform_sim.simulate_platform`);
+    ``operating_point`` (:class:`controllers.operating_point.OperatingPoint`, default the
+    paper's assumed point): the coupled run starts from it, and each isolated leg carries
+    its leveled load with its stroke and rod-side pressure (the split's change from the
+    static load on top).
 
     Returns
     -------
@@ -55,10 +60,12 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
 
     params = HSDParams() if params is None else params
     cmds = commands_per_leg(u, 1, platform.n_legs)[0]
+    start = {} if operating_point is None else operating_point.run_arguments(
+        platform=platform, Q_static=case.Q_static)
     if run is None:
         run = simulate_platform(platform=platform, case=case, params=params, damper=damper,
                                 u=cmds, feet=feet, rod_side=rod_side, precharge=precharge,
-                                coupling=coupling, gas_temperature=gas_temperature)
+                                coupling=coupling, gas_temperature=gas_temperature, **start)
     dt = float(run.t[1] - run.t[0])
     yv = np.asarray(run.plant.leg_motion.map(run.t.size)(run.x.T)).T
     n = platform.n_legs
@@ -82,13 +89,20 @@ def coupled_vs_isolated(*, name: str, platform: Platform, case: PlatformCase,
                      weights=platform.weights_array)
     down = np.array([-1.0, 1.0, 1.0])
     axial = (case.Q * down) @ S.T
-    W = run.static.least_squares
-    legs_params = leg_params(params, static_forces=W, rod_side=rod_side, precharge=precharge,
-                             gas_temperature=gas_temperature)
+    ls = run.static.least_squares
+    if operating_point is None:
+        W = ls
+        legs_params = leg_params(params, static_forces=W, rod_side=rod_side,
+                                 precharge=precharge, gas_temperature=gas_temperature)
+    else:
+        W = np.asarray(run.static.forces, dtype=float)
+        legs_params = each_leg_params(params, static_forces=W, rod_side=rod_side,
+                                      precharge=precharge, gas_temperature=gas_temperature,
+                                      leg_changes=start["leg_changes"])
     keep = case.t <= run.t[-1] + 1e-12  # the coupled run's horizon
     for i in range(n):
         p = legs_params[i].for_leg(W[i])
-        prof = LoadProfile(t=case.t[keep], W=float(W[i]), F=axial[keep, i] - W[i])
+        prof = LoadProfile(t=case.t[keep], W=float(W[i]), F=axial[keep, i] - ls[i])
         model = build_model(p, ModelOptions(damper=damper, rod_side=rod_side))
         sim = simulate(model, profile=prof, u=float(cmds[i]) if damper == "passive" else 0.0)
         rows.append({"scenario": name, "leg": i + 1, "model": "isolated",

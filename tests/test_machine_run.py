@@ -168,3 +168,20 @@ def test_work_delta_p_by_hand():
     assert work_delta_p(pA, phase) == pytest.approx([10.0])
     phase[3] = "cycle"
     assert work_delta_p(pA, phase) == pytest.approx([200.0])
+    # and for the controllers' platform runs: the run starts at the lock's rod-side
+    # pressures (the e-stop in another pose: the legs re-split keeping the leveled twist)
+    cs = tmp_path / "cs.csv"
+    assert main(["control", "simulate", "--platform", "--scenario", "impact", "--controller",
+                 "passive", "--u", "1.5", "--operating-point", str(out), "-o", str(cs)]) == 0
+    run = pd.read_csv(cs)
+    assert [run[f"pB{i}"].iloc[0] for i in range(1, 5)] == pytest.approx(op["pB_Pa"], rel=1e-9)
+    cside = json.loads(cs.with_name("cs.csv.json").read_text())
+    assert cside["input"]["operating_point"]["file"] == str(out)
+
+
+def test_operating_point_needs_the_platform(tmp_path, capsys):
+    out = tmp_path / "C.csv"
+    assert main(["control", "simulate", "--controller", "passive", "--profile", "x.csv",
+                 "--operating-point", "M.csv", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--operating-point applies with --platform" in err[0], err

@@ -253,6 +253,7 @@ def _register_compare(sub) -> argparse.ArgumentParser:
                    choices=SCENARIO_NAMES, help="load cases (default all: "
                    + ", ".join(SCENARIO_NAMES) + ")")
     _add_common(p)
+    add_operating_point_argument(p, what="start each coupled run and isolated leg from")
     p.set_defaults(func=run_compare)
     return p
 
@@ -599,7 +600,7 @@ def run_compare(args: argparse.Namespace) -> int:
     u = _commands(args, params, platform.n_legs)
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
-    params, rod_side = rod_preload_from_args(args, params)
+    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
     robot = load_robot("irb4600")
     frames, infos = [], {}
     for name in dict.fromkeys(args.scenarios):
@@ -609,7 +610,7 @@ def run_compare(args: argparse.Namespace) -> int:
             frames.append(coupled_vs_isolated(
                 name=name, platform=platform, case=sc.case, params=params, u=u,
                 damper=args.damper, feet=feet, rod_side=rod_side, precharge=precharge,
-                coupling=args.coupling,
+                coupling=args.coupling, operating_point=op,
                 gas_temperature=gas_temperature_from_args(args, params)))
         infos[name] = sc.info
     df = pd.concat(frames, ignore_index=True)
@@ -618,6 +619,7 @@ def run_compare(args: argparse.Namespace) -> int:
                         input={"u_V": u, "damper": args.damper, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
+                               "operating_point": leveled or "paper",
                                "feet": None if feet is None else feet.to_dict()})
     write_table(args.output, df, sidecar=side)
     with pd.option_context("display.width", 160, "display.float_format", lambda v: f"{v:.4g}"):
