@@ -176,7 +176,8 @@ def _check_paths(args) -> None:
     from rbs_hsd.io import check_paths
 
     inputs = {flag: getattr(args, name) for name, flag in _INPUT_FLAGS.items()
-              if isinstance(getattr(args, name, None), str)}
+              if isinstance(getattr(args, name, None), str)
+              and not (name == "operating_point" and getattr(args, name) in ("leveled", "paper"))}
     check_paths(output=getattr(args, "output", None), inputs=inputs)
 
 

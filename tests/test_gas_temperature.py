@@ -5,6 +5,7 @@ range."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -39,17 +40,21 @@ def test_a_warm_gas_makes_the_margin_negative_and_the_run_says_so(tmp_path, caps
     per leg names the precharge above p_A, and the sidecar's margins are the run's least
     p_A minus the warm precharge, computed here from the file."""
     out = tmp_path / "P.csv"
-    assert main(["platform", "simulate", "--scenario", "impact", "--t-end", "0.2",
-                 "--rigid-feet", "--gas-temperature", "40", "-o", str(out)]) == 0
+    assert main(["platform", "simulate", "--operating-point", "paper", "--scenario", "impact",
+                 "--t-end", "0.2", "--rigid-feet", "--gas-temperature", "40",
+                 "-o", str(out)]) == 0
     err = capsys.readouterr().err
     side = json.loads(out.with_name("P.csv.json").read_text())
     run = pd.read_csv(out)
     p0 = (10e6 + 101325.0) * 313.15 / 293.15 - 101325.0
     margin = side["metrics"]["accumulator_margin_Pa"]
+    lines = [ln for ln in err.splitlines() if "accumulator precharge" in ln]
+    assert len(lines) == 1, err
+    named = {int(v) for v in re.search(r"on legs ([\d, ]+) \(", lines[0]).group(1).split(",")}
     for i in range(1, 5):
         assert margin[i - 1] == pytest.approx(run[f"pA{i}"].min() - p0, abs=1.0)
         inactive = run[f"pA{i}"].iloc[0] < p0
-        assert (f"leg {i}: accumulator precharge" in err) == inactive
+        assert (i in named) == inactive
     assert min(margin) < 0 < max(margin)
     assert side["input"]["gas_temperature_C"] == 40.0
     assert side["input"]["precharge_per_leg_Pa"] == pytest.approx([p0] * 4)
@@ -69,7 +74,8 @@ def test_the_compare_table_carries_each_legs_margin(tmp_path):
     precharge; the isolated legs' their own; at the file's precharge and 20 degC every
     margin of the default machine is positive (the paper's point)."""
     out = tmp_path / "C.csv"
-    assert main(["platform", "compare", "--scenarios", "impact", "--rigid-feet", "-o",
+    assert main(["platform", "compare", "--operating-point", "paper", "--scenarios", "impact",
+                 "--rigid-feet", "-o",
                  str(out)]) == 0
     df = pd.read_csv(out)
     assert "accumulator_margin_Pa" in df.columns

@@ -224,7 +224,8 @@ def test_modes_of_the_leveled_machine(leveled, tmp_path, capsys):
         assert main(["platform", "modes", "--operating-point", str(out), *extra,
                      "-o", str(res)]) == 0
         err = capsys.readouterr().err
-        assert (err.count("accumulator precharge") == 4) == (name == "file"), err
+        assert ("on legs 1, 2, 3, 4 (" in err and err.count("accumulator precharge") == 1) \
+            == (name == "file"), err
         f[name] = pd.read_csv(res).set_index("mode")["frequency_hz"]
         side = json.loads(res.with_name(res.name + ".json").read_text())
         assert side["input"]["operating_point"]["file"] == str(out)
@@ -318,3 +319,26 @@ def test_the_locked_state_is_read_from_the_run_in_the_domain(leveled):
     assert st.leg_changes[2] == {"actuator.y_s": table["ys3"].iloc[k], "p_B0": table["pB3"].iloc[k]}
     with pytest.raises(ParameterError, match="did not lock"):
         locked_state(table, t_verified=None)
+
+
+def test_the_default_operating_point_is_the_default_leveling(leveled, tmp_path):
+    """The platform commands' default operating point (rbs_hsd.operating_point) is the
+    state `rbs-hsd level` with its defaults leaves: the same lock (leg loads, strokes, rod
+    pressures) to the files' precision, and `platform modes` without the flag starts there."""
+    from rbs_hsd.commands.platform import leveled_state
+    from rbs_hsd.operating_point import default_operating_point_file
+
+    _, _, out = leveled
+    pf = default_platform()
+    cached = default_operating_point_file(params=P, platform=pf)
+    a, _ = leveled_state(out, rod_side="locked", params=P, platform=pf)
+    b, _ = leveled_state(cached, rod_side="locked", params=P, platform=pf)
+    assert b.static_loads == pytest.approx(a.static_loads, rel=1e-12)
+    assert b.Q_static == pytest.approx(a.Q_static, rel=1e-12)
+    for ca, cb in zip(a.leg_changes, b.leg_changes, strict=True):
+        assert cb == pytest.approx(ca, rel=1e-12)
+    res = tmp_path / "M.csv"
+    assert main(["platform", "modes", "-o", str(res)]) == 0
+    op = json.loads(res.with_name("M.csv.json").read_text())["input"]["operating_point"]
+    assert op["default"].startswith("leveled on the default ground")
+    assert op["pB_Pa"] == pytest.approx([c["p_B0"] for c in a.leg_changes], rel=1e-12)

@@ -156,6 +156,15 @@ def test_machine_run_cli_writes_the_work_and_warns_inactive(tmp_path, capsys):
     k = int(np.argmin(np.abs(tab["t"].to_numpy() - side["t_verified_s"])))
     assert op["strokes_m"] == pytest.approx([tab[f"ys{i}"][k] for i in range(1, 5)], rel=1e-12)
     assert op["pB_Pa"] == pytest.approx([tab[f"pB{i}"][k] for i in range(1, 5)], rel=1e-12)
+    # and for the controllers' platform runs: the run starts at the lock's rod-side
+    # pressures (the impact in another pose: the legs re-split keeping the leveled twist)
+    cs = tmp_path / "cs.csv"
+    assert main(["control", "simulate", "--platform", "--scenario", "impact", "--controller",
+                 "passive", "--u", "1.5", "--operating-point", str(out), "-o", str(cs)]) == 0
+    run = pd.read_csv(cs)
+    assert [run[f"pB{i}"].iloc[0] for i in range(1, 5)] == pytest.approx(op["pB_Pa"], rel=1e-9)
+    cside = json.loads(cs.with_name("cs.csv.json").read_text())
+    assert cside["input"]["operating_point"]["file"] == str(out)
 
 
 def test_work_delta_p_by_hand():
@@ -168,15 +177,6 @@ def test_work_delta_p_by_hand():
     assert work_delta_p(pA, phase) == pytest.approx([10.0])
     phase[3] = "cycle"
     assert work_delta_p(pA, phase) == pytest.approx([200.0])
-    # and for the controllers' platform runs: the run starts at the lock's rod-side
-    # pressures (the e-stop in another pose: the legs re-split keeping the leveled twist)
-    cs = tmp_path / "cs.csv"
-    assert main(["control", "simulate", "--platform", "--scenario", "impact", "--controller",
-                 "passive", "--u", "1.5", "--operating-point", str(out), "-o", str(cs)]) == 0
-    run = pd.read_csv(cs)
-    assert [run[f"pB{i}"].iloc[0] for i in range(1, 5)] == pytest.approx(op["pB_Pa"], rel=1e-9)
-    cside = json.loads(cs.with_name("cs.csv.json").read_text())
-    assert cside["input"]["operating_point"]["file"] == str(out)
 
 
 def test_operating_point_needs_the_platform(tmp_path, capsys):

@@ -128,7 +128,9 @@ def test_platform_commands_run_on_six_legs_and_bad_leg_files_are_refused(tmp_pat
     # six legs share the weight: at the file's 10 MPa precharge most accumulators take no
     # oil at their static p_A, and the modes say so (as simulate does)
     err = capsys.readouterr().err
-    assert "leg 5: accumulator precharge" in err and "damper is inactive" in err
+    line = [ln for ln in err.splitlines() if "accumulator precharge" in ln]
+    assert len(line) == 1 and "5" in line[0].split("on legs ")[1].split(" (")[0] \
+        and "dampers are inactive" in line[0], err
     run = tmp_path / "p.csv"
     assert main(["platform", "simulate", "--scenario", "impact", "--platform", str(f),
                  "--t-end", "0.3", "-o", str(run)]) == 0

@@ -82,7 +82,8 @@ SI) and J_eval, the tool error and each leg's delta_p in the sidecar.
 def _add_operating_point(p) -> None:
     from rbs_hsd.commands.platform import add_operating_point_argument
 
-    add_operating_point_argument(p, what="with --platform: start every run from")
+    add_operating_point_argument(p, what="with --platform: start every run from",
+                                 default=None)
 
 
 def _register_compare(sub) -> argparse.ArgumentParser:
@@ -253,10 +254,11 @@ def _print_summary(gap) -> None:
 def run_compare(args: argparse.Namespace) -> int:
     from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar
+    from rbs_hsd.operating_point import PAPER_POINT
     from studies.lqg_compare import FORCES, UNITS, check_controllers, compare, gap_summary
 
     args.coupling = coupling_from_args(args)
-    if args.operating_point is not None and not args.platform:
+    if args.operating_point not in (None, "paper") and not args.platform:
         from rbs_base.errors import ParameterError
 
         raise ParameterError("--operating-point applies with --platform (the one-leg "
@@ -277,7 +279,7 @@ def run_compare(args: argparse.Namespace) -> int:
     gap = gap_summary(df)
     if "passive" not in names:
         df = df[df["controller"] != "passive"]
-    side = make_sidecar(kind="compare", units=UNITS,
+    side = make_sidecar(operating_point=PAPER_POINT, kind="compare", units=UNITS,
                         parameters={"controllers": list(names), "forces_N": list(forces),
                                     "scenarios": args.scenarios, "passive_grid_V": list(grid),
                                     "seed": args.seed},
@@ -401,9 +403,10 @@ def run_simulate(args: argparse.Namespace) -> int:
     from hydraulics.simulate import UNITS
     from rbs_hsd.commands.simulate import _read_profile
     from rbs_hsd.io import make_sidecar
+    from rbs_hsd.operating_point import PAPER_POINT
 
     args.coupling = coupling_from_args(args)
-    if args.operating_point is not None and not args.platform:
+    if args.operating_point not in (None, "paper") and not args.platform:
         from rbs_base.errors import ParameterError
 
         raise ParameterError("--operating-point applies with --platform (the one-leg "
@@ -431,7 +434,8 @@ def run_simulate(args: argparse.Namespace) -> int:
                 sim = _registry_leg_run(args, params, prof, u_best=u_best)
             df = _leg_frame(sim, args.controller)
     ev = evaluate(sim, horizon=span, step_times=sim.extra.get("step_time_s"))
-    side = make_sidecar(kind="controller_run", units={**UNITS, **EXTRA_UNITS},
+    side = make_sidecar(operating_point=PAPER_POINT, kind="controller_run",
+                        units={**UNITS, **EXTRA_UNITS},
                         parameters=params.to_dict(), controller=args.controller,
                         metrics=ev.to_dict(), solver=sim.solver, solver_wall_s=sim.solver_wall_s,
                         input={"file": args.loads or args.profile, "leg": args.leg,
@@ -446,6 +450,7 @@ def run_simulate(args: argparse.Namespace) -> int:
 def run_robustness(args: argparse.Namespace) -> int:
     from rbs_base.errors import ParameterError
     from rbs_hsd.io import make_sidecar
+    from rbs_hsd.operating_point import PAPER_POINT
     from studies.robustness import CASES, UNITS, robustness_table
 
     if args.workers is not None and args.workers < 1:
@@ -453,7 +458,7 @@ def run_robustness(args: argparse.Namespace) -> int:
     names = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     df = robustness_table(scenario_names=tuple(args.scenarios), controllers=names,
                           seed=args.seed, workers=args.workers, progress=not args.no_progress)
-    side = make_sidecar(kind="robustness", units=UNITS,
+    side = make_sidecar(operating_point=PAPER_POINT, kind="robustness", units=UNITS,
                         parameters={"scenarios": list(args.scenarios), "controllers": list(names),
                                     "seed": args.seed,
                                     "cases": [c.name for c in CASES]})
@@ -475,10 +480,11 @@ def _platform_context():
 
 
 def _operating_point(args, params, platform):
-    """The OperatingPoint of ``--operating-point FILE`` (None: the paper's point)."""
-    from rbs_hsd.commands.platform import leveled_state
+    """The OperatingPoint of ``--operating-point`` with --platform (None: the paper's
+    point; default the machine leveled on the default ground)."""
+    from rbs_hsd.commands.platform import leveled_state, resolve_operating_point
 
-    path = getattr(args, "operating_point", None)
+    path, _ = resolve_operating_point(args, platform=platform, params=params)
     if path is None:
         return None
     op, _ = leveled_state(path, rod_side="locked", params=params, platform=platform)

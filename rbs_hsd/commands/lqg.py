@@ -300,6 +300,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     from rbs_base.errors import ParameterError
     from rbs_hsd.commands.simulate import _read_profile
     from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.operating_point import PAPER_POINT
 
     params = params_from_args(args)
     prof = _read_profile(args)
@@ -319,7 +320,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         print(f"warning: {note}", file=sys.stderr)
     met = run.metrics.to_dict()
     side = make_sidecar(
-        kind="lqg_run", units={**UNITS, **EXTRA_UNITS}, parameters=params.to_dict(),
+        operating_point=PAPER_POINT, kind="lqg_run", units={**UNITS, **EXTRA_UNITS},
+        parameters=params.to_dict(),
         design=design.summary(), seed=args.seed, settings=run.settings,
         solver=run.sim.solver, solver_wall_s=run.sim.solver_wall_s, metrics=met,
         derived=params.derived(),
@@ -356,6 +358,7 @@ def run_compare(args: argparse.Namespace) -> int:
     from rbs_base.errors import ParameterError
     from rbs_hsd.commands.control import passive_grid, write_table
     from rbs_hsd.io import make_sidecar
+    from rbs_hsd.operating_point import PAPER_POINT
     from studies.lqg_compare import FORCES, UNITS, compare
 
     grid = passive_grid(args.grid_step)
@@ -375,7 +378,7 @@ def run_compare(args: argparse.Namespace) -> int:
     df = compare(forces=forces, passive_grid=grid, include_irregular=not args.no_irregular,
                  include_robot=not args.no_robot, seed=args.seed, t_end=args.t_end,
                  progress=not args.no_progress, workers=args.workers)
-    side = make_sidecar(kind="compare", units=UNITS,
+    side = make_sidecar(operating_point=PAPER_POINT, kind="compare", units=UNITS,
                         parameters={"forces_N": list(forces), "passive_grid_V": list(grid),
                                     "irregular": not args.no_irregular,
                                     "robot": not args.no_robot, "seed": args.seed,

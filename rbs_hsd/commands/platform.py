@@ -327,19 +327,41 @@ def _check_static(args, platform) -> None:
     platform.mass_properties()  # every mass item needs an inertia: fail before the work
 
 
-def operating_point_value(text: str) -> str | None:
-    """``--operating-point``: ``paper`` (None: the paper's assumed point) or a file."""
-    return None if text == "paper" else text
-
-
-def add_operating_point_argument(p, *, what: str) -> None:
-    """``--operating-point paper|FILE`` (``--from-leveling FILE``, its older name)."""
+def add_operating_point_argument(p, *, what: str, default: str | None = "leveled") -> None:
+    """``--operating-point leveled|paper|FILE`` (``--from-leveling FILE``, its older name);
+    ``default`` None where the command also runs one leg (resolved with --platform)."""
     p.add_argument("--operating-point", "--from-leveling", dest="operating_point",
-                   type=operating_point_value, default=None, metavar="paper|L.csv",
-                   help=f"{what} the paper's assumed point (paper, the default: p_B0 and the "
-                        "static split) or a leveled machine: an 'rbs-hsd level' or 'rbs-hsd "
-                        "machine run' file, its legs' static loads, strokes and rod-side "
-                        "pressures at the verified lock (the robot in the cycle's first pose)")
+                   default=default, metavar="leveled|paper|L.csv",
+                   help=f"{what}: the machine leveled by its own process on the default ground "
+                        "(leveled, the default: 'rbs-hsd level' with its defaults, computed "
+                        "once per parameter set and cached), the paper's assumed point (paper: "
+                        "p_B0 and the static split; what --twist, --static-loads, --rod-side "
+                        "tank, --pose-time and a platform without four legs imply), or a "
+                        "leveled machine's file ('rbs-hsd level' or 'rbs-hsd machine run'): "
+                        "its legs' static loads, strokes and rod-side pressures at the "
+                        "verified lock")
+
+
+def resolve_operating_point(args, *, platform, params):
+    """(path or None, why): the file ``--operating-point`` names, the cached default
+    leveling for ``leveled``, or None for the paper's point (``why`` then says which flag
+    implies it, or None)."""
+    value = getattr(args, "operating_point", None) or "leveled"
+    if value == "paper":
+        return None, None
+    if value != "leveled":
+        return value, None
+    implied = [flag for flag, on in (
+        ("--twist", getattr(args, "twist", None) is not None),
+        ("--static-loads", getattr(args, "static_loads", None) is not None),
+        ("--rod-side tank", getattr(args, "rod_side", "locked") == "tank"),
+        ("--pose-time", bool(getattr(args, "pose_time", None))),
+        (f"a platform with {platform.n_legs} legs", platform.n_legs != 4)) if on]
+    if implied:
+        return None, implied[0]
+    from rbs_hsd.operating_point import default_operating_point_file
+
+    return default_operating_point_file(params=params, platform=platform), None
 
 
 def leveled_state(path, *, rod_side: str, params, platform):
@@ -398,18 +420,54 @@ def leveled_state(path, *, rod_side: str, params, platform):
 
 
 def machine_state_from_args(args, params, platform) -> tuple:
-    """(params, rod_side, operating point or None, what was read or None) of
-    ``--operating-point`` and ``--rod-preload``: the leveled legs' state (checked against
-    the parameters and platform before the preload changes p_B0), each leveled leg's p_B
-    replaced by the preload when one is given."""
-    op, record = None, None
-    if args.operating_point is not None:
-        op, record = leveled_state(args.operating_point, rod_side=args.rod_side,
-                                   params=params, platform=platform)
-    params, rod_side = rod_preload_from_args(args, params)
+    """(params, rod_side, operating point or None, record) of ``--operating-point`` and
+    ``--rod-preload``: the rod-side flags checked first, then the leveled legs' state
+    (checked against the parameters and platform before the preload changes p_B0), each
+    leveled leg's p_B replaced by the preload when one is given. ``record`` is what the
+    sidecar says of the operating point: the leveled lock read, or ``"paper"`` (with
+    ``implied_by`` the flag that implies it; :func:`operating_point_note` says so)."""
+    new_params, rod_side = rod_preload_from_args(args, params)
+    op, record = None, "paper"
+    path, implied = resolve_operating_point(args, platform=platform, params=params)
+    if path is not None:
+        op, record = leveled_state(path, rod_side=args.rod_side, params=params,
+                                   platform=platform)
+        if args.operating_point in (None, "leveled"):
+            record = {**record, "default": "leveled on the default ground "
+                      "(rbs_hsd.operating_point)"}
+    elif implied is not None:
+        record = {"operating_point": "paper", "implied_by": implied}
     if op is not None and args.rod_preload is not None:
-        op = op.with_rod_pressure(params.p_B0)
-    return params, rod_side, op, record
+        op = op.with_rod_pressure(new_params.p_B0)
+    return new_params, rod_side, op, record
+
+
+def operating_point_note(record) -> None:
+    """The one line on stderr when a flag implied the paper's point (after the work)."""
+    if isinstance(record, dict) and record.get("implied_by"):
+        print(f"note: {record['implied_by']}: the run is at the paper's assumed operating "
+              "point (--operating-point paper), not the leveled machine's", file=sys.stderr)
+
+
+def inactive_line(plant, x0) -> str | None:
+    """One line naming the legs whose accumulator takes no oil at the rest state x0 (its
+    precharge above the leg's p_A), or None."""
+    legs, p0, pw = [], [], []
+    for i, (leg, sl) in enumerate(zip(plant.legs, plant.leg_slices, strict=True)):
+        if leg.passive and leg.params.accumulator.p0 > float(x0[sl][0]):
+            legs.append(i + 1)
+            p0.append(leg.params.accumulator.p0 / 1e6)
+            pw.append(float(x0[sl][0]) / 1e6)
+    if not legs:
+        return None
+
+    def span(v):
+        return f"{min(v):.4g}" if max(v) - min(v) < 5e-4 else f"{min(v):.4g}-{max(v):.4g}"
+
+    return (f"accumulator precharge above the working pressure on legs "
+            f"{', '.join(map(str, legs))} (p0 {span(p0)} MPa against p_A {span(pw)} MPa at "
+            "rest): those accumulators take no oil and their dampers are inactive (practice: "
+            f"p0 ~ 0.9 x the minimum working pressure, {span([0.9 * v for v in pw])} MPa)")
 
 
 def run_simulate(args: argparse.Namespace) -> int:
@@ -427,20 +485,20 @@ def run_simulate(args: argparse.Namespace) -> int:
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
     impact_from_args(args, args.scenario)  # checked before any work
-    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
+    T = gas_temperature_from_args(args, params)
     robot, traj, case, source, info = _robot_case(args, platform)
     if args.t_end is not None and args.t_end > traj.t[-1] - traj.t[0]:
         from rbs_base.errors import ParameterError
 
         raise ParameterError(f"--t-end {args.t_end:g} s is beyond the trajectory's "
                              f"{traj.t[-1] - traj.t[0]:g} s")
-    twist, static_loads, leg_changes = args.twist, args.static_loads, None
+    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
+    twist, static_loads, leg_changes, note = args.twist, args.static_loads, None, None
     if op is not None:
         static_loads, twist, note = op.start_for(platform=platform, Q_static=case.Q_static)
         leg_changes = list(op.leg_changes)
         if note:
             leveled["note"] = note
-            print(f"note: {note}", file=sys.stderr)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", AccumulatorInactiveWarning)
         run = simulate_platform(platform=platform, case=case, params=params,
@@ -448,17 +506,24 @@ def run_simulate(args: argparse.Namespace) -> int:
                                 static_loads=static_loads, feet=feet,
                                 rod_side=rod_side, precharge=precharge,
                                 leg_changes=leg_changes, coupling=args.coupling,
-                                gas_temperature=gas_temperature_from_args(args, params),
+                                gas_temperature=T,
                                 t_end=None if args.t_end is None else traj.t[0] + args.t_end)
+    operating_point_note(leveled)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
+    line = inactive_line(run.plant, run.x[0])
     for note in run.warnings:
-        print(f"warning: {note}", file=sys.stderr)
+        if "accumulator precharge" not in note:
+            print(f"warning: {note}", file=sys.stderr)
+    if line:
+        print(f"warning: {line}", file=sys.stderr)
     side = platform_run_sidecar(
         run, params=params, platform=platform, robot=robot, scenario=info,
         input={"source": source, "damper": args.damper,
                "u_V": u if args.damper == "passive" else None, "twist_N": twist,
                "static_loads_N": static_loads, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                "precharge": args.precharge, "gas_temperature_C": args.gas_temperature,
-               "operating_point": leveled or "paper"})
+               "operating_point": leveled})
     write_platform_run(run, args.output, sidecar=side)
     m = platform_metrics(run)
     placed = (f"at placements max {m['placement_err_max_m'] * 1e3:.4f} mm"
@@ -519,12 +584,11 @@ def run_modes(args: argparse.Namespace) -> int:
     if args.pose_time is not None and not (math.isfinite(args.pose_time)
                                            and args.pose_time >= 0):
         raise ParameterError(f"--pose-time {args.pose_time!r} s must be finite and >= 0")
-    if args.operating_point is not None and args.pose_time:
+    if args.operating_point not in ("leveled", "paper") and args.pose_time:
         raise ParameterError("--operating-point: the machine was leveled with the robot in "
                              "the cycle's first pose; --pose-time does not apply")
-    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
-    static_loads = None if op is None else list(op.static_loads)
-    leg_changes = None if op is None else list(op.leg_changes)
+    T = gas_temperature_from_args(args, params)
+    precharge = precharge_from_args(args, params)
     robot = load_robot("irb4600")
     cycle = bricklaying_cycle(robot, n_bricks=None if args.pose_time else 1)
     pose = 0
@@ -534,14 +598,15 @@ def run_modes(args: argparse.Namespace) -> int:
             raise ParameterError(f"--pose-time {args.pose_time:g} s is beyond the cycle's "
                                  f"{span:g} s")
         pose = int(np.argmin(np.abs(cycle.t - cycle.t[0] - args.pose_time)))
+    params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
+    static_loads = None if op is None else list(op.static_loads)
+    leg_changes = None if op is None else list(op.leg_changes)
     at_rest = rest_trajectory(cycle, sample=pose)
     w0 = base_wrench(robot, at_rest).wrench[0]
     Q0 = generalized_force(platform_loads(wrench=w0, platform=platform))
     static = static_leg_forces(platform=platform, Q0=Q0, static_loads=static_loads)
     legs = each_leg_params(params, static_forces=static.forces, rod_side=rod_side,
-                           precharge=precharge_from_args(args, params),
-                           gas_temperature=gas_temperature_from_args(args, params),
-                           leg_changes=leg_changes)
+                           precharge=precharge, gas_temperature=T, leg_changes=leg_changes)
     plant = build_platform_plant(platform=platform, params=legs, coupling=args.coupling,
                                  options=ModelOptions(damper=args.damper, rod_side=rod_side))
     M_r = None
@@ -556,7 +621,9 @@ def run_modes(args: argparse.Namespace) -> int:
             msg = plant.legs[i].params.precharge_warning(p_work=float(x0[sl][0]))
             if msg:
                 notes.append(f"leg {i + 1}: {msg}")
-                print(f"warning: leg {i + 1}: {msg}", file=sys.stderr)
+        line = inactive_line(plant, x0)
+        if line:
+            print(f"warning: {line}", file=sys.stderr)
     modes = platform_modes(plant, x0, u=u, Q0=Q0, robot_mass=M_r,
                            lever=(platform.transverse_spacing / 2, platform.longitudinal_spacing / 2))
     df = pd.DataFrame([{"mode": m.name, "omega_rad_s": m.omega, "frequency_hz": m.frequency_hz,
@@ -568,12 +635,13 @@ def run_modes(args: argparse.Namespace) -> int:
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
                                "pose_time_s": float(cycle.t[pose] - cycle.t[0]),
-                               "operating_point": leveled or "paper"},
+                               "operating_point": leveled},
                         robot_mass_matrix=None if M_r is None else M_r.tolist(),
                         mass_matrix=(platform.mass_properties().generalized
                                      + (0 if M_r is None else M_r)).tolist(),
                         warnings=notes, **static.to_dict())
     write_csv(args.output, df, sidecar=side)
+    operating_point_note(leveled)
     for m in modes:
         print(f"{m.name:12s} {m.frequency_hz:8.3f} Hz  zeta {m.zeta:.4f}  shape "
               f"(heave {m.shape[0]:+.3f} m, roll {m.shape[1]:+.3f} rad, pitch {m.shape[2]:+.3f} rad)")
@@ -600,6 +668,7 @@ def run_compare(args: argparse.Namespace) -> int:
     u = _commands(args, params, platform.n_legs)
     feet = feet_from_args(args)
     precharge = precharge_from_args(args, params)
+    T = gas_temperature_from_args(args, params)
     params, rod_side, op, leveled = machine_state_from_args(args, params, platform)
     robot = load_robot("irb4600")
     frames, infos = [], {}
@@ -610,8 +679,7 @@ def run_compare(args: argparse.Namespace) -> int:
             frames.append(coupled_vs_isolated(
                 name=name, platform=platform, case=sc.case, params=params, u=u,
                 damper=args.damper, feet=feet, rod_side=rod_side, precharge=precharge,
-                coupling=args.coupling, operating_point=op,
-                gas_temperature=gas_temperature_from_args(args, params)))
+                coupling=args.coupling, operating_point=op, gas_temperature=T))
         infos[name] = sc.info
     df = pd.concat(frames, ignore_index=True)
     side = make_sidecar(kind="platform_compare", units=COMPARE_UNITS, parameters=params.to_dict(),
@@ -619,9 +687,10 @@ def run_compare(args: argparse.Namespace) -> int:
                         input={"u_V": u, "damper": args.damper, "rod_side": rod_side, "rod_preload_Pa": args.rod_preload, "rod_preload_mode": args.rod_preload_mode,
                                "precharge": args.precharge, "coupling": args.coupling,
                                "gas_temperature_C": args.gas_temperature,
-                               "operating_point": leveled or "paper",
+                               "operating_point": leveled,
                                "feet": None if feet is None else feet.to_dict()})
     write_table(args.output, df, sidecar=side)
+    operating_point_note(leveled)
     with pd.option_context("display.width", 160, "display.float_format", lambda v: f"{v:.4g}"):
         print(df.to_string(index=False, na_rep="-"))
     print(f"-> {args.output}")

@@ -130,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     from rbs_base.errors import ParameterError
     from rbs_hsd.commands.params import gas_temperature_from_args, params_from_args
     from rbs_hsd.io import make_sidecar, write_csv
+    from rbs_hsd.operating_point import PAPER_POINT
     from rbs_hsd.resources import check_memory
 
     if not (math.isfinite(args.dt) and args.dt > 0):
@@ -186,7 +187,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: {note}", file=sys.stderr)
     met = res.metrics
     side = make_sidecar(
-        kind="simulation", units=UNITS, parameters=params.to_dict(),
+        operating_point=PAPER_POINT, kind="simulation", units=UNITS,
+        parameters=params.to_dict(),
         options=opts, solver=res.solver, solver_wall_s=res.solver_wall_s,
         metrics=met.to_dict(), derived=params.derived(),
         input={"file": args.loads or args.profile, "leg": args.leg, "W": prof.W,
