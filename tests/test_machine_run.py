@@ -33,9 +33,21 @@ def setting():
 
 
 @pytest.fixture(scope="module")
-def file_run(setting):
-    pf, sc = setting
-    return run_machine(platform=pf, params=P, scenario=sc, ground=GROUND)
+def file_run(tmp_path_factory):
+    """``rbs-hsd machine run`` with the file's precharge, one brick: (table, sidecar,
+    path, stderr)."""
+    import contextlib
+    import io
+
+    import pandas as pd
+
+    out = tmp_path_factory.mktemp("machine") / "M.csv"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(["machine", "run", "--ground", "0", "0.03", "-0.02", "0", "--n-bricks",
+                     "1", "-o", str(out)]) == 0
+    side = json.loads(out.with_name("M.csv.json").read_text())
+    return pd.read_csv(out), side, out, err.getvalue()
 
 
 @pytest.fixture(scope="module")
@@ -46,28 +58,31 @@ def charged_run(setting):
 
 
 def test_the_work_starts_from_the_leveled_state(setting, file_run):
-    """Continuity: the machine run's state at the work's first sample is the state a
-    leveling alone (same plant, ground, noise) ends with at its verified lock: every
-    pressure and gas state to 1e-6 relative (nothing re-initialised); and the step into
-    the work is no larger than the work's own largest step (no jump at the boundary)."""
+    """Continuity: the machine run's state at the work's first sample (its file) is the
+    state a leveling alone (same plant, ground, noise) ends with at its verified lock:
+    every leg's p_A, p_B and accumulator pressure to 1e-6 relative (nothing
+    re-initialised); and the step into the work is no larger than the work's own largest
+    step (no jump at the boundary)."""
     pf, sc = setting
     alone = level_machine(platform=pf, params=P, ground=GROUND, Q0=sc.case.Q_static,
                           robot_mass=sc.case.M_robot[0])
-    run = file_run.leveling
-    t0 = file_run.summary["t_work_start_s"]
+    tab, side, _, _ = file_run
+    t0 = side["t_work_start_s"]
     assert alone.t[-1] == pytest.approx(t0, abs=1e-12)
-    k0 = int(np.argmin(np.abs(run.t - t0)))
-    names = run.plant.state_names
-    cols = [i for i, n in enumerate(names) if n.split(".")[-1] in ("pA", "pB", "pa")]
-    a, b = alone.x[-1, cols], run.x[k0, cols]
-    assert np.max(np.abs(a - b) / np.abs(a)) < 1e-6
-    steps = np.abs(np.diff(run.x[:, cols], axis=0))
+    k0 = int(np.argmin(np.abs(tab["t"].to_numpy() - t0)))
+    cols = [f"{q}{i}" for q in ("pA", "pB", "pacc") for i in range(1, 5)]
+    names = alone.plant.state_names
+    a = np.array([alone.x[-1, names.index(f"leg{c[-1]}.{c[:-1].replace('pacc', 'pa')}")]
+                  for c in cols])
+    b = tab[cols].to_numpy(float)
+    assert np.max(np.abs(a - b[k0]) / np.abs(a)) < 1e-6
+    steps = np.abs(np.diff(b, axis=0))
     assert (steps[k0 - 1] <= steps[k0:].max(axis=0)).all()
 
 
 def test_file_precharge_leaves_the_accumulators_inactive(file_run):
     """The file's 10 MPa precharge above the leveled p_A (6-7 MPa): every margin negative."""
-    s = file_run.summary
+    s = file_run[1]
     assert all(m < 0 for m in s["accumulator_margin_Pa"])
     op = s["operating_point"]
     assert all(p < P.accumulator.p0 for p in op["pA_Pa"])
@@ -127,21 +142,17 @@ def test_machine_run_bad_input(tmp_path, capsys, argv, why):
     _bad(tmp_path, capsys, argv, why)
 
 
-def test_machine_run_cli_writes_the_work_and_warns_inactive(tmp_path, capsys):
+def test_machine_run_cli_writes_the_work_and_warns_inactive(file_run, tmp_path):
     """The file's precharge: one warning line naming the legs, the margins in the sidecar,
     the columns of the format, tool errors empty before the work and finite in it."""
     import pandas as pd
 
     from controllers.machine import MACHINE_COLUMNS
 
-    out = tmp_path / "M.csv"
-    assert main(["machine", "run", "--ground", "0", "0.03", "-0.02", "0", "--n-bricks", "1",
-                 "-o", str(out)]) == 0
-    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("warning")]
+    tab, side, out, stderr = file_run
+    err = [ln for ln in stderr.splitlines() if ln.startswith("warning")]
     assert len(err) == 1 and "legs 1, 2, 3, 4 inactive" in err[0], err
-    tab = pd.read_csv(out)
     assert tuple(tab.columns) == MACHINE_COLUMNS
-    side = json.loads(out.with_name("M.csv.json").read_text())
     assert side["kind"] == "machine" and len(side["accumulator_margin_Pa"]) == 4
     assert side["warnings"] and side["placements"]
     work = tab["t"] >= side["t_work_start_s"] - 1e-9
