@@ -215,6 +215,9 @@ class EvalRow:
         :func:`valve_jumps_per_s`, 1/s.
     step_time_median_s, step_time_p99_s : float
         Wall time of one controller step, s, NaN without an online step.
+    accumulator_margin_Pa : float
+        The least p_A over the run minus the precharge at the gas temperature, Pa (at or
+        below zero the accumulator takes no oil at some instant); NaN without the damper.
     """
 
     J_eval: float
@@ -223,17 +226,19 @@ class EvalRow:
     valve_jumps_per_s: float
     step_time_median_s: float = float("nan")
     step_time_p99_s: float = float("nan")
+    accumulator_margin_Pa: float = float("nan")
 
     def __getattr__(self, name: str):
         return reported_attribute(self, name)
 
     def to_dict(self) -> dict[str, float]:
-        """Plain dict (SI): J_eval, J_design, the reported metrics, the valve jumps and the
-        step times."""
+        """Plain dict (SI): J_eval, J_design, the reported metrics, the valve jumps, the
+        step times and the accumulator margin."""
         return {"J_eval": float(self.J_eval), "J_design": float(self.J_design),
                 **self.metrics.reported(), "valve_jumps_per_s": float(self.valve_jumps_per_s),
                 "step_time_median_s": float(self.step_time_median_s),
-                "step_time_p99_s": float(self.step_time_p99_s)}
+                "step_time_p99_s": float(self.step_time_p99_s),
+                "accumulator_margin_Pa": float(self.accumulator_margin_Pa)}
 
 
 def evaluate(sim, *, horizon: float, J_design: float = float("nan"), step_times=None,
@@ -258,7 +263,9 @@ def evaluate(sim, *, horizon: float, J_design: float = float("nan"), step_times=
         metrics=sim.metrics,
         valve_jumps_per_s=valve_jumps_per_s(sim.t, sim.u) if passive else 0.0,
         step_time_median_s=float(np.median(st)) if st is not None else float("nan"),
-        step_time_p99_s=float(np.percentile(st, 99)) if st is not None else float("nan"))
+        step_time_p99_s=float(np.percentile(st, 99)) if st is not None else float("nan"),
+        accumulator_margin_Pa=float(sim.state("pA").min() - sim.params.accumulator.p0)
+        if passive else float("nan"))
 
 
 __all__ = [

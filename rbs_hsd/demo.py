@@ -422,8 +422,10 @@ class PlatformStage:
 
 
 def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
-                    t_end: float | None) -> PlatformStage:
-    """The coupled platform (feet in contact) on the cycle and the e-stop at ``u`` V."""
+                    t_end: float | None, operating_point=None) -> PlatformStage:
+    """The coupled platform (feet in contact) on the cycle and the e-stop at ``u`` V, from
+    ``operating_point`` (:class:`controllers.operating_point.OperatingPoint`; None: the
+    paper's assumed point)."""
     from hydraulics.feet import FootParams
     from hydraulics.params import HSDParams
     from hydraulics.platform_sim import platform_metrics, simulate_platform
@@ -441,19 +443,25 @@ def _platform_stage(out: Path, files: list, *, cycle: CycleStage, u: float,
     es = robot_scenario_case("estop", robot=cycle.robot, platform=cycle.platform)
     cases["estop"] = (es.case, es.info, None)
     runs, frames, rows = {}, [], []
+    op = operating_point
     for name, (case, info, horizon) in cases.items():
+        start = {} if op is None else op.run_arguments(platform=cycle.platform,
+                                                       Q_static=case.Q_static)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             run = simulate_platform(platform=cycle.platform, case=case, params=params, u=u,
                                     feet=feet, t_end=None if horizon is None
-                                    else case.t[0] + horizon)
+                                    else case.t[0] + horizon, **start)
             frames.append(coupled_vs_isolated(name=name, platform=cycle.platform, case=case,
-                                              params=params, u=u, feet=feet, run=run))
+                                              params=params, u=u, feet=feet, run=run,
+                                              operating_point=op))
         runs[name] = run
         side = platform_run_sidecar(run, params=params, platform=cycle.platform,
                                     robot=cycle.robot, scenario={"scenario": name, **info},
                                     input={"source": f"demo: {name}", "damper": "passive",
-                                           "u_V": [u] * 4, "rod_side": "locked"})
+                                           "u_V": [u] * 4, "rod_side": "locked",
+                                           "operating_point": "paper" if op is None
+                                           else op.source})
         files.append(write_platform_run(run, out / f"platform_{name}.csv", sidecar=side))
         _save_fig(platform_figure(run.to_dataframe(), sidecar=side,
                                   title=f"Platform on four legs, {name}, passive {u:g} V: "
@@ -544,6 +552,7 @@ def _demo_objects(*, cycle: CycleStage, passive: PassiveStage, lqg: LQGStage,
 def run_demo(
     *, out_dir: str | Path = DEFAULT_OUT, n_bricks: int | None = None, t_end: float | None = None,
     passive_grid=PASSIVE_GRID, seed: int = 0, log: Callable[[str], None] | None = print,
+    operating_point=None,
 ) -> DemoResult:
     """Run the main job and write its files.
 
@@ -566,6 +575,9 @@ def run_demo(
         Seed of the LQG run's measurement noise.
     log : callable or None
         Receives one line per step (default ``print``); None for silence.
+    operating_point : controllers.operating_point.OperatingPoint, optional
+        Where the platform stage's runs start (default: the paper's assumed point; the
+        machine stage levels the machine itself).
 
     Returns
     -------
@@ -604,8 +616,10 @@ def run_demo(
                 step_runs = _step_stage(params=passive.params, W=cycle.profile.W,
                                         F_step=F_step, u_best=lqg.u_best, design=lqg.design,
                                         model=passive.model, seed=seed)
-        with steps("platform on four legs: the cycle and the e-stop, coupled vs isolated"):
-            plat = _platform_stage(stage, files, cycle=cycle, u=lqg.u_best, t_end=t_end)
+        with steps("platform on four legs: the cycle and the e-stop, coupled vs isolated"
+                   + (" (the paper's operating point)" if operating_point is None else "")):
+            plat = _platform_stage(stage, files, cycle=cycle, u=lqg.u_best, t_end=t_end,
+                                   operating_point=operating_point)
         with steps("summary table and CSVs"):
             summary, cases = _tables_stage(stage, files, cycle=cycle, passive=passive,
                                            lqg=lqg, step_runs=step_runs, F_step=F_step)

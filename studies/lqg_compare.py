@@ -51,11 +51,13 @@ if TYPE_CHECKING:  # pragma: no cover
 
 COLUMNS = ("scenario", "controller", "u_V", "J_eval", "J_design", "delta_p", "peak_pA",
            "peak_dy_m", "settling_s", "rms_y", "min_pB", "energy_J", "valve_jumps_per_s",
-           "step_time_median_s", "step_time_p99_s")
+           "step_time_median_s", "step_time_p99_s", "accumulator_margin_Pa")
 UNITS = {"scenario": "-", "controller": "-", "u_V": "V", "J_eval": "-", "J_design": "-",
          "delta_p": "-", "peak_pA": "Pa gauge", "peak_dy_m": "m", "settling_s": "s",
          "rms_y": "m", "min_pB": "Pa gauge", "energy_J": "J", "valve_jumps_per_s": "1/s",
-         "step_time_median_s": "s", "step_time_p99_s": "s"}
+         "step_time_median_s": "s", "step_time_p99_s": "s",
+         "accumulator_margin_Pa": "Pa (least p_A minus the precharge; <= 0: no oil taken; "
+                                  "empty without the damper)"}
 #: Controllers of ``rbs-hsd lqg compare``.
 LQG_CONTROLLERS = ("none", "passive", "lqg")
 #: Controllers ``compare`` knows besides the registry's causal ones: the bound.

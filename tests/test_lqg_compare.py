@@ -29,10 +29,20 @@ def test_columns_and_rows(table):
         assert g.loc[g["controller"] == "passive", "u_V"].tolist() == [0.5, 1.0, 5.0, 10.0]
         assert g.loc[g["controller"] != "passive", "u_V"].isna().all()
     steps = ["step_time_median_s", "step_time_p99_s"]
-    assert np.isfinite(table.drop(columns=["scenario", "controller", "u_V", *steps]).to_numpy(
-        dtype=float)).all()
+    margin = "accumulator_margin_Pa"
+    assert np.isfinite(table.drop(columns=["scenario", "controller", "u_V", *steps, margin])
+                       .to_numpy(dtype=float)).all()
     # step times only for the controller with an online step
     assert (table[steps].notna().all(axis=1) == (table["controller"] == "lqg")).all()
+    # the margin only with the damper; at most the static p_A's, (W + A_B p_B0) / A_A - p0
+    # by hand (the run starts there; its least p_A can only be lower)
+    from hydraulics.params import HSDParams
+
+    p = HSDParams()
+    at_rest = (p.load.W + p.A_B * p.p_B0) / p.A_A - p.accumulator.p0
+    assert (table[margin].isna() == (table["controller"] == "none")).all()
+    damped = table.loc[table["controller"] != "none", margin]
+    assert (damped <= at_rest * (1 + 1e-9)).all() and (damped > -p.accumulator.p0).all()
 
 
 def test_fully_open_valve_has_the_least_delta_p_and_the_largest_dy(table):

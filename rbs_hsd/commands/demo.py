@@ -33,16 +33,38 @@ def register(sub) -> argparse.ArgumentParser:
                    help="hydraulic simulation horizon, s (default: the whole cycle)")
     p.add_argument("--seed", type=seed_value, default=0,
                    help="seed of the LQG measurement noise (default 0)")
+    p.add_argument("--operating-point", default="paper", metavar="paper|leveled|L.csv",
+                   help="where the platform stage starts: the paper's assumed point (default: "
+                        "the paper's platform study), the machine leveled on the default "
+                        "ground, or a leveled machine's file ('rbs-hsd level' or 'rbs-hsd "
+                        "machine run'); the machine stage levels the machine itself")
     p.add_argument("-q", "--quiet", action="store_true", help="no step log")
     p.set_defaults(func=run)
     return p
 
 
-def run(args) -> int:
-    from rbs_hsd.demo import run_demo
+def _operating_point(args):
+    """The OperatingPoint of the demo's ``--operating-point`` (None: the paper's)."""
+    if args.operating_point == "paper":
+        return None
+    from hydraulics.params import HSDParams
+    from machine.platform import default_platform
+    from rbs_hsd.commands.platform import leveled_state, resolve_operating_point
 
+    params, platform = HSDParams(), default_platform()
+    path, _ = resolve_operating_point(args, platform=platform, params=params)
+    op, _ = leveled_state(path, rod_side="locked", params=params, platform=platform)
+    return op
+
+
+def run(args) -> int:
+    from rbs_hsd.demo import PASSIVE_GRID, check_demo_arguments, run_demo
+
+    check_demo_arguments(out_dir=args.out, n_bricks=args.n_bricks, t_end=args.t_end,
+                         passive_grid=PASSIVE_GRID, seed=args.seed)   # before the leveling
+    op = _operating_point(args)
     res = run_demo(out_dir=args.out, n_bricks=args.n_bricks, t_end=args.t_end, seed=args.seed,
-                   log=None if args.quiet else print)
+                   log=None if args.quiet else print, operating_point=op)
     with pd.option_context("display.width", 160, "display.max_columns", 20,
                            "display.float_format", lambda v: f"{v:.4g}"):
         lv = res.leveling
