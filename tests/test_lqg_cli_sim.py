@@ -75,7 +75,10 @@ def test_compare_cli(tmp_path):
     assert list(df.columns) == ["scenario", "controller", "u_V", "J_eval", "J_design",
                                 "delta_p", "peak_pA", "peak_dy_m", "settling_s", "rms_y",
                                 "min_pB", "energy_J", "valve_jumps_per_s",
-                                "step_time_median_s", "step_time_p99_s"]
+                                "step_time_median_s", "step_time_p99_s",
+                                "accumulator_margin_Pa"]
+    # the margin where there is a damper, empty without
+    assert df["accumulator_margin_Pa"].isna().tolist() == [True, False, False, False]
     # step times only where there is an online step (the LQG)
     assert df["step_time_median_s"].notna().tolist() == [False, False, False, True]
     assert df["controller"].tolist() == ["none", "passive", "passive", "lqg"]
