@@ -28,7 +28,8 @@ class OperatingPoint:
         Each leg's axial load at the lock, N, compression positive.
     leg_changes : tuple of dict
         Each leg's parameter changes (``HSDParams.replace`` keys: ``actuator.y_s`` m,
-        ``p_B0`` Pa gauge).
+        ``p_B0`` Pa gauge; from a machine run also ``accumulator.p0`` Pa gauge and
+        ``accumulator.T_charge`` K).
     Q_static : tuple of float
         The static generalised force it was leveled under (N, N m, N m).
     source : dict
@@ -81,13 +82,21 @@ class OperatingPoint:
 
 
 def operating_point_from_lock(*, static_loads, strokes, pB, Q_static,
-                              source: dict | None = None) -> OperatingPoint:
-    """An :class:`OperatingPoint` from a lock's legs (N, m, Pa gauge; four each)."""
+                              source: dict | None = None, precharge=None,
+                              T_charge: float | None = None) -> OperatingPoint:
+    """An :class:`OperatingPoint` from a lock's legs (N, m, Pa gauge; four each); with
+    ``precharge`` (Pa gauge per leg, at the gas temperature ``T_charge``, K) the legs'
+    own accumulators too (a machine run's: its precharges may not be the file's)."""
     loads = tuple(float(v) for v in static_loads)
     if len(loads) != len(strokes) or len(loads) != len(pB):
         raise ParameterError("an operating point needs one load, stroke and p_B per leg")
     changes = tuple({"actuator.y_s": float(y), "p_B0": float(p)}
                     for y, p in zip(strokes, pB, strict=True))
+    if precharge is not None:
+        if len(precharge) != len(loads) or T_charge is None:
+            raise ParameterError("a precharge per leg and its gas temperature")
+        changes = tuple({**c, "accumulator.p0": float(p0), "accumulator.T_charge": float(T_charge)}
+                        for c, p0 in zip(changes, precharge, strict=True))
     return OperatingPoint(static_loads=loads, leg_changes=changes,
                           Q_static=tuple(float(v) for v in Q_static), source=source or {})
 

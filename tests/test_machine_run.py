@@ -92,14 +92,19 @@ def test_file_precharge_leaves_the_accumulators_inactive(file_run):
 
 def test_charged_preload_sets_the_locked_rod_sides(setting, charged_run):
     """(b) charged, rod locks closed: at the work's start p_B is the preload within the
-    valve's regulation (a 12 MPa source behind one land: within 5 kPa once charged), and
-    each leg's p_A = (F_axial + A_B p_B) / A_A with F_axial the rigid body's static split
-    at the lock's twist (by hand from the platform's statics; 1e-3: the feet's masses and
-    the legs' small motion), every accumulator active (p_A above its precharge)."""
+    valve's regulation (a 12 MPa source behind one land: within 5 kPa once charged), each
+    leg's p_A = (W_axial + A_B p_B) / A_A with W_axial its axial force there (1e-6) and
+    with the rigid body's static split at the lock's twist (by hand from the platform's
+    statics; 1e-3: the feet's masses and the legs' small motion), every accumulator
+    active (p_A above its precharge)."""
     pf, sc = setting
     s = charged_run.summary
     op = s["operating_point"]
     assert np.allclose(op["pB_Pa"], 12e6, atol=5e3)
+    # each leg's own balance with its axial force at the lock (W_axial), 1e-6
+    W_axial = np.asarray(op["foot_N"])
+    assert np.allclose(op["pA_Pa"], (W_axial + P.A_B * np.asarray(op["pB_Pa"])) / P.A_A,
+                       rtol=1e-6)
     st = static_leg_forces(platform=pf, Q0=sc.case.Q_static, twist=op["twist_N"])
     pA_hand = (st.forces + P.A_B * np.asarray(op["pB_Pa"])) / P.A_A
     assert np.allclose(op["pA_Pa"], pA_hand, rtol=1e-3)
@@ -196,3 +201,22 @@ def test_operating_point_needs_the_platform(tmp_path, capsys):
                  "--operating-point", "M.csv", "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--operating-point applies with --platform" in err[0], err
+
+
+def test_a_machine_files_precharges_start_the_platform_run(file_run, tmp_path):
+    """A machine run's operating point carries its own accumulators: the platform run from
+    it has each leg's recorded precharge (here the file's, changed in a copy to 9.05 MPa
+    on legs 1-2 and 9.5 MPa on 3-4), not the parameter file's."""
+    import shutil
+
+    _, side, out, _ = file_run
+    copy = tmp_path / "M.csv"
+    shutil.copy(out, copy)
+    side = {**side, "precharge_Pa": [9.05e6, 9.05e6, 9.5e6, 9.5e6]}
+    copy.with_name("M.csv.json").write_text(json.dumps(side))
+    res = tmp_path / "P.csv"
+    assert main(["platform", "simulate", "--scenario", "impact", "--t-end", "0.05",
+                 "--rigid-feet", "--operating-point", str(copy), "-o", str(res)]) == 0
+    ps = json.loads(res.with_name("P.csv.json").read_text())
+    assert ps["input"]["precharge_per_leg_Pa"] == pytest.approx([9.05e6, 9.05e6, 9.5e6, 9.5e6])
+    assert ps["input"]["operating_point"]["precharge_Pa"] == side["precharge_Pa"]

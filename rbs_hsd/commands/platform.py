@@ -410,8 +410,19 @@ def leveled_state(path, *, rod_side: str, params, platform):
         raise InputFileError(f"{path}: its sidecar has no Q_static (the static generalised "
                              "force the machine was leveled under, N, N m, N m)")
     record = {"file": str(path), **state.to_dict(), "Q_static": Q0}
+    precharge, T = None, None
+    if side.get("kind") == "machine":
+        # the machine's own accumulators: each leg's precharge at the run's gas temperature
+        precharge = side.get("precharge_Pa")
+        c = (side.get("input") or {}).get("gas_temperature_C")
+        T = params.accumulator.T_charge if c is None else float(c) + 273.15
+        if not (isinstance(precharge, list) and len(precharge) == len(state.pB)):
+            raise InputFileError(f"{path}: its sidecar has no precharge_Pa per leg (an "
+                                 "'rbs-hsd machine run' file records them)")
+        record.update(precharge_Pa=precharge, gas_temperature_K=T)
     op = operating_point_from_lock(static_loads=state.static_loads, strokes=state.strokes,
-                                   pB=state.pB, Q_static=Q0, source=record)
+                                   pB=state.pB, Q_static=Q0, source=record,
+                                   precharge=precharge, T_charge=T)
     try:
         op.start_for(platform=platform, Q_static=Q0)
     except ParameterError as exc:
