@@ -377,7 +377,8 @@ def _tables_stage(out: Path, files: list, *, cycle: CycleStage, passive: Passive
                         note="J_eval of every row over the scenario; J_design: the LQR cost "
                              "of the demo's LQG design")
     files.append(write_csv(out / "compare.csv", compare_table, sidecar=side,
-                           allow_empty=("u_V", "step_time_median_s", "step_time_p99_s")))
+                           allow_empty=("u_V", "step_time_median_s", "step_time_p99_s",
+                                        "accumulator_margin_Pa")))
     return summary, cases
 
 
