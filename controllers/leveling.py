@@ -489,8 +489,8 @@ class LevelingController(PythonController):
         u = np.zeros(self.nu)
         u[self.i_damp], u[self.i_dir] = self.u_damp, udir
         # every leg locked: the pump is unloaded (else the closed centres' leakage lifts
-        # each rod side to half the supply pressure and the level sinks); a B-line
-        # preload valve, where there is one, holds each locked rod side from the lock on
+        # each rod side to half the supply pressure and the level sinks); B-line preload
+        # valves and rod locks, where fitted, are switched below
         locked = self.phase in ("locked", "cycle")
         if locked and self.t_still is None:
             self.t_still = t

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from controllers.leveling import ARCMIN, LevelingSettings, level_machine
+from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.platform_sim import leg_params, tool_displacement
 from hydraulics.run import PlantRun
@@ -181,9 +182,10 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
         :func:`machine_leg_params` (Pa gauge for a number).
     rod_preload : float, optional
         Pa gauge, at most the supply's relief: each leg's B-line pressure-reducing and
-        relieving valve, switched in from the lock on, holds its rod side there (the leg
-        option ``rod_side="preload"``; its source is assumed to keep the set pressure
-        with the pump unloaded). None: the rod sides are locked by the closed centres.
+        relieving valve holds its rod side there, switched in at the lock (from the lift's
+        start with ``settings.damper_open="lift"``; the leg option
+        ``rod_side="preload"``; its source is assumed to keep the set pressure with the
+        pump unloaded). None: the rod sides are locked by the closed centres.
     rod_preload_mode : {"regulated", "charged"}
         ``regulated``: the valves hold the rod sides while the machine stands locked;
         ``charged``: they charge them for :data:`PRELOAD_CHARGE_S` from each lock, then
@@ -215,8 +217,6 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
                              "(a case built from a robot trajectory)")
     settings = LevelingSettings() if settings is None else settings
     robot_mass = case.M_robot[0] if two_way else None
-    from hydraulics.model import ModelOptions
-
     if rod_preload_mode not in PRELOAD_MODES:
         raise ParameterError(f"rod preload mode {rod_preload_mode!r}: one of "
                              f"{', '.join(PRELOAD_MODES)}")
