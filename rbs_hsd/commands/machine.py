@@ -20,13 +20,16 @@ leveled.
 The damper's options (docs/circuit.md §8): --precharge file (the parameter file's, set at
 20 degC), PA, or auto (the machine is leveled once with the file's precharge and each
 leg's precharge set to 0.9 of its p_A at that lock, at the gas temperature; then the run);
---rod-preload PA (a pressure-reducing and relieving valve on each B line, switched in at
-the lock: --rod-preload-mode regulated keeps it in, charged switches it out after 2 s);
+--rod-preload PA (a pressure-reducing and relieving valve on each B line, switched in
+with the damping valves, from the lift's start with --damper-open lift, else at the lock:
+--rod-preload-mode regulated keeps it in, charged switches it out 2 s after the lock);
 --rod-lock (a pilot-operated check valve on each B port too, closed while the machine
 stands locked: without it the B lands' leakage lets an active accumulator push its leg
 out). --damper-open: the damping valves open at the lift's start (the pump charges the
 accumulators as the legs rise) or after the lock (default: lift with a working damper,
-lock otherwise). --u sets the damping valves' command in the work.
+lock otherwise). --u sets the damping valves' command in the work. A damper that works
+on the leveled machine, measured (docs/leveling.md §7): --rod-preload 12e6
+--rod-preload-mode charged --rod-lock (the demo's), or --precharge auto --rod-lock.
 
 Output CSV (SI): t [s]; phase; height [m]; roll, pitch [rad]; ys1..ys4 [m, stroke];
 pA1..pA4, pB1..pB4, pacc1..pacc4 [Pa gauge]; u1..u4 [V, damping valves]; udir1..udir4 [V,
