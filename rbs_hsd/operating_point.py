@@ -52,17 +52,24 @@ def _key(params, platform) -> str:
     return h.hexdigest()[:16]
 
 
-def level_default(*, params, platform):
+def _default_case(platform):
+    """(robot, the cycle's case): the robot at rest in the cycle's first pose."""
+    from loads.platform_case import robot_scenario_case
+    from robot.model import load_robot
+
+    robot = load_robot("irb4600")
+    return robot, robot_scenario_case("cycle", robot=robot, platform=platform, n_bricks=1).case
+
+
+def level_default(*, params, platform, robot=None, case=None):
     """(LevelingRun, sidecar) of ``rbs-hsd level`` with its defaults (module docstring)."""
     from controllers.leveling import level_machine
     from hydraulics.leveling_plant import Ground
     from hydraulics.platform import DEFAULT_COUPLING
-    from loads.platform_case import robot_scenario_case
     from rbs_hsd.files import leveling_sidecar
-    from robot.model import load_robot
 
-    robot = load_robot("irb4600")
-    case = robot_scenario_case("cycle", robot=robot, platform=platform, n_bricks=1).case
+    if case is None:
+        robot, case = _default_case(platform)
     run = level_machine(platform=platform, params=params, ground=Ground(), Q0=case.Q_static,
                         robot_mass=case.M_robot[0] if DEFAULT_COUPLING == "two-way" else None)
     side = leveling_sidecar(run, params=params, platform=platform, robot=robot,
@@ -76,18 +83,36 @@ def default_operating_point_file(*, params, platform) -> Path:
 
     Raises
     ------
-    SolverError, LimitError
-        The machine cannot be leveled on the default ground with these parameters.
+    LimitError, SolverError
+        The machine cannot be leveled on the default ground with these parameters (checked
+        before the leveling where it can be: the supply, the stroke), naming the flag.
     """
+    from controllers.leveling import Inclinometer, LevelingSettings, check_leveling
     from hydraulics.build_cache import notice
+    from hydraulics.ground import TrackParams
+    from hydraulics.leveling_plant import Ground
+    from rbs_base.errors import RbsHsdError, SolverError
     from rbs_hsd.io import write_csv
 
     path = cache_folder() / f"leveled-{_key(params, platform)}.csv"
     if path.exists() and path.with_name(path.name + ".json").exists():
         return path
-    notice(f"leveling the machine on the default ground for the platform's default operating "
-           f"point: about 10 s, once per parameter set ({path.parent})")
-    run, side = level_default(params=params, platform=platform)
+    why = ("--operating-point leveled (the default: the machine leveled on the default "
+           "ground)")
+    try:
+        robot, case = _default_case(platform)
+        check_leveling(platform=platform, params=params, ground=Ground(),
+                       settings=LevelingSettings(), tracks=TrackParams(), Q0=case.Q_static,
+                       inclinometer=Inclinometer())
+        notice(f"leveling the machine on the default ground for the platform's default "
+               f"operating point: about 10 s, once per parameter set ({path.parent})")
+        run, side = level_default(params=params, platform=platform, robot=robot, case=case)
+    except RbsHsdError as exc:
+        raise type(exc)(f"{why}: {exc}; give --operating-point paper or a leveled file") \
+            from None
+    if run.summary.get("t_verified_s") is None:
+        raise SolverError(f"{why}: the machine did not lock; give --operating-point paper or "
+                          "a leveled file")
     side["note"] = ("the platform commands' default operating point: 'rbs-hsd level' with its "
                     "defaults (rbs_hsd.operating_point)")
     write_csv(path, run.table, sidecar=side)

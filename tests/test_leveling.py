@@ -342,3 +342,16 @@ def test_the_default_operating_point_is_the_default_leveling(leveled, tmp_path):
     op = json.loads(res.with_name("M.csv.json").read_text())["input"]["operating_point"]
     assert op["default"].startswith("leveled on the default ground")
     assert op["pB_Pa"] == pytest.approx([c["p_B0"] for c in a.leg_changes], rel=1e-12)
+
+
+def test_a_default_operating_point_that_cannot_be_leveled_is_one_line(tmp_path, capsys):
+    """A parameter set whose supply cannot lift the machine: the default operating point
+    says so before leveling, naming the flag (one line, exit 2, no file)."""
+    params = tmp_path / "P.toml"
+    params.write_text("[supply]\np_relief = 2e6\n")
+    out = tmp_path / "M.csv"
+    assert main(["platform", "modes", "--params", str(params), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--operating-point leveled" in err[0] \
+        and "the supply cannot lift" in err[0] and "--operating-point paper" in err[0], err
+    assert not out.exists()
