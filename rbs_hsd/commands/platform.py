@@ -36,12 +36,13 @@ q1..q6 [rad], optional dq, ddq, payload_kg) or a named load case (--scenario cyc
 the default bricklaying cycle; estop: an emergency stop from full speed braked to ABB's
 e-stop envelope; impact: the brick pressed into the mortar, --impact-force N,
 --impact-duration S; fullspeed: the cycle at speed fraction 1, beyond ABB's endurance
-envelope). The run starts at rest: level platform, each leg's static axial force from
-the least-squares split (zero twist), or with --twist N (f1 - f2 - f3 + f4, N) or
---static-loads N1 N2 N3 N4 (axial, compression positive, N; must carry the weight to
-0.1 %), or --operating-point L.csv (an 'rbs-hsd level' or 'rbs-hsd machine run' file: its
-legs' loads, strokes and rod-side pressures at the verified lock; --operating-point paper,
-the default, is the paper's assumed point, p_B0 = 9.5 MPa). The feet stand on the ground through unilateral contacts with an unsprung mass
+envelope). The run starts at rest, level, at its operating point (--operating-point): by
+default the machine leveled on the default ground ('leveled': its legs' loads, strokes and
+rod-side pressures at the verified lock, computed once per parameter set and cached), a
+file of 'rbs-hsd level' or 'rbs-hsd machine run', or 'paper', the paper's assumed point:
+every leg at p_B0 (9.5 MPa) with its static axial force from the least-squares split (zero
+twist), or with --twist N (f1 - f2 - f3 + f4, N) or --static-loads N1 N2 N3 N4 (axial,
+compression positive, N; must carry the weight to 0.1 %), which imply it. The feet stand on the ground through unilateral contacts with an unsprung mass
 each (--contact-stiffness N/m, --unsprung-mass KG; --rigid-feet fixes them): a foot
 that lifts off is reported, two at once is a tipping error. Leg circuits: --rod-side
 locked (p_B0) or tank; --precharge PA or auto (0.9 of each leg's static p_A).
