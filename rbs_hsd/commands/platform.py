@@ -73,12 +73,15 @@ peak_dy_m [m, the leg's largest |deflection|], min_pB [Pa gauge], lift_off_s [s,
 foot is off the ground (coupled) or the split's leg force is in tension (isolated)],
 peak_tool_err_m [m, the platform's, the same on each leg row of a coupled run; empty for
 isolated runs], accumulator_margin_Pa [Pa, the leg's least p_A minus its precharge at the
-gas temperature: at or below 0 its accumulator takes no oil].
+gas temperature: at or below 0 its accumulator takes no oil]. Both models start at the
+operating point (--operating-point; default the machine leveled on the default ground, each
+isolated leg with its leveled load, stroke and rod-side pressure).
 """
 
 MODES_DESCRIPTION = """\
 The lightly damped modes (damping ratio < 0.5) of the platform on its legs (rigid
-feet), linearised at rest (static loads of the robot at rest in the default cycle's
+feet), linearised at rest at the operating point (--operating-point; default the machine
+leveled on the default ground; static loads of the robot at rest in the default cycle's
 first pose; with two-way coupling, the default, the robot's inertia at that pose in
 the body).
 
