@@ -57,7 +57,10 @@ leg), central-mpc and central-mpc-preview (one MPC for the four valves on the pl
 model), optimal (the four-valve bound); columns scenario, controller, u_V, J_eval [-, the
 legs' terms summed], delta_p and peak_pA [the worst leg's], tool_err_peak_m [m],
 peak_dy_m [m, worst leg], valve_jumps_per_s, step_time_median_s, step_time_p99_s [s,
-the controller's step], delta_p_leg1..4 [-].
+the controller's step], delta_p_leg1..4 [-], accumulator_margin_Pa [Pa, the least leg's];
+every run from the operating point (--operating-point: by default the machine leveled on
+the default ground, 'paper' the paper's assumed point, or a leveled machine's file). The
+one-leg scenarios are at the paper's point.
 Printed: per scenario, the best
 fixed command (an oracle), the best single setting for all scenarios, each controller
 and the fraction of the gap single setting -> bound it closes (also in the sidecar).
