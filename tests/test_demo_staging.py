@@ -16,6 +16,7 @@ from rbs_hsd.io import replace_files, staging_folder
     (["--t-end", "0"], "--t-end"), (["--t-end", "-1"], "--t-end"),
     (["--t-end", "nan"], "--t-end"), (["--n-bricks", "0"], "--n-bricks"),
     (["--n-bricks", "13"], "--n-bricks"), (["--seed", "-3"], "--seed"),
+    (["--operating-point", "nope.csv"], "--operating-point nope.csv: no such file"),
 ])
 def test_bad_demo_arguments_are_refused_before_any_work(tmp_path, capsys, argv, flag):
     out = tmp_path / "out"

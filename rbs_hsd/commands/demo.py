@@ -96,8 +96,10 @@ def run(args) -> int:
         print(verdict(res.summary, lqg_u=(float(u_lqg.min()), float(u_lqg.max()))))
         if res.platform is not None:
             t = res.platform.table
-            print("\nThe platform on four coupled legs at the paper's assumed operating point "
-                  "(p_B0 = 9.5 MPa; feet in contact), passive at the same command:")
+            where = ("at the paper's assumed operating point (p_B0 = 9.5 MPa" if op is None
+                     else f"from the operating point {args.operating_point} (the leveled lock")
+            print(f"\nThe platform on four coupled legs {where}; feet in contact), passive at "
+                  "the same command:")
             print(t.assign(delta_p_worst=100 * t["delta_p_worst"]).rename(columns={
                 "tool_err_peak_mm": "peak tool error [mm]",
                 "placement_err_max_mm": "worst at a placement [mm]",

@@ -376,10 +376,15 @@ def leveled_state(path, *, rod_side: str, params, platform):
     have been leveled with these parameters and this platform (the hashes its sidecar
     records, ``parameters_sha256`` and ``platform_sha256``).
     """
+    from pathlib import Path
+
     from controllers.operating_point import operating_point_from_lock
     from rbs_base.errors import InputFileError, ParameterError
     from rbs_hsd.io import content_hash, read_sidecar
 
+    if not Path(path).is_file():
+        raise InputFileError(f"--operating-point {path}: no such file (an 'rbs-hsd level' or "
+                             "'rbs-hsd machine run' CSV, or 'leveled' or 'paper')")
     side = read_sidecar(path)
     if not side or side.get("kind") not in ("leveling", "machine"):
         raise InputFileError(f"{path}: not an 'rbs-hsd level' or 'rbs-hsd machine run' file "
