@@ -91,21 +91,12 @@ def _register_run(sub) -> argparse.ArgumentParser:
 
 
 def _precharge(args, params):
-    """'file', 'auto' or a pressure, Pa (checked against the parameters' limits)."""
-    from rbs_base.errors import ParameterError
+    """'file', 'auto' or a pressure, Pa (:func:`rbs_hsd.commands.platform.precharge_from_args`,
+    the parameter file's as 'file')."""
+    from rbs_hsd.commands.platform import precharge_from_args
 
-    v = args.precharge
-    if v in ("file", "auto"):
-        return v
-    try:
-        p0 = float(v)
-    except ValueError:
-        raise ParameterError(f"--precharge {v!r}: 'file', 'auto' or a pressure in Pa") from None
-    try:
-        params.replace(**{"accumulator.p0": p0})
-    except ParameterError as exc:
-        raise ParameterError(f"--precharge {v}: {exc}") from None
-    return p0
+    v = precharge_from_args(args, params)
+    return "file" if v is None else v
 
 
 def run(args: argparse.Namespace) -> int:

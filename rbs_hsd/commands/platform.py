@@ -194,16 +194,19 @@ def rod_preload_from_args(args, params):
 
 
 def precharge_from_args(args, params):
-    """None, 'auto' or a pressure (Pa), checked against the parameters' limits."""
+    """None (the parameter file's: no flag or ``file``), 'auto' or a pressure (Pa),
+    checked against the parameters' limits."""
     from rbs_base.errors import ParameterError
 
     v = args.precharge
-    if v is None or v == "auto":
+    if v is None or v == "file":
+        return None
+    if v == "auto":
         return v
     try:
         p0 = float(v)
     except ValueError:
-        raise ParameterError(f"--precharge {v!r}: a pressure in Pa or 'auto'") from None
+        raise ParameterError(f"--precharge {v!r}: 'file', 'auto' or a pressure in Pa") from None
     try:
         params.replace(**{"accumulator.p0": p0})
     except ParameterError as exc:
