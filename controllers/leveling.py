@@ -685,6 +685,38 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
         a cycle), t_contact_s, t_liftoff_s, t_locked_s, t_verified_s, t_cycle_start_s (the
         cycle's first sample, None without one), the damping valves' opening jump.
     """
+    setup = leveling_setup(platform=platform, params=params, options=options, ground=ground,
+                           settings=settings, tracks=tracks, feet=feet, Q0=Q0,
+                           inclinometer=inclinometer, cycle=cycle, robot_mass=robot_mass,
+                           leg_params=leg_params)
+    ctrl = setup.controller
+    tr = drive(ctrl, plant=setup.plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
+               scenario=setup.scenario)
+    return _leveling_result(plant=setup.plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
+                            ground=setup.ground, tracks=setup.tracks)
+
+
+@dataclass(frozen=True, eq=False)
+class LevelingSetup:
+    """What a leveling run is driven with (:func:`leveling_setup`): the plant, the phase
+    machine, the driver's scenario (the static loads on the leveling's grid, the cycle's
+    loads triggered by the verified lock), and the ground, tracks and static load row."""
+
+    plant: object
+    controller: LevelingController
+    scenario: Scenario
+    ground: Ground
+    tracks: object
+    static_loads: np.ndarray
+    robot_mass: object = None
+
+
+def leveling_setup(*, platform, params, options=None, ground: Ground | None = None,
+                   settings: LevelingSettings | None = None, tracks=None, feet=None,
+                   Q0=None, inclinometer: Inclinometer | None = None, cycle=None,
+                   robot_mass=None, leg_params=None) -> LevelingSetup:
+    """The plant, controller and scenario of :func:`level_machine` (its parameters), its
+    checks made before anything is built."""
     from hydraulics.ground import TrackParams
 
     settings = LevelingSettings() if settings is None else settings
@@ -719,26 +751,34 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
                               cycle_s=None if cycle is None else float(cycle.t[-1]))
     n_cycle = 0 if cycle is None else int(math.ceil(cycle.t[-1] / dt))
     N = int(math.ceil(settings.max_time / dt)) + n_cycle + int(math.ceil(2.0 / dt))
-    triggers = () if cycle is None else (
-        LoadTrigger(event="cycle", channels=(0, 1, 2), t=np.asarray(cycle.t, dtype=float),
-                    values=np.asarray(cycle.Q, dtype=float)[:, :3]),)
-    if cycle is not None and two_way:
-        # the robot's pose over the cycle: its generalised mass, the plant's last channels
-        triggers += (LoadTrigger(event="cycle", channels=tuple(range(plant.nF - 6, plant.nF)),
-                                 t=np.asarray(cycle.t, dtype=float),
-                                 values=robot_mass_entries(cycle.M_robot)),)
-    tr = drive(ctrl, plant=plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
-               scenario=Scenario(t=step_times(t0=0.0, dt=dt, n=N), loads=np.tile(F_static, (N + 1, 1)),
-                                 x0=x, triggers=triggers))
-    return _leveling_result(plant=plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
-                            ground=ground, tracks=tracks)
+    triggers = () if cycle is None else cycle_triggers(plant, cycle=cycle,
+                                                         two_way=two_way)
+    return LevelingSetup(plant=plant, controller=ctrl, ground=ground, tracks=tracks,
+                         static_loads=F_static, robot_mass=robot_mass,
+                         scenario=Scenario(t=step_times(t0=0.0, dt=dt, n=N),
+                                           loads=np.tile(F_static, (N + 1, 1)), x0=x,
+                                           triggers=triggers))
+
+
+def cycle_triggers(plant, *, cycle, two_way: bool) -> tuple:
+    """The robot's cycle on the leveling plant's load channels, started by the verified
+    lock (event ``cycle``): its generalised force Q, and with the robot riding the
+    platform its generalised mass (the plant's last channels)."""
+    out = (LoadTrigger(event="cycle", channels=(0, 1, 2), t=np.asarray(cycle.t, dtype=float),
+                       values=np.asarray(cycle.Q, dtype=float)[:, :3]),)
+    if two_way:
+        out += (LoadTrigger(event="cycle", channels=tuple(range(plant.nF - 6, plant.nF)),
+                            t=np.asarray(cycle.t, dtype=float),
+                            values=robot_mass_entries(cycle.M_robot)),)
+    return out
 
 
 def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, ground,
-                     tracks) -> LevelingRun:
+                     tracks, phases=None) -> LevelingRun:
     """The table and summary of a leveling run from the driver's trace and the phase
-    machine's record."""
-    t, X, U, L, phases = trace.t, trace.x, trace.u, trace.loads, ctrl.phases
+    machine's record (``phases``: one per sample of the trace, default the machine's)."""
+    t, X, U, L = trace.t, trace.x, trace.u, trace.loads
+    phases = ctrl.phases if phases is None else phases
     height, weight, settings, inclinometer = ctrl.height, ctrl.weight, ctrl.s, ctrl.ins
     t_contact, t_locked, t_open = ctrl.t_contact, ctrl.t_locked, ctrl.t_open
     t_verified, relocks = ctrl.t_verified, ctrl.relocks
@@ -765,11 +805,14 @@ def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, gro
     off = np.nonzero(track <= 0)[0]
     k_off = int(off[0]) if off.size else None
     tilt = np.hypot(X[:, 1], X[:, 2])
-    k_lock = n - 1 if t_verified is None else min(n - 1, int(round(t_verified / settings.dt)))
-    k_open = int(round(t_open / settings.dt)) if t_open is not None else None
+    def at(time):  # the sample nearest a time (the grid may change its rate at the work)
+        return min(n - 1, int(np.argmin(np.abs(t - time))))
+
+    k_lock = n - 1 if t_verified is None else at(t_verified)
+    k_open = at(t_open) if t_open is not None else None
     jump = None
     if k_open is not None and settings.damper_open == "lock":
-        k_end = min(n - 1, k_open + int(round(1.5 / settings.dt)))
+        k_end = at(t[k_open] + 1.5)
         jump = {"height_m": float(X[k_end, 0] - X[k_open, 0]),
                 "tilt_arcmin": float((tilt[k_end] - tilt[k_open]) / ARCMIN)}
     f_lock = forces[k_lock]
@@ -804,8 +847,11 @@ __all__ = [
     "Inclinometer",
     "LevelingRun",
     "LevelingSettings",
+    "LevelingSetup",
     "LockedState",
     "check_leveling",
+    "cycle_triggers",
     "level_machine",
+    "leveling_setup",
     "locked_state",
 ]

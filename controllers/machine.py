@@ -20,17 +20,20 @@ lock (at the gas temperature); the run proper levels again with those precharges
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from controllers.leveling import ARCMIN, LevelingSettings, level_machine
+from controllers.loop import StepStrategy
+from controllers.registry import causal_platform_controllers
 from hydraulics.model import ModelOptions
 from hydraulics.params import HSDParams
 from hydraulics.platform_sim import leg_params, tool_displacement
 from hydraulics.run import PlantRun
-from rbs_base.errors import ParameterError
+from rbs_base.errors import ParameterError, SolverError
 
 #: How a B-line preload valve works (:func:`run_machine`).
 PRELOAD_MODES = ("regulated", "charged")
@@ -164,7 +167,8 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
                 settings: LevelingSettings | None = None, precharge="file",
                 rod_preload: float | None = None, rod_preload_mode: str = "regulated",
                 rod_lock: bool = False, gas_temperature: float | None = None,
-                two_way: bool = True, seed: int = 0) -> MachineRun:
+                two_way: bool = True, seed: int = 0, controller: str | None = None
+                ) -> MachineRun:
     """Level the machine on its ground and run the robot's work on it, in one run.
 
     Parameters
@@ -198,7 +202,15 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
     two_way : bool
         The robot rides the platform (its generalised mass in the body).
     seed : int
-        Sensor noise.
+        Sensor noise (the work under a controller: seed + 1 from the verified lock on).
+    controller : str, optional
+        A causal platform controller of the registry (``mpc``, ``mpc-preview``,
+        ``central-mpc``, ``central-mpc-preview``:
+        :func:`controllers.registry.causal_platform_controllers`) driving the
+        damping valves in the work (:mod:`controllers.machine_control`), starting from
+        ``settings.damper_u``; the work then runs at the controller's sample time (1 ms),
+        the leveling before it at its own (10 ms). None: the fixed command
+        ``settings.damper_u``.
 
     Returns
     -------
@@ -207,11 +219,17 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
     Raises
     ------
     ParameterError
-        A bad precharge or temperature; a scenario without a robot trajectory.
+        A bad precharge, temperature or controller; a scenario without a robot
+        trajectory.
     SolverError
         The leveling did not lock.
     """
     case = scenario.case
+    if controller is not None and controller not in causal_platform_controllers():
+        raise ParameterError(f"controller {controller!r} cannot drive the machine's work: one "
+                             f"of {', '.join(causal_platform_controllers())} (a fixed "
+                             "command: the damper's u; the bound is offline: control compare "
+                             "--platform)")
     if two_way and case.M_robot is None:
         raise ParameterError("the robot rides the platform: the scenario needs its inertia "
                              "(a case built from a robot trajectory)")
@@ -244,13 +262,94 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
                "pB_Pa": lock["pB_Pa"], "foot_N": lock["foot_N"]}
     each = machine_leg_params(params, precharge=precharge, gas_temperature=gas_temperature,
                               lock=lock)
-    run = level_machine(**common, cycle=case, leg_params=each)
+    if controller is None:
+        run = level_machine(**common, cycle=case, leg_params=each)
+    else:
+        run = _level_and_work(common, case=case, each=each, controller=controller,
+                              two_way=two_way, params=params)
     out = _machine_result(run, case=case, scenario=scenario, each=each, pre=pre,
                           settings=settings, ground=ground)
     out.summary.update(rod_preload_Pa=None if rod_preload is None else float(rod_preload),
                        rod_preload_mode=None if rod_preload is None else rod_preload_mode,
-                       rod_lock=bool(rod_lock))
+                       rod_lock=bool(rod_lock), controller=controller)
     return out
+
+
+#: The work's plant step under a damper controller (its 1 ms samples): one SDIRK3 step
+#: with full Newton, the leveling's finer levels where it fails.
+WORK_STEP = StepStrategy(substeps=1, newton=3, pieces=1, full_newton=True,
+                         refine=(1, 4, 16), extra_newton=3)
+
+
+def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool, params):
+    """The leveling to its verified lock at its own rate, then the work from that state
+    (nothing re-initialised) under the phase machine and the damper controller together
+    (:class:`controllers.machine_control.MachineController`): one LevelingRun."""
+    from controllers.leveling import LEVELING_STEP, _leveling_result, leveling_setup
+    from controllers.loop import LoopTrace, Scenario, drive
+    from controllers.machine_control import MachineController
+    from controllers.operating_point import operating_point_from_lock
+    from controllers.registry import controller_info
+    from hydraulics.platform_sim import AccumulatorInactiveWarning, platform_setup
+
+    seed = int(common["seed"])
+    setup = leveling_setup(**{k: v for k, v in common.items() if k != "seed"}, cycle=case,
+                           leg_params=each)
+    lev, plant = setup.controller, setup.plant
+    cycle_s, lev.cycle_s = lev.cycle_s, None          # the first leg: to the verified lock
+    sc1 = setup.scenario
+    tr1 = drive(lev, plant=plant, seed=seed, compile=False, strategy=LEVELING_STEP,
+                scenario=Scenario(t=sc1.t, loads=sc1.loads, x0=sc1.x0))
+    if lev.t_verified is None:
+        raise SolverError("the leveling did not lock (no verified lock time)")
+    # the last sample is the work's first: its state starts the work, its command is redone
+    keep = tr1.t.size - 1
+    lock = lock_state(_leveling_result(plant=plant, trace=tr1, ctrl=lev, cycle=False,
+                                       ground=setup.ground, tracks=setup.tracks), keep)
+    lev.phases.pop()
+    lev.cycle_s = cycle_s
+    op = operating_point_from_lock(static_loads=lock["foot_N"], strokes=lock["strokes_m"],
+                                   pB=lock["pB_Pa"], Q_static=case.Q_static,
+                                   precharge=[q.accumulator.p0 for q in each],
+                                   T_charge=float(each[0].accumulator.T_charge))
+    u0 = float(lev.s.damper_u)
+    damper = controller_info(controller).make_platform(
+        params=op.model_params(params), platform=common["platform"],
+        Q_static=case.Q_static, u_start=u0)
+    dt = float(damper.Tp)
+    n2 = int(np.ceil((cycle_s + 2.0) / dt))
+    t_work = np.arange(n2 + 1) * dt
+    with warnings.catch_warnings():
+        # the model's inactive accumulators are the machine's: the run's margins say so
+        warnings.simplefilter("ignore", AccumulatorInactiveWarning)
+        model = platform_setup(platform=common["platform"], case=case, params=params,
+                               options=ModelOptions(valve_lag=True), t=t_work,
+                               u0=np.full(4, u0), feet=plant.load.feet,
+                               coupling="two-way" if two_way else "one-way",
+                               **op.run_arguments(platform=common["platform"],
+                                                  Q_static=case.Q_static))
+    ctrl = MachineController(leveling=lev, damper=damper, model_plant=model.plant,
+                             model_x0=model.x0, model_loads=model.loads,
+                             strokes0=lock["strokes_m"])
+    t2 = float(tr1.t[keep]) + t_work
+    tr2 = drive(ctrl, plant=plant, seed=seed + 1, compile=False, strategy=WORK_STEP,
+                scenario=Scenario(t=t2, loads=np.tile(setup.static_loads, (t2.size, 1)),
+                                  x0=tr1.x[keep], triggers=sc1.triggers))
+    tr = LoopTrace(t=np.r_[tr1.t[:keep], tr2.t], x=np.vstack([tr1.x[:keep], tr2.x]),
+                   u=np.vstack([tr1.u[:keep], tr2.u]),
+                   loads=np.vstack([tr1.loads[:keep], tr2.loads]),
+                   corr=np.r_[tr1.corr[:keep], tr2.corr],
+                   retried=np.r_[tr1.retried[:keep], tr2.retried], wall=tr1.wall + tr2.wall,
+                   step_time_s=np.r_[tr1.step_time_s[:keep], tr2.step_time_s], log={},
+                   log_units={}, path="python", compiled=tr2.compiled)
+    run = _leveling_result(plant=plant, trace=tr, ctrl=lev, cycle=True, ground=setup.ground,
+                           tracks=setup.tracks, phases=list(lev.phases[:keep]) + ctrl.phases)
+    run.summary.update(controller=controller, controller_Tp_s=dt,
+                       controller_failures=ctrl.failures,
+                       controller_step_time_s={
+                           "median": float(np.median(tr2.step_time_s)),
+                           "max": float(np.max(tr2.step_time_s))})
+    return run
 
 
 def work_delta_p(pA: np.ndarray, phase: np.ndarray) -> np.ndarray:
@@ -349,5 +448,5 @@ def _machine_result(run, *, case, scenario, each, pre, settings, ground) -> Mach
 
 
 __all__ = ["MACHINE_COLUMNS", "MACHINE_UNITS", "PRELOAD_CHARGE_S", "PRELOAD_MODES",
-           "MachineRun", "lock_state",
-           "machine_leg_params", "run_machine", "work_delta_p"]
+           "WORK_STEP", "MachineRun", "lock_state", "machine_leg_params", "run_machine",
+           "work_delta_p"]

@@ -48,6 +48,15 @@ class OperatingPoint:
                                                 for c in self.leg_changes),
                               Q_static=self.Q_static, source=self.source)
 
+    def model_params(self, params):
+        """The mean leg at this point (``params`` with each leg change averaged over the
+        legs: stroke, p_B, precharge): the one-leg model a decentralised controller
+        predicts each leg with (the legs' own differences are its model error)."""
+        keys = set().union(*self.leg_changes) if self.leg_changes else set()
+        mean = {k: float(np.mean([c[k] for c in self.leg_changes])) for k in sorted(keys)
+                if all(k in c for c in self.leg_changes)}
+        return params.replace(**mean)
+
     def start_for(self, *, platform, Q_static) -> tuple:
         """(static_loads, twist, note) a run with static generalised force ``Q_static``
         starts with: the leveled loads when it is the leveling's (the robot in the same

@@ -51,6 +51,12 @@ class ControllerInfo:
         u_best, starts, coupling) -> (PlatformRun, step times s or None)`` that runs it on a
         platform scenario (:func:`controllers.platform_control.platform_run`); given
         exactly when ``"platform"`` is in ``plants``.
+    platform_maker : str or callable, optional
+        ``"module:attribute"`` or a callable ``(*, params, platform, Q_static, u_start) ->
+        PythonController``: the causal platform controllers' constructor (the platform's
+        MPCs), so that another driver than the platform's runs them (the machine run's work
+        phase, :func:`controllers.machine.run_machine`); None for a fixed setting or the
+        bound.
     """
 
     name: str
@@ -62,6 +68,7 @@ class ControllerInfo:
     fixed: bool = False
     plants: frozenset = frozenset({"leg"})
     platform_runner: str | Callable | None = None
+    platform_maker: str | Callable | None = None
 
     def __post_init__(self) -> None:
         unknown = set(self.plants) - set(PLANTS)
@@ -90,6 +97,14 @@ class ControllerInfo:
         if self.platform_runner is None:
             raise ParameterError(f"controller {self.name!r} does not drive the platform")
         return _resolve(self.platform_runner)(scenario, **context)
+
+    def make_platform(self, **context):
+        """The causal platform controller from ``params``, ``platform``, ``Q_static``
+        (N, N m, N m) and ``u_start`` (V)."""
+        if self.platform_maker is None:
+            raise ParameterError(f"controller {self.name!r} is not a causal platform "
+                                 "controller (a fixed setting, the bound, or one-leg only)")
+        return _resolve(self.platform_maker)(**context)
 
 
 def _resolve(ref):
@@ -146,20 +161,33 @@ def _platform_fixed(sc, *, platform, params, feet, u_best: float = 1.5,
                      coupling=coupling), None
 
 
-def _platform_mpc(preview: bool, central: bool):
+def _platform_mpc_maker(preview: bool, central: bool):
     """The platform's MPC: one per leg (decentralised) or one for the four valves."""
-    def run(sc, *, platform, params, feet, seed: int = 0, u_best: float = 1.5,
-            coupling: str | None = None, **_):
-        from controllers.platform_control import DecentralisedMPC, run_platform_controller
-
+    def make(*, params, platform, Q_static, u_start=1.5, **_):
         if central:
             from controllers.central_mpc import CentralMPC
 
-            ctrl = CentralMPC(preview=preview, u_start=u_best)
-        else:
-            ctrl = DecentralisedMPC(params=params, platform=platform,
-                                    Q_static=sc.case.Q_static, preview=preview,
-                                    u_start=u_best)
+            return CentralMPC(preview=preview, u_start=u_start)
+        from controllers.platform_control import DecentralisedMPC
+
+        return DecentralisedMPC(params=params, platform=platform, Q_static=Q_static,
+                                preview=preview, u_start=u_start)
+
+    return make
+
+
+def _platform_mpc(preview: bool, central: bool):
+    """The platform runner of an MPC (:func:`_platform_mpc_maker`)."""
+    maker = _platform_mpc_maker(preview, central)
+
+    def run(sc, *, platform, params, feet, seed: int = 0, u_best: float = 1.5,
+            coupling: str | None = None, **_):
+        from controllers.platform_control import run_platform_controller
+
+        # a decentralised MPC's one-leg model: the mean leg at the run's operating point
+        model = params if sc.start is None else sc.start.model_params(params)
+        ctrl = maker(params=model, platform=platform, Q_static=sc.case.Q_static,
+                     u_start=u_best)
         return run_platform_controller(ctrl, sc, platform=platform, params=params, feet=feet,
                                        seed=seed, coupling=coupling)
 
@@ -285,21 +313,25 @@ register(ControllerInfo(
     "mpc", "MPC", "nonlinear MPC (EKF, one real-time iteration per ms, the valve command "
     "boxed 0..10 V), the estimated load held constant (on the platform: one per leg)",
     _mpc_maker(False), _mpc_runner(False), style=dict(color="tab:green", marker="s", ms=6),
-    plants=LEG_AND_PLATFORM, platform_runner=_platform_mpc(False, central=False)))
+    plants=LEG_AND_PLATFORM, platform_runner=_platform_mpc(False, central=False),
+    platform_maker=_platform_mpc_maker(False, central=False)))
 register(ControllerInfo(
     "mpc-preview", "MPC + preview", "the nonlinear MPC with the planned load over its "
     "horizon (on the platform: one per leg)", _mpc_maker(True), _mpc_runner(True),
     style=dict(color="tab:purple", marker="P", ms=9),
-    plants=LEG_AND_PLATFORM, platform_runner=_platform_mpc(True, central=False)))
+    plants=LEG_AND_PLATFORM, platform_runner=_platform_mpc(True, central=False),
+    platform_maker=_platform_mpc_maker(True, central=False)))
 register(ControllerInfo(
     "central-mpc", "central MPC", "one nonlinear MPC for the platform's four valves on the "
     "coupled platform model, the estimated load held constant", _make_central,
     style=dict(color="tab:brown", marker="v", ms=8), plants=frozenset({"platform"}),
-    platform_runner=_platform_mpc(False, central=True)))
+    platform_runner=_platform_mpc(False, central=True),
+    platform_maker=_platform_mpc_maker(False, central=True)))
 register(ControllerInfo(
     "central-mpc-preview", "central MPC + preview", "the central MPC with the planned load "
     "over its horizon", _make_central, style=dict(color="tab:pink", marker="X", ms=9),
-    plants=frozenset({"platform"}), platform_runner=_platform_mpc(True, central=True)))
+    plants=frozenset({"platform"}), platform_runner=_platform_mpc(True, central=True),
+    platform_maker=_platform_mpc_maker(True, central=True)))
 register(ControllerInfo(
     "optimal", "bound (offline optimum)", "the valve schedule of least J_eval for the known "
     "load (not causal: the reference every controller is judged against)", _make_optimal,
@@ -322,6 +354,12 @@ def controller_names(plant: str | None = None) -> tuple[str, ...]:
     if plant is not None and plant not in PLANTS:
         raise ParameterError(f"plant {plant!r} is not one of {', '.join(PLANTS)}")
     return tuple(n for n, info in CONTROLLERS.items() if plant is None or plant in info.plants)
+
+
+def causal_platform_controllers() -> tuple[str, ...]:
+    """Names of the platform controllers another driver can run (those with a
+    ``platform_maker``: not the fixed settings, not the offline bound)."""
+    return tuple(n for n, info in CONTROLLERS.items() if info.platform_maker is not None)
 
 
 def make_controller(name: str, **context):

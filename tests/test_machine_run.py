@@ -128,7 +128,11 @@ def test_the_rod_lock_seals_the_b_port_by_hand():
 
 def _bad(tmp_path, capsys, argv, why):
     out = tmp_path / "M.csv"
-    assert main(["machine", "run", *argv, "-o", str(out)]) == 2
+    try:
+        code = main(["machine", "run", *argv, "-o", str(out)])
+    except SystemExit as exc:      # argparse's own usage errors (a choice)
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and why in err[0], err
     assert not out.exists()
@@ -142,6 +146,7 @@ def _bad(tmp_path, capsys, argv, why):
     (["--n-bricks", "99"], "--n-bricks 99"),
     (["--u", "12"], "10"),
     (["--tol-arcmin", "0.01"], "--tol-arcmin"),
+    (["--controller", "optimal"], "invalid choice: 'optimal'"),
 ])
 def test_machine_run_bad_input(tmp_path, capsys, argv, why):
     _bad(tmp_path, capsys, argv, why)
@@ -220,3 +225,161 @@ def test_a_machine_files_precharges_start_the_platform_run(file_run, tmp_path):
     ps = json.loads(res.with_name("P.csv.json").read_text())
     assert ps["input"]["precharge_per_leg_Pa"] == pytest.approx([9.05e6, 9.05e6, 9.5e6, 9.5e6])
     assert ps["input"]["operating_point"]["precharge_Pa"] == side["precharge_Pa"]
+
+
+class _HoldAndRecord:
+    """A causal platform controller that holds the fixed command and records what it is
+    given: the machine's readings and its model."""
+
+    def __init__(self, u: float) -> None:
+        from controllers.platform_control import PlatformSensors
+        from hydraulics.sensors import SensorNoise
+
+        outer = self
+
+        class Hold(PlatformSensors):
+            name, Tp, preview = "hold-test", 1e-3, 0
+            sensor_noise = SensorNoise()
+
+            def reset(self, plant, x0):
+                outer.model, outer.x0 = plant, np.asarray(x0, dtype=float)
+
+            def step(self, k, t, y_m, preview):
+                outer.seen.append((float(t), np.array(y_m, dtype=float)))
+                return np.full(4, u)
+
+        self.controller = Hold()
+        self.seen = []
+
+
+@pytest.fixture(scope="module")
+def held_run(setting):
+    """The file-precharge machine (as ``file_run``) with its work driven by a registered
+    controller that holds 5 V: (MachineRun, recorder)."""
+    from controllers.registry import CONTROLLERS, ControllerInfo, register
+
+    pf, sc = setting
+    rec = _HoldAndRecord(5.0)
+    register(ControllerInfo("hold-test", "hold", "holds 5 V (test)", lambda **_: None,
+                            plants=frozenset({"platform"}),
+                            platform_runner=lambda *a, **k: None,
+                            platform_maker=lambda **_: rec.controller))
+    try:
+        run = run_machine(platform=pf, params=P, scenario=sc, ground=GROUND,
+                          controller="hold-test")
+    finally:
+        CONTROLLERS.pop("hold-test")
+    return run, rec
+
+
+def test_a_controller_in_the_work_is_the_fixed_command_when_it_holds_it(setting, file_run,
+                                                                        held_run):
+    """The work under a controller (its 1 ms, the phase machine at 10 ms) against the fixed
+    command's run (the CLI's, 10 ms): the leveling to the verified lock is the same run
+    (1e-12: same steps, same noise); in the work, until the first tilt check between
+    bricks (the noise streams differ from there), p_A, height, roll and pitch at the fixed
+    run's samples agree within 2 % of their excursion over the span (measured 0.3-1.1 %:
+    the fixed run sees the robot's 1 ms load through its 10 ms samples and steps 2.5 ms
+    pieces, the controller's run 1 ms; the cycle moves p_A by 1.1-1.5 MPa); the damping
+    valves read 5 V all through the work (this run has no re-level to shut them)."""
+    tab, side, _, _ = file_run
+    run, _ = held_run
+    s = run.summary
+    held = run.table
+    t0 = side["t_work_start_s"]
+    assert s["t_work_start_s"] == pytest.approx(t0, abs=1e-12)
+    before = tab[tab["t"] < t0 - 1e-9]
+    h_before = held[held["t"] < t0 - 1e-9]
+    num = [c for c in tab.columns if c not in ("phase",) and not c.startswith("tool")]
+    assert len(before) == len(h_before)
+    assert np.allclose(h_before[num].to_numpy(float), before[num].to_numpy(float),
+                       rtol=1e-12, atol=1e-12, equal_nan=True)
+    assert list(h_before["phase"]) == list(before["phase"])
+    _, sc = setting
+    t_check = t0 + float(sc.case.placements[0]["t_s"])
+    fixed = tab[(tab["t"] >= t0) & (tab["t"] < t_check - 0.02)]
+    tf = fixed["t"].to_numpy(float)
+    th = held["t"].to_numpy(float)
+    for c in [f"pA{i}" for i in range(1, 5)] + ["height", "roll", "pitch"]:
+        f = fixed[c].to_numpy(float)
+        d = np.max(np.abs(np.interp(tf, th, held[c].to_numpy(float)) - f))
+        assert d < 0.02 * np.ptp(f), (c, d, np.ptp(f))
+    assert np.ptp(fixed["pA1"].to_numpy(float)) > 1e5
+    work = held[held["t"] >= t0]
+    assert side["relevel_events"] == 0     # no re-level: the valves at 5 V all through
+    assert (work.loc[work["phase"] == "cycle", [f"u{i}" for i in range(1, 5)]].to_numpy()
+            == 5.0).all()
+    assert s["controller"] == "hold-test" and s["controller_Tp_s"] == 1e-3
+    assert s["relevel_events"] == side["relevel_events"]
+
+
+def test_a_controller_in_the_work_reads_the_machines_transducers(held_run):
+    """What the controller is given at each 1 ms sample: each leg's p_A as the machine's
+    transducer reads it (the plant's p_A plus noise of the transducer's standard deviation,
+    mean zero) and its stroke as its model's rest stroke minus the stroke's change since
+    the work's start (plus the position transducer's noise): checked against the run's
+    own columns at the same times (4 sigma on the mean; the spread within 15 %)."""
+    from hydraulics.sensors import SensorNoise
+
+    run, rec = held_run
+    tab = run.table
+    t = np.array([ts for ts, _ in rec.seen])
+    Y = np.array([y for _, y in rec.seen])
+    k = np.searchsorted(tab["t"].to_numpy(float), t - 1e-9)
+    assert np.allclose(tab["t"].to_numpy(float)[k], t, atol=1e-9)
+    C = rec.controller.measurement_matrix(rec.model)
+    y_rest = (C @ rec.x0)[:4]
+    noise = SensorNoise()
+    k0 = k[0]
+    for i in range(4):
+        ys = tab[f"ys{i + 1}"].to_numpy(float)
+        for r, sd in ((Y[:, 4 + i] - tab[f"pA{i + 1}"].to_numpy(float)[k], noise.pressure_std),
+                      (Y[:, i] - (y_rest[i] - (ys[k] - ys[k0])), noise.position_std)):
+            assert abs(r.mean()) < 4 * sd / np.sqrt(r.size), (i, r.mean(), sd)
+            assert r.std() == pytest.approx(sd, rel=0.15)
+
+
+def test_machine_run_with_the_mpc_in_the_work(tmp_path, capsys):
+    """``machine run --controller mpc`` on the press impact: the leveling on its 10 ms
+    grid, the work on the controller's 1 ms, the damping valves the MPC's (moving, inside
+    0..10 V) in the work and the fixed command's (the --u it starts from) before it; the
+    sidecar names the controller; the summary line names it with its failed solves."""
+    import pandas as pd
+
+    out = tmp_path / "M.csv"
+    assert main(["machine", "run", "--scenario", "impact", "--controller", "mpc", "--u", "2",
+                 "-o", str(out)]) == 0
+    line = capsys.readouterr().out
+    assert "damping valves mpc (" in line and "failed solves" in line
+    side = json.loads(out.with_name("M.csv.json").read_text())
+    assert side["controller"] == "mpc" and side["input"]["controller"] == "mpc"
+    tab = pd.read_csv(out)
+    t = tab["t"].to_numpy(float)
+    t0 = side["t_work_start_s"]
+    assert np.allclose(np.diff(t[t < t0 - 1e-9]), 0.01)
+    assert np.allclose(np.diff(t[t >= t0 - 1e-9]), 1e-3)
+    u = tab[[f"u{i}" for i in range(1, 5)]].to_numpy(float)
+    work = tab["phase"].to_numpy() == "cycle"
+    assert (u[work] >= 0).all() and (u[work] <= 10).all() and np.ptp(u[work]) > 1.0
+    opened = (tab["phase"].to_numpy() == "locked") & (t > side["damper_open_s"] + 0.6)
+    assert np.allclose(u[opened], 2.0)
+
+
+def test_a_decentralised_models_leg_is_the_mean_leg_at_the_operating_point():
+    """The one-leg model a decentralised MPC predicts each leg with, at a leveled point:
+    the parameters with each leg change (stroke, p_B, precharge) averaged over the legs,
+    by hand; everything else the file's."""
+    from controllers.operating_point import operating_point_from_lock
+
+    op = operating_point_from_lock(static_loads=[1e4, 1.1e4, 1.2e4, 1.3e4],
+                                   strokes=[0.10, 0.11, 0.12, 0.13],
+                                   pB=[2e6, 3e6, 4e6, 5e6], Q_static=[-4.6e4, 0.0, 0.0],
+                                   precharge=[8e6, 8.2e6, 8.4e6, 8.6e6], T_charge=300.0)
+    m = op.model_params(P)
+    assert m.actuator.y_s == pytest.approx(0.115, rel=1e-12)
+    assert m.p_B0 == pytest.approx(3.5e6, rel=1e-12)
+    assert m.accumulator.p0 == pytest.approx(8.3e6, rel=1e-12)
+    assert m.accumulator.T_charge == pytest.approx(300.0, rel=1e-12)
+    assert m.replace(**{"actuator.y_s": P.actuator.y_s, "p_B0": P.p_B0,
+                        "accumulator.p0": P.accumulator.p0,
+                        "accumulator.T_charge": P.accumulator.T_charge}) == P

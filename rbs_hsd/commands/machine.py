@@ -27,7 +27,9 @@ with the damping valves, from the lift's start with --damper-open lift, else at 
 stands locked: without it the B lands' leakage lets an active accumulator push its leg
 out). --damper-open: the damping valves open at the lift's start (the pump charges the
 accumulators as the legs rise) or after the lock (default: lift with a working damper,
-lock otherwise). --u sets the damping valves' command in the work. A damper that works
+lock otherwise). --u sets the damping valves' command in the work; --controller NAME
+hands them to a platform controller of the registry in the work instead (its model: the
+platform at this run's own lock; docs/leveling.md §7). A damper that works
 on the leveled machine, measured (docs/leveling.md §7): --rod-preload 12e6
 --rod-preload-mode charged --rod-lock (the demo's), or --precharge auto --rod-lock.
 
@@ -54,6 +56,7 @@ def register(subparsers) -> argparse.ArgumentParser:
 
 
 def _register_run(sub) -> argparse.ArgumentParser:
+    from controllers.registry import causal_platform_controllers
     from rbs_hsd.commands.level import add_ground_arguments
     from rbs_hsd.commands.params import add_coupling_argument, add_gas_temperature_argument
 
@@ -81,7 +84,14 @@ def _register_run(sub) -> argparse.ArgumentParser:
                         "level'); auto (default): lift with --precharge auto or --rod-preload "
                         "(a working damper would take oil from the locked legs), else lock")
     p.add_argument("--u", type=float, default=5.0, metavar="V",
-                   help="damping valve command in the work, V (default 5)")
+                   help="damping valve command in the work, V (default 5); with --controller "
+                        "the command the valves open to at the lock and it starts from")
+    p.add_argument("--controller", choices=causal_platform_controllers(), default=None,
+                   metavar="NAME",
+                   help="a platform controller driving the damping valves in the work, at "
+                        "its 1 ms (the leveling at its 10 ms; the re-levels its own): "
+                        f"{', '.join(causal_platform_controllers())} (default: the fixed "
+                        "--u)")
     add_gas_temperature_argument(p)
     p.add_argument("--seed", type=seed_value, default=0, help="sensor noise seed (default 0)")
     add_coupling_argument(p)
@@ -132,7 +142,8 @@ def run(args: argparse.Namespace) -> int:
     m = run_machine(platform=platform, params=params, scenario=sc, ground=li.ground,
                     settings=li.settings, precharge=precharge, rod_preload=args.rod_preload,
                     rod_preload_mode=args.rod_preload_mode, rod_lock=args.rod_lock,
-                    gas_temperature=T, two_way=args.coupling == "two-way", seed=args.seed)
+                    gas_temperature=T, two_way=args.coupling == "two-way", seed=args.seed,
+                    controller=args.controller)
     s = m.summary
     inactive = [i + 1 for i, v in enumerate(s["accumulator_margin_Pa"]) if v <= 0]
     warnings = []
@@ -148,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
                         input={"precharge": args.precharge, "rod_preload_Pa": args.rod_preload,
                                "rod_preload_mode": args.rod_preload_mode,
                                "rod_lock": args.rod_lock, "u_V": args.u,
-                               "damper_open": opening,
+                               "damper_open": opening, "controller": args.controller,
                                "gas_temperature_C": args.gas_temperature},
                         pre_leveling=m.pre_leveling, warnings=warnings,
                         Q_static=list(map(float, sc.case.Q_static)),
@@ -161,8 +172,10 @@ def run(args: argparse.Namespace) -> int:
     pe = s["worst_placement_err_m"]
     place = "" if pe is None else f", worst placement error {pe * 1e3:.3f} mm"
     margins = " ".join(f"{v / 1e6:+.2f}" for v in s["accumulator_margin_Pa"])
+    damper = (f"{args.controller} ({s['controller_failures']} failed solves)"
+              if args.controller else f"{args.u:g} V")
     print(f"machine: leveled in {lt} (tilt {s['final_tilt_arcmin']:.2f} arcmin, re-locks "
-          f"{s['relocks']}); {s['scenario']}: worst delta_p {max(s['worst_delta_p_pct']):.2f} %, "
+          f"{s['relocks']}); {s['scenario']}, damping valves {damper}: worst delta_p {max(s['worst_delta_p_pct']):.2f} %, "
           f"peak tool error {s['peak_tool_err_m'] * 1e3:.3f} mm{place}, largest tilt "
           f"{s['max_tilt_work_arcmin']:.2f} arcmin, re-level events {s['relevel_events']}; "
           f"accumulator margins {margins} MPa -> {args.output}")
