@@ -215,17 +215,17 @@ def leveling_figure(data: Any, *, sidecar: Mapping | None = None, title: str | N
 
 def machine_figure(data, *, sidecar=None, title=None, figsize=None):
     """A machine run (``rbs-hsd machine run``): the leveling's five panels
-    (:func:`leveling_figure`), then each leg's p_A with its precharge (MPa, dashed) and the
-    tool error by the platform's motion from the work's start (mm), the placements
-    marked."""
+    (:func:`leveling_figure`), then each leg's p_A with its precharge (MPa, dashed), the
+    damping valves' commands (V; the controller's, if one drove them) and the tool error
+    by the platform's motion from the work's start (mm), the placements marked."""
     return _phase_figure(_as_frame(data, "machine"), machine=True, sidecar=sidecar,
                          title=title or "machine run", figsize=figsize)
 
 
 def _phase_figure(f, *, machine: bool, sidecar, title, figsize):
     """The leveling's panels, and with ``machine`` the pressures and the tool error."""
-    fig, axes = _figure(7 if machine else 5, figsize=figsize,
-                        default=(9.0, 15.5 if machine else 12.0))
+    fig, axes = _figure(8 if machine else 5, figsize=figsize,
+                        default=(9.0, 17.5 if machine else 12.0))
     t = _col(f, "t")
     roll, pitch = _col(f, "roll"), _col(f, "pitch")
     outside = {"fontsize": 7, "loc": "upper left", "bbox_to_anchor": (1.01, 1.0),
@@ -274,6 +274,12 @@ def _phase_figure(f, *, machine: bool, sidecar, title, figsize):
         ax.set_ylabel("p_A [MPa]")
         ax.legend(**outside)
         ax = axes[6, 0]
+        for i in range(1, 5):
+            _trace(ax, t, _col(f, f"u{i}"), lw=0.7, label=f"leg {i}")
+        who = side.get("controller")
+        ax.set_ylabel(f"damping valve\ncommand [V]\n({who or 'fixed'} in the work)")
+        ax.legend(**outside)
+        ax = axes[7, 0]
         err = _col(f, "tool_err") * 1e3
         _trace(ax, t, err, "k", lw=0.9, label="tool error")
         for p in side.get("placements", []):
