@@ -276,9 +276,11 @@ def run_machine(*, platform, params: HSDParams, scenario, ground=None,
 
 
 #: The work's plant step under a damper controller (its 1 ms samples): one SDIRK3 step
-#: with full Newton, the leveling's finer levels where it fails.
+#: with full Newton, then 4, 16 and 64 steps where it fails (the 64 because an MPC's
+#: command switching 0-10 V from one sample to the next, no spool lag on this plant, failed
+#: at 16 on the e-stop: measured, docs/leveling.md §7).
 WORK_STEP = StepStrategy(substeps=1, newton=3, pieces=1, full_newton=True,
-                         refine=(1, 4, 16), extra_newton=3)
+                         refine=(1, 4, 16, 64), extra_newton=3)
 
 
 def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool, params):

@@ -157,7 +157,9 @@ class DecentralisedMPC(PlatformSensors):
     Parameters
     ----------
     params : HSDParams
-        One leg's hydraulics (each leg's model carries its own static load, ``for_leg``).
+        One leg's hydraulics (each leg's model carries its own static load, ``for_leg``);
+        from an operating point the mean leg there
+        (:meth:`controllers.operating_point.OperatingPoint.model_params`).
     platform : Platform
     Q_static : array_like (3,)
         The scenario's static generalised force.
