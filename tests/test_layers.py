@@ -124,3 +124,19 @@ def test_domain_modules_import_without_the_application_layer(module):
             "print(','.join(bad)); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, f"{module} pulls in {r.stdout.strip()} {r.stderr[-300:]}"
+
+
+def test_the_command_line_parser_does_not_import_matplotlib():
+    """Building the whole ``rbs-hsd`` parser (what every command, ``--help`` and every bad
+    argument pays before any work) leaves matplotlib unimported: the plotting package's
+    names load on first use; one of them, looked up, does load it."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom rbs_hsd.cli import build_parser\nbuild_parser()\n"
+            "before = 'matplotlib' in sys.modules\n"
+            "import rbs_hsd.plotting as p\np.figure_for\n"
+            "print(before, 'matplotlib' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-500:]
+    assert r.stdout.split() == ["False", "True"], r.stdout
