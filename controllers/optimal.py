@@ -64,12 +64,16 @@ class OptimalResult:
         That re-simulation: a :class:`hydraulics.simulate.SimResult` on one leg, a
         :class:`hydraulics.platform_sim.PlatformRun` on the platform.
     starts : dict
-        Start name -> J_eval the optimiser reached from it.
+        Start name -> J_eval of its optimised schedule re-simulated (NaN: it did not
+        re-simulate).
     best_start : str
     wall_s : float
         Optimisation wall time, s (compilation excluded).
     iterations : int
         L-BFGS-B iterations of the kept start.
+    failed_starts : dict
+        Start name -> why its optimised schedule did not re-simulate (the solver's
+        message); such a start is left out and the bound kept from the others.
     """
 
     u: np.ndarray
@@ -80,6 +84,7 @@ class OptimalResult:
     best_start: str = ""
     wall_s: float = 0.0
     iterations: int = 0
+    failed_starts: dict = field(default_factory=dict)
 
     @property
     def sim(self):
@@ -245,7 +250,9 @@ def optimal_bound(plant, *, t, loads, x_start, starts: dict, scale, resim,
     Single shooting on the simulator's step, L-BFGS-B on the box [0, u_max] per valve
     and sample, windows of at most :data:`WINDOW` s overlapping by :data:`OVERLAP` s
     (module docstring), from every start; each start's schedule is re-simulated and the
-    one with the least J_eval kept. :func:`optimal_schedule` (one leg) and
+    one with the least J_eval kept; a start whose schedule fails to re-simulate (the
+    integrator's rescue levels exhausted, cavitation) is left out and named in
+    ``failed_starts``. :func:`optimal_schedule` (one leg) and
     :func:`optimal_platform_schedule` are this on their plants.
 
     Parameters
@@ -277,7 +284,7 @@ def optimal_bound(plant, *, t, loads, x_start, starts: dict, scale, resim,
     ParameterError
         No start.
     SolverError
-        The kept schedule's re-simulation has a non-finite J_eval.
+        No start's schedule re-simulates to a finite J_eval.
     """
     if not starts:
         raise ParameterError("the bound needs at least one starting schedule")
@@ -301,17 +308,23 @@ def optimal_bound(plant, *, t, loads, x_start, starts: dict, scale, resim,
                            scale)[0])
         results[name] = (np.vstack([u_opt, u_opt[-1:]]), J, nit)
     wall = time.perf_counter() - t0
-    runs = {name: resim(r[0], _with_spool(plant, x_start, r[0][0]))
-            for name, r in results.items()}
-    Js = {name: float(j_eval(run)) for name, run in runs.items()}
-    best = min(Js, key=Js.get)
-    if not np.isfinite(Js[best]):
-        raise SolverError("the optimal schedule's re-simulation gave a non-finite J_eval")
+    runs, Js, failed = {}, {}, {}
+    for name, r in results.items():
+        try:
+            runs[name] = resim(r[0], _with_spool(plant, x_start, r[0][0]))
+            Js[name] = float(j_eval(runs[name]))
+        except SolverError as exc:
+            failed[name], Js[name] = str(exc), float("nan")
+    kept = {name: J for name, J in Js.items() if np.isfinite(J)}
+    if not kept:
+        why = "; ".join(f"{n}: {m}" for n, m in failed.items()) or "non-finite J_eval"
+        raise SolverError(f"no start's optimal schedule re-simulates ({why})")
+    best = min(kept, key=kept.get)
     u_best, J_opt, nit = results[best]
     return OptimalResult(u=u_best[:, 0] if nu == 1 else u_best,
                          J_optimizer=J_opt if np.isfinite(J_opt) else Js[best],
                          J_eval=Js[best], run=runs[best], starts=Js, best_start=best,
-                         wall_s=wall, iterations=nit)
+                         wall_s=wall, iterations=nit, failed_starts=failed)
 
 
 def optimal_schedule(params, profile, *, horizon: float, starts: dict,

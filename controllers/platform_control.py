@@ -307,13 +307,14 @@ def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, see
                                               coupling=coupling)
 
 
-def _scenario_rows(args) -> list[dict]:
+def _scenario_rows(args) -> tuple[list[dict], list[str]]:
+    """One scenario's rows, and notes on its bound (starts it left out)."""
     import warnings
 
     sc, controllers, grid, seed, platform, params, feet, coupling = args
     on = {"platform": platform, "params": params, "feet": feet, "coupling": coupling}
     span = float(sc.case.t[-1] - sc.case.t[0])
-    rows, runs = [], {}
+    rows, runs, notes = [], {}, []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         fixed = {float(u): run_fixed(sc, u, **on) for u in grid}
@@ -336,7 +337,10 @@ def _scenario_rows(args) -> list[dict]:
             run, _ = platform_run("optimal", sc, **on, u_best=u_best, starts=starts)
             rows.append({"scenario": sc.name, "controller": "optimal", "u_V": np.nan,
                          **evaluate_platform(run, horizon=span)})
-    return rows
+            notes += [f"{sc.name}: the bound left out the start {name!r}: its optimised "
+                      f"schedule did not re-simulate ({why})"
+                      for name, why in run.solver["bound"]["failed_starts"].items()]
+    return rows, notes
 
 
 def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SCENARIOS,
@@ -373,7 +377,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     Returns
     -------
     pandas.DataFrame
-        :data:`PLATFORM_COLUMNS` (units :data:`PLATFORM_COLUMN_UNITS`).
+        :data:`PLATFORM_COLUMNS` (units :data:`PLATFORM_COLUMN_UNITS`); ``attrs["notes"]``:
+        one line per start the bound left out (its schedule did not re-simulate).
     """
     from controllers.fixed import PASSIVE_GRID
     from controllers.jobs import map_jobs
@@ -396,8 +401,9 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
             for sc in scs]
     out = map_jobs(_scenario_rows, jobs, workers=workers, desc="platform compare",
                    unit="scenario", progress=progress)
-    rows = [r for res in out for r in res]
-    return pd.DataFrame(rows, columns=list(PLATFORM_COLUMNS))
+    df = pd.DataFrame([r for rows, _ in out for r in rows], columns=list(PLATFORM_COLUMNS))
+    df.attrs["notes"] = [n for _, notes in out for n in notes]
+    return df
 
 
 __all__ = [

@@ -15,12 +15,13 @@ from controllers.evaluation import (
     valve_jumps_per_s,
 )
 from controllers.lqg_loop import simulate_lqg
-from controllers.optimal import optimal_schedule
+from controllers.optimal import optimal_bound, optimal_schedule
 from controllers.registry import controller_info
 from hydraulics.params import HSDParams
 from loads import profiles
 from lqg.design import design_lqg
 from lqg.semiactive import SEMIACTIVE
+from rbs_base.errors import SolverError
 from rbs_hsd.cli import main
 from rbs_hsd.plotting.comparison_figures import envelope_excess
 from studies.lqg_compare import compare, gap_summary
@@ -101,6 +102,40 @@ def test_the_bound_resimulated_matches_the_optimiser(bound):
     assert opt.J_eval == pytest.approx(opt.J_optimizer, rel=1e-4)
     assert set(opt.starts) == {"best fixed", "lqg"}
     assert opt.J_eval == min(opt.starts.values())
+
+
+def test_the_bound_leaves_out_a_start_that_does_not_resimulate():
+    """A start whose schedule fails to re-simulate is named and skipped; the bound is the
+    other start's, the same as when it alone was given; with none left it is an error."""
+    from hydraulics.model import ModelOptions, build_model, equilibrium
+    from hydraulics.simulate import simulate
+
+    p = HSDParams()
+    model = build_model(p, ModelOptions(valve_lag=True))
+    t = 1e-3 * np.arange(201)
+    F = p.load.W + np.where((t >= 0.03) & (t < 0.10), 1000.0, 0.0)
+    x0 = equilibrium(model, W=float(F[0]), u=0.0)
+    w = EvalWeights()
+    scale = w.scales(float(x0[model.index("pA")]))
+
+    def resim(u, x):
+        if u[0, 0] > 5.0:    # the "bad" start's schedule (it stays near 10 V)
+            raise SolverError("Newton did not converge at 0.1 s (a stand-in)")
+        return simulate(model, profile=(t, F), u=u[:, 0], x0=x)
+
+    def bound(starts):
+        return optimal_bound(model, t=t, loads=F, x_start=x0, starts=starts, scale=scale,
+                             resim=resim, j_eval=lambda s: sim_j_eval(s, horizon=0.2))
+
+    both = bound({"good": 1.0, "bad": 10.0})
+    alone = bound({"good": 1.0})
+    assert both.best_start == "good" and set(both.failed_starts) == {"bad"}
+    assert "Newton did not converge" in both.failed_starts["bad"]
+    assert np.isnan(both.starts["bad"]) and both.J_eval == alone.J_eval
+    np.testing.assert_array_equal(both.u, alone.u)
+    assert alone.failed_starts == {}
+    with pytest.raises(SolverError, match="no start's optimal schedule re-simulates .*bad"):
+        bound({"bad": 10.0})
 
 
 def test_no_command_jump_at_rest_and_the_chatter_it_replaced(pulse):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
@@ -64,6 +65,9 @@ one-leg scenarios are at the paper's point.
 Printed: per scenario, the best
 fixed command (an oracle), the best single setting for all scenarios, each controller
 and the fraction of the gap single setting -> bound it closes (also in the sidecar).
+The bound is started from the best fixed command and every other controller's u(t); a
+start whose optimised schedule does not re-simulate is left out, said on stderr and in
+the sidecar's notes.
 """
 
 SIMULATE_DESCRIPTION = """\
@@ -530,15 +534,17 @@ def _run_compare_platform(args: argparse.Namespace) -> int:
                           passive_grid=grid, seed=args.seed, workers=args.workers,
                           progress=not args.no_progress, coupling=args.coupling,
                           operating_point=op)
-    summary = platform_summary(df)
+    summary, notes = platform_summary(df), list(df.attrs.get("notes", []))
     if "passive" not in names:
         df = df[df["controller"] != "passive"]
     side = make_sidecar(kind="compare_platform", units=PLATFORM_COLUMN_UNITS,
                         parameters={"controllers": list(names), "scenarios": list(scen),
                                     "passive_grid_V": list(grid), "seed": args.seed},
                         operating_point="paper" if op is None else op.source,
-                        summary=summary)
+                        summary=summary, notes=notes)
     write_table(args.output, df, sidecar=side)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     print("\nplatform: J_eval / best fixed; gap = (J_best_fixed - J) / (J_best_fixed - J_bound)")
     print(f"{'scenario':9s} {'controller':22s} {'J_eval':>9s} {'/best':>7s} {'gap':>6s} "
           f"{'tool mm':>8s} {'dp worst %':>11s} {'jumps/s':>8s}")
