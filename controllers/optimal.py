@@ -19,6 +19,13 @@ than :data:`WINDOW` s are cut into windows (each overlapping the next by
 state the previous one reached. The chosen schedule is re-simulated with
 :func:`hydraulics.simulate.simulate` and that J_eval is the one reported.
 
+Each start's optimised schedule is kept in the compile cache
+(:func:`hydraulics.build_cache.store_arrays`), named by a hash of everything it depends
+on: the plant's step (its generated C), the start, the state, the loads, the scales, the
+settings, this module's source and SciPy's version. The same optimisation asked again
+(another comparison on the same load, a rerun) is read back instead of solved; the
+re-simulation and the J_eval reported are computed every time.
+
 Why not collocation with ipopt: measured on the 1 kN pulse (2 s), Radau collocation
 with ipopt took 15-46 s per 1 s pulse; this transcription takes 4-8 s per start
 (``docs/control.md``) and reaches the same value.
@@ -28,6 +35,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -38,6 +46,8 @@ from hydraulics.integrator import interval_function
 from hydraulics.model import ModelOptions, build_model, equilibrium
 from rbs_base.errors import ParameterError, SolverError
 
+#: This module's source: part of the name of every stored schedule (module docstring).
+_SOURCE = Path(__file__).read_text()
 #: Longest window of one optimisation, s.
 WINDOW = 5.0
 #: Overlap of consecutive windows, s.
@@ -68,12 +78,14 @@ class OptimalResult:
         re-simulate).
     best_start : str
     wall_s : float
-        Optimisation wall time, s (compilation excluded).
+        Optimisation wall time, s (compilation excluded; a stored start's: reading it).
     iterations : int
         L-BFGS-B iterations of the kept start.
     failed_starts : dict
         Start name -> why its optimised schedule did not re-simulate (the solver's
         message); such a start is left out and the bound kept from the others.
+    stored_starts : tuple of str
+        The starts whose optimised schedule was read from the cache (module docstring).
     """
 
     u: np.ndarray
@@ -85,6 +97,7 @@ class OptimalResult:
     wall_s: float = 0.0
     iterations: int = 0
     failed_starts: dict = field(default_factory=dict)
+    stored_starts: tuple = ()
 
     @property
     def sim(self):
@@ -205,6 +218,44 @@ def _optimise_windows(plant, *, cost, x0, loads, u_start, scale, u_max: float, d
     return u_opt, nit
 
 
+def _stored_path(plant, *, dt: float, x0, loads, u_start, scale, u_max: float):
+    """Where one start's optimised schedule is kept (module docstring)."""
+    import hashlib
+
+    import scipy
+
+    from hydraulics.build_cache import cache_dir, digest
+
+    h = hashlib.sha1()
+    step = interval_function(plant, dt=dt, substeps=2, newton=2)
+    settings = (digest(step), tuple(plant.state_names), float(dt), float(u_max), WINDOW,
+                OVERLAP, MAX_ITER, scipy.__version__, np.__version__)
+    h.update(repr(settings).encode())
+    h.update(_SOURCE.encode())
+    for a in (x0, loads, u_start, scale):
+        a = np.ascontiguousarray(a, dtype=float)
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return cache_dir() / f"bound_{h.hexdigest()[:20]}.npz"
+
+
+def _optimised(plant, *, x0, loads, u_start, scale, u_max: float, dt: float):
+    """:func:`_optimise_windows` from one start, read from the cache when it was solved
+    before: (u, iterations, whether it was read)."""
+    from hydraulics.build_cache import load_arrays, store_arrays
+
+    path = _stored_path(plant, dt=dt, x0=x0, loads=loads, u_start=u_start, scale=scale,
+                        u_max=u_max)
+    hit = load_arrays(path)
+    if hit is not None and hit["u"].shape == np.shape(u_start):
+        return hit["u"], int(hit["iterations"]), True
+    u_opt, nit = _optimise_windows(
+        plant, cost=lambda n: _cost_function(plant, n=n, dt=dt), x0=x0, loads=loads,
+        u_start=u_start, scale=scale, u_max=u_max, dt=dt)
+    store_arrays(path, u=u_opt, iterations=np.array(nit))
+    return u_opt, nit, False
+
+
 def _solve_window(fun, *, x0, F, scale, u_start, u_max: float):
     from scipy.optimize import minimize
 
@@ -294,13 +345,14 @@ def optimal_bound(plant, *, t, loads, x_start, starts: dict, scale, resim,
     u_max = float(plant.legs[0].params.valve.u_max)
     win = int(round(WINDOW / dt))
     t0 = time.perf_counter()
-    results = {}
+    results, stored = {}, []
     for name, s0 in starts.items():
         u0 = _start_schedule(s0, n=t.size, nu=nu)
-        u_opt, nit = _optimise_windows(
-            plant, cost=lambda n: _cost_function(plant, n=n, dt=dt),
-            x0=_with_spool(plant, x_start, u0[0]), loads=L, u_start=u0[:n_total],
-            scale=scale, u_max=u_max, dt=dt)
+        u_opt, nit, was_stored = _optimised(
+            plant, x0=_with_spool(plant, x_start, u0[0]), loads=L, u_start=u0[:n_total],
+            scale=np.asarray(scale, dtype=float), u_max=u_max, dt=dt)
+        if was_stored:
+            stored.append(name)
         J = float("nan")
         if n_total <= win:
             full = _cost_function(plant, n=n_total, dt=dt)
@@ -324,7 +376,8 @@ def optimal_bound(plant, *, t, loads, x_start, starts: dict, scale, resim,
     return OptimalResult(u=u_best[:, 0] if nu == 1 else u_best,
                          J_optimizer=J_opt if np.isfinite(J_opt) else Js[best],
                          J_eval=Js[best], run=runs[best], starts=Js, best_start=best,
-                         wall_s=wall, iterations=nit, failed_starts=failed)
+                         wall_s=wall, iterations=nit, failed_starts=failed,
+                         stored_starts=tuple(stored))
 
 
 def optimal_schedule(params, profile, *, horizon: float, starts: dict,

@@ -205,7 +205,8 @@ def _platform_optimal(sc, *, platform, params, feet, u_best: float = 1.5, starts
                                     starts=starts or {"passive": u_best})
     # what the bound was started from, and which starts it had to leave out
     opt.run.solver["bound"] = {"starts": opt.starts, "best_start": opt.best_start,
-                               "failed_starts": opt.failed_starts}
+                               "failed_starts": opt.failed_starts,
+                               "stored_starts": list(opt.stored_starts)}
     return opt.run, None
 
 

@@ -1,5 +1,6 @@
 """The on-disk cache of built CasADi functions: shared objects compiled from CasADi's C
-code, and CasADi's serialisation of functions that take long to build in Python.
+code, CasADi's serialisation of functions that take long to build in Python, and the
+results of long optimisations over them (``.npz``, :func:`store_arrays`).
 
 Folder: ``$XDG_CACHE_HOME/rbs-hsd/casadi`` (``~/.cache`` when unset). Every file is
 named by a hash of what it was made from (the generated C and the flags; a plant's
@@ -168,7 +169,7 @@ def prune(limit: int | None = None, *, keep: tuple = ()) -> int:
                 else:
                     p.unlink(missing_ok=True)
             continue
-        if p.suffix in (".so", ".casadi"):
+        if p.suffix in (".so", ".casadi", ".npz"):
             files.append((st.st_mtime, st.st_size, p))
     total = sum(size for _, size, _ in files)
     keep = {Path(k) for k in keep}
@@ -228,6 +229,45 @@ def _so_path(fun: ca.Function) -> Path:
     if hit is not None and hit[0] is fun:
         return cache_dir() / hit[1]
     return _source_and_path(fun)[2]
+
+
+def digest(fun: ca.Function) -> str:
+    """A name for what ``fun`` computes: the hash of its generated C, the CasADi version
+    and the flags (the name its shared object has; generated once per function object)."""
+    return _so_path(fun).stem
+
+
+def store_arrays(path: Path, **arrays) -> None:
+    """Save numeric results to ``path`` (``.npz``) atomically, as :func:`store`; a
+    failure only costs the next computation."""
+    import numpy as np
+
+    limit = limit_bytes()
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
+            tmp = Path(f.name)
+            np.savez(f, **arrays)
+        tmp.replace(path)
+    except OSError:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        return
+    prune(limit, keep=(path,))
+
+
+def load_arrays(path: Path) -> dict | None:
+    """The arrays stored at ``path``, or None (absent, removed meanwhile or damaged)."""
+    import numpy as np
+
+    try:
+        with np.load(path) as z:
+            out = {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError):
+        return None
+    touch(path)
+    return out
 
 
 def is_compiled(fun: ca.Function) -> bool:
@@ -403,6 +443,6 @@ def store(fun: ca.Function, path: Path) -> None:
 
 
 __all__ = ["DEFAULT_LIMIT_MB", "DEFAULT_RATES", "LIMIT_ENV", "NOTICE_S", "O2_MAX_BYTES",
-           "announce", "building", "cache_dir", "cflags", "compiled", "compiler", "expected_s",
-           "is_compiled", "learn", "limit_bytes", "load", "notice", "prune", "store",
-           "stored_path", "touch", "worth_compiling"]
+           "announce", "building", "cache_dir", "cflags", "compiled", "compiler", "digest",
+           "expected_s", "is_compiled", "learn", "limit_bytes", "load", "load_arrays", "notice",
+           "prune", "store", "store_arrays", "stored_path", "touch", "worth_compiling"]

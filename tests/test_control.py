@@ -138,6 +138,50 @@ def test_the_bound_leaves_out_a_start_that_does_not_resimulate():
         bound({"bad": 10.0})
 
 
+def test_a_stored_schedule_is_the_one_solved_and_any_change_of_input_solves_again(
+        monkeypatch):
+    """Each start's optimised schedule is kept in the cache: read back, it is the solved
+    one to the bit (and the J_eval re-simulated from it the same); its name changes with
+    every input the optimisation depends on."""
+    import hydraulics.build_cache as bc
+    from controllers.optimal import _stored_path
+    from hydraulics.model import ModelOptions, build_model, equilibrium
+    from hydraulics.simulate import simulate
+
+    p = HSDParams()
+    model = build_model(p, ModelOptions(valve_lag=True))
+    t = 1e-3 * np.arange(151)
+    F = p.load.W + np.where((t >= 0.03) & (t < 0.08), 800.0, 0.0)
+    x0 = equilibrium(model, W=float(F[0]), u=0.0)
+    scale = EvalWeights().scales(float(x0[model.index("pA")]))
+
+    def bound():
+        return optimal_bound(model, t=t, loads=F, x_start=x0, starts={"fixed": 1.5},
+                             scale=scale,
+                             resim=lambda u, x: simulate(model, profile=(t, F), u=u[:, 0], x0=x),
+                             j_eval=lambda s: sim_j_eval(s, horizon=0.15))
+
+    with monkeypatch.context() as m:
+        m.setattr(bc, "load_arrays", lambda path: None)     # nothing stored: solve
+        solved = bound()
+    read = bound()
+    assert solved.stored_starts == () and read.stored_starts == ("fixed",)
+    np.testing.assert_array_equal(read.u, solved.u)
+    assert read.J_eval == solved.J_eval and read.iterations == solved.iterations > 0
+    assert np.ptp(solved.u) > 0.1          # an optimised schedule, not the start
+
+    L = F.reshape(-1, 1)
+    u0 = np.full((150, 1), 1.5)
+    args = {"dt": 1e-3, "x0": x0, "loads": L, "u_start": u0, "scale": scale, "u_max": 10.0}
+    base = _stored_path(model, **args)
+    assert _stored_path(model, **args) == base
+    for k, v in (("dt", 2e-3), ("x0", x0 * (1 + 1e-12)), ("loads", L + 1e-9),
+                 ("u_start", u0 + 1e-9), ("scale", scale * 2), ("u_max", 9.0)):
+        assert _stored_path(model, **{**args, k: v}) != base, k
+    other = build_model(HSDParams(), ModelOptions(valve_lag=True, damper="none"))
+    assert _stored_path(other, **args) != base
+
+
 def test_no_command_jump_at_rest_and_the_chatter_it_replaced(pulse):
     p, prof = pulse
     for sa, expect_chatter in ((SEMIACTIVE, False),

@@ -365,14 +365,16 @@ def _optimal_leg_run(params, prof, *, span: float, u_best: float):
     -------
     tuple
         The :class:`hydraulics.simulate.SimResult` and the optimiser's summary for the
-        sidecar (J_optimizer, starts, wall_s in s, iterations).
+        sidecar (J_optimizer, starts, wall_s in s, iterations, stored_starts: the starts
+        read from the cache).
     """
     from controllers.optimal import optimal_schedule
 
     opt = optimal_schedule(params, prof, horizon=span,
                            starts={f"passive {u_best:g} V": u_best})
     return opt.sim, {"J_optimizer": opt.J_optimizer, "starts": opt.starts,
-                     "wall_s": opt.wall_s, "iterations": opt.iterations}
+                     "wall_s": opt.wall_s, "iterations": opt.iterations,
+                     "stored_starts": list(opt.stored_starts)}
 
 
 def _registry_leg_run(args: argparse.Namespace, params, prof, *, u_best: float | None):
