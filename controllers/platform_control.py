@@ -307,6 +307,22 @@ def platform_run(name: str, sc: PlatformScenario, *, platform, params, feet, see
                                               coupling=coupling)
 
 
+def bound_notes(scenario: str, rows: list[dict], failed_starts: dict) -> list[str]:
+    """What a comparison must say about its bound (the last of ``rows``): each start it
+    left out (``failed_starts``: name -> why) and each row with a lower J_eval than the
+    bound's (the bound is then a local optimum, not a bound)."""
+    notes = [f"{scenario}: the bound left out the start {name!r}: its optimised schedule "
+             f"did not re-simulate ({why})" for name, why in failed_starts.items()]
+    J_bound = rows[-1]["J_eval"]
+    for r in rows[:-1]:
+        if r["J_eval"] < J_bound:
+            who = r["controller"] + ("" if np.isnan(r["u_V"]) else f" {r['u_V']:g} V")
+            notes.append(f"{scenario}: {who} has a lower J_eval ({r['J_eval']:.6g}) than the "
+                         f"bound ({J_bound:.6g}): the bound is a local optimum here, not a "
+                         "bound")
+    return notes
+
+
 def _scenario_rows(args) -> tuple[list[dict], list[str]]:
     """One scenario's rows, and notes on its bound (starts it left out)."""
     import warnings
@@ -337,9 +353,7 @@ def _scenario_rows(args) -> tuple[list[dict], list[str]]:
             run, _ = platform_run("optimal", sc, **on, u_best=u_best, starts=starts)
             rows.append({"scenario": sc.name, "controller": "optimal", "u_V": np.nan,
                          **evaluate_platform(run, horizon=span)})
-            notes += [f"{sc.name}: the bound left out the start {name!r}: its optimised "
-                      f"schedule did not re-simulate ({why})"
-                      for name, why in run.solver["bound"]["failed_starts"].items()]
+            notes += bound_notes(sc.name, rows, run.solver["bound"]["failed_starts"])
     return rows, notes
 
 
@@ -378,7 +392,8 @@ def platform_compare(*, platform, robot, params=None, scenario_names=PLATFORM_SC
     -------
     pandas.DataFrame
         :data:`PLATFORM_COLUMNS` (units :data:`PLATFORM_COLUMN_UNITS`); ``attrs["notes"]``:
-        one line per start the bound left out (its schedule did not re-simulate).
+        one line per start the bound left out (its schedule did not re-simulate) and per
+        run with a lower J_eval than the bound's.
     """
     from controllers.fixed import PASSIVE_GRID
     from controllers.jobs import map_jobs
@@ -413,6 +428,7 @@ __all__ = [
     "PLATFORM_SCENARIOS",
     "DecentralisedMPC",
     "PlatformScenario",
+    "bound_notes",
     "evaluate_platform",
     "leg_motion_matrix",
     "leg_split",

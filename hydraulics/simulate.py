@@ -436,8 +436,8 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
         or a function run before (the first short run in the VM: the same numbers).
     fallback : bool
         When the Newton iteration fails to converge, rerun with 4 x the substeps and one
-        more iteration, then, if that fails too, with 16 x the substeps and two more
-        iterations, before raising SolverError (``solver["fallback_used"]`` says so;
+        more iteration, then, if that fails too, with 16 x and then 64 x the substeps and
+        two more iterations, before raising SolverError (``solver["fallback_used"]`` says so;
         ``solver["substeps"]`` and ``solver["newton"]`` are those of the run returned).
     options : ModelOptions, optional
         Only with ``HSDParams``.
@@ -557,8 +557,11 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
     if fallback:
         # the second rescue level is for the turbulent orifice at a nearly closed
         # valve (u ~ 0.1 V) under a multi-kN shock: it needs ~16x the default
-        # substeps where the load steps (measured: 4 kN at 0.1 V, 8 kN at 0.03-0.2 V)
-        attempts += [(4, int(newton) + 1), (16, int(newton) + 2)]
+        # substeps where the load steps (measured: 4 kN at 0.1 V, 8 kN at 0.03-0.2 V);
+        # the third for the footed platform with sealed legs (inactive accumulators)
+        # under a controller's valve schedule on the e-stop: 16x failed there (Newton
+        # correction 0.0087 at 0.826 s), 64x goes through
+        attempts += [(4, int(newton) + 1), (16, int(newton) + 2), (64, int(newton) + 2)]
     failures = []
     for i, (refine, nw) in enumerate(attempts):
         try:

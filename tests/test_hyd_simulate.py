@@ -233,11 +233,13 @@ def test_cavitation_between_output_samples_is_caught():
 
 
 def test_failed_fallback_names_every_attempt():
-    prof = profiles.pulse(amplitude=8000.0, start=0.1, duration=0.2, t_end=0.35)
-    with pytest.raises(SolverError, match=r"reached t = 0\.3\d* s .* 16 substeps per output "
+    # 8 kN at 0.1 V on a 10 ms output grid with one substep: every rescue level fails
+    prof = profiles.pulse(amplitude=8000.0, start=0.1, duration=0.2, t_end=0.4)
+    with pytest.raises(SolverError, match=r"reached t = 0\.3\d* s .* 64 substeps per output "
                                           r"interval .* 3 Newton.*earlier attempts: .*1 substeps"
-                                          r".*; .*4 substeps per output interval"):
-        simulate(P, profile=prof, u=0.1, newton=1, substeps=1)
+                                          r".*; .*4 substeps per output interval.*; .*16 "
+                                          r"substeps per output interval"):
+        simulate(P, profile=prof, u=0.1, newton=1, substeps=1, dt=0.01)
 
 
 @pytest.mark.parametrize("F, u", [(4000.0, 0.1), (8000.0, 0.03), (8000.0, 0.2)])

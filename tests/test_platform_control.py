@@ -18,6 +18,7 @@ from controllers.mpc import MPCSettings
 from controllers.platform_control import (
     DecentralisedMPC,
     PlatformScenario,
+    bound_notes,
     leg_split,
     platform_j_eval,
     platform_run,
@@ -142,3 +143,22 @@ def test_central_mpc_on_the_platform(setting):
         opt, _ = platform_run("optimal", sc, platform=platform, params=p, feet=feet,
                               u_best=u_best, starts={"best fixed": u_best, "central": run.u})
     assert np.isfinite(J_c) and platform_j_eval(opt, horizon=span) <= J_c * (1 + 1e-9)
+
+
+def test_bound_notes_name_left_out_starts_and_runs_below_the_bound():
+    """By hand: one left-out start, one fixed command and one controller below the bound
+    (named, the command with its volts), one above it (not named)."""
+    nan = float("nan")
+    rows = [{"controller": "passive", "u_V": 1.5, "J_eval": 10.0},
+            {"controller": "passive", "u_V": 2.0, "J_eval": 12.5},
+            {"controller": "central-mpc", "u_V": nan, "J_eval": 11.0},
+            {"controller": "optimal", "u_V": nan, "J_eval": 12.0}]
+    notes = bound_notes("estop", rows, {"mpc": "Newton did not converge"})
+    assert notes == [
+        "estop: the bound left out the start 'mpc': its optimised schedule did not "
+        "re-simulate (Newton did not converge)",
+        "estop: passive 1.5 V has a lower J_eval (10) than the bound (12): the bound is a "
+        "local optimum here, not a bound",
+        "estop: central-mpc has a lower J_eval (11) than the bound (12): the bound is a "
+        "local optimum here, not a bound"]
+    assert bound_notes("cycle", rows[1:2] + rows[3:], {}) == []

@@ -66,8 +66,8 @@ Printed: per scenario, the best
 fixed command (an oracle), the best single setting for all scenarios, each controller
 and the fraction of the gap single setting -> bound it closes (also in the sidecar).
 The bound is started from the best fixed command and every other controller's u(t); a
-start whose optimised schedule does not re-simulate is left out, said on stderr and in
-the sidecar's notes.
+start whose optimised schedule does not re-simulate is left out, and a run below the
+bound (a local optimum) is named: both on stderr and in the sidecar's notes.
 """
 
 SIMULATE_DESCRIPTION = """\
