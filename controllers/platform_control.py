@@ -324,7 +324,7 @@ def bound_notes(scenario: str, rows: list[dict], failed_starts: dict) -> list[st
 
 
 def _scenario_rows(args) -> tuple[list[dict], list[str]]:
-    """One scenario's rows, and notes on its bound (starts it left out)."""
+    """One scenario's rows, and what it must say about its bound (:func:`bound_notes`)."""
     import warnings
 
     sc, controllers, grid, seed, platform, params, feet, coupling = args
