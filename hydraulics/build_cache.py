@@ -242,19 +242,11 @@ def store_arrays(path: Path, **arrays) -> None:
     failure only costs the next computation."""
     import numpy as np
 
-    limit = limit_bytes()
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
-            tmp = Path(f.name)
+    def write(tmp: Path) -> None:
+        with tmp.open("wb") as f:   # a file object: np.savez would add ".npz" to a name
             np.savez(f, **arrays)
-        tmp.replace(path)
-    except OSError:
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
-        return
-    prune(limit, keep=(path,))
+
+    _write_atomically(path, write)
 
 
 def load_arrays(path: Path) -> dict | None:
@@ -427,13 +419,20 @@ def load(path: Path) -> ca.Function | None:
 
 def store(fun: ca.Function, path: Path) -> None:
     """Save ``fun`` to ``path`` atomically; a failure only costs the next build."""
+    _write_atomically(path, lambda tmp: fun.save(str(tmp)))
+
+
+def _write_atomically(path: Path, write) -> None:
+    """``write(tmp)`` into a temporary file beside ``path``, renamed into place, then the
+    cache pruned to its limit (``path`` kept); a failure (OSError, CasADi's RuntimeError)
+    leaves no file and only costs the next computation."""
     limit = limit_bytes()
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".tmp", delete=False) as f:
             tmp = Path(f.name)
-        fun.save(str(tmp))
+        write(tmp)
         tmp.replace(path)
     except (OSError, RuntimeError):
         if tmp is not None:

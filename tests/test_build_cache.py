@@ -116,6 +116,22 @@ def test_a_new_file_prunes_the_cache_to_its_limit(cache, monkeypatch):
     assert not old.exists() and len(list(cache.glob("bc_test_*.so"))) == 1
 
 
+def test_stored_arrays_round_trip_in_one_file_and_prune_the_cache(cache, monkeypatch):
+    """store_arrays writes exactly the named .npz (no temporary left, no ".npz" added to
+    the name), load_arrays gives the arrays back, a damaged file reads as None, and the
+    new file prunes older ones beyond the limit."""
+    old = _file(cache, "old_0.so", 3_000_000, age_s=500)
+    monkeypatch.setenv(bc.LIMIT_ENV, "1")
+    path = cache / "bound_test.npz"
+    bc.store_arrays(path, u=np.array([[0.5, 1.5]]), iterations=np.array(7))
+    assert sorted(p.name for p in cache.iterdir()) == ["bound_test.npz"] and not old.exists()
+    got = bc.load_arrays(path)
+    np.testing.assert_array_equal(got["u"], [[0.5, 1.5]])
+    assert int(got["iterations"]) == 7
+    path.write_bytes(b"not a zip")
+    assert bc.load_arrays(path) is None and bc.load_arrays(cache / "absent.npz") is None
+
+
 def _build_in_child(cache_home: str, k: float, queue) -> None:
     os.environ["XDG_CACHE_HOME"] = cache_home
     from hydraulics import build_cache
