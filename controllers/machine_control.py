@@ -76,7 +76,6 @@ class MachineController(PythonController):
         self.windows = _preview_windows(np.asarray(model_loads, dtype=float), self.npv,
                                         max(1, self.npv * nF))
         self.phases: list = []
-        self.damper_log: list = []
 
     @property
     def failures(self) -> int:
@@ -129,7 +128,6 @@ class MachineController(PythonController):
             s = self.lev.s
             frac = 1.0 if s.damper_u <= 0 else float(u[self.i_damp[0]]) / s.damper_u
             u[self.i_damp] = np.clip(frac, 0.0, 1.0) * np.broadcast_to(u_d, (4,))
-        self.damper_log.append(np.broadcast_to(u_d, (4,)).copy())
         self.phases.append(self.lev.phase)
         self._k += 1
         return u
