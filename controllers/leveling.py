@@ -692,7 +692,7 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     ctrl = setup.controller
     tr = drive(ctrl, plant=setup.plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
                scenario=setup.scenario)
-    return _leveling_result(plant=setup.plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
+    return leveling_result(plant=setup.plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
                             ground=setup.ground, tracks=setup.tracks)
 
 
@@ -773,10 +773,11 @@ def cycle_triggers(plant, *, cycle, two_way: bool) -> tuple:
     return out
 
 
-def _leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, ground,
+def leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, ground,
                      tracks, phases=None) -> LevelingRun:
     """The table and summary of a leveling run from the driver's trace and the phase
-    machine's record (``phases``: one per sample of the trace, default the machine's)."""
+    machine's record (``phases``: one per sample of the trace, default the machine's);
+    also for a run that continues the leveling in another segment (``machine run``)."""
     t, X, U, L = trace.t, trace.x, trace.u, trace.loads
     phases = ctrl.phases if phases is None else phases
     height, weight, settings, inclinometer = ctrl.height, ctrl.weight, ctrl.s, ctrl.ins
@@ -852,6 +853,7 @@ __all__ = [
     "check_leveling",
     "cycle_triggers",
     "level_machine",
+    "leveling_result",
     "leveling_setup",
     "locked_state",
 ]

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from controllers.base import CasadiController, PythonController, SampledController
-from hydraulics.build_cache import compiled, worth_compiling
+from hydraulics.build_cache import compiled, ran_in_vm, worth_compiling
 from hydraulics.horizon import CHUNK, map_rows, piece_function, run_horizon
 from hydraulics.integrator import interval_function
 from hydraulics.model import ModelOptions, build_model, precharge_check
@@ -484,10 +484,10 @@ def _tiered(get, put, build, compile_) -> tuple[ca.Function, bool]:
     ``put(c, f)``, c True for compiled) or ``build()``; and whether it is compiled.
 
     ``compile_`` True or False asks for that form; "auto" takes the compiled one when there
-    is one, compiles the virtual machine's form once it has run before in this process,
-    and otherwise compiles a new function only when it is worth it
-    (:func:`hydraulics.build_cache.worth_compiling`: compiled already, or run before with
-    this cache).
+    is one, and otherwise compiles (the virtual machine's form of this process, or a new
+    one) only when it is worth it (:func:`hydraulics.build_cache.worth_compiling`: compiled
+    already, or its runs have spent its compile's time in the VM; the caller reports a VM
+    run's time with :func:`hydraulics.build_cache.ran_in_vm`).
     """
     want = True if compile_ == "auto" else bool(compile_)
     f = get(want)
@@ -495,6 +495,8 @@ def _tiered(get, put, build, compile_) -> tuple[ca.Function, bool]:
         return f, want
     vm = get(False) if compile_ == "auto" else None
     if vm is not None:
+        if not worth_compiling(vm):
+            return vm, False
         f, done = compiled(vm), True
     else:
         f = build()
@@ -531,8 +533,10 @@ def _piece(fun: ca.Function, n: int) -> ca.Function:
     return h
 
 
-def _preview_windows(F_L: np.ndarray, npv: int, size: int) -> np.ndarray:
-    """Planned load over the next ``npv`` samples at every sample, (N, size)."""
+def preview_windows(F_L: np.ndarray, npv: int, size: int) -> np.ndarray:
+    """The planned load over the next ``npv`` samples at every sample, (N, size): row k
+    holds F_L[k + 1 .. k + npv] (the last sample repeated past the end), flattened, from
+    the plan ``F_L`` (N, nF) in the plant's load units; zeros when ``npv`` is 0."""
     N = F_L.shape[0]
     if npv == 0:
         return np.zeros((N, size))
@@ -620,7 +624,7 @@ def _scenario_arrays(controller, plant, scenario: Scenario, seed: int, noise: bo
     if not noise:
         nse = np.zeros_like(nse)
     plan = FL2 if scenario.plan is None else np.asarray(scenario.plan, dtype=float)
-    pv = _preview_windows(plan.reshape(t.size, -1), int(controller.preview),
+    pv = preview_windows(plan.reshape(t.size, -1), int(controller.preview),
                           _preview_size(controller, plant))
     return t, FL2, x0, midx, nse, pv
 
@@ -686,7 +690,7 @@ def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, comp
     """The CasADi path: controller and plant step in one compiled horizon."""
     nsize = pv.shape[1]
     step = controller.casadi_step(plant, x0)
-    fun, compile_ = _loop(plant, controller, step.function,
+    fun, compiled_ = _loop(plant, controller, step.function,
                           key_extra=(controller.Tp, strategy, tuple(midx), nsize),
                           compile_=compile_, measurements=midx, n_preview=nsize,
                           dt=controller.Tp, strategy=strategy)
@@ -700,6 +704,8 @@ def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, comp
     # the last sample: the controller once more, for the logged command and values
     u_last, _, log_last = step.function(X[-1, midx], nse[-1], Z[-1], pv[-1], P)
     wall = time.perf_counter() - wall0
+    if compile_ == "auto" and not compiled_:
+        ran_in_vm(fun, wall)
     corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
     x = np.vstack([x0, X])
     _check_steps(t, corr, np.isfinite(X).all(axis=1), strategy=strategy)
@@ -710,7 +716,7 @@ def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, comp
     log = {n: logs[:, plant.nu + i] for i, n in enumerate(step.log_names)}
     return LoopTrace(t=t, x=x, u=u, loads=FL2, corr=corr, retried=retried, wall=wall,
                      step_time_s=None, log=log, log_units=dict(step.log_units),
-                     path="casadi", compiled=bool(compile_))
+                     path="casadi", compiled=bool(compiled_))
 
 
 def run_closed_loop(controller: SampledController, *, plant, profile, seed: int = 0,
@@ -739,8 +745,9 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
     compile : bool or "auto"
         Compile the loop (CasADi path) or the plant step (Python path) to C; "auto"
         (default): for a run of at least :data:`hydraulics.simulate.AUTO_COMPILE_STEPS`
-        samples or a function run before (the first short run in CasADi's virtual
-        machine: the same numbers, slower).
+        samples or a function whose short runs have spent its compile's time in CasADi's
+        virtual machine (:func:`hydraulics.build_cache.worth_compiling`; the VM gives the
+        same numbers, slower).
     fallback : bool
         In-loop retry of non-converged samples (:func:`retry_step`).
     x0 : array_like, optional
@@ -885,6 +892,8 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, measure, *, triggers, s
                          strategy=strategy)
         if controller.done():
             end = k + 2
+    if compile_ == "auto" and not done:
+        ran_in_vm(pstep, wall)
     return LoopTrace(t=t[:end], x=x[:end], u=u[:end], loads=loads[:end], corr=corr[:end - 1],
                      retried=retried[:end - 1], wall=wall, step_time_s=step_times[:end],
                      log={}, log_units={}, path="python", compiled=bool(done))
@@ -902,6 +911,7 @@ __all__ = [
     "loop_function",
     "plant_for",
     "plant_step",
+    "preview_windows",
     "retry_step",
     "run_closed_loop",
 ]

@@ -287,7 +287,7 @@ def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool,
     """The leveling to its verified lock at its own rate, then the work from that state
     (nothing re-initialised) under the phase machine and the damper controller together
     (:class:`controllers.machine_control.MachineController`): one LevelingRun."""
-    from controllers.leveling import LEVELING_STEP, _leveling_result, leveling_setup
+    from controllers.leveling import LEVELING_STEP, leveling_result, leveling_setup
     from controllers.loop import LoopTrace, Scenario, drive
     from controllers.machine_control import MachineController
     from controllers.operating_point import operating_point_from_lock
@@ -306,7 +306,7 @@ def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool,
         raise SolverError("the leveling did not lock (no verified lock time)")
     # the last sample is the work's first: its state starts the work, its command is redone
     keep = tr1.t.size - 1
-    lock = lock_state(_leveling_result(plant=plant, trace=tr1, ctrl=lev, cycle=False,
+    lock = lock_state(leveling_result(plant=plant, trace=tr1, ctrl=lev, cycle=False,
                                        ground=setup.ground, tracks=setup.tracks), keep)
     lev.phases.pop()
     lev.cycle_s = cycle_s
@@ -344,7 +344,7 @@ def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool,
                    retried=np.r_[tr1.retried[:keep], tr2.retried], wall=tr1.wall + tr2.wall,
                    step_time_s=np.r_[tr1.step_time_s[:keep], tr2.step_time_s], log={},
                    log_units={}, path="python", compiled=tr2.compiled)
-    run = _leveling_result(plant=plant, trace=tr, ctrl=lev, cycle=True, ground=setup.ground,
+    run = leveling_result(plant=plant, trace=tr, ctrl=lev, cycle=True, ground=setup.ground,
                            tracks=setup.tracks, phases=list(lev.phases[:keep]) + ctrl.phases)
     run.summary.update(controller=controller, controller_Tp_s=dt,
                        controller_failures=ctrl.failures,

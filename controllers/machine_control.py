@@ -69,12 +69,12 @@ class MachineController(PythonController):
         C = np.asarray(damper.measurement_matrix(model_plant), dtype=float)
         self.y_rest = (C @ self.model_x0)[:4]
         self.strokes0 = np.asarray(strokes0, dtype=float)
-        from controllers.loop import _preview_windows
+        from controllers.loop import preview_windows
 
         self.npv = int(damper.preview)
         nF = model_plant.nF
-        self.windows = _preview_windows(np.asarray(model_loads, dtype=float), self.npv,
-                                        max(1, self.npv * nF))
+        self.windows = preview_windows(np.asarray(model_loads, dtype=float), self.npv,
+                                       max(1, self.npv * nF))
         self.phases: list = []
 
     @property

@@ -8,8 +8,9 @@ equations, the settings and the builder's source), so a change of any of them is
 file, never a stale one. Files are written under a temporary name and renamed into
 place, and a process building a file holds a lock on it (:func:`building`), so a second
 process building the same function waits and loads the first one's file: one build.
-:func:`worth_compiling` tiers the compiles of short runs: a function's first run in
-CasADi's virtual machine, later ones compiled.
+:func:`worth_compiling` tiers the compiles of short runs as a ski rental: a function
+runs in CasADi's virtual machine until the time its runs have spent there (any process,
+:func:`ran_in_vm`) reaches the expected time of its compile, and compiled from then on.
 
 Size: at most ``$RBS_HSD_CACHE_MB`` MB (default :data:`DEFAULT_LIMIT_MB`); after each
 new file the least recently used files beyond the limit are removed (a file's use is
@@ -57,7 +58,7 @@ O2_MAX_BYTES = 200_000
 DEFAULT_RATES = {"-O2": 13.0, "-O1": 10.0, "sx": 0.065}
 #: Temporary build folders older than this are a killed process's leftovers, s.
 STALE_TMP_S = 3600.0
-#: Marks of functions run once (:func:`worth_compiling`) are forgotten after this, s.
+#: Marks of a function's time in the VM (:func:`worth_compiling`) are forgotten after this, s.
 STALE_USED_S = 30 * 86400.0
 
 #: What the project's compiled functions are, by the start of their CasADi name (notices).
@@ -158,7 +159,7 @@ def prune(limit: int | None = None, *, keep: tuple = ()) -> int:
             st = p.stat()
         except OSError:
             continue
-        if p.suffix == ".used":       # the mark of a function run once (no size)
+        if p.suffix == ".used":       # a function's time in the VM (no size to count)
             if now - st.st_mtime > STALE_USED_S:
                 p.unlink(missing_ok=True)
             continue
@@ -205,7 +206,7 @@ def cflags(n_bytes: int) -> tuple[str, ...]:
 
 #: id(fun) -> (fun, shared-object name): what :func:`is_compiled` asks costs a code
 #: generation (0.02-0.5 s), so it is asked once per function object (kept alive here).
-_NAMES: dict[int, tuple[ca.Function, str]] = {}
+_NAMES: dict[int, tuple[ca.Function, str, int, str]] = {}
 
 
 def _source_and_path(fun: ca.Function, *, reverse: bool = False
@@ -219,7 +220,7 @@ def _source_and_path(fun: ca.Function, *, reverse: bool = False
     flags = cflags(len(src))
     digest = hashlib.sha1((src + ca.__version__ + " ".join(flags)).encode()).hexdigest()[:20]
     if not reverse:
-        _NAMES[id(fun)] = (fun, f"{name}_{digest}.so")
+        _NAMES[id(fun)] = (fun, f"{name}_{digest}.so", len(src), flags[0])
     return src, flags, cache_dir() / f"{name}_{digest}.so"
 
 
@@ -229,6 +230,12 @@ def _so_path(fun: ca.Function) -> Path:
     if hit is not None and hit[0] is fun:
         return cache_dir() / hit[1]
     return _source_and_path(fun)[2]
+
+
+def _expected_compile_s(fun: ca.Function) -> float:
+    """About how long gcc takes on ``fun``'s C here, s (after :func:`_so_path`)."""
+    _, _, nbytes, flag = _NAMES[id(fun)]
+    return expected_s(flag, nbytes / 1e6)
 
 
 def digest(fun: ca.Function) -> str:
@@ -272,22 +279,53 @@ def is_compiled(fun: ca.Function) -> bool:
 
 def worth_compiling(fun: ca.Function) -> bool:
     """Whether a run that need not compile ``fun`` should: True when its compiled form is
-    in the cache or ``fun`` has been run before with this cache (by any process); else
-    False, and ``fun`` is marked as run once. Tiered, as a JIT is: the first run of a
-    function in CasADi's virtual machine (the same numbers, no compile to wait for),
-    every later one compiled."""
+    in the cache, or when the runs of ``fun`` with this cache (any process) have spent in
+    CasADi's virtual machine at least the expected time of its compile; else False (the
+    run goes through the VM: the same numbers, no compile to wait for; the caller reports
+    its time with :func:`ran_in_vm`).
+
+    A ski rental: rent (the VM's slower steps) until the rent paid equals the price of
+    buying (the compile), then buy. No sequence of runs then waits more than twice what
+    knowing the future would have cost it, and a function run briefly a few times, as
+    the tests and a first look at a command do, is never compiled.
+    """
     if compiler() is None:
         return False
     try:
         so = _so_path(fun)
-        mark = so.with_suffix(".used")
-        if so.exists() or mark.exists():
+        if so.exists():
             return True
-        so.parent.mkdir(parents=True, exist_ok=True)
-        mark.touch()
+        spent = _vm_seconds(so.with_suffix(".used"))
+        return spent is not None and spent >= _expected_compile_s(fun)
+    except (OSError, RuntimeError):
+        return False
+
+
+def ran_in_vm(fun: ca.Function, seconds: float) -> None:
+    """Add ``seconds`` (s) that a run spent on ``fun`` in CasADi's virtual machine to its
+    mark in the cache, for :func:`worth_compiling` (a lost update between two processes
+    costs only a later compile)."""
+    if compiler() is None or not (seconds >= 0):
+        return
+    try:
+        mark = _so_path(fun).with_suffix(".used")
+        spent = (_vm_seconds(mark) or 0.0) + float(seconds)
+        mark.parent.mkdir(parents=True, exist_ok=True)
+        _write_atomically(mark, lambda tmp: tmp.write_text(f"{spent:.6g}\n"))
     except (OSError, RuntimeError):
         pass
-    return False
+
+
+def _vm_seconds(mark: Path) -> float | None:
+    """The VM seconds in ``mark``; None without a mark (an empty one, of an older cache: 0)."""
+    try:
+        text = mark.read_text().strip()
+    except OSError:
+        return None
+    try:
+        return float(text) if text else 0.0
+    except ValueError:
+        return 0.0
 
 
 def _rates() -> dict:
@@ -444,4 +482,5 @@ def _write_atomically(path: Path, write) -> None:
 __all__ = ["DEFAULT_LIMIT_MB", "DEFAULT_RATES", "LIMIT_ENV", "NOTICE_S", "O2_MAX_BYTES",
            "announce", "building", "cache_dir", "cflags", "compiled", "compiler", "digest",
            "expected_s", "is_compiled", "learn", "limit_bytes", "load", "load_arrays", "notice",
-           "prune", "store", "store_arrays", "stored_path", "touch", "worth_compiling"]
+           "prune", "ran_in_vm", "store", "store_arrays", "stored_path", "touch",
+           "worth_compiling"]

@@ -121,7 +121,7 @@ def _lu_solver(M: ca.SX, order=None):
     return solve
 
 
-def interval_function(model: Plant, *, dt: float, substeps: int = 2,
+def interval_function(model: Plant, *, dt: float | None, substeps: int = 2,
                       newton: int = 3, linsolve: str = "lu",
                       track_min: bool = False, full_newton: bool = False) -> ca.Function:
     """One output interval of length ``dt`` as a CasADi function.
@@ -130,8 +130,10 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
     ----------
     model : Plant
         Any plant (:mod:`hydraulics.plant`); the one-leg :class:`~hydraulics.model.HSDModel`.
-    dt : float
-        Output interval, s.
+    dt : float or None
+        Output interval, s. None: the interval is a last input ``dt`` (s, > 0), so that
+        one function (one compile) serves every interval length; the same operations in
+        the same order, so the same numbers as the function of a fixed ``dt``.
     substeps : int
         SDIRK steps per interval (step h = dt / substeps).
     newton : int
@@ -158,12 +160,13 @@ def interval_function(model: Plant, *, dt: float, substeps: int = 2,
         the loads at both ends (``model.load_names``, N, linear in
         between); ``corr`` is the largest last Newton correction of the interval in
         scaled units (a convergence measure: small when the iteration converged).
-        With ``track_min``: ``(x1, corr, pmin)``.
+        With ``track_min``: ``(x1, corr, pmin)``; with ``dt`` None the inputs are
+        ``(x0, u, F0, F1, dt)``.
     """
-    _check_steps(dt, substeps, newton)
+    _check_steps(1.0 if dt is None else dt, substeps, newton)
     if linsolve not in LINSOLVES:
         raise ParameterError(f"linsolve = {linsolve!r} is not one of {LINSOLVES}")
-    key = ("interval", float(dt), int(substeps), int(newton))
+    key = ("interval", None if dt is None else float(dt), int(substeps), int(newton))
     if linsolve != "lu" or track_min:
         key = key + (linsolve, bool(track_min))
     if full_newton:
@@ -291,7 +294,8 @@ def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
     u = ca.SX.sym("u", model.nu)
     F0 = ca.SX.sym("F0", model.nF)
     F1 = ca.SX.sym("F1", model.nF)
-    h = dt / substeps
+    step = [] if dt is not None else [ca.SX.sym("dt")]
+    h = (dt if dt is not None else step[0]) / substeps
     I = ca.SX.eye(nx)
     xi = x0 / s
     corr = ca.SX(0.0)
@@ -322,12 +326,13 @@ def _build_interval(model: Plant, *, dt, substeps, newton, linsolve, track_min,
     # common subexpressions merged with several legs (9 % fewer operations on the
     # platform; the same operations, so the same results); one leg as before
     opts = {"cse": True} if len(model.legs) > 1 else {}
+    names = ["x0", "u", "F0", "F1"] + (["dt"] if step else [])
     if track_min:
-        return ca.Function("hsd_interval_tracked", [x0, u, F0, F1],
+        return ca.Function("hsd_interval_tracked", [x0, u, F0, F1, *step],
                            [xi * s, corr, ca.vertcat(*pmin)],
-                           ["x0", "u", "F0", "F1"], ["x1", "corr", "pmin"], opts)
-    return ca.Function("hsd_interval", [x0, u, F0, F1], [xi * s, corr],
-                       ["x0", "u", "F0", "F1"], ["x1", "corr"], opts)
+                           names, ["x1", "corr", "pmin"], opts)
+    return ca.Function("hsd_interval", [x0, u, F0, F1, *step], [xi * s, corr],
+                       names, ["x1", "corr"], opts)
 
 
 def step_sensitivity(model: Plant, *, h: float | None = None, newton: int = 2,

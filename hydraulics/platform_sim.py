@@ -353,8 +353,8 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         Output step, s.
     compile : bool or "auto"
         Compile the integrator to C; ``"auto"``: when the run has at least
-        :data:`hydraulics.simulate.AUTO_COMPILE_STEPS` steps or its function has been run
-        before with this cache (the first short run in CasADi's VM: the same numbers).
+        :data:`hydraulics.simulate.AUTO_COMPILE_STEPS` steps or its function's short runs
+        have spent its compile's time in CasADi's VM (the VM gives the same numbers).
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through unilateral contacts with an unsprung mass each
         (lift-off reported in ``lift_offs``); None: rigid feet.

@@ -16,10 +16,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 import pandas as pd
 
-from hydraulics.build_cache import compiled, worth_compiling
+from hydraulics.build_cache import compiled, ran_in_vm, worth_compiling
 from hydraulics.horizon import CHUNK, map_rows, piece_function, pieces, run_horizon
 from hydraulics.integrator import interval_function, step_function
 from hydraulics.model import HSDModel, ModelOptions, build_model, equilibrium, precharge_check
@@ -433,7 +434,8 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
     compile : bool or "auto"
         Compile the interval function to C (cached; the CasADi VM where no compiler is
         there); "auto" (default): for a run of at least :data:`AUTO_COMPILE_STEPS` steps
-        or a function run before (the first short run in the VM: the same numbers).
+        or a function whose short runs have spent its compile's time in the VM
+        (:func:`hydraulics.build_cache.worth_compiling`; the VM gives the same numbers).
     fallback : bool
         When the Newton iteration fails to converge, rerun with 4 x the substeps and one
         more iteration, then, if that fails too, with 16 x and then 64 x the substeps and
@@ -502,8 +504,8 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
 
 #: ``compile="auto"``: compile the integrator to C when the run has at least this many
 #: steps, or when :func:`hydraulics.build_cache.worth_compiling` says so (compiled already,
-#: or run before with this cache): the first short run of a function goes through CasADi's
-#: virtual machine, the same numbers to the last bit. Measured (empty cache): the one-leg
+#: or its runs with this cache have spent as long in CasADi's virtual machine as its
+#: compile would take): a short run goes through the VM, the same numbers to the last bit. Measured (empty cache): the one-leg
 #: interval compiles in 0.55 s and saves ~8 us per step (2000 steps: 10 ms compiled,
 #: 26 ms in the VM); the footed platform's compiles in 2-4 s at -O1 and saves ~0.2 ms per
 #: step. A single run pays for its compile from some 70 000 and 20 000 steps.
@@ -545,10 +547,13 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
     SolverError, CavitationError
         As :func:`simulate`.
     """
+    tiered = None   # the interval whose time in the VM counts towards compiling it
     if compile == "auto":
-        compile = t.size - 1 >= AUTO_COMPILE_STEPS or worth_compiling(interval_function(
-            plant, dt=float(t[1] - t[0]), substeps=int(substeps), newton=int(newton),
-            track_min=True))
+        compile = t.size - 1 >= AUTO_COMPILE_STEPS
+        if not compile:
+            tiered = interval_function(plant, dt=float(t[1] - t[0]), substeps=int(substeps),
+                                       newton=int(newton), track_min=True)
+            compile = worth_compiling(tiered)
     compile = bool(compile)
     # (refinement of the output grid, Newton iterations); refining the grid r-fold
     # with the same substeps is r x the substeps per output interval (same loads,
@@ -570,6 +575,8 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
                                                    compile=compile, progress=progress,
                                                    monitor=monitor)
             solver["fallback_used"] = i > 0
+            if tiered is not None and not compile and i == 0:
+                ran_in_vm(tiered, wall)
             break
         except PhysicsError:
             raise  # physics, not numerics: finer steps do not help
@@ -623,16 +630,22 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
         [np.interp(tf, t, F_L[:, j]) for j in range(F_L.shape[1])])
     xf, wall, solver, pminf = _sdirk_run(
         model, tf, x0, uf, Ff, substeps=substeps, newton=newton, compile=compile,
-        progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),
+        shared_step=True, progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),
         monitor=monitor, describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
                  f"grid) and {newton} Newton iterations")
     solver.update(dt=dt, substeps=refine * substeps, grid_refinement=refine)
     return xf[::refine], wall, solver, pminf.reshape(N, refine, -1).min(axis=1)
 
 
+def _fixed_length(fun: ca.Function, dt: float) -> ca.Function:
+    """``fun(x0, u, F0, F1, dt)`` as ``(x0, u, F0, F1)`` on the interval ``dt`` (s)."""
+    args = [ca.MX.sym(n, fun.sparsity_in(i)) for i, n in enumerate(fun.name_in()[:4])]
+    return ca.Function(fun.name(), args, fun(*args, dt), fun.name_in()[:4], fun.name_out())
+
+
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
-               compile: bool, describe: str | None = None, progress=None,
-               monitor=None) -> tuple:
+               compile: bool, shared_step: bool = False, describe: str | None = None,
+               progress=None, monitor=None) -> tuple:
     """The SDIRK horizon in ``mapaccum`` pieces; SolverError on NaN or unconverged Newton.
 
     The interval function (compiled to C when asked) tracks the smallest chamber
@@ -640,7 +653,10 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     value, not only the output samples. The horizon runs as cached ``mapaccum``
     functions of power-of-two lengths (building one over the whole horizon costs
     about as much as integrating it), called through CasADi's numeric buffers into
-    preallocated arrays, and stops at the first piece that fails.
+    preallocated arrays, and stops at the first piece that fails. ``shared_step`` (the
+    rescue levels of :func:`integrate`): the interval takes its length as an input, so
+    that every refinement with the same Newton count is one compile, and no piece is
+    compiled whole (the same numbers; a rescue level runs on a few runs only).
     """
     dt = float(t[1] - t[0])
     fkey = ("tracked", dt, int(substeps), int(newton), bool(compile))
@@ -648,11 +664,18 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     def interval():
         return interval_function(model, dt=dt, substeps=substeps, newton=newton, track_min=True)
 
-    fun = _cached(model, fkey, lambda: compiled(interval()) if compile else interval())
+    def any_length():
+        fun = interval_function(model, dt=None, substeps=substeps, newton=newton,
+                                track_min=True)
+        return _cached(model, ("tracked", None) + fkey[2:], lambda: compiled(fun)
+                       if compile else fun)
+
+    fun = _cached(model, fkey, (lambda: _fixed_length(any_length(), dt)) if shared_step
+                  else (lambda: compiled(interval()) if compile else interval()))
     N = t.size - 1
 
     # compiling the long piece (and the outputs map) pays off from a few chunks on
-    big = compile and N >= _COMPILE_PIECES_FROM
+    big = compile and N >= _COMPILE_PIECES_FROM and not shared_step
 
     def piece(n):
         if n == CHUNK and big:

@@ -209,23 +209,41 @@ def test_cli_quiet_flag_silences_build_notices(monkeypatch):
     assert log.level == logging.WARNING
 
 
-def test_worth_compiling_is_tiered(cache):
+def test_worth_compiling_is_a_ski_rental(cache):
+    """Compile once the runs' time in the VM reaches the compile's expected time."""
     f = _function(5.0)
-    assert bc.worth_compiling(f) is False
+    assert bc.worth_compiling(f) is False               # never run: no mark
     if bc.compiler() is None:
         return
-    assert list(cache.glob("bc_test_*.used"))          # run once: marked
-    assert bc.worth_compiling(f) is True                # run before: compile now
+    # the expected compile by hand: the C that compiled() would write, at this size's
+    # flags (-O2 below O2_MAX_BYTES) and the default rate of a new cache
+    cg = ca.CodeGenerator("bc_test.c", {"with_header": False})
+    cg.add(f)
+    n_bytes = len(cg.dump())
+    assert n_bytes <= bc.O2_MAX_BYTES
+    price = bc.DEFAULT_RATES["-O2"] * n_bytes / 1e6
+    bc.ran_in_vm(f, 0.6 * price)
+    assert list(cache.glob("bc_test_*.used"))
+    assert bc.worth_compiling(f) is False               # 60 % of the price paid
+    bc.ran_in_vm(f, 0.3 * price)
+    assert bc.worth_compiling(f) is False               # 90 %
+    bc.ran_in_vm(f, 0.1001 * price)
+    assert bc.worth_compiling(f) is True                # the price paid: compile now
     for p in cache.glob("*.used"):
         p.unlink()
     bc.compiled(f)
     assert bc.worth_compiling(f) is True                # compiled already
+    g = _function(6.0)
+    mark = bc._so_path(g).with_suffix(".used")
+    mark.write_text("")                                 # an older cache's mark: nothing paid
+    assert bc.worth_compiling(g) is False
 
 
 @pytest.mark.skipif(bc.compiler() is None, reason="no C compiler")
-def test_a_first_short_run_in_the_vm_gives_the_compiled_runs_numbers(cache):
-    """compile="auto": the first run of a new function in CasADi's VM, the second compiled;
-    both the same to the last bit (one-leg simulate and the LQG closed loop)."""
+def test_a_short_run_in_the_vm_gives_the_compiled_runs_numbers(cache, monkeypatch):
+    """compile="auto": short runs in CasADi's VM until their time there reaches the
+    compile's (made free here, so the second run compiles); both the same to the last
+    bit (one-leg simulate and the LQG closed loop)."""
     from controllers.lqg_loop import simulate_lqg
     from hydraulics.params import HSDParams
     from hydraulics.simulate import simulate
@@ -233,6 +251,7 @@ def test_a_first_short_run_in_the_vm_gives_the_compiled_runs_numbers(cache):
     from lqg.design import design_lqg
     from lqg.semiactive import SEMIACTIVE
 
+    monkeypatch.setattr(bc, "_expected_compile_s", lambda fun: 0.0)
     p = HSDParams().replace(**{"load.m": 777.0})        # a plant no other test compiled
     prof = profiles.pulse(amplitude=1000.0, start=0.1, duration=0.2, t_end=1.0)
     first, second = (simulate(p, profile=prof, u=2.0) for _ in range(2))
@@ -243,6 +262,25 @@ def test_a_first_short_run_in_the_vm_gives_the_compiled_runs_numbers(cache):
     assert (a.settings["compiled"], b.settings["compiled"]) == (False, True)
     np.testing.assert_array_equal(a.sim.x, b.sim.x)
     np.testing.assert_array_equal(a.u, b.u)
+
+
+@pytest.mark.skipif(bc.compiler() is None, reason="no C compiler")
+def test_short_runs_stay_in_the_vm_and_count_their_time(cache):
+    from hydraulics.integrator import interval_function
+    from hydraulics.model import build_model
+    from hydraulics.params import HSDParams
+    from hydraulics.simulate import simulate
+    from loads import profiles
+
+    m = build_model(HSDParams().replace(**{"load.m": 779.0}))
+    prof = profiles.pulse(amplitude=1000.0, start=0.1, duration=0.2, t_end=0.5)
+    runs = [simulate(m, profile=prof, u=2.0) for _ in range(3)]
+    assert [r.solver["compiled"] for r in runs] == [False] * 3
+    assert not list(cache.glob("*.so"))
+    f = interval_function(m, dt=1e-3, substeps=2, newton=2, track_min=True)
+    spent = float(bc._so_path(f).with_suffix(".used").read_text())
+    assert spent == pytest.approx(sum(r.solver_wall_s for r in runs), rel=1e-4)
+    assert spent < bc._expected_compile_s(f)
 
 
 def test_only_symbolic_builds_teach_the_build_rate(cache):

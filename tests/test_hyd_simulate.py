@@ -196,6 +196,41 @@ def test_tracked_interval_is_the_same_step_and_bounds_the_pressures():
     assert pmin[1] < x[3]
 
 
+@pytest.mark.parametrize("opts", [ModelOptions(), ModelOptions(valve_lag=True)])
+def test_interval_with_its_length_as_input_is_the_fixed_length_function(opts):
+    from hydraulics.integrator import interval_function
+
+    m = build_model(P, opts)
+    anyl = interval_function(m, dt=None, substeps=2, newton=3, track_min=True)
+    assert anyl.name_in() == ["x0", "u", "F0", "F1", "dt"]
+    x = equilibrium(m, u=2.0) + np.r_[2e-5, 3e-3, 5e4, -4e4, 2e-5, 1e4, 0.5][: m.nx]
+    for dt in (1e-3, 2.5e-4, 1e-3 / 64):
+        fixed = interval_function(m, dt=dt, substeps=2, newton=3, track_min=True)
+        for u in (0.5, 5.0):
+            a = [np.asarray(v) for v in fixed(x, u, 8000.0, 9000.0)]
+            b = [np.asarray(v) for v in anyl(x, u, 8000.0, 9000.0, dt)]
+            for va, vb in zip(a, b, strict=True):
+                np.testing.assert_array_equal(va, vb)  # the same operations: bitwise
+
+
+@pytest.mark.parametrize("compile", [False, True])
+def test_rescue_levels_with_a_shared_step_give_the_same_run(compile):
+    # integrate's refined grids run one interval function with its length as an input:
+    # the same states to the last bit as the function of that fixed length
+    from hydraulics.simulate import _sdirk_run
+
+    m = build_model(P)
+    prof = profiles.pulse(amplitude=4000.0, start=0.05, duration=0.1, t_end=0.2)
+    t = np.arange(3201) * (1e-3 / 16)   # the 16-fold level, where this run converges
+    F = prof.W + np.interp(t, prof.t, prof.F)
+    x0 = equilibrium(m, u=0.1)
+    u = np.full(t.size, 0.1)
+    runs = [_sdirk_run(m, t, x0, u, F, substeps=2, newton=4, compile=compile,
+                       shared_step=shared) for shared in (False, True)]
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][3], runs[1][3])
+
+
 def test_horizon_pieces_cover_the_run_exactly():
     from hydraulics.horizon import CHUNK as _CHUNK
     from hydraulics.horizon import pieces as _pieces
