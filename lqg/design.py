@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
-import control
 import numpy as np
 
 from hydraulics.sensors import SensorNoise
@@ -49,6 +48,8 @@ from lqg.weights import Weights, bryson
 from rbs_base.errors import DesignError
 
 if TYPE_CHECKING:  # pragma: no cover
+    import control
+
     from hydraulics.model import HSDModel
 
 
@@ -269,6 +270,7 @@ class LQGDesign:
             crossover, inf if |L| never reaches 1) and ``crossover_rad_s``; evaluated
             on 20000 log-spaced frequencies up to the Nyquist frequency.
         """
+        import control
         P = control.ss(self.A, self.B, self.H, np.zeros((2, 1)), self.Tp)
         Lq = -(self.controller() * P)
         Lr = control.ss(self.A, self.B, self.K, np.zeros((1, 1)), self.Tp)

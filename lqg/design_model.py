@@ -43,14 +43,16 @@ a mode counts as "decays within a sample" when Re(lambda) T_p <= -:data:`TP_FAST
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import control
 import numpy as np
 
 from lqg.riccati import pbh_margins
 from lqg.weights import ENGINEERING_UNITS, unit_of
 from rbs_base.errors import DesignError, ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import control  # imported where it is used (1-2 s with matplotlib): bad input first
 
 #: |lambda| T_p must not exceed this for a mode the controller acts on.
 TP_RULE = 0.5
@@ -348,6 +350,7 @@ def linearise(model, op: OperatingPoint, *,
     Linearisation
         SI matrices and python-control StateSpace objects with named signals.
     """
+    import control
     x0, W, u0 = op.x0, op.W, op.u0
     names = tuple(model.state_names)
     A_dp = np.asarray(model.dp_jac_x(x0, 0.0, W), dtype=float)
@@ -390,6 +393,7 @@ def reduce_invariants(lin: Linearisation) -> ReducedModel:
         If a kept state is missing or the invariants do not determine the eliminated
         states (singular block).
     """
+    import control
     names = lin.state_names
     su = state_units(names)
     Sx = np.diag(su)
@@ -563,6 +567,7 @@ def discretise(red: ReducedModel, lin: Linearisation, Tp: float = 1e-3) -> Discr
     Tp : float
         Sampling time, s (default 1 ms, a real-time target PC).
     """
+    import control
     modes = classify_modes(red, lin, Tp if (np.isfinite(Tp) and Tp > 0) else 1.0)
     check_sampling(modes, Tp)
     sysd = control.sample_system(red.sys, Tp, method="zoh")

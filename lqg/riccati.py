@@ -29,7 +29,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from rbs_base.errors import DesignError
@@ -240,6 +239,7 @@ def dlqr_checked(A, B, Q, R) -> LQRResult:
         Bad weights, (A, B) not stabilisable, a unit-circle mode not seen by Q, or a
         solver failure.
     """
+    import control
     A = _as2d("A", A)
     n = A.shape[0]
     if A.shape[1] != n:
@@ -300,6 +300,7 @@ def dlqe_checked(A, G, H, Qn, Rn) -> KalmanGains:
         Bad covariances, (H, A) not detectable, a unit-circle mode not excited by the
         process noise, or a solver failure.
     """
+    import control
     A = _as2d("A", A)
     n = A.shape[0]
     if A.shape[1] != n:
