@@ -132,8 +132,9 @@ def interval_function(model: Plant, *, dt: float | None, substeps: int = 2,
         Any plant (:mod:`hydraulics.plant`); the one-leg :class:`~hydraulics.model.HSDModel`.
     dt : float or None
         Output interval, s. None: the interval is a last input ``dt`` (s, > 0), so that
-        one function (one compile) serves every interval length; the same operations in
-        the same order, so the same numbers as the function of a fixed ``dt``.
+        one function (one compile) serves every interval length; the same numbers as the
+        function of a fixed ``dt`` to rounding (CasADi folds a few operations on a
+        constant step: the last bit of 2 in 4800 steps in a test).
     substeps : int
         SDIRK steps per interval (step h = dt / substeps).
     newton : int

@@ -16,7 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
 import numpy as np
 import pandas as pd
 
@@ -637,12 +636,6 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
     return xf[::refine], wall, solver, pminf.reshape(N, refine, -1).min(axis=1)
 
 
-def _fixed_length(fun: ca.Function, dt: float) -> ca.Function:
-    """``fun(x0, u, F0, F1, dt)`` as ``(x0, u, F0, F1)`` on the interval ``dt`` (s)."""
-    args = [ca.MX.sym(n, fun.sparsity_in(i)) for i, n in enumerate(fun.name_in()[:4])]
-    return ca.Function(fun.name(), args, fun(*args, dt), fun.name_in()[:4], fun.name_out())
-
-
 def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
                compile: bool, shared_step: bool = False, describe: str | None = None,
                progress=None, monitor=None) -> tuple:
@@ -654,35 +647,33 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     functions of power-of-two lengths (building one over the whole horizon costs
     about as much as integrating it), called through CasADi's numeric buffers into
     preallocated arrays, and stops at the first piece that fails. ``shared_step`` (the
-    rescue levels of :func:`integrate`): the interval takes its length as an input, so
-    that every refinement with the same Newton count is one compile, and no piece is
-    compiled whole (the same numbers; a rescue level runs on a few runs only).
+    rescue levels of :func:`integrate`): the interval and the pieces take the step as an
+    input, so that every refinement with the same Newton count is one compile of each
+    (the same numbers to rounding).
     """
     dt = float(t[1] - t[0])
-    fkey = ("tracked", dt, int(substeps), int(newton), bool(compile))
+    # with a shared step, the functions are those of any step (the key without dt)
+    fkey = ("tracked", None if shared_step else dt, int(substeps), int(newton), bool(compile))
 
     def interval():
-        return interval_function(model, dt=dt, substeps=substeps, newton=newton, track_min=True)
+        return interval_function(model, dt=None if shared_step else dt, substeps=substeps,
+                                 newton=newton, track_min=True)
 
-    def any_length():
-        fun = interval_function(model, dt=None, substeps=substeps, newton=newton,
-                                track_min=True)
-        return _cached(model, ("tracked", None) + fkey[2:], lambda: compiled(fun)
-                       if compile else fun)
-
-    fun = _cached(model, fkey, (lambda: _fixed_length(any_length(), dt)) if shared_step
-                  else (lambda: compiled(interval()) if compile else interval()))
+    fun = _cached(model, fkey, lambda: compiled(interval()) if compile else interval())
     N = t.size - 1
+    # the step, an input of every step's function taken once per piece
+    step_input = dict(constants=(4,)) if shared_step else {}
 
     # compiling the long piece (and the outputs map) pays off from a few chunks on
-    big = compile and N >= _COMPILE_PIECES_FROM and not shared_step
+    big = compile and N >= _COMPILE_PIECES_FROM
 
     def piece(n):
         if n == CHUNK and big:
             # the full-length piece compiled as a whole: a C loop, ~20 % faster than
             # the CasADi VM stepping through the compiled interval function
-            return compiled(piece_function(interval(), n, n_carry=1, name="hsd_horizon"))
-        return piece_function(fun, n, n_carry=1, name="hsd_horizon")
+            return compiled(piece_function(interval(), n, n_carry=1, name="hsd_horizon",
+                                           **step_input))
+        return piece_function(fun, n, n_carry=1, name="hsd_horizon", **step_input)
 
     nch = len(model.pressure_index)
     u_in = np.asarray(uu[:-1], dtype=float)
@@ -726,6 +717,7 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     t_piece[0] = time.perf_counter()
     Xn, corr, pmin = run_horizon(
         n=N, carry0=[x0], sequences=[u_in, F0, F1], piece=cached_piece,
+        constants=[np.array([dt])] if shared_step else [],
         n_out=(model.nx, 1, nch), after_piece=after)
     X = np.vstack([np.asarray(x0, dtype=float)[None, :], Xn])
     corr = corr[:, 0]

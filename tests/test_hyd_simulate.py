@@ -210,25 +210,29 @@ def test_interval_with_its_length_as_input_is_the_fixed_length_function(opts):
             a = [np.asarray(v) for v in fixed(x, u, 8000.0, 9000.0)]
             b = [np.asarray(v) for v in anyl(x, u, 8000.0, 9000.0, dt)]
             for va, vb in zip(a, b, strict=True):
-                np.testing.assert_array_equal(va, vb)  # the same operations: bitwise
+                np.testing.assert_allclose(va, vb, rtol=1e-15, atol=0.0)  # to rounding
 
 
 @pytest.mark.parametrize("compile", [False, True])
 def test_rescue_levels_with_a_shared_step_give_the_same_run(compile):
     # integrate's refined grids run one interval function with its length as an input:
-    # the same states to the last bit as the function of that fixed length
+    # the same states as the function of that fixed length to rounding (CasADi folds
+    # some operations on a constant step that it keeps on a symbolic one; measured: two
+    # of the 4800 steps differ, in the last bit, 3.4e-16 relative, in the VM and compiled)
     from hydraulics.simulate import _sdirk_run
 
     m = build_model(P)
-    prof = profiles.pulse(amplitude=4000.0, start=0.05, duration=0.1, t_end=0.2)
-    t = np.arange(3201) * (1e-3 / 16)   # the 16-fold level, where this run converges
+    prof = profiles.pulse(amplitude=4000.0, start=0.05, duration=0.1, t_end=0.3)
+    # the 16-fold level, where this run converges; 4800 intervals: compiled, the run
+    # takes the whole compiled piece of 1024 intervals too
+    t = np.arange(4801) * (1e-3 / 16)
     F = prof.W + np.interp(t, prof.t, prof.F)
     x0 = equilibrium(m, u=0.1)
     u = np.full(t.size, 0.1)
     runs = [_sdirk_run(m, t, x0, u, F, substeps=2, newton=4, compile=compile,
                        shared_step=shared) for shared in (False, True)]
-    np.testing.assert_array_equal(runs[0][0], runs[1][0])
-    np.testing.assert_array_equal(runs[0][3], runs[1][3])
+    for a, b in ((runs[0][0], runs[1][0]), (runs[0][3], runs[1][3])):
+        np.testing.assert_allclose(a, b, rtol=1e-15, atol=0.0)
 
 
 def test_horizon_pieces_cover_the_run_exactly():
