@@ -664,8 +664,10 @@ def _sdirk_run(model: HSDModel, t, x0, uu, F_L, *, substeps: int, newton: int,
     # the step, an input of every step's function taken once per piece
     step_input = dict(constants=(4,)) if shared_step else {}
 
-    # compiling the long piece (and the outputs map) pays off from a few chunks on
-    big = compile and N >= _COMPILE_PIECES_FROM
+    # compiling the long piece (and the outputs map) pays off from a few chunks on; a
+    # rescue level, which few runs take, compiles its piece from a long run's length, the
+    # length from which a run compiles its interval
+    big = compile and N >= (AUTO_COMPILE_STEPS if shared_step else _COMPILE_PIECES_FROM)
 
     def piece(n):
         if n == CHUNK and big:

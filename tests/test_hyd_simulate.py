@@ -213,8 +213,8 @@ def test_interval_with_its_length_as_input_is_the_fixed_length_function(opts):
                 np.testing.assert_allclose(va, vb, rtol=1e-15, atol=0.0)  # to rounding
 
 
-@pytest.mark.parametrize("compile", [False, True])
-def test_rescue_levels_with_a_shared_step_give_the_same_run(compile):
+@pytest.mark.parametrize("compile, n", [(False, 4800), (True, 50_000)])
+def test_rescue_levels_with_a_shared_step_give_the_same_run(compile, n):
     # integrate's refined grids run one interval function with its length as an input:
     # the same states as the function of that fixed length to rounding (CasADi folds
     # some operations on a constant step that it keeps on a symbolic one; measured: two
@@ -222,10 +222,11 @@ def test_rescue_levels_with_a_shared_step_give_the_same_run(compile):
     from hydraulics.simulate import _sdirk_run
 
     m = build_model(P)
-    prof = profiles.pulse(amplitude=4000.0, start=0.05, duration=0.1, t_end=0.3)
-    # the 16-fold level, where this run converges; 4800 intervals: compiled, the run
-    # takes the whole compiled piece of 1024 intervals too
-    t = np.arange(4801) * (1e-3 / 16)
+    prof = profiles.pulse(amplitude=4000.0, start=0.05, duration=0.1, t_end=3.2)
+    # the 16-fold level, where this run converges; compiled, 50 000 intervals: a rescue
+    # level that long compiles its whole piece of 1024 intervals (4800: the fixed step's
+    # run does, from 4096)
+    t = np.arange(n + 1) * (1e-3 / 16)
     F = prof.W + np.interp(t, prof.t, prof.F)
     x0 = equilibrium(m, u=0.1)
     u = np.full(t.size, 0.1)
