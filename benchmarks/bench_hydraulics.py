@@ -70,7 +70,7 @@ def previous_driver(model, prof, u: float) -> tuple[np.ndarray, float, float]:
 
 def _one(args):
     F, u = args
-    r = simulate(profile=scenario(F), u=u)
+    r = simulate(profile=scenario(F), u=u, compile=True)
     return r.metrics.delta_p, r.solver_wall_s
 
 
@@ -83,12 +83,12 @@ def main() -> None:
           f"{'previous':>9} {'call gain':>9} {'BDF':>6} {'vs BDF':>7} {'max|dpA| [Pa]':>14}"
           "   (simulated s per wall s; CPU: per CPU s)")
     for u in (5.0, 1.0):
-        r = simulate(model, profile=prof, u=u)  # build + compile once (cached)
+        r = simulate(model, profile=prof, u=u, compile=True)  # build + compile once (cached)
         previous_driver(model, prof, u)
         integ, call, cpu, prev = [], [], [], []
         for _ in range(REPEAT):
             c0, t0 = time.process_time(), time.perf_counter()
-            r = simulate(model, profile=prof, u=u)
+            r = simulate(model, profile=prof, u=u, compile=True)
             call.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
             integ.append(r.solver_wall_s)

@@ -86,11 +86,11 @@ def baseline(design, prof, *, seed=0):
 def main() -> None:
     d = design_lqg(u0=0.5, semiactive={"fallback": "nominal", "q_deadband": 0.0})
     prof = scenario(T_OURS)
-    simulate_lqg(d, profile=prof)  # build + compile once (cached)
+    simulate_lqg(d, profile=prof, compile=True)  # build + compile once (cached)
     walls, cpus, totals = [], [], []
     for _ in range(REPEATS):
         w0, c0 = time.perf_counter(), time.process_time()
-        r = simulate_lqg(d, profile=prof)
+        r = simulate_lqg(d, profile=prof, compile=True)
         totals.append(time.perf_counter() - w0)
         cpus.append(time.process_time() - c0)
         walls.append(r.sim.solver_wall_s)
@@ -99,7 +99,7 @@ def main() -> None:
     c0 = time.process_time()
     xb, wall_b = baseline(d, prof_b)
     cpu_b = time.process_time() - c0
-    r = simulate_lqg(d, profile=prof_b)
+    r = simulate_lqg(d, profile=prof_b, compile=True)
     err = np.abs(r.sim.x[:, 2] - xb[:, 2]).max()
     med = float(np.median(walls))
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")

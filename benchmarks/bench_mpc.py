@@ -91,7 +91,7 @@ def main() -> None:
         plant = plant_for(ctrl, p)
         run_closed_loop(ctrl, plant=plant, profile=profiles.pulse(start=0.01, duration=0.01,
                                                                   t_end=0.05))  # compile
-        run = run_closed_loop(ctrl, plant=plant, profile=prof, seed=0)
+        run = run_closed_loop(ctrl, plant=plant, profile=prof, seed=0, compile=True)
         print(f"{ctrl.name} (solver {st.solver}, {len(st.grid_ms)} intervals over "
               f"{st.horizon_s * 1e3:g} ms, steps <= 5 ms, full Newton x {st.newton}, "
               f"{st.iterations} iteration per step): {stats(run.step_time_s)}; "
@@ -100,7 +100,7 @@ def main() -> None:
             parts(ctrl)
     d = design_lqg(p, u0=1.5, semiactive=SEMIACTIVE)
     for n in (0, 200):
-        sim = simulate_lqg(d, profile=prof, preview=n).sim
+        sim = simulate_lqg(d, profile=prof, preview=n, compile=True).sim
         times = controller_step_times(LQGController(d, preview=n), sim, max_steps=12000)
         print(f"{'preview (200 samples)' if n else 'lqg'} (compiled CasADi step): {stats(times)}")
     print(f"load average at end {os.getloadavg()[0]:.2f}")
