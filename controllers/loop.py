@@ -479,15 +479,16 @@ def _auto(compile_, n_steps: int) -> bool | str:
     return bool(compile_)
 
 
-def _tiered(get, put, build, compile_) -> tuple[ca.Function, bool]:
+def _tiered(get, put, build, compile_, steps: int = 0) -> tuple[ca.Function, bool]:
     """A driver function, compiled or not, from a cache of both forms (``get(c)``,
     ``put(c, f)``, c True for compiled) or ``build()``; and whether it is compiled.
 
     ``compile_`` True or False asks for that form; "auto" takes the compiled one when there
     is one, and otherwise compiles (the virtual machine's form of this process, or a new
-    one) only when it is worth it (:func:`hydraulics.build_cache.worth_compiling`: compiled
-    already, or its runs have spent its compile's time in the VM; the caller reports a VM
-    run's time with :func:`hydraulics.build_cache.ran_in_vm`).
+    one) only when it is worth it for a run of ``steps`` samples
+    (:func:`hydraulics.build_cache.worth_compiling`: compiled already, or its runs, this
+    one included, spend its compile's time in the VM; the caller reports a VM run's time
+    with :func:`hydraulics.build_cache.ran_in_vm`).
     """
     want = True if compile_ == "auto" else bool(compile_)
     f = get(want)
@@ -495,18 +496,19 @@ def _tiered(get, put, build, compile_) -> tuple[ca.Function, bool]:
         return f, want
     vm = get(False) if compile_ == "auto" else None
     if vm is not None:
-        if not worth_compiling(vm):
+        if not worth_compiling(vm, steps=steps):
             return vm, False
         f, done = compiled(vm), True
     else:
         f = build()
-        done = compile_ is True or (compile_ == "auto" and worth_compiling(f))
+        done = compile_ is True or (compile_ == "auto" and worth_compiling(f, steps=steps))
         f = compiled(f) if done else f
     put(done, f)
     return f, done
 
 
-def _loop(plant, controller, step, *, key_extra, compile_, **kw) -> tuple[ca.Function, bool]:
+def _loop(plant, controller, step, *, key_extra, compile_, steps: int = 0,
+          **kw) -> tuple[ca.Function, bool]:
     """The loop function and whether it is compiled (``compile_`` True, False or "auto")."""
     skey = controller.structure_key()
 
@@ -518,7 +520,7 @@ def _loop(plant, controller, step, *, key_extra, compile_, **kw) -> tuple[ca.Fun
         if skey is not None:
             _LOOPS[(id(plant), skey, key_extra, c)] = (weakref.ref(plant), f)
 
-    return _tiered(get, put, lambda: loop_function(plant, step, **kw), compile_)
+    return _tiered(get, put, lambda: loop_function(plant, step, **kw), compile_, steps)
 
 
 def _piece(fun: ca.Function, n: int) -> ca.Function:
@@ -692,7 +694,8 @@ def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, comp
     step = controller.casadi_step(plant, x0)
     fun, compiled_ = _loop(plant, controller, step.function,
                           key_extra=(controller.Tp, strategy, tuple(midx), nsize),
-                          compile_=compile_, measurements=midx, n_preview=nsize,
+                          compile_=compile_, steps=t.size - 1, measurements=midx,
+                          n_preview=nsize,
                           dt=controller.Tp, strategy=strategy)
     P = np.ascontiguousarray(step.parameters, dtype=float)
     nlog = fun.size1_out(2)
@@ -705,7 +708,7 @@ def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, comp
     u_last, _, log_last = step.function(X[-1, midx], nse[-1], Z[-1], pv[-1], P)
     wall = time.perf_counter() - wall0
     if compile_ == "auto" and not compiled_:
-        ran_in_vm(fun, wall)
+        ran_in_vm(fun, wall, steps=t.size - 1)
     corr, retried = LOG[:, -1], LOG[:, -2] > 0.5
     x = np.vstack([x0, X])
     _check_steps(t, corr, np.isfinite(X).all(axis=1), strategy=strategy)
@@ -842,7 +845,7 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, measure, *, triggers, s
         lambda c: plant.cache.get(base + (c,)),
         lambda c, f: plant.cache.__setitem__(base + (c,), f),
         lambda: _level_function(plant, dt=controller.Tp, strategy=strategy, level=0),
-        compile_)
+        compile_, t.size - 1)
     N = t.size
     npv = int(controller.preview)
     x = np.empty((N, plant.nx))
@@ -893,7 +896,7 @@ def _python_loop(controller, plant, t, x0, nse, pv, FL2, measure, *, triggers, s
         if controller.done():
             end = k + 2
     if compile_ == "auto" and not done:
-        ran_in_vm(pstep, wall)
+        ran_in_vm(pstep, wall, steps=end - 1)
     return LoopTrace(t=t[:end], x=x[:end], u=u[:end], loads=loads[:end], corr=corr[:end - 1],
                      retried=retried[:end - 1], wall=wall, step_time_s=step_times[:end],
                      log={}, log_units={}, path="python", compiled=bool(done))

@@ -10,7 +10,8 @@ place, and a process building a file holds a lock on it (:func:`building`), so a
 process building the same function waits and loads the first one's file: one build.
 :func:`worth_compiling` tiers the compiles of short runs as a ski rental: a function
 runs in CasADi's virtual machine until the time its runs have spent there (any process,
-:func:`ran_in_vm`) reaches the expected time of its compile, and compiled from then on.
+:func:`ran_in_vm`), with the time the coming run would spend, reaches the expected time
+of its compile, and compiled from then on.
 
 Size: at most ``$RBS_HSD_CACHE_MB`` MB (default :data:`DEFAULT_LIMIT_MB`); after each
 new file the least recently used files beyond the limit are removed (a file's use is
@@ -277,17 +278,19 @@ def is_compiled(fun: ca.Function) -> bool:
         return False
 
 
-def worth_compiling(fun: ca.Function) -> bool:
-    """Whether a run that need not compile ``fun`` should: True when its compiled form is
-    in the cache, or when the runs of ``fun`` with this cache (any process) have spent in
-    CasADi's virtual machine at least the expected time of its compile; else False (the
-    run goes through the VM: the same numbers, no compile to wait for; the caller reports
-    its time with :func:`ran_in_vm`).
+def worth_compiling(fun: ca.Function, steps: int = 0) -> bool:
+    """Whether a run of ``steps`` steps that need not compile ``fun`` should: True when its
+    compiled form is in the cache, or when the time its runs with this cache (any process)
+    have spent in CasADi's virtual machine, plus what this run would spend there (its
+    steps at their measured VM time per step), reaches the expected time of its compile;
+    else False (the run goes through the VM: the same numbers, no compile to wait for; the
+    caller reports its time with :func:`ran_in_vm`).
 
-    A ski rental: rent (the VM's slower steps) until the rent paid equals the price of
-    buying (the compile), then buy. No sequence of runs then waits more than twice what
-    knowing the future would have cost it, and a function run briefly a few times, as
-    the tests and a first look at a command do, is never compiled.
+    A ski rental that looks one run ahead: rent (the VM's slower steps) until the rent
+    paid and about to be paid reaches the price of buying (the compile), then buy. A first
+    run always goes through the VM (nothing is known of its speed there); a function run
+    briefly a few times, as the tests and a first look at a command do, is never
+    compiled, and a long run of a function seen before compiles at its start.
     """
     if compiler() is None:
         return False
@@ -295,37 +298,45 @@ def worth_compiling(fun: ca.Function) -> bool:
         so = _so_path(fun)
         if so.exists():
             return True
-        spent = _vm_seconds(so.with_suffix(".used"))
-        return spent is not None and spent >= _expected_compile_s(fun)
+        spent = _vm_record(so.with_suffix(".used"))
+        if spent is None:
+            return False
+        seconds, done = spent
+        ahead = seconds / done * max(int(steps), 0) if done > 0 else 0.0
+        return seconds + ahead >= _expected_compile_s(fun)
     except (OSError, RuntimeError):
         return False
 
 
-def ran_in_vm(fun: ca.Function, seconds: float) -> None:
-    """Add ``seconds`` (s) that a run spent on ``fun`` in CasADi's virtual machine to its
-    mark in the cache, for :func:`worth_compiling` (a lost update between two processes
-    costs only a later compile)."""
+def ran_in_vm(fun: ca.Function, seconds: float, steps: int = 0) -> None:
+    """Add a run's ``seconds`` (s) and ``steps`` spent on ``fun`` in CasADi's virtual
+    machine to its mark in the cache, for :func:`worth_compiling` (a lost update between
+    two processes costs only a later compile)."""
     if compiler() is None or not (seconds >= 0):
         return
     try:
         mark = _so_path(fun).with_suffix(".used")
-        spent = (_vm_seconds(mark) or 0.0) + float(seconds)
+        old_s, old_n = _vm_record(mark) or (0.0, 0)
+        total_s, total_n = old_s + float(seconds), old_n + max(int(steps), 0)
         mark.parent.mkdir(parents=True, exist_ok=True)
-        _write_atomically(mark, lambda tmp: tmp.write_text(f"{spent:.6g}\n"))
+        _write_atomically(mark, lambda tmp: tmp.write_text(f"{total_s:.6g} {total_n:d}\n"))
     except (OSError, RuntimeError):
         pass
 
 
-def _vm_seconds(mark: Path) -> float | None:
-    """The VM seconds in ``mark``; None without a mark (an empty one, of an older cache: 0)."""
+def _vm_record(mark: Path) -> tuple[float, int] | None:
+    """(VM seconds, steps) in ``mark``; None without a mark (an older cache's empty one,
+    or one of seconds alone: what it holds, steps unknown)."""
     try:
-        text = mark.read_text().strip()
+        text = mark.read_text().split()
     except OSError:
         return None
     try:
-        return float(text) if text else 0.0
+        seconds = float(text[0]) if text else 0.0
+        steps = int(text[1]) if len(text) > 1 else 0
     except ValueError:
-        return 0.0
+        return 0.0, 0
+    return seconds, steps
 
 
 def _rates() -> dict:

@@ -552,7 +552,7 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
         if not compile:
             tiered = interval_function(plant, dt=float(t[1] - t[0]), substeps=int(substeps),
                                        newton=int(newton), track_min=True)
-            compile = worth_compiling(tiered)
+            compile = worth_compiling(tiered, steps=t.size - 1)
     compile = bool(compile)
     # (refinement of the output grid, Newton iterations); refining the grid r-fold
     # with the same substeps is r x the substeps per output interval (same loads,
@@ -575,7 +575,7 @@ def integrate(plant: Plant, *, t: np.ndarray, x0: np.ndarray, u: np.ndarray, loa
                                                    monitor=monitor)
             solver["fallback_used"] = i > 0
             if tiered is not None and not compile and i == 0:
-                ran_in_vm(tiered, wall)
+                ran_in_vm(tiered, wall, steps=t.size - 1)
             break
         except PhysicsError:
             raise  # physics, not numerics: finer steps do not help

@@ -237,6 +237,12 @@ def test_worth_compiling_is_a_ski_rental(cache):
     mark = bc._so_path(g).with_suffix(".used")
     mark.write_text("")                                 # an older cache's mark: nothing paid
     assert bc.worth_compiling(g) is False
+    # a run looks ahead at its own VM time: 10 % of the price paid over 100 steps
+    bc.ran_in_vm(g, 0.1 * price, steps=100)
+    assert bc.worth_compiling(g, steps=100) is False    # 10 % + 10 %
+    assert bc.worth_compiling(g, steps=800) is False    # 10 % + 80 %
+    assert bc.worth_compiling(g, steps=1000) is True    # 10 % + 100 %: compile at its start
+    assert bc.worth_compiling(_function(7.0), steps=10**9) is False  # never run: the VM
 
 
 @pytest.mark.skipif(bc.compiler() is None, reason="no C compiler")
@@ -278,9 +284,10 @@ def test_short_runs_stay_in_the_vm_and_count_their_time(cache):
     assert [r.solver["compiled"] for r in runs] == [False] * 3
     assert not list(cache.glob("*.so"))
     f = interval_function(m, dt=1e-3, substeps=2, newton=2, track_min=True)
-    spent = float(bc._so_path(f).with_suffix(".used").read_text())
-    assert spent == pytest.approx(sum(r.solver_wall_s for r in runs), rel=1e-4)
-    assert spent < bc._expected_compile_s(f)
+    spent, steps = bc._so_path(f).with_suffix(".used").read_text().split()
+    assert float(spent) == pytest.approx(sum(r.solver_wall_s for r in runs), rel=1e-4)
+    assert int(steps) == sum(r.t.size - 1 for r in runs) == 1500
+    assert float(spent) < bc._expected_compile_s(f)
 
 
 def test_only_symbolic_builds_teach_the_build_rate(cache):
