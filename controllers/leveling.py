@@ -693,7 +693,7 @@ def level_machine(*, platform, params, options=None, ground: Ground | None = Non
     tr = drive(ctrl, plant=setup.plant, seed=int(seed), compile=False, strategy=LEVELING_STEP,
                scenario=setup.scenario)
     return leveling_result(plant=setup.plant, trace=tr, ctrl=ctrl, cycle=cycle is not None,
-                            ground=setup.ground, tracks=setup.tracks)
+                           ground=setup.ground, tracks=setup.tracks)
 
 
 @dataclass(frozen=True, eq=False)
@@ -774,7 +774,7 @@ def cycle_triggers(plant, *, cycle, two_way: bool) -> tuple:
 
 
 def leveling_result(*, plant, trace, ctrl: LevelingController, cycle: bool, ground,
-                     tracks, phases=None) -> LevelingRun:
+                    tracks, phases=None) -> LevelingRun:
     """The table and summary of a leveling run from the driver's trace and the phase
     machine's record (``phases``: one per sample of the trace, default the machine's);
     also for a run that continues the leveling in another segment (``machine run``)."""

@@ -627,7 +627,7 @@ def _scenario_arrays(controller, plant, scenario: Scenario, seed: int, noise: bo
         nse = np.zeros_like(nse)
     plan = FL2 if scenario.plan is None else np.asarray(scenario.plan, dtype=float)
     pv = preview_windows(plan.reshape(t.size, -1), int(controller.preview),
-                          _preview_size(controller, plant))
+                         _preview_size(controller, plant))
     return t, FL2, x0, midx, nse, pv
 
 
@@ -693,10 +693,9 @@ def _casadi_loop(controller, plant, t, x0, nse, pv, FL2, midx, *, strategy, comp
     nsize = pv.shape[1]
     step = controller.casadi_step(plant, x0)
     fun, compiled_ = _loop(plant, controller, step.function,
-                          key_extra=(controller.Tp, strategy, tuple(midx), nsize),
-                          compile_=compile_, steps=t.size - 1, measurements=midx,
-                          n_preview=nsize,
-                          dt=controller.Tp, strategy=strategy)
+                           key_extra=(controller.Tp, strategy, tuple(midx), nsize),
+                           compile_=compile_, steps=t.size - 1, measurements=midx,
+                           n_preview=nsize, dt=controller.Tp, strategy=strategy)
     P = np.ascontiguousarray(step.parameters, dtype=float)
     nlog = fun.size1_out(2)
     wall0 = time.perf_counter()
@@ -748,9 +747,9 @@ def run_closed_loop(controller: SampledController, *, plant, profile, seed: int 
     compile : bool or "auto"
         Compile the loop (CasADi path) or the plant step (Python path) to C; "auto"
         (default): for a run of at least :data:`hydraulics.simulate.AUTO_COMPILE_STEPS`
-        samples or a function whose short runs have spent its compile's time in CasADi's
-        virtual machine (:func:`hydraulics.build_cache.worth_compiling`; the VM gives the
-        same numbers, slower).
+        samples or a function whose short runs, this one included, spend its compile's
+        time in CasADi's virtual machine (:func:`hydraulics.build_cache.worth_compiling`;
+        the VM gives the same numbers, slower).
     fallback : bool
         In-loop retry of non-converged samples (:func:`retry_step`).
     x0 : array_like, optional

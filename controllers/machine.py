@@ -307,7 +307,7 @@ def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool,
     # the last sample is the work's first: its state starts the work, its command is redone
     keep = tr1.t.size - 1
     lock = lock_state(leveling_result(plant=plant, trace=tr1, ctrl=lev, cycle=False,
-                                       ground=setup.ground, tracks=setup.tracks), keep)
+                                      ground=setup.ground, tracks=setup.tracks), keep)
     lev.phases.pop()
     lev.cycle_s = cycle_s
     op = operating_point_from_lock(static_loads=lock["foot_N"], strokes=lock["strokes_m"],
@@ -345,7 +345,7 @@ def _level_and_work(common: dict, *, case, each, controller: str, two_way: bool,
                    step_time_s=np.r_[tr1.step_time_s[:keep], tr2.step_time_s], log={},
                    log_units={}, path="python", compiled=tr2.compiled)
     run = leveling_result(plant=plant, trace=tr, ctrl=lev, cycle=True, ground=setup.ground,
-                           tracks=setup.tracks, phases=list(lev.phases[:keep]) + ctrl.phases)
+                          tracks=setup.tracks, phases=list(lev.phases[:keep]) + ctrl.phases)
     run.summary.update(controller=controller, controller_Tp_s=dt,
                        controller_failures=ctrl.failures,
                        controller_step_time_s={

@@ -325,8 +325,8 @@ def ran_in_vm(fun: ca.Function, seconds: float, steps: int = 0) -> None:
 
 
 def _vm_record(mark: Path) -> tuple[float, int] | None:
-    """(VM seconds, steps) in ``mark``; None without a mark (an older cache's empty one,
-    or one of seconds alone: what it holds, steps unknown)."""
+    """(VM seconds, steps) in ``mark``; None without a mark. An older cache's mark (empty,
+    or seconds alone) reads as what it holds, with 0 steps (no time per step known)."""
     try:
         text = mark.read_text().split()
     except OSError:

@@ -353,8 +353,9 @@ def simulate_platform(*, platform: Platform, case: PlatformCase, params: HSDPara
         Output step, s.
     compile : bool or "auto"
         Compile the integrator to C; ``"auto"``: when the run has at least
-        :data:`hydraulics.simulate.AUTO_COMPILE_STEPS` steps or its function's short runs
-        have spent its compile's time in CasADi's VM (the VM gives the same numbers).
+        :data:`hydraulics.simulate.AUTO_COMPILE_STEPS` steps or its function's short runs,
+        this one included, spend its compile's time in CasADi's VM (the VM gives the same
+        numbers).
     feet : hydraulics.feet.FootParams, optional
         Feet on the ground through unilateral contacts with an unsprung mass each
         (lift-off reported in ``lift_offs``); None: rigid feet.

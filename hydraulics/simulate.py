@@ -433,8 +433,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
     compile : bool or "auto"
         Compile the interval function to C (cached; the CasADi VM where no compiler is
         there); "auto" (default): for a run of at least :data:`AUTO_COMPILE_STEPS` steps
-        or a function whose short runs have spent its compile's time in the VM
-        (:func:`hydraulics.build_cache.worth_compiling`; the VM gives the same numbers).
+        or a function whose short runs, this one included, spend its compile's time in
+        the VM (:func:`hydraulics.build_cache.worth_compiling`; the VM gives the same
+        numbers).
     fallback : bool
         When the Newton iteration fails to converge, rerun with 4 x the substeps and one
         more iteration, then, if that fails too, with 16 x and then 64 x the substeps and
@@ -503,8 +504,9 @@ def simulate(model_or_params: HSDModel | HSDParams | None = None, *, profile,
 
 #: ``compile="auto"``: compile the integrator to C when the run has at least this many
 #: steps, or when :func:`hydraulics.build_cache.worth_compiling` says so (compiled already,
-#: or its runs with this cache have spent as long in CasADi's virtual machine as its
-#: compile would take): a short run goes through the VM, the same numbers to the last bit. Measured (empty cache): the one-leg
+#: or its runs with this cache, this one included, spend as long in CasADi's virtual
+#: machine as its compile would take): a short run goes through the VM, the same numbers
+#: to the last bit. Measured (empty cache): the one-leg
 #: interval compiles in 0.55 s and saves ~8 us per step (2000 steps: 10 ms compiled,
 #: 26 ms in the VM); the footed platform's compiles in 2-4 s at -O1 and saves ~0.2 ms per
 #: step. A single run pays for its compile from some 70 000 and 20 000 steps.
