@@ -318,8 +318,9 @@ def ran_in_vm(fun: ca.Function, seconds: float, steps: int = 0) -> None:
         mark = _so_path(fun).with_suffix(".used")
         old_s, old_n = _vm_record(mark) or (0.0, 0)
         total_s, total_n = old_s + float(seconds), old_n + max(int(steps), 0)
-        mark.parent.mkdir(parents=True, exist_ok=True)
-        _write_atomically(mark, lambda tmp: tmp.write_text(f"{total_s:.6g} {total_n:d}\n"))
+        # a mark counts for no size: nothing to prune after it
+        _write_atomically(mark, lambda tmp: tmp.write_text(f"{total_s:.6g} {total_n:d}\n"),
+                          prune_after=False)
     except (OSError, RuntimeError):
         pass
 
@@ -471,11 +472,11 @@ def store(fun: ca.Function, path: Path) -> None:
     _write_atomically(path, lambda tmp: fun.save(str(tmp)))
 
 
-def _write_atomically(path: Path, write) -> None:
-    """``write(tmp)`` into a temporary file beside ``path``, renamed into place, then the
-    cache pruned to its limit (``path`` kept); a failure (OSError, CasADi's RuntimeError)
-    leaves no file and only costs the next computation."""
-    limit = limit_bytes()
+def _write_atomically(path: Path, write, *, prune_after: bool = True) -> None:
+    """``write(tmp)`` into a temporary file beside ``path``, renamed into place, then (with
+    ``prune_after``) the cache pruned to its limit (``path`` kept); a failure (OSError,
+    CasADi's RuntimeError) leaves no file and only costs the next computation."""
+    limit = limit_bytes() if prune_after else None
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -487,7 +488,8 @@ def _write_atomically(path: Path, write) -> None:
         if tmp is not None:
             tmp.unlink(missing_ok=True)
         return
-    prune(limit, keep=(path,))
+    if prune_after:
+        prune(limit, keep=(path,))
 
 
 __all__ = ["DEFAULT_LIMIT_MB", "DEFAULT_RATES", "LIMIT_ENV", "NOTICE_S", "O2_MAX_BYTES",

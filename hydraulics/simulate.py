@@ -631,7 +631,8 @@ def _sdirk_refined(model: HSDModel, t, x0, uu, F_L, *, refine: int, substeps: in
         [np.interp(tf, t, F_L[:, j]) for j in range(F_L.shape[1])])
     xf, wall, solver, pminf = _sdirk_run(
         model, tf, x0, uf, Ff, substeps=substeps, newton=newton, compile=compile,
-        shared_step=True, progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),
+        shared_step=True,
+        progress=None if progress is None else (lambda d, n: progress(d // refine, n // refine)),
         monitor=monitor, describe=f"{refine * substeps} substeps per output interval ({refine}-fold refined "
                  f"grid) and {newton} Newton iterations")
     solver.update(dt=dt, substeps=refine * substeps, grid_refinement=refine)
